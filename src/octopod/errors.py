@@ -1,0 +1,64 @@
+"""The errors octopod reports to its users (``interfaces.md``, "Command line").
+
+:class:`InputError` and its subclasses are bad input: the command line prints the message alone and
+exits with status 2.  Anything else is a bug and exits 1.
+"""
+
+from __future__ import annotations
+
+__all__ = ["InputError", "ModelError", "ScenarioError", "ExpressionError", "ReachError",
+           "SingularityError", "PathError"]
+
+
+class InputError(Exception):
+    """Bad input: names the file, the key, the value and the reason (exit status 2)."""
+
+    def __init__(self, reason: str, *, file=None, key=None, value=None):
+        self.file, self.key, self.value, self.reason = file, key, value, reason
+        parts = []
+        if file is not None:
+            parts.append(str(file))
+        if key is not None:
+            parts.append(f"key '{key}'")
+        if value is not None:
+            v = repr(value)
+            parts.append(f"value {v if len(v) < 80 else v[:77] + '...'}")
+        head = ": ".join(parts[:1]) + (", " if len(parts) > 1 else "") + ", ".join(parts[1:])
+        super().__init__(f"{head}: {reason}" if parts else reason)
+
+
+class ModelError(InputError):
+    """A robot file that does not describe a valid robot."""
+
+
+class ScenarioError(InputError):
+    """A scenario file that is not valid."""
+
+
+class ExpressionError(ScenarioError):
+    """A scenario expression that is not plain arithmetic."""
+
+
+class PathError(ScenarioError):
+    """A path that cannot be followed (off the surface, degenerate normal, no module-2 pose)."""
+
+
+class ReachError(InputError):
+    """A foot target that a leg cannot reach: names the leg, the sample and time, the sub-chain and
+    the distance by which it is out of reach (kinematics.md)."""
+
+    def __init__(self, reason, *, leg, sample, subchain, distance, time=None, file=None, key=None):
+        self.leg, self.sample, self.subchain, self.distance, self.time = (
+            leg, sample, subchain, distance, time)
+        when = f"sample {sample}" + (f" (t = {time:.4f} s)" if time is not None else "")
+        super().__init__(f"leg {leg}, {when}: {subchain}: {reason} by {distance * 1e3:.3f} mm",
+                         file=file, key=key)
+
+
+class SingularityError(InputError):
+    """A configuration where joint rates are unbounded (a stretched or folded sub-chain)."""
+
+    def __init__(self, reason, *, leg, sample, time=None):
+        self.leg, self.sample, self.time = leg, sample, time
+        when = f"sample {sample}" + (f" (t = {time:.4f} s)" if time is not None else "")
+        super().__init__(f"leg {leg}, {when}: {reason}")

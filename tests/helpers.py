@@ -1,0 +1,66 @@
+"""Shared test fixtures: smooth random motions of modules and feet with analytic derivatives."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import octopod
+
+
+def standing(robot, n=1, height=None):
+    """Level modules at the neutral height, feet at their neutral positions: (poses, feet)."""
+    h = robot.height if height is None else height
+    poses = np.zeros((n, 2, 6))
+    poses[:, :, 2] = h
+    poses[:, 1, 0] = robot.s1[0] - robot.s2[0]
+    feet = poses[:, robot.module_of_leg, :3] + robot.neutral[None]
+    feet[..., 2] = 0.0
+    return poses, feet
+
+
+class SmoothMotion:
+    """Module poses and feet as sums of sinusoids in t, with exact derivatives.
+
+    x(t) = x0 + Σ_k A_k sin(w_k t + f_k): the module pose (tilts up to ``tilt``) and each foot
+    oscillating around its neutral position by up to ``foot_amp`` metres.
+    """
+
+    def __init__(self, robot, rng, count, tilt=np.radians(20), foot_amp=0.03, body_amp=0.02,
+                 harmonics=2):
+        self.robot = robot
+        poses0, feet0 = standing(robot, count)
+        # give each trajectory a random base tilt; feet follow the tilted module frame
+        base = poses0.copy()
+        base[:, :, 3:] = rng.uniform(-0.5, 0.5, (count, 2, 3)) * tilt
+        base[:, :, 5] = rng.uniform(-np.pi, np.pi, (count, 1))
+        Rc = octopod.rotations.euler_xyz_matrix(base[..., 3], base[..., 4], base[..., 5])
+        legs = robot.module_of_leg
+        feet = base[:, legs, :3] + np.einsum("nlij,lj->nli", Rc[:, legs], robot.neutral)
+        self.x0 = np.concatenate([base.reshape(count, 12), feet.reshape(count, 24)], 1)
+        amp = np.concatenate([np.r_[np.full(3, body_amp), np.full(3, 0.5 * tilt)]] * 2
+                             + [np.full(24, foot_amp)])
+        self.A = rng.uniform(-1, 1, (count, harmonics, 36)) * amp / harmonics
+        self.w = rng.uniform(0.5, 2.0, (count, harmonics, 36))
+        self.f = rng.uniform(0, 2 * np.pi, (count, harmonics, 36))
+
+    def take(self, idx):
+        """The trajectories idx only."""
+        out = object.__new__(SmoothMotion)
+        out.robot = self.robot
+        out.x0, out.A, out.w, out.f = (a[idx] for a in (self.x0, self.A, self.w, self.f))
+        return out
+
+    def at(self, t):
+        """Values and derivatives at times t (count, K): poses, poses_d, poses_dd, feet, d, dd."""
+        t = np.asarray(t)[..., None, None]       # (count, K, 1, 1)
+        A, w, f = (a[:, None] for a in (self.A, self.w, self.f))   # (count, 1, H, 36)
+        arg = w * t + f
+        x = self.x0[:, None] + (A * np.sin(arg)).sum(-2)
+        xd = (A * w * np.cos(arg)).sum(-2)
+        xdd = (-A * w * w * np.sin(arg)).sum(-2)
+        out = []
+        for a in (x, xd, xdd):
+            a = a.reshape(-1, 36)
+            out.append((a[:, :12].reshape(-1, 2, 6), a[:, 12:].reshape(-1, 8, 3)))
+        (p, fp), (pd, fd), (pdd, fdd) = out
+        return p, pd, pdd, fp, fd, fdd
