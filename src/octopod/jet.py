@@ -22,6 +22,11 @@ def _arr(x):
     return np.asarray(x, dtype=float)
 
 
+def _fit(a, v):
+    a = _arr(a)
+    return a if a.shape == v.shape else np.broadcast_to(a, v.shape).copy()
+
+
 class Jet:
     """A value with exact first and second derivatives: ``v``, ``d`` = dv/dt, ``dd`` = d²v/dt²."""
 
@@ -31,8 +36,8 @@ class Jet:
     def __init__(self, v, d=None, dd=None):
         v = _arr(v)
         self.v = v
-        self.d = np.zeros_like(v) if d is None else _arr(d)
-        self.dd = np.zeros_like(v) if dd is None else _arr(dd)
+        self.d = np.zeros_like(v) if d is None else _fit(d, v)
+        self.dd = np.zeros_like(v) if dd is None else _fit(dd, v)
 
     # --- container protocol -------------------------------------------------------------
     @property
@@ -51,6 +56,9 @@ class Jet:
 
     def reshape(self, *shape):
         return Jet(self.v.reshape(*shape), self.d.reshape(*shape), self.dd.reshape(*shape))
+
+    def __abs__(self):
+        return absolute(self)
 
     def __len__(self):
         return len(self.v)

@@ -1,0 +1,170 @@
+"""Scenario expressions, parsed with a whitelist (``interfaces.md``, "Scenario file").
+
+A scenario file is untrusted input.  An expression string is parsed by :mod:`ast` into a syntax
+tree, and every node is checked against a whitelist -- numbers, ``+ - * / **``, parentheses, the
+variables of the field, the constants ``pi, e`` and the functions ``sin cos tan asin acos atan
+atan2 sinh cosh tanh exp log sqrt abs`` -- before anything is evaluated; nothing else is accepted
+(no attribute access, no other names or calls, no subscripts, lambdas, comprehensions, strings).
+The checked tree is translated node by node into a SymPy expression, which gives exact derivatives,
+and compiled with ``lambdify`` into a NumPy function that also accepts :class:`~octopod.jet.Jet` s.
+The user's text itself is never passed to ``eval`` or ``exec``.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+
+import numpy as np
+import sympy as sp
+
+from .errors import ExpressionError
+from .jet import Jet
+
+__all__ = ["Expression", "parse_expression", "FUNCTIONS", "CONSTANTS", "MAX_LENGTH"]
+
+MAX_LENGTH = 2000
+FUNCTIONS = {
+    "sin": (sp.sin, 1), "cos": (sp.cos, 1), "tan": (sp.tan, 1), "asin": (sp.asin, 1),
+    "acos": (sp.acos, 1), "atan": (sp.atan, 1), "atan2": (sp.atan2, 2), "sinh": (sp.sinh, 1),
+    "cosh": (sp.cosh, 1), "tanh": (sp.tanh, 1), "exp": (sp.exp, 1), "log": (sp.log, 1),
+    "sqrt": (sp.sqrt, 1), "abs": (sp.Abs, 1),
+}
+CONSTANTS = {"pi": sp.pi, "e": sp.E}
+_BINOPS = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
+           ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
+           ast.Pow: lambda a, b: a ** b}
+_SYMBOLS = {name: sp.Symbol(name, real=True) for name in ("x", "y", "z", "gamma")}
+
+
+class Expression:
+    """A checked expression of some variables, with exact derivatives.
+
+    ``expr(*args)`` evaluates on arrays or jets (broadcast to the arguments' shape);
+    ``expr.diff(var)`` is the derivative, itself an :class:`Expression`.
+    """
+
+    def __init__(self, field: str, text: str, sym, variables: tuple):
+        self.field, self.text, self.sym, self.variables = field, text, sym, variables
+        self._fn = sp.lambdify([_SYMBOLS[v] for v in variables], sym, modules="numpy")
+        self._diff = {}
+
+    def __call__(self, *args):
+        out = self._fn(*args)
+        shape = np.broadcast_shapes(*(np.shape(a.v if isinstance(a, Jet) else a) for a in args))
+        if isinstance(out, Jet):
+            return out if out.shape == shape else Jet(*(np.broadcast_to(a, shape).copy()
+                                                       for a in (out.v, out.d, out.dd)))
+        if any(isinstance(a, Jet) for a in args):
+            return Jet(np.broadcast_to(np.asarray(out, float), shape).copy())
+        return np.broadcast_to(np.asarray(out, float), shape).copy()
+
+    def diff(self, var: str) -> "Expression":
+        if var not in self._diff:
+            self._diff[var] = Expression(self.field, self.text, sp.diff(self.sym, _SYMBOLS[var]),
+                                         self.variables)
+        return self._diff[var]
+
+    @property
+    def is_constant(self) -> bool:
+        return not self.sym.free_symbols
+
+    def __repr__(self):
+        return f"Expression({self.field}={self.text!r})"
+
+
+def _token(node, text):
+    seg = ast.get_source_segment(text, node)
+    return seg if seg is not None else type(node).__name__
+
+
+def _reject(field, text, node, what, file=None):
+    tok = _token(node, text) if isinstance(node, ast.AST) else str(node)
+    return ExpressionError(f"{what}: '{tok}' in {text!r} (allowed: numbers, + - * / **, "
+                           "parentheses, the field's variables, pi, e and the functions "
+                           f"{', '.join(FUNCTIONS)})", file=file, key=field, value=None)
+
+
+def parse_expression(text, field: str, variables: tuple, file=None) -> Expression:
+    """Parse ``text`` (the value of scenario key ``field``) as arithmetic in ``variables``.
+
+    Raises :class:`~octopod.errors.ExpressionError` naming the field and the offending token.
+    """
+    if isinstance(text, bool) or not isinstance(text, (str, int, float)):
+        raise ExpressionError(f"expected an expression string, got {type(text).__name__}",
+                              file=file, key=field, value=text)
+    text = str(text)
+    if len(text) > MAX_LENGTH:
+        raise ExpressionError(f"expression longer than {MAX_LENGTH} characters", file=file,
+                              key=field)
+    if not text.strip():
+        raise ExpressionError("empty expression", file=file, key=field)
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as e:
+        raise ExpressionError(f"not an arithmetic expression ({e.msg}): {text!r}", file=file,
+                              key=field) from None
+    text = text.strip()
+
+    def build(node):
+        if isinstance(node, ast.Expression):
+            return build(node.body)
+        if isinstance(node, ast.Constant):
+            v = node.value
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise _reject(field, text, node, "only numbers are allowed as constants", file)
+            if not math.isfinite(v):
+                raise _reject(field, text, node, "number is not finite", file)
+            if isinstance(v, int) and abs(v) <= 10**6:
+                return sp.Integer(v)
+            return sp.Float(float(v))
+        if isinstance(node, ast.Name):
+            if node.id in variables:
+                return _SYMBOLS[node.id]
+            if node.id in CONSTANTS:
+                return CONSTANTS[node.id]
+            if node.id in FUNCTIONS:
+                raise _reject(field, text, node, "function used without a call", file)
+            raise _reject(field, text, node,
+                          f"unknown name (variables here: {', '.join(variables)})", file)
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
+            a, b = build(node.left), build(node.right)
+            if isinstance(node.op, ast.Pow) and not a.free_symbols and not b.free_symbols:
+                try:
+                    val = float(a) ** float(b)
+                except (OverflowError, ZeroDivisionError, TypeError):
+                    val = math.inf
+                if isinstance(val, complex) or not math.isfinite(val):
+                    raise _reject(field, text, node, "power of numbers is not a finite real", file)
+                return sp.Float(val)
+            return _BINOPS[type(node.op)](a, b)
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
+            a = build(node.operand)
+            return -a if isinstance(node.op, ast.USub) else a
+        if isinstance(node, ast.Call):
+            if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+                raise _reject(field, text, node.func, "call of something that is not an allowed "
+                              "function", file)
+            fn, nargs = FUNCTIONS[node.func.id]
+            if node.keywords or any(isinstance(a, ast.Starred) for a in node.args):
+                raise _reject(field, text, node, "only plain positional arguments are allowed",
+                              file)
+            if len(node.args) != nargs:
+                raise _reject(field, text, node, f"{node.func.id} takes {nargs} argument(s)", file)
+            return fn(*(build(a) for a in node.args))
+        kind = {ast.Attribute: "attribute access", ast.Subscript: "subscript",
+                ast.Lambda: "lambda", ast.ListComp: "comprehension",
+                ast.GeneratorExp: "comprehension", ast.SetComp: "comprehension",
+                ast.DictComp: "comprehension", ast.Compare: "comparison",
+                ast.BoolOp: "boolean operator", ast.IfExp: "conditional",
+                ast.NamedExpr: "assignment", ast.JoinedStr: "string"}.get(type(node))
+        if kind is None and isinstance(node, (ast.BinOp, ast.UnaryOp)):
+            kind = f"operator {type(node.op).__name__}"
+        raise _reject(field, text, node, f"not allowed ({kind or type(node).__name__})", file)
+
+    sym = build(tree)
+    if sym.has(sp.I):
+        raise ExpressionError(f"expression is not real: {text!r}", file=file, key=field)
+    if sym.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
+        raise ExpressionError(f"expression is not finite: {text!r}", file=file, key=field)
+    return Expression(field, text, sym, tuple(variables))

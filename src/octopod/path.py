@@ -1,0 +1,328 @@
+"""Path following: surface, curve, timing along the path and the poses of both modules
+(``trajectory.md``, "Timing along the path", "Module 1", "Module 2"; thesis chapter 4, appendix B).
+
+Everything is evaluated on :class:`~octopod.jet.Jet` s in time, so positions, Euler angles and their
+first and second derivatives come out exact together; where a root is involved (γ(t), z on the
+surface, module 2's sphere–curve intersection) the value is found numerically and its derivatives
+by implicit differentiation, order by order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import jet as J
+from .errors import PathError
+from .expressions import Expression
+from .jet import Jet
+from .rotations import euler_xyz_angles
+
+__all__ = ["Surface", "Curve", "quintic", "Timing", "module_poses", "ModulePoses"]
+
+
+def quintic(tau):
+    """Rest-to-rest quintic (appendix B, corrected): 10τ³ − 15τ⁴ + 6τ⁵ and its τ-derivatives."""
+    tau = np.asarray(tau, float)
+    return (tau ** 3 * (10 - 15 * tau + 6 * tau * tau), 30 * tau ** 2 * (1 - tau) ** 2,
+            60 * tau * (1 - tau) * (1 - 2 * tau))
+
+
+@dataclass(frozen=True)
+class Surface:
+    """The terrain f(x, y, z) = 0, with the robot on the side its oriented normal points to."""
+    f: Expression
+    side: float = 1.0   # +1 or -1: n̂ = side ∇f/‖∇f‖
+
+    def value(self, P):
+        return self.f(P[..., 0], P[..., 1], P[..., 2])
+
+    def gradient(self, P):
+        return J.stack([self.f.diff(v)(P[..., 0], P[..., 1], P[..., 2]) for v in "xyz"], -1) \
+            if isinstance(P, Jet) else np.stack([self.f.diff(v)(P[..., 0], P[..., 1], P[..., 2])
+                                                  for v in "xyz"], -1)
+
+    def normal(self, P):
+        """Unit normal, oriented to the robot's side (values or jets)."""
+        g = self.gradient(P)
+        if isinstance(g, Jet):
+            return _scale(g, self.side / J.norm(g))
+        return g * (self.side / np.linalg.norm(g, axis=-1))[..., None]
+
+    def project(self, P, iterations=60, tol=1e-13):
+        """The point of the surface reached from P along the gradient (Newton), values only."""
+        X = np.array(P, float)
+        for _ in range(iterations):
+            g = self.gradient(X)
+            f = self.value(X)
+            X = X - (f / np.einsum("...i,...i", g, g))[..., None] * g
+            if np.abs(f).max(initial=0.0) < tol:
+                break
+        return X
+
+
+def _scale(v: Jet, s: Jet) -> Jet:
+    """Vector jet (..., 3) times scalar jet (...)."""
+    return v * J.expand(s, -1)
+
+
+class Curve:
+    """The path r(γ) on the surface; z(γ) solved on the surface when no z expression is given."""
+
+    def __init__(self, surface: Surface, x: Expression, y: Expression, z: Expression | None):
+        self.surface, self.x, self.y, self.z = surface, x, y, z
+        self.xd, self.yd = x.diff("gamma"), y.diff("gamma")
+        self.zd = None if z is None else z.diff("gamma")
+
+    def _z_on_surface(self, X, Y, key="path.z"):
+        """z with f(X, Y, z) = 0 by Newton from z = 0, values only."""
+        f, fz = self.surface.f, self.surface.f.diff("z")
+        Z = np.zeros(np.shape(X))
+        for _ in range(100):
+            fv, fzv = f(X, Y, Z), fz(X, Y, Z)
+            step = fv / np.where(fzv == 0, np.nan, fzv)
+            Z = Z - step
+            if np.all(np.abs(step) < 1e-14):
+                break
+        if not np.all(np.isfinite(Z)) or np.abs(f(X, Y, Z)).max(initial=0) > 1e-10:
+            raise PathError("cannot solve the surface for z on the path (no root found from "
+                            "z = 0)", key=key)
+        return Z
+
+    def point(self, G):
+        """r(γ) for γ values or a γ jet."""
+        X, Y = self.x(G), self.y(G)
+        if self.z is not None:
+            Z = self.z(G)
+        else:
+            Xv, Yv = J.value(X), J.value(Y)
+            zv = self._z_on_surface(Xv, Yv)
+            if not isinstance(G, Jet):
+                Z = zv
+            else:
+                # implicit differentiation of f(x, y, z) = 0, one order at a time
+                fz = self.surface.f.diff("z")(Xv, Yv, zv)
+                F0 = self.surface.f(X, Y, Jet(zv))
+                zd = -F0.d / fz
+                F1 = self.surface.f(X, Y, Jet(zv, zd))
+                Z = Jet(zv, zd, -F1.dd / fz)
+        return J.stack([X, Y, Z], -1) if isinstance(G, Jet) else np.stack([X, Y, Z], -1)
+
+    def tangent(self, G):
+        """r′(γ) (not normalized) for γ values or a γ jet."""
+        Xd, Yd = self.xd(G), self.yd(G)
+        if self.zd is not None:
+            Zd = self.zd(G)
+        else:
+            P = self.point(G)
+            grad = self.surface.gradient(P)
+            Zd = -(grad[..., 0] * Xd + grad[..., 1] * Yd) / grad[..., 2]
+        return J.stack([Xd, Yd, Zd], -1) if isinstance(G, Jet) else np.stack([Xd, Yd, Zd], -1)
+
+    def speed(self, G):
+        T = self.tangent(G)
+        return J.norm(T) if isinstance(T, Jet) else np.linalg.norm(T, axis=-1)
+
+    def offset(self, G, h):
+        """q(γ) = r(γ) + h n̂(r(γ)), the curve module 1's centre of mass follows."""
+        P = self.point(G)
+        N = self.surface.normal(P)
+        return P + N * h
+
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(10)
+
+
+class Timing:
+    """Arc length, the quintic profile s(t) and γ(t) with exact γ̇, γ̈ (trajectory.md)."""
+
+    def __init__(self, curve: Curve, gamma0: float, gamma1: float, duration: float):
+        self.curve, self.g0, self.g1, self.tf = curve, gamma0, gamma1, duration
+        panels = 64
+        total = self._cumulative(panels)[-1]
+        while panels < 2 ** 16:
+            finer = self._cumulative(2 * panels)
+            if abs(finer[-1] - total) <= 1e-13 * max(finer[-1], 1e-300):
+                break
+            panels, total = 2 * panels, finer[-1]
+        self.edges = np.linspace(gamma0, gamma1, 2 * panels + 1)
+        self.cum = self._cumulative(2 * panels)
+        self.length = float(self.cum[-1])
+        if not self.length > 0:
+            raise PathError("the path has zero length", key="path.gamma",
+                            value=[gamma0, gamma1])
+
+    def _cumulative(self, panels):
+        e = np.linspace(self.g0, self.g1, panels + 1)
+        a, b = e[:-1], e[1:]
+        nodes = 0.5 * (a + b)[:, None] + 0.5 * (b - a)[:, None] * _GL_X
+        sp = self.curve.speed(nodes)
+        return np.concatenate([[0.0], np.cumsum(0.5 * (b - a) * (sp * _GL_W).sum(1))])
+
+    def arc(self, gamma):
+        """s_arc(γ) = ∫ ‖r′‖ dγ from γ0 (γ inside [γ0, γ1])."""
+        gamma = np.asarray(gamma, float)
+        k = np.clip(np.searchsorted(self.edges, gamma, side="right") - 1, 0, len(self.edges) - 2)
+        a = self.edges[k]
+        nodes = a[..., None] + 0.5 * (gamma - a)[..., None] * (_GL_X + 1)
+        return self.cum[k] + 0.5 * (gamma - a) * (self.curve.speed(nodes) * _GL_W).sum(-1)
+
+    def profile(self, t):
+        """s, ṡ, s̈ of the quintic rest-to-rest profile over [0, t_f]."""
+        tau = np.clip(np.asarray(t, float) / self.tf, 0.0, 1.0)
+        u, ud, udd = quintic(tau)
+        return self.length * u, self.length * ud / self.tf, self.length * udd / self.tf ** 2
+
+    def time_of_distance(self, s):
+        """The t at which the profile has covered s (monotone inverse, Newton + bisection)."""
+        target = np.clip(np.asarray(s, float) / self.length, 0.0, 1.0)
+        lo, hi = np.zeros_like(target), np.ones_like(target)
+        tau = target.copy()
+        for _ in range(200):
+            u = quintic(tau)[0]
+            lo, hi = np.where(u < target, tau, lo), np.where(u >= target, tau, hi)
+            if np.all(hi - lo < 1e-15):
+                break
+            tau = 0.5 * (lo + hi)
+        return 0.5 * (lo + hi) * self.tf
+
+    def gamma(self, t) -> Jet:
+        """γ(t) as a jet: s_arc(γ(t)) = s(t) to 1e-9 L, with γ̇ and γ̈ exact from the relation."""
+        s, sd, sdd = self.profile(t)
+        g = np.interp(s, self.cum, self.edges)
+        for _ in range(50):
+            speed = self.curve.speed(g)
+            err = self.arc(g) - s
+            g = np.clip(g - err / speed, self.g0, self.g1)
+            if np.abs(err).max(initial=0) <= 1e-13 * self.length:
+                break
+        speed = self.curve.speed(g)
+        if speed.min(initial=np.inf) <= 1e-12:
+            k = int(np.argmin(speed))
+            raise PathError(f"the curve's speed ‖r′(γ)‖ vanishes at γ = {g[k]:.6g} "
+                            f"(t = {np.asarray(t)[k]:.4f} s)", key="path")
+        gd = sd / speed
+        sig = self.curve.speed(Jet(g, gd))      # σ(γ(t)) with γ̈ = 0: σ.d = σ′ γ̇
+        gdd = (sdd - sig.d * gd) / speed
+        return Jet(g, gd, gdd)
+
+
+@dataclass
+class ModulePoses:
+    """Both modules' poses with exact derivatives; arrays (N, 2, 6)."""
+    poses: np.ndarray
+    poses_d: np.ndarray
+    poses_dd: np.ndarray
+    gamma: np.ndarray        # (N, 2): curve parameter of module 1's and module 2's point
+    joint: np.ndarray        # (N, 3): the spherical joint in the world
+    R: np.ndarray            # (N, 2, 3, 3)
+
+
+def _unit(v: Jet) -> Jet:
+    return _scale(v, 1.0 / J.norm(v))
+
+
+def _frame_jet(x, y, z) -> Jet:
+    """Rotation matrix jet with columns x̂, ŷ, ẑ."""
+    return J.stack([x, y, z], -1)
+
+
+def _euler_jet(R: Jet, unwrap=True):
+    psi, th, ph = euler_xyz_angles(R)
+    out = []
+    for a in (psi, th, ph):
+        v = np.unwrap(a.v) if unwrap and a.v.size > 1 else a.v
+        out.append(Jet(v, a.d, a.dd))
+    return out
+
+
+def _check_on_surface(curve: Curve, P, gam, t):
+    """A given z must keep the path on the surface to 1e-6 m (trajectory.md)."""
+    if curve.z is None:
+        return
+    f = curve.surface.value(P)
+    g = np.linalg.norm(curve.surface.gradient(P), axis=-1)
+    dist = np.abs(f) / g
+    if dist.max(initial=0) > 1e-6:
+        k = int(np.argmax(dist))
+        raise PathError(f"the path leaves the surface by {dist[k]:.3g} m at γ = {gam[k]:.6g} "
+                        f"(t = {t[k]:.4f} s); omit path.z to put it on the surface",
+                        key="path.z", value=curve.z.text)
+
+
+def _check_gradient(curve: Curve, P, gam, t):
+    g = np.linalg.norm(curve.surface.gradient(P), axis=-1)
+    if not np.all(np.isfinite(g)) or g.min(initial=np.inf) < 1e-12:
+        k = int(np.nanargmin(np.where(np.isfinite(g), g, -1)))
+        raise PathError(f"the surface gradient vanishes on the path at γ = {gam[k]:.6g} "
+                        f"(t = {t[k]:.4f} s): no normal there", key="surface.f",
+                        value=curve.surface.f.text)
+
+
+def module_poses(curve: Curve, timing: Timing, t, height: float, s1, s2) -> ModulePoses:
+    """Poses of module 1 (on the offset path, frame from tangent and normal) and module 2 (on the
+    sphere–curve intersection behind the spherical joint), with exact derivatives."""
+    t = np.asarray(t, float)
+    G = timing.gamma(t)
+    C = curve.point(G)
+    _check_on_surface(curve, C.v, G.v, t)
+    _check_gradient(curve, C.v, G.v, t)
+    N = curve.surface.normal(C)
+    p1 = C + N * height
+    T = curve.tangent(G)
+    xt = T - _scale(N, J.dot(T, N))
+    x1 = _unit(xt)
+    y1 = J.cross(N, x1)
+    R1 = _frame_jet(x1, y1, N)
+    joint = p1 + J.matvec(R1, s1)
+
+    # module 2: |q(γ2) − J| = ‖s2‖ behind the joint
+    L2 = float(np.linalg.norm(s2))
+    g2 = G.v - (np.linalg.norm(s1) + L2) / curve.speed(G.v)
+    Jv = joint.v
+    for _ in range(100):
+        Q = curve.offset(Jet(g2, np.ones_like(g2)), height)
+        dq = Q.v - Jv
+        res = np.einsum("ni,ni->n", dq, dq) - L2 * L2
+        slope = 2.0 * np.einsum("ni,ni->n", dq, Q.d)
+        step = res / np.where(slope == 0, np.nan, slope)
+        step = np.clip(step, -0.5 * L2 / curve.speed(g2), 0.5 * L2 / curve.speed(g2))
+        g2 = g2 - step
+        if np.all(np.abs(res) < 1e-14 * L2 * L2):
+            break
+    Q = curve.offset(g2, height)
+    res = np.abs(np.linalg.norm(Q - Jv, axis=-1) - L2)
+    behind = np.einsum("ni,ni->n", Q - Jv, x1.v) < 0
+    bad = ~np.isfinite(g2) | (res > 1e-12) | ~behind
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise PathError(f"no point of the offset path lies at {L2} m behind the spherical joint "
+                        f"at t = {t[k]:.4f} s (γ = {G.v[k]:.6g}): module 2 cannot be placed",
+                        key="path")
+    Ppath2 = curve.point(g2)
+    _check_on_surface(curve, Ppath2, g2, t)
+    _check_gradient(curve, Ppath2, g2, t)
+    # implicit differentiation of |q(γ2) − J(t)|² = L2², order by order
+    q0 = curve.offset(Jet(g2), height)
+    gg = 2.0 * np.einsum("ni,ni->n", q0.v - Jv, curve.offset(Jet(g2, np.ones_like(g2)),
+                                                                 height).d)
+    dq0 = q0 - joint
+    g2d = -J.dot(dq0, dq0).d / gg
+    q1 = curve.offset(Jet(g2, g2d), height)
+    dq1 = q1 - joint
+    g2dd = -J.dot(dq1, dq1).dd / gg
+    G2 = Jet(g2, g2d, g2dd)
+    C2 = curve.point(G2)
+    N2 = curve.surface.normal(C2)
+    p2 = C2 + N2 * height
+    x2 = _unit(joint - p2)
+    y2 = _unit(J.cross(N2, x2))
+    z2 = J.cross(x2, y2)
+    R2 = _frame_jet(x2, y2, z2)
+
+    e1, e2 = _euler_jet(R1), _euler_jet(R2)
+    comps = [[p1[..., 0], p1[..., 1], p1[..., 2], *e1], [p2[..., 0], p2[..., 1], p2[..., 2], *e2]]
+    P = J.stack([J.stack(c, -1) for c in comps], 1)
+    return ModulePoses(poses=P.v, poses_d=P.d, poses_dd=P.dd, gamma=np.stack([G.v, g2], 1),
+                       joint=Jv, R=np.stack([R1.v, R2.v], 1))

@@ -1,0 +1,349 @@
+"""Scenarios: the TOML file of ``interfaces.md`` parsed, validated and resolved, and the motion it
+describes (``trajectory.md``): sample times, module poses, feet and contacts, with derivatives.
+
+Every key has a default: the value in ``data/default_scenario.toml`` (the thesis' example).
+Bad input raises :class:`~octopod.errors.ScenarioError` naming the file, the key, the value and the
+reason.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .errors import PathError, ScenarioError
+from .expressions import parse_expression
+from .gait import Gait, GaitSettings, feet_motion, plan_gait
+from .model import Robot, load_robot
+from .path import Curve, Surface, Timing, module_poses
+
+__all__ = ["Scenario", "load_scenario", "default_scenario_path", "scenario_toml", "Motion",
+           "build_motion", "sample_times", "robot_for"]
+
+MODES = ("static", "dynamic", "both")
+SOLVERS = ("min-norm",)
+TIMINGS = ("distance", "time")
+MAX_SAMPLES = 5_000_000
+
+
+def default_scenario_path() -> Path:
+    return Path(str(resources.files("octopod") / "data" / "default_scenario.toml"))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A resolved scenario: every key with its value (defaults filled in)."""
+    name: str
+    surface_f: str
+    path_x: str
+    path_y: str
+    path_z: str | None
+    gamma: tuple
+    duration: float
+    height: float
+    long_reach: float
+    short_reach: float
+    gait: GaitSettings
+    mode: str
+    solver: str
+    gravity: float
+    rate: float
+    robot_file: str                 # "" = built-in
+    source: str = "<default>"       # file the scenario came from
+    base_dir: str = "."
+
+
+_SCHEMA = {
+    "": {"name"},
+    "surface": {"f"},
+    "path": {"x", "y", "z", "gamma", "duration"},
+    "body": {"height"},
+    "stance": {"long_reach", "short_reach"},
+    "gait": {"timing", "stride", "period", "order", "swing_height", "swing_inclination"},
+    "dynamics": {"mode", "solver", "gravity"},
+    "sampling": {"rate"},
+    "robot": {"file"},
+}
+
+
+def _read_toml(path: Path, what="scenario"):
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{what} file not found", file=str(path)) from None
+    except OSError as e:
+        raise ScenarioError(f"cannot read {what} file ({e.strerror})", file=str(path)) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"not valid TOML ({e})", file=str(path)) from None
+
+
+class _Keys:
+    def __init__(self, data, file):
+        self.data, self.file = data, file
+
+    def err(self, key, value, reason):
+        return ScenarioError(reason, file=self.file, key=key, value=value)
+
+    def check_structure(self):
+        for k, v in self.data.items():
+            if k in _SCHEMA and k != "":
+                if not isinstance(v, dict):
+                    raise self.err(k, v, "expected a table")
+                for kk in v:
+                    if kk not in _SCHEMA[k]:
+                        raise self.err(f"{k}.{kk}", None, "unknown key (expected one of: "
+                                       f"{', '.join(sorted(_SCHEMA[k]))})")
+            elif k not in _SCHEMA[""]:
+                raise self.err(k, None, "unknown key (expected one of: "
+                               f"{', '.join(sorted(set(_SCHEMA) - {''} | _SCHEMA['']))})")
+
+    def get(self, key, default):
+        node = self.data
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node.get(p, {})
+        return node.get(parts[-1], default), parts[-1] in node
+
+    def string(self, key, default, choices=None):
+        v, _ = self.get(key, default)
+        if not isinstance(v, str):
+            raise self.err(key, v, f"expected a string, got {type(v).__name__}")
+        if choices and v not in choices:
+            raise self.err(key, v, f"expected one of: {', '.join(choices)}")
+        return v
+
+    def number(self, key, default, positive=False, nonneg=False):
+        v, _ = self.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.err(key, v, f"expected a number, got {type(v).__name__}")
+        v = float(v)
+        if not math.isfinite(v):
+            raise self.err(key, v, "not a finite number")
+        if positive and v <= 0:
+            raise self.err(key, v, "must be > 0")
+        if nonneg and v < 0:
+            raise self.err(key, v, "must be >= 0")
+        return v
+
+
+def load_scenario(path=None, overrides=None) -> Scenario:
+    """Parse and validate a scenario file (the built-in default when ``path`` is None).
+    ``overrides``: {"sampling.rate": 50.0, ...} applied on top (command-line options)."""
+    default = _read_toml(default_scenario_path())
+    if path is None:
+        data, file, base = {}, "<default scenario>", "."
+    else:
+        p = Path(path)
+        data, file, base = _read_toml(p), str(p), str(p.parent)
+    k = _Keys(data, file)
+    k.check_structure()
+    d = lambda key: _Keys(default, "").get(key, None)[0]  # noqa: E731
+
+    name = k.string("name", d("name"))
+    exprs = {}
+    for key, variables in (("surface.f", ("x", "y", "z")), ("path.x", ("gamma",)),
+                           ("path.y", ("gamma",))):
+        v, _ = k.get(key, d(key))
+        exprs[key] = parse_expression(v, key, variables, file=file).text
+    z, given = k.get("path.z", None)
+    if not given and path is None:
+        z = d("path.z")
+    path_z = None if z is None else parse_expression(z, "path.z", ("gamma",), file=file).text
+
+    g, _ = k.get("path.gamma", d("path.gamma"))
+    if (not isinstance(g, list) or len(g) != 2
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in g)):
+        raise k.err("path.gamma", g, "expected a list of two numbers [gamma0, gamma1]")
+    g = [float(x) for x in g]
+    if not all(map(math.isfinite, g)):
+        raise k.err("path.gamma", g, "not finite numbers")
+    if not g[1] > g[0]:
+        raise k.err("path.gamma", g, "gamma1 must be greater than gamma0")
+    duration = k.number("path.duration", d("path.duration"), positive=True)
+    height = k.number("body.height", d("body.height"), positive=True)
+    long_reach = k.number("stance.long_reach", d("stance.long_reach"), positive=True)
+    short_reach = k.number("stance.short_reach", d("stance.short_reach"), positive=True)
+
+    order, _ = k.get("gait.order", d("gait.order"))
+    ok = (isinstance(order, list) and len(order) == 4
+          and all(isinstance(pq, list) and len(pq) == 2 and all(
+              isinstance(x, int) and not isinstance(x, bool) for x in pq) for pq in order))
+    if ok:
+        ok = (sorted(x for pq in order for x in pq) == list(range(1, 9))
+              and all(1 <= pq[0] <= 4 and 5 <= pq[1] <= 8 for pq in order))
+    if not ok:
+        raise k.err("gait.order", order, "expected four pairs [leg of module 1 (1-4), leg of "
+                    "module 2 (5-8)], every leg exactly once")
+    gait = GaitSettings(
+        timing=k.string("gait.timing", d("gait.timing"), TIMINGS),
+        stride=k.number("gait.stride", d("gait.stride"), positive=True),
+        period=k.number("gait.period", d("gait.period"), positive=True),
+        order=tuple(tuple(pq) for pq in order),
+        swing_height=k.number("gait.swing_height", d("gait.swing_height"), nonneg=True),
+        swing_inclination=k.number("gait.swing_inclination", d("gait.swing_inclination")),
+    )
+    if abs(gait.swing_inclination) >= math.pi / 2:
+        raise k.err("gait.swing_inclination", gait.swing_inclination,
+                    "must be within (-pi/2, pi/2)")
+    rate = k.number("sampling.rate", d("sampling.rate"), positive=True)
+    sc = Scenario(
+        name=name, surface_f=exprs["surface.f"], path_x=exprs["path.x"], path_y=exprs["path.y"],
+        path_z=path_z, gamma=tuple(g), duration=duration, height=height, long_reach=long_reach,
+        short_reach=short_reach, gait=gait,
+        mode=k.string("dynamics.mode", d("dynamics.mode"), MODES),
+        solver=k.string("dynamics.solver", d("dynamics.solver"), SOLVERS),
+        gravity=k.number("dynamics.gravity", d("dynamics.gravity"), nonneg=True),
+        rate=rate, robot_file=k.string("robot.file", d("robot.file")), source=file,
+        base_dir=base)
+    if not name or any(c in name for c in "/\\\0") or name in (".", ".."):
+        raise k.err("name", name, "must be a non-empty name without path separators")
+    for key, value in (overrides or {}).items():
+        sc = _override(sc, key, value)
+    n = duration * sc.rate + 1
+    if n > MAX_SAMPLES:
+        raise k.err("sampling.rate", sc.rate, f"{n:.0f} samples exceed the limit of "
+                    f"{MAX_SAMPLES}")
+    return sc
+
+
+def _override(sc: Scenario, key, value):
+    if key == "sampling.rate":
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ScenarioError("must be > 0", file="command line", key="--rate", value=value)
+        return replace(sc, rate=float(value))
+    raise KeyError(key)
+
+
+def robot_for(sc: Scenario) -> Robot:
+    """The robot a scenario uses, with the scenario's neutral stance."""
+    if sc.robot_file:
+        p = Path(sc.robot_file)
+        robot = load_robot(p if p.is_absolute() else Path(sc.base_dir) / p)
+    else:
+        robot = load_robot()
+    side = np.where(np.arange(8) % 2 == 0, 1.0, -1.0)
+    reach = np.where(robot.long, sc.long_reach, sc.short_reach)
+    neutral = np.stack([robot.g("dx"), robot.g("dy") + side * reach, np.full(8, -sc.height)], -1)
+    neutral.setflags(write=False)
+    return replace(robot, neutral=neutral, height=sc.height)
+
+
+def _toml_value(v):
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    return repr(float(v))
+
+
+def scenario_toml(sc: Scenario) -> str:
+    """The scenario as resolved, every default filled in (written as scenario.toml)."""
+    tables = {
+        "": {"name": sc.name},
+        "surface": {"f": sc.surface_f},
+        "path": {"x": sc.path_x, "y": sc.path_y, **({} if sc.path_z is None else {"z": sc.path_z}),
+                 "gamma": list(sc.gamma), "duration": sc.duration},
+        "body": {"height": sc.height},
+        "stance": {"long_reach": sc.long_reach, "short_reach": sc.short_reach},
+        "gait": {"timing": sc.gait.timing, "stride": sc.gait.stride, "period": sc.gait.period,
+                 "order": [list(p) for p in sc.gait.order], "swing_height": sc.gait.swing_height,
+                 "swing_inclination": sc.gait.swing_inclination},
+        "dynamics": {"mode": sc.mode, "solver": sc.solver, "gravity": sc.gravity},
+        "sampling": {"rate": sc.rate},
+        "robot": {"file": str(Path(sc.base_dir, sc.robot_file).resolve()) if sc.robot_file
+                  else ""},
+    }
+    lines = [f"# scenario as resolved by octopod (source: {sc.source})"]
+    for t, kv in tables.items():
+        if t:
+            lines.append(f"\n[{t}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in kv.items()]
+    return "\n".join(lines) + "\n"
+
+
+def sample_times(sc: Scenario) -> np.ndarray:
+    """t = 0, 1/rate, …, duration (the last sample at the duration itself)."""
+    n = int(math.floor(sc.duration * sc.rate + 1e-9))
+    t = np.arange(n + 1) / sc.rate
+    if sc.duration - t[-1] > 1e-9 / sc.rate:
+        t = np.append(t, sc.duration)
+    t[-1] = min(t[-1], sc.duration)
+    return t
+
+
+@dataclass
+class Motion:
+    """The per-run arrays of a scenario (model and data apart)."""
+    t: np.ndarray
+    poses: np.ndarray
+    poses_d: np.ndarray
+    poses_dd: np.ndarray
+    feet: np.ndarray
+    feet_d: np.ndarray
+    feet_dd: np.ndarray
+    contact: np.ndarray
+    gait: Gait
+    gamma: np.ndarray
+    joint: np.ndarray
+    R: np.ndarray
+    surface: Surface = None
+    curve: Curve = None
+    timing: Timing = None
+    warnings: list = field(default_factory=list)
+    settings: GaitSettings = None    # the gait settings the feet were made with
+
+
+def geometry_of(sc: Scenario):
+    """The surface, curve and timing of a scenario."""
+    f = parse_expression(sc.surface_f, "surface.f", ("x", "y", "z"), file=sc.source)
+    x = parse_expression(sc.path_x, "path.x", ("gamma",), file=sc.source)
+    y = parse_expression(sc.path_y, "path.y", ("gamma",), file=sc.source)
+    z = None if sc.path_z is None else parse_expression(sc.path_z, "path.z", ("gamma",),
+                                                        file=sc.source)
+    probe = Curve(Surface(f), x, y, z)
+    try:
+        start = probe.point(np.array([sc.gamma[0]]))
+        gz = Surface(f).gradient(start)[0]
+    except PathError as e:
+        raise PathError(e.reason, file=sc.source, key=e.key) from None
+    n = np.linalg.norm(gz)
+    if not np.isfinite(n) or n < 1e-12 or abs(gz[2]) < 1e-9 * n:
+        raise PathError("the surface normal at the start of the path is not defined or is "
+                        "horizontal: cannot tell which side the robot stands on",
+                        file=sc.source, key="surface.f", value=sc.surface_f)
+    surface = Surface(f, side=float(np.sign(gz[2])))
+    curve = Curve(surface, x, y, z)
+    timing = Timing(curve, sc.gamma[0], sc.gamma[1], sc.duration)
+    return surface, curve, timing
+
+
+def build_motion(sc: Scenario, robot: Robot, t=None) -> Motion:
+    """Module poses, gait, feet and contacts of a scenario at its sample times (or at ``t``)."""
+    surface, curve, timing = geometry_of(sc)
+    t = sample_times(sc) if t is None else np.asarray(t, float)
+    try:
+        mp = module_poses(curve, timing, t, sc.height, robot.s1, robot.s2)
+
+        def poses_at(times):
+            m = module_poses(curve, timing, times, sc.height, robot.s1, robot.s2)
+            return m.poses[..., :3], m.R
+
+        gait = plan_gait(sc.gait, robot, surface, timing, sc.duration, poses_at)
+        feet, feet_d, feet_dd, contact = feet_motion(gait, sc.gait, surface, t)
+    except PathError as e:
+        raise PathError(e.reason, file=sc.source, key=e.key, value=e.value) from None
+    return Motion(t=t, poses=mp.poses, poses_d=mp.poses_d, poses_dd=mp.poses_dd, feet=feet,
+                  feet_d=feet_d, feet_dd=feet_dd, contact=contact, gait=gait, gamma=mp.gamma,
+                  joint=mp.joint, R=mp.R, surface=surface, curve=curve, timing=timing,
+                  warnings=list(gait.warnings), settings=sc.gait)

@@ -1,0 +1,113 @@
+"""Scenario expressions are untrusted: a whitelist parser, never eval (interfaces.md)."""
+
+from __future__ import annotations
+
+import builtins
+
+import numpy as np
+import pytest
+
+from octopod.errors import ExpressionError
+from octopod.expressions import parse_expression
+from octopod.jet import Jet
+
+XYZ = ("x", "y", "z")
+
+
+def hostile(marker):
+    m = str(marker)
+    return [
+        (f"__import__('os').system('touch {m}')", "__import__"),
+        (f"open('{m}', 'w').write('x')", "open"),
+        (f"exec(\"open('{m}', 'w')\")", "exec"),
+        ("eval('1+1')", "eval"),
+        ("x.__class__", "x.__class__"),
+        ("().__class__.__bases__[0].__subclasses__()", "__subclasses__"),
+        ("lambda: 0", "lambda"),
+        ("[i for i in range(10)]", "for"),
+        ("{'a': 1}", "Dict"),
+        ("'abc'", "'abc'"),
+        ("x if x else y", "if"),
+        ("x and y", "and"),
+        ("x < 1", "<"),
+        ("globals()", "globals"),
+        ("sin(x, y)", "takes 1 argument"),
+        ("sin(x=1)", "positional"),
+        ("9**9**9**9", "not a finite real"),
+        ("x @ y", "MatMult"),
+        ("x // 2", "FloorDiv"),
+        ("x % 2", "Mod"),
+        ("numpy.sin(x)", "numpy.sin"),
+        ("(x := 1)", "assignment"),
+        ("f'{x}'", "string"),
+        ("x; import os", "not an arithmetic expression"),
+        ("sin", "without a call"),
+        ("", "empty"),
+        ("1e400", "not finite"),
+        ("gamma", "unknown name"),
+        ("sin(*x)", "positional"),
+        ("True", "only numbers"),
+        ("x[0]", "subscript"),
+        ("(1).real", "attribute"),
+        ("sqrt(-1) ** 0.5 + 'a'", "not a finite real"),
+        ("sqrt(-1)", "not real"),
+        ("x + log(-2)", "not real"),
+    ]
+
+
+def test_hostile_expressions_are_rejected_and_execute_nothing(tmp_path, monkeypatch):
+    marker = tmp_path / "MARK"
+    calls = []
+    real_import = builtins.__import__
+
+    def spy(name, *a, **k):
+        if name in ("os", "subprocess"):
+            calls.append(name)
+        return real_import(name, *a, **k)
+
+    cases = hostile(marker)
+    assert len(cases) >= 15
+    monkeypatch.setattr(builtins, "__import__", spy)
+    for text, token in cases:
+        with pytest.raises(ExpressionError) as e:
+            parse_expression(text, "surface.f", XYZ, file="s.toml")
+        msg = str(e.value)
+        assert "s.toml" in msg and "key 'surface.f'" in msg, msg
+        assert token in msg, (text, msg)
+    monkeypatch.setattr(builtins, "__import__", real_import)
+    assert not marker.exists()
+    assert calls == []
+
+
+def test_non_string_expression_is_rejected():
+    with pytest.raises(ExpressionError, match="expected an expression string"):
+        parse_expression(["x"], "path.x", ("gamma",))
+    with pytest.raises(ExpressionError, match="longer than"):
+        parse_expression("x+" * 2000 + "x", "surface.f", XYZ)
+
+
+def test_allowed_arithmetic_evaluates_with_exact_derivatives():
+    text = "0.1*sin(2*x) + cos(y)**2 - z + atan2(y, 1 + x**2) + sqrt(4 + x) + exp(-x) * log(2 + y)" \
+           " + abs(y - 3) + tanh(x) + sinh(0.1*x) + cosh(0.1*y) + tan(0.1*x) + asin(0.1*x)" \
+           " + acos(0.1*y) + atan(x) + pi + e"
+    f = parse_expression(text, "surface.f", XYZ)
+    x, y, z = 0.3, -0.4, 0.2
+    np.testing.assert_allclose(f(x, y, z), (
+        0.1 * np.sin(2 * x) + np.cos(y) ** 2 - z + np.arctan2(y, 1 + x ** 2) + np.sqrt(4 + x)
+        + np.exp(-x) * np.log(2 + y) + abs(y - 3) + np.tanh(x) + np.sinh(0.1 * x)
+        + np.cosh(0.1 * y) + np.tan(0.1 * x) + np.arcsin(0.1 * x) + np.arccos(0.1 * y)
+        + np.arctan(x) + np.pi + np.e), rtol=1e-14)
+    # derivative from SymPy vs central difference
+    h = 1e-6
+    for v, dv in (("x", (h, 0, 0)), ("y", (0, h, 0)), ("z", (0, 0, h))):
+        fd = (f(x + dv[0], y + dv[1], z + dv[2]) - f(x - dv[0], y - dv[1], z - dv[2])) / (2 * h)
+        assert f.diff(v)(x, y, z) == pytest.approx(fd, rel=1e-8, abs=1e-9)
+    # jets pass through the compiled function: d/dt f(x0 + t, y, z) = f_x
+    jx = Jet(np.array([x]), np.array([1.0]), np.array([0.0]))
+    out = f(jx, y, z)
+    assert out.d[0] == pytest.approx(f.diff("x")(x, y, z), rel=1e-12)
+    assert out.dd[0] == pytest.approx(f.diff("x").diff("x")(x, y, z), rel=1e-10)
+    # constants broadcast to the argument shape
+    c = parse_expression("0", "path.y", ("gamma",))
+    assert c(np.zeros(5)).shape == (5,)
+    assert c(Jet(np.zeros(5))).d.shape == (5,)
