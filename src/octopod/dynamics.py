@@ -1,0 +1,324 @@
+"""Newton–Euler inverse dynamics of the 42 bodies: the 309 × 342 system and its minimum-norm
+solution (``dynamics.md``; thesis chapter 3 and appendix D).
+
+Unknowns (342), per leg i (42, in this order): the wrenches ``j2`` = F_13 (module on body 3i, in
+frame 2i), ``j6`` = F_34 (in 6i), ``j19`` = F_35 (in 19i), ``j9`` = F_46 (in 9i), ``j12`` = F_67
+(in 12i), ``j21`` = F_57 (in 21i), ``foot`` = F_07 (ground on foot, world axes at the foot), each
+[fx, fy, fz, mx, my, mz]; then ``sph`` = F_12 (module 1 on module 2, at the joint point, module 1's
+axes).  The actuator torques are moments of the actuated joints about their axes: τ2 = j2 mz,
+τ6 = j6 my, τ19 = j19 my.
+
+Equations (309): the 252 wrench balances of bodies 1, 2 and 3i–7i, each in its own frame about its
+origin; the 51 constraints (j9, j12, j21 axis moments, foot moments, spherical-joint moments = 0);
+the 6 that zero the forces of the two swing feet.
+
+Two solvers give the same x, the minimum-norm solution x = Aᵀ(AAᵀ)⁻¹b of the thesis (eq. 3.68):
+:func:`solve_reference` (dense, one SVD least-squares solve per sample) and :func:`solve` (batched
+over samples, exploiting the block structure: legs couple only through the module balances).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .errors import InputError
+from .jet import Jet
+from .kinematics import leg_jets
+from .model import LINK_BODIES, Robot
+from .rotations import angular_from_rotation_jet
+
+__all__ = ["JOINTS", "COMPONENTS", "assemble", "System", "solve", "solve_reference", "dense",
+           "column_labels", "row_labels", "outputs", "N_ROWS", "N_COLS", "dynamics"]
+
+JOINTS = ("j2", "j6", "j19", "j9", "j12", "j21", "foot")
+COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
+BODIES = ("b3", "b4", "b5", "b6", "b7")
+#: the frame each link body is described in (robot.md)
+BODY_FRAME = {"body3": "2", "body4": "6", "body5": "19", "body6": "9", "body7": "12"}
+N_LEG = 42
+N_COLS = 8 * N_LEG + 6          # 342
+N_BAL = 12 + 8 * 30             # 252
+N_ROWS = N_BAL + 51 + 6         # 309
+_J = {j: k for k, j in enumerate(JOINTS)}
+_C = {c: k for k, c in enumerate(COMPONENTS)}
+#: constrained (zero) unknowns of a leg: passive axis moments and the foot moments
+_ZERO = [6 * _J["j9"] + 4, 6 * _J["j12"] + 4, 6 * _J["j21"] + 4,
+         6 * _J["foot"] + 3, 6 * _J["foot"] + 4, 6 * _J["foot"] + 5]
+FREE = np.array([c for c in range(N_LEG) if c not in _ZERO])          # 36 free leg unknowns
+_FOOT_F = [6 * _J["foot"] + k for k in range(3)]
+FOOT_FREE = np.array([int(np.flatnonzero(FREE == c)[0]) for c in _FOOT_F])
+
+
+def column_labels():
+    """The 342 unknowns: ``leg{i}_{joint}_{component}`` and ``sph_{component}``."""
+    return [f"leg{i + 1}_{j}_{c}" for i in range(8) for j in JOINTS for c in COMPONENTS] + \
+        [f"sph_{c}" for c in COMPONENTS]
+
+
+def row_labels(contact_row):
+    """The 309 equations for one sample (the swing-foot rows name the swing legs)."""
+    rows = [f"body{j}_{c}" for j in (1, 2) for c in COMPONENTS]
+    rows += [f"leg{i + 1}_{b}_{c}" for i in range(8) for b in BODIES for c in COMPONENTS]
+    rows += [f"leg{i + 1}_{column_labels()[k][len(f'leg{i + 1}_'):]}=0" for i in range(8)
+             for k in _ZERO]
+    rows += [f"sph_{c}=0" for c in ("mx", "my", "mz")]
+    swing = [i for i in range(8) if not contact_row[i]]
+    rows += [f"leg{i + 1}_foot_{c}=0" for i in swing for c in ("fx", "fy", "fz")]
+    return rows
+
+
+def _qmat(Ra, pa, Rb, pb):
+    """Q_b^a: carries a wrench at b's origin in b's axes to a's origin in a's axes (dynamics.md)."""
+    Rat = np.swapaxes(Ra, -1, -2)
+    R = Rat @ Rb
+    p = (Rat @ (pb - pa)[..., None])[..., 0]
+    S = np.zeros(p.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -p[..., 2], p[..., 1], -p[..., 0]
+    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = p[..., 2], -p[..., 1], p[..., 0]
+    Q = np.zeros(p.shape[:-1] + (6, 6))
+    Q[..., :3, :3] = R
+    Q[..., 3:, 3:] = R
+    Q[..., 3:, :3] = S @ R
+    return Q
+
+
+def _known_wrench(Rj: Jet, pj: Jet, mass, cg, inertia, gvec):
+    """Gravity (static) and gravity + inertia (dynamic) wrenches on a body, in its frame about its
+    origin: [m Rᵀg ; r_G × m Rᵀg] and F^I = [−m a_G ; −(I α + ω × I ω) − r_G × m a_G]."""
+    R = Rj.v
+    Rt = np.swapaxes(R, -1, -2)
+    m = np.asarray(mass)[..., None]
+    fg = m * (Rt @ gvec)
+    ng = np.cross(cg, fg)
+    w_world, a_world = angular_from_rotation_jet(Rj)
+    w = (Rt @ w_world[..., None])[..., 0]
+    al = (Rt @ a_world[..., None])[..., 0]
+    aG = (Rt @ (pj.dd + (Rj.dd @ cg[..., None])[..., 0])[..., None])[..., 0]
+    Iw = (inertia @ w[..., None])[..., 0]
+    Ia = (inertia @ al[..., None])[..., 0]
+    fi = -m * aG
+    ni = -(Ia + np.cross(w, Iw)) - np.cross(cg, m * aG)
+    static = np.concatenate([fg, ng], -1)
+    return static, static + np.concatenate([fi, ni], -1)
+
+
+@dataclass
+class System:
+    """The Newton–Euler system of n samples, in blocks (dense A from :func:`dense`).
+
+    ``B`` (n, 8, 30, 42): each leg's five body balances in its own unknowns;
+    ``Cq`` (n, 8, 6, 6): the block of a leg's j2 wrench in its module's balance (−Q_2i^cj);
+    ``D`` (n, 12, 6): the spherical-joint wrench in the two module balances;
+    ``b_leg`` (n, 8, 30, 2), ``b_mod`` (n, 12, 2): right-hand sides, static [..., 0] and dynamic
+    [..., 1]; ``contact`` (n, 8); ``R1`` (n, 3, 3) module 1's orientation (F_12's axes).
+    """
+    B: np.ndarray
+    Cq: np.ndarray
+    D: np.ndarray
+    b_leg: np.ndarray
+    b_mod: np.ndarray
+    contact: np.ndarray
+    R1: np.ndarray
+
+    def __len__(self):
+        return len(self.B)
+
+    def take(self, idx) -> "System":
+        """The samples idx (a slice or index array) only."""
+        return System(self.B[idx], self.Cq[idx], self.D[idx], self.b_leg[idx], self.b_mod[idx],
+                      self.contact[idx], self.R1[idx])
+
+
+def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact,
+             gravity=9.81, t=None, kin=None) -> System:
+    """The system of dynamics.md for every sample, static and dynamic right-hand sides.
+
+    ``kin``: the (angle jets, FK jets, ...) of :func:`octopod.kinematics.leg_jets`, if already
+    computed for these samples.
+    """
+    qj, fk, _, (pc, Rc) = kin if kin is not None else leg_jets(
+        robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
+    n = len(np.asarray(poses))
+    gvec = np.array([0.0, 0.0, -gravity])
+    Rv = {k: v.v for k, v in fk.R.items()}
+    pv = {k: v.v for k, v in fk.p.items()}
+    Rv["foot"] = np.broadcast_to(np.eye(3), Rv["12"].shape)
+    pv["foot"] = pv["14"]
+    Q = lambda a, b: _qmat(Rv[a], pv[a], Rv[b], pv[b])  # noqa: E731
+    I6 = np.broadcast_to(np.eye(6), (n, 8, 6, 6))
+    B = np.zeros((n, 8, 30, N_LEG))
+
+    def put(body, joint, block):
+        r, c = 6 * BODIES.index(body), 6 * _J[joint]
+        B[:, :, r:r + 6, c:c + 6] = block
+
+    put("b3", "j2", I6)
+    put("b3", "j6", -Q("2", "6"))
+    put("b3", "j19", -Q("2", "19"))
+    put("b4", "j6", I6)
+    put("b4", "j9", -Q("6", "9"))
+    put("b5", "j19", I6)
+    put("b5", "j21", -Q("19", "21"))
+    put("b6", "j9", I6)
+    put("b6", "j12", -Q("9", "12"))
+    put("b7", "j12", I6)
+    put("b7", "j21", Q("12", "21"))
+    put("b7", "foot", Q("12", "foot"))
+    Cq = -_qmat(Rv["c"], pv["c"], Rv["2"], pv["2"])
+    # the spherical joint: at J, axes of module 1
+    R1, p1 = Rc.v[:, 0], pc.v[:, 0]
+    Jp = p1 + (R1 @ robot.s1)
+    D = np.zeros((n, 12, 6))
+    D[:, :6] = -_qmat(R1, p1, R1, Jp)
+    D[:, 6:] = _qmat(Rc.v[:, 1], pc.v[:, 1], R1, Jp)
+    # right-hand sides: −(gravity [+ inertia])
+    b_leg = np.zeros((n, 8, 30, 2))
+    for k, body in enumerate(LINK_BODIES):
+        f = BODY_FRAME[body]
+        ine = robot.links[body]
+        st, dy = _known_wrench(fk.R[f], fk.p[f], ine.mass, ine.cg, ine.tensor, gvec)
+        b_leg[:, :, 6 * k:6 * k + 6, 0] = -st
+        b_leg[:, :, 6 * k:6 * k + 6, 1] = -dy
+    st, dy = _known_wrench(Rc, pc, robot.modules.mass, robot.modules.cg, robot.modules.tensor,
+                           gvec)
+    b_mod = np.stack([-st.reshape(n, 12), -dy.reshape(n, 12)], -1)
+    return System(B=B, Cq=Cq, D=D, b_leg=b_leg, b_mod=b_mod,
+                  contact=np.asarray(contact, bool), R1=R1)
+
+
+def dense(system: System, k=None):
+    """Dense A (n, 309, 342) and b (n, 309, 2) of the samples (or of sample ``k`` only)."""
+    sl = slice(None) if k is None else slice(k, k + 1)
+    B, Cq, D = system.B[sl], system.Cq[sl], system.D[sl]
+    n = len(B)
+    A = np.zeros((n, N_ROWS, N_COLS))
+    b = np.zeros((n, N_ROWS, 2))
+    b[:, :12] = system.b_mod[sl]
+    for i in range(8):
+        j = 0 if i < 4 else 1
+        A[:, 6 * j:6 * j + 6, N_LEG * i:N_LEG * i + 6] = Cq[:, i]
+        A[:, 12 + 30 * i:42 + 30 * i, N_LEG * i:N_LEG * (i + 1)] = B[:, i]
+        b[:, 12 + 30 * i:42 + 30 * i] = system.b_leg[sl, i]
+    A[:, :12, 8 * N_LEG:] = D
+    r = N_BAL
+    for i in range(8):
+        for c in _ZERO:
+            A[:, r, N_LEG * i + c] = 1.0
+            r += 1
+    for c in (3, 4, 5):
+        A[:, r, 8 * N_LEG + c] = 1.0
+        r += 1
+    contact = system.contact[sl]
+    for s in range(n):
+        rr = r
+        for i in np.flatnonzero(~contact[s]):
+            for c in _FOOT_F:
+                A[s, rr, N_LEG * i + c] = 1.0
+                rr += 1
+        if rr != N_ROWS:
+            raise InputError(f"sample {s}: {8 - contact[s].sum()} feet in the air, the system "
+                             "needs exactly two (one per module)")
+    return A, b
+
+
+def solve_reference(system: System):
+    """The thesis' minimum-norm solution, one dense SVD least-squares solve per sample (reference).
+    Returns x (n, 342, 2) and the smallest singular value of A relative to the largest (n,)."""
+    A, b = dense(system)
+    n = len(A)
+    x = np.zeros((n, N_COLS, 2))
+    rcond = np.zeros(n)
+    for s in range(n):
+        x[s], _, rank, sv = scipy.linalg.lstsq(A[s], b[s], lapack_driver="gelsd")
+        rcond[s] = sv[-1] / sv[0]
+    return x, rcond
+
+
+class RankError(InputError):
+    """The system has no full row rank at a sample (a singular configuration)."""
+
+
+def solve(system: System, t=None, tol=1e-11):
+    """The same minimum-norm x as :func:`solve_reference`, batched and block-structured.
+
+    Per leg, Bᵢ (30 × 36 free unknowns) = R₁ᵀ Q₁ᵀ by a QR factorization of Bᵢᵀ; the leg's unknowns
+    are xᵢ = Q₁ yᵢ + Q₂ zᵢ with yᵢ fixed by the leg's own balances and zᵢ in the null space of Bᵢ.
+    Orthogonality makes ‖x‖² = Σ‖yᵢ‖² + ‖z‖² + ‖x_sph‖², so the minimum-norm x follows from the
+    minimum-norm solution of the 12 module balances in the 51 unknowns (z, F_12 forces).
+    Returns x (n, 342, 2) (static [..., 0], dynamic [..., 1]).
+    """
+    n = len(system)
+    Bf = system.B[..., FREE]
+    swing = ~system.contact
+    Bf[..., FOOT_FREE] *= (~swing)[:, :, None, None]
+    Qf, Rf = np.linalg.qr(np.swapaxes(Bf, -1, -2), mode="complete")   # (n,8,36,36), (n,8,36,30)
+    R1 = Rf[..., :30, :]
+    diag = np.abs(np.diagonal(R1, axis1=-2, axis2=-1))
+    _check_rank(diag.min(-1) / diag.max(-1), tol, t, "a leg's balances (legs 1-8)")
+    y = np.linalg.solve(np.swapaxes(R1, -1, -2), system.b_leg)        # (n,8,30,2)
+    x_leg = Qf[..., :30] @ y                                           # (n,8,36,2)
+    Q2 = Qf[..., 30:]                                                  # (n,8,36,6)
+    M = np.zeros((n, 12, 51))
+    r = system.b_mod.copy()
+    for i in range(8):
+        j = 0 if i < 4 else 1
+        M[:, 6 * j:6 * j + 6, 6 * i:6 * i + 6] = system.Cq[:, i] @ Q2[:, i, :6]
+        r[:, 6 * j:6 * j + 6] -= system.Cq[:, i] @ x_leg[:, i, :6]
+    M[:, :, 48:] = system.D[:, :, :3]
+    Qm, Rm = np.linalg.qr(np.swapaxes(M, -1, -2))                      # (n,51,12), (n,12,12)
+    dm = np.abs(np.diagonal(Rm, axis1=-2, axis2=-1))
+    _check_rank(dm.min(-1) / dm.max(-1), tol, t, "the module balances")
+    zs = Qm @ np.linalg.solve(np.swapaxes(Rm, -1, -2), r)             # (n,51,2)
+    x_leg = x_leg + Q2 @ zs[:, :48].reshape(n, 8, 6, 2)
+    x_leg[..., FOOT_FREE, :] *= (~swing)[:, :, None, None]   # exactly zero, not round-off
+    x = np.zeros((n, N_COLS, 2))
+    xl = x[:, :8 * N_LEG].reshape(n, 8, N_LEG, 2)
+    xl[:, :, FREE] = x_leg
+    x[:, 8 * N_LEG:8 * N_LEG + 3] = zs[:, 48:]
+    return x
+
+
+def _check_rank(ratio, tol, t, what):
+    ratio = np.asarray(ratio)
+    bad = ratio < tol
+    if bad.any():
+        k = np.unravel_index(int(np.argmin(ratio)), ratio.shape)[0]
+        when = f"sample {k}" + ("" if t is None else f" (t = {np.asarray(t)[k]:.4f} s)")
+        raise RankError(f"{when}: the Newton–Euler system loses rank in {what} "
+                        f"(pivot ratio {ratio.min():.2e}): a singular configuration")
+
+
+def outputs(system: System, x):
+    """Named results of one solution x (n, 342) of one mode: torques, ground forces, the force at
+    the spherical joint in world axes, and every joint reaction wrench (interfaces.md)."""
+    n = len(x)
+    xl = x[:, :8 * N_LEG].reshape(n, 8, 7, 6)
+    out = {}
+    for i in range(8):
+        out[f"leg{i + 1}_tau2"] = xl[:, i, _J["j2"], 5]
+        out[f"leg{i + 1}_tau6"] = xl[:, i, _J["j6"], 4]
+        out[f"leg{i + 1}_tau19"] = xl[:, i, _J["j19"], 4]
+    for i in range(8):
+        for k, c in enumerate("xyz"):
+            out[f"leg{i + 1}_grf_{c}"] = xl[:, i, _J["foot"], k]
+    f12 = np.einsum("nij,nj->ni", system.R1, x[:, 8 * N_LEG:8 * N_LEG + 3])
+    for k, c in enumerate("xyz"):
+        out[f"sph_f{c}"] = f12[:, k]
+    reactions = {}
+    for i in range(8):
+        for jj, j in enumerate(JOINTS):
+            for k, c in enumerate(COMPONENTS):
+                reactions[f"leg{i + 1}_{j}_{c}"] = xl[:, i, jj, k]
+    return out, reactions
+
+
+def dynamics(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact, gravity=9.81,
+             t=None, solver="min-norm"):
+    """Assemble and solve: ``(static, dynamic)`` pairs of (outputs, reactions) dicts."""
+    system = assemble(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact, gravity, t)
+    x = solve(system, t=t)
+    return outputs(system, x[..., 0]), outputs(system, x[..., 1]), system, x
+
