@@ -105,17 +105,29 @@ def _known_wrench(Rj: Jet, pj: Jet, mass, cg, inertia, gvec):
     return static, static + np.concatenate([fi, ni], -1)
 
 
+#: the coupling blocks of a leg: (body frame, wrench frame) -> Q_wrench^body
+_LEG_Q = (("2", "6"), ("2", "19"), ("6", "9"), ("19", "21"), ("9", "12"), ("12", "21"),
+          ("12", "foot"))
+#: where each block stands in a leg's 30 × 42 balance matrix: (body, joint, sign)
+_LEG_LAYOUT = {("2", "6"): ("b3", "j6", -1), ("2", "19"): ("b3", "j19", -1),
+               ("6", "9"): ("b4", "j9", -1), ("19", "21"): ("b5", "j21", -1),
+               ("9", "12"): ("b6", "j12", -1), ("12", "21"): ("b7", "j21", 1),
+               ("12", "foot"): ("b7", "foot", 1)}
+_CHILD = (("b3", "j2"), ("b4", "j6"), ("b5", "j19"), ("b6", "j9"), ("b7", "j12"))
+
+
 @dataclass
 class System:
     """The Newton–Euler system of n samples, in blocks (dense A from :func:`dense`).
 
-    ``B`` (n, 8, 30, 42): each leg's five body balances in its own unknowns;
-    ``Cq`` (n, 8, 6, 6): the block of a leg's j2 wrench in its module's balance (−Q_2i^cj);
-    ``D`` (n, 12, 6): the spherical-joint wrench in the two module balances;
-    ``b_leg`` (n, 8, 30, 2), ``b_mod`` (n, 12, 2): right-hand sides, static [..., 0] and dynamic
-    [..., 1]; ``contact`` (n, 8); ``R1`` (n, 3, 3) module 1's orientation (F_12's axes).
+    ``Q`` {(a, b): (n, 8, 6, 6)}: Q_b^a, the wrench at frame b in the balance of the body of
+    frame a, for the couplings of a leg; ``Cq`` (n, 8, 6, 6): the block of a leg's j2 wrench in
+    its module's balance (−Q_2i^cj); ``D`` (n, 12, 6): the spherical-joint wrench in the two module
+    balances; ``b_leg`` (n, 8, 30, 2), ``b_mod`` (n, 12, 2): right-hand sides (−gravity, −gravity −
+    inertia), static [..., 0] and dynamic [..., 1]; ``contact`` (n, 8); ``R1`` (n, 3, 3) module
+    1's orientation (F_12's axes).
     """
-    B: np.ndarray
+    Q: dict
     Cq: np.ndarray
     D: np.ndarray
     b_leg: np.ndarray
@@ -124,12 +136,26 @@ class System:
     R1: np.ndarray
 
     def __len__(self):
-        return len(self.B)
+        return len(self.Cq)
 
     def take(self, idx) -> "System":
         """The samples idx (a slice or index array) only."""
-        return System(self.B[idx], self.Cq[idx], self.D[idx], self.b_leg[idx], self.b_mod[idx],
-                      self.contact[idx], self.R1[idx])
+        return System({k: v[idx] for k, v in self.Q.items()}, self.Cq[idx], self.D[idx],
+                      self.b_leg[idx], self.b_mod[idx], self.contact[idx], self.R1[idx])
+
+    @property
+    def B(self):
+        """Each leg's five body balances in its 42 unknowns: (n, 8, 30, 42)."""
+        n = len(self)
+        B = np.zeros((n, 8, 30, N_LEG))
+        eye = np.eye(6)
+        for body, joint in _CHILD:
+            r, c = 6 * BODIES.index(body), 6 * _J[joint]
+            B[:, :, r:r + 6, c:c + 6] = eye
+        for key, (body, joint, sign) in _LEG_LAYOUT.items():
+            r, c = 6 * BODIES.index(body), 6 * _J[joint]
+            B[:, :, r:r + 6, c:c + 6] = sign * self.Q[key]
+        return B
 
 
 def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact,
@@ -147,26 +173,7 @@ def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, cont
     pv = {k: v.v for k, v in fk.p.items()}
     Rv["foot"] = np.broadcast_to(np.eye(3), Rv["12"].shape)
     pv["foot"] = pv["14"]
-    Q = lambda a, b: _qmat(Rv[a], pv[a], Rv[b], pv[b])  # noqa: E731
-    I6 = np.broadcast_to(np.eye(6), (n, 8, 6, 6))
-    B = np.zeros((n, 8, 30, N_LEG))
-
-    def put(body, joint, block):
-        r, c = 6 * BODIES.index(body), 6 * _J[joint]
-        B[:, :, r:r + 6, c:c + 6] = block
-
-    put("b3", "j2", I6)
-    put("b3", "j6", -Q("2", "6"))
-    put("b3", "j19", -Q("2", "19"))
-    put("b4", "j6", I6)
-    put("b4", "j9", -Q("6", "9"))
-    put("b5", "j19", I6)
-    put("b5", "j21", -Q("19", "21"))
-    put("b6", "j9", I6)
-    put("b6", "j12", -Q("9", "12"))
-    put("b7", "j12", I6)
-    put("b7", "j21", Q("12", "21"))
-    put("b7", "foot", Q("12", "foot"))
+    Q = {(a, b): _qmat(Rv[a], pv[a], Rv[b], pv[b]) for a, b in _LEG_Q}
     Cq = -_qmat(Rv["c"], pv["c"], Rv["2"], pv["2"])
     # the spherical joint: at J, axes of module 1
     R1, p1 = Rc.v[:, 0], pc.v[:, 0]
@@ -185,7 +192,7 @@ def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, cont
     st, dy = _known_wrench(Rc, pc, robot.modules.mass, robot.modules.cg, robot.modules.tensor,
                            gvec)
     b_mod = np.stack([-st.reshape(n, 12), -dy.reshape(n, 12)], -1)
-    return System(B=B, Cq=Cq, D=D, b_leg=b_leg, b_mod=b_mod,
+    return System(Q=Q, Cq=Cq, D=D, b_leg=b_leg, b_mod=b_mod,
                   contact=np.asarray(contact, bool), R1=R1)
 
 
@@ -241,43 +248,100 @@ class RankError(InputError):
     """The system has no full row rank at a sample (a singular configuration)."""
 
 
+_P5 = np.array([0, 1, 2, 3, 5])      # the free components of a passive revolute (all but my)
+
+
+def _leg_affine(system: System):
+    """Every free unknown of a leg as an affine function of u = (F_57 free 5, foot force 3).
+
+    Solving the balances from the terminal link down (dynamics.md): body 7 gives w12, body 6 w9,
+    body 5 w19, body 4 w6, body 3 w2; the axis-moment rows of bodies 6 and 7 (θ9, θ12 passive)
+    leave two constraints H u = −h.  Returns x0 (n, 8, 36, 2), G (n, 8, 36, 8), H (n, 8, 2, 8),
+    h (n, 8, 2, 2), v2 and J2 (the j2 wrench: value and Jacobian)."""
+    Q, rhs = system.Q, system.b_leg
+    n = len(system)
+    r3, r4, r5, r6, r7 = (rhs[:, :, 6 * k:6 * k + 6] for k in range(5))
+    K7 = np.concatenate([Q[("12", "21")][..., _P5], Q[("12", "foot")][..., :3]], -1)
+    J12, v12 = -K7, r7                              # w12 (full 6) = v12 + J12 u
+    zero_my = lambda a: np.concatenate([a[..., :4, :], 0 * a[..., 4:5, :], a[..., 5:, :]], -2)  # noqa
+    v9 = r6 + Q[("9", "12")] @ zero_my(v12)
+    J9 = Q[("9", "12")] @ zero_my(J12)
+    J19 = np.concatenate([Q[("19", "21")][..., _P5], np.zeros((n, 8, 6, 3))], -1)
+    v19 = r5
+    v6 = r4 + Q[("6", "9")] @ zero_my(v9)
+    J6 = Q[("6", "9")] @ zero_my(J9)
+    v2 = r3 + Q[("2", "6")] @ v6 + Q[("2", "19")] @ v19
+    J2 = Q[("2", "6")] @ J6 + Q[("2", "19")] @ J19
+    x0 = np.concatenate([v2, v6, v19, v9[..., _P5, :], v12[..., _P5, :],
+                         np.zeros((n, 8, 8, 2))], -2)
+    G = np.concatenate([J2, J6, J19, J9[..., _P5, :], J12[..., _P5, :],
+                        np.broadcast_to(np.eye(8), (n, 8, 8, 8))], -2)
+    H = np.stack([J12[..., 4, :], J9[..., 4, :]], -2)
+    h = np.stack([v12[..., 4, :], v9[..., 4, :]], -2)
+    return x0, G, H, h, v2, J2
+
+
 def solve(system: System, t=None, tol=1e-11):
     """The same minimum-norm x as :func:`solve_reference`, batched and block-structured.
 
-    Per leg, Bᵢ (30 × 36 free unknowns) = R₁ᵀ Q₁ᵀ by a QR factorization of Bᵢᵀ; the leg's unknowns
-    are xᵢ = Q₁ yᵢ + Q₂ zᵢ with yᵢ fixed by the leg's own balances and zᵢ in the null space of Bᵢ.
-    Orthogonality makes ‖x‖² = Σ‖yᵢ‖² + ‖z‖² + ‖x_sph‖², so the minimum-norm x follows from the
-    minimum-norm solution of the 12 module balances in the 51 unknowns (z, F_12 forces).
-    Returns x (n, 342, 2) (static [..., 0], dynamic [..., 1]).
+    Each leg's balances are solved in closed form for its free unknowns as x = x0 + G u, u the
+    8 (stance) or 5 (swing: no foot force) components of the loop-closing and foot wrenches, with
+    two scalar constraints H u = −h (:func:`_leg_affine`).  With GᵀG = L Lᵀ and v = Lᵀu + L⁻¹Gᵀx0,
+    ‖x‖² = Σ‖vᵢ‖² + ‖F_12‖² + const, so the minimum-norm x follows from the minimum-norm solution
+    of 28 constraints (16 of the legs, 12 module balances) in 61 unknowns, by one QR factorization
+    per sample.  Returns x (n, 342, 2) (static [..., 0], dynamic [..., 1]).
     """
     n = len(system)
-    Bf = system.B[..., FREE]
-    swing = ~system.contact
-    Bf[..., FOOT_FREE] *= (~swing)[:, :, None, None]
-    Qf, Rf = np.linalg.qr(np.swapaxes(Bf, -1, -2), mode="complete")   # (n,8,36,36), (n,8,36,30)
-    R1 = Rf[..., :30, :]
-    diag = np.abs(np.diagonal(R1, axis1=-2, axis2=-1))
-    _check_rank(diag.min(-1) / diag.max(-1), tol, t, "a leg's balances (legs 1-8)")
-    y = np.linalg.solve(np.swapaxes(R1, -1, -2), system.b_leg)        # (n,8,30,2)
-    x_leg = Qf[..., :30] @ y                                           # (n,8,36,2)
-    Q2 = Qf[..., 30:]                                                  # (n,8,36,6)
-    M = np.zeros((n, 12, 51))
-    r = system.b_mod.copy()
-    for i in range(8):
-        j = 0 if i < 4 else 1
-        M[:, 6 * j:6 * j + 6, 6 * i:6 * i + 6] = system.Cq[:, i] @ Q2[:, i, :6]
-        r[:, 6 * j:6 * j + 6] -= system.Cq[:, i] @ x_leg[:, i, :6]
-    M[:, :, 48:] = system.D[:, :, :3]
-    Qm, Rm = np.linalg.qr(np.swapaxes(M, -1, -2))                      # (n,51,12), (n,12,12)
-    dm = np.abs(np.diagonal(Rm, axis1=-2, axis2=-1))
-    _check_rank(dm.min(-1) / dm.max(-1), tol, t, "the module balances")
-    zs = Qm @ np.linalg.solve(np.swapaxes(Rm, -1, -2), r)             # (n,51,2)
-    x_leg = x_leg + Q2 @ zs[:, :48].reshape(n, 8, 6, 2)
-    x_leg[..., FOOT_FREE, :] *= (~swing)[:, :, None, None]   # exactly zero, not round-off
+    contact = system.contact
+    if (contact.sum(1) != 6).any():
+        k = int(np.argmax(contact.sum(1) != 6))
+        raise InputError(f"sample {k}: {8 - contact[k].sum()} feet in the air, the system "
+                         "needs exactly two")
+    x0, G, H, h, v2, J2 = _leg_affine(system)
+    # legs in the order: six stance legs, then the two swing legs (per sample)
+    order = np.argsort(~contact, axis=1, kind="stable")                 # (n, 8)
+    take = lambda a: np.take_along_axis(a, order.reshape(n, 8, *([1] * (a.ndim - 2))), 1)  # noqa
+    x0, G, H, h, v2, J2 = map(take, (x0, G, H, h, v2, J2))
+    Cq = take(system.Cq)
+    module = (order >= 4).astype(int)                                   # module of each leg
+    width = np.array([8] * 6 + [5] * 2)
+    start = np.r_[0, np.cumsum(width)[:-1]]
+    A = np.zeros((n, 28, 61))
+    r = np.zeros((n, 28, 2))
+    r[:, 16:] = system.b_mod
+    A[:, 16:, 58:] = system.D[:, :, :3]
+    parts = []
+    for k in range(8):
+        m = width[k]
+        Gk = G[:, k, :, :m]
+        L = np.linalg.cholesky(np.swapaxes(Gk, -1, -2) @ Gk)            # (n, m, m)
+        Li = np.linalg.inv(L)
+        LiT = np.swapaxes(Li, -1, -2)
+        c = Li @ (np.swapaxes(Gk, -1, -2) @ x0[:, k])                  # (n, m, 2)
+        HL = H[:, k, :, :m] @ LiT                                       # (n, 2, m)
+        A[:, 2 * k:2 * k + 2, start[k]:start[k] + m] = HL
+        r[:, 2 * k:2 * k + 2] = -h[:, k] + HL @ c
+        CL = Cq[:, k] @ J2[:, k, :, :m] @ LiT                           # (n, 6, m)
+        cv = Cq[:, k] @ v2[:, k]
+        for j in (0, 1):
+            sel = (module[:, k] == j)[:, None, None]
+            A[:, 16 + 6 * j:22 + 6 * j, start[k]:start[k] + m] = np.where(sel, CL, 0.0)
+            r[:, 16 + 6 * j:22 + 6 * j] += np.where(sel, CL @ c - cv, 0.0)
+        parts.append((LiT, c, Gk))
+    Qa, Ra = np.linalg.qr(np.swapaxes(A, -1, -2))                       # (n, 61, 28), (n, 28, 28)
+    d = np.abs(np.diagonal(Ra, axis1=-2, axis2=-1))
+    _check_rank(d.min(-1) / d.max(-1), tol, t, "the reduced system")
+    w = Qa @ np.linalg.solve(np.swapaxes(Ra, -1, -2), r)                # (n, 61, 2)
+    x_free = np.zeros((n, 8, 36, 2))
+    for k, (LiT, c, Gk) in enumerate(parts):
+        u = LiT @ (w[:, start[k]:start[k] + width[k]] - c)
+        x_free[:, k] = x0[:, k] + Gk @ u
     x = np.zeros((n, N_COLS, 2))
     xl = x[:, :8 * N_LEG].reshape(n, 8, N_LEG, 2)
-    xl[:, :, FREE] = x_leg
-    x[:, 8 * N_LEG:8 * N_LEG + 3] = zs[:, 48:]
+    back = np.empty_like(x_free)
+    np.put_along_axis(back, order[:, :, None, None], x_free, 1)
+    xl[:, :, FREE] = back
+    x[:, 8 * N_LEG:8 * N_LEG + 3] = w[:, 58:]
     return x
 
 

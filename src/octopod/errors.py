@@ -26,6 +26,10 @@ class InputError(Exception):
         head = ": ".join(parts[:1]) + (", " if len(parts) > 1 else "") + ", ".join(parts[1:])
         super().__init__(f"{head}: {reason}" if parts else reason)
 
+    def __reduce__(self):
+        # pickles (from a worker process) as an InputError with the same message
+        return (InputError, (str(self),))
+
 
 class ModelError(InputError):
     """A robot file that does not describe a valid robot."""

@@ -318,17 +318,7 @@ def _rates_chunk(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t, offs
     pc, Rc = module_jets(poses, poses_d, poses_dd)
     F = Jet(feet, feet_d, feet_dd)
     qj, _, extras = _ik(robot, _legs_of(robot, pc), _legs_of(robot, Rc), F, t=t, offset=offset)
-    for name, what in (("sin21", "sub-chain joint 19 -> 21 -> foot is stretched or folded "
-                                  "(|sin θ21| = {:.2e})"),
-                       ("sin9", "sub-chain joint 6 -> 9 -> 12 is stretched or folded "
-                                "(|sin θ9| = {:.2e})"),
-                       ("yaw_cos", "foot on the edge of the yaw workspace (cos = {:.2e})")):
-        s = np.abs(extras[name])
-        if (s < singular_tol).any():
-            n, leg = np.unravel_index(np.argmin(s), s.shape)
-            time = None if t is None else float(t[n])
-            raise SingularityError(what.format(s[n, leg]) + ": joint rates are unbounded",
-                                   leg=int(leg) + 1, sample=int(n) + offset, time=time)
+    check_singular(extras, t, offset, singular_tol)
     out = {}
     for k in ANGLES:
         out[k] = qj[k].v
@@ -337,12 +327,33 @@ def _rates_chunk(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t, offs
     return out
 
 
-def leg_jets(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=None):
+_SINGULAR_TEXT = (
+    ("sin21", "sub-chain joint 19 -> 21 -> foot is stretched or folded (|sin θ21| = {:.2e})"),
+    ("sin9", "sub-chain joint 6 -> 9 -> 12 is stretched or folded (|sin θ9| = {:.2e})"),
+    ("yaw_cos", "foot on the edge of the yaw workspace (cos = {:.2e})"))
+
+
+def check_singular(extras, t=None, offset=0, tol=1e-3):
+    """Raise :class:`~octopod.errors.SingularityError` where a sub-chain is stretched or folded."""
+    for name, what in _SINGULAR_TEXT:
+        s = np.abs(extras[name])
+        if (s < tol).any():
+            n, leg = np.unravel_index(np.argmin(s), s.shape)
+            time = None if t is None else float(t[n])
+            raise SingularityError(what.format(s[n, leg]) + ": joint rates are unbounded",
+                                   leg=int(leg) + 1, sample=int(n) + offset, time=time)
+
+
+def leg_jets(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=None, offset=0,
+             singular_tol=1e-3):
     """Angles as jets (value, rate, acceleration), unwrapped in time, and the FK of every frame as
-    jets: what the dynamics needs (exact body velocities and accelerations)."""
+    jets: what the dynamics needs (exact body velocities and accelerations).  Checks reach and
+    singularities like :func:`joint_rates`.  Returns (angles, fk, margins, (pc, Rc))."""
     pc, Rc = module_jets(poses, poses_d, poses_dd)
     F = Jet(np.asarray(feet, float), np.asarray(feet_d, float), np.asarray(feet_dd, float))
-    qj, margins, _ = _ik(robot, _legs_of(robot, pc), _legs_of(robot, Rc), F, t=t)
+    qj, margins, extras = _ik(robot, _legs_of(robot, pc), _legs_of(robot, Rc), F, t=t,
+                              offset=offset)
+    check_singular(extras, None if t is None else np.asarray(t), offset, singular_tol)
     qj = _unwrap(qj)
     fk = _fk(robot, _legs_of(robot, pc), _legs_of(robot, Rc), qj)
     return qj, fk, margins, (pc, Rc)

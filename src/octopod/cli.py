@@ -1,0 +1,274 @@
+"""The command line (``interfaces.md``, "Command line")::
+
+    octopod run [SCENARIO.toml] [--out DIR] [--rate HZ] [--format csv|parquet] [--no-plots]
+    octopod check SCENARIO.toml
+    octopod init [FILE.toml]
+    octopod system SCENARIO.toml --time T [--static] --out FILE.npz
+
+Bad input exits with status 2 and one message naming the file, the key and the reason, without a
+traceback (``--debug`` shows one); any other failure exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+import tomllib
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from . import dynamics as D
+from .errors import InputError
+from .kinematics import ANGLES
+from .pipeline import compute_chunk, make_plan, reaction_columns, result_columns, run_chunks
+from .results import OutputFolder, PlotBuffer, Stats, TableWriter, write_json
+from .scenario import default_scenario_path, load_scenario, robot_for, scenario_toml
+
+__all__ = ["main"]
+
+
+class Progress:
+    """One self-overwriting line on a terminal; silent otherwise."""
+
+    def __init__(self, enabled):
+        self.enabled = enabled
+        self.last = 0.0
+
+    def __call__(self, text, done=False):
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if done or now - self.last > 0.2:
+            self.last = now
+            sys.stderr.write(f"\r\033[K{text}" + ("\n" if done else ""))
+            sys.stderr.flush()
+
+
+def _overrides(args):
+    return {"sampling.rate": args.rate} if getattr(args, "rate", None) is not None else {}
+
+
+def cmd_run(args, progress):
+    wall0 = time.perf_counter()
+    sc = load_scenario(args.scenario, _overrides(args))
+    robot = robot_for(sc)
+    target = Path(args.out) if args.out else Path("runs") / sc.name
+    folder = OutputFolder(target)
+    try:
+        progress("planning path and gait ...")
+        plan = make_plan(sc, robot)
+        n = len(plan.t)
+        modes = {"both": ("", "_static"), "dynamic": ("",), "static": ("_static",)}[sc.mode]
+        cols, rcols = result_columns(sc.mode), reaction_columns(sc.mode)
+        ext = args.format
+        results = TableWriter(folder.path(f"results.{ext}"), cols, ext)
+        reactions = TableWriter(folder.path(f"reactions.{ext}"), rcols, ext)
+        stats = Stats(modes)
+        plots = PlotBuffer(n)
+        stage = dict(plan.stage_seconds)
+        warnings = []
+        last = {}
+        for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=args.jobs):
+            for i in range(1, 9):                     # angles continuous across chunks
+                for k in ANGLES:
+                    key = f"leg{i}_{k}"
+                    a = res[key]
+                    if key in last:
+                        a += 2 * np.pi * np.round((last[key] - a[0]) / (2 * np.pi))
+                    last[key] = a[-1]
+            w0 = time.perf_counter()
+            results.write(res)
+            reactions.write(reac)
+            stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0
+            stats.add(res, st)
+            plots.add(start, res)
+            warnings += st["warnings"]
+            for k, v in secs.items():
+                stage[k] = stage.get(k, 0.0) + v
+            progress(f"kinematics and dynamics: {100 * stop / n:5.1f} % ({stop}/{n} samples)")
+        progress(f"kinematics and dynamics: done ({n} samples)", done=True)
+        results.close()
+        reactions.close()
+        w0 = time.perf_counter()
+        folder.path("scenario.toml").write_text(scenario_toml(sc))
+        folder.path("robot.toml").write_text(robot.text)
+        figures = []
+        if not args.no_plots:
+            progress("figures ...")
+            from .figures import make_figures, save_figures
+            f0 = time.perf_counter()
+            figures = save_figures(make_figures(plots.data(), plan.gait, modes),
+                                   folder.path("figures"))
+            stage["figures"] = time.perf_counter() - f0
+            progress(f"figures: {len(figures)} written", done=True)
+        stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0
+        margins = {f"leg{i + 1}": float(stats.margin[i]) for i in range(8)}
+        worst = int(np.argmin(stats.margin))
+        summary = {
+            "octopod_version": __version__,
+            "scenario": sc.name,
+            "inputs": tomllib.loads(scenario_toml(sc)),
+            "robot": {"name": robot.name, "file": robot.source, "total_mass_kg": robot.total_mass},
+            "samples": n, "duration_s": sc.duration, "rate_hz": sc.rate,
+            "actuators": stats.actuators(),
+            "gait_events": {f"leg{leg}": [{"lift_off_s": a, "touchdown_s": b} for a, b in ev]
+                            for leg, ev in plan.gait.events().items()},
+            "reach_margin_min_m": margins,
+            "smallest_reach_margin": {"leg": worst + 1, "margin_m": float(stats.margin[worst])},
+            "foot_singular_samples": {f"leg{i + 1}": int(stats.foot_singular[i])
+                                      for i in range(8)},
+            "warnings": warnings,
+            "stage_seconds": {k: round(v, 4) for k, v in stage.items()},
+            "wall_seconds": round(time.perf_counter() - wall0, 4),
+            "jobs": args.jobs or min(os.cpu_count() or 1, 2),
+            "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python "
+                       f"{platform.python_version()}",
+            "figures": figures,
+        }
+        write_json(folder.path("summary.json"), summary)
+        folder.commit()
+    except BaseException:
+        folder.discard()
+        raise
+    for w in warnings:
+        print(f"octopod: warning: {w}", file=sys.stderr)
+    print(f"{sc.name}: {n} samples in {time.perf_counter() - wall0:.2f} s -> {folder.target}")
+    return 0
+
+
+def cmd_check(args, progress):
+    sc = load_scenario(args.scenario, _overrides(args))
+    robot = robot_for(sc)
+    plan = make_plan(sc, robot)
+    n = len(plan.t)
+    margin = np.full(8, np.inf)
+    warnings = []
+    for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=args.jobs, dynamics=False):
+        margin = np.minimum(margin, st["margin_min"])
+        warnings += st["warnings"]
+        progress(f"checking reach: {100 * stop / n:5.1f} %")
+    progress("checking reach: done", done=True)
+    for w in warnings:
+        print(f"octopod: warning: {w}", file=sys.stderr)
+    worst = int(np.argmin(margin))
+    print(f"{sc.source}: ok: {n} samples, {plan.gait.n_phases} gait phases; smallest reach "
+          f"margin {margin[worst] * 1e3:.1f} mm (leg {worst + 1})")
+    for i in range(8):
+        print(f"  leg {i + 1}: smallest reach margin {margin[i] * 1e3:.1f} mm")
+    return 0
+
+
+def cmd_init(args, progress):
+    target = Path(args.file)
+    if target.exists() and not args.force:
+        raise InputError("file exists (use --force to overwrite)", file=str(target))
+    try:
+        target.write_text(default_scenario_path().read_text())
+    except OSError as e:
+        raise InputError(f"cannot write ({e.strerror})", file=str(target)) from None
+    print(f"wrote {target}: the default scenario, commented; run it with 'octopod run {target}'")
+    return 0
+
+
+def cmd_system(args, progress):
+    sc = load_scenario(args.scenario)
+    robot = robot_for(sc)
+    if not np.isfinite(args.time) or not 0 <= args.time <= sc.duration:
+        raise InputError(f"must be within [0, {sc.duration}] s (the scenario's duration)",
+                         file="command line", key="--time", value=args.time)
+    plan = make_plan(sc, robot)
+    k = int(np.argmin(np.abs(plan.t - args.time)))
+    from .gait import feet_motion
+    from .kinematics import leg_jets
+    from .path import module_poses
+    t = plan.t[k:k + 1]
+    mp_ = module_poses(plan.curve, plan.timing, t, sc.height, robot.s1, robot.s2)
+    feet = feet_motion(plan.gait, sc.gait, plan.surface, t)
+    args_ = (mp_.poses, mp_.poses_d, mp_.poses_dd, *feet[:3])
+    kin = leg_jets(robot, *args_, t=t, offset=k)
+    system = D.assemble(robot, *args_, feet[3], gravity=sc.gravity, t=t, kin=kin)
+    A, b = D.dense(system)
+    mode = 0 if args.static else 1
+    x = D.solve(system, t=t)[0, :, mode]
+    out = Path(args.out)
+    tmp = out.with_name(f".{out.name}.partial.npz")
+    try:
+        np.savez(tmp, A=A[0], b=b[0, :, mode], x=x, rows=np.array(D.row_labels(feet[3][0])),
+                 cols=np.array(D.column_labels()), t=t[0], sample=k,
+                 mode="static" if args.static else "dynamic")
+        os.replace(tmp, out)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise InputError(f"cannot write ({e.strerror})", file=str(out), key="--out") from None
+    print(f"{out}: Newton-Euler system at t = {t[0]:.4f} s (sample {k}), "
+          f"{'static' if args.static else 'dynamic'}: A {A.shape[1]} x {A.shape[2]}, "
+          f"residual {np.abs(A[0] @ x - b[0, :, mode]).max():.2e}")
+    return 0
+
+
+def _rate(text):
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+
+
+def parser():
+    ap = argparse.ArgumentParser(prog="octopod", description="Kinematics, trajectories and "
+                                 "Newton-Euler dynamics of the eight-legged octopod robot.")
+    ap.add_argument("--version", action="version", version=f"octopod {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", help="show a traceback on errors")
+    common.add_argument("--jobs", type=int, default=None,
+                        help="worker processes (default: up to 2, the cores of this machine)")
+    r = sub.add_parser("run", parents=[common], help="run a scenario (default: the thesis' example)")
+    r.add_argument("scenario", nargs="?", default=None)
+    r.add_argument("--out", default=None, help="output folder (default: runs/<name>/)")
+    r.add_argument("--rate", type=_rate, default=None, help="sampling rate [Hz]")
+    r.add_argument("--format", choices=("csv", "parquet"), default="csv")
+    r.add_argument("--no-plots", action="store_true")
+    c = sub.add_parser("check", parents=[common], help="validate a scenario and its reachability")
+    c.add_argument("scenario")
+    c.add_argument("--rate", type=_rate, default=None)
+    i = sub.add_parser("init", parents=[common], help="write the default scenario for editing")
+    i.add_argument("file", nargs="?", default="scenario.toml")
+    i.add_argument("--force", action="store_true")
+    s = sub.add_parser("system", parents=[common], help="write the Newton-Euler system at a time")
+    s.add_argument("scenario")
+    s.add_argument("--time", type=_rate, required=True)
+    s.add_argument("--static", action="store_true")
+    s.add_argument("--out", required=True)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    progress = Progress(sys.stderr.isatty())
+    commands = {"run": cmd_run, "check": cmd_check, "init": cmd_init, "system": cmd_system}
+    try:
+        return commands[args.command](args, progress)
+    except InputError as e:
+        if args.debug:
+            traceback.print_exc()
+        print(f"octopod: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("octopod: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # noqa: BLE001 - anything else is a bug: exit 1
+        if args.debug:
+            traceback.print_exc()
+        print(f"octopod: internal error: {type(e).__name__}: {e} (run with --debug for a "
+              "traceback)", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
