@@ -101,13 +101,14 @@ def cmd_run(args, progress):
         figures = []
         if not args.no_plots:
             progress("figures ...")
-            from .figures import make_figures, save_figures
+            from .figures import write_figures
             f0 = time.perf_counter()
-            figures = save_figures(make_figures(plots.data(), plan.gait, modes),
-                                   folder.path("figures"))
+            figures = write_figures(plots.data(), plan.gait, modes, folder.path("figures"),
+                                    jobs=args.jobs or min(os.cpu_count() or 1, 2))
             stage["figures"] = time.perf_counter() - f0
             progress(f"figures: {len(figures)} written", done=True)
-        stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0
+        stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0 - \
+            stage.get("figures", 0.0)
         margins = {f"leg{i + 1}": float(stats.margin[i]) for i in range(8)}
         worst = int(np.argmin(stats.margin))
         summary = {

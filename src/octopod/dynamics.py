@@ -22,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from .errors import InputError
 from .jet import Jet
@@ -71,17 +70,17 @@ def row_labels(contact_row):
 
 
 def _qmat(Ra, pa, Rb, pb):
-    """Q_b^a: carries a wrench at b's origin in b's axes to a's origin in a's axes (dynamics.md)."""
-    Rat = np.swapaxes(Ra, -1, -2)
-    R = Rat @ Rb
-    p = (Rat @ (pb - pa)[..., None])[..., 0]
-    S = np.zeros(p.shape[:-1] + (3, 3))
-    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -p[..., 2], p[..., 1], -p[..., 0]
-    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = p[..., 2], -p[..., 1], p[..., 0]
+    """Q_b^a = [[R, 0], [S(p) R, R]] with R = R_aᵀR_b and p = R_aᵀ(p_b − p_a): carries a wrench at
+    b's origin in b's axes to a's origin in a's axes (dynamics.md). S(p) R is written out."""
+    R = np.swapaxes(Ra, -1, -2) @ Rb
+    p = np.einsum("...ji,...j->...i", Ra, pb - pa)
     Q = np.zeros(p.shape[:-1] + (6, 6))
     Q[..., :3, :3] = R
     Q[..., 3:, 3:] = R
-    Q[..., 3:, :3] = S @ R
+    p0, p1, p2 = p[..., 0, None], p[..., 1, None], p[..., 2, None]
+    Q[..., 3, :3] = p1 * R[..., 2, :] - p2 * R[..., 1, :]
+    Q[..., 4, :3] = p2 * R[..., 0, :] - p0 * R[..., 2, :]
+    Q[..., 5, :3] = p0 * R[..., 1, :] - p1 * R[..., 0, :]
     return Q
 
 
@@ -234,6 +233,8 @@ def dense(system: System, k=None):
 def solve_reference(system: System):
     """The thesis' minimum-norm solution, one dense SVD least-squares solve per sample (reference).
     Returns x (n, 342, 2) and the smallest singular value of A relative to the largest (n,)."""
+    import scipy.linalg
+
     A, b = dense(system)
     n = len(A)
     x = np.zeros((n, N_COLS, 2))
@@ -298,49 +299,52 @@ def solve(system: System, t=None, tol=1e-11):
         raise InputError(f"sample {k}: {8 - contact[k].sum()} feet in the air, the system "
                          "needs exactly two")
     x0, G, H, h, v2, J2 = _leg_affine(system)
-    # legs in the order: six stance legs, then the two swing legs (per sample)
+    # per leg, with all 8 components of u: N = GᵀG = L Lᵀ. A swing leg uses the first 5 (no foot
+    # force): its factor L₅ and L₅⁻¹ are the leading blocks of L and L⁻¹ (triangular), so every
+    # swing quantity below is a truncation of the stance one.
+    GT = np.swapaxes(G, -1, -2)
+    Li = np.linalg.inv(np.linalg.cholesky(GT @ G))                     # (n, 8, 8, 8) lower
+    LiT = np.swapaxes(Li, -1, -2)
+    c = Li @ (GT @ x0)                                                  # (n, 8, 8, 2)
+    HL = H @ LiT                                                        # (n, 8, 2, 8)
+    CL = system.Cq @ J2 @ LiT                                           # (n, 8, 6, 8)
+    Cv = system.Cq @ v2                                                 # (n, 8, 6, 2)
+    stance = contact[:, :, None, None]
+    r_leg = -h + np.where(stance, HL @ c, HL[..., :5] @ c[..., :5, :])  # (n, 8, 2, 2)
+    r_mod = np.where(stance, CL @ c, CL[..., :5] @ c[..., :5, :]) - Cv  # (n, 8, 6, 2)
+    module = np.zeros((8, 2))
+    module[:4, 0] = module[4:, 1] = 1.0
+    # the reduced system: six stance legs (8 columns each), two swing legs (5), F_12 forces (3)
     order = np.argsort(~contact, axis=1, kind="stable")                 # (n, 8)
-    take = lambda a: np.take_along_axis(a, order.reshape(n, 8, *([1] * (a.ndim - 2))), 1)  # noqa
-    x0, G, H, h, v2, J2 = map(take, (x0, G, H, h, v2, J2))
-    Cq = take(system.Cq)
-    module = (order >= 4).astype(int)                                   # module of each leg
-    width = np.array([8] * 6 + [5] * 2)
-    start = np.r_[0, np.cumsum(width)[:-1]]
+    rows = np.arange(n)[:, None]
+    HLg, CLg, oh = HL[rows, order], CL[rows, order], module[order]      # gathered per sample
     A = np.zeros((n, 28, 61))
-    r = np.zeros((n, 28, 2))
-    r[:, 16:] = system.b_mod
+    eye6, eye2 = np.eye(6), np.eye(2)
+    A[:, :12, :48] = (HLg[:, :6, :, None, :] * eye6[None, :, None, :, None]).reshape(n, 12, 48)
+    A[:, 12:16, 48:58] = (HLg[:, 6:, :, None, :5] * eye2[None, :, None, :, None]).reshape(
+        n, 4, 10)
+    blk = oh[:, :, :, None, None] * CLg[:, :, None]                     # (n, 8, 2, 6, 8)
+    A[:, 16:, :48] = blk[:, :6].transpose(0, 2, 3, 1, 4).reshape(n, 12, 48)
+    A[:, 16:, 48:58] = blk[:, 6:, ..., :5].transpose(0, 2, 3, 1, 4).reshape(n, 12, 10)
     A[:, 16:, 58:] = system.D[:, :, :3]
-    parts = []
-    for k in range(8):
-        m = width[k]
-        Gk = G[:, k, :, :m]
-        L = np.linalg.cholesky(np.swapaxes(Gk, -1, -2) @ Gk)            # (n, m, m)
-        Li = np.linalg.inv(L)
-        LiT = np.swapaxes(Li, -1, -2)
-        c = Li @ (np.swapaxes(Gk, -1, -2) @ x0[:, k])                  # (n, m, 2)
-        HL = H[:, k, :, :m] @ LiT                                       # (n, 2, m)
-        A[:, 2 * k:2 * k + 2, start[k]:start[k] + m] = HL
-        r[:, 2 * k:2 * k + 2] = -h[:, k] + HL @ c
-        CL = Cq[:, k] @ J2[:, k, :, :m] @ LiT                           # (n, 6, m)
-        cv = Cq[:, k] @ v2[:, k]
-        for j in (0, 1):
-            sel = (module[:, k] == j)[:, None, None]
-            A[:, 16 + 6 * j:22 + 6 * j, start[k]:start[k] + m] = np.where(sel, CL, 0.0)
-            r[:, 16 + 6 * j:22 + 6 * j] += np.where(sel, CL @ c - cv, 0.0)
-        parts.append((LiT, c, Gk))
+    r = np.concatenate([r_leg[rows, order].reshape(n, 16, 2),
+                        system.b_mod + np.einsum("lj,nlik->njik", module, r_mod).reshape(n, 12, 2)],
+                       1)
     Qa, Ra = np.linalg.qr(np.swapaxes(A, -1, -2))                       # (n, 61, 28), (n, 28, 28)
     d = np.abs(np.diagonal(Ra, axis1=-2, axis2=-1))
     _check_rank(d.min(-1) / d.max(-1), tol, t, "the reduced system")
     w = Qa @ np.linalg.solve(np.swapaxes(Ra, -1, -2), r)                # (n, 61, 2)
-    x_free = np.zeros((n, 8, 36, 2))
-    for k, (LiT, c, Gk) in enumerate(parts):
-        u = LiT @ (w[:, start[k]:start[k] + width[k]] - c)
-        x_free[:, k] = x0[:, k] + Gk @ u
+    # back to u = L⁻ᵀ(v − c) per leg, in the legs' own order (swing legs: zero foot force)
+    y = np.zeros((n, 8, 8, 2))
+    y[:, :6] = w[:, :48].reshape(n, 6, 8, 2)
+    y[:, 6:, :5] = w[:, 48:58].reshape(n, 2, 5, 2)
+    back = np.empty_like(y)
+    back[rows, order] = y
+    back -= np.where(stance, c, np.concatenate([c[..., :5, :], np.zeros((n, 8, 3, 2))], -2))
+    x_free = x0 + G @ (LiT @ back)
     x = np.zeros((n, N_COLS, 2))
     xl = x[:, :8 * N_LEG].reshape(n, 8, N_LEG, 2)
-    back = np.empty_like(x_free)
-    np.put_along_axis(back, order[:, :, None, None], x_free, 1)
-    xl[:, :, FREE] = back
+    xl[:, :, FREE] = x_free
     x[:, 8 * N_LEG:8 * N_LEG + 3] = w[:, 58:]
     return x
 

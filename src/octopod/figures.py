@@ -9,15 +9,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure
 
-from .kinematics import ANGLES  # noqa: E402
+from .kinematics import ANGLES
 
-__all__ = ["make_figures", "save_figures", "KINEMATIC_UNITS"]
+__all__ = ["make_figures", "save_figures", "write_figures", "figure_names", "KINEMATIC_UNITS"]
 
 _SUB = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
 KINEMATIC_UNITS = {"": ("angle", "θ{k}", "rad"), "_d": ("rate", "dθ{k}/dt", "rad/s"),
@@ -32,21 +32,36 @@ def _legs_axes(ax, t, series, ylabel, title):
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(ncol=4, fontsize="small", loc="best")
+    ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
 
 
-def _fig(size=(9, 4.8)):
-    fig = plt.figure(figsize=size, layout="constrained")
+def _fig(size=(10, 4.8)):
+    fig = Figure(figsize=size)
+    fig.subplots_adjust(left=0.08, right=0.86, bottom=0.11, top=0.92)
     return fig, fig.add_subplot()
 
 
-def make_figures(data: dict, gait=None, modes=("", "_static")) -> dict:
-    """Figures by file name from the (decimated) results columns."""
+def figure_names(data: dict, modes=("", "_static")):
+    """The file names of the figures a run draws."""
+    names = [f"{k}{s}.png" for k in ANGLES for s in KINEMATIC_UNITS]
+    for suffix in modes:
+        if f"leg1_tau2{suffix}" in data:
+            name = "dynamic" if suffix == "" else "static"
+            names += [f"tau{k}_{name}.png" for k in (2, 6, 19)] + [f"grf_{name}.png"]
+    return names + ["gait.png", "path.png"]
+
+
+def make_figures(data: dict, gait=None, modes=("", "_static"), only=None) -> dict:
+    """Figures (matplotlib Figure objects) by file name from the (decimated) results columns;
+    ``only``: a subset of :func:`figure_names`."""
     t = data["t"]
+    want = set(figure_names(data, modes) if only is None else only)
     figs = {}
     for k in ANGLES:
         num = k[1:]
         for suffix, (what, sym, unit) in KINEMATIC_UNITS.items():
+            if f"{k}{suffix}.png" not in want:
+                continue
             fig, ax = _fig()
             _legs_axes(ax, t, [data[f"leg{i}_{k}{suffix}"] for i in range(1, 9)],
                        f"{sym.format(k=num)} [{unit}]", f"θ{num}: joint {what} of the eight legs")
@@ -56,18 +71,30 @@ def make_figures(data: dict, gait=None, modes=("", "_static")) -> dict:
             continue
         name = "dynamic" if suffix == "" else "static"
         for k in (2, 6, 19):
+            if f"tau{k}_{name}.png" not in want:
+                continue
             fig, ax = _fig()
             _legs_axes(ax, t, [data[f"leg{i}_tau{k}{suffix}"] for i in range(1, 9)],
                        f"τ{k} [N·m]", f"τ{k}: actuator torque, {name} analysis")
             figs[f"tau{k}_{name}.png"] = fig
-        fig = plt.figure(figsize=(9, 8), layout="constrained")
+        if f"grf_{name}.png" not in want:
+            continue
+        fig = Figure(figsize=(10, 8))
+        fig.subplots_adjust(left=0.08, right=0.86, bottom=0.07, top=0.95, hspace=0.35)
         axes = fig.subplots(3, 1, sharex=True)
         for ax, c in zip(axes, "xyz"):
             _legs_axes(ax, t, [data[f"leg{i}_grf_{c}{suffix}"] for i in range(1, 9)],
                        f"F{c} [N]", f"ground force on the feet, {c}, {name} analysis")
         figs[f"grf_{name}.png"] = fig
-    # gait diagram
-    fig, ax = _fig((9, 4))
+    if "gait.png" in want:
+        figs["gait.png"] = _gait_figure(t, data)
+    if "path.png" in want:
+        figs["path.png"] = _path_figure(t, data, gait)
+    return figs
+
+
+def _gait_figure(t, data):
+    fig, ax = _fig((10, 4))
     for i in range(8):
         c = data[f"leg{i + 1}_contact"].astype(bool)
         edges = np.flatnonzero(np.diff(np.r_[0, c.astype(int), 0]))
@@ -78,9 +105,12 @@ def make_figures(data: dict, gait=None, modes=("", "_static")) -> dict:
     ax.set_xlabel("t [s]")
     ax.set_ylabel("leg (bar: foot on the ground)")
     ax.set_title("gait diagram: six of eight feet on the ground")
-    figs["gait.png"] = fig
-    # path, from above and from the side
-    fig = plt.figure(figsize=(10, 7), layout="constrained")
+    return fig
+
+
+def _path_figure(t, data, gait):
+    fig = Figure(figsize=(10, 7))
+    fig.subplots_adjust(left=0.08, right=0.97, bottom=0.07, top=0.95, hspace=0.3)
     top, side = fig.subplots(2, 1)
     for j, style in ((1, "-"), (2, "--")):
         top.plot(data[f"m{j}_x"], data[f"m{j}_y"], style, label=f"module {j} centre of mass")
@@ -101,13 +131,34 @@ def make_figures(data: dict, gait=None, modes=("", "_static")) -> dict:
     side.set_ylabel("z [m]")
     side.set_title("path seen from the side")
     side.legend(fontsize="small")
-    figs["path.png"] = fig
-    return figs
+    return fig
 
 
-def save_figures(figs: dict, folder: Path, dpi=90):
+def save_figures(figs: dict, folder: Path, dpi=80):
     folder = Path(folder)
     for name, fig in figs.items():
         fig.savefig(folder / name, dpi=dpi)
-        plt.close(fig)
     return sorted(figs)
+
+
+_JOB = None
+
+
+def _draw(names):
+    data, gait, modes, folder = _JOB
+    return save_figures(make_figures(data, gait, modes, only=names), folder)
+
+
+def write_figures(data: dict, gait, modes, folder: Path, jobs=2):
+    """Draw and save every figure, split over ``jobs`` processes. Returns the file names."""
+    global _JOB
+    names = figure_names(data, modes)
+    if jobs <= 1:
+        return save_figures(make_figures(data, gait, modes), folder)
+    _JOB = (data, gait, modes, folder)
+    try:
+        with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
+            done = list(pool.map(_draw, [names[i::jobs] for i in range(jobs)]))
+    finally:
+        _JOB = None
+    return sorted(n for part in done for n in part)

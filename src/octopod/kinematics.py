@@ -75,8 +75,10 @@ class FKResult:
     loop_orientation: np.ndarray  # (N, 8) max |R12ᵀ R22 - I|
 
 
-def _fk(robot: Robot, pc, Rc, q) -> FKResult:
-    """The transformation chain of robot.md for per-leg module poses pc (N,8,3), Rc (N,8,3,3)."""
+def _fk(robot: Robot, pc, Rc, q, foot_frame=True) -> FKResult:
+    """The transformation chain of robot.md for per-leg module poses pc (N,8,3), Rc (N,8,3,3).
+    ``foot_frame=False`` skips frame 17i (the foot's spherical joint), which the dynamics does
+    not need (the foot wrench is in world axes)."""
     g = robot.g
     zero = np.zeros(8)
     R, p = {"c": Rc}, {"c": pc}
@@ -91,8 +93,9 @@ def _fk(robot: Robot, pc, Rc, q) -> FKResult:
     p["12"] = p["9"] + _mv(R["9"], _vec(g("d10"), -g("d11"), zero))
     R["14"] = R["12"]
     p["14"] = p["12"] + _mv(R["12"], _vec(g("d13") + g("d14"), zero, zero))
-    R["17"] = _mm(_mm(_mm(R["14"], rx(q["q15"])), ry(q["q16"])), rz(q["q17"]))
-    p["17"] = p["14"]
+    if foot_frame:
+        R["17"] = _mm(_mm(_mm(R["14"], rx(q["q15"])), ry(q["q16"])), rz(q["q17"]))
+        p["17"] = p["14"]
     R["19"] = _mm(R["2"], ry(q["q19"]))
     p["19"] = p5 + _mv(R["2"], _vec(zero, zero, -g("d18")))
     R["21"] = _mm(R["19"], ry(q["q21"]))
@@ -156,10 +159,10 @@ _SUBCHAIN_TEXT = {
 def _raise_if_unreachable(margins, names, t=None, offset=0):
     for name in names:
         m = margins[name]
-        bad = np.argwhere(m < 0)
-        if bad.size:
-            worst = np.unravel_index(np.argmin(m), m.shape)
-            n, leg = int(worst[0]), int(worst[1])
+        bad = (m < 0).any(axis=1)
+        if bad.any():
+            n = int(np.argmax(bad))                 # the first sample out of reach ...
+            leg = int(np.argmin(m[n]))              # ... and its worst leg
             time = None if t is None else float(np.asarray(t)[n])
             raise ReachError("out of reach", leg=leg + 1, sample=n + offset, time=time,
                              subchain=_SUBCHAIN_TEXT[name], distance=float(-m[n, leg]))
@@ -355,5 +358,5 @@ def leg_jets(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=No
                               offset=offset)
     check_singular(extras, None if t is None else np.asarray(t), offset, singular_tol)
     qj = _unwrap(qj)
-    fk = _fk(robot, _legs_of(robot, pc), _legs_of(robot, Rc), qj)
+    fk = _fk(robot, _legs_of(robot, pc), _legs_of(robot, Rc), qj, foot_frame=False)
     return qj, fk, margins, (pc, Rc)

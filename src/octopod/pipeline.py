@@ -20,7 +20,7 @@ from .gait import feet_motion, plan_gait
 from .kinematics import ANGLES, FOOT_SINGULAR_COS, leg_jets
 from .model import Robot
 from .path import module_poses
-from .scenario import Scenario, geometry_of, sample_times
+from .scenario import Scenario, geometry_of, naming_the_file, sample_times
 
 __all__ = ["Plan", "make_plan", "compute_chunk", "run_chunks", "result_columns",
            "reaction_columns", "POSE_NAMES", "CHUNK"]
@@ -86,7 +86,8 @@ def make_plan(sc: Scenario, robot: Robot) -> Plan:
         m = module_poses(curve, timing, times, sc.height, robot.s1, robot.s2)
         return m.poses[..., :3], m.R
 
-    gait = plan_gait(sc.gait, robot, surface, timing, sc.duration, poses_at)
+    with naming_the_file(sc):
+        gait = plan_gait(sc.gait, robot, surface, timing, sc.duration, poses_at)
     t2 = time.perf_counter()
     return Plan(sc, robot, surface, curve, timing, gait, t,
                 {"path and poses": t1 - t0, "gait and feet": t2 - t1})
@@ -94,6 +95,11 @@ def make_plan(sc: Scenario, robot: Robot) -> Plan:
 
 def compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     """Results of samples start:stop: (results columns, reactions columns, stats, seconds)."""
+    with naming_the_file(plan.scenario):
+        return _compute_chunk(plan, start, stop, dynamics)
+
+
+def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     sc, robot = plan.scenario, plan.robot
     t = plan.t[start:stop]
     secs = {}

@@ -29,8 +29,11 @@ class TableWriter:
         fields = [pa.field(c, pa.int8() if c.endswith("_contact") else pa.float64())
                   for c in self.columns]
         self.schema = pa.schema(fields)
+        self._pending, self._rows = [], 0
         if fmt == "parquet":
-            self._w = pq.ParquetWriter(str(self.path), self.schema, compression="snappy")
+            # float columns gain nothing from dictionary encoding, which costs 3x the write time
+            self._w = pq.ParquetWriter(str(self.path), self.schema, compression="snappy",
+                                       use_dictionary=False, write_statistics=False)
         else:
             self._w = pacsv.CSVWriter(str(self.path), self.schema)
 
@@ -39,11 +42,24 @@ class TableWriter:
                   for c, f in zip(self.columns, self.schema)]
         batch = pa.record_batch(arrays, schema=self.schema)
         if self.fmt == "parquet":
-            self._w.write_batch(batch)
+            self._pending.append(batch)
+            self._rows += batch.num_rows
+            if self._rows >= self.ROW_GROUP:
+                self._flush()
         else:
             self._w.write(batch)
 
+    #: rows per Parquet row group
+    ROW_GROUP = 8192
+
+    def _flush(self):
+        if self._pending:
+            self._w.write_table(pa.Table.from_batches(self._pending, schema=self.schema))
+        self._pending, self._rows = [], 0
+
     def close(self):
+        if self.fmt == "parquet":
+            self._flush()
         self._w.close()
 
 
@@ -124,7 +140,7 @@ class Stats:
 class PlotBuffer:
     """A decimated copy of the columns the figures need (at most ~``points`` samples per line)."""
 
-    def __init__(self, n_samples: int, points=4000):
+    def __init__(self, n_samples: int, points=1500):
         self.stride = max(1, int(math.ceil(n_samples / points)))
         self.n = n_samples
         self.parts = []

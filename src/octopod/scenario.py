@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -312,11 +313,9 @@ def geometry_of(sc: Scenario):
     z = None if sc.path_z is None else parse_expression(sc.path_z, "path.z", ("gamma",),
                                                         file=sc.source)
     probe = Curve(Surface(f), x, y, z)
-    try:
+    with naming_the_file(sc):
         start = probe.point(np.array([sc.gamma[0]]))
         gz = Surface(f).gradient(start)[0]
-    except PathError as e:
-        raise PathError(e.reason, file=sc.source, key=e.key) from None
     n = np.linalg.norm(gz)
     if not np.isfinite(n) or n < 1e-12 or abs(gz[2]) < 1e-9 * n:
         raise PathError("the surface normal at the start of the path is not defined or is "
@@ -324,15 +323,27 @@ def geometry_of(sc: Scenario):
                         file=sc.source, key="surface.f", value=sc.surface_f)
     surface = Surface(f, side=float(np.sign(gz[2])))
     curve = Curve(surface, x, y, z)
-    timing = Timing(curve, sc.gamma[0], sc.gamma[1], sc.duration)
+    with naming_the_file(sc):
+        timing = Timing(curve, sc.gamma[0], sc.gamma[1], sc.duration)
     return surface, curve, timing
+
+
+@contextmanager
+def naming_the_file(sc: Scenario):
+    """Path errors raised deep in the geometry name the scenario file they come from."""
+    try:
+        yield
+    except PathError as e:
+        if e.file is not None:
+            raise
+        raise PathError(e.reason, file=sc.source, key=e.key, value=e.value) from None
 
 
 def build_motion(sc: Scenario, robot: Robot, t=None) -> Motion:
     """Module poses, gait, feet and contacts of a scenario at its sample times (or at ``t``)."""
     surface, curve, timing = geometry_of(sc)
     t = sample_times(sc) if t is None else np.asarray(t, float)
-    try:
+    with naming_the_file(sc):
         mp = module_poses(curve, timing, t, sc.height, robot.s1, robot.s2)
 
         def poses_at(times):
@@ -341,8 +352,6 @@ def build_motion(sc: Scenario, robot: Robot, t=None) -> Motion:
 
         gait = plan_gait(sc.gait, robot, surface, timing, sc.duration, poses_at)
         feet, feet_d, feet_dd, contact = feet_motion(gait, sc.gait, surface, t)
-    except PathError as e:
-        raise PathError(e.reason, file=sc.source, key=e.key, value=e.value) from None
     return Motion(t=t, poses=mp.poses, poses_d=mp.poses_d, poses_dd=mp.poses_dd, feet=feet,
                   feet_d=feet_d, feet_dd=feet_dd, contact=contact, gait=gait, gamma=mp.gamma,
                   joint=mp.joint, R=mp.R, surface=surface, curve=curve, timing=timing,
