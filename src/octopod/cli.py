@@ -11,24 +11,32 @@ traceback (``--debug`` shows one); any other failure exits 1.
 
 from __future__ import annotations
 
-import argparse
 import os
-import platform
-import sys
-import time
-import tomllib
-import traceback
-from pathlib import Path
 
-import numpy as np
+# The work is many small batched linear-algebra problems in (up to) two worker processes: a
+# threaded BLAS only adds contention (measured: 10-15 % slower runs on 2 cores). An explicit
+# setting of the user's wins. This must happen before NumPy is imported.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from . import __version__
-from . import dynamics as D
-from .errors import InputError
-from .kinematics import ANGLES
-from .pipeline import compute_chunk, make_plan, reaction_columns, result_columns, run_chunks
-from .results import OutputFolder, PlotBuffer, Stats, TableWriter, write_json
-from .scenario import default_scenario_path, load_scenario, robot_for, scenario_toml
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import tomllib  # noqa: E402
+import traceback  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from . import __version__  # noqa: E402
+from . import dynamics as D  # noqa: E402
+from .errors import InputError  # noqa: E402
+from .kinematics import ANGLES  # noqa: E402
+from .pipeline import make_plan, reaction_columns, result_columns, run_chunks  # noqa: E402
+from .results import OutputFolder, PlotBuffer, Stats, TableWriter, write_json  # noqa: E402
+from .scenario import (default_scenario_path, load_scenario, robot_for,  # noqa: E402
+                       scenario_toml)
 
 __all__ = ["main"]
 

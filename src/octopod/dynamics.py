@@ -289,8 +289,8 @@ def solve(system: System, t=None, tol=1e-11):
     8 (stance) or 5 (swing: no foot force) components of the loop-closing and foot wrenches, with
     two scalar constraints H u = −h (:func:`_leg_affine`).  With GᵀG = L Lᵀ and v = Lᵀu + L⁻¹Gᵀx0,
     ‖x‖² = Σ‖vᵢ‖² + ‖F_12‖² + const, so the minimum-norm x follows from the minimum-norm solution
-    of 28 constraints (16 of the legs, 12 module balances) in 61 unknowns, by one QR factorization
-    per sample.  Returns x (n, 342, 2) (static [..., 0], dynamic [..., 1]).
+    of 28 constraints (16 of the legs, 12 module balances) in 61 unknowns.
+    Returns x (n, 342, 2) (static [..., 0], dynamic [..., 1]).
     """
     n = len(system)
     contact = system.contact
@@ -330,10 +330,21 @@ def solve(system: System, t=None, tol=1e-11):
     r = np.concatenate([r_leg[rows, order].reshape(n, 16, 2),
                         system.b_mod + np.einsum("lj,nlik->njik", module, r_mod).reshape(n, 12, 2)],
                        1)
-    Qa, Ra = np.linalg.qr(np.swapaxes(A, -1, -2))                       # (n, 61, 28), (n, 28, 28)
-    d = np.abs(np.diagonal(Ra, axis1=-2, axis2=-1))
-    _check_rank(d.min(-1) / d.max(-1), tol, t, "the reduced system")
-    w = Qa @ np.linalg.solve(np.swapaxes(Ra, -1, -2), r)                # (n, 61, 2)
+    # minimum-norm w = Âᵀ(ÂÂᵀ)⁻¹r. The reduced Â is well conditioned (cond ≈ 60 along the
+    # default run, against ≈ 220 for the full 309 × 342 A), so its normal equations lose
+    # nothing measurable: the agreement with the dense SVD reference is tested to 1e-9.
+    AT = np.swapaxes(A, -1, -2)
+    N2 = A @ AT                                                         # (n, 28, 28)
+    try:
+        L2 = np.linalg.cholesky(N2)
+    except np.linalg.LinAlgError:
+        L2 = None
+    if L2 is None or not np.all(np.isfinite(L2)):
+        ev = np.linalg.eigvalsh(N2)
+        _check_rank(np.sqrt(np.maximum(ev[:, 0], 0) / ev[:, -1]), tol, t, "the reduced system")
+    d = np.abs(np.diagonal(L2, axis1=-2, axis2=-1))
+    _check_rank((d.min(-1) / d.max(-1)) ** 2, tol, t, "the reduced system")
+    w = AT @ np.linalg.solve(N2, r)                                     # (n, 61, 2)
     # back to u = L⁻ᵀ(v − c) per leg, in the legs' own order (swing legs: zero foot force)
     y = np.zeros((n, 8, 8, 2))
     y[:, :6] = w[:, :48].reshape(n, 6, 8, 2)

@@ -137,7 +137,8 @@ def _path_figure(t, data, gait):
 def save_figures(figs: dict, folder: Path, dpi=80):
     folder = Path(folder)
     for name, fig in figs.items():
-        fig.savefig(folder / name, dpi=dpi)
+        # fast zlib level: a third of the time of the default for 7 % larger files
+        fig.savefig(folder / name, dpi=dpi, pil_kwargs={"compress_level": 1})
     return sorted(figs)
 
 

@@ -1,0 +1,81 @@
+"""Benchmark (issue 6): `octopod run` end to end at 1000 Hz with --format parquet, for runs of
+10, 40 and 160 s (the 3 m / 40 s example's path scaled with the duration, so the robot walks at
+the same speed). Wall time, and the peak memory of the whole process tree (the main process and
+its workers, summed, sampled every 20 ms from /proc). Prints JSON."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+
+def tree_rss_kb(pid):
+    """Resident memory of a process and all its descendants [kB]."""
+    total, todo = 0, [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            with open(f"/proc/{p}/status") as f:
+                for line in f:
+                    if line.startswith("VmRSS:"):
+                        total += int(line.split()[1])
+            for task in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{task}/children") as f:
+                    todo += [int(c) for c in f.read().split()]
+        except (FileNotFoundError, ProcessLookupError):
+            pass
+    return total
+
+
+def measure(duration, rate, folder):
+    sc = Path(folder) / f"run-{duration:g}s.toml"
+    length = 3.0 * duration / 40.0
+    sc.write_text(f'name = "bench-{duration:g}s"\n[path]\ngamma = [0.0, {length}]\n'
+                  f"duration = {duration}\n[sampling]\nrate = {rate}\n")
+    cmd = [sys.executable, "-m", "octopod", "run", str(sc), "--format", "parquet",
+           "--out", str(Path(folder) / f"out-{duration:g}")]
+    peak = 0
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+    def sample():
+        nonlocal peak
+        while proc.poll() is None:
+            peak = max(peak, tree_rss_kb(proc.pid))
+            time.sleep(0.02)
+
+    th = threading.Thread(target=sample)
+    th.start()
+    out, err = proc.communicate()
+    wall = time.perf_counter() - t0
+    th.join()
+    if proc.returncode != 0:
+        raise SystemExit(f"run failed ({proc.returncode}): {err.decode()}")
+    summary = json.loads((Path(folder) / f"out-{duration:g}" / "summary.json").read_text())
+    return {"duration_s": duration, "samples": summary["samples"], "wall_s": round(wall, 2),
+            "peak_memory_MB": round(peak / 1024, 1),
+            "stage_seconds": summary["stage_seconds"]}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--rate", type=float, default=1000.0)
+    ap.add_argument("--durations", type=float, nargs="+", default=[10.0, 40.0, 160.0])
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as folder:
+        runs = [measure(d, args.rate, folder) for d in args.durations]
+    print(json.dumps({"benchmark": "octopod run, --format parquet", "rate_hz": args.rate,
+                      "runs": runs, "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+                      "python": platform.python_version()}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
