@@ -1,7 +1,7 @@
 """Benchmark (issue 6): `octopod run` end to end at 1000 Hz with --format parquet, for runs of
 10, 40 and 160 s (the 3 m / 40 s example's path scaled with the duration, so the robot walks at
 the same speed). Wall time, and the peak memory of the whole process tree (the main process and
-its workers, summed, sampled every 20 ms from /proc). Prints JSON."""
+its workers, proportional set size summed, sampled every 100 ms from /proc). Prints JSON."""
 
 from __future__ import annotations
 
@@ -17,15 +17,16 @@ import time
 from pathlib import Path
 
 
-def tree_rss_kb(pid):
-    """Resident memory of a process and all its descendants [kB]."""
+def tree_pss_kb(pid):
+    """Proportional set size of a process and all its descendants [kB]: resident memory with the
+    pages the forked workers share with their parent counted once."""
     total, todo = 0, [pid]
     while todo:
         p = todo.pop()
         try:
-            with open(f"/proc/{p}/status") as f:
+            with open(f"/proc/{p}/smaps_rollup") as f:
                 for line in f:
-                    if line.startswith("VmRSS:"):
+                    if line.startswith("Pss:"):
                         total += int(line.split()[1])
             for task in os.listdir(f"/proc/{p}/task"):
                 with open(f"/proc/{p}/task/{task}/children") as f:
@@ -49,8 +50,8 @@ def measure(duration, rate, folder):
     def sample():
         nonlocal peak
         while proc.poll() is None:
-            peak = max(peak, tree_rss_kb(proc.pid))
-            time.sleep(0.02)
+            peak = max(peak, tree_pss_kb(proc.pid))
+            time.sleep(0.1)
 
     th = threading.Thread(target=sample)
     th.start()
