@@ -18,6 +18,13 @@ def standing(robot, n=1, height=None):
     return poses, feet
 
 
+def waves(duration, rate, extra=""):
+    """A scenario: a wavy path over a sine surface (z solved on the surface)."""
+    return ('name = "waves"\n[surface]\nf = "z - 0.03*sin(2*x) * cos(1.5*y)"\n'
+            '[path]\nx = "gamma"\ny = "0.3*sin(0.5*gamma)"\ngamma = [0.0, 2.5]\n'
+            f"duration = {duration}\n[sampling]\nrate = {rate}\n{extra}")
+
+
 class SmoothMotion:
     """Module poses and feet as sums of sinusoids in t, with exact derivatives.
 

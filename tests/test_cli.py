@@ -235,3 +235,14 @@ def test_console_script_exit_codes_and_debug(tmp_path):
     p = subprocess.run([sys.executable, "-m", "octopod", "run", "--format", "xls"],
                        capture_output=True, text=True)
     assert p.returncode == 2 and "invalid choice" in p.stderr
+
+
+def test_progress_only_on_a_terminal(capsys):
+    from octopod.cli import Progress
+    Progress(False)("working", done=True)
+    assert capsys.readouterr().err == ""
+    p = Progress(True)
+    p("dynamics: 50 %")
+    p("dynamics: done", done=True)
+    err = capsys.readouterr().err
+    assert "dynamics: 50 %" in err and err.endswith("dynamics: done\n") and "\r" in err

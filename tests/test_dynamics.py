@@ -10,20 +10,10 @@ from octopod import dynamics as D
 from octopod.kinematics import leg_jets
 from octopod.scenario import build_motion, load_scenario, robot_for
 
+from helpers import waves
 from pinocchio_model import PinRobot
 
-WAVES = """
-name = "waves"
-[surface]
-f = "z - 0.03*sin(2*x) * cos(1.5*y)"
-[path]
-x = "gamma"
-y = "0.3*sin(0.5*gamma)"
-gamma = [0.0, 2.5]
-duration = 20.0
-[sampling]
-rate = 10.0
-"""
+WAVES = waves(20.0, 10.0)
 
 SLOPE = """
 name = "slope"
@@ -174,3 +164,18 @@ def test_pinocchio_generalized_force_balance(tmp_path, text, every):
     assert worst <= 1e-8
     # the dynamic case really has motion in it
     assert np.abs(qj["q6"].dd).max() > 1e-3
+
+
+def test_rank_loss_is_reported_with_the_sample(default_case):
+    """A leg whose loop-closing and foot wrenches vanish from its terminal link's balance leaves
+    the system without full row rank: the solver says where, it does not return garbage."""
+    sc, robot, m, sl, kin, system = default_case
+    sub = system.take(slice(100, 104))
+    Q = dict(sub.Q)
+    for key in (("12", "21"), ("12", "foot")):
+        Q[key] = Q[key].copy()
+        Q[key][2, 3] = 0.0
+    broken = D.System(Q, sub.Cq, sub.D, sub.b_leg, sub.b_mod, sub.contact, sub.R1)
+    with pytest.raises(D.RankError, match=r"sample 2 \(t = 1\.0200 s\).*loses rank"):
+        D.solve(broken, t=m.t[100:104])
+    D.solve(sub, t=m.t[100:104])            # the intact samples solve

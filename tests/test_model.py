@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from pathlib import Path
 
@@ -86,7 +87,7 @@ def test_total_mass_and_sets(robot):
 def test_model_is_immutable(robot):
     with pytest.raises(ValueError):
         robot.g("d13")[0] = 1.0
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         robot.height = 1.0
 
 

@@ -10,6 +10,8 @@ from octopod.errors import PathError, ScenarioError
 from octopod.path import quintic
 from octopod.scenario import build_motion, load_scenario, robot_for, sample_times
 
+from helpers import waves
+
 
 def scenario(tmp_path, text, name="s.toml"):
     p = tmp_path / name
@@ -30,22 +32,7 @@ duration = 30.0
 rate = 20.0
 """
 
-WAVES = """
-name = "waves"
-[surface]
-f = "z - 0.03*sin(2*x) * cos(1.5*y)"
-[path]
-x = "gamma"
-y = "0.3*sin(0.5*gamma)"
-gamma = [0.0, 2.5]
-duration = 30.0
-[gait]
-timing = "time"
-period = 4.0
-swing_inclination = 0.3
-[sampling]
-rate = 20.0
-"""
+WAVES = waves(30.0, 20.0, "[gait]\ntiming = \"time\"\nperiod = 4.0\nswing_inclination = 0.3\n")
 
 
 @pytest.fixture(scope="module")

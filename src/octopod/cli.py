@@ -158,7 +158,8 @@ def cmd_check(args, progress):
     n = len(plan.t)
     margin = np.full(8, np.inf)
     warnings = []
-    for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=args.jobs, dynamics=False):
+    for _start, stop, (_res, _reac, st, _secs) in run_chunks(plan, jobs=args.jobs,
+                                                             dynamics=False):
         margin = np.minimum(margin, st["margin_min"])
         warnings += st["warnings"]
         progress(f"checking reach: {100 * stop / n:5.1f} %")

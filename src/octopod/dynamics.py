@@ -30,7 +30,7 @@ from .model import LINK_BODIES, Robot
 from .rotations import angular_from_rotation_jet
 
 __all__ = ["JOINTS", "COMPONENTS", "assemble", "System", "solve", "solve_reference", "dense",
-           "column_labels", "row_labels", "outputs", "N_ROWS", "N_COLS", "dynamics"]
+           "column_labels", "row_labels", "outputs", "N_ROWS", "N_COLS"]
 
 JOINTS = ("j2", "j6", "j19", "j9", "j12", "j21", "foot")
 COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
@@ -42,13 +42,11 @@ N_COLS = 8 * N_LEG + 6          # 342
 N_BAL = 12 + 8 * 30             # 252
 N_ROWS = N_BAL + 51 + 6         # 309
 _J = {j: k for k, j in enumerate(JOINTS)}
-_C = {c: k for k, c in enumerate(COMPONENTS)}
 #: constrained (zero) unknowns of a leg: passive axis moments and the foot moments
 _ZERO = [6 * _J["j9"] + 4, 6 * _J["j12"] + 4, 6 * _J["j21"] + 4,
          6 * _J["foot"] + 3, 6 * _J["foot"] + 4, 6 * _J["foot"] + 5]
 FREE = np.array([c for c in range(N_LEG) if c not in _ZERO])          # 36 free leg unknowns
 _FOOT_F = [6 * _J["foot"] + k for k in range(3)]
-FOOT_FREE = np.array([int(np.flatnonzero(FREE == c)[0]) for c in _FOOT_F])
 
 
 def column_labels():
@@ -392,12 +390,3 @@ def outputs(system: System, x):
             for k, c in enumerate(COMPONENTS):
                 reactions[f"leg{i + 1}_{j}_{c}"] = xl[:, i, jj, k]
     return out, reactions
-
-
-def dynamics(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact, gravity=9.81,
-             t=None, solver="min-norm"):
-    """Assemble and solve: ``(static, dynamic)`` pairs of (outputs, reactions) dicts."""
-    system = assemble(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact, gravity, t)
-    x = solve(system, t=t)
-    return outputs(system, x[..., 0]), outputs(system, x[..., 1]), system, x
-

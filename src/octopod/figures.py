@@ -41,6 +41,13 @@ def _fig(size=(10, 4.8)):
     return fig, fig.add_subplot()
 
 
+def _legs_figure(t, data, column, ylabel, title):
+    """One axes with column ``leg{i}_<column>`` of the eight legs."""
+    fig, ax = _fig()
+    _legs_axes(ax, t, [data[f"leg{i}_{column}"] for i in range(1, 9)], ylabel, title)
+    return fig
+
+
 def figure_names(data: dict, modes=("", "_static")):
     """The file names of the figures a run draws."""
     names = [f"{k}{s}.png" for k in ANGLES for s in KINEMATIC_UNITS]
@@ -62,10 +69,9 @@ def make_figures(data: dict, gait=None, modes=("", "_static"), only=None) -> dic
         for suffix, (what, sym, unit) in KINEMATIC_UNITS.items():
             if f"{k}{suffix}.png" not in want:
                 continue
-            fig, ax = _fig()
-            _legs_axes(ax, t, [data[f"leg{i}_{k}{suffix}"] for i in range(1, 9)],
-                       f"{sym.format(k=num)} [{unit}]", f"θ{num}: joint {what} of the eight legs")
-            figs[f"{k}{suffix}.png"] = fig
+            figs[f"{k}{suffix}.png"] = _legs_figure(
+                t, data, f"{k}{suffix}", f"{sym.format(k=num)} [{unit}]",
+                f"θ{num}: joint {what} of the eight legs")
     for suffix in modes:
         if f"leg1_tau2{suffix}" not in data:
             continue
@@ -73,10 +79,8 @@ def make_figures(data: dict, gait=None, modes=("", "_static"), only=None) -> dic
         for k in (2, 6, 19):
             if f"tau{k}_{name}.png" not in want:
                 continue
-            fig, ax = _fig()
-            _legs_axes(ax, t, [data[f"leg{i}_tau{k}{suffix}"] for i in range(1, 9)],
-                       f"τ{k} [N·m]", f"τ{k}: actuator torque, {name} analysis")
-            figs[f"tau{k}_{name}.png"] = fig
+            figs[f"tau{k}_{name}.png"] = _legs_figure(
+                t, data, f"tau{k}{suffix}", f"τ{k} [N·m]", f"τ{k}: actuator torque, {name} analysis")
         if f"grf_{name}.png" not in want:
             continue
         fig = Figure(figsize=(10, 8))

@@ -137,16 +137,12 @@ def _sub_chains(robot: Robot, pc, Rc, feet):
     return u, ux, uy, uz, e, rho
 
 
-def _margins_from(robot, rho, e, a, b, r2sq=None):
+def _margins_from(robot, rho, e, a, b):
     g = robot.g
     m_yaw = _val(rho) - np.abs(e)
     r = np.sqrt(_val(a) ** 2 + _val(b) ** 2)
     m21 = np.minimum(g("d20") + g("d14") - r, r - np.abs(g("d20") - g("d14")))
-    out = {"yaw": m_yaw, "chain19-21": m21}
-    if r2sq is not None:
-        r2 = np.sqrt(r2sq)
-        out["chain6-9"] = np.minimum(g("d7") + g("d10") - r2, r2 - np.abs(g("d7") - g("d10")))
-    return out
+    return {"yaw": m_yaw, "chain19-21": m21}
 
 
 _SUBCHAIN_TEXT = {
