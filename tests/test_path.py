@@ -206,3 +206,16 @@ def test_sample_times():
     sc = load_scenario()
     t = sample_times(sc)
     assert t[0] == 0 and t[-1] == 40.0 and len(t) == 4001
+
+
+def test_swing_below_a_bumpy_surface_is_warned_about(tmp_path):
+    """A flat swing (no height) across bumps dips below the surface: a warning names leg and
+    time; with a real swing height the same path is clear."""
+    bumpy = ('[surface]\nf = "z - 0.004*sin(25*x)"\n[path]\ngamma = [0.0, 0.6]\nduration = 12.0\n'
+             '[sampling]\nrate = 50.0\n[gait]\nswing_height = {h}\n')
+    low = scenario(tmp_path, bumpy.format(h=0.0), "low.toml")
+    m = build_motion(low, robot_for(low))
+    assert m.warnings and all("below the surface at t =" in w and w.startswith("leg ")
+                              for w in m.warnings)
+    high = scenario(tmp_path, bumpy.format(h=0.05), "high.toml")
+    assert build_motion(high, robot_for(high)).warnings == []
