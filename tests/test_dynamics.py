@@ -89,6 +89,12 @@ def test_thesis_observations_on_level_ground(default_case):
     W = robot.total_mass * sc.gravity
     grf_z = sum(st[f"leg{i}_grf_z"] for i in range(1, 9))
     np.testing.assert_allclose(grf_z, W, rtol=1e-12)
+    # module 2 with legs 5-8 stands on its feet and on module 1: sph_f is module 1's force on it
+    W2 = (robot.modules.mass[1] + sum(robot.links[b].mass[4:].sum() for b in robot.links)) \
+        * sc.gravity
+    for c, weight in (("x", 0.0), ("y", 0.0), ("z", W2)):
+        support = sum(st[f"leg{i}_grf_{c}"] for i in range(5, 9)) + st[f"sph_f{c}"]
+        np.testing.assert_allclose(support, weight, atol=1e-9 * W2)
     for i in range(8):
         swing = ~contact[:, i]
         for out in (st, dy):
