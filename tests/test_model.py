@@ -153,3 +153,18 @@ def test_user_file_loads_like_builtin(tmp_path):
     r = octopod.load_robot(p)
     assert r.source == str(p)
     assert r.neutral[0, 1] == pytest.approx(0.135 + 0.27)
+
+
+def test_a_scenario_takes_the_stance_of_its_robot_file(tmp_path):
+    from octopod.scenario import load_scenario, robot_for
+    (tmp_path / "r.toml").write_text(BASE.replace("long_reach = 0.28", "long_reach = 0.27")
+                                     .replace("height = 0.17", "height = 0.16"))
+    (tmp_path / "s.toml").write_text('[robot]\nfile = "r.toml"\n')
+    sc = load_scenario(tmp_path / "s.toml")
+    assert (sc.long_reach, sc.short_reach, sc.height) == (0.27, 0.17, 0.16)
+    robot = robot_for(sc)
+    assert robot.neutral[0, 1] == pytest.approx(0.135 + 0.27) and robot.neutral[0, 2] == -0.16
+    # ... unless the scenario says otherwise
+    (tmp_path / "s.toml").write_text('[robot]\nfile = "r.toml"\n[stance]\nlong_reach = 0.26\n')
+    assert robot_for(load_scenario(tmp_path / "s.toml")).neutral[1, 1] == pytest.approx(
+        -0.135 - 0.26)

@@ -18,12 +18,13 @@ __all__ = ["GaitSettings", "Gait", "plan_gait", "feet_motion"]
 
 @dataclass(frozen=True)
 class GaitSettings:
-    timing: str = "distance"            # "distance" or "time"
-    stride: float = 0.16                # m of master-module travel per step (distance timing)
-    period: float = 5.0                 # s per step (time timing)
-    order: tuple = ((3, 7), (1, 5), (4, 8), (2, 6))
-    swing_height: float = 0.04
-    swing_inclination: float = 0.0
+    """The [gait] table of a scenario (defaults: data/default_scenario.toml)."""
+    timing: str                         # "distance" or "time"
+    stride: float                       # m of master-module travel per step (distance timing)
+    period: float                       # s per step (time timing)
+    order: tuple                        # four (leg of module 1, leg of module 2) pairs
+    swing_height: float                 # m
+    swing_inclination: float            # rad
 
 
 @dataclass

@@ -60,6 +60,8 @@ class Robot:
     s1: np.ndarray                  # (3,) spherical joint in module 1's frame
     s2: np.ndarray                  # (3,) spherical joint in module 2's frame
     height: float                   # nominal body height of the neutral stance
+    long_reach: float               # neutral feet: distance out from the hip, long legs
+    short_reach: float              # ... and short legs
     neutral: np.ndarray             # (8, 3) neutral foot positions in the module frame
     knee21: int
     knee9: int
@@ -147,6 +149,15 @@ def _check_inertia(r: _Reader, key: str, mass, tensor):
             raise r.err(f"{key}.tensor", tensor.tolist(),
                         "inertia tensor breaks the triangle inequality "
                         f"(I{'xyz'[a]} + I{'xyz'[b]} < I{'xyz'[c]})")
+
+
+def neutral_stance(geometry, long, height, long_reach, short_reach) -> np.ndarray:
+    """Neutral feet in the module frame (robot.md [decision]): straight out from the hip along ±y
+    by the reach of the leg's set, at the hip's x, on the ground ``height`` below the CG."""
+    side = np.where(np.arange(LEG_COUNT) % 2 == 0, 1.0, -1.0)   # odd legs (index even) left
+    reach = np.where(long, long_reach, short_reach)
+    return np.stack([geometry["dx"], geometry["dy"] + side * reach,
+                     np.full(LEG_COUNT, -height)], -1)
 
 
 def load_robot(path=None) -> Robot:
@@ -250,15 +261,13 @@ def load_robot(path=None) -> Robot:
         links[body] = Inertia(_readonly(masses), _readonly(cgs), _readonly(tensors))
 
     hip = np.stack([geometry["dx"], geometry["dy"], geometry["dz"]], -1)
-    side = np.where(np.arange(LEG_COUNT) % 2 == 0, 1.0, -1.0)   # odd legs (index even) left
-    reach = np.where(long, long_reach, short_reach)
-    neutral = np.stack([geometry["dx"], geometry["dy"] + side * reach,
-                        np.full(LEG_COUNT, -height)], -1)
+    neutral = neutral_stance(geometry, long, height, long_reach, short_reach)
 
     return Robot(
         name=name, source=file, text=text,
         geometry={k: _readonly(v) for k, v in geometry.items()},
         hip=_readonly(hip), module_of_leg=np.repeat([0, 1], 4), long=long,
-        s1=_readonly(s1), s2=_readonly(s2), height=height, neutral=_readonly(neutral),
+        s1=_readonly(s1), s2=_readonly(s2), height=height, long_reach=long_reach,
+        short_reach=short_reach, neutral=_readonly(neutral),
         knee21=knees["knee21"], knee9=knees["knee9"], modules=modules, links=links,
     )

@@ -20,7 +20,7 @@ import numpy as np
 from .errors import PathError, ScenarioError
 from .expressions import parse_expression
 from .gait import Gait, GaitSettings, feet_motion, plan_gait
-from .model import Robot, load_robot
+from .model import Robot, load_robot, neutral_stance
 from .path import Curve, Surface, Timing, module_poses
 
 __all__ = ["Scenario", "load_scenario", "default_scenario_path", "scenario_toml", "Motion",
@@ -168,9 +168,12 @@ def load_scenario(path=None, overrides=None) -> Scenario:
     if not g[1] > g[0]:
         raise k.err("path.gamma", g, "gamma1 must be greater than gamma0")
     duration = k.number("path.duration", d("path.duration"), positive=True)
-    height = k.number("body.height", d("body.height"), positive=True)
-    long_reach = k.number("stance.long_reach", d("stance.long_reach"), positive=True)
-    short_reach = k.number("stance.short_reach", d("stance.short_reach"), positive=True)
+    robot_file = k.string("robot.file", d("robot.file"))
+    # the stance defaults to the robot's own (robot.md: a scenario may override it)
+    robot = _robot(robot_file, base)
+    height = k.number("body.height", robot.height, positive=True)
+    long_reach = k.number("stance.long_reach", robot.long_reach, positive=True)
+    short_reach = k.number("stance.short_reach", robot.short_reach, positive=True)
 
     order, _ = k.get("gait.order", d("gait.order"))
     ok = (isinstance(order, list) and len(order) == 4
@@ -201,8 +204,7 @@ def load_scenario(path=None, overrides=None) -> Scenario:
         mode=k.string("dynamics.mode", d("dynamics.mode"), MODES),
         solver=k.string("dynamics.solver", d("dynamics.solver"), SOLVERS),
         gravity=k.number("dynamics.gravity", d("dynamics.gravity"), nonneg=True),
-        rate=rate, robot_file=k.string("robot.file", d("robot.file")), source=file,
-        base_dir=base)
+        rate=rate, robot_file=robot_file, source=file, base_dir=base)
     if not name or any(c in name for c in "/\\\0") or name in (".", ".."):
         raise k.err("name", name, "must be a non-empty name without path separators")
     for key, value in (overrides or {}).items():
@@ -222,18 +224,21 @@ def _override(sc: Scenario, key, value):
     raise KeyError(key)
 
 
+def _robot(robot_file: str, base_dir: str) -> Robot:
+    if not robot_file:
+        return load_robot()
+    p = Path(robot_file)
+    return load_robot(p if p.is_absolute() else Path(base_dir) / p)
+
+
 def robot_for(sc: Scenario) -> Robot:
-    """The robot a scenario uses, with the scenario's neutral stance."""
-    if sc.robot_file:
-        p = Path(sc.robot_file)
-        robot = load_robot(p if p.is_absolute() else Path(sc.base_dir) / p)
-    else:
-        robot = load_robot()
-    side = np.where(np.arange(8) % 2 == 0, 1.0, -1.0)
-    reach = np.where(robot.long, sc.long_reach, sc.short_reach)
-    neutral = np.stack([robot.g("dx"), robot.g("dy") + side * reach, np.full(8, -sc.height)], -1)
+    """The robot a scenario uses, with the scenario's neutral stance and body height."""
+    robot = _robot(sc.robot_file, sc.base_dir)
+    neutral = neutral_stance(robot.geometry, robot.long, sc.height, sc.long_reach,
+                             sc.short_reach)
     neutral.setflags(write=False)
-    return replace(robot, neutral=neutral, height=sc.height)
+    return replace(robot, neutral=neutral, height=sc.height, long_reach=sc.long_reach,
+                   short_reach=sc.short_reach)
 
 
 def _toml_value(v):
