@@ -33,7 +33,8 @@ from . import __version__  # noqa: E402
 from . import dynamics as D  # noqa: E402
 from .errors import InputError  # noqa: E402
 from .kinematics import ANGLES  # noqa: E402
-from .pipeline import make_plan, reaction_columns, result_columns, run_chunks  # noqa: E402
+from .pipeline import (default_jobs, make_plan, reaction_columns, result_columns,  # noqa: E402
+                       run_chunks)
 from .results import OutputFolder, PlotBuffer, Stats, TableWriter, write_json  # noqa: E402
 from .scenario import (default_scenario_path, load_scenario, robot_for,  # noqa: E402
                        scenario_toml)
@@ -66,6 +67,7 @@ def cmd_run(args, progress):
     wall0 = time.perf_counter()
     sc = load_scenario(args.scenario, _overrides(args))
     robot = robot_for(sc)
+    jobs = default_jobs() if args.jobs is None else args.jobs
     target = Path(args.out) if args.out else Path("runs") / sc.name
     folder = OutputFolder(target)
     try:
@@ -82,7 +84,7 @@ def cmd_run(args, progress):
         stage = dict(plan.stage_seconds)
         warnings = []
         last = {}
-        for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=args.jobs):
+        for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=jobs):
             for i in range(1, 9):                     # angles continuous across chunks
                 for k in ANGLES:
                     key = f"leg{i}_{k}"
@@ -112,7 +114,7 @@ def cmd_run(args, progress):
             from .figures import write_figures
             f0 = time.perf_counter()
             figures = write_figures(plots.data(), plan.gait, modes, folder.path("figures"),
-                                    jobs=args.jobs or min(os.cpu_count() or 1, 2))
+                                    jobs=jobs)
             stage["figures"] = time.perf_counter() - f0
             progress(f"figures: {len(figures)} written", done=True)
         stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0 - \
@@ -134,8 +136,10 @@ def cmd_run(args, progress):
                                       for i in range(8)},
             "warnings": warnings,
             "stage_seconds": {k: round(v, 4) for k, v in stage.items()},
+            "stage_seconds_note": "stages computed chunk by chunk are summed over the worker "
+                                  "processes; figures and results are wall time",
             "wall_seconds": round(time.perf_counter() - wall0, 4),
-            "jobs": args.jobs or min(os.cpu_count() or 1, 2),
+            "jobs": jobs,
             "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python "
                        f"{platform.python_version()}",
             "figures": figures,

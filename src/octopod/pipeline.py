@@ -151,6 +151,11 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     return res, reac, stats, secs
 
 
+def default_jobs() -> int:
+    """Worker processes by default: the cores of the machine, at most two."""
+    return min(os.cpu_count() or 1, 2)
+
+
 _PLAN = None
 
 
@@ -167,7 +172,7 @@ def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=CHUNK):
     """Yield (start, stop, chunk results) in order, computed by ``jobs`` worker processes."""
     n = len(plan.t)
     spans = [(s, min(s + chunk, n), dynamics) for s in range(0, n, chunk)]
-    jobs = min(os.cpu_count() or 1, 2) if jobs is None else jobs
+    jobs = default_jobs() if jobs is None else jobs
     if jobs <= 1 or len(spans) < 4:
         for s in spans:
             yield s[0], s[1], compute_chunk(plan, *s)
