@@ -34,7 +34,7 @@ from . import dynamics as D  # noqa: E402
 from .errors import InputError  # noqa: E402
 from .kinematics import ANGLES  # noqa: E402
 from .pipeline import (default_jobs, make_plan, reaction_columns, result_columns,  # noqa: E402
-                       run_chunks)
+                       run_chunks, solve)
 from .results import OutputFolder, PlotBuffer, Stats, TableWriter, write_json  # noqa: E402
 from .scenario import (default_scenario_path, load_scenario, robot_for,  # noqa: E402
                        scenario_toml)
@@ -206,10 +206,11 @@ def cmd_system(args, progress):
     feet = feet_motion(plan.gait, sc.gait, plan.surface, t)
     args_ = (mp_.poses, mp_.poses_d, mp_.poses_dd, *feet[:3])
     kin = leg_jets(robot, *args_, t=t, offset=k)
-    system = D.assemble(robot, *args_, feet[3], gravity=sc.gravity, t=t, kin=kin)
+    system = D.assemble(robot, *args_, feet[3], gravity=sc.gravity, t=t, kin=kin,
+                        normals=plan.surface.normal(feet[0]))
     A, b = D.dense(system)
     mode = 0 if args.static else 1
-    x = D.solve(system, t=t)[0, :, mode]
+    x = solve(system, sc, t)[0, :, mode]
     out = Path(args.out)
     tmp = out.with_name(f".{out.name}.partial.npz")
     try:

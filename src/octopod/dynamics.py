@@ -30,6 +30,7 @@ from .model import LINK_BODIES, Robot
 from .rotations import angular_from_rotation_jet
 
 __all__ = ["JOINTS", "COMPONENTS", "assemble", "System", "solve", "solve_reference", "dense",
+           "reduce", "expand", "Reduced",
            "column_labels", "row_labels", "outputs", "N_ROWS", "N_COLS"]
 
 JOINTS = ("j2", "j6", "j19", "j9", "j12", "j21", "foot")
@@ -131,6 +132,7 @@ class System:
     b_mod: np.ndarray
     contact: np.ndarray
     R1: np.ndarray
+    normals: np.ndarray = None      # (n, 8, 3) surface normal under each foot (friction solver)
 
     def __len__(self):
         return len(self.Cq)
@@ -138,7 +140,8 @@ class System:
     def take(self, idx) -> "System":
         """The samples idx (a slice or index array) only."""
         return System({k: v[idx] for k, v in self.Q.items()}, self.Cq[idx], self.D[idx],
-                      self.b_leg[idx], self.b_mod[idx], self.contact[idx], self.R1[idx])
+                      self.b_leg[idx], self.b_mod[idx], self.contact[idx], self.R1[idx],
+                      None if self.normals is None else self.normals[idx])
 
     @property
     def B(self):
@@ -156,11 +159,12 @@ class System:
 
 
 def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact,
-             gravity=9.81, t=None, kin=None) -> System:
+             gravity=9.81, t=None, kin=None, normals=None) -> System:
     """The system of dynamics.md for every sample, static and dynamic right-hand sides.
 
     ``kin``: the (angle jets, FK jets, ...) of :func:`octopod.kinematics.leg_jets`, if already
-    computed for these samples.
+    computed for these samples; ``normals`` (n, 8, 3): the surface normal under each foot, for the
+    friction-cone solver (default: world z, level ground).
     """
     qj, fk, _, (pc, Rc) = kin if kin is not None else leg_jets(
         robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
@@ -189,8 +193,10 @@ def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, cont
     st, dy = _known_wrench(Rc, pc, robot.modules.mass, robot.modules.cg, robot.modules.tensor,
                            gvec)
     b_mod = np.stack([-st.reshape(n, 12), -dy.reshape(n, 12)], -1)
+    if normals is None:
+        normals = np.broadcast_to([0.0, 0.0, 1.0], (n, 8, 3))
     return System(Q=Q, Cq=Cq, D=D, b_leg=b_leg, b_mod=b_mod,
-                  contact=np.asarray(contact, bool), R1=R1)
+                  contact=np.asarray(contact, bool), R1=R1, normals=np.asarray(normals, float))
 
 
 def dense(system: System, k=None):
@@ -280,16 +286,26 @@ def _leg_affine(system: System):
     return x0, G, H, h, v2, J2
 
 
-def solve(system: System, t=None, tol=1e-11):
-    """The same minimum-norm x as :func:`solve_reference`, batched and block-structured.
+@dataclass
+class Reduced:
+    """The minimum-norm problem of a :class:`System` reduced to w ∈ R⁶¹ per sample (see
+    :func:`solve`): Â w = r̂, with ‖x‖² = ‖w‖² + const and x affine in w (:func:`expand`)."""
+    A: np.ndarray           # (n, 28, 61)
+    r: np.ndarray           # (n, 28, 2)
+    order: np.ndarray       # (n, 8): legs by position in w (six stance legs, then two swing)
+    c: np.ndarray           # (n, 8, 8, 2): v = Lᵀu + c per leg (leg order)
+    LiT: np.ndarray         # (n, 8, 8, 8): L⁻ᵀ per leg (leg order), u = L⁻ᵀ(v − c)
+    x0: np.ndarray          # (n, 8, 36, 2)
+    G: np.ndarray           # (n, 8, 36, 8)
+    contact: np.ndarray     # (n, 8)
 
-    Each leg's balances are solved in closed form for its free unknowns as x = x0 + G u, u the
+
+def reduce(system: System) -> Reduced:
+    """Each leg's balances solved in closed form for its free unknowns as x = x0 + G u, u the
     8 (stance) or 5 (swing: no foot force) components of the loop-closing and foot wrenches, with
     two scalar constraints H u = −h (:func:`_leg_affine`).  With GᵀG = L Lᵀ and v = Lᵀu + L⁻¹Gᵀx0,
-    ‖x‖² = Σ‖vᵢ‖² + ‖F_12‖² + const, so the minimum-norm x follows from the minimum-norm solution
-    of 28 constraints (16 of the legs, 12 module balances) in 61 unknowns.
-    Returns x (n, 342, 2) (static [..., 0], dynamic [..., 1]).
-    """
+    ‖x‖² = Σ‖vᵢ‖² + ‖F_12‖² + const: the minimum-norm problem becomes 28 constraints (16 of the
+    legs, 12 module balances) on w = (v of six stance legs, v of two swing legs, F_12 forces)."""
     n = len(system)
     contact = system.contact
     if (contact.sum(1) != 6).any():
@@ -328,11 +344,42 @@ def solve(system: System, t=None, tol=1e-11):
     r = np.concatenate([r_leg[rows, order].reshape(n, 16, 2),
                         system.b_mod + np.einsum("lj,nlik->njik", module, r_mod).reshape(n, 12, 2)],
                        1)
+    return Reduced(A=A, r=r, order=order, c=c, LiT=LiT, x0=x0, G=G, contact=contact)
+
+
+def expand(red: Reduced, w) -> np.ndarray:
+    """x (n, 342, k) from w (n, 61, k) of the reduced problem: u = L⁻ᵀ(v − c) per leg, in the
+    legs' own order (swing legs: zero foot force), x = x0 + G u."""
+    n, _, k = w.shape
+    rows = np.arange(n)[:, None]
+    y = np.zeros((n, 8, 8, k))
+    y[:, :6] = w[:, :48].reshape(n, 6, 8, k)
+    y[:, 6:, :5] = w[:, 48:58].reshape(n, 2, 5, k)
+    back = np.empty_like(y)
+    back[rows, red.order] = y
+    c = red.c[..., :k]
+    back -= np.where(red.contact[:, :, None, None], c,
+                     np.concatenate([c[..., :5, :], np.zeros((n, 8, 3, k))], -2))
+    x_free = red.x0[..., :k] + red.G @ (red.LiT @ back)
+    x = np.zeros((n, N_COLS, k))
+    xl = x[:, :8 * N_LEG].reshape(n, 8, N_LEG, k)
+    xl[:, :, FREE] = x_free
+    x[:, 8 * N_LEG:8 * N_LEG + 3] = w[:, 58:]
+    return x
+
+
+def solve(system: System, t=None, tol=1e-11):
+    """The same minimum-norm x as :func:`solve_reference`, batched and block-structured: the
+    minimum-norm solution of the reduced problem (:func:`reduce`), expanded.
+    Returns x (n, 342, 2) (static [..., 0], dynamic [..., 1]).
+    """
+    red = reduce(system)
+    n = len(system)
     # minimum-norm w = Âᵀ(ÂÂᵀ)⁻¹r. The reduced Â is well conditioned (cond ≈ 60 along the
     # default run, against ≈ 220 for the full 309 × 342 A), so its normal equations lose
     # nothing measurable: the agreement with the dense SVD reference is tested to 1e-9.
-    AT = np.swapaxes(A, -1, -2)
-    N2 = A @ AT                                                         # (n, 28, 28)
+    AT = np.swapaxes(red.A, -1, -2)
+    N2 = red.A @ AT                                                     # (n, 28, 28)
     try:
         L2 = np.linalg.cholesky(N2)
     except np.linalg.LinAlgError:
@@ -342,20 +389,7 @@ def solve(system: System, t=None, tol=1e-11):
         _check_rank(np.sqrt(np.maximum(ev[:, 0], 0) / ev[:, -1]), tol, t, "the reduced system")
     d = np.abs(np.diagonal(L2, axis1=-2, axis2=-1))
     _check_rank((d.min(-1) / d.max(-1)) ** 2, tol, t, "the reduced system")
-    w = AT @ np.linalg.solve(N2, r)                                     # (n, 61, 2)
-    # back to u = L⁻ᵀ(v − c) per leg, in the legs' own order (swing legs: zero foot force)
-    y = np.zeros((n, 8, 8, 2))
-    y[:, :6] = w[:, :48].reshape(n, 6, 8, 2)
-    y[:, 6:, :5] = w[:, 48:58].reshape(n, 2, 5, 2)
-    back = np.empty_like(y)
-    back[rows, order] = y
-    back -= np.where(stance, c, np.concatenate([c[..., :5, :], np.zeros((n, 8, 3, 2))], -2))
-    x_free = x0 + G @ (LiT @ back)
-    x = np.zeros((n, N_COLS, 2))
-    xl = x[:, :8 * N_LEG].reshape(n, 8, N_LEG, 2)
-    xl[:, :, FREE] = x_free
-    x[:, 8 * N_LEG:8 * N_LEG + 3] = w[:, 58:]
-    return x
+    return expand(red, AT @ np.linalg.solve(N2, red.r))
 
 
 def _check_rank(ratio, tol, t, what):

@@ -136,8 +136,9 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
         res[f"leg{i + 1}_reach_margin"] = margin[:, i]
     reac = {"t": t}
     if dynamics:
-        system = D.assemble(robot, *args, contact, gravity=sc.gravity, t=t, kin=kin)
-        x = D.solve(system, t=t)
+        system = D.assemble(robot, *args, contact, gravity=sc.gravity, t=t, kin=kin,
+                            normals=plan.surface.normal(feet))
+        x = solve(system, sc, t)
         for mode, suffix in ((1, ""), (0, "_static")):
             if (mode == 1 and sc.mode == "static") or (mode == 0 and sc.mode == "dynamic"):
                 continue
@@ -154,6 +155,14 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
 def default_jobs() -> int:
     """Worker processes by default: the cores of the machine, at most two."""
     return min(os.cpu_count() or 1, 2)
+
+
+def solve(system, sc: Scenario, t=None):
+    """The scenario's solver: "min-norm" (the thesis') or "friction" (constrained.py)."""
+    if sc.solver == "friction":
+        from .constrained import solve_friction
+        return solve_friction(system, mu=sc.friction, min_normal=sc.min_normal_force, t=t)
+    return D.solve(system, t=t)
 
 
 _PLAN = None

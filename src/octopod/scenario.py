@@ -27,7 +27,7 @@ __all__ = ["Scenario", "load_scenario", "default_scenario_path", "scenario_toml"
            "build_motion", "sample_times", "robot_for"]
 
 MODES = ("static", "dynamic", "both")
-SOLVERS = ("min-norm",)
+SOLVERS = ("min-norm", "friction")
 TIMINGS = ("distance", "time")
 MAX_SAMPLES = 5_000_000
 
@@ -53,6 +53,8 @@ class Scenario:
     mode: str
     solver: str
     gravity: float
+    friction: float                 # μ of the friction pyramid (solver "friction")
+    min_normal_force: float         # N, the least push of a stance foot (solver "friction")
     rate: float
     robot_file: str                 # "" = built-in
     source: str = "<default>"       # file the scenario came from
@@ -66,7 +68,7 @@ _SCHEMA = {
     "body": {"height"},
     "stance": {"long_reach", "short_reach"},
     "gait": {"timing", "stride", "period", "order", "swing_height", "swing_inclination"},
-    "dynamics": {"mode", "solver", "gravity"},
+    "dynamics": {"mode", "solver", "gravity", "friction", "min_normal_force"},
     "sampling": {"rate"},
     "robot": {"file"},
 }
@@ -204,6 +206,9 @@ def load_scenario(path=None, overrides=None) -> Scenario:
         mode=k.string("dynamics.mode", d("dynamics.mode"), MODES),
         solver=k.string("dynamics.solver", d("dynamics.solver"), SOLVERS),
         gravity=k.number("dynamics.gravity", d("dynamics.gravity"), nonneg=True),
+        friction=k.number("dynamics.friction", d("dynamics.friction"), nonneg=True),
+        min_normal_force=k.number("dynamics.min_normal_force", d("dynamics.min_normal_force"),
+                                  nonneg=True),
         rate=rate, robot_file=robot_file, source=file, base_dir=base)
     if not name or any(c in name for c in "/\\\0") or name in (".", ".."):
         raise k.err("name", name, "must be a non-empty name without path separators")
@@ -265,7 +270,8 @@ def scenario_toml(sc: Scenario) -> str:
         "gait": {"timing": sc.gait.timing, "stride": sc.gait.stride, "period": sc.gait.period,
                  "order": [list(p) for p in sc.gait.order], "swing_height": sc.gait.swing_height,
                  "swing_inclination": sc.gait.swing_inclination},
-        "dynamics": {"mode": sc.mode, "solver": sc.solver, "gravity": sc.gravity},
+        "dynamics": {"mode": sc.mode, "solver": sc.solver, "gravity": sc.gravity,
+                     "friction": sc.friction, "min_normal_force": sc.min_normal_force},
         "sampling": {"rate": sc.rate},
         "robot": {"file": str(Path(sc.base_dir, sc.robot_file).resolve()) if sc.robot_file
                   else ""},

@@ -1,0 +1,134 @@
+"""The friction-cone solver (dynamics.md, "Solution": physically constrained distributions)
+against an independent dense QP solver, the equations of motion and the cone itself."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from octopod import dynamics as D
+from octopod.cli import main
+from octopod.constrained import (FrictionError, cone_rows, solve_friction,
+                                 solve_friction_reference)
+from octopod.kinematics import leg_jets
+from octopod.scenario import build_motion, load_scenario, robot_for
+
+from pinocchio_model import PinRobot
+
+
+def _system(text=None, tmp_path=None, every=200):
+    if text is None:
+        sc = load_scenario()
+    else:
+        p = tmp_path / "s.toml"
+        p.write_text(text)
+        sc = load_scenario(p)
+    robot = robot_for(sc)
+    m = build_motion(sc, robot)
+    sl = slice(None, None, every)
+    args = [a[sl] for a in (m.poses, m.poses_d, m.poses_dd, m.feet, m.feet_d, m.feet_dd)]
+    kin = leg_jets(robot, *args)
+    system = D.assemble(robot, *args, m.contact[sl], gravity=sc.gravity, kin=kin,
+                        normals=m.surface.normal(m.feet[sl]))
+    return sc, robot, m.t[sl], kin, system
+
+
+def _cone_values(system, x, mu):
+    f = x[:, :8 * D.N_LEG].reshape(len(x), 8, 7, 6, 2)[:, :, 6, :3]      # (n, 8, 3, 2)
+    val = np.einsum("nlij,nljk->nlik", cone_rows(system.normals, mu), f)
+    return np.where(system.contact[:, :, None, None], val, np.inf)
+
+
+@pytest.fixture(scope="module")
+def default_system():
+    return _system()
+
+
+@pytest.mark.parametrize("mu", [0.3, 0.5])
+def test_friction_solution_matches_the_dense_qp_and_respects_the_cone(default_system, mu):
+    sc, robot, t, kin, system = default_system
+    x = solve_friction(system, mu=mu, t=t)
+    xm = D.solve(system)
+    # the cone is active: the min-norm solution leaves it, the constrained one does not
+    assert _cone_values(system, xm, mu).min() < -1.0
+    scale = np.abs(x).max()
+    assert _cone_values(system, x, mu).min() >= -1e-12 * scale
+    A, b = D.dense(system)
+    assert np.abs(np.einsum("nij,njk->nik", A, x) - b).max() <= 1e-10 * np.abs(b).max()
+    # the constrained minimum costs more norm than the unconstrained one
+    assert (np.linalg.norm(x, axis=1) >= np.linalg.norm(xm, axis=1) * (1 - 1e-12)).all()
+    idx = np.r_[0, 5, 10, 15, 20]
+    xr = solve_friction_reference(system.take(idx), mu=mu)
+    sub = x[idx]
+    big = np.abs(xr) > 1e-4 * np.abs(xr).max(axis=1, keepdims=True)
+    assert (np.abs(sub - xr)[big] / np.abs(xr)[big]).max() <= 1e-8
+    assert np.abs(sub - xr).max() <= 1e-9 * np.abs(xr).max()
+
+
+def test_a_wide_cone_changes_nothing(default_system):
+    sc, robot, t, kin, system = default_system
+    xm = D.solve(system)
+    x = solve_friction(system, mu=10.0)
+    assert np.abs(x - xm).max() <= 1e-9 * np.abs(xm).max()
+
+
+def test_minimum_normal_force(default_system):
+    sc, robot, t, kin, system = default_system
+    x = solve_friction(system, mu=0.6, min_normal=20.0)
+    fn = _cone_values(system, x, 0.6)[:, :, 0]
+    assert fn.min() >= 20.0 - 1e-9
+
+
+def test_friction_solution_satisfies_the_pinocchio_balance(default_system):
+    sc, robot, t, kin, system = default_system
+    x = solve_friction(system, mu=0.3)
+    qj, fk, _, (pc, Rc) = kin
+    pinr = PinRobot(robot, sc.gravity)
+    out, _ = D.outputs(system, x[..., 1])
+    for k in (3, 11, 17):
+        tau = {n: np.array([out[f"leg{i + 1}_tau{n[1:]}"][k] for i in range(8)])
+               for n in ("q2", "q6", "q19")}
+        grf = np.array([[out[f"leg{i + 1}_grf_{c}"][k] for c in "xyz"] for i in range(8)])
+        q, v, a = pinr.state(k, pc, Rc, qj)
+        assert pinr.residual(q, v, a, tau, grf, system.contact[k])[0] <= 1e-8
+
+
+SLOPE = """
+[surface]
+f = "z - 0.3*x"
+[path]
+gamma = [0.0, 1.0]
+duration = 10.0
+[sampling]
+rate = 5.0
+[dynamics]
+solver = "friction"
+friction = {mu}
+"""
+
+
+def test_too_little_friction_for_the_slope_is_an_error(tmp_path, capsys):
+    sc, robot, t, kin, system = _system(SLOPE.format(mu=0.1), tmp_path, every=1)
+    with pytest.raises(FrictionError, match=r"sample \d+ \(t = .* s\): no force distribution"):
+        solve_friction(system, mu=0.1, t=t)
+    solve_friction(system.take(slice(0, 12)), mu=1.2, t=t[:12])   # grippier ground holds it
+    (tmp_path / "s.toml").write_text(SLOPE.format(mu=0.1))
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(out), "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert "key 'dynamics.friction'" in err and "Traceback" not in err and not out.exists()
+
+
+def test_run_with_the_friction_solver(tmp_path):
+    import pyarrow.csv as pacsv
+    (tmp_path / "s.toml").write_text('[dynamics]\nsolver = "friction"\nfriction = 0.5\n'
+                                     '[sampling]\nrate = 4.0\n')
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(out), "--no-plots"]) == 0
+    res = {k: np.asarray(v) for k, v in pacsv.read_csv(out / "results.csv").to_pydict().items()}
+    for suffix in ("", "_static"):
+        for i in range(1, 9):
+            f = np.stack([res[f"leg{i}_grf_{c}{suffix}"] for c in "xyz"], 1)
+            down = res[f"leg{i}_contact"] == 1
+            assert (f[down, 2] >= -1e-9).all()                       # the feet push ...
+            assert (np.abs(f[down, :2]) <= 0.5 * f[down, 2:] + 1e-9).all()   # ... in the cone
