@@ -18,6 +18,29 @@ def standing(robot, n=1, height=None):
     return poses, feet
 
 
+def scenario_system(tmp_path=None, text=None, every=1):
+    """A scenario (the default, or ``text`` written to tmp_path), its motion every ``every``
+    samples and the Newton–Euler system there: (sc, robot, motion, slice, kin, system)."""
+    from octopod import dynamics as D
+    from octopod.kinematics import leg_jets
+    from octopod.scenario import build_motion, load_scenario, robot_for
+
+    if text is None:
+        sc = load_scenario()
+    else:
+        p = tmp_path / "s.toml"
+        p.write_text(text)
+        sc = load_scenario(p)
+    robot = robot_for(sc)
+    m = build_motion(sc, robot)
+    sl = slice(None, None, every)
+    args = [a[sl] for a in (m.poses, m.poses_d, m.poses_dd, m.feet, m.feet_d, m.feet_dd)]
+    kin = leg_jets(robot, *args)
+    system = D.assemble(robot, *args, m.contact[sl], gravity=sc.gravity, kin=kin,
+                        normals=m.surface.normal(m.feet[sl]))
+    return sc, robot, m, sl, kin, system
+
+
 def waves(duration, rate, extra=""):
     """A scenario: a wavy path over a sine surface (z solved on the surface)."""
     return ('name = "waves"\n[surface]\nf = "z - 0.03*sin(2*x) * cos(1.5*y)"\n'

@@ -10,26 +10,13 @@ from octopod import dynamics as D
 from octopod.cli import main
 from octopod.constrained import (FrictionError, cone_rows, solve_friction,
                                  solve_friction_reference)
-from octopod.kinematics import leg_jets
-from octopod.scenario import build_motion, load_scenario, robot_for
 
+from helpers import scenario_system
 from pinocchio_model import PinRobot
 
 
 def _system(text=None, tmp_path=None, every=200):
-    if text is None:
-        sc = load_scenario()
-    else:
-        p = tmp_path / "s.toml"
-        p.write_text(text)
-        sc = load_scenario(p)
-    robot = robot_for(sc)
-    m = build_motion(sc, robot)
-    sl = slice(None, None, every)
-    args = [a[sl] for a in (m.poses, m.poses_d, m.poses_dd, m.feet, m.feet_d, m.feet_dd)]
-    kin = leg_jets(robot, *args)
-    system = D.assemble(robot, *args, m.contact[sl], gravity=sc.gravity, kin=kin,
-                        normals=m.surface.normal(m.feet[sl]))
+    sc, robot, m, sl, kin, system = scenario_system(tmp_path, text, every)
     return sc, robot, m.t[sl], kin, system
 
 

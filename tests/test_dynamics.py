@@ -7,10 +7,9 @@ import numpy as np
 import pytest
 
 from octopod import dynamics as D
-from octopod.kinematics import leg_jets
 from octopod.scenario import build_motion, load_scenario, robot_for
 
-from helpers import waves
+from helpers import scenario_system, waves
 from pinocchio_model import PinRobot
 
 WAVES = waves(20.0, 10.0)
@@ -30,19 +29,7 @@ rate = 10.0
 
 
 def _case(tmp_path, text=None, every=1):
-    if text is None:
-        sc = load_scenario()
-    else:
-        p = tmp_path / "s.toml"
-        p.write_text(text)
-        sc = load_scenario(p)
-    robot = robot_for(sc)
-    m = build_motion(sc, robot)
-    sl = slice(None, None, every)
-    args = [a[sl] for a in (m.poses, m.poses_d, m.poses_dd, m.feet, m.feet_d, m.feet_dd)]
-    kin = leg_jets(robot, *args)
-    system = D.assemble(robot, *args, m.contact[sl], gravity=sc.gravity, kin=kin)
-    return sc, robot, m, sl, kin, system
+    return scenario_system(tmp_path, text, every)
 
 
 @pytest.fixture(scope="module")

@@ -374,7 +374,6 @@ def solve(system: System, t=None, tol=1e-11):
     Returns x (n, 342, 2) (static [..., 0], dynamic [..., 1]).
     """
     red = reduce(system)
-    n = len(system)
     # minimum-norm w = Âᵀ(ÂÂᵀ)⁻¹r. The reduced Â is well conditioned (cond ≈ 60 along the
     # default run, against ≈ 220 for the full 309 × 342 A), so its normal equations lose
     # nothing measurable: the agreement with the dense SVD reference is tested to 1e-9.
