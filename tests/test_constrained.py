@@ -69,7 +69,7 @@ def test_minimum_normal_force(default_system):
 def test_friction_solution_satisfies_the_pinocchio_balance(default_system):
     sc, robot, t, kin, system = default_system
     x = solve_friction(system, mu=0.3)
-    qj, fk, _, (pc, Rc) = kin
+    qj, _, (pc, Rc) = kin
     pinr = PinRobot(robot, sc.gravity)
     out, _ = D.outputs(system, x[..., 1])
     for k in (3, 11, 17):

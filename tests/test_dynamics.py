@@ -131,7 +131,7 @@ def test_pinocchio_generalized_force_balance(tmp_path, text, every):
     """τ_RNEA − Sᵀτ − Σ J_footᵀ f lies in the span of the loop constraints' Jacobians."""
     sc, robot, m, sl, kin, system = _case(tmp_path, text, every)
     x = D.solve(system)
-    qj, fk, _, (pc, Rc) = kin
+    qj, _, (pc, Rc) = kin
     pinr = PinRobot(robot, sc.gravity)
     contact = system.contact
     worst = 0.0
@@ -172,3 +172,18 @@ def test_rank_loss_is_reported_with_the_sample(default_case):
     with pytest.raises(D.RankError, match=r"sample 2 \(t = 1\.0200 s\).*loses rank"):
         D.solve(broken, t=m.t[100:104])
     D.solve(sub, t=m.t[100:104])            # the intact samples solve
+
+
+@pytest.mark.parametrize("text,every", [(None, 97), (WAVES, 3)], ids=["default", "waves"])
+def test_fast_assembly_matches_the_world_frame_reference(tmp_path, text, every):
+    """The recursive, closed-form assembly against the slow one built from world-frame jets."""
+    sc, robot, m, sl, kin, system = _case(tmp_path, text, every)
+    args = [a[sl] for a in (m.poses, m.poses_d, m.poses_dd, m.feet, m.feet_d, m.feet_dd)]
+    ref = D.assemble_reference(robot, *args, m.contact[sl], gravity=sc.gravity, kin=kin)
+    for key in system.Q:
+        np.testing.assert_allclose(system.Q[key], ref.Q[key], rtol=0, atol=1e-12, err_msg=key)
+    for name in ("Cq", "D", "b_leg", "b_mod", "R1"):
+        a, b = getattr(system, name), getattr(ref, name)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-11 * max(1.0, np.abs(b).max()),
+                                   err_msg=name)
+    assert np.abs(system.b_leg[..., 1] - system.b_leg[..., 0]).max() > 1e-3   # inertia is in

@@ -25,11 +25,11 @@ import numpy as np
 
 from .errors import InputError
 from .jet import Jet
-from .kinematics import leg_jets
+from .kinematics import frame_jets, leg_jets
 from .model import LINK_BODIES, Robot
 from .rotations import angular_from_rotation_jet
 
-__all__ = ["JOINTS", "COMPONENTS", "assemble", "System", "solve", "solve_reference", "dense",
+__all__ = ["JOINTS", "COMPONENTS", "assemble", "assemble_reference", "System", "solve", "solve_reference", "dense",
            "reduce", "expand", "Reduced",
            "column_labels", "row_labels", "outputs", "N_ROWS", "N_COLS"]
 
@@ -68,12 +68,11 @@ def row_labels(contact_row):
     return rows
 
 
-def _qmat(Ra, pa, Rb, pb):
-    """Q_b^a = [[R, 0], [S(p) R, R]] with R = R_aᵀR_b and p = R_aᵀ(p_b − p_a): carries a wrench at
-    b's origin in b's axes to a's origin in a's axes (dynamics.md). S(p) R is written out."""
-    R = np.swapaxes(Ra, -1, -2) @ Rb
-    p = np.einsum("...ji,...j->...i", Ra, pb - pa)
-    Q = np.zeros(p.shape[:-1] + (6, 6))
+def _qblock(R, p):
+    """Q = [[R, 0], [S(p) R, R]]: carries a wrench at the origin of a frame b (rotation R, origin p
+    in frame a) from b's axes to a's origin in a's axes (dynamics.md). S(p) R is written out."""
+    p = np.broadcast_to(p, R.shape[:-1])
+    Q = np.zeros(R.shape[:-2] + (6, 6))
     Q[..., :3, :3] = R
     Q[..., 3:, 3:] = R
     p0, p1, p2 = p[..., 0, None], p[..., 1, None], p[..., 2, None]
@@ -81,6 +80,11 @@ def _qmat(Ra, pa, Rb, pb):
     Q[..., 4, :3] = p2 * R[..., 0, :] - p0 * R[..., 2, :]
     Q[..., 5, :3] = p0 * R[..., 1, :] - p1 * R[..., 0, :]
     return Q
+
+
+def _qmat(Ra, pa, Rb, pb):
+    """Q_b^a from the world poses of frames a and b: R = R_aᵀR_b, p = R_aᵀ(p_b − p_a)."""
+    return _qblock(np.swapaxes(Ra, -1, -2) @ Rb, np.einsum("...ji,...j->...i", Ra, pb - pa))
 
 
 def _known_wrench(Rj: Jet, pj: Jet, mass, cg, inertia, gvec):
@@ -158,16 +162,128 @@ class System:
         return B
 
 
+def _rotT(axis, c, s, v):
+    """Rᵀ v for R = Ry(q) or Rz(q) given cos, sin (..., ) and vectors v (..., 3)."""
+    v0, v1, v2 = v[..., 0], v[..., 1], v[..., 2]
+    if axis == "y":
+        return np.stack([c * v0 - s * v2, v1, s * v0 + c * v2], -1)
+    return np.stack([c * v0 + s * v1, -s * v0 + c * v1, v2], -1)
+
+
+def _rot(axis, c, s):
+    """Ry(q) or Rz(q) as (..., 3, 3) from cos, sin."""
+    R = np.zeros(c.shape + (3, 3))
+    if axis == "y":
+        R[..., 0, 0] = R[..., 2, 2] = c
+        R[..., 0, 2], R[..., 2, 0] = s, -s
+        R[..., 1, 1] = 1.0
+    else:
+        R[..., 0, 0] = R[..., 1, 1] = c
+        R[..., 0, 1], R[..., 1, 0] = -s, s
+        R[..., 2, 2] = 1.0
+    return R
+
+
+def _child(state, p, axis, q: Jet):
+    """Body-axes gravity, ω, α and origin acceleration of a child frame T = Trans(p) Rot(axis, q)
+    from its parent's: ω = Rᵀω_p + q̇e, α = Rᵀα_p + q̈e + (Rᵀω_p) × q̇e,
+    a = Rᵀ(a_p + α_p × p + ω_p × (ω_p × p)), g = Rᵀ g_p."""
+    g, w, al, a = state
+    c, s = np.cos(q.v), np.sin(q.v)
+    e = np.zeros(3)
+    e["yz".index(axis) + 1] = 1.0
+    qd, qdd = q.d[..., None] * e, q.dd[..., None] * e
+    a_o = a + np.cross(al, p) + np.cross(w, np.cross(w, p))
+    wr = _rotT(axis, c, s, w)
+    return (_rotT(axis, c, s, g), wr + qd, _rotT(axis, c, s, al) + qdd + np.cross(wr, qd),
+            _rotT(axis, c, s, a_o))
+
+
+def _wrenches(state, mass, cg, inertia):
+    """Gravity (static) and gravity + inertia (dynamic) wrenches on a body, in its frame about its
+    origin: [m g_b ; r_G × m g_b] and F^I = [−m a_G ; −(I α + ω × I ω) − r_G × m a_G]."""
+    g, w, al, a = state
+    m = np.asarray(mass)[..., None]
+    fg = m * g
+    aG = a + np.cross(al, cg) + np.cross(w, np.cross(w, cg))
+    Iw = (inertia @ w[..., None])[..., 0]
+    Ia = (inertia @ al[..., None])[..., 0]
+    static = np.concatenate([fg, np.cross(cg, fg)], -1)
+    inert = np.concatenate([-m * aG, -(Ia + np.cross(w, Iw)) - np.cross(cg, m * aG)], -1)
+    return static, static + inert
+
+
 def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact,
              gravity=9.81, t=None, kin=None, normals=None) -> System:
     """The system of dynamics.md for every sample, static and dynamic right-hand sides.
 
-    ``kin``: the (angle jets, FK jets, ...) of :func:`octopod.kinematics.leg_jets`, if already
-    computed for these samples; ``normals`` (n, 8, 3): the surface normal under each foot, for the
+    Body velocities and accelerations by the recursive forward pass along each leg, in body axes
+    (θ2 about z, then θ6, θ9, θ12 and θ19 about y, robot.md), and every Q in closed form from the
+    joint angles and robot.md's offsets; :func:`assemble_reference` builds the same from world
+    frames.  ``kin``: (angle jets, margins, module jets) of :func:`octopod.kinematics.leg_jets`, if
+    already computed; ``normals`` (n, 8, 3): the surface normal under each foot, for the
     friction-cone solver (default: world z, level ground).
     """
-    qj, fk, _, (pc, Rc) = kin if kin is not None else leg_jets(
+    qj, _, (pc, Rc) = kin if kin is not None else leg_jets(
         robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
+    n = len(np.asarray(poses))
+    gk = robot.g
+    zero = np.zeros(8)
+    vec = lambda *c: np.stack(np.broadcast_arrays(*c), -1)  # noqa: E731
+    gvec = np.array([0.0, 0.0, -gravity])
+    # modules: body-axes gravity, ω, α and acceleration of the centre of mass
+    R = Rc.v
+    Rt = np.swapaxes(R, -1, -2)
+    w_world, a_world = angular_from_rotation_jet(Rc)
+    mv = lambda M, v: (M @ v[..., None])[..., 0]  # noqa: E731
+    mod = (mv(Rt, np.broadcast_to(gvec, pc.v.shape)), mv(Rt, w_world), mv(Rt, a_world),
+           mv(Rt, pc.dd))
+    legs = robot.module_of_leg
+    st = {"c": tuple(x[:, legs] for x in mod)}
+    st["2"] = _child(st["c"], robot.hip, "z", qj["q2"])
+    st["6"] = _child(st["2"], vec(gk("d4"), gk("d5"), gk("d3")), "y", qj["q6"])
+    st["9"] = _child(st["6"], vec(gk("d7"), gk("d8"), zero), "y", qj["q9"])
+    st["12"] = _child(st["9"], vec(gk("d10"), -gk("d11"), zero), "y", qj["q12"])
+    st["19"] = _child(st["2"], vec(gk("d4"), gk("d5"), gk("d3") - gk("d18")), "y", qj["q19"])
+    cs = {k: (np.cos(qj[k].v), np.sin(qj[k].v)) for k in ("q2", "q6", "q9", "q12", "q19", "q21")}
+    Ry = {k: _rot("y", *cs[k]) for k in ("q6", "q9", "q12", "q19", "q21")}
+    beta = qj["q6"].v + qj["q9"].v + qj["q12"].v
+    R12 = R[:, legs] @ _rot("z", *cs["q2"]) @ _rot("y", np.cos(beta), np.sin(beta))
+    Q = {("2", "6"): _qblock(Ry["q6"], vec(gk("d4"), gk("d5"), gk("d3"))),
+         ("2", "19"): _qblock(Ry["q19"], vec(gk("d4"), gk("d5"), gk("d3") - gk("d18"))),
+         ("6", "9"): _qblock(Ry["q9"], vec(gk("d7"), gk("d8"), zero)),
+         ("19", "21"): _qblock(Ry["q21"], vec(gk("d20"), zero, zero)),
+         ("9", "12"): _qblock(Ry["q12"], vec(gk("d10"), -gk("d11"), zero)),
+         ("12", "21"): np.broadcast_to(_qblock(np.broadcast_to(np.eye(3), (8, 3, 3)),
+                                               vec(gk("d13"), gk("d22"), zero)), (n, 8, 6, 6)),
+         ("12", "foot"): _qblock(np.swapaxes(R12, -1, -2), vec(gk("d13") + gk("d14"), zero,
+                                                               zero))}
+    Cq = -_qblock(_rot("z", *cs["q2"]), robot.hip)
+    D = np.zeros((n, 12, 6))
+    D[:, :6] = -_qblock(np.broadcast_to(np.eye(3), (n, 3, 3)), robot.s1)
+    D[:, 6:] = _qblock(Rt[:, 1] @ R[:, 0], robot.s2)
+    b_leg = np.zeros((n, 8, 30, 2))
+    for k, body in enumerate(LINK_BODIES):
+        ine = robot.links[body]
+        s_, d_ = _wrenches(st[BODY_FRAME[body]], ine.mass, ine.cg, ine.tensor)
+        b_leg[:, :, 6 * k:6 * k + 6, 0] = -s_
+        b_leg[:, :, 6 * k:6 * k + 6, 1] = -d_
+    s_, d_ = _wrenches(mod, robot.modules.mass, robot.modules.cg, robot.modules.tensor)
+    b_mod = np.stack([-s_.reshape(n, 12), -d_.reshape(n, 12)], -1)
+    if normals is None:
+        normals = np.broadcast_to([0.0, 0.0, 1.0], (n, 8, 3))
+    return System(Q=Q, Cq=Cq, D=D, b_leg=b_leg, b_mod=b_mod, contact=np.asarray(contact, bool),
+                  R1=R[:, 0], normals=np.asarray(normals, float))
+
+
+def assemble_reference(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact,
+                       gravity=9.81, t=None, kin=None, normals=None) -> System:
+    """The same system as :func:`assemble`, the slow obvious way: every frame's world pose,
+    velocity and acceleration as jets from the forward kinematics (:func:`frame_jets`), every Q
+    from two world poses, every body's ω, α and a_G from its rotation jet (Ṙ Rᵀ = [ω]×)."""
+    qj, _, (pc, Rc) = kin if kin is not None else leg_jets(
+        robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
+    fk = frame_jets(robot, qj, pc, Rc)
     n = len(np.asarray(poses))
     gvec = np.array([0.0, 0.0, -gravity])
     Rv = {k: v.v for k, v in fk.R.items()}

@@ -345,14 +345,17 @@ def check_singular(extras, t=None, offset=0, tol=1e-3):
 
 def leg_jets(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=None, offset=0,
              singular_tol=1e-3):
-    """Angles as jets (value, rate, acceleration), unwrapped in time, and the FK of every frame as
-    jets: what the dynamics needs (exact body velocities and accelerations).  Checks reach and
-    singularities like :func:`joint_rates`.  Returns (angles, fk, margins, (pc, Rc))."""
+    """The nine angles of every leg as jets (value, rate, acceleration), unwrapped in time, and
+    the module poses as jets: what the dynamics needs.  Checks reach and singularities like
+    :func:`joint_rates`.  Returns (angles, margins, (pc, Rc))."""
     pc, Rc = module_jets(poses, poses_d, poses_dd)
     F = Jet(np.asarray(feet, float), np.asarray(feet_d, float), np.asarray(feet_dd, float))
     qj, margins, extras = _ik(robot, _legs_of(robot, pc), _legs_of(robot, Rc), F, t=t,
                               offset=offset)
     check_singular(extras, None if t is None else np.asarray(t), offset, singular_tol)
-    qj = _unwrap(qj)
-    fk = _fk(robot, _legs_of(robot, pc), _legs_of(robot, Rc), qj, foot_frame=False)
-    return qj, fk, margins, (pc, Rc)
+    return _unwrap(qj), margins, (pc, Rc)
+
+
+def frame_jets(robot: Robot, qj, pc, Rc) -> FKResult:
+    """World pose of every frame (but 17i) as jets: exact velocities and accelerations."""
+    return _fk(robot, _legs_of(robot, pc), _legs_of(robot, Rc), qj, foot_frame=False)

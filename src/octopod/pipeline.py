@@ -113,7 +113,7 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     c2 = time.perf_counter()
     args = (mp_.poses, mp_.poses_d, mp_.poses_dd, feet, feet_d, feet_dd)
     kin = leg_jets(robot, *args, t=t, offset=start)
-    qj, fk, margins, _ = kin
+    qj, margins, _ = kin
     c3 = time.perf_counter()
     secs["path and poses"], secs["gait and feet"], secs["joint kinematics"] = (
         c1 - c0, c2 - c1, c3 - c2)
