@@ -1,7 +1,7 @@
 """Benchmark (issue 6): `octopod run` end to end at 1000 Hz with --format parquet, for runs of
 10, 40 and 160 s (the 3 m / 40 s example's path scaled with the duration, so the robot walks at
 the same speed). Wall time, and the peak memory of the whole process tree (the main process and
-its workers, proportional set size summed, sampled every 100 ms from /proc). Prints JSON."""
+its workers: PSS sampled every 0.5 s, and a cheap upper bound every 50 ms). Prints JSON."""
 
 from __future__ import annotations
 
@@ -17,23 +17,51 @@ import time
 from pathlib import Path
 
 
-def tree_pss_kb(pid):
-    """Proportional set size of a process and all its descendants [kB]: resident memory with the
-    pages the forked workers share with their parent counted once."""
-    total, todo = 0, [pid]
+PAGE_KB = os.sysconf("SC_PAGE_SIZE") // 1024
+
+
+def _tree(pid):
+    todo, out = [pid], []
     while todo:
         p = todo.pop()
+        out.append(p)
         try:
-            with open(f"/proc/{p}/smaps_rollup") as f:
-                for line in f:
-                    if line.startswith("Pss:"):
-                        total += int(line.split()[1])
             for task in os.listdir(f"/proc/{p}/task"):
                 with open(f"/proc/{p}/task/{task}/children") as f:
                     todo += [int(c) for c in f.read().split()]
         except (FileNotFoundError, ProcessLookupError):
             pass
+    return out
+
+
+def tree_pss_kb(pid):
+    """Proportional set size of a process and its descendants [kB]: resident memory with the
+    pages the forked workers share with their parent counted once (/proc/<pid>/smaps_rollup;
+    reading it stalls the process a little, so it is sampled rarely)."""
+    total = 0
+    for p in _tree(pid):
+        try:
+            with open(f"/proc/{p}/smaps_rollup") as f:
+                total += sum(int(line.split()[1]) for line in f if line.startswith("Pss:"))
+        except (FileNotFoundError, ProcessLookupError):
+            pass
     return total
+
+
+def tree_upper_kb(pid):
+    """An upper bound of the same, cheap to read (/proc/<pid>/statm): every process's private
+    resident pages (pages a worker shares copy-on-write with its parent counted in both) plus
+    the largest file-backed part once."""
+    private, shared = 0, 0
+    for p in _tree(pid):
+        try:
+            with open(f"/proc/{p}/statm") as f:
+                fields = [int(x) for x in f.read().split()]
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+        private += (fields[1] - fields[2]) * PAGE_KB
+        shared = max(shared, fields[2] * PAGE_KB)
+    return private + shared
 
 
 def measure(duration, rate, folder):
@@ -43,15 +71,19 @@ def measure(duration, rate, folder):
                   f"duration = {duration}\n[sampling]\nrate = {rate}\n")
     cmd = [sys.executable, "-m", "octopod", "run", str(sc), "--format", "parquet",
            "--out", str(Path(folder) / f"out-{duration:g}")]
-    peak = 0
+    peak, upper = 0, 0
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
     def sample():
-        nonlocal peak
+        nonlocal peak, upper
+        k = 0
         while proc.poll() is None:
-            peak = max(peak, tree_pss_kb(proc.pid))
-            time.sleep(0.1)
+            upper = max(upper, tree_upper_kb(proc.pid))
+            if k % 10 == 5:
+                peak = max(peak, tree_pss_kb(proc.pid))
+            k += 1
+            time.sleep(0.05)
 
     th = threading.Thread(target=sample)
     th.start()
@@ -63,6 +95,7 @@ def measure(duration, rate, folder):
     summary = json.loads((Path(folder) / f"out-{duration:g}" / "summary.json").read_text())
     return {"duration_s": duration, "samples": summary["samples"], "wall_s": round(wall, 2),
             "peak_memory_MB": round(peak / 1024, 1),
+            "peak_memory_upper_bound_MB": round(upper / 1024, 1),
             "stage_seconds": summary["stage_seconds"]}
 
 
