@@ -246,3 +246,19 @@ def test_progress_only_on_a_terminal(capsys):
     p("dynamics: done", done=True)
     err = capsys.readouterr().err
     assert "dynamics: 50 %" in err and err.endswith("dynamics: done\n") and "\r" in err
+
+
+def test_angles_stay_continuous_across_chunks(tmp_path):
+    """A circle turns the modules' heading φ through ±π in the second of two chunks."""
+    sc = tmp_path / "circle.toml"
+    sc.write_text('name = "circle"\n[surface]\nf = "z"\n[path]\nx = "1.2*cos(gamma)"\n'
+                  'y = "1.2*sin(gamma)"\ngamma = [0.0, 2.0]\nduration = 30.0\n'
+                  '[sampling]\nrate = 20.0\n')
+    out = tmp_path / "o"
+    assert main(["run", str(sc), "--out", str(out), "--no-plots", "--jobs", "2"]) == 0
+    res = read_table(out / "results.csv")
+    assert len(res["t"]) > 512
+    phi = res["m1_phi"]
+    assert phi.min() < np.pi < phi.max()               # it really passes π ...
+    for key in ("m1_phi", "m2_phi", "leg1_q2", "leg5_q17"):
+        assert np.abs(np.diff(res[key])).max() < 1.0, key   # ... without a 2π jump

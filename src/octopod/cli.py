@@ -42,6 +42,11 @@ from .scenario import (default_scenario_path, load_scenario, robot_for,  # noqa:
 __all__ = ["main"]
 
 
+#: the angle columns, unwrapped within each chunk and made continuous across chunks here
+ANGLE_COLUMNS = [f"leg{i}_{k}" for i in range(1, 9) for k in ANGLES] + \
+    [f"m{j}_{a}" for j in (1, 2) for a in ("psi", "theta", "phi")]
+
+
 class Progress:
     """One self-overwriting line on a terminal; silent otherwise."""
 
@@ -85,13 +90,11 @@ def cmd_run(args, progress):
         warnings = []
         last = {}
         for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=jobs):
-            for i in range(1, 9):                     # angles continuous across chunks
-                for k in ANGLES:
-                    key = f"leg{i}_{k}"
-                    a = res[key]
-                    if key in last:
-                        a += 2 * np.pi * np.round((last[key] - a[0]) / (2 * np.pi))
-                    last[key] = a[-1]
+            for key in ANGLE_COLUMNS:                 # angles continuous across chunks
+                a = res[key]
+                if key in last:
+                    a += 2 * np.pi * np.round((last[key] - a[0]) / (2 * np.pi))
+                last[key] = a[-1]
             w0 = time.perf_counter()
             results.write(res)
             reactions.write(reac)
