@@ -119,3 +119,26 @@ def test_run_with_the_friction_solver(tmp_path):
             down = res[f"leg{i}_contact"] == 1
             assert (f[down, 2] >= -1e-9).all()                       # the feet push ...
             assert (np.abs(f[down, :2]) <= 0.5 * f[down, 2:] + 1e-9).all()   # ... in the cone
+
+
+def test_torque_optimal_distribution(default_system, tmp_path):
+    """Least Σ τ² (+ 1e-4 ‖x‖²) with the feet in their cones: equal to the dense QP, no more
+    torque than the min-norm friction solution, and a valid run."""
+    from octopod.constrained import torque_weights
+    sc, robot, t, kin, system = default_system
+    W = torque_weights()
+    assert (W > 1).sum() == 24
+    x = solve_friction(system, mu=0.5, weights=W)
+    xf = solve_friction(system, mu=0.5)
+    idx = np.r_[0, 7, 14]
+    xr = solve_friction_reference(system.take(idx), mu=0.5, weights=W)
+    assert np.abs(x[idx] - xr).max() <= 1e-9 * np.abs(xr).max()
+    cost = lambda v: (W[None, :, None] * v * v).sum(1)  # noqa: E731
+    assert (cost(x) <= cost(xf) * (1 + 1e-12)).all()
+    assert (cost(x) < cost(xf) * (1 - 1e-4)).any()                 # and it does better somewhere
+    assert _cone_values(system, x, 0.5).min() >= -1e-12 * np.abs(x).max()
+    A, b = D.dense(system)
+    assert np.abs(np.einsum("nij,njk->nik", A, x) - b).max() <= 1e-10 * np.abs(b).max()
+    (tmp_path / "s.toml").write_text('[dynamics]\nsolver = "torque"\n[sampling]\nrate = 2.0\n')
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"),
+                 "--no-plots"]) == 0

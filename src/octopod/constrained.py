@@ -19,7 +19,8 @@ import numpy as np
 from . import dynamics as D
 from .errors import InputError
 
-__all__ = ["solve_friction", "solve_friction_reference", "FrictionError", "cone_rows"]
+__all__ = ["solve_friction", "solve_friction_reference", "FrictionError", "cone_rows",
+           "torque_weights", "TORQUE_REGULARIZATION"]
 
 
 class FrictionError(InputError):
@@ -121,9 +122,24 @@ def _polish(E, f, y, s, z, done, scale, tol, mv):
     return y, done
 
 
-def solve_friction(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-10):
-    """Minimum-norm x (n, 342, 2) with every stance foot's force in its friction pyramid and a
-    normal force ≥ ``min_normal`` [N] (static [..., 0] and dynamic [..., 1])."""
+#: the weight of every unknown but the 24 actuator torques in the torque-optimal objective
+TORQUE_REGULARIZATION = 1e-4
+
+
+def torque_weights():
+    """Diagonal weights of the torque-optimal objective Σ τ² + ε ‖x‖² over the 342 unknowns."""
+    w = np.full(D.N_COLS, TORQUE_REGULARIZATION)
+    for i in range(8):
+        for joint, comp in (("j2", 5), ("j6", 4), ("j19", 4)):
+            w[D.N_LEG * i + 6 * D.JOINTS.index(joint) + comp] += 1.0
+    return w
+
+
+def solve_friction(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-10, weights=None):
+    """x (n, 342, 2) minimizing ½ xᵀ W x (W = diag(``weights``), default the identity: the
+    minimum norm) with every stance foot's force in its friction pyramid and a normal force
+    ≥ ``min_normal`` [N] (static [..., 0] and dynamic [..., 1]).  ``weights=torque_weights()``
+    gives the torque-optimal distribution."""
     red = D.reduce(system)
     n = len(system)
     Q, R = np.linalg.qr(np.swapaxes(red.A, -1, -2), mode="complete")   # (n,61,61), (n,61,28)
@@ -147,6 +163,19 @@ def solve_friction(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-10):
     d = (lower + FP @ cg).reshape(n, 30, 2)
     E = C @ Z                                                            # (n, 30, 33)
     f = d - C @ w_p                                                      # (n, 30, 2)
+    if weights is not None:
+        # ½ xᵀWx with x = x_off + X w, w = w_p + Z y: ½ yᵀ Hy y + qyᵀ y + const; with Hy = L Lᵀ
+        # and ỹ = Lᵀ y + L⁻¹ qy it is ½‖ỹ‖² again, under E L⁻ᵀ ỹ ≥ f + E L⁻ᵀ L⁻¹ qy
+        X = D.expand(red, np.broadcast_to(np.eye(61), (n, 61, 61)), affine=False)
+        WX = np.asarray(weights, float)[:, None] * X
+        H = np.swapaxes(X, -1, -2) @ WX                                  # (n, 61, 61)
+        g = np.swapaxes(WX, -1, -2) @ D.expand(red, np.zeros((n, 61, 2)))
+        ZT = np.swapaxes(Z, -1, -2)
+        Li = np.linalg.inv(np.linalg.cholesky(ZT @ H @ Z))
+        LiT = np.swapaxes(Li, -1, -2)
+        qt = Li @ (ZT @ (H @ w_p + g))                                   # L⁻¹ qy, (n, 33, 2)
+        E = E @ LiT
+        f = f + E @ qt
     y, ok = _ldp(np.concatenate([E, E]), np.concatenate([f[..., 0], f[..., 1]]), tol=tol)
     if not ok.all():
         k = int(np.flatnonzero(~ok)[0]) % n
@@ -155,11 +184,13 @@ def solve_friction(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-10):
                             f"friction cone (mu = {mu}, minimum normal force {min_normal} N)",
                             key="dynamics.friction", value=mu)
     y = np.stack([y[:n], y[n:]], -1)                                    # (n, 33, 2)
+    if weights is not None:
+        y = LiT @ (y - qt)
     return D.expand(red, w_p + Z @ y)
 
 
-def solve_friction_reference(system: D.System, mu=0.5, min_normal=0.0):
-    """The same problem, dense, one sample at a time: the 342-unknown QP min ½‖x‖² s.t. A x = b,
+def solve_friction_reference(system: D.System, mu=0.5, min_normal=0.0, weights=None):
+    """The same problem, dense, one sample at a time: the 342-unknown QP min ½ xᵀWx s.t. A x = b,
     C x ≥ d handed to quadprog (Goldfarb–Idnani active set; a test dependency). Slow; for tests."""
     import quadprog
 
@@ -167,7 +198,7 @@ def solve_friction_reference(system: D.System, mu=0.5, min_normal=0.0):
     n = len(A)
     x = np.zeros((n, D.N_COLS, 2))
     F = cone_rows(system.normals, mu)                                    # (n, 8, 5, 3)
-    eye = np.eye(D.N_COLS)
+    eye = np.eye(D.N_COLS) if weights is None else np.diag(np.asarray(weights, float))
     for s in range(n):
         rows, lo = [], []
         for i in np.flatnonzero(system.contact[s]):

@@ -463,9 +463,10 @@ def reduce(system: System) -> Reduced:
     return Reduced(A=A, r=r, order=order, c=c, LiT=LiT, x0=x0, G=G, contact=contact)
 
 
-def expand(red: Reduced, w) -> np.ndarray:
+def expand(red: Reduced, w, affine=True) -> np.ndarray:
     """x (n, 342, k) from w (n, 61, k) of the reduced problem: u = L⁻ᵀ(v − c) per leg, in the
-    legs' own order (swing legs: zero foot force), x = x0 + G u."""
+    legs' own order (swing legs: zero foot force), x = x0 + G u; with ``affine=False`` only the
+    linear part (no c, no x0), for the columns of the map w ↦ x."""
     n, _, k = w.shape
     rows = np.arange(n)[:, None]
     y = np.zeros((n, 8, 8, k))
@@ -473,10 +474,13 @@ def expand(red: Reduced, w) -> np.ndarray:
     y[:, 6:, :5] = w[:, 48:58].reshape(n, 2, 5, k)
     back = np.empty_like(y)
     back[rows, red.order] = y
-    c = red.c[..., :k]
-    back -= np.where(red.contact[:, :, None, None], c,
-                     np.concatenate([c[..., :5, :], np.zeros((n, 8, 3, k))], -2))
-    x_free = red.x0[..., :k] + red.G @ (red.LiT @ back)
+    if affine:
+        c = red.c[..., :k]
+        back -= np.where(red.contact[:, :, None, None], c,
+                         np.concatenate([c[..., :5, :], np.zeros((n, 8, 3, k))], -2))
+    x_free = red.G @ (red.LiT @ back)
+    if affine:
+        x_free += red.x0[..., :k]
     x = np.zeros((n, N_COLS, k))
     xl = x[:, :8 * N_LEG].reshape(n, 8, N_LEG, k)
     xl[:, :, FREE] = x_free

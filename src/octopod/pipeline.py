@@ -158,10 +158,12 @@ def default_jobs() -> int:
 
 
 def solve(system, sc: Scenario, t=None):
-    """The scenario's solver: "min-norm" (the thesis') or "friction" (constrained.py)."""
-    if sc.solver == "friction":
-        from .constrained import solve_friction
-        return solve_friction(system, mu=sc.friction, min_normal=sc.min_normal_force, t=t)
+    """The scenario's solver: "min-norm" (the thesis'), "friction" (the same with feet inside
+    their friction cones) or "torque" (least actuator torques, feet inside their cones)."""
+    if sc.solver in ("friction", "torque"):
+        from .constrained import solve_friction, torque_weights
+        return solve_friction(system, mu=sc.friction, min_normal=sc.min_normal_force, t=t,
+                              weights=torque_weights() if sc.solver == "torque" else None)
     return D.solve(system, t=t)
 
 

@@ -27,7 +27,7 @@ __all__ = ["Scenario", "load_scenario", "default_scenario_path", "scenario_toml"
            "build_motion", "sample_times", "robot_for"]
 
 MODES = ("static", "dynamic", "both")
-SOLVERS = ("min-norm", "friction")
+SOLVERS = ("min-norm", "friction", "torque")
 TIMINGS = ("distance", "time")
 MAX_SAMPLES = 5_000_000
 
@@ -53,8 +53,8 @@ class Scenario:
     mode: str
     solver: str
     gravity: float
-    friction: float                 # μ of the friction pyramid (solver "friction")
-    min_normal_force: float         # N, the least push of a stance foot (solver "friction")
+    friction: float                 # μ of the friction pyramid (solvers "friction", "torque")
+    min_normal_force: float         # N, the least push of a stance foot (same)
     rate: float
     robot_file: str                 # "" = built-in
     source: str = "<default>"       # file the scenario came from
