@@ -190,7 +190,7 @@ def test_bad_scenarios_exit_2_with_one_message(tmp_path, capsys, what, text, key
     text = text.replace("{bad}", _bad_robot(tmp_path))
     sc = tmp_path / "scenario.toml"
     sc.write_text(text)
-    out = tmp_path / "out"
+    out = tmp_path / "new" / "out"
     assert main(["run", str(sc), "--out", str(out), "--no-plots", "--rate", "2"]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
@@ -201,7 +201,7 @@ def test_bad_scenarios_exit_2_with_one_message(tmp_path, capsys, what, text, key
     assert str(sc) in err or "robot" in what or "foothold" in what, err
     if what == "unreachable foothold":
         assert "leg 1" in err and "t = 0.0000 s" in err
-    assert not out.exists()
+    assert not out.exists() and not out.parent.exists()      # not even the folder above it
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.")]  # no partial folder
 
 

@@ -69,6 +69,8 @@ class OutputFolder:
     def __init__(self, target: Path):
         self.target = Path(target).absolute()
         parent = self.target.parent
+        # the folders this run creates above the target, removed again if the run fails
+        self.created = [p for p in [parent, *parent.parents] if not p.exists()]
         try:
             parent.mkdir(parents=True, exist_ok=True)
             self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", suffix=".partial",
@@ -92,6 +94,11 @@ class OutputFolder:
 
     def discard(self):
         shutil.rmtree(self.tmp, ignore_errors=True)
+        for p in self.created:                      # innermost first
+            try:
+                p.rmdir()
+            except OSError:
+                break
 
 
 class Stats:
