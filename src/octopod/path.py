@@ -175,7 +175,7 @@ class Timing:
         return self.length * u, self.length * ud / self.tf, self.length * udd / self.tf ** 2
 
     def time_of_distance(self, s):
-        """The t at which the profile has covered s (monotone inverse, Newton + bisection)."""
+        """The t at which the profile has covered s (the quintic is monotone: bisection)."""
         target = np.clip(np.asarray(s, float) / self.length, 0.0, 1.0)
         lo, hi = np.zeros_like(target), np.ones_like(target)
         tau = target.copy()
