@@ -262,3 +262,14 @@ def test_angles_stay_continuous_across_chunks(tmp_path):
     assert phi.min() < np.pi < phi.max()               # it really passes π ...
     for key in ("m1_phi", "m2_phi", "leg1_q2", "leg5_q17"):
         assert np.abs(np.diff(res[key])).max() < 1.0, key   # ... without a 2π jump
+
+
+def test_an_error_in_a_worker_process_is_still_one_message_and_exit_2(tmp_path, capsys):
+    sc = tmp_path / "far.toml"
+    sc.write_text("[stance]\nlong_reach = 0.5\n[sampling]\nrate = 60.0\n")     # 2401 samples
+    out = tmp_path / "o"
+    assert main(["run", str(sc), "--out", str(out), "--no-plots", "--jobs", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("octopod: error:") == 1 and "Traceback" not in err
+    assert "leg 1, sample 0 (t = 0.0000 s)" in err and "out of reach by" in err
+    assert not out.exists()
