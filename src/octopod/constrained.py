@@ -1,15 +1,17 @@
-"""Physically constrained force distributions (``dynamics.md``, "Solution"): the minimum-norm
-solution of the same Newton–Euler system, restricted to stance-foot forces that push (a normal
-force of at least ``min_normal``) and stay inside a friction pyramid of coefficient μ.
+"""Physically constrained force distributions (``dynamics.md``, "Solution"): solutions of the
+same Newton–Euler system with every stance foot pushing (a normal force of at least
+``min_normal``) inside a friction pyramid of coefficient μ — of least norm (solver "friction") or
+of least actuator torque (solver "torque", :func:`torque_weights`).
 
-Per sample this is a convex quadratic program: min ‖x‖² s.t. A x = b, C x ≥ d.  On the reduced
+Per sample this is a convex quadratic program: min ½ xᵀWx s.t. A x = b, C x ≥ d.  On the reduced
 problem of :func:`octopod.dynamics.reduce` (‖x‖² = ‖w‖² + const, Â w = r̂) the equalities are
 eliminated exactly — w = w_p + Z y with w_p the minimum-norm solution and Z an orthonormal basis of
-null(Â), so ‖w‖² = ‖w_p‖² + ‖y‖² — which leaves a least-distance problem min ‖y‖² s.t. E y ≥ f,
-solved for all samples at once by a primal-dual interior-point method (Mehrotra predictor–
-corrector).  Where the min-norm solution already satisfies the cone, it is the answer.
-:func:`solve_friction_reference` is the slow, obvious counterpart: SciPy's SLSQP on the dense
-309 × 342 problem, one sample at a time.
+null(Â), so ‖w‖² = ‖w_p‖² + ‖y‖² (for W ≠ I a Cholesky change of variables gives the same form) —
+which leaves a least-distance problem min ‖y‖² s.t. E y ≥ f, solved for all samples at once by a
+primal-dual interior-point method (Mehrotra predictor–corrector) and polished on its active set.
+Where the unconstrained solution already satisfies the cones, it is the answer.
+:func:`solve_friction_reference` is the slow, obvious counterpart: the dense 342-unknown QP handed
+to quadprog, one sample at a time.
 """
 
 from __future__ import annotations

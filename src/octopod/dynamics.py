@@ -15,6 +15,9 @@ the 6 that zero the forces of the two swing feet.
 Two solvers give the same x, the minimum-norm solution x = Aᵀ(AAᵀ)⁻¹b of the thesis (eq. 3.68):
 :func:`solve_reference` (dense, one SVD least-squares solve per sample) and :func:`solve` (batched
 over samples, exploiting the block structure: legs couple only through the module balances).
+Likewise two assemblies: :func:`assemble` (recursive, closed form) and
+:func:`assemble_reference` (from world-frame jets).  The physically constrained solvers are in
+:mod:`octopod.constrained`.
 """
 
 from __future__ import annotations
