@@ -8,7 +8,6 @@ import os
 import subprocess
 import sys
 import tomllib
-from pathlib import Path
 
 import matplotlib.image as mpimg
 import numpy as np
@@ -21,6 +20,7 @@ from octopod.cli import main
 from octopod.figures import figure_names, make_figures
 from octopod.model import builtin_robot_path
 from octopod.pipeline import reaction_columns, result_columns
+from octopod.scenario import default_scenario_path
 
 
 @pytest.fixture(scope="module")
@@ -212,7 +212,7 @@ def test_command_line_errors_exit_2(tmp_path, capsys):
         (["run", "--out", str(tmp_path / "file.txt" / "out")], "cannot write the output folder"),
         (["check", str(tmp_path / "missing.toml")], "not found"),
         (["system", "--time", "99", "--out", str(tmp_path / "s.npz"),
-          str(Path(__file__).parent / "data" / "ok.toml")], "--time"),
+          str(default_scenario_path())], "--time"),
     ]
     (tmp_path / "file.txt").write_text("x")
     for argv, text in cases:
