@@ -137,14 +137,6 @@ def _sub_chains(robot: Robot, pc, Rc, feet):
     return u, ux, uy, uz, e, rho
 
 
-def _margins_from(robot, rho, e, a, b):
-    g = robot.g
-    m_yaw = _val(rho) - np.abs(e)
-    r = np.sqrt(_val(a) ** 2 + _val(b) ** 2)
-    m21 = np.minimum(g("d20") + g("d14") - r, r - np.abs(g("d20") - g("d14")))
-    return {"yaw": m_yaw, "chain19-21": m21}
-
-
 _SUBCHAIN_TEXT = {
     "yaw": "foot too close to the yaw axis (joint 2)",
     "chain19-21": "sub-chain joint 19 -> joint 21 -> foot (links d20, d14)",
@@ -183,7 +175,9 @@ def _ik(robot: Robot, pc, Rc, feet, t=None, check=True, offset=0):
     # step 3: two-link arm joint 19 -> joint 21 -> foot in the leg plane (X, W = -z)
     a = x2 - g("d4")
     b = -uz + g("d3") - g("d18")
-    margins = _margins_from(robot, rho, e, a, b)
+    r = np.sqrt(_val(a) ** 2 + _val(b) ** 2)
+    margins = {"yaw": m_yaw,
+               "chain19-21": np.minimum(g("d20") + g("d14") - r, r - np.abs(g("d20") - g("d14")))}
     if check:
         _raise_if_unreachable(margins, ["chain19-21"], t, offset)
     d20, d14 = g("d20"), g("d14")
@@ -314,10 +308,8 @@ def joint_rates(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, q
 
 
 def _rates_chunk(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t, offset, singular_tol):
-    pc, Rc = module_jets(poses, poses_d, poses_dd)
-    F = Jet(feet, feet_d, feet_dd)
-    qj, _, extras = _ik(robot, _legs_of(robot, pc), _legs_of(robot, Rc), F, t=t, offset=offset)
-    check_singular(extras, t, offset, singular_tol)
+    qj, _, _ = leg_jets(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t,
+                        offset=offset, singular_tol=singular_tol)
     out = {}
     for k in ANGLES:
         out[k] = qj[k].v
