@@ -33,11 +33,11 @@ from . import __version__  # noqa: E402
 from . import dynamics as D  # noqa: E402
 from .errors import InputError  # noqa: E402
 from .kinematics import ANGLES  # noqa: E402
-from .pipeline import (default_jobs, make_plan, reaction_columns, result_columns,  # noqa: E402
-                       run_chunks, solve)
+from .pipeline import (chunk_kinematics, chunk_system, default_jobs, make_plan,  # noqa: E402
+                       reaction_columns, result_columns, run_chunks, solve)
 from .results import OutputFolder, PlotBuffer, Stats, TableWriter, write_json  # noqa: E402
-from .scenario import (default_scenario_path, load_scenario, robot_for,  # noqa: E402
-                       scenario_toml)
+from .scenario import (default_scenario_path, load_scenario, naming_the_file,  # noqa: E402
+                       robot_for, scenario_toml)
 
 __all__ = ["main"]
 
@@ -201,23 +201,16 @@ def cmd_system(args, progress):
                          file="command line", key="--time", value=args.time)
     plan = make_plan(sc, robot)
     k = int(np.argmin(np.abs(plan.t - args.time)))
-    from .gait import feet_motion
-    from .kinematics import leg_jets
-    from .path import module_poses
-    t = plan.t[k:k + 1]
-    mp_ = module_poses(plan.curve, plan.timing, t, sc.height, robot.s1, robot.s2)
-    feet = feet_motion(plan.gait, sc.gait, plan.surface, t)
-    args_ = (mp_.poses, mp_.poses_d, mp_.poses_dd, *feet[:3])
-    kin = leg_jets(robot, *args_, t=t, offset=k)
-    system = D.assemble(robot, *args_, feet[3], gravity=sc.gravity, t=t, kin=kin,
-                        normals=plan.surface.normal(feet[0]))
+    with naming_the_file(sc):
+        t, state, contact, kin, _, _ = chunk_kinematics(plan, k, k + 1)
+        system = chunk_system(plan, t, state, contact, kin)
     A, b = D.dense(system)
     mode = 0 if args.static else 1
     x = solve(system, sc, t)[0, :, mode]
     out = Path(args.out)
     tmp = out.with_name(f".{out.name}.partial.npz")
     try:
-        np.savez(tmp, A=A[0], b=b[0, :, mode], x=x, rows=np.array(D.row_labels(feet[3][0])),
+        np.savez(tmp, A=A[0], b=b[0, :, mode], x=x, rows=np.array(D.row_labels(contact[0])),
                  cols=np.array(D.column_labels()), t=t[0], sample=k,
                  mode="static" if args.static else "dynamic")
         os.replace(tmp, out)

@@ -99,10 +99,12 @@ def compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
         return _compute_chunk(plan, start, stop, dynamics)
 
 
-def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
+def chunk_kinematics(plan: Plan, start: int, stop: int):
+    """Module poses, feet, contacts and leg-angle jets of samples start:stop.
+    Returns (t, args, contact, kin, gait warnings, seconds per stage); ``args`` are the poses,
+    feet and their derivatives as :func:`octopod.dynamics.assemble` takes them."""
     sc, robot = plan.scenario, plan.robot
     t = plan.t[start:stop]
-    secs = {}
     c0 = time.perf_counter()
     mp_ = module_poses(plan.curve, plan.timing, t, sc.height, robot.s1, robot.s2)
     c1 = time.perf_counter()
@@ -113,12 +115,25 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     c2 = time.perf_counter()
     args = (mp_.poses, mp_.poses_d, mp_.poses_dd, feet, feet_d, feet_dd)
     kin = leg_jets(robot, *args, t=t, offset=start)
+    c3 = time.perf_counter()
+    secs = {"path and poses": c1 - c0, "gait and feet": c2 - c1, "joint kinematics": c3 - c2}
+    return t, args, contact, kin, warnings, secs
+
+
+def chunk_system(plan: Plan, t, args, contact, kin) -> D.System:
+    """The Newton–Euler system of a chunk, with the surface normal under each foot."""
+    return D.assemble(plan.robot, *args, contact, gravity=plan.scenario.gravity, t=t, kin=kin,
+                      normals=plan.surface.normal(args[3]))
+
+
+def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
+    sc = plan.scenario
+    t, args, contact, kin, warnings, secs = chunk_kinematics(plan, start, stop)
+    mp_poses, mp_d, mp_dd, feet, feet_d, feet_dd = args
     qj, margins, _ = kin
     c3 = time.perf_counter()
-    secs["path and poses"], secs["gait and feet"], secs["joint kinematics"] = (
-        c1 - c0, c2 - c1, c3 - c2)
     res = {"t": t}
-    for d, suffix in ((mp_.poses, ""), (mp_.poses_d, "_d"), (mp_.poses_dd, "_dd")):
+    for d, suffix in ((mp_poses, ""), (mp_d, "_d"), (mp_dd, "_dd")):
         for j in (0, 1):
             for k, p in enumerate(POSE_NAMES):
                 res[f"m{j + 1}_{p}{suffix}"] = d[:, j, k]
@@ -136,8 +151,7 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
         res[f"leg{i + 1}_reach_margin"] = margin[:, i]
     reac = {"t": t}
     if dynamics:
-        system = D.assemble(robot, *args, contact, gravity=sc.gravity, t=t, kin=kin,
-                            normals=plan.surface.normal(feet))
+        system = chunk_system(plan, t, args, contact, kin)
         x = solve(system, sc, t)
         for mode, suffix in ((1, ""), (0, "_static")):
             if (mode == 1 and sc.mode == "static") or (mode == 0 and sc.mode == "dynamic"):
