@@ -121,9 +121,12 @@ def chunk_kinematics(plan: Plan, start: int, stop: int):
 
 
 def chunk_system(plan: Plan, t, args, contact, kin) -> D.System:
-    """The Newton–Euler system of a chunk, with the surface normal under each foot."""
-    return D.assemble(plan.robot, *args, contact, gravity=plan.scenario.gravity, t=t, kin=kin,
-                      normals=plan.surface.normal(args[3]))
+    """The Newton–Euler system of a chunk; with the surface normal under each foot where the
+    solver needs it (the friction cones)."""
+    sc = plan.scenario
+    normals = None if sc.solver == "min-norm" else plan.surface.normal(args[3])
+    return D.assemble(plan.robot, *args, contact, gravity=sc.gravity, t=t, kin=kin,
+                      normals=normals)
 
 
 def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
