@@ -213,6 +213,11 @@ def test_command_line_errors_exit_2(tmp_path, capsys):
         (["check", str(tmp_path / "missing.toml")], "not found"),
         (["system", "--time", "99", "--out", str(tmp_path / "s.npz"),
           str(default_scenario_path())], "--time"),
+        (["system", "--time", "nan", "--out", str(tmp_path / "s.npz"),
+          str(default_scenario_path())], "--time"),
+        (["system", "--time", "1", "--out", str(tmp_path / "no" / "s.npz"),
+          str(default_scenario_path())], "cannot write"),
+        (["init", str(tmp_path / "no" / "x.toml")], "cannot write"),
     ]
     (tmp_path / "file.txt").write_text("x")
     for argv, text in cases:
