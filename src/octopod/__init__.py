@@ -14,11 +14,12 @@ _EXPORTS = {
     "forward_kinematics": "kinematics", "inverse_kinematics": "kinematics",
     "reach_margins": "kinematics", "joint_rates": "kinematics", "ANGLES": "kinematics",
     "module_angular_velocity": "rotations",
+    "run": "runner", "RunResult": "runner",
     "InputError": "errors", "ModelError": "errors", "ReachError": "errors",
     "ScenarioError": "errors", "SingularityError": "errors",
 }
 _MODULES = ("jet", "rotations", "model", "kinematics", "expressions", "path", "gait", "scenario",
-            "dynamics", "pipeline", "results", "figures", "cli", "errors")
+            "dynamics", "pipeline", "runner", "results", "figures", "cli", "errors")
 __all__ = sorted(_EXPORTS) + list(_MODULES)
 
 

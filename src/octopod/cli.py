@@ -20,10 +20,8 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
-import tomllib  # noqa: E402
 import traceback  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -32,19 +30,12 @@ import numpy as np  # noqa: E402
 from . import __version__  # noqa: E402
 from . import dynamics as D  # noqa: E402
 from .errors import InputError  # noqa: E402
-from .kinematics import ANGLES  # noqa: E402
 from .pipeline import (chunk_kinematics, chunk_system, default_jobs, make_plan,  # noqa: E402
-                       reaction_columns, result_columns, run_chunks, solve)
-from .results import OutputFolder, PlotBuffer, Stats, TableWriter, write_json  # noqa: E402
+                       run_chunks, solve)
 from .scenario import (default_scenario_path, load_scenario, naming_the_file,  # noqa: E402
-                       robot_for, scenario_toml)
+                       robot_for)
 
 __all__ = ["main"]
-
-
-#: the angle columns, unwrapped within each chunk and made continuous across chunks here
-ANGLE_COLUMNS = [f"leg{i}_{k}" for i in range(1, 9) for k in ANGLES] + \
-    [f"m{j}_{a}" for j in (1, 2) for a in ("psi", "theta", "phi")]
 
 
 class Progress:
@@ -69,92 +60,15 @@ def _overrides(args):
 
 
 def cmd_run(args, progress):
+    from .runner import run
     wall0 = time.perf_counter()
-    sc = load_scenario(args.scenario, _overrides(args))
-    robot = robot_for(sc)
     jobs = default_jobs() if args.jobs is None else args.jobs
-    target = Path(args.out) if args.out else Path("runs") / sc.name
-    folder = OutputFolder(target)
-    try:
-        progress("planning path and gait ...")
-        plan = make_plan(sc, robot)
-        n = len(plan.t)
-        modes = {"both": ("", "_static"), "dynamic": ("",), "static": ("_static",)}[sc.mode]
-        cols, rcols = result_columns(sc.mode), reaction_columns(sc.mode)
-        ext = args.format
-        results = TableWriter(folder.path(f"results.{ext}"), cols, ext)
-        reactions = TableWriter(folder.path(f"reactions.{ext}"), rcols, ext)
-        stats = Stats(modes)
-        plots = PlotBuffer(n)
-        stage = dict(plan.stage_seconds)
-        warnings = []
-        last = {}
-        for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=jobs):
-            for key in ANGLE_COLUMNS:                 # angles continuous across chunks
-                a = res[key]
-                if key in last:
-                    a += 2 * np.pi * np.round((last[key] - a[0]) / (2 * np.pi))
-                last[key] = a[-1]
-            w0 = time.perf_counter()
-            results.write(res)
-            reactions.write(reac)
-            stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0
-            stats.add(res, st)
-            plots.add(start, res)
-            warnings += st["warnings"]
-            for k, v in secs.items():
-                stage[k] = stage.get(k, 0.0) + v
-            progress(f"kinematics and dynamics: {100 * stop / n:5.1f} % ({stop}/{n} samples)")
-        progress(f"kinematics and dynamics: done ({n} samples)", done=True)
-        results.close()
-        reactions.close()
-        w0 = time.perf_counter()
-        folder.path("scenario.toml").write_text(scenario_toml(sc))
-        folder.path("robot.toml").write_text(robot.text)
-        figures = []
-        if not args.no_plots:
-            progress("figures ...")
-            from .figures import write_figures
-            f0 = time.perf_counter()
-            figures = write_figures(plots.data(), plan.gait, modes, folder.path("figures"),
-                                    jobs=jobs)
-            stage["figures"] = time.perf_counter() - f0
-            progress(f"figures: {len(figures)} written", done=True)
-        stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0 - \
-            stage.get("figures", 0.0)
-        margins = {f"leg{i + 1}": float(stats.margin[i]) for i in range(8)}
-        worst = int(np.argmin(stats.margin))
-        summary = {
-            "octopod_version": __version__,
-            "scenario": sc.name,
-            "inputs": tomllib.loads(scenario_toml(sc)),
-            "robot": {"name": robot.name, "file": robot.source, "total_mass_kg": robot.total_mass},
-            "samples": n, "duration_s": sc.duration, "rate_hz": sc.rate,
-            "actuators": stats.actuators(),
-            "gait_events": {f"leg{leg}": [{"lift_off_s": a, "touchdown_s": b} for a, b in ev]
-                            for leg, ev in plan.gait.events().items()},
-            "reach_margin_min_m": margins,
-            "smallest_reach_margin": {"leg": worst + 1, "margin_m": float(stats.margin[worst])},
-            "foot_singular_samples": {f"leg{i + 1}": int(stats.foot_singular[i])
-                                      for i in range(8)},
-            "warnings": warnings,
-            "stage_seconds": {k: round(v, 4) for k, v in stage.items()},
-            "stage_seconds_note": "stages computed chunk by chunk are summed over the worker "
-                                  "processes; figures and results are wall time",
-            "wall_seconds": round(time.perf_counter() - wall0, 4),
-            "jobs": jobs,
-            "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python "
-                       f"{platform.python_version()}",
-            "figures": figures,
-        }
-        write_json(folder.path("summary.json"), summary)
-        folder.commit()
-    except BaseException:
-        folder.discard()
-        raise
-    for w in warnings:
+    result = run(args.scenario, out=args.out, fmt=args.format, plots=not args.no_plots,
+                 jobs=jobs, overrides=_overrides(args), progress=progress)
+    for w in result.warnings:
         print(f"octopod: warning: {w}", file=sys.stderr)
-    print(f"{sc.name}: {n} samples in {time.perf_counter() - wall0:.2f} s -> {folder.target}")
+    print(f"{result.summary['scenario']}: {result.samples} samples in "
+          f"{time.perf_counter() - wall0:.2f} s -> {result.folder}")
     return 0
 
 

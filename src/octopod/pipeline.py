@@ -23,7 +23,7 @@ from .path import module_poses
 from .scenario import Scenario, geometry_of, naming_the_file, sample_times
 
 __all__ = ["Plan", "make_plan", "compute_chunk", "run_chunks", "result_columns",
-           "reaction_columns", "POSE_NAMES", "CHUNK"]
+           "reaction_columns", "POSE_NAMES", "CHUNK", "ANGLE_COLUMNS"]
 
 CHUNK = 512
 POSE_NAMES = ("x", "y", "z", "psi", "theta", "phi")
@@ -196,8 +196,26 @@ def _worker(args):
     return compute_chunk(_PLAN, *args)
 
 
+#: the angle columns, unwrapped within each chunk and made continuous across chunks
+ANGLE_COLUMNS = [f"leg{i}_{k}" for i in range(1, 9) for k in ANGLES] + \
+    [f"m{j}_{a}" for j in (1, 2) for a in ("psi", "theta", "phi")]
+
+
 def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=CHUNK):
-    """Yield (start, stop, chunk results) in order, computed by ``jobs`` worker processes."""
+    """Yield (start, stop, chunk results) in order, computed by ``jobs`` worker processes, with
+    every angle column continuous across chunk boundaries (no 2π jumps between chunks)."""
+    last = {}
+    for start, stop, out in _chunks_in_order(plan, jobs, dynamics, chunk):
+        res = out[0]
+        for key in ANGLE_COLUMNS:
+            a = res[key]
+            if key in last:
+                a += 2 * np.pi * np.round((last[key] - a[0]) / (2 * np.pi))
+            last[key] = a[-1]
+        yield start, stop, out
+
+
+def _chunks_in_order(plan: Plan, jobs, dynamics, chunk):
     n = len(plan.t)
     spans = [(s, min(s + chunk, n), dynamics) for s in range(0, n, chunk)]
     jobs = default_jobs() if jobs is None else jobs

@@ -1,0 +1,177 @@
+"""One run as a library call (``interfaces.md``, "Command line"; issue 10): scenario → plan →
+chunks of kinematics and dynamics → results files, figures and ``summary.json``.
+
+:func:`run` is what ``octopod run`` does, without the argument parsing::
+
+    import octopod
+    result = octopod.run("my.toml", out="runs/mine", fmt="parquet")
+    result.summary["smallest_reach_margin"]
+
+Everything a run reports is gathered chunk by chunk by *collectors*: objects with
+``add(start, res, stats)`` (the chunk's results columns and per-chunk statistics, angles already
+continuous across chunks) and ``summary() -> dict`` (merged into ``summary.json``).  A new kind of
+report is a new collector in its own module, appended in :func:`collectors`.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .model import Robot
+from .pipeline import make_plan, reaction_columns, result_columns, run_chunks, default_jobs
+from .results import OutputFolder, PlotBuffer, Stats, TableWriter, write_json
+from .scenario import Scenario, load_scenario, robot_for, scenario_toml
+
+__all__ = ["run", "RunResult", "MODE_SUFFIXES", "collectors"]
+
+#: results-column suffixes of each dynamics mode: dynamic "" and static "_static"
+MODE_SUFFIXES = {"both": ("", "_static"), "dynamic": ("",), "static": ("_static",)}
+
+
+@dataclass
+class RunResult:
+    """What a run produced: its folder, the summary written there and its warnings."""
+    folder: Path
+    summary: dict
+    warnings: list = field(default_factory=list)
+    samples: int = 0
+
+
+class _ReachCollector:
+    """Smallest reach margin per leg and foot-singular sample counts."""
+
+    def __init__(self, robot: Robot):
+        self.n_legs = len(robot.module_of_leg)
+        self.margin = np.full(self.n_legs, np.inf)
+        self.foot_singular = np.zeros(self.n_legs, int)
+
+    def add(self, start, res, st):
+        self.margin = np.minimum(self.margin, st["margin_min"])
+        self.foot_singular += st["foot_singular"]
+
+    def summary(self):
+        worst = int(np.argmin(self.margin))
+        return {
+            "reach_margin_min_m": {f"leg{i + 1}": float(m) for i, m in enumerate(self.margin)},
+            "smallest_reach_margin": {"leg": worst + 1, "margin_m": float(self.margin[worst])},
+            "foot_singular_samples": {f"leg{i + 1}": int(c)
+                                      for i, c in enumerate(self.foot_singular)},
+        }
+
+
+class _ActuatorCollector:
+    """Per-actuator peaks and RMS (``results.Stats``)."""
+
+    def __init__(self, modes):
+        self.stats = Stats(modes)
+
+    def add(self, start, res, st):
+        self.stats.add(res, st)
+
+    def summary(self):
+        return {"actuators": self.stats.actuators()}
+
+
+def collectors(sc: Scenario, robot: Robot, plan, modes) -> list:
+    """The collectors of a run, in the order their summaries are merged."""
+    return [_ActuatorCollector(modes), _ReachCollector(robot)]
+
+
+def _scenario(scenario, overrides):
+    if isinstance(scenario, Scenario):
+        if overrides:
+            raise ValueError("overrides apply to a scenario file, not to a loaded Scenario")
+        return scenario
+    return load_scenario(scenario, overrides)
+
+
+def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=None,
+        progress=None) -> RunResult:
+    """Run a scenario (a file, a :class:`~octopod.scenario.Scenario` or None for the built-in
+    default) into ``out`` (default ``runs/<name>/``): results and reactions tables (``fmt`` "csv"
+    or "parquet"), ``summary.json``, the resolved ``scenario.toml``, ``robot.toml`` and, with
+    ``plots``, the figures.  ``progress(text, done=False)`` is told how far it is.
+    Bad input raises :class:`~octopod.errors.InputError`; nothing is left behind on failure."""
+    wall0 = time.perf_counter()
+    progress = progress or (lambda text, done=False: None)
+    sc = _scenario(scenario, overrides)
+    robot = robot_for(sc)
+    jobs = default_jobs() if jobs is None else jobs
+    target = Path(out) if out else Path("runs") / sc.name
+    folder = OutputFolder(target)
+    try:
+        progress("planning path and gait ...")
+        plan = make_plan(sc, robot)
+        n = len(plan.t)
+        modes = MODE_SUFFIXES[sc.mode]
+        results = TableWriter(folder.path(f"results.{fmt}"), result_columns(sc.mode), fmt)
+        reactions = TableWriter(folder.path(f"reactions.{fmt}"), reaction_columns(sc.mode), fmt)
+        gather = collectors(sc, robot, plan, modes)
+        plots_buf = PlotBuffer(n)
+        stage = dict(plan.stage_seconds)
+        warnings = []
+        for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=jobs):
+            w0 = time.perf_counter()
+            results.write(res)
+            reactions.write(reac)
+            stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0
+            for c in gather:
+                c.add(start, res, st)
+            plots_buf.add(start, res)
+            warnings += st["warnings"]
+            for k, v in secs.items():
+                stage[k] = stage.get(k, 0.0) + v
+            progress(f"kinematics and dynamics: {100 * stop / n:5.1f} % ({stop}/{n} samples)")
+        progress(f"kinematics and dynamics: done ({n} samples)", done=True)
+        results.close()
+        reactions.close()
+        w0 = time.perf_counter()
+        folder.path("scenario.toml").write_text(scenario_toml(sc))
+        folder.path("robot.toml").write_text(robot.text)
+        figures = []
+        if plots:
+            progress("figures ...")
+            from .figures import write_figures
+            f0 = time.perf_counter()
+            figures = write_figures(plots_buf.data(), plan.gait, modes, folder.path("figures"),
+                                    jobs=jobs)
+            stage["figures"] = time.perf_counter() - f0
+            progress(f"figures: {len(figures)} written", done=True)
+        stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0 - \
+            stage.get("figures", 0.0)
+        summary = {
+            "octopod_version": __version__,
+            "scenario": sc.name,
+            "inputs": tomllib.loads(scenario_toml(sc)),
+            "robot": {"name": robot.name, "file": robot.source, "total_mass_kg": robot.total_mass},
+            "samples": n, "duration_s": sc.duration, "rate_hz": sc.rate,
+            "gait_events": {f"leg{leg}": [{"lift_off_s": a, "touchdown_s": b} for a, b in ev]
+                            for leg, ev in plan.gait.events().items()},
+        }
+        for c in gather:
+            summary.update(c.summary())
+        summary.update({
+            "warnings": warnings,
+            "stage_seconds": {k: round(v, 4) for k, v in stage.items()},
+            "stage_seconds_note": "stages computed chunk by chunk are summed over the worker "
+                                  "processes; figures and results are wall time",
+            "wall_seconds": round(time.perf_counter() - wall0, 4),
+            "jobs": jobs,
+            "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python "
+                       f"{platform.python_version()}",
+            "figures": figures,
+        })
+        write_json(folder.path("summary.json"), summary)
+        folder.commit()
+    except BaseException:
+        folder.discard()
+        raise
+    return RunResult(folder=folder.target, summary=summary, warnings=warnings, samples=n)
