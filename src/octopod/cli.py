@@ -64,7 +64,8 @@ def cmd_run(args, progress):
     wall0 = time.perf_counter()
     jobs = default_jobs() if args.jobs is None else args.jobs
     result = run(args.scenario, out=args.out, fmt=args.format, plots=not args.no_plots,
-                 jobs=jobs, overrides=_overrides(args), progress=progress)
+                 jobs=jobs, overrides=_overrides(args),
+                 override_names={"sampling.rate": "--rate"}, progress=progress)
     for w in result.warnings:
         print(f"octopod: warning: {w}", file=sys.stderr)
     print(f"{result.summary['scenario']}: {result.samples} samples in "
@@ -73,7 +74,7 @@ def cmd_run(args, progress):
 
 
 def cmd_check(args, progress):
-    sc = load_scenario(args.scenario, _overrides(args))
+    sc = load_scenario(args.scenario, _overrides(args), {"sampling.rate": "--rate"})
     robot = robot_for(sc)
     plan = make_plan(sc, robot)
     n = len(plan.t)

@@ -9,7 +9,9 @@ chunks of kinematics and dynamics → results files, figures and ``summary.json`
 
 Everything a run reports is gathered chunk by chunk by *collectors*: objects with
 ``add(start, res, stats)`` (the chunk's results columns and per-chunk statistics, angles already
-continuous across chunks) and ``summary() -> dict`` (merged into ``summary.json``).  A new kind of
+continuous across chunks) and ``summary() -> dict`` (merged into ``summary.json`` by
+:func:`merge_summary`: the ``feasibility`` table, for one, collects a check from each collector:
+``{"<check>": {"pass": bool, "worst": value, "time_s": t, "leg": i, "first_failure_s": t}}``).  A new kind of
 report is a new collector in its own module, appended in :func:`collectors`.
 """
 
@@ -30,7 +32,7 @@ from .pipeline import make_plan, reaction_columns, result_columns, run_chunks, d
 from .results import OutputFolder, PlotBuffer, Stats, TableWriter, write_json
 from .scenario import Scenario, load_scenario, robot_for, scenario_toml
 
-__all__ = ["run", "RunResult", "MODE_SUFFIXES", "collectors"]
+__all__ = ["run", "RunResult", "MODE_SUFFIXES", "collectors", "merge_summary"]
 
 #: results-column suffixes of each dynamics mode: dynamic "" and static "_static"
 MODE_SUFFIXES = {"both": ("", "_static"), "dynamic": ("",), "static": ("_static",)}
@@ -80,29 +82,42 @@ class _ActuatorCollector:
         return {"actuators": self.stats.actuators()}
 
 
+def merge_summary(summary: dict, part: dict) -> dict:
+    """Merge a collector's summary into the run's: tables (dicts) that several collectors fill,
+    such as ``feasibility``, are merged key by key; anything else is set."""
+    for k, v in part.items():
+        if isinstance(v, dict) and isinstance(summary.get(k), dict):
+            merge_summary(summary[k], v)
+        else:
+            summary[k] = v
+    return summary
+
+
 def collectors(sc: Scenario, robot: Robot, plan, modes) -> list:
     """The collectors of a run, in the order their summaries are merged."""
     return [_ActuatorCollector(modes), _ReachCollector(robot)]
 
 
-def _scenario(scenario, overrides):
+def _scenario(scenario, overrides, override_names):
     if isinstance(scenario, Scenario):
         if overrides:
             raise ValueError("overrides apply to a scenario file, not to a loaded Scenario")
         return scenario
-    return load_scenario(scenario, overrides)
+    return load_scenario(scenario, overrides, override_names)
 
 
 def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=None,
-        progress=None) -> RunResult:
+        override_names=None, progress=None) -> RunResult:
     """Run a scenario (a file, a :class:`~octopod.scenario.Scenario` or None for the built-in
     default) into ``out`` (default ``runs/<name>/``): results and reactions tables (``fmt`` "csv"
     or "parquet"), ``summary.json``, the resolved ``scenario.toml``, ``robot.toml`` and, with
-    ``plots``, the figures.  ``progress(text, done=False)`` is told how far it is.
+    ``plots``, the figures.  ``overrides`` {"gait.stride": 0.2, ...}: dotted scenario keys set
+    on top of the file (:func:`~octopod.scenario.load_scenario`).  ``progress(text, done=False)``
+    is told how far it is.
     Bad input raises :class:`~octopod.errors.InputError`; nothing is left behind on failure."""
     wall0 = time.perf_counter()
     progress = progress or (lambda text, done=False: None)
-    sc = _scenario(scenario, overrides)
+    sc = _scenario(scenario, overrides, override_names)
     robot = robot_for(sc)
     jobs = default_jobs() if jobs is None else jobs
     target = Path(out) if out else Path("runs") / sc.name
@@ -157,7 +172,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
                             for leg, ev in plan.gait.events().items()},
         }
         for c in gather:
-            summary.update(c.summary())
+            merge_summary(summary, c.summary())
         summary.update({
             "warnings": warnings,
             "stage_seconds": {k: round(v, 4) for k, v in stage.items()},

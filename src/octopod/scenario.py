@@ -24,7 +24,7 @@ from .model import Robot, load_robot, neutral_stance
 from .path import Curve, Surface, Timing, module_poses
 
 __all__ = ["Scenario", "load_scenario", "default_scenario_path", "scenario_toml", "Motion",
-           "build_motion", "sample_times", "robot_for"]
+           "build_motion", "sample_times", "robot_for", "apply_overrides"]
 
 MODES = ("static", "dynamic", "both")
 SOLVERS = ("min-norm", "friction", "torque")
@@ -88,10 +88,13 @@ def _read_toml(path: Path, what="scenario"):
 
 
 class _Keys:
-    def __init__(self, data, file):
+    def __init__(self, data, file, given=None):
         self.data, self.file = data, file
+        self.given = given or {}            # dotted key -> where it was given instead of the file
 
     def err(self, key, value, reason):
+        if key in self.given:
+            return ScenarioError(reason, file="command line", key=self.given[key], value=value)
         return ScenarioError(reason, file=self.file, key=key, value=value)
 
     def check_structure(self):
@@ -136,16 +139,40 @@ class _Keys:
         return v
 
 
-def load_scenario(path=None, overrides=None) -> Scenario:
+def apply_overrides(data: dict, overrides) -> dict:
+    """``data`` (a parsed scenario) with ``overrides`` {"gait.stride": 0.2, ...} (dotted keys,
+    TOML values) set on top, tables created as needed; ``data`` itself is not changed."""
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for key, value in (overrides or {}).items():
+        parts = str(key).split(".")
+        node = out
+        for p in parts[:-1]:
+            nxt = node.get(p)
+            if not isinstance(nxt, dict):
+                nxt = {}
+            node[p] = nxt = dict(nxt)
+            node = nxt
+        node[parts[-1]] = value
+    return out
+
+
+def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
     """Parse and validate a scenario file (the built-in default when ``path`` is None).
-    ``overrides``: {"sampling.rate": 50.0, ...} applied on top (command-line options)."""
+    ``overrides``: {"sampling.rate": 50.0, "gait.stride": 0.2, ...}, dotted scenario keys set on
+    top of the file before anything is validated, so they are checked exactly like the file's
+    own values; an error in one names the command line and ``override_names[key]`` (e.g.
+    ``--rate``), or the dotted key."""
+    if overrides:
+        load_scenario(path)                 # the file must be valid on its own, too
     default = _read_toml(default_scenario_path())
     if path is None:
         data, file, base = {}, "<default scenario>", "."
     else:
         p = Path(path)
         data, file, base = _read_toml(p), str(p), str(p.parent)
-    k = _Keys(data, file)
+    data = apply_overrides(data, overrides)
+    names = override_names or {}
+    k = _Keys(data, file, {key: names.get(key, key) for key in (overrides or {})})
     k.check_structure()
     d = lambda key: _Keys(default, "").get(key, None)[0]  # noqa: E731
 
@@ -212,21 +239,11 @@ def load_scenario(path=None, overrides=None) -> Scenario:
         rate=rate, robot_file=robot_file, source=file, base_dir=base)
     if not name or any(c in name for c in "/\\\0") or name in (".", ".."):
         raise k.err("name", name, "must be a non-empty name without path separators")
-    for key, value in (overrides or {}).items():
-        sc = _override(sc, key, value)
     n = duration * sc.rate + 1
     if n > MAX_SAMPLES:
         raise k.err("sampling.rate", sc.rate, f"{n:.0f} samples exceed the limit of "
                     f"{MAX_SAMPLES}")
     return sc
-
-
-def _override(sc: Scenario, key, value):
-    if key == "sampling.rate":
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ScenarioError("must be > 0", file="command line", key="--rate", value=value)
-        return replace(sc, rate=float(value))
-    raise KeyError(key)
 
 
 def _robot(robot_file: str, base_dir: str) -> Robot:
