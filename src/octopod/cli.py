@@ -4,6 +4,7 @@
     octopod check SCENARIO.toml
     octopod init [FILE.toml]
     octopod system SCENARIO.toml --time T [--static] --out FILE.npz
+    octopod report RUN_DIR
 
 Bad input exits with status 2 and one message naming the file, the key and the reason, without a
 traceback (``--debug`` shows one); any other failure exits 1.
@@ -65,7 +66,8 @@ def cmd_run(args, progress):
     jobs = default_jobs() if args.jobs is None else args.jobs
     result = run(args.scenario, out=args.out, fmt=args.format, plots=not args.no_plots,
                  jobs=jobs, overrides=_overrides(args),
-                 override_names={"sampling.rate": "--rate"}, progress=progress)
+                 override_names={"sampling.rate": "--rate"}, progress=progress,
+                 report=not args.no_report)
     for w in result.warnings:
         print(f"octopod: warning: {w}", file=sys.stderr)
     print(f"{result.summary['scenario']}: {result.samples} samples in "
@@ -138,6 +140,13 @@ def cmd_system(args, progress):
     return 0
 
 
+def cmd_report(args, progress):
+    from .report import timed_report
+    path, secs = timed_report(args.run_dir)
+    print(f"{path}: {path.stat().st_size / 1e6:.1f} MB in {secs:.2f} s")
+    return 0
+
+
 def _rate(text):
     try:
         return float(text)
@@ -160,6 +169,7 @@ def parser():
     r.add_argument("--rate", type=_rate, default=None, help="sampling rate [Hz]")
     r.add_argument("--format", choices=("csv", "parquet"), default="csv")
     r.add_argument("--no-plots", action="store_true")
+    r.add_argument("--no-report", action="store_true", help="do not write report.html")
     c = sub.add_parser("check", parents=[common], help="validate a scenario and its reachability")
     c.add_argument("scenario")
     c.add_argument("--rate", type=_rate, default=None)
@@ -171,13 +181,17 @@ def parser():
     s.add_argument("--time", type=_rate, required=True)
     s.add_argument("--static", action="store_true")
     s.add_argument("--out", required=True)
+    rp = sub.add_parser("report", parents=[common],
+                        help="(re)build report.html, the interactive report, of a run folder")
+    rp.add_argument("run_dir")
     return ap
 
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     progress = Progress(sys.stderr.isatty())
-    commands = {"run": cmd_run, "check": cmd_check, "init": cmd_init, "system": cmd_system}
+    commands = {"run": cmd_run, "check": cmd_check, "init": cmd_init, "system": cmd_system,
+                "report": cmd_report}
     try:
         return commands[args.command](args, progress)
     except InputError as e:

@@ -107,13 +107,14 @@ def _scenario(scenario, overrides, override_names):
 
 
 def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=None,
-        override_names=None, progress=None) -> RunResult:
+        override_names=None, progress=None, report=True) -> RunResult:
     """Run a scenario (a file, a :class:`~octopod.scenario.Scenario` or None for the built-in
     default) into ``out`` (default ``runs/<name>/``): results and reactions tables (``fmt`` "csv"
     or "parquet"), ``summary.json``, the resolved ``scenario.toml``, ``robot.toml`` and, with
     ``plots``, the figures.  ``overrides`` {"gait.stride": 0.2, ...}: dotted scenario keys set
     on top of the file (:func:`~octopod.scenario.load_scenario`).  ``progress(text, done=False)``
-    is told how far it is.
+    is told how far it is.  With ``report``, the interactive ``report.html``
+    (:mod:`octopod.report`) is built from the folder's files before it is committed.
     Bad input raises :class:`~octopod.errors.InputError`; nothing is left behind on failure."""
     wall0 = time.perf_counter()
     progress = progress or (lambda text, done=False: None)
@@ -185,6 +186,11 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             "figures": figures,
         })
         write_json(folder.path("summary.json"), summary)
+        if report:
+            progress("report ...")
+            from .report import write_report
+            write_report(folder.tmp)
+            progress("report: report.html written", done=True)
         folder.commit()
     except BaseException:
         folder.discard()

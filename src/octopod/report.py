@@ -1,0 +1,719 @@
+"""A run's interactive report: one self-contained ``report.html`` (issue 13; ``interfaces.md``,
+"Additions for feasibility, sizing, reports and sweeps": ``report.html`` in the run folder,
+``octopod report RUN_DIR``).
+
+The report is built from the files of a run folder alone (``results.csv`` or ``.parquet``,
+``summary.json``, ``scenario.toml``, ``robot.toml``), so ``octopod report`` rebuilds it from an old
+run and ``octopod run`` writes it with the same code, into its temporary folder before the commit.
+
+What it shows:
+
+- at the top, the feasibility verdict (``summary["feasibility"]``, one row per check) and the
+  actuator requirements (``summary["actuators_by_type"]`` when the run has it, else rolled up per
+  actuator and leg set from ``summary["actuators"]``);
+- a 3D scene: the surface as a mesh around the path (the scenario's ``surface.f`` solved for z on a
+  grid), the path r(γ), every foothold, both modules (the plate through their four hips and the
+  spine centre → spherical joint → centre), every link of the eight legs (bodies 3i–7i as segments
+  between the joint origins of :func:`octopod.forward_kinematics` of the reported angles: frames
+  2, 6, 9, 12, 22, 14 and 6, 19, 21, 22, ``robot.md``), the feet, stance feet marked; play/pause, a
+  time slider, the playback speed, a camera that follows the robot or stays;
+- linked plots, each with a cursor at the scene's time (a click on a plot moves the scene there):
+  τ2, τ6, τ19 of a chosen leg (static and dynamic), the gait diagram, and the feasibility margins
+  (``stability_margin``, ``m1_/m2_stability_margin``, ``zmp_margin``, ``mu_required``,
+  ``leg{i}_friction_use``, each with ``_static`` when present) when the run has those columns;
+- the scenario as resolved (``scenario.toml``) and the robot file.
+
+The page is one file that opens offline: Plotly's own bundled plotly.js (from its PyPI package) is
+embedded, and the run's data as one JSON block; a small player written here moves the scene with
+``Plotly.restyle`` of the moving traces only (rather than a Plotly figure with one full copy of
+every trace per frame, which is several times larger and slower to scrub, and gives no cursors
+in the other plots).
+
+Frames: every ``ceil(n / MAX_FRAMES)``-th sample, the last sample, and every gait event — both the
+first sample after each lift-off or touchdown and the sample before it — so that each event shows
+(:func:`frame_indices`).  Budget: the default run at 100 Hz gives ≈ 1150 frames and a file of
+≤ 15 MB (plotly.js itself is 4.8 MB; measured sizes are in the README).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+import os
+import tempfile
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, PathError
+
+__all__ = ["REPORT_NAME", "MAX_FRAMES", "PLOT_POINTS", "FRAME_JOINTS", "RunData", "load_run",
+           "frame_indices", "scene_frames", "report_data", "render", "write_report"]
+
+REPORT_NAME = "report.html"
+#: regular frames of the 3D scene (gait events are added on top)
+MAX_FRAMES = 1200
+#: samples per line in the 2D plots (every sample of the default 100 Hz run)
+PLOT_POINTS = 4001
+#: surface mesh resolution (grid points per side)
+SURFACE_GRID = 61
+#: the frame origins of every leg drawn, in this order (robot.md, "Frames and transformation chain")
+FRAME_JOINTS = ("2", "6", "9", "12", "14", "19", "21", "22")
+#: feasibility columns drawn when a run has them (issue 15), lengths [m] and friction [-]
+MARGIN_COLUMNS = ("stability_margin", "m1_stability_margin", "m2_stability_margin", "zmp_margin")
+FRICTION_COLUMNS = ("mu_required",) + tuple(f"leg{i}_friction_use" for i in range(1, 9))
+POSE_NAMES = ("x", "y", "z", "psi", "theta", "phi")
+DECIMALS_M = 7          # positions in the scene: 1e-7 m
+DECIMALS_PLOT = 5
+
+
+@dataclass
+class RunData:
+    """What a report is made of: the files of one run folder."""
+    folder: Path
+    columns: dict           # results column name -> (N,) array (only the columns the report uses)
+    summary: dict
+    scenario_text: str
+    scenario: dict          # scenario.toml parsed
+    robot_text: str
+    robot: object           # octopod.model.Robot read from the folder's robot.toml
+
+
+def _results_path(folder: Path):
+    for name in ("results.parquet", "results.csv"):
+        if (folder / name).is_file():
+            return folder / name
+    return None
+
+
+def _wanted(names):
+    want = {"t"}
+    want |= {f"m{j}_{p}" for j in (1, 2) for p in POSE_NAMES}
+    for i in range(1, 9):
+        want |= {f"leg{i}_{k}" for k in ("q2", "q6", "q9", "q12", "q15", "q16", "q17", "q19",
+                                          "q21")}
+        want |= {f"leg{i}_foot_{c}" for c in "xyz"} | {f"leg{i}_contact"}
+        want |= {f"leg{i}_tau{k}{s}" for k in (2, 6, 19) for s in ("", "_static")}
+    want |= {f"{c}{s}" for c in MARGIN_COLUMNS + FRICTION_COLUMNS for s in ("", "_static")}
+    return [n for n in names if n in want]
+
+
+def _read_columns(path: Path) -> dict:
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+    try:
+        if path.suffix == ".parquet":
+            cols = _wanted(pq.read_schema(path).names)
+            table = pq.read_table(path, columns=cols)
+        else:
+            with path.open("rb") as fh:
+                header = fh.readline().decode("utf-8").strip()
+            names = [h.strip().strip('"') for h in header.split(",")]
+            table = pacsv.read_csv(path, convert_options=pacsv.ConvertOptions(
+                include_columns=_wanted(names)))
+    except (OSError, ValueError) as e:
+        raise InputError(f"cannot read the results table ({e})", file=str(path)) from None
+    return {k: np.asarray(table.column(k).to_numpy(), dtype=float) for k in table.column_names}
+
+
+def load_run(folder) -> RunData:
+    """Read a run folder; a folder that is not a run raises :class:`InputError` naming it."""
+    from .model import load_robot
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError("not a run folder (no such folder)", file=str(folder))
+    missing = [n for n in ("summary.json", "scenario.toml", "robot.toml")
+               if not (folder / n).is_file()]
+    res = _results_path(folder)
+    if res is None:
+        missing.insert(0, "results.csv or results.parquet")
+    if missing:
+        raise InputError(f"not a run folder (missing {', '.join(missing)})", file=str(folder))
+    try:
+        summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise InputError(f"cannot read summary.json ({e})", file=str(folder / "summary.json")) \
+            from None
+    scenario_text = (folder / "scenario.toml").read_text(encoding="utf-8")
+    try:
+        scenario = tomllib.loads(scenario_text)
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"not valid TOML ({e})", file=str(folder / "scenario.toml")) from None
+    robot = load_robot(folder / "robot.toml")
+    columns = _read_columns(res)
+    needed = ["t"] + [f"leg{i}_{c}" for i in range(1, 9) for c in ("q2", "contact")]
+    absent = [c for c in needed if c not in columns]
+    if absent:
+        raise InputError(f"not a run's results table (no column {absent[0]})", file=str(res))
+    return RunData(folder=folder, columns=columns, summary=summary, scenario_text=scenario_text,
+                   scenario=scenario, robot_text=(folder / "robot.toml").read_text("utf-8"),
+                   robot=robot)
+
+
+# --- the 3D scene ------------------------------------------------------------------------------
+def contact_matrix(columns) -> np.ndarray:
+    return np.stack([columns[f"leg{i}_contact"] for i in range(1, 9)], 1).astype(bool)
+
+
+def frame_indices(n: int, contact: np.ndarray, max_frames: int = MAX_FRAMES) -> np.ndarray:
+    """The samples shown as frames: every ``ceil(n / max_frames)``-th, the last, and at every gait
+    event (a contact flag that changes between samples k − 1 and k) both k − 1 and k."""
+    stride = max(1, math.ceil(n / max_frames))
+    keep = np.zeros(n, bool)
+    keep[::stride] = True
+    keep[-1] = True
+    change = np.flatnonzero((contact[1:] != contact[:-1]).any(axis=1)) + 1
+    keep[change] = True
+    keep[change - 1] = True
+    return np.flatnonzero(keep)
+
+
+def scene_frames(robot, columns, idx) -> dict:
+    """Per frame: the origins of FRAME_JOINTS of every leg (F, 8, 8, 3) from the forward
+    kinematics of the reported angles, the module centres (F, 2, 3) and the spherical joint
+    (F, 3)."""
+    from .kinematics import ANGLES, forward_kinematics
+    from .rotations import euler_xyz_matrix
+    poses = np.stack([np.stack([columns[f"m{j}_{p}"][idx] for p in POSE_NAMES], -1)
+                      for j in (1, 2)], 1)
+    q = {k: np.stack([columns[f"leg{i}_{k}"][idx] for i in range(1, 9)], 1) for k in ANGLES}
+    fk = forward_kinematics(robot, poses, q)
+    points = np.stack([fk.p[name] for name in FRAME_JOINTS], 2)
+    R1 = euler_xyz_matrix(poses[:, 0, 3], poses[:, 0, 4], poses[:, 0, 5])
+    joint = poses[:, 0, :3] + R1 @ np.asarray(robot.s1)
+    return {"points": points, "centers": poses[..., :3], "joint": joint}
+
+
+def _expressions(scenario: dict, source: str):
+    from .expressions import parse_expression
+    s = scenario.get("surface", {})
+    p = scenario.get("path", {})
+    f = parse_expression(s.get("f", "z"), "surface.f", ("x", "y", "z"), file=source)
+    x = parse_expression(p.get("x", "gamma"), "path.x", ("gamma",), file=source)
+    y = parse_expression(p.get("y", "0"), "path.y", ("gamma",), file=source)
+    z = parse_expression(p["z"], "path.z", ("gamma",), file=source) if "z" in p else None
+    return f, x, y, z
+
+
+def surface_z(f, X, Y, z0=0.0, iterations=60):
+    """z with f(X, Y, z) = 0 on a grid by Newton from z0 (as ``path.Curve._z_on_surface``); NaN
+    where no root is found (the mesh has a hole there)."""
+    fz = f.diff("z")
+    Z = np.full(np.shape(X), float(z0))
+    with np.errstate(all="ignore"):
+        for _ in range(iterations):
+            d = fz(X, Y, Z)
+            step = f(X, Y, Z) / np.where(d == 0, np.nan, d)
+            Z = Z - step
+            if np.all(~np.isfinite(step) | (np.abs(step) < 1e-12)):
+                break
+        bad = ~np.isfinite(Z) | ~(np.abs(f(X, Y, Z)) < 1e-8)
+    return np.where(bad, np.nan, Z)
+
+
+def _path_points(scenario, f, x, y, z, fallback):
+    from .path import Curve, Surface
+    g = scenario.get("path", {}).get("gamma", [0.0, 1.0])
+    try:
+        P = Curve(Surface(f), x, y, z).point(np.linspace(float(g[0]), float(g[1]), 400))
+    except PathError:
+        return fallback
+    return P if np.all(np.isfinite(P)) else fallback
+
+
+def footholds(columns, contact) -> np.ndarray:
+    """Every foothold: the foot's position at the first sample of each stance, (M, 4) rows of
+    (x, y, z, leg)."""
+    out = []
+    for i in range(8):
+        c = contact[:, i]
+        start = np.flatnonzero(c & np.r_[True, ~c[:-1]])
+        P = np.stack([columns[f"leg{i + 1}_foot_{a}"][start] for a in "xyz"], 1)
+        out.append(np.c_[P, np.full(len(start), i + 1)])
+    return np.concatenate(out) if out else np.zeros((0, 4))
+
+
+def _rounded(a, decimals):
+    """A JSON-ready nested list, NaN as null."""
+    a = np.round(np.asarray(a, float), decimals)
+    return [None if not math.isfinite(v) else v for v in a.ravel().tolist()] if a.ndim == 1 \
+        else [_rounded(r, decimals) for r in a]
+
+
+def _series(columns, names, idx):
+    return {n: _rounded(columns[n][idx], DECIMALS_PLOT) for n in names if n in columns}
+
+
+def _stance_bars(t, contact):
+    bars = []
+    for i in range(8):
+        c = contact[:, i].astype(int)
+        edges = np.flatnonzero(np.diff(np.r_[0, c, 0]))
+        bars.append([[float(t[a]), float(t[min(b, len(t) - 1)])]
+                     for a, b in zip(edges[::2], edges[1::2])])
+    return bars
+
+
+def report_data(run: RunData) -> dict:
+    """Everything the page draws, as plain JSON-ready data."""
+    cols = run.columns
+    t = cols["t"]
+    n = len(t)
+    contact = contact_matrix(cols)
+    idx = frame_indices(n, contact)
+    sc = scene_frames(run.robot, cols, idx)
+    pts = sc["points"]
+    f, x, y, z = _expressions(run.scenario, str(run.folder / "scenario.toml"))
+    track = np.stack([cols[f"m1_{a}"] for a in "xyz"], 1)
+    path = _path_points(run.scenario, f, x, y, z, track)
+    holds = footholds(cols, contact)
+    allp = np.concatenate([pts.reshape(-1, 3), path, sc["joint"]])
+    lo, hi = np.nanmin(allp, 0), np.nanmax(allp, 0)
+    margin = 0.3
+    gx = np.linspace(lo[0] - margin, hi[0] + margin, SURFACE_GRID)
+    gy = np.linspace(lo[1] - margin, hi[1] + margin, SURFACE_GRID)
+    GX, GY = np.meshgrid(gx, gy)
+    GZ = surface_z(f, GX, GY, z0=float(np.nanmedian(path[:, 2])))
+    zlo = float(np.nanmin(np.r_[GZ.ravel(), lo[2]])) if np.isfinite(GZ).any() else float(lo[2])
+    pstride = max(1, math.ceil(n / PLOT_POINTS))
+    pidx = np.unique(np.r_[np.arange(0, n, pstride), n - 1])
+    torque_names = [f"leg{i}_tau{k}{s}" for i in range(1, 9) for k in (2, 6, 19)
+                    for s in ("", "_static")]
+    feas = [f"{c}{s}" for c in MARGIN_COLUMNS + FRICTION_COLUMNS for s in ("", "_static")]
+    summary = run.summary
+    dyn = run.scenario.get("dynamics", {})
+    return {
+        "name": summary.get("scenario", run.scenario.get("name", "")),
+        "frames": {
+            "t": _rounded(t[idx], 9), "sample": idx.tolist(),
+            "points": [_rounded(p.ravel(), DECIMALS_M) for p in pts],
+            "centers": [_rounded(c.ravel(), DECIMALS_M) for c in sc["centers"]],
+            "joint": [_rounded(j, DECIMALS_M) for j in sc["joint"]],
+            "contact": ["".join("1" if v else "0" for v in row) for row in contact[idx]],
+        },
+        "joints": list(FRAME_JOINTS),
+        "surface": {"x": _rounded(gx, 5), "y": _rounded(gy, 5), "z": _rounded(GZ, 5)},
+        "path": {a: _rounded(path[:, k], 5) for k, a in enumerate("xyz")},
+        "footholds": {"x": _rounded(holds[:, 0], DECIMALS_M), "y": _rounded(holds[:, 1],
+                      DECIMALS_M), "z": _rounded(holds[:, 2], DECIMALS_M),
+                      "leg": holds[:, 3].astype(int).tolist()},
+        "bounds": {"lo": _rounded([lo[0] - 0.1, lo[1] - 0.1, zlo - 0.02], 5),
+                   "hi": _rounded([hi[0] + 0.1, hi[1] + 0.1, hi[2] + 0.05], 5)},
+        "plots": {"t": _rounded(t[pidx], 6), "torque": _series(cols, torque_names, pidx),
+                  "feasibility": _series(cols, feas, pidx),
+                  "gait": _stance_bars(t, contact)},
+        "mu": dyn.get("friction"),
+        "duration": float(t[-1]),
+    }
+
+
+# --- the page ----------------------------------------------------------------------------------
+def _fmt(v):
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if v is None:
+        return "–"
+    if isinstance(v, (list, dict)):
+        return json.dumps(v)
+    return str(v)
+
+
+def _table(header, rows, cls=""):
+    h = "".join(f"<th>{html.escape(str(c))}</th>" for c in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(c))}</td>" for c in r) + "</tr>"
+                   for r in rows)
+    return f'<table class="{cls}"><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>'
+
+
+def _flatten(d, prefix=""):
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix} {k}".strip()
+        if isinstance(v, dict):
+            out.update(_flatten(v, key))
+        else:
+            out[key] = v
+    return out
+
+
+def actuator_rows(summary: dict):
+    """(title, header, rows) of the actuator requirement table: ``actuators_by_type`` when the run
+    has it (one row per type, or per type and set), else rolled up from ``actuators`` per actuator
+    and leg set (long legs 1, 2, 7, 8; short 3–6): the worst leg's peak |τ|, the largest RMS τ,
+    peak |θ̇| and peak mechanical power."""
+    by_type = summary.get("actuators_by_type")
+    if isinstance(by_type, dict) and by_type:
+        rows = []
+        for k, v in by_type.items():
+            if isinstance(v, dict) and v and all(isinstance(w, dict) for w in v.values()):
+                rows += [(f"{k} {kk}", _flatten(w)) for kk, w in v.items()]
+            else:
+                rows.append((str(k), _flatten(v) if isinstance(v, dict) else {"value": v}))
+        keys = []
+        for _, r in rows:
+            keys += [c for c in r if c not in keys]
+        return ("actuator requirements (summary.json: actuators_by_type)", ["actuator"] + keys,
+                [[name] + [r.get(c) for c in keys] for name, r in rows])
+    act = summary.get("actuators", {})
+    modes = [m for m in ("dynamic", "static") if any(m in e for e in act.values())]
+    header = ["actuator", "legs"]
+    for m in modes:
+        header += [f"peak |τ| {m} [N·m]", "at leg", f"RMS τ {m} [N·m]",
+                   f"peak power {m} [W]"]
+    header += ["peak |θ̇| [rad/s]"]
+    rows = []
+    for k in (2, 6, 19):
+        for set_name, legs in (("long", (1, 2, 7, 8)), ("short", (3, 4, 5, 6))):
+            entries = {i: act.get(f"leg{i}_tau{k}") for i in legs}
+            entries = {i: e for i, e in entries.items() if e}
+            if not entries:
+                continue
+            row = [f"τ{k}", f"{set_name} ({', '.join(map(str, legs))})"]
+            for m in modes:
+                peak = {i: e[m]["peak_abs_torque_Nm"] for i, e in entries.items() if m in e}
+                worst = max(peak, key=peak.get)
+                row += [peak[worst], worst,
+                        max(e[m]["rms_torque_Nm"] for e in entries.values() if m in e),
+                        max(e[m]["peak_mechanical_power_W"] for e in entries.values() if m in e)]
+            row.append(max(e.get("peak_abs_rate_rad_s", 0.0) for e in entries.values()))
+            rows.append(row)
+    return "actuator requirements (worst leg of each set, from summary.json: actuators)", \
+        header, rows
+
+
+def feasibility_html(summary: dict) -> str:
+    feas = summary.get("feasibility")
+    if not isinstance(feas, dict) or not feas:
+        return ('<p class="verdict none">feasibility: not checked by this run (no '
+                '<code>feasibility</code> table in summary.json)</p>')
+    ok = all(bool(v.get("pass")) for v in feas.values() if isinstance(v, dict))
+    rows = []
+    for name, v in feas.items():
+        if not isinstance(v, dict):
+            continue
+        rows.append([name, "pass" if v.get("pass") else "FAIL", v.get("worst"), v.get("time_s"),
+                     v.get("leg"), v.get("first_failure_s")])
+    verdict = (f'<p class="verdict {"pass" if ok else "fail"}" id="verdict">feasibility: '
+               f'{"every check passes" if ok else "FAILS"} '
+               f'({sum(r[1] == "pass" for r in rows)} of {len(rows)} checks pass)</p>')
+    return verdict + _table(["check", "result", "worst", "at t [s]", "leg", "first failure [s]"],
+                            rows, "feasibility")
+
+
+_CSS = """
+body{font-family:system-ui,sans-serif;margin:12px 18px;color:#222;background:#fff}
+h1{font-size:1.4em;margin:0 0 4px} h2{font-size:1.1em;margin:14px 0 6px}
+table{border-collapse:collapse;font-size:12px;margin:4px 0} td,th{border:1px solid #ccc;
+padding:2px 6px;text-align:right} th{background:#f0f0f0} td:first-child{text-align:left}
+.verdict{font-weight:bold;padding:4px 8px;display:inline-block;border-radius:4px}
+.verdict.pass{background:#d8f5d8;color:#145214}.verdict.fail{background:#fbd5d5;color:#8a1010}
+.verdict.none{background:#eee;color:#555;font-weight:normal}
+#top{display:flex;flex-wrap:wrap;gap:24px} #main{display:flex;flex-wrap:wrap;gap:10px}
+#scenebox{flex:3 1 640px;min-width:520px} #side{flex:2 1 420px;min-width:380px}
+#scene{height:620px;border:1px solid #ddd} .plot{height:270px}
+#controls{display:flex;align-items:center;gap:10px;margin:6px 0;font-size:13px}
+#slider{flex:1} pre{background:#f7f7f7;border:1px solid #ddd;padding:8px;font-size:12px;
+overflow:auto;max-height:420px} .meta{color:#555;font-size:13px}
+"""
+
+_JS = r"""
+(function(){
+const D = JSON.parse(document.getElementById('octopod-data').textContent);
+const F = D.frames, NF = F.t.length, NJ = D.joints.length;
+const PAT = [0,1,2,3,7,4,-1,1,5,6,7];   // 2-6-9-12-22-14 | 6-19-21-22 (indices into D.joints)
+const LEGC = ['#1f77b4','#2ca02c','#9467bd','#17becf','#ff7f0e','#d62728','#8c564b','#e377c2'];
+const sceneDiv = document.getElementById('scene');
+const slider = document.getElementById('slider'), tlabel = document.getElementById('tlabel');
+const playBtn = document.getElementById('play'), speedSel = document.getElementById('speed');
+const follow = document.getElementById('follow'), legSel = document.getElementById('leg');
+let cur = 0, playing = false, simT = 0, lastWall = null;
+
+function legXYZ(f, leg){
+  const P = F.points[f], x=[], y=[], z=[];
+  for (const k of PAT){
+    if (k < 0){ x.push(null); y.push(null); z.push(null); continue; }
+    const o = (leg*NJ + k)*3; x.push(P[o]); y.push(P[o+1]); z.push(P[o+2]);
+  }
+  return [x,y,z];
+}
+function feet(f){
+  const P = F.points[f], x=[], y=[], z=[], sx=[], sy=[], sz=[], c = F.contact[f];
+  for (let i=0;i<8;i++){
+    const o = (i*NJ + 4)*3; x.push(P[o]); y.push(P[o+1]); z.push(P[o+2]);
+    if (c[i]==='1'){ sx.push(P[o]); sy.push(P[o+1]); sz.push(P[o+2]); }
+  }
+  return [[x,y,z],[sx,sy,sz]];
+}
+function modules(f){
+  const P = F.points[f], x=[], y=[], z=[];
+  for (const leg of [0,1,3,2,4,5,7,6]){ const o = leg*NJ*3; x.push(P[o]); y.push(P[o+1]); z.push(P[o+2]); }
+  const C = F.centers[f], J = F.joint[f];
+  return [[x,y,z],[[C[0],J[0],C[3]],[C[1],J[1],C[4]],[C[2],J[2],C[5]]]];
+}
+function moving(f){
+  const xs=[], ys=[], zs=[];
+  for (let i=0;i<8;i++){ const a = legXYZ(f,i); xs.push(a[0]); ys.push(a[1]); zs.push(a[2]); }
+  const ft = feet(f), m = modules(f);
+  for (const a of [ft[0], ft[1], m[0], m[1]]){ xs.push(a[0]); ys.push(a[1]); zs.push(a[2]); }
+  return {x: xs, y: ys, z: zs};
+}
+const MOVING = [3,4,5,6,7,8,9,10,11,12,13,14];
+const lo = D.bounds.lo, hi = D.bounds.hi;
+function ranges(f){
+  if (!follow.checked){
+    const s = [hi[0]-lo[0], hi[1]-lo[1], hi[2]-lo[2]], m = Math.max(s[0], s[1], s[2]);
+    return {'scene.xaxis.range':[lo[0],hi[0]], 'scene.yaxis.range':[lo[1],hi[1]],
+            'scene.zaxis.range':[lo[2],hi[2]],
+            'scene.aspectratio':{x:s[0]/m, y:s[1]/m, z:Math.max(s[2]/m, 0.05)}};
+  }
+  const J = F.joint[f], h = 0.75;
+  return {'scene.xaxis.range':[J[0]-h,J[0]+h], 'scene.yaxis.range':[J[1]-h,J[1]+h],
+          'scene.zaxis.range':[J[2]-0.45,J[2]+0.3], 'scene.aspectratio':{x:1,y:1,z:0.5}};
+}
+function init(){
+  const m0 = moving(0), traces = [];
+  traces.push({type:'surface', x:D.surface.x, y:D.surface.y, z:D.surface.z, name:'surface',
+    colorscale:[[0,'#d9d2c3'],[1,'#b8ad96']], showscale:false, opacity:0.85, hoverinfo:'skip',
+    contours:{x:{show:false},y:{show:false},z:{show:false}}});
+  traces.push({type:'scatter3d', mode:'lines', name:'path', x:D.path.x, y:D.path.y, z:D.path.z,
+    line:{color:'#444', width:3, dash:'dash'}, hoverinfo:'skip'});
+  traces.push({type:'scatter3d', mode:'markers', name:'footholds', x:D.footholds.x,
+    y:D.footholds.y, z:D.footholds.z, text:D.footholds.leg.map(l=>'leg '+l),
+    marker:{size:2.5, color:'#666', symbol:'square'}});
+  for (let i=0;i<8;i++) traces.push({type:'scatter3d', mode:'lines+markers', name:'leg '+(i+1),
+    x:m0.x[i], y:m0.y[i], z:m0.z[i], line:{color:LEGC[i], width:6}, marker:{size:2, color:LEGC[i]},
+    connectgaps:false});
+  traces.push({type:'scatter3d', mode:'markers', name:'feet', x:m0.x[8], y:m0.y[8], z:m0.z[8],
+    text:[1,2,3,4,5,6,7,8].map(l=>'foot '+l), marker:{size:3, color:'#1f3f9f'}});
+  traces.push({type:'scatter3d', mode:'markers', name:'stance feet', x:m0.x[9], y:m0.y[9],
+    z:m0.z[9], marker:{size:6, color:'#d62728', symbol:'circle-open', line:{width:3}}});
+  traces.push({type:'mesh3d', name:'modules', x:m0.x[10], y:m0.y[10], z:m0.z[10],
+    i:[0,0,4,4], j:[1,2,5,6], k:[2,3,6,7], color:'#7f8fa6', opacity:0.9, flatshading:true,
+    hoverinfo:'name'});
+  traces.push({type:'scatter3d', mode:'lines+markers', name:'spine (centre–joint–centre)',
+    x:m0.x[11], y:m0.y[11], z:m0.z[11], line:{color:'#333', width:8},
+    marker:{size:[3,6,3], color:'#333'}});
+  const layout = {margin:{l:0,r:0,t:0,b:0}, showlegend:true, legend:{x:0,y:1,font:{size:10}},
+    uirevision:'keep', scene:{aspectmode:'manual', xaxis:{title:{text:'x [m]'}},
+    yaxis:{title:{text:'y [m]'}}, zaxis:{title:{text:'z [m]'}},
+    camera:{eye:{x:-1.1,y:-1.5,z:0.9}}}};
+  const r = ranges(0);
+  layout.scene.xaxis.range = r['scene.xaxis.range']; layout.scene.yaxis.range = r['scene.yaxis.range'];
+  layout.scene.zaxis.range = r['scene.zaxis.range']; layout.scene.aspectratio = r['scene.aspectratio'];
+  return Plotly.newPlot(sceneDiv, traces, layout, {responsive:true, displaylogo:false});
+}
+
+// --- 2D plots with cursors ---------------------------------------------------------------
+const T = D.plots.t, plots = [];
+function cursorShape(t){ return {type:'line', xref:'x', yref:'paper', x0:t, x1:t, y0:0, y1:1,
+  line:{color:'#d62728', width:1.5}}; }
+function plot2d(id, traces, ytitle, extraShapes, yaxis){
+  const div = document.getElementById(id);
+  const layout = {margin:{l:55,r:10,t:26,b:36}, xaxis:{title:{text:'t [s]'}, range:[0, D.duration]},
+    yaxis:Object.assign({title:{text:ytitle}}, yaxis||{}), legend:{orientation:'h', y:1.15, font:{size:10}},
+    shapes:[cursorShape(F.t[cur])].concat(extraShapes||[])};
+  plots.push(div);
+  const p = Plotly.newPlot(div, traces, layout, {displaylogo:false, responsive:true});
+  div.on('plotly_click', ev => { if (ev.points && ev.points.length) seekTime(ev.points[0].x); });
+  return p;
+}
+function torqueTraces(leg){
+  const out = [], col = {2:'#1f77b4', 6:'#ff7f0e', 19:'#2ca02c'};
+  for (const k of [2,6,19]) for (const s of ['', '_static']){
+    const y = D.plots.torque['leg'+leg+'_tau'+k+s];
+    if (!y) continue;
+    out.push({type:'scatter', mode:'lines', x:T, y:y, name:'τ'+k+(s?' static':' dynamic'),
+      line:{color:col[k], width:1.2, dash:s?'dot':'solid'}});
+  }
+  return out;
+}
+function gaitTraces(){
+  const out = [];
+  for (let i=0;i<8;i++){
+    const x=[], y=[];
+    for (const b of D.plots.gait[i]){ x.push(b[0], b[1], null); y.push(i+1, i+1, null); }
+    out.push({type:'scatter', mode:'lines', x:x, y:y, name:'leg '+(i+1), showlegend:false,
+      line:{color:LEGC[i], width:9}, hoverinfo:'x+name'});
+  }
+  return out;
+}
+function feasTraces(names, leg){
+  const out = [];
+  for (const n of names) for (const s of ['', '_static']){
+    const key = n.replace('{leg}', leg) + s, y = D.plots.feasibility[key];
+    if (!y) continue;
+    out.push({type:'scatter', mode:'lines', x:T, y:y, name:key, line:{width:1.2, dash:s?'dot':'solid'}});
+  }
+  return out;
+}
+const MARGINS = ['stability_margin','m1_stability_margin','m2_stability_margin','zmp_margin'];
+const FRICTION = ['mu_required','leg{leg}_friction_use'];
+function drawLegPlots(){
+  const leg = +legSel.value;
+  Plotly.react('torques', torqueTraces(leg), document.getElementById('torques').layout);
+  const fr = document.getElementById('friction');
+  if (fr.layout) Plotly.react(fr, feasTraces(FRICTION, leg), fr.layout);
+}
+
+// --- the player ----------------------------------------------------------------------------
+function show(f){
+  f = Math.max(0, Math.min(NF-1, f|0)); cur = f;
+  const m = moving(f);
+  Plotly.update(sceneDiv, m, ranges(f), MOVING);
+  slider.value = f;
+  const c = F.contact[f], air = [];
+  for (let i=0;i<8;i++) if (c[i]==='0') air.push(i+1);
+  tlabel.textContent = 't = ' + F.t[f].toFixed(3) + ' s (sample ' + F.sample[f] + ', frame ' +
+    (f+1) + '/' + NF + '; in the air: ' + (air.length ? 'legs ' + air.join(', ') : 'none') + ')';
+  for (const div of plots) Plotly.relayout(div, {'shapes[0].x0':F.t[f], 'shapes[0].x1':F.t[f]});
+}
+function frameAt(t){   // the last frame at or before t
+  let a = 0, b = NF-1;
+  if (t >= F.t[b]) return b;
+  while (b - a > 1){ const m = (a+b)>>1; if (F.t[m] <= t) a = m; else b = m; }
+  return a;
+}
+function seekTime(t){ simT = t; show(frameAt(t + 1e-9)); }
+function tick(now){
+  if (!playing) return;
+  if (lastWall === null) lastWall = now;
+  simT += (now - lastWall) / 1000 * (+speedSel.value); lastWall = now;
+  if (simT >= F.t[NF-1]){ simT = F.t[NF-1]; show(NF-1); setPlaying(false); return; }
+  const f = frameAt(simT);
+  if (f !== cur) show(f);
+  requestAnimationFrame(tick);
+}
+function setPlaying(p){
+  playing = p; playBtn.textContent = p ? '❚❚ pause' : '▶ play'; lastWall = null;
+  if (p){ if (cur >= NF-1) { simT = 0; show(0); } else simT = F.t[cur]; requestAnimationFrame(tick); }
+}
+slider.max = NF - 1;
+slider.addEventListener('input', () => { setPlaying(false); show(+slider.value); simT = F.t[cur]; });
+playBtn.addEventListener('click', () => setPlaying(!playing));
+follow.addEventListener('change', () => show(cur));
+legSel.addEventListener('change', drawLegPlots);
+
+const ready = [init()];
+ready.push(plot2d('torques', torqueTraces(+legSel.value), 'τ [N·m]'));
+ready.push(plot2d('gait', gaitTraces(), 'leg (bar: on the ground)', [],
+  {autorange:'reversed', dtick:1}));
+const mt = feasTraces(MARGINS, 1);
+if (mt.length) ready.push(plot2d('margins', mt, 'margin [m]'));
+else document.getElementById('margins').style.display = 'none';
+const ft = feasTraces(FRICTION, +legSel.value);
+if (ft.length){
+  const mu = D.mu === null || D.mu === undefined ? [] : [{type:'line', xref:'paper', yref:'y',
+    x0:0, x1:1, y0:D.mu, y1:D.mu, line:{color:'#555', dash:'dash', width:1}}];
+  ready.push(plot2d('friction', ft, 'friction use, μ required', mu));
+} else document.getElementById('friction').style.display = 'none';
+if (!mt.length && !ft.length) document.getElementById('nofeas').style.display = 'block';
+Promise.all(ready).then(() => {
+  show(0);
+  window.octopodReport.ready = true;
+});
+window.octopodReport = {data: D, show: show, seekTime: seekTime, frame: () => cur,
+  frames: NF, ready: false, setPlaying: setPlaying};
+})();
+"""
+
+
+def render(run: RunData, data: dict) -> str:
+    """The page: tables, the scene and plots, plotly.js and the data embedded."""
+    from plotly.offline import get_plotlyjs
+    s = run.summary
+    title, header, rows = actuator_rows(s)
+    warnings = s.get("warnings") or []
+    reach = s.get("smallest_reach_margin", {})
+    inputs = s.get("inputs", {})
+    dyn = inputs.get("dynamics", run.scenario.get("dynamics", {}))
+    meta = (f"{s.get('samples', len(data['frames']['t']))} samples, "
+            f"{_fmt(s.get('duration_s'))} s at {_fmt(s.get('rate_hz'))} Hz; robot "
+            f"{html.escape(str(s.get('robot', {}).get('name', run.robot.name)))} "
+            f"({_fmt(s.get('robot', {}).get('total_mass_kg'))} kg); dynamics "
+            f"{html.escape(str(dyn.get('mode', '')))}, solver "
+            f"{html.escape(str(dyn.get('solver', '')))}; smallest reach margin "
+            f"{_fmt(1e3 * reach['margin_m']) if 'margin_m' in reach else '–'} mm "
+            f"(leg {reach.get('leg', '–')}); octopod {html.escape(str(s.get('octopod_version')))}"
+            f"; {len(data['frames']['t'])} frames in the scene")
+    warn = ("<h2>warnings</h2><ul>" + "".join(f"<li>{html.escape(str(w))}</li>" for w in warnings)
+            + "</ul>") if warnings else ""
+    legs = "".join(f'<option value="{i}">leg {i}</option>' for i in range(1, 9))
+    payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("<", "\\u003c")
+    name = html.escape(str(data["name"]))
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<title>octopod report: {name}</title>
+<style>{_CSS}</style>
+<script type="text/javascript">{get_plotlyjs()}</script>
+</head><body>
+<h1>octopod run: {name}</h1>
+<p class="meta">{meta}</p>
+<div id="top">
+<div>{feasibility_html(s)}</div>
+<div><h2>{html.escape(title)}</h2>{_table(header, rows, "actuators")}</div>
+</div>
+{warn}
+<div id="main">
+<div id="scenebox"><h2>the robot along the path</h2>
+<div id="scene"></div>
+<div id="controls"><button id="play">▶ play</button>
+<input type="range" id="slider" min="0" max="0" value="0" step="1">
+<label>speed <select id="speed"><option value="0.25">¼×</option><option value="0.5">½×</option>
+<option value="1" selected>1×</option><option value="2">2×</option><option value="4">4×</option>
+<option value="10">10×</option></select></label>
+<label><input type="checkbox" id="follow" checked> camera follows</label></div>
+<div id="tlabel" class="meta"></div>
+</div>
+<div id="side">
+<h2>actuator torques of <select id="leg">{legs}</select> (dotted: static)</h2>
+<div id="torques" class="plot"></div>
+<h2>gait diagram</h2><div id="gait" class="plot" style="height:230px"></div>
+</div></div>
+<h2>feasibility margins</h2>
+<p id="nofeas" class="meta" style="display:none">this run has no margin columns</p>
+<div style="display:flex;flex-wrap:wrap;gap:10px">
+<div id="margins" class="plot" style="flex:1 1 500px"></div>
+<div id="friction" class="plot" style="flex:1 1 500px"></div></div>
+<h2>the scenario as resolved (scenario.toml)</h2>
+<pre id="scenario">{html.escape(run.scenario_text)}</pre>
+<details><summary>robot.toml</summary><pre>{html.escape(run.robot_text)}</pre></details>
+<script type="application/json" id="octopod-data">{payload}</script>
+<script type="text/javascript">{_JS}</script>
+</body></html>
+"""
+
+
+def write_report(folder, out=None) -> Path:
+    """Build ``report.html`` of the run in ``folder`` (atomically: a temporary file in the same
+    folder renamed over it; nothing else is written).  Returns its path."""
+    folder = Path(folder)
+    run = load_run(folder)
+    page = render(run, report_data(run))
+    target = Path(out) if out is not None else folder / REPORT_NAME
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".partial",
+                                   dir=target.parent)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(page)
+            os.chmod(tmp, 0o644)
+            os.replace(tmp, target)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    except OSError as e:
+        raise InputError(f"cannot write the report ({e.strerror})", file=str(target)) from None
+    return target
+
+
+def timed_report(folder):
+    """``write_report`` and the seconds it took (for the command line)."""
+    t0 = time.perf_counter()
+    path = write_report(folder)
+    return path, time.perf_counter() - t0
