@@ -15,7 +15,7 @@ CHROMEDRIVER = "/usr/bin/chromedriver"
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
          "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
          # WebGL (Plotly's 3D scene) on the software rasterizer, without a deprecation warning
-         "--enable-unsafe-swiftshader", "--window-size=1600,1300")
+         "--enable-unsafe-swiftshader", "--window-size=1280,1000")
 
 
 @contextlib.contextmanager
@@ -50,9 +50,10 @@ def open_report(driver, path, timeout=60.0):
     raise TimeoutError(f"{path}: the report did not become ready in {timeout} s")
 
 
-def screenshot(report, png):
+def screenshot(report, png, size=(1600, 1250)):
     """Open ``report`` and save a screenshot of it to ``png`` (how docs/report.png is made)."""
     with chromium() as d:
+        d.set_window_size(*size)
         open_report(d, report)
         d.execute_script("window.octopodReport.show(Math.floor(window.octopodReport.frames/2))")
         time.sleep(1.0)

@@ -416,7 +416,8 @@ padding:2px 6px;text-align:right} th{background:#f0f0f0} td:first-child{text-ali
 .verdict.none{background:#eee;color:#555;font-weight:normal}
 #top{display:flex;flex-wrap:wrap;gap:24px} #main{display:flex;flex-wrap:wrap;gap:10px}
 #scenebox{flex:3 1 640px;min-width:520px} #side{flex:2 1 420px;min-width:380px}
-#scene{height:620px;border:1px solid #ddd} .plot{height:270px}
+#scene{height:620px;border:1px solid #ddd} .plot{height:270px;position:relative}
+.cursor{position:absolute;width:0;border-left:2px solid #d62728;pointer-events:none;z-index:10}
 #controls{display:flex;align-items:center;gap:10px;margin:6px 0;font-size:13px}
 #slider{flex:1} pre{background:#f7f7f7;border:1px solid #ddd;padding:8px;font-size:12px;
 overflow:auto;max-height:420px} .meta{color:#555;font-size:13px}
@@ -510,16 +511,28 @@ function init(){
 }
 
 // --- 2D plots with cursors ---------------------------------------------------------------
+// the cursor is an HTML line over the plot area, moved without redrawing the plot
 const T = D.plots.t, plots = [];
-function cursorShape(t){ return {type:'line', xref:'x', yref:'paper', x0:t, x1:t, y0:0, y1:1,
-  line:{color:'#d62728', width:1.5}}; }
-function plot2d(id, traces, ytitle, extraShapes, yaxis){
+function placeCursor(div){
+  const c = div.querySelector('.cursor'), L = div._fullLayout;
+  if (!c || !L || !L._size) return;
+  const t = F.t[cur], r = L.xaxis.range, S = L._size;
+  const u = (t - r[0]) / (r[1] - r[0]);
+  c.style.display = (u >= 0 && u <= 1) ? 'block' : 'none';
+  c.style.left = (S.l + u * S.w) + 'px'; c.style.top = S.t + 'px'; c.style.height = S.h + 'px';
+  c.dataset.t = t;
+}
+function plot2d(id, traces, ytitle, shapes, yaxis){
   const div = document.getElementById(id);
   const layout = {margin:{l:55,r:10,t:26,b:36}, xaxis:{title:{text:'t [s]'}, range:[0, D.duration]},
     yaxis:Object.assign({title:{text:ytitle}}, yaxis||{}), legend:{orientation:'h', y:1.15, font:{size:10}},
-    shapes:[cursorShape(F.t[cur])].concat(extraShapes||[])};
+    shapes:shapes||[]};
   plots.push(div);
-  const p = Plotly.newPlot(div, traces, layout, {displaylogo:false, responsive:true});
+  const p = Plotly.newPlot(div, traces, layout, {displaylogo:false, responsive:true}).then(() => {
+    const c = document.createElement('div'); c.className = 'cursor'; div.appendChild(c);
+    div.on('plotly_afterplot', () => placeCursor(div));
+    placeCursor(div);
+  });
   div.on('plotly_click', ev => { if (ev.points && ev.points.length) seekTime(ev.points[0].x); });
   return p;
 }
@@ -571,7 +584,7 @@ function show(f){
   for (let i=0;i<8;i++) if (c[i]==='0') air.push(i+1);
   tlabel.textContent = 't = ' + F.t[f].toFixed(3) + ' s (sample ' + F.sample[f] + ', frame ' +
     (f+1) + '/' + NF + '; in the air: ' + (air.length ? 'legs ' + air.join(', ') : 'none') + ')';
-  for (const div of plots) Plotly.relayout(div, {'shapes[0].x0':F.t[f], 'shapes[0].x1':F.t[f]});
+  for (const div of plots) placeCursor(div);
 }
 function frameAt(t){   // the last frame at or before t
   let a = 0, b = NF-1;
