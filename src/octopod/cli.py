@@ -1,6 +1,7 @@
 """The command line (``interfaces.md``, "Command line")::
 
     octopod run [SCENARIO.toml] [--out DIR] [--rate HZ] [--format csv|parquet] [--no-plots]
+                [--no-report]
     octopod check SCENARIO.toml
     octopod init [FILE.toml]
     octopod system SCENARIO.toml --time T [--static] --out FILE.npz

@@ -52,7 +52,7 @@ import numpy as np
 from .errors import InputError, PathError
 
 __all__ = ["REPORT_NAME", "MAX_FRAMES", "PLOT_POINTS", "FRAME_JOINTS", "RunData", "load_run",
-           "frame_indices", "scene_frames", "report_data", "render", "write_report"]
+           "frame_indices", "plot_indices", "scene_frames", "report_data", "render", "write_report"]
 
 REPORT_NAME = "report.html"
 #: regular frames of the 3D scene (gait events are added on top)
@@ -73,14 +73,24 @@ DECIMALS_PLOT = 5
 
 @dataclass
 class RunData:
-    """What a report is made of: the files of one run folder."""
+    """What a report is made of: the files of one run folder.  The results table is read in two
+    streamed passes, so memory stays flat with the run's length: ``t`` and the contact flags of
+    every sample, then the other columns the report uses at the samples ``rows`` only (the
+    scene's frames and the plots' points)."""
     folder: Path
-    columns: dict           # results column name -> (N,) array (only the columns the report uses)
+    t: np.ndarray           # (N,) every sample's time
+    contact: np.ndarray     # (N, 8) bool
+    rows: np.ndarray        # the samples kept in ``columns``, increasing
+    columns: dict           # results column name -> (len(rows),) array
     summary: dict
     scenario_text: str
     scenario: dict          # scenario.toml parsed
     robot_text: str
     robot: object           # octopod.model.Robot read from the folder's robot.toml
+
+    def at(self, samples):
+        """Positions in ``columns`` of the given samples (which must be in ``rows``)."""
+        return np.searchsorted(self.rows, samples)
 
 
 def _results_path(folder: Path):
@@ -102,22 +112,55 @@ def _wanted(names):
     return [n for n in names if n in want]
 
 
-def _read_columns(path: Path) -> dict:
+def _column_names(path: Path):
+    import pyarrow.parquet as pq
+    if path.suffix == ".parquet":
+        return pq.read_schema(path).names
+    with path.open("rb") as fh:
+        header = fh.readline().decode("utf-8").strip()
+    return [h.strip().strip('"') for h in header.split(",")]
+
+
+def _batches(path: Path, columns):
+    """The given columns of a results table, batch by batch, as {name: array}."""
+    import pyarrow as pa
     import pyarrow.csv as pacsv
     import pyarrow.parquet as pq
+    if path.suffix == ".parquet":
+        batches = pq.ParquetFile(path).iter_batches(columns=columns, batch_size=65536)
+    else:
+        types = {c: pa.int8() if c.endswith("_contact") else pa.float64() for c in columns}
+        batches = pacsv.open_csv(path, read_options=pacsv.ReadOptions(block_size=1 << 24),
+                                 convert_options=pacsv.ConvertOptions(include_columns=columns,
+                                                                      column_types=types))
+    for b in batches:
+        yield {name: b.column(k).to_numpy(zero_copy_only=False)
+               for k, name in enumerate(b.schema.names)}
+
+
+def _read_columns(path: Path, columns, rows=None) -> dict:
+    """Columns of a results table, at the samples ``rows`` (increasing) or all of them."""
+    parts, start = [], 0
     try:
-        if path.suffix == ".parquet":
-            cols = _wanted(pq.read_schema(path).names)
-            table = pq.read_table(path, columns=cols)
-        else:
-            with path.open("rb") as fh:
-                header = fh.readline().decode("utf-8").strip()
-            names = [h.strip().strip('"') for h in header.split(",")]
-            table = pacsv.read_csv(path, convert_options=pacsv.ConvertOptions(
-                include_columns=_wanted(names)))
+        for b in _batches(path, columns):
+            n = len(next(iter(b.values())))
+            if rows is None:
+                parts.append(b)
+            else:
+                lo, hi = np.searchsorted(rows, [start, start + n])
+                parts.append({k: v[rows[lo:hi] - start] for k, v in b.items()})
+            start += n
     except (OSError, ValueError) as e:
         raise InputError(f"cannot read the results table ({e})", file=str(path)) from None
-    return {k: np.asarray(table.column(k).to_numpy(), dtype=float) for k in table.column_names}
+    if not parts:
+        raise InputError("the results table has no rows", file=str(path))
+    return {k: np.concatenate([p[k] for p in parts]).astype(float) for k in columns}
+
+
+def plot_indices(n: int, points: int = PLOT_POINTS) -> np.ndarray:
+    """The samples drawn in the 2D plots: every ``ceil(n / points)``-th and the last."""
+    stride = max(1, math.ceil(n / points))
+    return np.unique(np.r_[np.arange(0, n, stride), n - 1])
 
 
 def load_run(folder) -> RunData:
@@ -144,21 +187,25 @@ def load_run(folder) -> RunData:
     except tomllib.TOMLDecodeError as e:
         raise InputError(f"not valid TOML ({e})", file=str(folder / "scenario.toml")) from None
     robot = load_robot(folder / "robot.toml")
-    columns = _read_columns(res)
+    try:
+        names = _column_names(res)
+    except (OSError, ValueError) as e:
+        raise InputError(f"cannot read the results table ({e})", file=str(res)) from None
     needed = ["t"] + [f"leg{i}_{c}" for i in range(1, 9) for c in ("q2", "contact")]
-    absent = [c for c in needed if c not in columns]
+    absent = [c for c in needed if c not in names]
     if absent:
         raise InputError(f"not a run's results table (no column {absent[0]})", file=str(res))
-    return RunData(folder=folder, columns=columns, summary=summary, scenario_text=scenario_text,
-                   scenario=scenario, robot_text=(folder / "robot.toml").read_text("utf-8"),
-                   robot=robot)
+    first = _read_columns(res, ["t"] + [f"leg{i}_contact" for i in range(1, 9)])
+    t = first["t"]
+    contact = np.stack([first[f"leg{i}_contact"] for i in range(1, 9)], 1).astype(bool)
+    rows = np.union1d(frame_indices(len(t), contact), plot_indices(len(t)))
+    columns = _read_columns(res, _wanted(names), rows)
+    return RunData(folder=folder, t=t, contact=contact, rows=rows, columns=columns,
+                   summary=summary, scenario_text=scenario_text, scenario=scenario,
+                   robot_text=(folder / "robot.toml").read_text("utf-8"), robot=robot)
 
 
 # --- the 3D scene ------------------------------------------------------------------------------
-def contact_matrix(columns) -> np.ndarray:
-    return np.stack([columns[f"leg{i}_contact"] for i in range(1, 9)], 1).astype(bool)
-
-
 def frame_indices(n: int, contact: np.ndarray, max_frames: int = MAX_FRAMES) -> np.ndarray:
     """The samples shown as frames: every ``ceil(n / max_frames)``-th, the last, and at every gait
     event (a contact flag that changes between samples k − 1 and k) both k − 1 and k."""
@@ -225,14 +272,14 @@ def _path_points(scenario, f, x, y, z, fallback):
     return P if np.all(np.isfinite(P)) else fallback
 
 
-def footholds(columns, contact) -> np.ndarray:
-    """Every foothold: the foot's position at the first sample of each stance, (M, 4) rows of
-    (x, y, z, leg)."""
+def footholds(run: RunData) -> np.ndarray:
+    """Every foothold: the foot's position at the first sample of each stance (a frame: a gait
+    event or the first sample), (M, 4) rows of (x, y, z, leg)."""
     out = []
     for i in range(8):
-        c = contact[:, i]
-        start = np.flatnonzero(c & np.r_[True, ~c[:-1]])
-        P = np.stack([columns[f"leg{i + 1}_foot_{a}"][start] for a in "xyz"], 1)
+        c = run.contact[:, i]
+        start = run.at(np.flatnonzero(c & np.r_[True, ~c[:-1]]))
+        P = np.stack([run.columns[f"leg{i + 1}_foot_{a}"][start] for a in "xyz"], 1)
         out.append(np.c_[P, np.full(len(start), i + 1)])
     return np.concatenate(out) if out else np.zeros((0, 4))
 
@@ -261,16 +308,15 @@ def _stance_bars(t, contact):
 def report_data(run: RunData) -> dict:
     """Everything the page draws, as plain JSON-ready data."""
     cols = run.columns
-    t = cols["t"]
+    t, contact = run.t, run.contact
     n = len(t)
-    contact = contact_matrix(cols)
     idx = frame_indices(n, contact)
-    sc = scene_frames(run.robot, cols, idx)
+    sc = scene_frames(run.robot, cols, run.at(idx))
     pts = sc["points"]
     f, x, y, z = _expressions(run.scenario, str(run.folder / "scenario.toml"))
-    track = np.stack([cols[f"m1_{a}"] for a in "xyz"], 1)
+    track = np.stack([cols[f"m1_{a}"][run.at(idx)] for a in "xyz"], 1)
     path = _path_points(run.scenario, f, x, y, z, track)
-    holds = footholds(cols, contact)
+    holds = footholds(run)
     allp = np.concatenate([pts.reshape(-1, 3), path, sc["joint"]])
     lo, hi = np.nanmin(allp, 0), np.nanmax(allp, 0)
     margin = 0.3
@@ -279,8 +325,7 @@ def report_data(run: RunData) -> dict:
     GX, GY = np.meshgrid(gx, gy)
     GZ = surface_z(f, GX, GY, z0=float(np.nanmedian(path[:, 2])))
     zlo = float(np.nanmin(np.r_[GZ.ravel(), lo[2]])) if np.isfinite(GZ).any() else float(lo[2])
-    pstride = max(1, math.ceil(n / PLOT_POINTS))
-    pidx = np.unique(np.r_[np.arange(0, n, pstride), n - 1])
+    pidx = plot_indices(n)
     torque_names = [f"leg{i}_tau{k}{s}" for i in range(1, 9) for k in (2, 6, 19)
                     for s in ("", "_static")]
     feas = [f"{c}{s}" for c in MARGIN_COLUMNS + FRICTION_COLUMNS for s in ("", "_static")]
@@ -303,8 +348,9 @@ def report_data(run: RunData) -> dict:
                       "leg": holds[:, 3].astype(int).tolist()},
         "bounds": {"lo": _rounded([lo[0] - 0.1, lo[1] - 0.1, zlo - 0.02], 5),
                    "hi": _rounded([hi[0] + 0.1, hi[1] + 0.1, hi[2] + 0.05], 5)},
-        "plots": {"t": _rounded(t[pidx], 6), "torque": _series(cols, torque_names, pidx),
-                  "feasibility": _series(cols, feas, pidx),
+        "plots": {"t": _rounded(t[pidx], 6),
+                  "torque": _series(cols, torque_names, run.at(pidx)),
+                  "feasibility": _series(cols, feas, run.at(pidx)),
                   "gait": _stance_bars(t, contact)},
         "mu": dyn.get("friction"),
         "duration": float(t[-1]),
@@ -493,7 +539,7 @@ function init(){
   traces.push({type:'scatter3d', mode:'markers', name:'feet', x:m0.x[8], y:m0.y[8], z:m0.z[8],
     text:[1,2,3,4,5,6,7,8].map(l=>'foot '+l), marker:{size:3, color:'#1f3f9f'}});
   traces.push({type:'scatter3d', mode:'markers', name:'stance feet', x:m0.x[9], y:m0.y[9],
-    z:m0.z[9], marker:{size:6, color:'#d62728', symbol:'circle-open', line:{width:3}}});
+    z:m0.z[9], marker:{size:5, color:'#d62728', symbol:'circle'}});
   traces.push({type:'mesh3d', name:'modules', x:m0.x[10], y:m0.y[10], z:m0.z[10],
     i:[0,0,4,4], j:[1,2,5,6], k:[2,3,6,7], color:'#7f8fa6', opacity:0.9, flatshading:true,
     hoverinfo:'name'});
