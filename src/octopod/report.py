@@ -59,8 +59,8 @@ REPORT_NAME = "report.html"
 MAX_FRAMES = 1200
 #: samples per line in the 2D plots (every sample of the default 100 Hz run)
 PLOT_POINTS = 4001
-#: surface mesh resolution (grid points per side)
-SURFACE_GRID = 61
+#: surface mesh: grid step [m] and the most grid points per side
+SURFACE_STEP, SURFACE_MAX = 0.04, 250
 #: the frame origins of every leg drawn, in this order (robot.md, "Frames and transformation chain")
 FRAME_JOINTS = ("2", "6", "9", "12", "14", "19", "21", "22")
 #: feasibility columns drawn when a run has them (issue 15), lengths [m] and friction [-]
@@ -127,10 +127,10 @@ def _batches(path: Path, columns):
     import pyarrow.csv as pacsv
     import pyarrow.parquet as pq
     if path.suffix == ".parquet":
-        batches = pq.ParquetFile(path).iter_batches(columns=columns, batch_size=65536)
+        batches = pq.ParquetFile(path).iter_batches(columns=columns, batch_size=8192)
     else:
         types = {c: pa.int8() if c.endswith("_contact") else pa.float64() for c in columns}
-        batches = pacsv.open_csv(path, read_options=pacsv.ReadOptions(block_size=1 << 24),
+        batches = pacsv.open_csv(path, read_options=pacsv.ReadOptions(block_size=1 << 22),
                                  convert_options=pacsv.ConvertOptions(include_columns=columns,
                                                                       column_types=types))
     for b in batches:
@@ -320,8 +320,9 @@ def report_data(run: RunData) -> dict:
     allp = np.concatenate([pts.reshape(-1, 3), path, sc["joint"]])
     lo, hi = np.nanmin(allp, 0), np.nanmax(allp, 0)
     margin = 0.3
-    gx = np.linspace(lo[0] - margin, hi[0] + margin, SURFACE_GRID)
-    gy = np.linspace(lo[1] - margin, hi[1] + margin, SURFACE_GRID)
+    gx, gy = (np.linspace(lo[k] - margin, hi[k] + margin, int(np.clip(
+        math.ceil((hi[k] - lo[k] + 2 * margin) / SURFACE_STEP) + 1, 20, SURFACE_MAX)))
+        for k in (0, 1))
     GX, GY = np.meshgrid(gx, gy)
     GZ = surface_z(f, GX, GY, z0=float(np.nanmedian(path[:, 2])))
     zlo = float(np.nanmin(np.r_[GZ.ravel(), lo[2]])) if np.isfinite(GZ).any() else float(lo[2])
@@ -455,7 +456,7 @@ def feasibility_html(summary: dict) -> str:
 _CSS = """
 body{font-family:system-ui,sans-serif;margin:12px 18px;color:#222;background:#fff}
 h1{font-size:1.4em;margin:0 0 4px} h2{font-size:1.1em;margin:14px 0 6px}
-table{border-collapse:collapse;font-size:12px;margin:4px 0} td,th{border:1px solid #ccc;
+table{border-collapse:collapse;font-size:12px;margin:4px 0} td,th{border:1px solid #ccc;white-space:nowrap;
 padding:2px 6px;text-align:right} th{background:#f0f0f0} td:first-child{text-align:left}
 .verdict{font-weight:bold;padding:4px 8px;display:inline-block;border-radius:4px}
 .verdict.pass{background:#d8f5d8;color:#145214}.verdict.fail{background:#fbd5d5;color:#8a1010}
@@ -684,6 +685,11 @@ window.octopodReport = {data: D, show: show, seekTime: seekTime, frame: () => cu
 
 def render(run: RunData, data: dict) -> str:
     """The page: tables, the scene and plots, plotly.js and the data embedded."""
+    return "".join(render_parts(run, data))
+
+
+def render_parts(run: RunData, data: dict):
+    """The page in pieces (written one after the other: no copy of the whole page in memory)."""
     from plotly.offline import get_plotlyjs
     s = run.summary
     title, header, rows = actuator_rows(s)
@@ -705,11 +711,13 @@ def render(run: RunData, data: dict) -> str:
     legs = "".join(f'<option value="{i}">leg {i}</option>' for i in range(1, 9))
     payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("<", "\\u003c")
     name = html.escape(str(data["name"]))
-    return f"""<!DOCTYPE html>
+    yield f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <title>octopod report: {name}</title>
 <style>{_CSS}</style>
-<script type="text/javascript">{get_plotlyjs()}</script>
+<script type="text/javascript">"""
+    yield get_plotlyjs()
+    yield f"""</script>
 </head><body>
 <h1>octopod run: {name}</h1>
 <p class="meta">{meta}</p>
@@ -742,7 +750,9 @@ def render(run: RunData, data: dict) -> str:
 <h2>the scenario as resolved (scenario.toml)</h2>
 <pre id="scenario">{html.escape(run.scenario_text)}</pre>
 <details><summary>robot.toml</summary><pre>{html.escape(run.robot_text)}</pre></details>
-<script type="application/json" id="octopod-data">{payload}</script>
+<script type="application/json" id="octopod-data">"""
+    yield payload
+    yield f"""</script>
 <script type="text/javascript">{_JS}</script>
 </body></html>
 """
@@ -753,14 +763,15 @@ def write_report(folder, out=None) -> Path:
     folder renamed over it; nothing else is written).  Returns its path."""
     folder = Path(folder)
     run = load_run(folder)
-    page = render(run, report_data(run))
+    parts = render_parts(run, report_data(run))
     target = Path(out) if out is not None else folder / REPORT_NAME
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".partial",
                                    dir=target.parent)
         try:
             with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(page)
+                for part in parts:
+                    fh.write(part)
             os.chmod(tmp, 0o644)
             os.replace(tmp, target)
         except BaseException:
