@@ -46,11 +46,25 @@ def results(run_dir):
 
 
 @pytest.fixture(scope="module")
-def page(run_dir):
+def session():
+    """One browser for the module (it takes seconds to start and to load a report)."""
     with browser.chromium() as driver:
-        browser.open_report(driver, run_dir / "report.html")
-        driver.octopod_logs = driver.get_log("browser")
+        driver.octopod_logs = []
         yield driver
+
+
+def on(driver, report):
+    """The driver showing ``report`` (loaded unless it is already the page shown)."""
+    url = f"file://{os.path.abspath(report)}"
+    if driver.current_url != url:
+        browser.open_report(driver, report)
+        logs(driver)
+    return driver
+
+
+@pytest.fixture
+def page(session, run_dir):
+    return on(session, run_dir / "report.html")
 
 
 def logs(driver):
@@ -235,11 +249,6 @@ def test_screenshot_is_not_blank(page, tmp_path):
     assert len(np.unique((s * 255).astype(int).reshape(-1, 3), axis=0)) > 200
 
 
-def test_no_console_errors(page):
-    severe = [e for e in logs(page) if e["level"] == "SEVERE"]
-    assert severe == []
-
-
 def _fake_feasibility_run(run_dir, tmp_path, fmt):
     """A copy of the run with issue 15's feasibility columns and summary tables added."""
     out = tmp_path / f"feasible-{fmt}"
@@ -272,33 +281,35 @@ def _fake_feasibility_run(run_dir, tmp_path, fmt):
     return out
 
 
-def test_feasibility_margins_and_tables_appear_when_present(run_dir, page, tmp_path):
+def test_feasibility_margins_and_tables_appear_when_present(run_dir, session, tmp_path):
     out = _fake_feasibility_run(run_dir, tmp_path, "parquet")     # a Parquet run, too
     assert main(["report", str(out)]) == 0
     html = (out / "report.html").read_text(encoding="utf-8")
     assert "FAILS" in html and "1 of 2 checks pass" in html
     assert "actuators_by_type" in html and "tau19 long" in html and "peak_abs_torque_Nm" in html
-    d = page                                    # the same browser, now on this report
-    try:
-        browser.open_report(d, out / "report.html")
-        names = d.execute_script("return document.getElementById('margins').data.map(t => t.name)")
-        assert names == ["stability_margin", "m1_stability_margin", "zmp_margin_static"]
-        fr = d.execute_script("return document.getElementById('friction').data.map("
-                              "t => [t.name, t.y[0]])")
-        assert fr == [["mu_required", pytest.approx(0.2)], ["leg1_friction_use",
-                                                           pytest.approx(0.1)]]
-        from selenium.webdriver.support.ui import Select
-        from selenium.webdriver.common.by import By
-        Select(d.find_element(By.ID, "leg")).select_by_value("7")
-        fr = d.execute_script("return document.getElementById('friction').data.map(t => t.name)")
-        assert fr == ["mu_required", "leg7_friction_use"]
-        d.execute_script("window.octopodReport.show(5)")
-        cursors = d.execute_script("return Array.from(document.querySelectorAll('.cursor'))"
-                                   ".map(c => +c.dataset.t)")
-        assert len(cursors) == 4 and len(set(cursors)) == 1
-        assert [e for e in logs(d) if e["level"] == "SEVERE"] == []
-    finally:
-        browser.open_report(d, run_dir / "report.html")
+    d = on(session, out / "report.html")        # the same browser, now on this report
+    names = d.execute_script("return document.getElementById('margins').data.map(t => t.name)")
+    assert names == ["stability_margin", "m1_stability_margin", "zmp_margin_static"]
+    fr = d.execute_script("return document.getElementById('friction').data.map("
+                          "t => [t.name, t.y[0]])")
+    assert fr == [["mu_required", pytest.approx(0.2)], ["leg1_friction_use",
+                                                       pytest.approx(0.1)]]
+    from selenium.webdriver.support.ui import Select
+    from selenium.webdriver.common.by import By
+    Select(d.find_element(By.ID, "leg")).select_by_value("7")
+    fr = d.execute_script("return document.getElementById('friction').data.map(t => t.name)")
+    assert fr == ["mu_required", "leg7_friction_use"]
+    d.execute_script("window.octopodReport.show(5)")
+    cursors = d.execute_script("return Array.from(document.querySelectorAll('.cursor'))"
+                               ".map(c => +c.dataset.t)")
+    assert len(cursors) == 4 and len(set(cursors)) == 1
+    assert [e for e in logs(d) if e["level"] == "SEVERE"] == []
+
+
+def test_no_console_errors(session):
+    """Every page the session showed (the main report, the one with feasibility columns)."""
+    severe = [e for e in logs(session) if e["level"] == "SEVERE"]
+    assert severe == []
 
 
 def test_rebuild_writes_only_the_report_atomically(run_dir, tmp_path):
