@@ -189,7 +189,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         if report:
             progress("report ...")
             from .report import write_report
-            write_report(folder.tmp)
+            write_report(folder.path("summary.json").parent)
             progress("report: report.html written", done=True)
         folder.commit()
     except BaseException:
