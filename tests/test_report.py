@@ -213,6 +213,41 @@ def test_play_advances_and_seek_by_time(page, results):
     assert js_feet(page)["frame"] == 40
 
 
+def test_camera_follows_or_stays_and_plots_move_the_scene(page, results):
+    frames = expected_frames(results)
+    page.execute_script("window.octopodReport.show(arguments[0])", len(frames) // 2)
+    k = frames[len(frames) // 2]
+    rng = "return document.getElementById('scene').layout.scene.xaxis.range"
+    follow = page.execute_script(rng)
+    # following: centred on the spherical joint, which is between the module centres
+    assert abs(0.5 * (follow[0] + follow[1]) - 0.5 * (results["m1_x"][k] + results["m2_x"][k])) \
+        < 0.01
+    assert follow[1] - follow[0] < 2.0
+    page.execute_script("const c = document.getElementById('follow'); c.checked = false;"
+                        "c.dispatchEvent(new Event('change'));")
+    stay = page.execute_script(rng)
+    assert stay[0] < results["m2_x"].min() - 0.1 and stay[1] > results["m1_x"].max() + 0.1
+    page.execute_script("const c = document.getElementById('follow'); c.checked = true;"
+                        "c.dispatchEvent(new Event('change'));")
+    # a click on a plot at time t shows the scene's last frame at or before t
+    page.execute_script("document.getElementById('gait').emit('plotly_click', "
+                        "{points: [{x: arguments[0]}]})", float(results["t"][frames[25]]))
+    assert js_feet(page)["frame"] == 25
+
+
+def test_actuator_table_rolls_up_the_summary(run_dir, results):
+    from octopod.report import actuator_rows
+    summary = json.loads((run_dir / "summary.json").read_text())
+    title, header, rows = actuator_rows(summary)
+    assert "actuators" in title and len(rows) == 6
+    row = next(r for r in rows if r[0] == "τ19" and r[1].startswith("long"))
+    peaks = {i: np.abs(results[f"leg{i}_tau19"]).max() for i in (1, 2, 7, 8)}
+    worst = max(peaks, key=peaks.get)
+    assert row[2] == pytest.approx(peaks[worst]) and row[3] == worst
+    rms = max(np.sqrt(np.mean(results[f"leg{i}_tau19"] ** 2)) for i in (1, 2, 7, 8))
+    assert row[4] == pytest.approx(rms)
+
+
 def test_leg_selector_shows_that_legs_torques(page, results):
     from selenium.webdriver.support.ui import Select
     from selenium.webdriver.common.by import By
