@@ -15,7 +15,7 @@ CHROMEDRIVER = "/usr/bin/chromedriver"
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
          "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
          # WebGL (Plotly's 3D scene) on the software rasterizer, without a deprecation warning
-         "--enable-unsafe-swiftshader", "--window-size=1280,1000")
+         "--enable-unsafe-swiftshader", "--disable-dev-shm-usage", "--window-size=1280,1000")
 
 
 @contextlib.contextmanager
