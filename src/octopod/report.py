@@ -25,14 +25,14 @@ What it shows:
 
 The page is one file that opens offline: Plotly's own bundled plotly.js (from its PyPI package) is
 embedded, and the run's data as one JSON block; a small player written here moves the scene with
-``Plotly.restyle`` of the moving traces only (rather than a Plotly figure with one full copy of
+``Plotly.update`` of the moving traces only (rather than a Plotly figure with one full copy of
 every trace per frame, which is several times larger and slower to scrub, and gives no cursors
 in the other plots).
 
 Frames: every ``ceil(n / MAX_FRAMES)``-th sample, the last sample, and every gait event — both the
-first sample after each lift-off or touchdown and the sample before it — so that each event shows
-(:func:`frame_indices`).  Budget: the default run at 100 Hz gives ≈ 1150 frames and a file of
-≤ 15 MB (plotly.js itself is 4.8 MB; measured sizes are in the README).
+first sample at or after each lift-off or touchdown and the sample before it — so each event shows
+(:func:`frame_indices`).  Budget: ≤ 15 MB for the default run at 100 Hz (measured: 1111 frames,
+8.5 MB, of which plotly.js is 4.8 MB; the README has the measurements).
 """
 
 from __future__ import annotations
@@ -456,7 +456,8 @@ def feasibility_html(summary: dict) -> str:
 _CSS = """
 body{font-family:system-ui,sans-serif;margin:12px 18px;color:#222;background:#fff}
 h1{font-size:1.4em;margin:0 0 4px} h2{font-size:1.1em;margin:14px 0 6px}
-table{border-collapse:collapse;font-size:12px;margin:4px 0} td,th{border:1px solid #ccc;white-space:nowrap;
+table{border-collapse:collapse;font-size:12px;margin:4px 0}
+td,th{border:1px solid #ccc;white-space:nowrap;
 padding:2px 6px;text-align:right} th{background:#f0f0f0} td:first-child{text-align:left}
 .verdict{font-weight:bold;padding:4px 8px;display:inline-block;border-radius:4px}
 .verdict.pass{background:#d8f5d8;color:#145214}.verdict.fail{background:#fbd5d5;color:#8a1010}
@@ -500,7 +501,9 @@ function feet(f){
 }
 function modules(f){
   const P = F.points[f], x=[], y=[], z=[];
-  for (const leg of [0,1,3,2,4,5,7,6]){ const o = leg*NJ*3; x.push(P[o]); y.push(P[o+1]); z.push(P[o+2]); }
+  for (const leg of [0,1,3,2,4,5,7,6]){
+    const o = leg*NJ*3; x.push(P[o]); y.push(P[o+1]); z.push(P[o+2]);
+  }
   const C = F.centers[f], J = F.joint[f];
   return [[x,y,z],[[C[0],J[0],C[3]],[C[1],J[1],C[4]],[C[2],J[2],C[5]]]];
 }
@@ -552,8 +555,8 @@ function init(){
     yaxis:{title:{text:'y [m]'}}, zaxis:{title:{text:'z [m]'}},
     camera:{eye:{x:-1.1,y:-1.5,z:0.9}}}};
   const r = ranges(0);
-  layout.scene.xaxis.range = r['scene.xaxis.range']; layout.scene.yaxis.range = r['scene.yaxis.range'];
-  layout.scene.zaxis.range = r['scene.zaxis.range']; layout.scene.aspectratio = r['scene.aspectratio'];
+  for (const a of ['xaxis','yaxis','zaxis']) layout.scene[a].range = r['scene.'+a+'.range'];
+  layout.scene.aspectratio = r['scene.aspectratio'];
   return Plotly.newPlot(sceneDiv, traces, layout, {responsive:true, displaylogo:false});
 }
 
@@ -572,7 +575,8 @@ function placeCursor(div){
 function plot2d(id, traces, ytitle, shapes, yaxis){
   const div = document.getElementById(id);
   const layout = {margin:{l:55,r:10,t:26,b:36}, xaxis:{title:{text:'t [s]'}, range:[0, D.duration]},
-    yaxis:Object.assign({title:{text:ytitle}}, yaxis||{}), legend:{orientation:'h', y:1.15, font:{size:10}},
+    yaxis:Object.assign({title:{text:ytitle}}, yaxis||{}),
+    legend:{orientation:'h', y:1.15, font:{size:10}},
     shapes:shapes||[]};
   plots.push(div);
   const p = Plotly.newPlot(div, traces, layout, {displaylogo:false, responsive:true}).then(() => {
@@ -608,7 +612,8 @@ function feasTraces(names, leg){
   for (const n of names) for (const s of ['', '_static']){
     const key = n.replace('{leg}', leg) + s, y = D.plots.feasibility[key];
     if (!y) continue;
-    out.push({type:'scatter', mode:'lines', x:T, y:y, name:key, line:{width:1.2, dash:s?'dot':'solid'}});
+    out.push({type:'scatter', mode:'lines', x:T, y:y, name:key,
+      line:{width:1.2, dash:s?'dot':'solid'}});
   }
   return out;
 }
@@ -651,10 +656,14 @@ function tick(now){
 }
 function setPlaying(p){
   playing = p; playBtn.textContent = p ? '❚❚ pause' : '▶ play'; lastWall = null;
-  if (p){ if (cur >= NF-1) { simT = 0; show(0); } else simT = F.t[cur]; requestAnimationFrame(tick); }
+  if (!p) return;
+  if (cur >= NF-1) { simT = 0; show(0); } else simT = F.t[cur];
+  requestAnimationFrame(tick);
 }
 slider.max = NF - 1;
-slider.addEventListener('input', () => { setPlaying(false); show(+slider.value); simT = F.t[cur]; });
+slider.addEventListener('input', () => {
+  setPlaying(false); show(+slider.value); simT = F.t[cur];
+});
 playBtn.addEventListener('click', () => setPlaying(!playing));
 follow.addEventListener('change', () => show(cur));
 legSel.addEventListener('change', drawLegPlots);
