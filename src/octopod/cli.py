@@ -70,6 +70,10 @@ def cmd_run(args, progress):
         print(f"octopod: warning: {w}", file=sys.stderr)
     print(f"{result.summary['scenario']}: {result.samples} samples in "
           f"{time.perf_counter() - wall0:.2f} s -> {result.folder}")
+    from .actuators import format_table
+    table = format_table(result.summary)
+    if table:
+        print(table)
     return 0
 
 

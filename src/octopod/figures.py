@@ -18,7 +18,11 @@ from matplotlib.figure import Figure
 
 from .kinematics import ANGLES
 
-__all__ = ["make_figures", "save_figures", "write_figures", "figure_names", "KINEMATIC_UNITS"]
+__all__ = ["make_figures", "save_figures", "write_figures", "figure_names", "KINEMATIC_UNITS",
+           "cycle_window", "CYCLE_SUFFIX"]
+
+#: file-name ending of the zoomed version of a time-series figure (one gait cycle, full rate)
+CYCLE_SUFFIX = "_cycle.png"
 
 _SUB = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
 KINEMATIC_UNITS = {"": ("angle", "θ{k}", "rad"), "_d": ("rate", "dθ{k}/dt", "rad/s"),
@@ -49,21 +53,78 @@ def _legs_figure(t, data, column, ylabel, title):
     return fig
 
 
-def figure_names(data: dict, modes=("", "_static")):
-    """The file names of the figures a run draws."""
+def figure_names(data: dict, modes=("", "_static"), cycle=False):
+    """The file names of the figures a run draws; with ``cycle`` also the zoomed version
+    ``<name>_cycle.png`` of every time-series figure."""
     names = [f"{k}{s}.png" for k in ANGLES for s in KINEMATIC_UNITS]
     for suffix in modes:
         if f"leg1_tau2{suffix}" in data:
             name = "dynamic" if suffix == "" else "static"
             names += [f"tau{k}_{name}.png" for k in (2, 6, 19)] + [f"grf_{name}.png"]
-    return names + ["gait.png", "path.png"]
+    names += ["gait.png"]
+    if cycle:
+        names += [n[:-4] + CYCLE_SUFFIX for n in names]
+    return names + ["path.png"]
 
 
-def make_figures(data: dict, gait=None, modes=("", "_static"), only=None) -> dict:
+def cycle_window(sc, gait):
+    """The time window of the zoomed figures: the scenario's ``[figures] window`` if given, else
+    the gait cycle (four phases, every leg swings once; cycles counted from t = 0) around mid-run;
+    the whole run if it has fewer than four phases."""
+    given = getattr(sc, "figure_window", None)
+    if given is not None:
+        return float(given[0]), float(given[1])
+    T = np.asarray(gait.phase_times, float)
+    n = len(T) - 1
+    if n < 4:
+        return float(T[0]), float(T[-1])
+    k = int(np.clip(np.searchsorted(T, 0.5 * (T[0] + T[-1]), side="right") - 1, 0, n - 1))
+    start = min(4 * (k // 4), n - 4)
+    return float(T[start]), float(T[start + 4])
+
+
+def _zoom(figs, window, title):
+    """The figures of one window's data, renamed ``*_cycle.png``, x-range the window."""
+    out = {}
+    for name, fig in figs.items():
+        for ax in fig.axes:
+            ax.set_xlim(*window)
+        top = fig.axes[0]
+        top.set_title(f"{top.get_title()}\none gait cycle, t = {window[0]:.3f}–{window[1]:.3f} s"
+                      " (full rate)", fontsize="medium")
+        out[name[:-4] + CYCLE_SUFFIX] = fig
+    return out
+
+
+def make_figures(data: dict, gait=None, modes=("", "_static"), only=None, title=None,
+                 cycle=None, window=None) -> dict:
     """Figures (matplotlib Figure objects) by file name from the (decimated) results columns;
-    ``only``: a subset of :func:`figure_names`."""
+    ``only``: a subset of :func:`figure_names`.  ``title`` (e.g. "scenario, solver min-norm") is
+    appended to every title.  ``cycle``: the full-rate columns of a time ``window`` (t0, t1)
+    (default: the span of ``cycle["t"]``), from which the zoomed ``*_cycle.png`` versions of
+    the time-series figures are drawn."""
     t = data["t"]
-    want = set(figure_names(data, modes) if only is None else only)
+    want = set(figure_names(data, modes, cycle=cycle is not None) if only is None else only)
+    figs = {}
+    zoomed = [n for n in want if n.endswith(CYCLE_SUFFIX)]
+    if zoomed and cycle is not None:
+        window = window or (float(cycle["t"][0]), float(cycle["t"][-1]))
+        base = [n[:-len(CYCLE_SUFFIX)] + ".png" for n in zoomed]
+        figs.update(_zoom(make_figures(cycle, None, modes, only=base, title=title), window,
+                          title))
+    want -= set(zoomed)
+    figs.update(_plain(t, data, gait, modes, want))
+    if title:
+        for fig in figs.values():
+            for ax in fig.axes[:1]:
+                head, *rest = ax.get_title().split("\n", 1)
+                if title not in head:
+                    ax.set_title("\n".join([f"{head} — {title}", *rest]),
+                                 fontsize=ax.title.get_fontsize())
+    return figs
+
+
+def _plain(t, data, gait, modes, want):
     figs = {}
     for k in ANGLES:
         num = k[1:]
@@ -90,6 +151,7 @@ def make_figures(data: dict, gait=None, modes=("", "_static"), only=None) -> dic
         for ax, c in zip(axes, "xyz"):
             _legs_axes(ax, t, [data[f"leg{i}_grf_{c}{suffix}"] for i in range(1, 9)],
                        f"F{c} [N]", f"ground force on the feet, {c}, {name} analysis")
+            ax.axhline(0.0, color="k", linewidth=0.8, zorder=0)      # the zero line
         figs[f"grf_{name}.png"] = fig
     if "gait.png" in want:
         figs["gait.png"] = _gait_figure(t, data)
@@ -141,6 +203,7 @@ def _path_figure(t, data, gait):
 
 def save_figures(figs: dict, folder: Path, dpi=80):
     folder = Path(folder)
+    folder.mkdir(exist_ok=True)             # created when figures are written (issue 11)
     # Agg draws long, dense paths faster in pieces (measured: -17 % per figure); zlib level 1
     # takes a third of the default's time for 7 % larger files
     with matplotlib.rc_context({"agg.path.chunksize": 1000}):
@@ -153,17 +216,20 @@ _JOB = None
 
 
 def _draw(names):
-    data, gait, modes, folder = _JOB
-    return save_figures(make_figures(data, gait, modes, only=names), folder)
+    data, gait, modes, folder, kw = _JOB
+    return save_figures(make_figures(data, gait, modes, only=names, **kw), folder)
 
 
-def write_figures(data: dict, gait, modes, folder: Path, jobs=2):
-    """Draw and save every figure, split over ``jobs`` processes. Returns the file names."""
+def write_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, window=None,
+                  title=None):
+    """Draw and save every figure, split over ``jobs`` processes. Returns the file names.
+    ``cycle``, ``window``, ``title``: as :func:`make_figures`."""
     global _JOB
-    names = figure_names(data, modes)
+    kw = {"cycle": cycle, "window": window, "title": title}
+    names = figure_names(data, modes, cycle=cycle is not None)
     if jobs <= 1:
-        return save_figures(make_figures(data, gait, modes), folder)
-    _JOB = (data, gait, modes, folder)
+        return save_figures(make_figures(data, gait, modes, **kw), folder)
+    _JOB = (data, gait, modes, folder, kw)
     try:
         with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
             done = list(pool.map(_draw, [names[i::jobs] for i in range(jobs)]))

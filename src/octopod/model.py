@@ -17,7 +17,8 @@ import numpy as np
 
 from .errors import ModelError
 
-__all__ = ["Robot", "load_robot", "GEOMETRY_KEYS", "LINK_BODIES", "LEG_COUNT", "builtin_robot_path"]
+__all__ = ["Robot", "load_robot", "GEOMETRY_KEYS", "LINK_BODIES", "LEG_COUNT", "builtin_robot_path",
+           "Limits", "ActuatorLimits", "ACTUATORS", "ACTUATOR_LIMIT_KEYS", "ANGLE_NAMES"]
 
 LEG_COUNT = 8
 GEOMETRY_KEYS = ("dx", "dy", "dz", "d3", "d4", "d5", "d7", "d8", "d10", "d11", "d13", "d14",
@@ -46,6 +47,52 @@ class Inertia:
     tensor: np.ndarray
 
 
+#: the three actuators of every leg (the generalized forces on θ2, θ6, θ19)
+ACTUATORS = ("tau2", "tau6", "tau19")
+#: the keys of a [limits.<actuator>] table, joint side, SI (N·m, rad/s)
+ACTUATOR_LIMIT_KEYS = ("peak_torque", "rms_torque", "max_speed", "stall_torque", "no_load_speed")
+#: the nine angles of every leg, for [limits.angles]
+ANGLE_NAMES = ("q2", "q6", "q9", "q12", "q15", "q16", "q17", "q19", "q21")
+
+
+class FrozenDict(dict):
+    """A read-only dict (the tables of a frozen model); pickles as itself."""
+
+    def _readonly(self, *a, **k):
+        raise TypeError("the robot model is read-only")
+
+    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = _readonly
+
+    def __reduce__(self):
+        return (FrozenDict, (dict(self),))
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """The limits of one actuator type, per leg (8,) read-only arrays; NaN where not given.
+    ``peak_torque``, ``rms_torque`` [N·m], ``max_speed`` [rad/s], and the DC-motor line from
+    ``stall_torque`` [N·m] at rest to ``no_load_speed`` [rad/s] at zero torque."""
+    peak_torque: np.ndarray
+    rms_torque: np.ndarray
+    max_speed: np.ndarray
+    stall_torque: np.ndarray
+    no_load_speed: np.ndarray
+
+    def get(self, key: str) -> np.ndarray:
+        return getattr(self, key)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The optional ``[limits]`` table of a robot file (issue 11): actuator limits by actuator
+    name (only those given) and joint-angle ranges ``{"q6": (lo, hi)}`` (rad, every leg)."""
+    actuators: dict = field(default_factory=FrozenDict)     # "tau19" -> ActuatorLimits
+    angles: dict = field(default_factory=FrozenDict)        # "q6" -> (lo, hi)
+
+    def __bool__(self):
+        return bool(self.actuators or self.angles)
+
+
 @dataclass(frozen=True)
 class Robot:
     """The robot of robot.md. Arrays are read-only; per-leg arrays have a leading axis of 8."""
@@ -67,6 +114,7 @@ class Robot:
     knee9: int
     modules: Inertia                # (2,)
     links: dict = field(default_factory=dict)   # body name -> Inertia with (8,) leading axis
+    limits: Limits = field(default_factory=Limits)   # the optional [limits] table (issue 11)
 
     def g(self, key: str) -> np.ndarray:
         """A geometry column, e.g. ``robot.g("d13")`` -> (8,)."""
@@ -177,7 +225,7 @@ def load_robot(path=None) -> Robot:
     r = _Reader(data, file)
 
     r.check_keys("", ("name", "legs", "geometry", "spherical_joint", "stance", "branches",
-                      "inertia"))
+                      "inertia", "limits"))
     name = r.get("name")
     if not isinstance(name, str):
         raise r.err("name", name, "expected a string")
@@ -270,4 +318,77 @@ def load_robot(path=None) -> Robot:
         s1=_readonly(s1), s2=_readonly(s2), height=height, long_reach=long_reach,
         short_reach=short_reach, neutral=_readonly(neutral),
         knee21=knees["knee21"], knee9=knees["knee9"], modules=modules, links=links,
+        limits=_read_limits(r, long),
     )
+
+
+def _read_limits(r: _Reader, long: np.ndarray) -> Limits:
+    """The optional ``[limits]`` table (issue 11), joint side, SI::
+
+        [limits.tau19]            # every leg's τ19 actuator
+        peak_torque = 12.0        # N·m, |τ| at any sample
+        rms_torque = 5.0          # N·m, RMS over the run (continuous rating)
+        max_speed = 6.0           # rad/s, |θ̇| at any sample
+        stall_torque = 15.0       # optional DC-motor line: |τ|/stall + |θ̇|/no_load <= 1
+        no_load_speed = 8.0       # (both or neither)
+        [limits.tau19.short]      # optional: keys that differ for the short legs (or .long)
+        peak_torque = 6.0
+        [limits.angles]           # rad, every leg
+        q6 = [-1.0, 1.0]
+
+    Every key is optional; a given number must be finite and > 0, an angle range two finite
+    numbers lo < hi."""
+    if "limits" not in r.data:
+        return Limits()
+    r.check_keys("limits", ACTUATORS + ("angles",))
+    actuators = {}
+    for act in ACTUATORS:
+        if act not in r.get("limits"):
+            continue
+        key = f"limits.{act}"
+        r.check_keys(key, ACTUATOR_LIMIT_KEYS + ("long", "short"))
+        base = {}
+        for k in ACTUATOR_LIMIT_KEYS:
+            if k in r.get(key):
+                base[k] = _positive(r, f"{key}.{k}")
+        per_set = {}
+        for kind in ("long", "short"):
+            vals = dict(base)
+            if kind in r.get(key):
+                r.check_keys(f"{key}.{kind}", ACTUATOR_LIMIT_KEYS)
+                for k in r.get(f"{key}.{kind}"):
+                    vals[k] = _positive(r, f"{key}.{kind}.{k}")
+                where = f"{key}.{kind}"
+            else:
+                where = key
+            has = ("stall_torque" in vals, "no_load_speed" in vals)
+            if has[0] != has[1]:
+                missing = "no_load_speed" if has[0] else "stall_torque"
+                raise r.err(f"{where}.{missing}", None,
+                            "missing key: the DC-motor line needs both stall_torque and "
+                            "no_load_speed")
+            if "rms_torque" in vals and "peak_torque" in vals and \
+                    vals["rms_torque"] > vals["peak_torque"]:
+                raise r.err(f"{where}.rms_torque", vals["rms_torque"],
+                            f"must be <= peak_torque ({vals['peak_torque']})")
+            per_set[kind] = vals
+        arrays = {k: _readonly([per_set["long" if long[i] else "short"].get(k, np.nan)
+                                for i in range(LEG_COUNT)]) for k in ACTUATOR_LIMIT_KEYS}
+        actuators[act] = ActuatorLimits(**arrays)
+    angles = {}
+    if "angles" in r.get("limits"):
+        r.check_keys("limits.angles", ANGLE_NAMES)
+        for q in r.get("limits.angles"):
+            key = f"limits.angles.{q}"
+            v = r.vector(key, 2)
+            if not v[0] < v[1]:
+                raise r.err(key, v.tolist(), "expected [lo, hi] with lo < hi")
+            angles[q] = (float(v[0]), float(v[1]))
+    return Limits(actuators=FrozenDict(actuators), angles=FrozenDict(angles))
+
+
+def _positive(r: _Reader, key: str) -> float:
+    v = r.number(key)
+    if v <= 0:
+        raise r.err(key, v, "must be > 0")
+    return v

@@ -16,9 +16,10 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
+from .columns import field_metadata
 from .errors import InputError
 
-__all__ = ["TableWriter", "OutputFolder", "Stats", "PlotBuffer"]
+__all__ = ["TableWriter", "OutputFolder", "Stats", "PlotBuffer", "WindowBuffer"]
 
 
 class TableWriter:
@@ -26,8 +27,9 @@ class TableWriter:
 
     def __init__(self, path: Path, columns, fmt: str):
         self.path, self.columns, self.fmt = Path(path), list(columns), fmt
-        fields = [pa.field(c, pa.int8() if c.endswith("_contact") else pa.float64())
-                  for c in self.columns]
+        # unit and description of every column as field metadata (columns.py)
+        fields = [pa.field(c, pa.int8() if c.endswith("_contact") else pa.float64(),
+                           metadata=field_metadata(c)) for c in self.columns]
         self.schema = pa.schema(fields)
         self._pending, self._rows = [], 0
         if fmt == "parquet":
@@ -75,7 +77,6 @@ class OutputFolder:
             parent.mkdir(parents=True, exist_ok=True)
             self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", suffix=".partial",
                                              dir=parent))
-            (self.tmp / "figures").mkdir()
         except OSError as e:
             raise InputError(f"cannot write the output folder ({e.strerror})",
                              file=str(self.target), key="--out") from None
@@ -158,6 +159,30 @@ class PlotBuffer:
         self.parts.append({k: np.asarray(v)[keep] for k, v in res.items()})
 
     def data(self) -> dict:
+        return {k: np.concatenate([p[k] for p in self.parts]) for k in self.parts[0]}
+
+
+class WindowBuffer:
+    """The samples of a time window [t0, t1] at full rate (the zoomed figures, issue 11); above
+    ``points`` samples in the window it keeps every k-th, like :class:`PlotBuffer`."""
+
+    def __init__(self, t, t0: float, t1: float, points=20000):
+        t = np.asarray(t)
+        self.i0 = int(np.searchsorted(t, t0, side="left"))
+        self.i1 = int(np.searchsorted(t, t1, side="right"))      # exclusive
+        self.stride = max(1, int(math.ceil((self.i1 - self.i0) / points)))
+        self.parts = []
+
+    def add(self, start: int, res: dict):
+        idx = np.arange(len(res["t"])) + start
+        keep = (idx >= self.i0) & (idx < self.i1) & ((idx - self.i0) % self.stride == 0)
+        if keep.any():
+            self.parts.append({k: np.asarray(v)[keep] for k, v in res.items()})
+
+    def data(self):
+        """The window's columns, or None if it holds no sample."""
+        if not self.parts:
+            return None
         return {k: np.concatenate([p[k] for p in self.parts]) for k in self.parts[0]}
 
 

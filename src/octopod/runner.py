@@ -27,9 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .actuators import ActuatorRequirements
+from .columns import write_columns_csv
 from .model import Robot
 from .pipeline import make_plan, reaction_columns, result_columns, run_chunks, default_jobs
-from .results import OutputFolder, PlotBuffer, Stats, TableWriter, write_json
+from .results import OutputFolder, PlotBuffer, Stats, TableWriter, WindowBuffer, write_json
 from .scenario import Scenario, load_scenario, robot_for, scenario_toml
 
 __all__ = ["run", "RunResult", "MODE_SUFFIXES", "collectors", "merge_summary"]
@@ -95,7 +97,8 @@ def merge_summary(summary: dict, part: dict) -> dict:
 
 def collectors(sc: Scenario, robot: Robot, plan, modes) -> list:
     """The collectors of a run, in the order their summaries are merged."""
-    return [_ActuatorCollector(modes), _ReachCollector(robot)]
+    return [_ActuatorCollector(modes), _ReachCollector(robot),
+            ActuatorRequirements(sc, robot, plan, modes)]
 
 
 def _scenario(scenario, overrides, override_names):
@@ -131,6 +134,10 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         reactions = TableWriter(folder.path(f"reactions.{fmt}"), reaction_columns(sc.mode), fmt)
         gather = collectors(sc, robot, plan, modes)
         plots_buf = PlotBuffer(n)
+        # one gait cycle at full rate, for the zoomed figures (issue 11)
+        from .figures import cycle_window
+        window = cycle_window(sc, plan.gait)
+        cycle_buf = WindowBuffer(plan.t, *window)
         stage = dict(plan.stage_seconds)
         warnings = []
         for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=jobs):
@@ -141,6 +148,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             for c in gather:
                 c.add(start, res, st)
             plots_buf.add(start, res)
+            cycle_buf.add(start, res)
             warnings += st["warnings"]
             for k, v in secs.items():
                 stage[k] = stage.get(k, 0.0) + v
@@ -151,15 +159,24 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         w0 = time.perf_counter()
         folder.path("scenario.toml").write_text(scenario_toml(sc))
         folder.path("robot.toml").write_text(robot.text)
+        write_columns_csv(folder.path("columns.csv"), {
+            f"results.{fmt}": result_columns(sc.mode), f"reactions.{fmt}": reaction_columns(sc.mode)})
         figures = []
         if plots:
             progress("figures ...")
             from .figures import write_figures
             f0 = time.perf_counter()
             figures = write_figures(plots_buf.data(), plan.gait, modes, folder.path("figures"),
-                                    jobs=jobs)
+                                    jobs=jobs, cycle=cycle_buf.data(), window=window,
+                                    title=f"{sc.name}, solver {sc.solver}")
             stage["figures"] = time.perf_counter() - f0
             progress(f"figures: {len(figures)} written", done=True)
+        for c in gather:                    # collectors that write files of their own
+            if hasattr(c, "finish"):
+                f0 = time.perf_counter()
+                figures = sorted(figures + (c.finish(folder.path(""), plots=plots) or []))
+                if plots:
+                    stage["figures"] = stage.get("figures", 0.0) + time.perf_counter() - f0
         stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0 - \
             stage.get("figures", 0.0)
         summary = {
@@ -168,11 +185,15 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             "inputs": tomllib.loads(scenario_toml(sc)),
             "robot": {"name": robot.name, "file": robot.source, "total_mass_kg": robot.total_mass},
             "samples": n, "duration_s": sc.duration, "rate_hz": sc.rate,
+            "figure_window_s": list(window),
             "gait_events": {f"leg{leg}": [{"lift_off_s": a, "touchdown_s": b} for a, b in ev]
                             for leg, ev in plan.gait.events().items()},
         }
         for c in gather:
             merge_summary(summary, c.summary())
+        for c in gather:
+            if hasattr(c, "warnings"):
+                warnings += c.warnings()
         summary.update({
             "warnings": warnings,
             "stage_seconds": {k: round(v, 4) for k, v in stage.items()},

@@ -59,6 +59,7 @@ class Scenario:
     robot_file: str                 # "" = built-in
     source: str = "<default>"       # file the scenario came from
     base_dir: str = "."
+    figure_window: tuple | None = None   # [figures] window = [t0, t1] s of the zoomed figures
 
 
 _SCHEMA = {
@@ -71,6 +72,7 @@ _SCHEMA = {
     "dynamics": {"mode", "solver", "gravity", "friction", "min_normal_force"},
     "sampling": {"rate"},
     "robot": {"file"},
+    "figures": {"window"},
 }
 
 
@@ -239,11 +241,27 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
         rate=rate, robot_file=robot_file, source=file, base_dir=base)
     if not name or any(c in name for c in "/\\\0") or name in (".", ".."):
         raise k.err("name", name, "must be a non-empty name without path separators")
+    window, given = k.get("figures.window", None)
+    if given:
+        sc = replace(sc, figure_window=_figure_window(k, window, duration))
     n = duration * sc.rate + 1
     if n > MAX_SAMPLES:
         raise k.err("sampling.rate", sc.rate, f"{n:.0f} samples exceed the limit of "
                     f"{MAX_SAMPLES}")
     return sc
+
+
+def _figure_window(k: _Keys, w, duration: float) -> tuple:
+    """``[figures] window = [t0, t1]``: two finite numbers, 0 <= t0 < t1 <= duration."""
+    if (not isinstance(w, list) or len(w) != 2
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in w)):
+        raise k.err("figures.window", w, "expected a list of two numbers [t0, t1] (s)")
+    w = [float(x) for x in w]
+    if not all(map(math.isfinite, w)):
+        raise k.err("figures.window", w, "not finite numbers")
+    if not 0 <= w[0] < w[1] <= duration:
+        raise k.err("figures.window", w, f"expected 0 <= t0 < t1 <= {duration} (the duration)")
+    return (w[0], w[1])
 
 
 def _robot(robot_file: str, base_dir: str) -> Robot:
@@ -293,6 +311,8 @@ def scenario_toml(sc: Scenario) -> str:
         "robot": {"file": str(Path(sc.base_dir, sc.robot_file).resolve()) if sc.robot_file
                   else ""},
     }
+    if sc.figure_window is not None:
+        tables["figures"] = {"window": list(sc.figure_window)}
     lines = [f"# scenario as resolved by octopod (source: {sc.source})"]
     for t, kv in tables.items():
         if t:

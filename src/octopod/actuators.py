@@ -1,0 +1,567 @@
+"""Actuator sizing (issue 11): requirements per actuator type, set and leg; torque–speed operating
+points; the robot file's limits checked on every sample; mechanical energy and cost of transport.
+
+:class:`ActuatorRequirements` is a run collector (``runner.collectors``): ``add(start, res,
+stats)`` per chunk of results columns, ``summary()`` for ``summary.json``, ``finish(folder,
+plots)`` writes ``actuators.csv`` and the ``torque_speed_tau{2,6,19}.png`` figures, ``warnings()``
+the limit violations for stderr.  Everything is accumulated over every sample, vectorized over
+the samples of a chunk and the eight legs; nothing is taken from the decimated plot buffer.
+
+Definitions (joint side, SI; θ̇ is the rate of the actuated angle, τ its torque,
+``interfaces.md``):
+
+- peak |τ|, peak |θ̇|, peak mechanical power max |τ θ̇|: over every sample, with the leg and time;
+- RMS τ = sqrt(mean τ²) over the run's samples (all samples weigh the same: uniform sampling);
+- positive and negative mechanical work W+ = ∫ max(τθ̇, 0) dt and W− = ∫ min(τθ̇, 0) dt, each by
+  the trapezoid rule over the samples of the clipped power (exact across chunk boundaries);
+- total positive work E = Σ W+ over the 24 actuators; mechanical cost of transport E / (m g d),
+  m the robot's total mass, g the scenario's gravity, d the path length (the distance module 1
+  travels along the path).
+
+``summary["actuators_by_type"]`` (issue 13 reads it)::
+
+    {"tau2" | "tau6" | "tau19": {
+        "all":   {"legs": [1, ..., 8],  "dynamic": R, "static": R},
+        "sets":  {"long":  {"legs": [1, 2, 7, 8], "dynamic": R, "static": R},
+                  "short": {"legs": [3, 4, 5, 6], "dynamic": R, "static": R}},
+        "legs":  {"leg1": {"set": "long", "dynamic": R, "static": R}, ..., "leg8": {...}}}}
+
+with the modes the run computed ("dynamic" and/or "static") and R::
+
+    {"peak_abs_torque_Nm", "peak_torque_leg", "peak_torque_time_s", "rate_at_peak_torque_rad_s",
+     "rms_torque_Nm", "rms_torque_leg",
+     "peak_abs_rate_rad_s", "peak_rate_leg", "peak_rate_time_s", "torque_at_peak_rate_Nm",
+     "peak_mechanical_power_W", "peak_power_leg", "peak_power_time_s",
+     "positive_work_J", "negative_work_J"}
+
+For a set (and "all") the peaks are the largest of its legs (with that leg and time), the RMS
+is the largest per-leg RMS (the motor of the worst leg) and the works are summed over its legs.
+The rates are kinematic (the same in both modes).  ``actuators.csv`` holds the same rows flat:
+``actuator, scope (all | long | short | leg1 ... leg8), legs, mode`` and the keys of R.
+
+``summary["energy"]``: ``{"distance_m", "total_mass_kg", "gravity_m_s2", "dynamic": {...},
+"static": {...}}``, each mode ``{"positive_work_J", "negative_work_J", "cost_of_transport"}``
+(cost of transport None with zero gravity).
+
+``summary["feasibility"]["actuator_limits"]`` and ``["joint_limits"]`` (only when the robot file
+has a ``[limits]`` table of that kind, see :func:`octopod.model._read_limits`) follow the
+feasibility format of ``runner``: ``pass``, ``worst``, ``time_s``, ``leg``,
+``first_failure_s``, and ``first_failure`` (leg, value, limit, excess = by how much) and
+``checks``: one such entry per limit (``"tau19.peak_torque"``, ``"q6"`` ...).  For actuators
+``worst`` is the largest ratio demand / limit (> 1 fails): |τ| / peak_torque, |θ̇| / max_speed,
+|τ| / stall_torque + |θ̇| / no_load_speed (the DC-motor line: 1 on the line), RMS / rms_torque
+(a run-level value: no time).  For joints ``worst`` is the largest excess beyond [lo, hi] in
+rad (negative: the smallest margin inside); an angle is compared as its representative nearest
+the range's middle (revolute joints: θ and θ + 2π are the same pose).  The mode checked is the
+dynamic one when the run computes it, else the static (``"mode"``).
+
+Torque–speed operating points (item 2): the figures are 2-D histograms with exact counts over
+every sample of every leg, not points from the decimated plot buffer (≤ 1500 points per line
+would drop the short peaks that size a motor).  :class:`GrowingHistogram` keeps a fixed number of
+bins from 0 and doubles the bin width (merging pairs of bins) whenever a value falls beyond, so the
+counts stay exact without knowing the range in advance.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .model import ACTUATORS, Robot
+
+__all__ = ["ActuatorRequirements", "GrowingHistogram", "format_table", "ROLLUP_KEYS",
+           "torque_speed_figure"]
+
+#: actuator -> the angle it drives
+ANGLE_OF = {"tau2": "q2", "tau6": "q6", "tau19": "q19"}
+ROLLUP_KEYS = ("peak_abs_torque_Nm", "peak_torque_leg", "peak_torque_time_s",
+               "rate_at_peak_torque_rad_s", "rms_torque_Nm", "rms_torque_leg",
+               "peak_abs_rate_rad_s", "peak_rate_leg", "peak_rate_time_s",
+               "torque_at_peak_rate_Nm", "peak_mechanical_power_W", "peak_power_leg",
+               "peak_power_time_s", "positive_work_J", "negative_work_J")
+_MODE_NAME = {"": "dynamic", "_static": "static"}
+LEGS = 8
+
+
+def _stack(res, fmt):
+    return np.stack([np.asarray(res[fmt.format(i=i)], float) for i in range(1, LEGS + 1)], 1)
+
+
+class _Peak:
+    """Largest value per leg over the run, with its time and a companion value there."""
+
+    def __init__(self):
+        self.value = np.full(LEGS, -np.inf)
+        self.time = np.full(LEGS, np.nan)
+        self.other = np.full(LEGS, np.nan)
+
+    def add(self, t, values, other):
+        j = np.argmax(values, 0)
+        legs = np.arange(LEGS)
+        v = values[j, legs]
+        better = v > self.value
+        self.value[better] = v[better]
+        self.time[better] = t[j][better]
+        self.other[better] = other[j, legs][better]
+
+
+class _Mode:
+    """Accumulators of one actuator type in one mode, per leg."""
+
+    def __init__(self):
+        self.tau, self.power = _Peak(), _Peak()
+        self.sumsq = np.zeros(LEGS)
+        self.n = 0
+        self.w_pos, self.w_neg = np.zeros(LEGS), np.zeros(LEGS)
+        self.last = None                   # (t, power) of the previous chunk's last sample
+
+    def add(self, t, tau, rate):
+        p = tau * rate
+        self.tau.add(t, np.abs(tau), rate)
+        self.power.add(t, np.abs(p), p)
+        self.sumsq += np.sum(tau * tau, 0)
+        self.n += len(t)
+        tc, pc = t, p
+        if self.last is not None:
+            tc = np.r_[self.last[0], t]
+            pc = np.vstack([self.last[1][None], p])
+        dt = np.diff(tc)[:, None]
+        for clip, acc in ((np.maximum, self.w_pos), (np.minimum, self.w_neg)):
+            q = clip(pc, 0.0)
+            acc += np.sum(0.5 * (q[1:] + q[:-1]) * dt, 0)
+        self.last = (t[-1], p[-1].copy())
+
+    @property
+    def rms(self):
+        return np.sqrt(self.sumsq / max(self.n, 1))
+
+
+class GrowingHistogram:
+    """Exact 2-D counts of (x, y) ≥ 0 on ``bins`` × ``bins`` bins from 0, for several series
+    (``series`` of them).  The bin widths are powers of two; when a value falls beyond the grid
+    the width of that axis doubles and pairs of bins merge, so every sample stays counted exactly
+    in a grid that covers at least half its extent."""
+
+    def __init__(self, series: int, bins: int = 128):
+        if bins % 2:
+            raise ValueError("bins must be even")
+        self.bins, self.series = bins, series
+        self.counts = np.zeros((series, bins, bins), np.int64)
+        self.width = None                  # (2,) bin widths of x and y
+
+    @staticmethod
+    def _pow2(extent, bins):
+        return 2.0 ** math.ceil(math.log2(extent / bins)) if extent > 0 else 2.0 ** -20
+
+    def add(self, which, x, y):
+        """Count the points (x[k], y[k]) of series which[k] (flat int arrays)."""
+        x, y, which = np.ravel(x), np.ravel(y), np.ravel(which)
+        if not len(x):
+            return
+        B = self.bins
+        if self.width is None:
+            self.width = np.array([self._pow2(x.max() * 1.001, B), self._pow2(y.max() * 1.001, B)])
+        for axis, v in ((0, x), (1, y)):
+            while v.max() >= B * self.width[axis]:
+                c = np.moveaxis(self.counts, axis + 1, -1)
+                merged = c.reshape(*c.shape[:-1], B // 2, 2).sum(-1)
+                c = np.concatenate([merged, np.zeros_like(merged)], -1)
+                self.counts = np.ascontiguousarray(np.moveaxis(c, -1, axis + 1))
+                self.width[axis] *= 2
+        ix = np.minimum((x / self.width[0]).astype(np.int64), B - 1)
+        iy = np.minimum((y / self.width[1]).astype(np.int64), B - 1)
+        flat = (which.astype(np.int64) * B + ix) * B + iy
+        self.counts += np.bincount(flat, minlength=self.series * B * B).reshape(self.counts.shape)
+
+    def edges(self):
+        """Bin edges (x, y); None before any point."""
+        if self.width is None:
+            return None
+        k = np.arange(self.bins + 1)
+        return k * self.width[0], k * self.width[1]
+
+    @property
+    def total(self):
+        return int(self.counts.sum())
+
+
+class _Check:
+    """One limit over the run: a severity per sample and leg (ratio or excess) that fails above
+    ``threshold``, with the worst and the first failing sample."""
+
+    def __init__(self, name, unit, threshold, run_level=False):
+        self.name, self.unit, self.threshold, self.run_level = name, unit, threshold, run_level
+        self.worst = -np.inf
+        self.worst_at = None               # (time, leg, value, limit)
+        self.first = None                  # (time, leg, value, limit, excess)
+
+    def add(self, t, severity, value, limit, excess):
+        """All (n, 8); NaN severity where a leg has no such limit."""
+        s = np.where(np.isnan(severity), -np.inf, severity)
+        if not np.isfinite(s).any():
+            return
+        j, leg = np.unravel_index(np.argmax(s), s.shape)
+        if s[j, leg] > self.worst:
+            self.worst = float(s[j, leg])
+            self.worst_at = (None if t is None else float(t[j]), int(leg) + 1,
+                             float(value[j, leg]), float(limit[j, leg]), float(excess[j, leg]))
+        if self.first is None:
+            bad = s > self.threshold
+            if bad.any():
+                rows = np.flatnonzero(bad.any(1))
+                j = int(rows[0])
+                leg = int(np.argmax(np.where(bad[j], s[j], -np.inf)))
+                self.first = (None if t is None else float(t[j]), leg + 1, float(value[j, leg]),
+                              float(limit[j, leg]), float(excess[j, leg]))
+
+    def entry(self):
+        if self.worst_at is None:
+            return None
+        ok = self.first is None
+        out = {"pass": ok, "worst": self.worst, "time_s": self.worst_at[0],
+               "leg": self.worst_at[1], "value": self.worst_at[2], "limit": self.worst_at[3],
+               "excess": self.worst_at[4], "unit": self.unit,
+               "first_failure_s": None if ok else self.first[0],
+               "first_failure": None if ok else dict(zip(
+                   ("time_s", "leg", "value", "limit", "excess"), self.first))}
+        if self.run_level:
+            out["note"] = "a value over the whole run: no time"
+        return out
+
+
+class ActuatorRequirements:
+    """The run collector of issue 11 (see the module docstring)."""
+
+    def __init__(self, sc, robot: Robot, plan, modes):
+        self.robot, self.modes = robot, tuple(modes)
+        self.scenario_name, self.solver = sc.name, sc.solver
+        self.gravity = sc.gravity
+        self.distance = float(plan.timing.length)
+        self.design = "" if "" in self.modes else self.modes[0]
+        self.acc = {a: {m: _Mode() for m in self.modes} for a in ACTUATORS}
+        self.rate = {a: _Peak() for a in ACTUATORS}
+        self.set_index = np.where(robot.long, 0, 1)         # 0 long, 1 short
+        # per actuator: stance and swing histograms, each with the series long, short
+        self.hist = {a: (GrowingHistogram(2), GrowingHistogram(2)) for a in ACTUATORS}
+        lim = robot.limits
+        self.checks = {}
+        for a, al in lim.actuators.items():
+            for q, unit in (("peak_torque", "N·m"), ("max_speed", "rad/s"),
+                            ("dc_line", "1"), ("rms_torque", "N·m")):
+                keys = ("stall_torque",) if q == "dc_line" else (q,)
+                if all(np.isfinite(al.get(k)).any() for k in keys):
+                    self.checks[f"{a}.{q}"] = _Check(f"{a}.{q}", unit, 1.0,
+                                                     run_level=q == "rms_torque")
+        self.joint_checks = {q: _Check(q, "rad", 0.0) for q in lim.angles}
+
+    # -- accumulation -----------------------------------------------------------------------
+    def add(self, start, res, st):
+        t = np.asarray(res["t"], float)
+        swing = _stack(res, "leg{i}_contact") == 0
+        which = np.broadcast_to(self.set_index[None, :], swing.shape)
+        for a in ACTUATORS:
+            rate = _stack(res, f"leg{{i}}_{ANGLE_OF[a]}_d")
+            for m in self.modes:
+                tau = _stack(res, f"leg{{i}}_{a}{m}")
+                self.acc[a][m].add(t, tau, rate)
+                if m == self.design:
+                    for phase, sel in ((0, ~swing), (1, swing)):
+                        self.hist[a][phase].add(which[sel], np.abs(rate[sel]),
+                                                np.abs(tau[sel]))
+                    self._check_actuator(a, t, tau, rate)
+            self.rate[a].add(t, np.abs(rate), _stack(res, f"leg{{i}}_{a}{self.design}"))
+        for q, (lo, hi) in self.robot.limits.angles.items():
+            v = _stack(res, f"leg{{i}}_{q}")
+            mid = 0.5 * (lo + hi)
+            v = v - 2 * np.pi * np.round((v - mid) / (2 * np.pi))
+            excess = np.maximum(lo - v, v - hi)
+            bound = np.where(v < mid, lo, hi) + 0 * v
+            self.joint_checks[q].add(t, excess, v, bound, excess)
+
+    def _check_actuator(self, a, t, tau, rate):
+        al = self.robot.limits.actuators.get(a)
+        if al is None:
+            return
+        at, ar = np.abs(tau), np.abs(rate)
+        one = np.ones_like(at)
+        for q, value, limit in (("peak_torque", at, al.peak_torque),
+                                ("max_speed", ar, al.max_speed)):
+            if f"{a}.{q}" in self.checks:
+                L = limit[None] * one
+                self.checks[f"{a}.{q}"].add(t, value / L, value, L, value - L)
+        if f"{a}.dc_line" in self.checks:
+            s = at / al.stall_torque + ar / al.no_load_speed
+            # the torque the motor line allows at this speed, and the demand
+            allowed = al.stall_torque * (1 - ar / al.no_load_speed)
+            self.checks[f"{a}.dc_line"].add(t, s, at, allowed, at - allowed)
+
+    # -- results ----------------------------------------------------------------------------
+    def _rollup(self, a, m, legs):
+        """R of the module docstring over the legs (0-based indices)."""
+        acc, rate = self.acc[a][m], self.rate[a]
+        legs = np.asarray(legs)
+
+        def pick(peak):
+            k = legs[int(np.argmax(peak.value[legs]))]
+            return k, float(peak.value[k]), float(peak.time[k]), float(peak.other[k])
+
+        kt, vt, tt, rt = pick(acc.tau)
+        kp, vp, tp, _ = pick(acc.power)
+        rms = acc.rms
+        kr_rms = legs[int(np.argmax(rms[legs]))]
+        k_rate, v_rate, t_rate, _ = pick(rate)
+        # the torque (this mode) at the peak rate sample is recorded for the design mode only
+        tau_at_rate = float(rate.other[k_rate]) if m == self.design else None
+        return {"peak_abs_torque_Nm": vt, "peak_torque_leg": int(kt) + 1, "peak_torque_time_s": tt,
+                "rate_at_peak_torque_rad_s": rt,
+                "rms_torque_Nm": float(rms[kr_rms]), "rms_torque_leg": int(kr_rms) + 1,
+                "peak_abs_rate_rad_s": v_rate, "peak_rate_leg": int(k_rate) + 1,
+                "peak_rate_time_s": t_rate, "torque_at_peak_rate_Nm": tau_at_rate,
+                "peak_mechanical_power_W": vp, "peak_power_leg": int(kp) + 1,
+                "peak_power_time_s": tp,
+                "positive_work_J": float(acc.w_pos[legs].sum()),
+                "negative_work_J": float(acc.w_neg[legs].sum())}
+
+    def by_type(self) -> dict:
+        long = np.flatnonzero(self.robot.long)
+        short = np.flatnonzero(~self.robot.long)
+        out = {}
+        for a in ACTUATORS:
+            def scope(legs):
+                return {"legs": [int(i) + 1 for i in legs],
+                        **{_MODE_NAME[m]: self._rollup(a, m, legs) for m in self.modes}}
+            out[a] = {
+                "all": scope(np.arange(LEGS)),
+                "sets": {"long": scope(long), "short": scope(short)},
+                "legs": {f"leg{i + 1}": {"set": "long" if self.robot.long[i] else "short",
+                                         **{_MODE_NAME[m]: self._rollup(a, m, [i])
+                                            for m in self.modes}}
+                         for i in range(LEGS)},
+            }
+        return out
+
+    def energy(self) -> dict:
+        m_total = self.robot.total_mass
+        out = {"distance_m": self.distance, "total_mass_kg": m_total,
+               "gravity_m_s2": self.gravity}
+        for m in self.modes:
+            e = float(sum(self.acc[a][m].w_pos.sum() for a in ACTUATORS))
+            neg = float(sum(self.acc[a][m].w_neg.sum() for a in ACTUATORS))
+            denom = m_total * self.gravity * self.distance
+            out[_MODE_NAME[m]] = {"positive_work_J": e, "negative_work_J": neg,
+                                  "cost_of_transport": e / denom if denom > 0 else None}
+        return out
+
+    def _finish_rms_checks(self):
+        for a, al in self.robot.limits.actuators.items():
+            c = self.checks.get(f"{a}.rms_torque")
+            if c is None or c.worst_at is not None:
+                continue
+            rms = self.acc[a][self.design].rms[None]
+            L = al.rms_torque[None]
+            c.add(None, rms / L, rms, L, rms - L)
+
+    def feasibility(self) -> dict:
+        self._finish_rms_checks()
+        out = {}
+        mode = _MODE_NAME[self.design]
+        for name, checks, key in (("actuator_limits", self.checks, "limit_name"),
+                                  ("joint_limits", self.joint_checks, "angle")):
+            entries = {k: c.entry() for k, c in checks.items()}
+            entries = {k: e for k, e in entries.items() if e is not None}
+            if not checks:
+                continue
+            if not entries:                # limits given, nothing to compare (no samples)
+                out[name] = {"pass": True, "worst": None, "time_s": None, "leg": None,
+                             "first_failure_s": None, "checks": {}}
+                continue
+            # the worst: the largest ratio (actuators; only ratios are comparable) or excess
+            wk = max(entries, key=lambda k: entries[k]["worst"])
+            failing = [k for k, e in entries.items() if not e["pass"]]
+            timed = [k for k in failing if entries[k]["first_failure_s"] is not None]
+            fk = min(timed, key=lambda k: entries[k]["first_failure_s"]) if timed else \
+                (failing[0] if failing else None)
+            w = entries[wk]
+            out[name] = {"pass": not failing, "worst": w["worst"], "time_s": w["time_s"],
+                         "leg": w["leg"], key: wk,
+                         "first_failure_s": None if fk is None else
+                         entries[fk]["first_failure_s"],
+                         "first_failure": None if fk is None else
+                         {key: fk, **entries[fk]["first_failure"]},
+                         "checks": entries}
+            if name == "actuator_limits":
+                out[name]["mode"] = mode
+        return out
+
+    def summary(self) -> dict:
+        out = {"actuators_by_type": self.by_type(), "energy": self.energy()}
+        f = self.feasibility()
+        if f:
+            out["feasibility"] = f
+        return out
+
+    def warnings(self) -> list:
+        out = []
+        for name, checks in (("actuator", self.checks), ("joint", self.joint_checks)):
+            for k, c in checks.items():
+                e = c.entry()
+                if e is None or e["pass"]:
+                    continue
+                ff = e["first_failure"]
+                when = "over the run" if ff["time_s"] is None else f"first at t = " \
+                    f"{ff['time_s']:.4f} s"
+                worst = "" if e["time_s"] is None else f" at t = {e['time_s']:.4f} s"
+                out.append(f"{name} limit {k} exceeded {when} on leg {ff['leg']}: "
+                           f"{ff['value']:.4g} against {ff['limit']:.4g} {e['unit']} "
+                           f"(by {ff['excess']:.4g}); worst {e['value']:.4g}{worst} on leg "
+                           f"{e['leg']}")
+        return out
+
+    # -- files ------------------------------------------------------------------------------
+    def rows(self):
+        """The rows of ``actuators.csv`` (dicts)."""
+        rows = []
+        for a, t in self.by_type().items():
+            scopes = [("all", t["all"]), ("long", t["sets"]["long"]),
+                      ("short", t["sets"]["short"])] + [(k, {"legs": [int(k[3:])], **v})
+                                                        for k, v in t["legs"].items()]
+            for name, s in scopes:
+                for m in self.modes:
+                    rows.append({"actuator": a, "scope": name,
+                                 "legs": " ".join(map(str, s["legs"])),
+                                 "mode": _MODE_NAME[m], **s[_MODE_NAME[m]]})
+        return rows
+
+    def write_csv(self, path: Path):
+        rows = self.rows()
+        with open(path, "w", newline="", encoding="utf-8") as f:
+            w = csv.DictWriter(f, ["actuator", "scope", "legs", "mode", *ROLLUP_KEYS])
+            w.writeheader()
+            for r in rows:
+                w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+
+    def figures(self) -> dict:
+        """The torque–speed figures by file name (matplotlib Figures, to inspect)."""
+        title = f"{self.scenario_name}, solver {self.solver}, {_MODE_NAME[self.design]}"
+        return {f"torque_speed_{a}.png": torque_speed_figure(a, self.hist[a], self.robot, title)
+                for a in ACTUATORS}
+
+    def finish(self, folder: Path, plots=True) -> list:
+        """Write ``actuators.csv`` into the run folder and, with ``plots``, the figures into
+        ``figures/``. Returns the figure names written."""
+        self.write_csv(Path(folder) / "actuators.csv")
+        if not plots:
+            return []
+        from .figures import save_figures
+        return save_figures(self.figures(), Path(folder) / "figures")
+
+
+def torque_speed_figure(actuator: str, hists, robot: Robot, title: str = ""):
+    """Operating points of one actuator type in the (|θ̇|, |τ|) plane: a 2×2 grid, rows the long
+    and short legs, columns stance (blue) and swing (orange); colour: the number of samples in
+    each bin (log scale) over every sample of every leg of the set; the envelope of the robot
+    file's limits, if any: peak torque (red, horizontal), max speed (blue, vertical), the DC-motor
+    line from stall torque to no-load speed (black, dashed) and the RMS torque (red, dotted: a
+    continuous rating, not a per-sample bound).  ``hists``: the (stance, swing)
+    :class:`GrowingHistogram` (series long, short).  The torque axis is shared; each column has
+    its own speed axis (stance rates are an order of magnitude below swing rates)."""
+    from matplotlib.colors import LogNorm
+    from matplotlib.figure import Figure
+
+    k = actuator[3:]
+    fig = Figure(figsize=(11, 8))
+    fig.subplots_adjust(left=0.08, right=0.88, bottom=0.08, top=0.87, hspace=0.3, wspace=0.2)
+    axes = fig.subplots(2, 2, sharex="col", sharey=True)
+    fig.suptitle(f"τ{k}: torque–speed operating points (samples per bin)\n{title}")
+    vmax = max(max(int(h.counts.max()) for h in hists), 1)
+    norm = LogNorm(0.3, vmax)            # a single sample still shows in colour
+    al = robot.limits.actuators.get(actuator)
+    xmax, ymax = [0.0, 0.0], 0.0
+    for p, (phase, cmap) in enumerate((("stance", "Blues"), ("swing", "Oranges"))):
+        h = hists[p]
+        edges = h.edges()
+        image = None
+        for s, kind in enumerate(("long", "short")):
+            legs = [i + 1 for i in range(LEGS) if robot.long[i] == (kind == "long")]
+            ax = axes[s, p]
+            c = h.counts[s]
+            if edges is not None:
+                image = ax.imshow(np.ma.masked_equal(c.T, 0), origin="lower", aspect="auto",
+                                  interpolation="nearest", cmap=cmap, norm=norm,
+                                  extent=(0, edges[0][-1], 0, edges[1][-1]))
+                nz = np.argwhere(c > 0)
+                if len(nz):
+                    xmax[p] = max(xmax[p], edges[0][nz[:, 0].max() + 1])
+                    ymax = max(ymax, edges[1][nz[:, 1].max() + 1])
+            if al is not None:
+                i = legs[0] - 1
+                env = {q: float(al.get(q)[i]) for q in ("peak_torque", "rms_torque",
+                                                        "max_speed", "stall_torque",
+                                                        "no_load_speed")}
+                _envelope(ax, env)
+                xmax[p] = max([xmax[p]] + [1.05 * env[q] for q in ("max_speed", "no_load_speed")
+                                           if math.isfinite(env[q])])
+                ymax = max([ymax] + [1.05 * env[q] for q in ("peak_torque", "stall_torque",
+                                                             "rms_torque")
+                                     if math.isfinite(env[q])])
+                if s == 0 and p == 0:
+                    ax.legend(fontsize="small", loc="upper right")
+            ax.set_title(f"{kind} legs {', '.join(map(str, legs))}: {phase} "
+                         f"({int(c.sum())} samples)")
+            ax.grid(True, alpha=0.3)
+            if s == 1:
+                ax.set_xlabel(f"|dθ{k}/dt| [rad/s]")
+            if p == 0:
+                ax.set_ylabel(f"|τ{k}| [N·m]")
+        if image is not None:
+            fig.colorbar(image, ax=list(axes[:, p]), label=f"samples per bin ({phase})",
+                         fraction=0.05, pad=0.02)
+        axes[0, p].set_xlim(0, xmax[p] or 1.0)
+    axes[0, 0].set_ylim(0, ymax or 1.0)
+    return fig
+
+
+def _envelope(ax, env):
+    if math.isfinite(env["peak_torque"]):
+        ax.axhline(env["peak_torque"], color="r", linewidth=1.2, label="peak torque")
+    if math.isfinite(env["rms_torque"]):
+        ax.axhline(env["rms_torque"], color="r", linestyle=":", linewidth=1.2,
+                   label="RMS (continuous) torque")
+    if math.isfinite(env["max_speed"]):
+        ax.axvline(env["max_speed"], color="b", linewidth=1.2, label="max speed")
+    if math.isfinite(env["stall_torque"]):
+        ax.plot([0.0, env["no_load_speed"]], [env["stall_torque"], 0.0], color="k",
+                linestyle="--", linewidth=1.2, label="DC motor line")
+
+
+def format_table(summary: dict) -> str:
+    """The short requirement table printed at the end of ``octopod run``."""
+    by = summary.get("actuators_by_type")
+    if not by:
+        return ""
+    mode = "dynamic" if "dynamic" in by["tau2"]["all"] else "static"
+    lines = [f"actuator requirements ({mode}; peak |τ| with leg and time):",
+             f"  {'':6} {'set':5} {'peak |τ| N·m':>22} {'RMS τ':>7} {'|θ̇| rad/s':>10} "
+             f"{'P W':>7} {'W+ J':>8} {'W− J':>8}"]
+    for a, t in by.items():
+        for kind in ("long", "short"):
+            r = t["sets"][kind][mode]
+            peak = (f"{r['peak_abs_torque_Nm']:.3f} (leg {r['peak_torque_leg']}, "
+                    f"{r['peak_torque_time_s']:.2f} s)")
+            lines.append(f"  {a:6} {kind:5} {peak:>22} {r['rms_torque_Nm']:7.3f} "
+                         f"{r['peak_abs_rate_rad_s']:10.3f} {r['peak_mechanical_power_W']:7.3f} "
+                         f"{r['positive_work_J']:8.2f} {r['negative_work_J']:8.2f}")
+    e = summary.get("energy", {}).get(mode)
+    if e:
+        cot = "n/a" if e["cost_of_transport"] is None else f"{e['cost_of_transport']:.4f}"
+        lines.append(f"  total positive mechanical work {e['positive_work_J']:.2f} J over "
+                     f"{summary['energy']['distance_m']:.3f} m; mechanical cost of transport "
+                     f"E/(m g d) = {cot}")
+    for name in ("actuator_limits", "joint_limits"):
+        f = summary.get("feasibility", {}).get(name)
+        if f:
+            lines.append(f"  {name.replace('_', ' ')}: {'pass' if f['pass'] else 'FAIL'}")
+    return "\n".join(lines)
