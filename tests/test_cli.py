@@ -89,7 +89,11 @@ def test_figures_show_what_they_should(default_run):
     data = read_table(default_run / "results.csv")
     names = figure_names(data)
     assert len(names) == 27 + 6 + 2 + 2
-    assert sorted(p.name for p in folder.glob("*.png")) == sorted(names)
+    # each time-series figure also zoomed to one gait cycle, and the torque-speed figures
+    every = figure_names(data, cycle=True)
+    assert len(every) == 2 * (27 + 6 + 2 + 1) + 1
+    assert sorted(p.name for p in folder.glob("*.png")) == sorted(
+        every + [f"torque_speed_tau{k}.png" for k in (2, 6, 19)])
     figs = make_figures(data)
     for k in ANGLES:
         for suffix, unit in (("", "[rad]"), ("_d", "[rad/s]"), ("_dd", "[rad/s²]")):
@@ -123,7 +127,7 @@ def test_parquet_and_no_plots(tmp_path):
     res = read_table(out / "results.parquet")
     assert list(res) == result_columns("both") and len(res["t"]) == 81
     assert read_table(out / "reactions.parquet")["leg1_j21_fx"].shape == (81,)
-    assert not list((out / "figures").glob("*.png"))
+    assert not (out / "figures").exists()          # no figures, no folder
 
 
 def test_static_mode_writes_only_static_columns(tmp_path):
