@@ -129,6 +129,18 @@ def test_energy_and_cost_of_transport(base):
     assert "cost of transport" in table and "tau19  short" in table
 
 
+def test_the_actuators_net_work_is_the_change_of_energy(base):
+    """Physics check: stance feet do not move, swing feet carry no force, the passive joints
+    take no moment about their axes and the spherical joint is internal, so Σ τ θ̇ is the rate of
+    change of the robot's kinetic plus potential energy (dynamic), of its potential energy
+    (static). The default run starts and ends at rest at the same height: the net work of all
+    24 actuators, W+ + W−, must vanish up to the trapezoid's error (measured 1.5e-4 of W+)."""
+    r, _ = base
+    for mode in ("dynamic", "static"):
+        e = r.summary["energy"][mode]
+        assert abs(e["positive_work_J"] + e["negative_work_J"]) < 1e-3 * e["positive_work_J"]
+
+
 def test_actuators_csv_holds_the_summary(base):
     r, _ = base
     rows = list(csv.DictReader(open(r.folder / "actuators.csv")))

@@ -543,17 +543,20 @@ def format_table(summary: dict) -> str:
     if not by:
         return ""
     mode = "dynamic" if "dynamic" in by["tau2"]["all"] else "static"
-    lines = [f"actuator requirements ({mode}; peak |τ| with leg and time):",
-             f"  {'':6} {'set':5} {'peak |τ| N·m':>22} {'RMS τ':>7} {'|θ̇| rad/s':>10} "
-             f"{'P W':>7} {'W+ J':>8} {'W− J':>8}"]
+    lines = [f"actuator requirements ({mode}; per set of legs: peaks and RMS of its worst leg, "
+             "work summed over its legs):",
+             f"  {'':6} {'':5} {'peak |τ|':>8} {'':>3} {'at t':>7} {'RMS τ':>7} {'|dθ/dt|':>9} "
+             f"{'peak |P|':>8} {'W+':>8} {'W−':>8}",
+             f"  {'':6} {'set':5} {'N·m':>8} {'leg':>3} {'s':>7} {'N·m':>7} {'rad/s':>9} "
+             f"{'W':>8} {'J':>8} {'J':>8}"]
     for a, t in by.items():
         for kind in ("long", "short"):
             r = t["sets"][kind][mode]
-            peak = (f"{r['peak_abs_torque_Nm']:.3f} (leg {r['peak_torque_leg']}, "
-                    f"{r['peak_torque_time_s']:.2f} s)")
-            lines.append(f"  {a:6} {kind:5} {peak:>22} {r['rms_torque_Nm']:7.3f} "
-                         f"{r['peak_abs_rate_rad_s']:10.3f} {r['peak_mechanical_power_W']:7.3f} "
-                         f"{r['positive_work_J']:8.2f} {r['negative_work_J']:8.2f}")
+            lines.append(f"  {a:6} {kind:5} {r['peak_abs_torque_Nm']:8.3f} "
+                         f"{r['peak_torque_leg']:3d} {r['peak_torque_time_s']:7.2f} "
+                         f"{r['rms_torque_Nm']:7.3f} {r['peak_abs_rate_rad_s']:9.3f} "
+                         f"{r['peak_mechanical_power_W']:8.3f} {r['positive_work_J']:8.2f} "
+                         f"{r['negative_work_J']:8.2f}")
     e = summary.get("energy", {}).get(mode)
     if e:
         cot = "n/a" if e["cost_of_transport"] is None else f"{e['cost_of_transport']:.4f}"
