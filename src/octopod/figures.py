@@ -17,6 +17,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .kinematics import ANGLES
+from .results import cycle_window  # noqa: F401  (the zoomed figures' window; no matplotlib)
 
 __all__ = ["make_figures", "save_figures", "write_figures", "figure_names", "KINEMATIC_UNITS",
            "cycle_window", "CYCLE_SUFFIX"]
@@ -65,22 +66,6 @@ def figure_names(data: dict, modes=("", "_static"), cycle=False):
     if cycle:
         names += [n[:-4] + CYCLE_SUFFIX for n in names]
     return names + ["path.png"]
-
-
-def cycle_window(sc, gait):
-    """The time window of the zoomed figures: the scenario's ``[figures] window`` if given, else
-    the gait cycle (four phases, every leg swings once; cycles counted from t = 0) around mid-run;
-    the whole run if it has fewer than four phases."""
-    given = getattr(sc, "figure_window", None)
-    if given is not None:
-        return float(given[0]), float(given[1])
-    T = np.asarray(gait.phase_times, float)
-    n = len(T) - 1
-    if n < 4:
-        return float(T[0]), float(T[-1])
-    k = int(np.clip(np.searchsorted(T, 0.5 * (T[0] + T[-1]), side="right") - 1, 0, n - 1))
-    start = min(4 * (k // 4), n - 4)
-    return float(T[start]), float(T[start + 4])
 
 
 def _zoom(figs, window, title):

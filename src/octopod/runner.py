@@ -31,7 +31,8 @@ from .actuators import ActuatorRequirements
 from .columns import write_columns_csv
 from .model import Robot
 from .pipeline import make_plan, reaction_columns, result_columns, run_chunks, default_jobs
-from .results import OutputFolder, PlotBuffer, Stats, TableWriter, WindowBuffer, write_json
+from .results import (OutputFolder, PlotBuffer, Stats, TableWriter, WindowBuffer,
+                      cycle_window, write_json)
 from .scenario import Scenario, load_scenario, robot_for, scenario_toml
 
 __all__ = ["run", "RunResult", "MODE_SUFFIXES", "collectors", "merge_summary"]
@@ -135,7 +136,6 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         gather = collectors(sc, robot, plan, modes)
         plots_buf = PlotBuffer(n)
         # one gait cycle at full rate, for the zoomed figures (issue 11)
-        from .figures import cycle_window
         window = cycle_window(sc, plan.gait)
         cycle_buf = WindowBuffer(plan.t, *window)
         stage = dict(plan.stage_seconds)
