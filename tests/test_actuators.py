@@ -352,7 +352,12 @@ def test_torque_speed_figure_counts_every_sample_and_draws_the_envelope(base, tm
         assert lines["peak torque"].get_ydata()[0] == (15.0 if kind == "long" else 13.0)
         np.testing.assert_array_equal(lines["DC motor line"].get_xydata(), [[0, 20.0], [9.0, 0]])
         assert "max speed" not in lines
-        assert ax.get_ylim()[1] >= 20.0 and ax.get_xlim()[1] >= 9.0
+        assert ax.get_ylim()[1] >= 20.0
+        if phase == "swing":
+            assert ax.get_xlim()[1] >= 9.0
+        else:       # stance: the range of its data
+            edges = ax.get_images()[0].get_extent()
+            assert ax.get_xlim()[1] <= edges[1]
     assert total == 8 * n
     # without limits: no envelope
     (tmp_path / "none").mkdir()

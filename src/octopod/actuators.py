@@ -1,4 +1,6 @@
-"""Actuator sizing (issue 11): requirements per actuator type, set and leg; torque–speed operating
+"""Actuator sizing (issue 11; ``interfaces.md``, "Additions for feasibility, sizing, reports and
+sweeps": ``actuators_by_type``, ``actuators.csv``, energy and cost of transport, the robot file's
+limits): requirements per actuator type, set and leg; torque–speed operating
 points; the robot file's limits checked on every sample; mechanical energy and cost of transport.
 
 :class:`ActuatorRequirements` is a run collector (``runner.collectors``): ``add(start, res,
@@ -466,8 +468,10 @@ def torque_speed_figure(actuator: str, hists, robot: Robot, title: str = ""):
     file's limits, if any: peak torque (red, horizontal), max speed (blue, vertical), the DC-motor
     line from stall torque to no-load speed (black, dashed) and the RMS torque (red, dotted: a
     continuous rating, not a per-sample bound).  ``hists``: the (stance, swing)
-    :class:`GrowingHistogram` (series long, short).  The torque axis is shared; each column has
-    its own speed axis (stance rates are an order of magnitude below swing rates)."""
+    :class:`GrowingHistogram` (series long, short).  The torque axis is shared and covers the
+    envelope; each column has its own speed axis (stance rates are an order of magnitude below
+    swing rates): the swing column's covers the envelope, the stance column's only its data
+    (the envelope's speed limits may lie beyond it)."""
     from matplotlib.colors import LogNorm
     from matplotlib.figure import Figure
 
@@ -502,8 +506,10 @@ def torque_speed_figure(actuator: str, hists, robot: Robot, title: str = ""):
                                                         "max_speed", "stall_torque",
                                                         "no_load_speed")}
                 _envelope(ax, env)
-                xmax[p] = max([xmax[p]] + [1.05 * env[q] for q in ("max_speed", "no_load_speed")
-                                           if math.isfinite(env[q])])
+                if p == 1:       # stance speeds stay small: that column's range is its data's
+                    xmax[p] = max([xmax[p]] + [1.05 * env[q] for q in ("max_speed",
+                                                                       "no_load_speed")
+                                               if math.isfinite(env[q])])
                 ymax = max([ymax] + [1.05 * env[q] for q in ("peak_torque", "stall_torque",
                                                              "rms_torque")
                                      if math.isfinite(env[q])])

@@ -1,4 +1,6 @@
-"""Units and one-line descriptions of every results and reactions column (issue 11, item 6).
+"""Units and one-line descriptions of every results and reactions column (issue 11, item 6;
+``interfaces.md``, "Results file, one row per sample" for the names and units, "Additions for
+feasibility, sizing, reports and sweeps" for ``columns.csv`` and the Parquet field metadata).
 
 One ordered table of rules, :data:`RULES`: a regular expression over the column name (without a
 ``_static`` suffix) → (unit, description template).  The template is formatted with the match's
