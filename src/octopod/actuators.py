@@ -51,8 +51,9 @@ feasibility format of ``runner``: ``pass``, ``worst``, ``time_s``, ``leg``,
 ``first_failure_s``, and ``first_failure`` (leg, value, limit, excess = by how much) and
 ``checks``: one such entry per limit (``"tau19.peak_torque"``, ``"q6"`` ...).  For actuators
 ``worst`` is the largest ratio demand / limit (> 1 fails): |τ| / peak_torque, |θ̇| / max_speed,
-|τ| / stall_torque + |θ̇| / no_load_speed (the DC-motor line: 1 on the line), RMS / rms_torque
-(a run-level value: no time).  For joints ``worst`` is the largest excess beyond [lo, hi] in
+|τ| / stall_torque + |θ̇| / no_load_speed (the DC-motor line: 1 on the line; its ``value`` is
+|τ| and its ``limit`` the torque the line allows at that speed), RMS / rms_torque (a run-level
+value: no time).  For joints ``worst`` is the largest excess beyond [lo, hi] in
 rad (negative: the smallest margin inside); an angle is compared as its representative nearest
 the range's middle (revolute joints: θ and θ + 2π are the same pose).  The mode checked is the
 dynamic one when the run computes it, else the static (``"mode"``).
@@ -252,7 +253,7 @@ class ActuatorRequirements:
         self.checks = {}
         for a, al in lim.actuators.items():
             for q, unit in (("peak_torque", "N·m"), ("max_speed", "rad/s"),
-                            ("dc_line", "1"), ("rms_torque", "N·m")):
+                            ("dc_line", "N·m"), ("rms_torque", "N·m")):
                 keys = ("stall_torque",) if q == "dc_line" else (q,)
                 if all(np.isfinite(al.get(k)).any() for k in keys):
                     self.checks[f"{a}.{q}"] = _Check(f"{a}.{q}", unit, 1.0,

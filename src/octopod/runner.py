@@ -159,8 +159,9 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         w0 = time.perf_counter()
         folder.path("scenario.toml").write_text(scenario_toml(sc))
         folder.path("robot.toml").write_text(robot.text)
-        write_columns_csv(folder.path("columns.csv"), {
-            f"results.{fmt}": result_columns(sc.mode), f"reactions.{fmt}": reaction_columns(sc.mode)})
+        write_columns_csv(folder.path("columns.csv"),
+                          {f"results.{fmt}": result_columns(sc.mode),
+                           f"reactions.{fmt}": reaction_columns(sc.mode)})
         figures = []
         if plots:
             progress("figures ...")
