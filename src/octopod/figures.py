@@ -77,6 +77,8 @@ def _zoom(figs, window, title):
         top = fig.axes[0]
         top.set_title(f"{top.get_title()}\none gait cycle, t = {window[0]:.3f}–{window[1]:.3f} s"
                       " (full rate)", fontsize="medium")
+        # room for the two-line title (≈ 0.55 in)
+        fig.subplots_adjust(top=min(fig.subplotpars.top, 1 - 0.55 / fig.get_figheight()))
         out[name[:-4] + CYCLE_SUFFIX] = fig
     return out
 
