@@ -38,7 +38,8 @@ with the modes the run computed ("dynamic" and/or "static") and R::
 
 For a set (and "all") the peaks are the largest of its legs (with that leg and time), the RMS
 is the largest per-leg RMS (the motor of the worst leg) and the works are summed over its legs.
-The rates are kinematic (the same in both modes).  ``actuators.csv`` holds the same rows flat:
+The rates are kinematic (the same in both modes); ``torque_at_peak_rate_Nm`` is given in the
+checked mode only (dynamic if computed, else static) and None in the other.  ``actuators.csv`` holds the same rows flat:
 ``actuator, scope (all | long | short | leg1 ... leg8), legs, mode`` and the keys of R.
 
 ``summary["energy"]``: ``{"distance_m", "total_mass_kg", "gravity_m_s2", "dynamic": {...},
