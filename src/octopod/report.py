@@ -378,17 +378,6 @@ def _table(header, rows, cls=""):
     return f'<table class="{cls}"><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>'
 
 
-def _flatten(d, prefix=""):
-    out = {}
-    for k, v in d.items():
-        key = f"{prefix} {k}".strip()
-        if isinstance(v, dict):
-            out.update(_flatten(v, key))
-        else:
-            out[key] = v
-    return out
-
-
 def actuator_rows(summary: dict):
     """(title, header, rows) of the actuator requirement table: ``actuators_by_type`` when the run
     has it (one row per type, or per type and set), else rolled up from ``actuators`` per actuator
@@ -396,17 +385,28 @@ def actuator_rows(summary: dict):
     peak |θ̇| and peak mechanical power."""
     by_type = summary.get("actuators_by_type")
     if isinstance(by_type, dict) and by_type:
+        # the structure of octopod.actuators: {"tau19": {"sets": {"long": {"legs": [...],
+        # "dynamic": {...}, "static": {...}}, ...}, ...}, ...}
+        modes = [m for m in ("dynamic", "static")
+                 if any(m in st for v in by_type.values() for st in v.get("sets", {}).values())]
+        header = ["actuator", "legs"]
+        for m in modes:
+            header += [f"peak |τ| {m} [N·m]", "at leg", f"RMS τ {m} [N·m]",
+                       f"peak power {m} [W]", f"positive work {m} [J]"]
+        header += ["peak |θ̇| [rad/s]"]
         rows = []
-        for k, v in by_type.items():
-            if isinstance(v, dict) and v and all(isinstance(w, dict) for w in v.values()):
-                rows += [(f"{k} {kk}", _flatten(w)) for kk, w in v.items()]
-            else:
-                rows.append((str(k), _flatten(v) if isinstance(v, dict) else {"value": v}))
-        keys = []
-        for _, r in rows:
-            keys += [c for c in r if c not in keys]
-        return ("actuator requirements (summary.json: actuators_by_type)", ["actuator"] + keys,
-                [[name] + [r.get(c) for c in keys] for name, r in rows])
+        for k in ("tau2", "tau6", "tau19"):
+            for set_name, st in by_type.get(k, {}).get("sets", {}).items():
+                row = [f"τ{k[3:]}", f"{set_name} ({', '.join(map(str, st['legs']))})"]
+                for m in modes:
+                    r = st.get(m, {})
+                    row += [r.get("peak_abs_torque_Nm"), r.get("peak_torque_leg"),
+                            r.get("rms_torque_Nm"), r.get("peak_mechanical_power_W"),
+                            r.get("positive_work_J")]
+                row.append(max((st[m].get("peak_abs_rate_rad_s") or 0.0) for m in modes))
+                rows.append(row)
+        return ("actuator requirements (worst leg of each set, from summary.json: "
+                "actuators_by_type)", header, rows)
     act = summary.get("actuators", {})
     modes = [m for m in ("dynamic", "static") if any(m in e for e in act.values())]
     header = ["actuator", "legs"]
