@@ -8,9 +8,12 @@ frame 2i), ``j6`` = F_34 (in 6i), ``j19`` = F_35 (in 19i), ``j9`` = F_46 (in 9i)
 axes).  The actuator torques are moments of the actuated joints about their axes: τ2 = j2 mz,
 τ6 = j6 my, τ19 = j19 my.
 
-Equations (309): the 252 wrench balances of bodies 1, 2 and 3i–7i, each in its own frame about its
-origin; the 51 constraints (j9, j12, j21 axis moments, foot moments, spherical-joint moments = 0);
-the 6 that zero the forces of the two swing feet.
+Equations (309 with the default gait): the 252 wrench balances of bodies 1, 2 and 3i–7i, each in
+its own frame about its origin; the 51 constraints (j9, j12, j21 axis moments, foot moments,
+spherical-joint moments = 0); three per swing foot that zero its force (6 with the default gait's
+two swing feet).  Any stance set is allowed: the row count is a function of the sample's contacts
+(:func:`n_rows`); the system needs full row rank, which fails where a module stands on fewer than
+two feet (the spherical joint carries no moment).
 
 Two solvers give the same x, the minimum-norm solution x = Aᵀ(AAᵀ)⁻¹b of the thesis (eq. 3.68):
 :func:`solve_reference` (dense, one SVD least-squares solve per sample) and :func:`solve` (batched
@@ -29,11 +32,11 @@ import numpy as np
 from .errors import InputError
 from .jet import Jet
 from .kinematics import frame_jets, leg_jets
-from .model import LINK_BODIES, Robot
+from .model import LEG_COUNT, LINK_BODIES, Robot
 from .rotations import angular_from_rotation_jet
 
 __all__ = ["JOINTS", "COMPONENTS", "assemble", "assemble_reference", "System", "solve", "solve_reference", "dense",
-           "reduce", "expand", "Reduced",
+           "reduce", "expand", "Reduced", "by_stance", "n_rows", "row_counts",
            "column_labels", "row_labels", "outputs", "N_ROWS", "N_COLS"]
 
 JOINTS = ("j2", "j6", "j19", "j9", "j12", "j21", "foot")
@@ -41,32 +44,60 @@ COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
 BODIES = ("b3", "b4", "b5", "b6", "b7")
 #: the frame each link body is described in (robot.md)
 BODY_FRAME = {"body3": "2", "body4": "6", "body5": "19", "body6": "9", "body7": "12"}
-N_LEG = 42
-N_COLS = 8 * N_LEG + 6          # 342
-N_BAL = 12 + 8 * 30             # 252
-N_ROWS = N_BAL + 51 + 6         # 309
+N_WRENCH = len(COMPONENTS)                     # 6: force and moment
+N_LEGS = LEG_COUNT                             # 8 (the model's count; a System carries its own)
+N_MODULES = 2
+N_LEG = len(JOINTS) * N_WRENCH                 # 42 unknowns per leg
+N_SPH = N_WRENCH                               # F_12, the spherical joint's wrench
+N_COLS = N_LEGS * N_LEG + N_SPH                # 342
+N_LEG_ROWS = len(BODIES) * N_WRENCH            # 30: a leg's five body balances
+N_BAL = N_MODULES * N_WRENCH + N_LEGS * N_LEG_ROWS      # 252
+N_FOOT = 3                                     # foot force components (zeroed on a swing foot)
 _J = {j: k for k, j in enumerate(JOINTS)}
 #: constrained (zero) unknowns of a leg: passive axis moments and the foot moments
 _ZERO = [6 * _J["j9"] + 4, 6 * _J["j12"] + 4, 6 * _J["j21"] + 4,
          6 * _J["foot"] + 3, 6 * _J["foot"] + 4, 6 * _J["foot"] + 5]
 FREE = np.array([c for c in range(N_LEG) if c not in _ZERO])          # 36 free leg unknowns
-_FOOT_F = [6 * _J["foot"] + k for k in range(3)]
+N_FREE = len(FREE)
+_FOOT_F = [6 * _J["foot"] + k for k in range(N_FOOT)]
+_SPH_ZERO = (3, 4, 5)                          # the spherical joint carries no moment
+N_CON = N_LEGS * len(_ZERO) + len(_SPH_ZERO)   # 51 constraints
+#: the reduced per-leg variable u: the five free components of F_57, then the foot force
+U_SWING = 5
+U_STANCE = U_SWING + N_FOOT                    # 8
+N_LEG_EQ = 2                                   # the two axis-moment constraints H u = −h per leg
 
 
-def column_labels():
+def n_rows(n_swing, n_legs=N_LEGS, n_modules=N_MODULES):
+    """Rows of the system with ``n_swing`` feet in the air (309 for the default two)."""
+    return (n_modules * N_WRENCH + n_legs * N_LEG_ROWS + n_legs * len(_ZERO) + len(_SPH_ZERO)
+            + N_FOOT * np.asarray(n_swing))
+
+
+N_ROWS = int(n_rows(2))                        # 309: the default gait (six feet down)
+
+
+def row_counts(system) -> np.ndarray:
+    """The true row count of every sample's system (n,) (:func:`dense` pads to the largest)."""
+    return n_rows(system.n_legs - system.contact.sum(1), system.n_legs, system.n_modules)
+
+
+def column_labels(n_legs=N_LEGS):
     """The 342 unknowns: ``leg{i}_{joint}_{component}`` and ``sph_{component}``."""
-    return [f"leg{i + 1}_{j}_{c}" for i in range(8) for j in JOINTS for c in COMPONENTS] + \
+    return [f"leg{i + 1}_{j}_{c}" for i in range(n_legs) for j in JOINTS for c in COMPONENTS] + \
         [f"sph_{c}" for c in COMPONENTS]
 
 
-def row_labels(contact_row):
-    """The 309 equations for one sample (the swing-foot rows name the swing legs)."""
-    rows = [f"body{j}_{c}" for j in (1, 2) for c in COMPONENTS]
-    rows += [f"leg{i + 1}_{b}_{c}" for i in range(8) for b in BODIES for c in COMPONENTS]
-    rows += [f"leg{i + 1}_{column_labels()[k][len(f'leg{i + 1}_'):]}=0" for i in range(8)
-             for k in _ZERO]
-    rows += [f"sph_{c}=0" for c in ("mx", "my", "mz")]
-    swing = [i for i in range(8) if not contact_row[i]]
+def row_labels(contact_row, n_modules=N_MODULES):
+    """The equations for one sample (309 with two swing feet; the swing-foot rows name the swing
+    legs), in the order of :func:`dense`."""
+    n_legs = len(contact_row)
+    rows = [f"body{j + 1}_{c}" for j in range(n_modules) for c in COMPONENTS]
+    rows += [f"leg{i + 1}_{b}_{c}" for i in range(n_legs) for b in BODIES for c in COMPONENTS]
+    rows += [f"leg{i + 1}_{column_labels(n_legs)[k][len(f'leg{i + 1}_'):]}=0"
+             for i in range(n_legs) for k in _ZERO]
+    rows += [f"sph_{COMPONENTS[c]}=0" for c in _SPH_ZERO]
+    swing = [i for i in range(n_legs) if not contact_row[i]]
     rows += [f"leg{i + 1}_foot_{c}=0" for i in swing for c in ("fx", "fy", "fz")]
     return rows
 
@@ -129,8 +160,10 @@ class System:
     frame a, for the couplings of a leg; ``Cq`` (n, 8, 6, 6): the block of a leg's j2 wrench in
     its module's balance (−Q_2i^cj); ``D`` (n, 12, 6): the spherical-joint wrench in the two module
     balances; ``b_leg`` (n, 8, 30, 2), ``b_mod`` (n, 12, 2): right-hand sides (−gravity, −gravity −
-    inertia), static [..., 0] and dynamic [..., 1]; ``contact`` (n, 8); ``R1`` (n, 3, 3) module
-    1's orientation (F_12's axes).
+    inertia), static [..., 0] and dynamic [..., 1]; ``contact`` (n, 8), any stance set;
+    ``R1`` (n, 3, 3) module 1's orientation (F_12's axes); ``module_of_leg`` (8,) the module of
+    each leg (default: the legs split evenly, the first half on module 1).  The counts are those
+    of the arrays: :attr:`n_legs`, :attr:`n_modules`.
     """
     Q: dict
     Cq: np.ndarray
@@ -140,21 +173,40 @@ class System:
     contact: np.ndarray
     R1: np.ndarray
     normals: np.ndarray = None      # (n, 8, 3) surface normal under each foot (friction solver)
+    module_of_leg: np.ndarray = None    # (8,) int
+
+    def __post_init__(self):
+        if self.module_of_leg is None:
+            m = self.D.shape[-2] // N_WRENCH
+            self.module_of_leg = np.repeat(np.arange(m), self.Cq.shape[1] // m)
 
     def __len__(self):
         return len(self.Cq)
+
+    @property
+    def n_legs(self) -> int:
+        return self.Cq.shape[1]
+
+    @property
+    def n_modules(self) -> int:
+        return self.D.shape[-2] // N_WRENCH
+
+    @property
+    def n_cols(self) -> int:
+        """Unknowns: 42 per leg and F_12 (342)."""
+        return self.n_legs * N_LEG + N_SPH
 
     def take(self, idx) -> "System":
         """The samples idx (a slice or index array) only."""
         return System({k: v[idx] for k, v in self.Q.items()}, self.Cq[idx], self.D[idx],
                       self.b_leg[idx], self.b_mod[idx], self.contact[idx], self.R1[idx],
-                      None if self.normals is None else self.normals[idx])
+                      None if self.normals is None else self.normals[idx], self.module_of_leg)
 
     @property
     def B(self):
         """Each leg's five body balances in its 42 unknowns: (n, 8, 30, 42)."""
         n = len(self)
-        B = np.zeros((n, 8, 30, N_LEG))
+        B = np.zeros((n, self.n_legs, N_LEG_ROWS, N_LEG))
         eye = np.eye(6)
         for body, joint in _CHILD:
             r, c = 6 * BODIES.index(body), 6 * _J[joint]
@@ -230,8 +282,9 @@ def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, cont
     qj, _, (pc, Rc) = kin if kin is not None else leg_jets(
         robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
     n = len(np.asarray(poses))
+    L, M = robot.n_legs, robot.n_modules
     gk = robot.g
-    zero = np.zeros(8)
+    zero = np.zeros(L)
     vec = lambda *c: np.stack(np.broadcast_arrays(*c), -1)  # noqa: E731
     gvec = np.array([0.0, 0.0, -gravity])
     # modules: body-axes gravity, ω, α and acceleration of the centre of mass
@@ -257,26 +310,27 @@ def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, cont
          ("6", "9"): _qblock(Ry["q9"], vec(gk("d7"), gk("d8"), zero)),
          ("19", "21"): _qblock(Ry["q21"], vec(gk("d20"), zero, zero)),
          ("9", "12"): _qblock(Ry["q12"], vec(gk("d10"), -gk("d11"), zero)),
-         ("12", "21"): np.broadcast_to(_qblock(np.broadcast_to(np.eye(3), (8, 3, 3)),
-                                               vec(gk("d13"), gk("d22"), zero)), (n, 8, 6, 6)),
+         ("12", "21"): np.broadcast_to(_qblock(np.broadcast_to(np.eye(3), (L, 3, 3)),
+                                               vec(gk("d13"), gk("d22"), zero)), (n, L, 6, 6)),
          ("12", "foot"): _qblock(np.swapaxes(R12, -1, -2), vec(gk("d13") + gk("d14"), zero,
                                                                zero))}
     Cq = -_qblock(_rot("z", *cs["q2"]), robot.hip)
-    D = np.zeros((n, 12, 6))
+    D = np.zeros((n, M * N_WRENCH, N_WRENCH))
     D[:, :6] = -_qblock(np.broadcast_to(np.eye(3), (n, 3, 3)), robot.s1)
     D[:, 6:] = _qblock(Rt[:, 1] @ R[:, 0], robot.s2)
-    b_leg = np.zeros((n, 8, 30, 2))
+    b_leg = np.zeros((n, L, N_LEG_ROWS, 2))
     for k, body in enumerate(LINK_BODIES):
         ine = robot.links[body]
         s_, d_ = _wrenches(st[BODY_FRAME[body]], ine.mass, ine.cg, ine.tensor)
         b_leg[:, :, 6 * k:6 * k + 6, 0] = -s_
         b_leg[:, :, 6 * k:6 * k + 6, 1] = -d_
     s_, d_ = _wrenches(mod, robot.modules.mass, robot.modules.cg, robot.modules.tensor)
-    b_mod = np.stack([-s_.reshape(n, 12), -d_.reshape(n, 12)], -1)
+    b_mod = np.stack([-s_.reshape(n, M * N_WRENCH), -d_.reshape(n, M * N_WRENCH)], -1)
     if normals is None:
-        normals = np.broadcast_to([0.0, 0.0, 1.0], (n, 8, 3))
+        normals = np.broadcast_to([0.0, 0.0, 1.0], (n, L, 3))
     return System(Q=Q, Cq=Cq, D=D, b_leg=b_leg, b_mod=b_mod, contact=np.asarray(contact, bool),
-                  R1=R[:, 0], normals=np.asarray(normals, float))
+                  R1=R[:, 0], normals=np.asarray(normals, float),
+                  module_of_leg=np.asarray(robot.module_of_leg))
 
 
 def assemble_reference(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact,
@@ -288,6 +342,7 @@ def assemble_reference(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, fee
         robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
     fk = frame_jets(robot, qj, pc, Rc)
     n = len(np.asarray(poses))
+    L, M = robot.n_legs, robot.n_modules
     gvec = np.array([0.0, 0.0, -gravity])
     Rv = {k: v.v for k, v in fk.R.items()}
     pv = {k: v.v for k, v in fk.p.items()}
@@ -298,11 +353,11 @@ def assemble_reference(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, fee
     # the spherical joint: at J, axes of module 1
     R1, p1 = Rc.v[:, 0], pc.v[:, 0]
     Jp = p1 + (R1 @ robot.s1)
-    D = np.zeros((n, 12, 6))
+    D = np.zeros((n, M * N_WRENCH, N_WRENCH))
     D[:, :6] = -_qmat(R1, p1, R1, Jp)
     D[:, 6:] = _qmat(Rc.v[:, 1], pc.v[:, 1], R1, Jp)
     # right-hand sides: −(gravity [+ inertia])
-    b_leg = np.zeros((n, 8, 30, 2))
+    b_leg = np.zeros((n, L, N_LEG_ROWS, 2))
     for k, body in enumerate(LINK_BODIES):
         f = BODY_FRAME[body]
         ine = robot.links[body]
@@ -311,60 +366,66 @@ def assemble_reference(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, fee
         b_leg[:, :, 6 * k:6 * k + 6, 1] = -dy
     st, dy = _known_wrench(Rc, pc, robot.modules.mass, robot.modules.cg, robot.modules.tensor,
                            gvec)
-    b_mod = np.stack([-st.reshape(n, 12), -dy.reshape(n, 12)], -1)
+    b_mod = np.stack([-st.reshape(n, M * N_WRENCH), -dy.reshape(n, M * N_WRENCH)], -1)
     if normals is None:
-        normals = np.broadcast_to([0.0, 0.0, 1.0], (n, 8, 3))
+        normals = np.broadcast_to([0.0, 0.0, 1.0], (n, L, 3))
     return System(Q=Q, Cq=Cq, D=D, b_leg=b_leg, b_mod=b_mod,
-                  contact=np.asarray(contact, bool), R1=R1, normals=np.asarray(normals, float))
+                  contact=np.asarray(contact, bool), R1=R1, normals=np.asarray(normals, float),
+                  module_of_leg=np.asarray(robot.module_of_leg))
 
 
 def dense(system: System, k=None):
-    """Dense A (n, 309, 342) and b (n, 309, 2) of the samples (or of sample ``k`` only)."""
+    """Dense A (n, rows, 342) and b (n, rows, 2) of the samples (or of sample ``k`` only), for any
+    stance set.  Where the samples' row counts differ (different numbers of swing feet), every
+    sample's rows are padded at the end with zero rows (zero b) up to the largest count: a zero
+    row changes neither the minimum-norm solution nor the nonzero singular values;
+    :func:`row_counts` gives each sample's true count (309 with the default gait)."""
     sl = slice(None) if k is None else slice(k, k + 1)
     B, Cq, D = system.B[sl], system.Cq[sl], system.D[sl]
-    n = len(B)
-    A = np.zeros((n, N_ROWS, N_COLS))
-    b = np.zeros((n, N_ROWS, 2))
-    b[:, :12] = system.b_mod[sl]
-    for i in range(8):
-        j = 0 if i < 4 else 1
-        A[:, 6 * j:6 * j + 6, N_LEG * i:N_LEG * i + 6] = Cq[:, i]
-        A[:, 12 + 30 * i:42 + 30 * i, N_LEG * i:N_LEG * (i + 1)] = B[:, i]
-        b[:, 12 + 30 * i:42 + 30 * i] = system.b_leg[sl, i]
-    A[:, :12, 8 * N_LEG:] = D
-    r = N_BAL
-    for i in range(8):
+    n, L = len(B), system.n_legs
+    contact = system.contact[sl]
+    n_mod_rows = system.n_modules * N_WRENCH
+    rows = int(n_rows((L - contact.sum(1)).max(initial=0), L, system.n_modules))
+    A = np.zeros((n, rows, system.n_cols))
+    b = np.zeros((n, rows, 2))
+    b[:, :n_mod_rows] = system.b_mod[sl]
+    for i in range(L):
+        j = 6 * system.module_of_leg[i]
+        r = n_mod_rows + N_LEG_ROWS * i
+        A[:, j:j + 6, N_LEG * i:N_LEG * i + 6] = Cq[:, i]
+        A[:, r:r + N_LEG_ROWS, N_LEG * i:N_LEG * (i + 1)] = B[:, i]
+        b[:, r:r + N_LEG_ROWS] = system.b_leg[sl, i]
+    A[:, :n_mod_rows, L * N_LEG:] = D
+    r = n_mod_rows + L * N_LEG_ROWS
+    for i in range(L):
         for c in _ZERO:
             A[:, r, N_LEG * i + c] = 1.0
             r += 1
-    for c in (3, 4, 5):
-        A[:, r, 8 * N_LEG + c] = 1.0
+    for c in _SPH_ZERO:
+        A[:, r, L * N_LEG + c] = 1.0
         r += 1
-    contact = system.contact[sl]
-    for s in range(n):
-        rr = r
-        for i in np.flatnonzero(~contact[s]):
-            for c in _FOOT_F:
-                A[s, rr, N_LEG * i + c] = 1.0
-                rr += 1
-        if rr != N_ROWS:
-            raise InputError(f"sample {s}: {8 - contact[s].sum()} feet in the air, the system "
-                             "needs exactly two (one per module)")
+    # the swing feet's zero-force rows, in leg order, per sample
+    s_idx, legs = np.nonzero(~contact)
+    pos = np.cumsum(~contact, 1)[s_idx, legs] - 1          # rank of the leg among the swing legs
+    for c, col in enumerate(_FOOT_F):
+        A[s_idx, r + N_FOOT * pos + c, N_LEG * legs + col] = 1.0
     return A, b
 
 
 def solve_reference(system: System):
     """The thesis' minimum-norm solution, one dense SVD least-squares solve per sample (reference).
-    Returns x (n, 342, 2) and the smallest singular value of A relative to the largest (n,)."""
+    Returns x (n, 342, 2) and the smallest singular value of A relative to the largest (n,), over
+    each sample's true rows (the zero padding rows of :func:`dense` excluded)."""
     import scipy.linalg
 
     A, b = dense(system)
+    m = row_counts(system)
     n = len(A)
-    x = np.zeros((n, N_COLS, 2))
+    x = np.zeros((n, system.n_cols, 2))
     rcond = np.zeros(n)
     for s in range(n):
-        x[s], _, rank, sv = scipy.linalg.lstsq(A[s], b[s], lapack_driver="gelsd")
-        rcond[s] = sv[-1] / sv[0]
+        x[s], _, _, sv = scipy.linalg.lstsq(A[s], b[s], lapack_driver="gelsd")
+        rcond[s] = sv[m[s] - 1] / sv[0]
     return x, rcond
 
 
@@ -383,23 +444,23 @@ def _leg_affine(system: System):
     leave two constraints H u = −h.  Returns x0 (n, 8, 36, 2), G (n, 8, 36, 8), H (n, 8, 2, 8),
     h (n, 8, 2, 2), v2 and J2 (the j2 wrench: value and Jacobian)."""
     Q, rhs = system.Q, system.b_leg
-    n = len(system)
+    n, L = len(system), system.n_legs
     r3, r4, r5, r6, r7 = (rhs[:, :, 6 * k:6 * k + 6] for k in range(5))
     K7 = np.concatenate([Q[("12", "21")][..., _P5], Q[("12", "foot")][..., :3]], -1)
     J12, v12 = -K7, r7                              # w12 (full 6) = v12 + J12 u
     zero_my = lambda a: np.concatenate([a[..., :4, :], 0 * a[..., 4:5, :], a[..., 5:, :]], -2)  # noqa
     v9 = r6 + Q[("9", "12")] @ zero_my(v12)
     J9 = Q[("9", "12")] @ zero_my(J12)
-    J19 = np.concatenate([Q[("19", "21")][..., _P5], np.zeros((n, 8, 6, 3))], -1)
+    J19 = np.concatenate([Q[("19", "21")][..., _P5], np.zeros((n, L, 6, N_FOOT))], -1)
     v19 = r5
     v6 = r4 + Q[("6", "9")] @ zero_my(v9)
     J6 = Q[("6", "9")] @ zero_my(J9)
     v2 = r3 + Q[("2", "6")] @ v6 + Q[("2", "19")] @ v19
     J2 = Q[("2", "6")] @ J6 + Q[("2", "19")] @ J19
     x0 = np.concatenate([v2, v6, v19, v9[..., _P5, :], v12[..., _P5, :],
-                         np.zeros((n, 8, 8, 2))], -2)
+                         np.zeros((n, L, U_STANCE, 2))], -2)
     G = np.concatenate([J2, J6, J19, J9[..., _P5, :], J12[..., _P5, :],
-                        np.broadcast_to(np.eye(8), (n, 8, 8, 8))], -2)
+                        np.broadcast_to(np.eye(U_STANCE), (n, L, U_STANCE, U_STANCE))], -2)
     H = np.stack([J12[..., 4, :], J9[..., 4, :]], -2)
     h = np.stack([v12[..., 4, :], v9[..., 4, :]], -2)
     return x0, G, H, h, v2, J2
@@ -407,16 +468,50 @@ def _leg_affine(system: System):
 
 @dataclass
 class Reduced:
-    """The minimum-norm problem of a :class:`System` reduced to w ∈ R⁶¹ per sample (see
-    :func:`solve`): Â w = r̂, with ‖x‖² = ‖w‖² + const and x affine in w (:func:`expand`)."""
-    A: np.ndarray           # (n, 28, 61)
-    r: np.ndarray           # (n, 28, 2)
-    order: np.ndarray       # (n, 8): legs by position in w (six stance legs, then two swing)
+    """The minimum-norm problem of a :class:`System` reduced to w ∈ R^n_w per sample (see
+    :func:`solve`): Â w = r̂, with ‖x‖² = ‖w‖² + const and x affine in w (:func:`expand`).
+
+    Every sample of a batch has the same number ``n_stance`` of stance feet (:func:`by_stance`
+    groups a mixed batch).  w holds the v of the stance legs (8 each), then of the swing legs (5
+    each), then the three F_12 forces: n_w = 8 n_stance + 5 n_swing + 3 (61 with the default
+    gait); the n_eq = 2 n_legs + 6 n_modules rows (28) are the legs' two axis-moment constraints,
+    in the order of w, then the module balances."""
+    A: np.ndarray           # (n, n_eq, n_w)
+    r: np.ndarray           # (n, n_eq, 2)
+    order: np.ndarray       # (n, 8): legs by position in w (stance legs, then swing legs)
     c: np.ndarray           # (n, 8, 8, 2): v = Lᵀu + c per leg (leg order)
     LiT: np.ndarray         # (n, 8, 8, 8): L⁻ᵀ per leg (leg order), u = L⁻ᵀ(v − c)
     x0: np.ndarray          # (n, 8, 36, 2)
     G: np.ndarray           # (n, 8, 36, 8)
     contact: np.ndarray     # (n, 8)
+    n_stance: int = 6       # stance feet of every sample of the batch
+    n_modules: int = N_MODULES
+
+    @property
+    def n_legs(self) -> int:
+        return self.contact.shape[1]
+
+    @property
+    def n_swing(self) -> int:
+        return self.n_legs - self.n_stance
+
+    @property
+    def n_w_stance(self) -> int:
+        """Columns of the stance legs' v (the first of w)."""
+        return U_STANCE * self.n_stance
+
+    @property
+    def n_w_legs(self) -> int:
+        """Columns of all legs' v; F_12's three forces follow."""
+        return self.n_w_stance + U_SWING * self.n_swing
+
+    @property
+    def n_w(self) -> int:
+        return self.n_w_legs + N_FOOT
+
+    @property
+    def n_eq(self) -> int:
+        return N_LEG_EQ * self.n_legs + N_WRENCH * self.n_modules
 
 
 def reduce(system: System) -> Reduced:
@@ -424,13 +519,17 @@ def reduce(system: System) -> Reduced:
     8 (stance) or 5 (swing: no foot force) components of the loop-closing and foot wrenches, with
     two scalar constraints H u = −h (:func:`_leg_affine`).  With GᵀG = L Lᵀ and v = Lᵀu + L⁻¹Gᵀx0,
     ‖x‖² = Σ‖vᵢ‖² + ‖F_12‖² + const: the minimum-norm problem becomes 28 constraints (16 of the
-    legs, 12 module balances) on w = (v of six stance legs, v of two swing legs, F_12 forces)."""
-    n = len(system)
+    legs, 12 module balances) on w = (v of the stance legs, v of the swing legs, F_12 forces).
+    Every sample must have the same number of stance feet (ValueError otherwise; group a mixed
+    batch with :func:`by_stance`)."""
+    n, L, M = len(system), system.n_legs, system.n_modules
     contact = system.contact
-    if (contact.sum(1) != 6).any():
-        k = int(np.argmax(contact.sum(1) != 6))
-        raise InputError(f"sample {k}: {8 - contact[k].sum()} feet in the air, the system "
-                         "needs exactly two")
+    counts = contact.sum(1)
+    ns = int(counts[0]) if n else L
+    if (counts != ns).any():
+        raise ValueError("reduce: the samples of a batch must have the same number of stance "
+                         f"feet (found {sorted(set(counts.tolist()))}); group them with by_stance")
+    nw = L - ns
     x0, G, H, h, v2, J2 = _leg_affine(system)
     # per leg, with all 8 components of u: N = GᵀG = L Lᵀ. A swing leg uses the first 5 (no foot
     # force): its factor L₅ and L₅⁻¹ are the leading blocks of L and L⁻¹ (triangular), so every
@@ -443,59 +542,95 @@ def reduce(system: System) -> Reduced:
     CL = system.Cq @ J2 @ LiT                                           # (n, 8, 6, 8)
     Cv = system.Cq @ v2                                                 # (n, 8, 6, 2)
     stance = contact[:, :, None, None]
-    r_leg = -h + np.where(stance, HL @ c, HL[..., :5] @ c[..., :5, :])  # (n, 8, 2, 2)
-    r_mod = np.where(stance, CL @ c, CL[..., :5] @ c[..., :5, :]) - Cv  # (n, 8, 6, 2)
-    module = np.zeros((8, 2))
-    module[:4, 0] = module[4:, 1] = 1.0
-    # the reduced system: six stance legs (8 columns each), two swing legs (5), F_12 forces (3)
+    S = U_SWING
+    r_leg = -h + np.where(stance, HL @ c, HL[..., :S] @ c[..., :S, :])  # (n, 8, 2, 2)
+    r_mod = np.where(stance, CL @ c, CL[..., :S] @ c[..., :S, :]) - Cv  # (n, 8, 6, 2)
+    module = np.eye(M)[system.module_of_leg]                            # (8, 2) one-hot
+    # the reduced system: stance legs (8 columns each), swing legs (5), F_12 forces (3)
     order = np.argsort(~contact, axis=1, kind="stable")                 # (n, 8)
     rows = np.arange(n)[:, None]
     HLg, CLg, oh = HL[rows, order], CL[rows, order], module[order]      # gathered per sample
-    A = np.zeros((n, 28, 61))
-    eye6, eye2 = np.eye(6), np.eye(2)
-    A[:, :12, :48] = (HLg[:, :6, :, None, :] * eye6[None, :, None, :, None]).reshape(n, 12, 48)
-    A[:, 12:16, 48:58] = (HLg[:, 6:, :, None, :5] * eye2[None, :, None, :, None]).reshape(
-        n, 4, 10)
+    red = Reduced(A=None, r=None, order=order, c=c, LiT=LiT, x0=x0, G=G, contact=contact,
+                  n_stance=ns, n_modules=M)
+    E, ws, wl = N_LEG_EQ * L, red.n_w_stance, red.n_w_legs
+    A = np.zeros((n, red.n_eq, red.n_w))
+    eye_s, eye_w = np.eye(ns), np.eye(nw)
+    A[:, :N_LEG_EQ * ns, :ws] = (HLg[:, :ns, :, None, :] * eye_s[None, :, None, :, None]).reshape(
+        n, N_LEG_EQ * ns, ws)
+    A[:, N_LEG_EQ * ns:E, ws:wl] = (HLg[:, ns:, :, None, :S] * eye_w[None, :, None, :, None]
+                                    ).reshape(n, N_LEG_EQ * nw, wl - ws)
     blk = oh[:, :, :, None, None] * CLg[:, :, None]                     # (n, 8, 2, 6, 8)
-    A[:, 16:, :48] = blk[:, :6].transpose(0, 2, 3, 1, 4).reshape(n, 12, 48)
-    A[:, 16:, 48:58] = blk[:, 6:, ..., :5].transpose(0, 2, 3, 1, 4).reshape(n, 12, 10)
-    A[:, 16:, 58:] = system.D[:, :, :3]
-    r = np.concatenate([r_leg[rows, order].reshape(n, 16, 2),
-                        system.b_mod + np.einsum("lj,nlik->njik", module, r_mod).reshape(n, 12, 2)],
-                       1)
-    return Reduced(A=A, r=r, order=order, c=c, LiT=LiT, x0=x0, G=G, contact=contact)
+    A[:, E:, :ws] = blk[:, :ns].transpose(0, 2, 3, 1, 4).reshape(n, M * N_WRENCH, ws)
+    A[:, E:, ws:wl] = blk[:, ns:, ..., :S].transpose(0, 2, 3, 1, 4).reshape(n, M * N_WRENCH,
+                                                                           wl - ws)
+    A[:, E:, wl:] = system.D[:, :, :N_FOOT]
+    r = np.concatenate([r_leg[rows, order].reshape(n, E, 2),
+                        system.b_mod + np.einsum("lj,nlik->njik", module, r_mod).reshape(
+                            n, M * N_WRENCH, 2)], 1)
+    red.A, red.r = A, r
+    return red
 
 
 def expand(red: Reduced, w, affine=True) -> np.ndarray:
-    """x (n, 342, k) from w (n, 61, k) of the reduced problem: u = L⁻ᵀ(v − c) per leg, in the
+    """x (n, 342, k) from w (n, n_w, k) of the reduced problem: u = L⁻ᵀ(v − c) per leg, in the
     legs' own order (swing legs: zero foot force), x = x0 + G u; with ``affine=False`` only the
     linear part (no c, no x0), for the columns of the map w ↦ x."""
     n, _, k = w.shape
+    L, ns, S = red.n_legs, red.n_stance, U_SWING
+    ws, wl = red.n_w_stance, red.n_w_legs
     rows = np.arange(n)[:, None]
-    y = np.zeros((n, 8, 8, k))
-    y[:, :6] = w[:, :48].reshape(n, 6, 8, k)
-    y[:, 6:, :5] = w[:, 48:58].reshape(n, 2, 5, k)
+    y = np.zeros((n, L, U_STANCE, k))
+    y[:, :ns] = w[:, :ws].reshape(n, ns, U_STANCE, k)
+    y[:, ns:, :S] = w[:, ws:wl].reshape(n, L - ns, S, k)
     back = np.empty_like(y)
     back[rows, red.order] = y
     if affine:
         c = red.c[..., :k]
         back -= np.where(red.contact[:, :, None, None], c,
-                         np.concatenate([c[..., :5, :], np.zeros((n, 8, 3, k))], -2))
+                         np.concatenate([c[..., :S, :], np.zeros((n, L, N_FOOT, k))], -2))
     x_free = red.G @ (red.LiT @ back)
     if affine:
         x_free += red.x0[..., :k]
-    x = np.zeros((n, N_COLS, k))
-    xl = x[:, :8 * N_LEG].reshape(n, 8, N_LEG, k)
+    x = np.zeros((n, L * N_LEG + N_SPH, k))
+    xl = x[:, :L * N_LEG].reshape(n, L, N_LEG, k)
     xl[:, :, FREE] = x_free
-    x[:, 8 * N_LEG:8 * N_LEG + 3] = w[:, 58:]
+    x[:, L * N_LEG:L * N_LEG + N_FOOT] = w[:, wl:]
     return x
 
 
-def solve(system: System, t=None, tol=1e-11):
+def by_stance(system: System, fn, t=None):
+    """fn(sub-system, its times, its sample indices) -> (n_sub, ...) on each group of samples
+    with the same number of stance feet (what :func:`reduce` and the solvers built on it need),
+    the results scattered back into sample order.  One group (any fixed gait's chunk between
+    support changes, the default gait always): one call on the whole batch, no copy."""
+    counts = system.contact.sum(1)
+    values = np.unique(counts)
+    if len(values) <= 1:
+        return fn(system, t, None)
+    out = None
+    for v in values:
+        idx = np.flatnonzero(counts == v)
+        x = fn(system.take(idx), None if t is None else np.asarray(t)[idx], idx)
+        if out is None:
+            out = np.empty((len(system),) + x.shape[1:], x.dtype)
+        out[idx] = x
+    return out
+
+
+#: the rank threshold: smallest pivot ratio of the reduced normal equations' Cholesky factor
+RANK_TOL = 1e-11
+
+
+def solve(system: System, t=None, tol=RANK_TOL):
     """The same minimum-norm x as :func:`solve_reference`, batched and block-structured: the
-    minimum-norm solution of the reduced problem (:func:`reduce`), expanded.
+    minimum-norm solution of the reduced problem (:func:`reduce`), expanded, per group of samples
+    with the same number of stance feet (:func:`by_stance`).
     Returns x (n, 342, 2) (static [..., 0], dynamic [..., 1]).
     """
+    return by_stance(system, lambda s, tt, idx: _solve_uniform(s, tt, tol, idx), t)
+
+
+def _solve_uniform(system: System, t, tol, samples=None):
     red = reduce(system)
     # minimum-norm w = Âᵀ(ÂÂᵀ)⁻¹r. The reduced Â is well conditioned (cond ≈ 60 along the
     # default run, against ≈ 220 for the full 309 × 342 A), so its normal equations lose
@@ -508,18 +643,21 @@ def solve(system: System, t=None, tol=1e-11):
         L2 = None
     if L2 is None or not np.all(np.isfinite(L2)):
         ev = np.linalg.eigvalsh(N2)
-        _check_rank(np.sqrt(np.maximum(ev[:, 0], 0) / ev[:, -1]), tol, t, "the reduced system")
+        _check_rank(np.sqrt(np.maximum(ev[:, 0], 0) / ev[:, -1]), tol, t, "the reduced system",
+                    samples)
     d = np.abs(np.diagonal(L2, axis1=-2, axis2=-1))
-    _check_rank((d.min(-1) / d.max(-1)) ** 2, tol, t, "the reduced system")
+    _check_rank((d.min(-1) / d.max(-1)) ** 2, tol, t, "the reduced system", samples)
     return expand(red, AT @ np.linalg.solve(N2, red.r))
 
 
-def _check_rank(ratio, tol, t, what):
+def _check_rank(ratio, tol, t, what, samples=None):
+    """Raise RankError naming the worst sample (its index in ``samples`` if given) below tol."""
     ratio = np.asarray(ratio)
     bad = ratio < tol
     if bad.any():
         k = np.unravel_index(int(np.argmin(ratio)), ratio.shape)[0]
-        when = f"sample {k}" + ("" if t is None else f" (t = {np.asarray(t)[k]:.4f} s)")
+        name = k if samples is None else int(samples[k])
+        when = f"sample {name}" + ("" if t is None else f" (t = {np.asarray(t)[k]:.4f} s)")
         raise RankError(f"{when}: the Newton–Euler system loses rank in {what} "
                         f"(pivot ratio {ratio.min():.2e}): a singular configuration")
 
@@ -527,21 +665,21 @@ def _check_rank(ratio, tol, t, what):
 def outputs(system: System, x):
     """Named results of one solution x (n, 342) of one mode: torques, ground forces, the force at
     the spherical joint in world axes, and every joint reaction wrench (interfaces.md)."""
-    n = len(x)
-    xl = x[:, :8 * N_LEG].reshape(n, 8, 7, 6)
+    n, L = len(x), system.n_legs
+    xl = x[:, :L * N_LEG].reshape(n, L, len(JOINTS), N_WRENCH)
     out = {}
-    for i in range(8):
+    for i in range(L):
         out[f"leg{i + 1}_tau2"] = xl[:, i, _J["j2"], 5]
         out[f"leg{i + 1}_tau6"] = xl[:, i, _J["j6"], 4]
         out[f"leg{i + 1}_tau19"] = xl[:, i, _J["j19"], 4]
-    for i in range(8):
+    for i in range(L):
         for k, c in enumerate("xyz"):
             out[f"leg{i + 1}_grf_{c}"] = xl[:, i, _J["foot"], k]
-    f12 = np.einsum("nij,nj->ni", system.R1, x[:, 8 * N_LEG:8 * N_LEG + 3])
+    f12 = np.einsum("nij,nj->ni", system.R1, x[:, L * N_LEG:L * N_LEG + N_FOOT])
     for k, c in enumerate("xyz"):
         out[f"sph_f{c}"] = f12[:, k]
     reactions = {}
-    for i in range(8):
+    for i in range(L):
         for jj, j in enumerate(JOINTS):
             for k, c in enumerate(COMPONENTS):
                 reactions[f"leg{i + 1}_{j}_{c}"] = xl[:, i, jj, k]

@@ -73,6 +73,22 @@ class Robot:
         return self.geometry[key]
 
     @property
+    def n_legs(self) -> int:
+        """Number of legs (robot.md: 8)."""
+        return len(self.module_of_leg)
+
+    @property
+    def n_modules(self) -> int:
+        """Number of modules (robot.md: 2, joined by the spherical joint)."""
+        return int(self.module_of_leg.max()) + 1
+
+    @property
+    def legs_of_module(self) -> tuple:
+        """Per module, the indices (0-based) of its legs: ((0, 1, 2, 3), (4, 5, 6, 7))."""
+        return tuple(tuple(int(i) for i in np.flatnonzero(self.module_of_leg == j))
+                     for j in range(self.n_modules))
+
+    @property
     def total_mass(self) -> float:
         return float(self.modules.mass.sum() + sum(b.mass.sum() for b in self.links.values()))
 
