@@ -642,8 +642,9 @@ def _solve_uniform(system: System, t, tol, samples=None):
     except np.linalg.LinAlgError:
         L2 = None
     if L2 is None or not np.all(np.isfinite(L2)):
+        # no Cholesky factor: some sample is singular; name the worst one (always raises)
         ev = np.linalg.eigvalsh(N2)
-        _check_rank(np.sqrt(np.maximum(ev[:, 0], 0) / ev[:, -1]), tol, t, "the reduced system",
+        _check_rank(np.maximum(ev[:, 0], 0) / ev[:, -1], np.inf, t, "the reduced system",
                     samples)
     d = np.abs(np.diagonal(L2, axis1=-2, axis2=-1))
     _check_rank((d.min(-1) / d.max(-1)) ** 2, tol, t, "the reduced system", samples)

@@ -109,7 +109,10 @@ def _gait_figure(t, data):
     ax.invert_yaxis()
     ax.set_xlabel("t [s]")
     ax.set_ylabel("leg (bar: foot on the ground)")
-    ax.set_title("gait diagram: six of eight feet on the ground")
+    # feet down per sample: six of eight with the default gait
+    down = sum(data[f"leg{i + 1}_contact"].astype(int) for i in range(8))
+    feet = f"{down.min()}" if down.min() == down.max() else f"{down.min()}-{down.max()}"
+    ax.set_title(f"gait diagram: {feet} of eight feet on the ground")
     return fig
 
 

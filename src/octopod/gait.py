@@ -1,8 +1,12 @@
-"""The four-phase gait, footholds and swing paths (``trajectory.md``, "Gait", "Swing trajectory").
+"""The gait, footholds and swing paths (``trajectory.md``, "Gait", "Swing trajectory").
 
-One leg of each module is in the air in every phase, so six of the eight feet are on the ground
-at every sample.  A leg's swing lasts one phase; it lands on the surface below its neutral
-position evaluated at the module pose of mid-stance, so that the stance is centred on it.
+A cycle (one step) is a sequence of phases, one per group of ``gait.order``: in phase k the legs
+of group k swing together and every other foot is on the ground.  The default is the thesis' wave
+gait, four groups of one leg per module, so six of the eight feet are on the ground at every
+sample; any partition of the legs into groups is allowed as long as every module keeps at least
+two feet down (:func:`check_order`).  A leg's swing lasts one phase; it lands on the surface below
+its neutral position evaluated at the module pose of mid-stance, so that the stance is centred on
+it.
 """
 
 from __future__ import annotations
@@ -13,7 +17,12 @@ import numpy as np
 
 from .path import Surface, quintic
 
-__all__ = ["GaitSettings", "Gait", "plan_gait", "feet_motion"]
+__all__ = ["GaitSettings", "Gait", "plan_gait", "feet_motion", "check_order", "MIN_FEET_DOWN"]
+
+#: the fewest feet a module may keep on the ground: the spherical joint carries no moment, so a
+#: module's moment balance about it needs at least two feet (one foot leaves the system without
+#: full row rank at every sample)
+MIN_FEET_DOWN = 2
 
 
 @dataclass(frozen=True)
@@ -22,7 +31,7 @@ class GaitSettings:
     timing: str                         # "distance" or "time"
     stride: float                       # m of master-module travel per step (distance timing)
     period: float                       # s per step (time timing)
-    order: tuple                        # four (leg of module 1, leg of module 2) pairs
+    order: tuple                        # groups of legs (1-based) that swing together, in turn
     swing_height: float                 # m
     swing_inclination: float            # rad
 
@@ -31,29 +40,60 @@ class GaitSettings:
 class Gait:
     """Phase boundaries and, per leg, its footholds and swing phases."""
     phase_times: np.ndarray             # (n_phases + 1,)
-    swing_phase: np.ndarray             # (8,) index 0..3 of the phase in which each leg swings
+    swing_phase: np.ndarray             # (8,) index 0..n_groups-1 of the phase each leg swings in
     footholds: list                     # per leg: (m_i + 1, 3) footholds, the first at t = 0
     swings: list                        # per leg: (m_i,) phase numbers of its swings
     warnings: list = field(default_factory=list)
+    n_groups: int = 4                   # phases per cycle (groups of gait.order)
 
     @property
     def n_phases(self):
         return len(self.phase_times) - 1
 
+    @property
+    def n_legs(self):
+        return len(self.swing_phase)
+
     def events(self):
         """Per leg, the (lift-off, touchdown) times of its swings."""
         T = self.phase_times
         return {leg + 1: [(float(T[k]), float(T[k + 1])) for k in self.swings[leg]]
-                for leg in range(8)}
+                for leg in range(self.n_legs)}
+
+
+def check_order(order, module_of_leg):
+    """Why ``order`` (groups of 1-based legs) is not a valid gait, or None: every leg swings
+    exactly once per cycle, and every module keeps at least :data:`MIN_FEET_DOWN` feet on the
+    ground in every phase."""
+    module_of_leg = np.asarray(module_of_leg)
+    n_legs = len(module_of_leg)
+    if not (isinstance(order, (list, tuple)) and order and all(
+            isinstance(g, (list, tuple)) and g and all(
+                isinstance(x, int) and not isinstance(x, bool) for x in g) for g in order)):
+        return ("expected a list of groups of legs that swing together, e.g. [[3, 7], [1, 5], "
+                "[4, 8], [2, 6]]")
+    if sorted(x for g in order for x in g) != list(range(1, n_legs + 1)):
+        return f"every leg exactly once (legs 1-{n_legs})"
+    feet = np.bincount(module_of_leg)
+    for k, g in enumerate(order):
+        down = feet - np.bincount(module_of_leg[np.asarray(g) - 1], minlength=len(feet))
+        if down.min() < MIN_FEET_DOWN:
+            j = int(np.argmin(down))
+            return (f"group {k + 1} {list(g)} leaves module {j + 1} on {int(down[j])} feet; every "
+                    f"module needs at least {MIN_FEET_DOWN} on the ground (the spherical joint "
+                    "carries no moment)")
+    return None
 
 
 def phase_times(settings: GaitSettings, timing, duration: float) -> np.ndarray:
-    """Phase boundaries: an integer number of phases, each a quarter stride of master travel
-    (distance timing) or a quarter period (time timing), the quarter adjusted to fit the run."""
+    """Phase boundaries: an integer number of phases, each 1/G of a stride of master travel
+    (distance timing) or of a period (time timing), G the number of groups of ``gait.order`` (4
+    by default: a quarter), adjusted to fit the run."""
+    groups = len(settings.order)
     if settings.timing == "distance":
-        n = max(1, int(round(timing.length / (settings.stride / 4))))
+        n = max(1, int(round(timing.length / (settings.stride / groups))))
         return timing.time_of_distance(np.arange(n + 1) * timing.length / n)
-    n = max(1, int(round(duration / (settings.period / 4))))
+    n = max(1, int(round(duration / (settings.period / groups))))
     return np.arange(n + 1) * duration / n
 
 
@@ -63,10 +103,14 @@ def plan_gait(settings: GaitSettings, robot, surface: Surface, timing, duration:
     and orientations (n, 2, 3, 3) at any times."""
     T = phase_times(settings, timing, duration)
     n = len(T) - 1
-    swing_phase = np.zeros(8, int)
-    for k, pair in enumerate(settings.order):
-        for leg in pair:
+    groups = len(settings.order)
+    swing_phase = np.zeros(robot.n_legs, int)
+    for k, group in enumerate(settings.order):
+        for leg in group:
             swing_phase[leg - 1] = k
+    # mid-stance: the swing lasts one phase, the stance the other G − 1 (2.5 phases after
+    # lift-off with the default four groups)
+    mid_stance = 1 + (groups - 1) / 2
     # the pose at "phase coordinate" κ (κ = k at T_k), for mid-stance footholds
     def time_at(kappa):
         kappa = np.clip(kappa, 0, n)
@@ -86,14 +130,15 @@ def plan_gait(settings: GaitSettings, robot, surface: Surface, timing, duration:
         return surface.project(W)
 
     footholds, swings = [], []
-    for leg in range(8):
-        ks = np.arange(swing_phase[leg], n, 4)
+    for leg in range(robot.n_legs):
+        ks = np.arange(swing_phase[leg], n, groups)
         first = neutral_foothold(np.array([leg]), np.array([0.0]))
-        land = neutral_foothold(np.full(len(ks), leg), time_at(ks + 2.5)) if len(ks) else \
-            np.zeros((0, 3))
+        land = neutral_foothold(np.full(len(ks), leg), time_at(ks + mid_stance)) if len(ks) \
+            else np.zeros((0, 3))
         footholds.append(np.concatenate([first, land]))
         swings.append(ks)
-    return Gait(phase_times=T, swing_phase=swing_phase, footholds=footholds, swings=swings)
+    return Gait(phase_times=T, swing_phase=swing_phase, footholds=footholds, swings=swings,
+                n_groups=groups)
 
 
 def _lift_direction(surface: Surface, P0, P1, inclination):
@@ -123,11 +168,11 @@ def feet_motion(gait: Gait, settings: GaitSettings, surface: Surface, t):
     u, ud, udd = quintic(tau)
     ud, udd = ud / dt, udd / dt ** 2
     w, wd, wdd = 4 * u * (1 - u), 4 * ud * (1 - 2 * u), 4 * (udd * (1 - 2 * u) - 2 * ud * ud)
-    N = len(t)
-    feet, feet_d, feet_dd = np.zeros((N, 8, 3)), np.zeros((N, 8, 3)), np.zeros((N, 8, 3))
-    contact = np.ones((N, 8), bool)
+    N, L = len(t), gait.n_legs
+    feet, feet_d, feet_dd = np.zeros((N, L, 3)), np.zeros((N, L, 3)), np.zeros((N, L, 3))
+    contact = np.ones((N, L), bool)
     h = settings.swing_height
-    for leg in range(8):
+    for leg in range(L):
         F, ks = gait.footholds[leg], gait.swings[leg]
         # index of the swing that is under way or last completed, per sample
         j = np.searchsorted(ks, k, side="right") - 1           # swings started at or before k

@@ -176,11 +176,14 @@ def default_jobs() -> int:
 
 def solve(system, sc: Scenario, t=None):
     """The scenario's solver: "min-norm" (the thesis'), "friction" (the same with feet inside
-    their friction cones) or "torque" (least actuator torques, feet inside their cones)."""
+    their friction cones) or "torque" (least actuator torques, feet inside their cones).
+    The constrained solvers see only batches whose samples have the same number of stance feet
+    (:func:`octopod.dynamics.by_stance`), as :func:`octopod.dynamics.reduce` needs."""
     if sc.solver in ("friction", "torque"):
         from .constrained import solve_friction, torque_weights
-        return solve_friction(system, mu=sc.friction, min_normal=sc.min_normal_force, t=t,
-                              weights=torque_weights() if sc.solver == "torque" else None)
+        weights = torque_weights() if sc.solver == "torque" else None
+        return D.by_stance(system, lambda s, tt, _: solve_friction(
+            s, mu=sc.friction, min_normal=sc.min_normal_force, t=tt, weights=weights), t)
     return D.solve(system, t=t)
 
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import PathError, ScenarioError
 from .expressions import parse_expression
-from .gait import Gait, GaitSettings, feet_motion, plan_gait
+from .gait import Gait, GaitSettings, check_order, feet_motion, plan_gait
 from .model import Robot, load_robot, neutral_stance
 from .path import Curve, Surface, Timing, module_poses
 
@@ -205,15 +205,9 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
     short_reach = k.number("stance.short_reach", robot.short_reach, positive=True)
 
     order, _ = k.get("gait.order", d("gait.order"))
-    ok = (isinstance(order, list) and len(order) == 4
-          and all(isinstance(pq, list) and len(pq) == 2 and all(
-              isinstance(x, int) and not isinstance(x, bool) for x in pq) for pq in order))
-    if ok:
-        ok = (sorted(x for pq in order for x in pq) == list(range(1, 9))
-              and all(1 <= pq[0] <= 4 and 5 <= pq[1] <= 8 for pq in order))
-    if not ok:
-        raise k.err("gait.order", order, "expected four pairs [leg of module 1 (1-4), leg of "
-                    "module 2 (5-8)], every leg exactly once")
+    why = check_order(order, robot.module_of_leg)
+    if why is not None:
+        raise k.err("gait.order", order, f"groups of legs that swing together: {why}")
     gait = GaitSettings(
         timing=k.string("gait.timing", d("gait.timing"), TIMINGS),
         stride=k.number("gait.stride", d("gait.stride"), positive=True),
