@@ -191,3 +191,29 @@ def test_bad_gait_order_is_an_input_error(tmp_path, order, reason):
 def test_default_gait_is_the_thesis_wave(tmp_path):
     sc = load_scenario()
     assert sc.gait.order == ((3, 7), (1, 5), (4, 8), (2, 6))
+
+
+def test_friction_solver_on_any_gait_and_a_mixed_batch(gait_case, tmp_path):
+    """pipeline.solve hands the constrained solver one stance count at a time: on the gait's
+    samples, and on a batch mixing them with six-feet samples, it agrees with the dense QP."""
+    from dataclasses import replace
+
+    from octopod.constrained import cone_rows, solve_friction_reference
+    from octopod.pipeline import solve
+
+    name, (sc, robot, m, sl, kin, system) = gait_case
+    idx = np.linspace(0, len(system) - 1, 6).round().astype(int)
+    sub = system.take(idx)
+    contact = sub.contact.copy()
+    contact[::2] = True                               # and samples with all eight feet down
+    sub = D.System(sub.Q, sub.Cq, sub.D, sub.b_leg, sub.b_mod, contact, sub.R1, sub.normals)
+    fsc = replace(sc, solver="friction", friction=0.6)
+    x = solve(sub, fsc, t=m.t[idx])
+    xr = solve_friction_reference(sub, mu=0.6)
+    scale = np.abs(xr).max(axis=1, keepdims=True)
+    assert (np.abs(x - xr) / scale).max() <= 1e-6
+    f = x[:, :8 * D.N_LEG].reshape(len(x), 8, 7, 6, 2)[:, :, 6, :3]
+    F = cone_rows(sub.normals, 0.6)
+    inside = np.einsum("nlij,nljk->nlik", F, f)
+    assert inside[contact].min() >= -1e-9 * scale.max()
+    assert np.all(f[~contact] == 0.0)

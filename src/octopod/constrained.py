@@ -144,34 +144,35 @@ def solve_friction(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-10, 
     gives the torque-optimal distribution."""
     red = D.reduce(system)
     n = len(system)
+    ne, nw, ns = red.n_eq, red.n_w, red.n_stance     # 28, 61, 6 with the default gait
     Q, R = np.linalg.qr(np.swapaxes(red.A, -1, -2), mode="complete")   # (n,61,61), (n,61,28)
-    R1 = R[:, :28]
+    R1 = R[:, :ne]
     dg = np.abs(np.diagonal(R1, axis1=-2, axis2=-1))
     D._check_rank(dg.min(-1) / dg.max(-1), 1e-11, t, "the reduced system")
-    Z = Q[:, :, 28:]                                                    # (n, 61, 33)
-    w_p = Q[:, :, :28] @ np.linalg.solve(np.swapaxes(R1, -1, -2), red.r)   # (n, 61, 2)
+    Z = Q[:, :, ne:]                                                    # (n, 61, 33)
+    w_p = Q[:, :, :ne] @ np.linalg.solve(np.swapaxes(R1, -1, -2), red.r)   # (n, 61, 2)
     # foot force of the stance leg at position k of w: f = L⁻ᵀ[5:8, 5:8] (v[5:8] − c[5:8])
     rows = np.arange(n)[:, None]
-    legs = red.order[:, :6]
+    legs = red.order[:, :ns]
     P = red.LiT[rows, legs][..., 5:, 5:]                                 # (n, 6, 3, 3)
     cg = red.c[rows, legs][..., 5:, :]                                   # (n, 6, 3, 2)
     F = cone_rows(system.normals[rows, legs], mu)                        # (n, 6, 5, 3)
     FP = F @ P                                                           # (n, 6, 5, 3)
-    C = np.zeros((n, 30, 61))
-    for k in range(6):
+    C = np.zeros((n, 5 * ns, nw))
+    for k in range(ns):
         C[:, 5 * k:5 * k + 5, 8 * k + 5:8 * k + 8] = FP[:, k]
-    lower = np.zeros((n, 6, 5, 2))
+    lower = np.zeros((n, ns, 5, 2))
     lower[:, :, 0, :] = min_normal
-    d = (lower + FP @ cg).reshape(n, 30, 2)
+    d = (lower + FP @ cg).reshape(n, 5 * ns, 2)
     E = C @ Z                                                            # (n, 30, 33)
     f = d - C @ w_p                                                      # (n, 30, 2)
     if weights is not None:
         # ½ xᵀWx with x = x_off + X w, w = w_p + Z y: ½ yᵀ Hy y + qyᵀ y + const; with Hy = L Lᵀ
         # and ỹ = Lᵀ y + L⁻¹ qy it is ½‖ỹ‖² again, under E L⁻ᵀ ỹ ≥ f + E L⁻ᵀ L⁻¹ qy
-        X = D.expand(red, np.broadcast_to(np.eye(61), (n, 61, 61)), affine=False)
+        X = D.expand(red, np.broadcast_to(np.eye(nw), (n, nw, nw)), affine=False)
         WX = np.asarray(weights, float)[:, None] * X
         H = np.swapaxes(X, -1, -2) @ WX                                  # (n, 61, 61)
-        g = np.swapaxes(WX, -1, -2) @ D.expand(red, np.zeros((n, 61, 2)))
+        g = np.swapaxes(WX, -1, -2) @ D.expand(red, np.zeros((n, nw, 2)))
         ZT = np.swapaxes(Z, -1, -2)
         Li = np.linalg.inv(np.linalg.cholesky(ZT @ H @ Z))
         LiT = np.swapaxes(Li, -1, -2)
@@ -197,6 +198,7 @@ def solve_friction_reference(system: D.System, mu=0.5, min_normal=0.0, weights=N
     import quadprog
 
     A, b = D.dense(system)
+    m = D.row_counts(system)                 # each sample's rows (dense pads to the largest)
     n = len(A)
     x = np.zeros((n, D.N_COLS, 2))
     F = cone_rows(system.normals, mu)                                    # (n, 8, 5, 3)
@@ -209,9 +211,9 @@ def solve_friction_reference(system: D.System, mu=0.5, min_normal=0.0, weights=N
             blk[:, c0:c0 + 3] = F[s, i]
             rows.append(blk)
             lo += [min_normal, 0.0, 0.0, 0.0, 0.0]
-        Cmat = np.vstack([A[s]] + rows)
+        Cmat = np.vstack([A[s, :m[s]]] + rows)
         for mode in (0, 1):
-            rhs = np.concatenate([b[s, :, mode], lo])
+            rhs = np.concatenate([b[s, :m[s], mode], lo])
             x[s, :, mode] = quadprog.solve_qp(eye, np.zeros(D.N_COLS), Cmat.T, rhs,
-                                              meq=D.N_ROWS)[0]
+                                              meq=int(m[s]))[0]
     return x
