@@ -153,11 +153,12 @@ def _lift_direction(surface: Surface, P0, P1, inclination):
     return np.cos(inclination) * e + np.sin(inclination) * np.cross(c, e)
 
 
-def feet_motion(gait: Gait, settings: GaitSettings, surface: Surface, t):
+def feet_motion(gait: Gait, settings: GaitSettings, surface: Surface, t, warnings=None):
     """Feet positions, velocities, accelerations (N, 8, 3) and contact flags (N, 8) at times t.
 
     Stance feet stand still; a swing foot follows P(u) = P0 + u (P1 − P0) + 4 h_s u (1 − u) ê with
-    u(t) the quintic rest-to-rest scaling over its phase.
+    u(t) the quintic rest-to-rest scaling over its phase.  A swing foot below the surface is a
+    warning appended to the list ``warnings`` (if given; the gait itself is not changed).
     """
     t = np.asarray(t, float)
     T = gait.phase_times
@@ -198,7 +199,8 @@ def feet_motion(gait: Gait, settings: GaitSettings, surface: Surface, t):
             inside = (depth > 1e-9) & (u[s] > 1e-6) & (u[s] < 1 - 1e-6)
             if inside.any():
                 m = int(np.argmax(np.where(inside, depth, -np.inf)))
-                gait.warnings.append(
-                    f"leg {leg + 1}: swing foot {depth[m] * 1e3:.2f} mm below the surface at "
-                    f"t = {t[s][m]:.3f} s (raise gait.swing_height)")
+                if warnings is not None:
+                    warnings.append(
+                        f"leg {leg + 1}: swing foot {depth[m] * 1e3:.2f} mm below the surface "
+                        f"at t = {t[s][m]:.3f} s (raise gait.swing_height)")
     return feet, feet_d, feet_dd, contact

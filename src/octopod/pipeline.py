@@ -16,11 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dynamics as D
-from .gait import feet_motion, plan_gait
 from .kinematics import ANGLES, FOOT_SINGULAR_COS, leg_jets
 from .model import Robot
-from .path import module_poses
-from .scenario import Scenario, geometry_of, naming_the_file, sample_times
+from .scenario import Scenario, motion_at, naming_the_file, plan_motion, sample_times
 
 __all__ = ["Plan", "make_plan", "compute_chunk", "run_chunks", "result_columns",
            "reaction_columns", "POSE_NAMES", "CHUNK", "ANGLE_COLUMNS"]
@@ -77,20 +75,10 @@ class Plan:
 
 
 def make_plan(sc: Scenario, robot: Robot) -> Plan:
-    t0 = time.perf_counter()
-    surface, curve, timing = geometry_of(sc)
-    t = sample_times(sc)
-    t1 = time.perf_counter()
-
-    def poses_at(times):
-        m = module_poses(curve, timing, times, sc.height, robot.s1, robot.s2)
-        return m.poses[..., :3], m.R
-
-    with naming_the_file(sc):
-        gait = plan_gait(sc.gait, robot, surface, timing, sc.duration, poses_at)
-    t2 = time.perf_counter()
-    return Plan(sc, robot, surface, curve, timing, gait, t,
-                {"path and poses": t1 - t0, "gait and feet": t2 - t1})
+    """The run's plan (:func:`octopod.scenario.plan_motion`, as :func:`build_motion` makes it)."""
+    secs = {}
+    surface, curve, timing, gait = plan_motion(sc, robot, secs)
+    return Plan(sc, robot, surface, curve, timing, gait, sample_times(sc), secs)
 
 
 def compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
@@ -105,18 +93,13 @@ def chunk_kinematics(plan: Plan, start: int, stop: int):
     feet and their derivatives as :func:`octopod.dynamics.assemble` takes them."""
     sc, robot = plan.scenario, plan.robot
     t = plan.t[start:stop]
-    c0 = time.perf_counter()
-    mp_ = module_poses(plan.curve, plan.timing, t, sc.height, robot.s1, robot.s2)
-    c1 = time.perf_counter()
-    seen = len(plan.gait.warnings)
-    feet, feet_d, feet_dd, contact = feet_motion(plan.gait, sc.gait, plan.surface, t)
-    warnings = plan.gait.warnings[seen:]
-    del plan.gait.warnings[seen:]
+    secs = {}
+    mp_, feet, feet_d, feet_dd, contact, warnings = motion_at(
+        sc, robot, (plan.surface, plan.curve, plan.timing, plan.gait), t, secs)
     c2 = time.perf_counter()
     args = (mp_.poses, mp_.poses_d, mp_.poses_dd, feet, feet_d, feet_dd)
     kin = leg_jets(robot, *args, t=t, offset=start)
-    c3 = time.perf_counter()
-    secs = {"path and poses": c1 - c0, "gait and feet": c2 - c1, "joint kinematics": c3 - c2}
+    secs["joint kinematics"] = time.perf_counter() - c2
     return t, args, contact, kin, warnings, secs
 
 

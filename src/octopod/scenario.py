@@ -9,6 +9,7 @@ reason.
 from __future__ import annotations
 
 import math
+import time
 import tomllib
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
@@ -24,7 +25,8 @@ from .model import Robot, load_robot, neutral_stance
 from .path import Curve, Surface, Timing, module_poses
 
 __all__ = ["Scenario", "load_scenario", "default_scenario_path", "scenario_toml", "Motion",
-           "build_motion", "sample_times", "robot_for", "apply_overrides"]
+           "build_motion", "sample_times", "robot_for", "apply_overrides", "plan_motion",
+           "motion_at"]
 
 MODES = ("static", "dynamic", "both")
 SOLVERS = ("min-norm", "friction", "torque")
@@ -361,20 +363,48 @@ def naming_the_file(sc: Scenario):
         raise PathError(e.reason, file=sc.source, key=e.key, value=e.value) from None
 
 
-def build_motion(sc: Scenario, robot: Robot, t=None) -> Motion:
-    """Module poses, gait, feet and contacts of a scenario at its sample times (or at ``t``)."""
+def plan_motion(sc: Scenario, robot: Robot, seconds=None):
+    """What a scenario's motion needs planned once for the whole run: (surface, curve, timing,
+    gait).  ``seconds``: a dict that receives the time of each stage."""
+    c0 = time.perf_counter()
     surface, curve, timing = geometry_of(sc)
-    t = sample_times(sc) if t is None else np.asarray(t, float)
+    c1 = time.perf_counter()
+
+    def poses_at(times):
+        m = module_poses(curve, timing, times, sc.height, robot.s1, robot.s2)
+        return m.poses[..., :3], m.R
+
+    with naming_the_file(sc):
+        gait = plan_gait(sc.gait, robot, surface, timing, sc.duration, poses_at)
+    if seconds is not None:
+        seconds.update({"path and poses": c1 - c0, "gait and feet": time.perf_counter() - c1})
+    return surface, curve, timing, gait
+
+
+def motion_at(sc: Scenario, robot: Robot, planned, t, seconds=None):
+    """Module poses, feet and contacts at times t, from what :func:`plan_motion` planned:
+    (module poses of :func:`octopod.path.module_poses`, feet, feet_d, feet_dd, contact,
+    warnings).  ``seconds``: a dict that receives the time of each stage."""
+    surface, curve, timing, gait = planned
+    c0 = time.perf_counter()
     with naming_the_file(sc):
         mp = module_poses(curve, timing, t, sc.height, robot.s1, robot.s2)
+        c1 = time.perf_counter()
+        warnings = []
+        feet, feet_d, feet_dd, contact = feet_motion(gait, sc.gait, surface, t, warnings)
+    if seconds is not None:
+        seconds.update({"path and poses": c1 - c0, "gait and feet": time.perf_counter() - c1})
+    return mp, feet, feet_d, feet_dd, contact, warnings
 
-        def poses_at(times):
-            m = module_poses(curve, timing, times, sc.height, robot.s1, robot.s2)
-            return m.poses[..., :3], m.R
 
-        gait = plan_gait(sc.gait, robot, surface, timing, sc.duration, poses_at)
-        feet, feet_d, feet_dd, contact = feet_motion(gait, sc.gait, surface, t)
+def build_motion(sc: Scenario, robot: Robot, t=None) -> Motion:
+    """Module poses, gait, feet and contacts of a scenario at its sample times (or at ``t``):
+    the same two steps as a run's (:func:`plan_motion` once, :func:`motion_at` per chunk)."""
+    planned = plan_motion(sc, robot)
+    surface, curve, timing, gait = planned
+    t = sample_times(sc) if t is None else np.asarray(t, float)
+    mp, feet, feet_d, feet_dd, contact, warnings = motion_at(sc, robot, planned, t)
     return Motion(t=t, poses=mp.poses, poses_d=mp.poses_d, poses_dd=mp.poses_dd, feet=feet,
                   feet_d=feet_d, feet_dd=feet_dd, contact=contact, gait=gait, gamma=mp.gamma,
                   joint=mp.joint, R=mp.R, surface=surface, curve=curve, timing=timing,
-                  warnings=list(gait.warnings), settings=sc.gait)
+                  warnings=warnings, settings=sc.gait)
