@@ -40,7 +40,21 @@ def test_default_run_writes_every_file_and_column(default_run):
     for name in ("results.csv", "reactions.csv", "summary.json", "scenario.toml", "robot.toml"):
         assert (out / name).is_file(), name
     res = read_table(out / "results.csv")
-    assert list(res) == result_columns("both")
+    # the columns of interfaces.md, spelled out from the spec (not from the code that writes them),
+    # present and in the spec's order
+    angles = (2, 6, 9, 12, 15, 16, 17, 19, 21)
+    spec = ["t"] + [f"m{j}_{p}{d}" for d in ("", "_d", "_dd") for j in (1, 2)
+                    for p in ("x", "y", "z", "psi", "theta", "phi")]
+    spec += [f"leg{i}_q{k}{d}" for i in range(1, 9) for k in angles for d in ("", "_d", "_dd")]
+    spec += [f"leg{i}_foot_{c}{d}" for i in range(1, 9) for d in ("", "_d", "_dd") for c in "xyz"]
+    spec += [f"leg{i}_contact" for i in range(1, 9)]
+    dyn = [f"leg{i}_tau{k}" for i in range(1, 9) for k in (2, 6, 19)]
+    dyn += [f"leg{i}_grf_{c}" for i in range(1, 9) for c in "xyz"] + [f"sph_f{c}" for c in "xyz"]
+    spec += dyn + [f"{c}_static" for c in dyn]
+    assert len(spec) == 1 + 36 + 216 + 72 + 8 + 2 * 51
+    cols = list(res)
+    assert [c for c in cols if c in set(spec)] == spec
+    assert cols == result_columns("both")           # the writer keeps the pipeline's order
     assert len(res["t"]) == 201 and res["t"][-1] == 40.0
     for k, v in res.items():
         assert np.isfinite(v).all(), k

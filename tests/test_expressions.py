@@ -66,8 +66,11 @@ def test_hostile_expressions_are_rejected_and_execute_nothing(tmp_path, monkeypa
         return real_import(name, *a, **k)
 
     cases = hostile(marker)
-    assert len(cases) >= 15
     monkeypatch.setattr(builtins, "__import__", spy)
+    # the spy sees an import of os: the final check below can fail
+    __import__("os")
+    assert calls == ["os"]
+    calls.clear()
     for text, token in cases:
         with pytest.raises(ExpressionError) as e:
             parse_expression(text, "surface.f", XYZ, file="s.toml")

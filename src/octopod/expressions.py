@@ -65,10 +65,6 @@ class Expression:
                                          self.variables)
         return self._diff[var]
 
-    @property
-    def is_constant(self) -> bool:
-        return not self.sym.free_symbols
-
     def __repr__(self):
         return f"Expression({self.field}={self.text!r})"
 

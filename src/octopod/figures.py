@@ -20,7 +20,6 @@ from .kinematics import ANGLES
 
 __all__ = ["make_figures", "save_figures", "write_figures", "figure_names", "KINEMATIC_UNITS"]
 
-_SUB = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
 KINEMATIC_UNITS = {"": ("angle", "θ{k}", "rad"), "_d": ("rate", "dθ{k}/dt", "rad/s"),
                    "_dd": ("acceleration", "d²θ{k}/dt²", "rad/s²")}
 

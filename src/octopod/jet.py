@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Jet", "const", "stack", "as_jet", "value", "matmul", "transpose", "cross", "dot", "norm"]
+__all__ = ["Jet", "stack", "as_jet", "value", "matmul", "transpose", "cross", "dot", "norm"]
 
 
 def _arr(x):
@@ -138,8 +138,6 @@ def as_jet(x) -> Jet:
     """A jet from a jet or a constant (zero derivatives)."""
     return x if isinstance(x, Jet) else Jet(x)
 
-
-const = as_jet
 
 
 def value(x):

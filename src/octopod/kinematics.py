@@ -22,13 +22,11 @@ from .jet import Jet
 from .model import Robot
 from .rotations import euler_xyz_matrix, rx, ry, rz
 
-__all__ = ["ANGLES", "FRAMES", "forward_kinematics", "inverse_kinematics", "reach_margins",
+__all__ = ["ANGLES", "forward_kinematics", "inverse_kinematics", "reach_margins",
            "joint_rates", "module_jets", "FKResult", "foot_singular"]
 
 #: the nine angles of a leg, in the order of interfaces.md
 ANGLES = ("q2", "q6", "q9", "q12", "q15", "q16", "q17", "q19", "q21")
-#: the frames of robot.md that forward_kinematics returns (plus "c", the module frame)
-FRAMES = ("2", "6", "9", "12", "14", "17", "19", "21", "22")
 #: |cos θ16| below this flags the foot's Euler-angle singularity (kinematics.md step 5)
 FOOT_SINGULAR_COS = 0.05
 

@@ -19,6 +19,11 @@ from .expressions import Expression
 from .jet import Jet
 from .rotations import euler_xyz_angles
 
+#: |f| a projected point may keep (Surface.project raises beyond it)
+PROJECT_TOL = 1e-10
+#: arc-length error of γ(t), relative to the path's length (Timing.gamma raises beyond it)
+GAMMA_TOL = 1e-9
+
 __all__ = ["Surface", "Curve", "quintic", "Timing", "module_poses", "ModulePoses"]
 
 
@@ -59,6 +64,12 @@ class Surface:
             X = X - (f / np.einsum("...i,...i", g, g))[..., None] * g
             if np.abs(f).max(initial=0.0) < tol:
                 break
+        f = np.abs(self.value(X))
+        if not np.all(f <= PROJECT_TOL):            # also NaN: a vanishing gradient
+            k = np.unravel_index(int(np.argmax(np.where(np.isfinite(f), f, np.inf))), f.shape)
+            raise PathError(f"cannot project the point {np.asarray(P)[k].tolist()} onto the "
+                            f"surface (Newton along the gradient did not converge: |f| = "
+                            f"{float(f[k]):.3g})", key="surface.f")
         return X
 
 
@@ -197,6 +208,12 @@ class Timing:
             g = np.clip(g - err / speed, self.g0, self.g1)
             if np.abs(err).max(initial=0) <= 1e-13 * self.length:
                 break
+        err = np.abs(self.arc(g) - s)
+        if not np.all(err <= GAMMA_TOL * self.length):
+            k = int(np.argmax(np.where(np.isfinite(err), err, np.inf)))
+            raise PathError(f"cannot find γ(t) at t = {np.asarray(t).ravel()[k]:.4f} s (Newton on "
+                            f"the arc length did not converge: error {float(err.ravel()[k]):.3g} m)",
+                            key="path")
         speed = self.curve.speed(g)
         if speed.min(initial=np.inf) <= 1e-12:
             k = int(np.argmin(speed))

@@ -61,6 +61,9 @@ class Scenario:
     robot_file: str                 # "" = built-in
     source: str = "<default>"       # file the scenario came from
     base_dir: str = "."
+    #: the robot file's model as read while validating (so that :func:`robot_for` does not read
+    #: the file a second time); not part of the scenario's value
+    robot_model: Robot = field(default=None, repr=False, compare=False)
 
 
 _SCHEMA = {
@@ -232,7 +235,7 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
         friction=k.number("dynamics.friction", d("dynamics.friction"), nonneg=True),
         min_normal_force=k.number("dynamics.min_normal_force", d("dynamics.min_normal_force"),
                                   nonneg=True),
-        rate=rate, robot_file=robot_file, source=file, base_dir=base)
+        rate=rate, robot_file=robot_file, source=file, base_dir=base, robot_model=robot)
     if not name or any(c in name for c in "/\\\0") or name in (".", ".."):
         raise k.err("name", name, "must be a non-empty name without path separators")
     n = duration * sc.rate + 1
@@ -251,7 +254,7 @@ def _robot(robot_file: str, base_dir: str) -> Robot:
 
 def robot_for(sc: Scenario) -> Robot:
     """The robot a scenario uses, with the scenario's neutral stance and body height."""
-    robot = _robot(sc.robot_file, sc.base_dir)
+    robot = sc.robot_model if sc.robot_model is not None else _robot(sc.robot_file, sc.base_dir)
     neutral = neutral_stance(robot.geometry, robot.long, sc.height, sc.long_reach,
                              sc.short_reach)
     neutral.setflags(write=False)
