@@ -32,7 +32,7 @@ import numpy as np
 from .errors import InputError
 from .jet import Jet
 from .kinematics import frame_jets, leg_jets
-from .model import LEG_COUNT, LINK_BODIES, Robot
+from .model import LEG_COUNT, LEG_FRAMES, LEG_TREE, LINK_BODIES, Robot
 from .rotations import angular_from_rotation_jet
 
 __all__ = ["JOINTS", "COMPONENTS", "assemble", "assemble_reference", "System", "solve", "solve_reference", "dense",
@@ -283,9 +283,6 @@ def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, cont
         robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
     n = len(np.asarray(poses))
     L, M = robot.n_legs, robot.n_modules
-    gk = robot.g
-    zero = np.zeros(L)
-    vec = lambda *c: np.stack(np.broadcast_arrays(*c), -1)  # noqa: E731
     gvec = np.array([0.0, 0.0, -gravity])
     # modules: body-axes gravity, ω, α and acceleration of the centre of mass
     R = Rc.v
@@ -295,26 +292,26 @@ def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, cont
     mod = (mv(Rt, np.broadcast_to(gvec, pc.v.shape)), mv(Rt, w_world), mv(Rt, a_world),
            mv(Rt, pc.dd))
     legs = robot.module_of_leg
+    # the forward pass down the leg's tree (model.LEG_TREE), for the frames of the link bodies
     st = {"c": tuple(x[:, legs] for x in mod)}
-    st["2"] = _child(st["c"], robot.hip, "z", qj["q2"])
-    st["6"] = _child(st["2"], vec(gk("d4"), gk("d5"), gk("d3")), "y", qj["q6"])
-    st["9"] = _child(st["6"], vec(gk("d7"), gk("d8"), zero), "y", qj["q9"])
-    st["12"] = _child(st["9"], vec(gk("d10"), -gk("d11"), zero), "y", qj["q12"])
-    st["19"] = _child(st["2"], vec(gk("d4"), gk("d5"), gk("d3") - gk("d18")), "y", qj["q19"])
-    cs = {k: (np.cos(qj[k].v), np.sin(qj[k].v)) for k in ("q2", "q6", "q9", "q12", "q19", "q21")}
-    Ry = {k: _rot("y", *cs[k]) for k in ("q6", "q9", "q12", "q19", "q21")}
+    body_frames = set(BODY_FRAME.values())
+    for j in LEG_TREE:
+        if j.frame in body_frames:
+            st[j.frame] = _child(st[j.parent], robot.leg_offset(j.frame), j.axes, qj[j.angles[0]])
+    revolute = [j for j in LEG_TREE if len(j.axes) == 1]
+    cs = {j.angles[0]: (np.cos(qj[j.angles[0]].v), np.sin(qj[j.angles[0]].v)) for j in revolute}
+    # Q_b^a of a joint of the tree: its rotation and its offset in the parent's axes
+    Q = {(j.parent, j.frame): _qblock(_rot(j.axes, *cs[j.angles[0]]), robot.leg_offset(j.frame))
+         for j in revolute if (j.parent, j.frame) in _LEG_Q}
+    # the loop (frame 21 on body 7, R21 = R12) and the foot (world axes at the foot point)
+    Q[("12", "21")] = np.broadcast_to(_qblock(np.broadcast_to(np.eye(3), (L, 3, 3)),
+                                              robot.loop_offset()), (n, L, 6, 6))
     beta = qj["q6"].v + qj["q9"].v + qj["q12"].v
     R12 = R[:, legs] @ _rot("z", *cs["q2"]) @ _rot("y", np.cos(beta), np.sin(beta))
-    Q = {("2", "6"): _qblock(Ry["q6"], vec(gk("d4"), gk("d5"), gk("d3"))),
-         ("2", "19"): _qblock(Ry["q19"], vec(gk("d4"), gk("d5"), gk("d3") - gk("d18"))),
-         ("6", "9"): _qblock(Ry["q9"], vec(gk("d7"), gk("d8"), zero)),
-         ("19", "21"): _qblock(Ry["q21"], vec(gk("d20"), zero, zero)),
-         ("9", "12"): _qblock(Ry["q12"], vec(gk("d10"), -gk("d11"), zero)),
-         ("12", "21"): np.broadcast_to(_qblock(np.broadcast_to(np.eye(3), (L, 3, 3)),
-                                               vec(gk("d13"), gk("d22"), zero)), (n, L, 6, 6)),
-         ("12", "foot"): _qblock(np.swapaxes(R12, -1, -2), vec(gk("d13") + gk("d14"), zero,
-                                                               zero))}
-    Cq = -_qblock(_rot("z", *cs["q2"]), robot.hip)
+    Q[("12", "foot")] = _qblock(np.swapaxes(R12, -1, -2), robot.leg_offset("14"))
+    Q = {key: Q[key] for key in _LEG_Q}
+    j2 = LEG_FRAMES["2"]
+    Cq = -_qblock(_rot(j2.axes, *cs[j2.angles[0]]), robot.leg_offset("2"))
     D = np.zeros((n, M * N_WRENCH, N_WRENCH))
     D[:, :6] = -_qblock(np.broadcast_to(np.eye(3), (n, 3, 3)), robot.s1)
     D[:, 6:] = _qblock(Rt[:, 1] @ R[:, 0], robot.s2)

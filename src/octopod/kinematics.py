@@ -19,7 +19,7 @@ import numpy as np
 from . import jet as J
 from .errors import ReachError, SingularityError
 from .jet import Jet
-from .model import Robot
+from .model import LEG_LOOP, LEG_TREE, Robot, _offset
 from .rotations import euler_xyz_matrix, rx, ry, rz
 
 __all__ = ["ANGLES", "forward_kinematics", "inverse_kinematics", "reach_margins",
@@ -73,37 +73,29 @@ class FKResult:
     loop_orientation: np.ndarray  # (N, 8) max |R12ᵀ R22 - I|
 
 
+_ROT = {"x": rx, "y": ry, "z": rz}
+
+
 def _fk(robot: Robot, pc, Rc, q, foot_frame=True) -> FKResult:
-    """The transformation chain of robot.md for per-leg module poses pc (N,8,3), Rc (N,8,3,3).
+    """The transformation chain of robot.md for per-leg module poses pc (N,8,3), Rc (N,8,3,3),
+    frame by frame along the leg's tree (:data:`octopod.model.LEG_TREE`).
     ``foot_frame=False`` skips frame 17i (the foot's spherical joint), which the dynamics does
     not need (the foot wrench is in world axes)."""
-    g = robot.g
-    zero = np.zeros(8)
     R, p = {"c": Rc}, {"c": pc}
-    R["2"] = _mm(Rc, rz(q["q2"]))
-    p["2"] = pc + _mv(Rc, robot.hip)
-    p5 = p["2"] + _mv(R["2"], _vec(g("d4"), g("d5"), g("d3")))
-    R["6"] = _mm(R["2"], ry(q["q6"]))
-    p["6"] = p5
-    R["9"] = _mm(R["6"], ry(q["q9"]))
-    p["9"] = p["6"] + _mv(R["6"], _vec(g("d7"), g("d8"), zero))
-    R["12"] = _mm(R["9"], ry(q["q12"]))
-    p["12"] = p["9"] + _mv(R["9"], _vec(g("d10"), -g("d11"), zero))
-    R["14"] = R["12"]
-    p["14"] = p["12"] + _mv(R["12"], _vec(g("d13") + g("d14"), zero, zero))
-    if foot_frame:
-        R["17"] = _mm(_mm(_mm(R["14"], rx(q["q15"])), ry(q["q16"])), rz(q["q17"]))
-        p["17"] = p["14"]
-    R["19"] = _mm(R["2"], ry(q["q19"]))
-    p["19"] = p5 + _mv(R["2"], _vec(zero, zero, -g("d18")))
-    R["21"] = _mm(R["19"], ry(q["q21"]))
-    p["21"] = p["19"] + _mv(R["19"], _vec(g("d20"), zero, zero))
-    R["22"] = R["21"]
-    p["22"] = p["21"] + _mv(R["21"], _vec(zero, -g("d22"), zero))
-    loop_p = p["12"] + _mv(R["12"], _vec(g("d13"), zero, zero))
+    for j in LEG_TREE:
+        if j.frame == "17" and not foot_frame:
+            continue
+        Rf = R[j.parent]
+        p[j.frame] = p[j.parent] + _mv(Rf, robot.leg_offset(j.frame))
+        for axis, angle in zip(j.axes, j.angles):
+            Rf = _mm(Rf, _ROT[axis](q[angle]))
+        R[j.frame] = Rf
+    loop = LEG_LOOP
+    loop_p = p[loop.frame] + _mv(R[loop.frame], _offset(robot, loop.point))
     v = lambda a: J.value(a)  # noqa: E731
-    pos_res = np.linalg.norm(v(loop_p) - v(p["22"]), axis=-1)
-    ori_res = np.abs(np.swapaxes(v(R["12"]), -1, -2) @ v(R["22"]) - np.eye(3)).max(axis=(-1, -2))
+    pos_res = np.linalg.norm(v(loop_p) - v(p[loop.closes]), axis=-1)
+    ori_res = np.abs(np.swapaxes(v(R[loop.frame]), -1, -2) @ v(R[loop.closes])
+                     - np.eye(3)).max(axis=(-1, -2))
     return FKResult(R=R, p=p, feet=p["14"], loop_position=pos_res, loop_orientation=ori_res)
 
 

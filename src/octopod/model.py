@@ -17,7 +17,8 @@ import numpy as np
 
 from .errors import ModelError
 
-__all__ = ["Robot", "load_robot", "GEOMETRY_KEYS", "LINK_BODIES", "LEG_COUNT", "builtin_robot_path"]
+__all__ = ["Robot", "load_robot", "GEOMETRY_KEYS", "LINK_BODIES", "LEG_COUNT", "builtin_robot_path",
+           "LegJoint", "LEG_TREE", "LEG_FRAMES", "LEG_LOOP"]
 
 LEG_COUNT = 8
 GEOMETRY_KEYS = ("dx", "dy", "dz", "d3", "d4", "d5", "d7", "d8", "d10", "d11", "d13", "d14",
@@ -87,6 +88,15 @@ class Robot:
         """Per module, the indices (0-based) of its legs: ((0, 1, 2, 3), (4, 5, 6, 7))."""
         return tuple(tuple(int(i) for i in np.flatnonzero(self.module_of_leg == j))
                      for j in range(self.n_modules))
+
+    def leg_offset(self, frame: str) -> np.ndarray:
+        """(8, 3): the origin of ``frame`` in its parent's axes (:data:`LEG_TREE`), per leg."""
+        return _offset(self, LEG_FRAMES[frame].offset)
+
+    def loop_offset(self) -> np.ndarray:
+        """(8, 3): frame 21's origin in frame 12's axes when the loop is closed (R21 = R12):
+        the loop point of :data:`LEG_LOOP` less frame 22's offset, (d13, d22, 0)."""
+        return _offset(self, LEG_LOOP.point) - self.leg_offset(LEG_LOOP.closes)
 
     @property
     def total_mass(self) -> float:
@@ -287,3 +297,56 @@ def load_robot(path=None) -> Robot:
         short_reach=short_reach, neutral=_readonly(neutral),
         knee21=knees["knee21"], knee9=knees["knee9"], modules=modules, links=links,
     )
+
+
+# --- the leg's kinematic tree as data (robot.md, "Frames and transformation chain") -------------
+@dataclass(frozen=True)
+class LegJoint:
+    """One frame of a leg's tree: T_parent,frame = Trans(offset) · Rot(axes, angles).
+
+    ``offset``: "hip" (the leg's hip position dx, dy, dz) or three terms, each a tuple of geometry
+    keys summed, a leading "-" subtracting (``()`` is zero), in the parent's axes.  ``axes``: the
+    joint's rotation axes in order ("z", "y"; "xyz" for the foot's spherical joint; "" a fixed
+    frame), ``angles`` their angle names."""
+    frame: str
+    parent: str
+    offset: object
+    axes: str = ""
+    angles: tuple = ()
+
+
+@dataclass(frozen=True)
+class LoopClosure:
+    """The five-bar loop cut at joint 21: frame ``frame``'s point ``point`` (geometry terms, as
+    :class:`LegJoint`'s offset) coincides with frame ``closes`` in position and orientation."""
+    frame: str
+    point: tuple
+    closes: str
+
+
+#: every frame of a leg, parents first. Frame 5i (the five-bar's base point) is folded into its
+#: children 6i and 19i; frame 22i is 21i's point (0, −d22, 0) where the loop closes.
+LEG_TREE = (
+    LegJoint("2", "c", "hip", "z", ("q2",)),
+    LegJoint("6", "2", (("d4",), ("d5",), ("d3",)), "y", ("q6",)),
+    LegJoint("9", "6", (("d7",), ("d8",), ()), "y", ("q9",)),
+    LegJoint("12", "9", (("d10",), ("-d11",), ()), "y", ("q12",)),
+    LegJoint("14", "12", (("d13", "d14"), (), ())),
+    LegJoint("17", "14", ((), (), ()), "xyz", ("q15", "q16", "q17")),
+    LegJoint("19", "2", (("d4",), ("d5",), ("d3", "-d18")), "y", ("q19",)),
+    LegJoint("21", "19", (("d20",), (), ()), "y", ("q21",)),
+    LegJoint("22", "21", ((), ("-d22",), ())),
+)
+LEG_FRAMES = {j.frame: j for j in LEG_TREE}
+LEG_LOOP = LoopClosure("12", (("d13",), (), ()), "22")
+
+
+def _offset(robot: "Robot", offset) -> np.ndarray:
+    if isinstance(offset, str):
+        return getattr(robot, offset)
+    zero = np.zeros(robot.n_legs)
+
+    def term(keys):
+        return sum((-robot.g(k[1:]) if k.startswith("-") else robot.g(k) for k in keys), zero)
+
+    return np.stack([term(t) for t in offset], -1)
