@@ -32,7 +32,7 @@ import numpy as np
 from .errors import InputError
 from .jet import Jet
 from .kinematics import frame_jets, leg_jets
-from .model import LEG_COUNT, LEG_FRAMES, LEG_TREE, LINK_BODIES, Robot
+from .model import LEG_COUNT, LEG_FRAMES, LEG_LOOP, LEG_TREE, LINK_BODIES, Robot
 from .rotations import angular_from_rotation_jet
 
 __all__ = ["JOINTS", "COMPONENTS", "assemble", "assemble_reference", "System", "solve", "solve_reference", "dense",
@@ -141,15 +141,21 @@ def _known_wrench(Rj: Jet, pj: Jet, mass, cg, inertia, gvec):
     return static, static + np.concatenate([fi, ni], -1)
 
 
-#: the coupling blocks of a leg: (body frame, wrench frame) -> Q_wrench^body
-_LEG_Q = (("2", "6"), ("2", "19"), ("6", "9"), ("19", "21"), ("9", "12"), ("12", "21"),
-          ("12", "foot"))
-#: where each block stands in a leg's 30 × 42 balance matrix: (body, joint, sign)
-_LEG_LAYOUT = {("2", "6"): ("b3", "j6", -1), ("2", "19"): ("b3", "j19", -1),
-               ("6", "9"): ("b4", "j9", -1), ("19", "21"): ("b5", "j21", -1),
-               ("9", "12"): ("b6", "j12", -1), ("12", "21"): ("b7", "j21", 1),
-               ("12", "foot"): ("b7", "foot", 1)}
-_CHILD = (("b3", "j2"), ("b4", "j6"), ("b5", "j19"), ("b6", "j9"), ("b7", "j12"))
+#: the body of each frame of a link body ("2" -> "b3", ...)
+_FRAME_BODY = {f: "b" + body[len("body"):] for body, f in BODY_FRAME.items()}
+#: the coupling blocks of a leg: (body frame, wrench frame) -> Q_wrench^body. The joints of the
+#: tree between two link bodies (the wrench of the joint of frame b, F_{parent, child}, in b's
+#: axes, in the balance of the parent body), then the loop joint 21 seen from body 7, the foot
+_TREE_Q = tuple((j.parent, j.frame) for j in LEG_TREE
+                if j.parent in _FRAME_BODY and j.axes and len(j.axes) == 1)
+_LEG_Q = _TREE_Q + ((LEG_LOOP.frame, "21"), ("12", "foot"))
+#: where each block stands in a leg's 30 × 42 balance matrix: (body, joint, sign): a joint's
+#: wrench acts with − on its parent body, and + (F_57, the foot's) on body 7 that they act on
+_LEG_LAYOUT = {**{(a, b): (_FRAME_BODY[a], "j" + b, -1) for a, b in _TREE_Q},
+               (LEG_LOOP.frame, "21"): (_FRAME_BODY[LEG_LOOP.frame], "j21", 1),
+               ("12", "foot"): (_FRAME_BODY["12"], "foot", 1)}
+#: each body's own joint wrench (the joint of its frame), identity block in its balance
+_CHILD = tuple((_FRAME_BODY[f], "j" + f) for f in BODY_FRAME.values())
 
 
 @dataclass
