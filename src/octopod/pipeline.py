@@ -17,7 +17,7 @@ import numpy as np
 
 from . import dynamics as D
 from .kinematics import ANGLES, FOOT_SINGULAR_COS, leg_jets
-from .model import Robot
+from .model import LEG_COUNT, Robot
 from .scenario import Scenario, motion_at, naming_the_file, plan_motion, sample_times
 
 __all__ = ["Plan", "make_plan", "compute_chunk", "run_chunks", "result_columns",
@@ -28,21 +28,22 @@ POSE_NAMES = ("x", "y", "z", "psi", "theta", "phi")
 ACTUATORS = ("tau2", "tau6", "tau19")
 
 
-def result_columns(mode: str):
+def result_columns(mode: str, n_legs=LEG_COUNT, n_modules=2):
     """The results columns of interfaces.md, in order, for a dynamics mode."""
+    legs, mods = range(1, n_legs + 1), range(1, n_modules + 1)
     cols = ["t"]
     for suffix in ("", "_d", "_dd"):
-        cols += [f"m{j}_{p}{suffix}" for j in (1, 2) for p in POSE_NAMES]
-    for i in range(1, 9):
+        cols += [f"m{j}_{p}{suffix}" for j in mods for p in POSE_NAMES]
+    for i in legs:
         for k in ANGLES:
             cols += [f"leg{i}_{k}", f"leg{i}_{k}_d", f"leg{i}_{k}_dd"]
-    for i in range(1, 9):
+    for i in legs:
         for suffix in ("", "_d", "_dd"):
             cols += [f"leg{i}_foot_{c}{suffix}" for c in "xyz"]
-    cols += [f"leg{i}_contact" for i in range(1, 9)]
-    cols += [f"leg{i}_reach_margin" for i in range(1, 9)]
-    dyn = [f"leg{i}_{a}" for i in range(1, 9) for a in ACTUATORS]
-    dyn += [f"leg{i}_grf_{c}" for i in range(1, 9) for c in "xyz"]
+    cols += [f"leg{i}_contact" for i in legs]
+    cols += [f"leg{i}_reach_margin" for i in legs]
+    dyn = [f"leg{i}_{a}" for i in legs for a in ACTUATORS]
+    dyn += [f"leg{i}_grf_{c}" for i in legs for c in "xyz"]
     dyn += [f"sph_f{c}" for c in "xyz"]
     if mode in ("dynamic", "both"):
         cols += dyn
@@ -51,8 +52,9 @@ def result_columns(mode: str):
     return cols
 
 
-def reaction_columns(mode: str):
-    base = [f"leg{i}_{j}_{c}" for i in range(1, 9) for j in D.JOINTS for c in D.COMPONENTS]
+def reaction_columns(mode: str, n_legs=LEG_COUNT):
+    base = [f"leg{i}_{j}_{c}" for i in range(1, n_legs + 1) for j in D.JOINTS
+            for c in D.COMPONENTS]
     cols = ["t"]
     if mode in ("dynamic", "both"):
         cols += base
@@ -119,11 +121,12 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     qj, margins, _ = kin
     c3 = time.perf_counter()
     res = {"t": t}
+    n_legs = plan.robot.n_legs
     for d, suffix in ((mp_poses, ""), (mp_d, "_d"), (mp_dd, "_dd")):
-        for j in (0, 1):
+        for j in range(plan.robot.n_modules):
             for k, p in enumerate(POSE_NAMES):
                 res[f"m{j + 1}_{p}{suffix}"] = d[:, j, k]
-    for i in range(8):
+    for i in range(n_legs):
         for k in ANGLES:
             res[f"leg{i + 1}_{k}"] = qj[k].v[:, i]
             res[f"leg{i + 1}_{k}_d"] = qj[k].d[:, i]
@@ -133,7 +136,7 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
                 res[f"leg{i + 1}_foot_{c}{suffix}"] = d[:, i, k]
         res[f"leg{i + 1}_contact"] = contact[:, i].astype(np.int8)
     margin = np.minimum.reduce([margins["yaw"], margins["chain19-21"], margins["chain6-9"]])
-    for i in range(8):
+    for i in range(n_legs):
         res[f"leg{i + 1}_reach_margin"] = margin[:, i]
     reac = {"t": t}
     if dynamics:
@@ -183,7 +186,7 @@ def _worker(args):
 
 
 #: the angle columns, unwrapped within each chunk and made continuous across chunks
-ANGLE_COLUMNS = [f"leg{i}_{k}" for i in range(1, 9) for k in ANGLES] + \
+ANGLE_COLUMNS = [f"leg{i}_{k}" for i in range(1, LEG_COUNT + 1) for k in ANGLES] + \
     [f"m{j}_{a}" for j in (1, 2) for a in ("psi", "theta", "phi")]
 
 
