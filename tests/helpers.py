@@ -22,7 +22,7 @@ def scenario_system(tmp_path=None, text=None, every=1):
     """A scenario (the default, or ``text`` written to tmp_path), its motion every ``every``
     samples and the Newton–Euler system there: (sc, robot, motion, slice, kin, system)."""
     from octopod import dynamics as D
-    from octopod.kinematics import leg_jets
+    from octopod.kinematics import leg_kinematics
     from octopod.scenario import build_motion, load_scenario, robot_for
 
     if text is None:
@@ -34,10 +34,10 @@ def scenario_system(tmp_path=None, text=None, every=1):
     robot = robot_for(sc)
     m = build_motion(sc, robot)
     sl = slice(None, None, every)
-    args = [a[sl] for a in (m.poses, m.poses_d, m.poses_dd, m.feet, m.feet_d, m.feet_dd)]
-    kin = leg_jets(robot, *args)
-    system = D.assemble(robot, *args, m.contact[sl], gravity=sc.gravity, kin=kin,
-                        normals=m.surface.normal(m.feet[sl]))
+    state = m.state.take(sl)
+    kin = leg_kinematics(robot, state)
+    system = D.assemble(robot, state, m.contact[sl], gravity=sc.gravity, kin=kin,
+                        normals=m.surface.normal(state.feet))
     return sc, robot, m, sl, kin, system
 
 

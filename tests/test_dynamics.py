@@ -103,8 +103,7 @@ def test_torques_jump_only_where_the_support_set_changes():
     for times, jumps in ((changes, True), (inside, False)):
         t = np.sort(np.concatenate([times - eps, times + eps]))
         m = build_motion(sc, robot, t=t)
-        system = D.assemble(robot, m.poses, m.poses_d, m.poses_dd, m.feet, m.feet_d, m.feet_dd,
-                            m.contact, gravity=sc.gravity)
+        system = D.assemble(robot, m.state, m.contact, gravity=sc.gravity)
         for mode in (0, 1):
             out, _ = D.outputs(system, D.solve(system)[..., mode])
             tau = np.stack([out[f"leg{i}_tau{k}"] for i in range(1, 9) for k in (2, 6, 19)], 1)
@@ -131,7 +130,7 @@ def test_pinocchio_generalized_force_balance(tmp_path, text, every):
     """τ_RNEA − Sᵀτ − Σ J_footᵀ f lies in the span of the loop constraints' Jacobians."""
     sc, robot, m, sl, kin, system = _case(tmp_path, text, every)
     x = D.solve(system)
-    qj, _, (pc, Rc) = kin
+    qj, pc, Rc = kin.angles, kin.pc, kin.Rc
     pinr = PinRobot(robot, sc.gravity)
     contact = system.contact
     worst = 0.0
@@ -178,8 +177,8 @@ def test_rank_loss_is_reported_with_the_sample(default_case):
 def test_fast_assembly_matches_the_world_frame_reference(tmp_path, text, every):
     """The recursive, closed-form assembly against the slow one built from world-frame jets."""
     sc, robot, m, sl, kin, system = _case(tmp_path, text, every)
-    args = [a[sl] for a in (m.poses, m.poses_d, m.poses_dd, m.feet, m.feet_d, m.feet_dd)]
-    ref = D.assemble_reference(robot, *args, m.contact[sl], gravity=sc.gravity, kin=kin)
+    ref = D.assemble_reference(robot, m.state.take(sl), m.contact[sl], gravity=sc.gravity,
+                               kin=kin)
     for key in system.Q:
         np.testing.assert_allclose(system.Q[key], ref.Q[key], rtol=0, atol=1e-12, err_msg=key)
     for name in ("Cq", "D", "b_leg", "b_mod", "R1"):

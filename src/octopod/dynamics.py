@@ -31,7 +31,7 @@ import numpy as np
 
 from .errors import InputError
 from .jet import Jet
-from .kinematics import frame_jets, leg_jets
+from .kinematics import MotionState, frame_jets, leg_kinematics
 from .model import LEG_COUNT, LEG_FRAMES, LEG_LOOP, LEG_TREE, LINK_BODIES, Robot
 from .rotations import angular_from_rotation_jet
 
@@ -274,9 +274,21 @@ def _wrenches(state, mass, cg, inertia):
     return static, static + inert
 
 
-def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact,
-             gravity=9.81, t=None, kin=None, normals=None) -> System:
-    """The system of dynamics.md for every sample, static and dynamic right-hand sides.
+def _motion_args(args):
+    """(MotionState, contact) from ``(state, contact)`` or the positional six arrays + contact."""
+    if len(args) == 2 and isinstance(args[0], MotionState):
+        return args
+    if len(args) != 7:
+        raise TypeError("expected (MotionState, contact) or the six pose and feet arrays and "
+                        "contact")
+    return MotionState(*args[:6]), args[6]
+
+
+def assemble(robot: Robot, *motion, gravity=9.81, t=None, kin=None, normals=None) -> System:
+    """The system of dynamics.md for every sample, static and dynamic right-hand sides:
+    ``assemble(robot, state, contact)`` with a :class:`~octopod.kinematics.MotionState` (or the
+    positional form ``assemble(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd,
+    contact)``).
 
     Body velocities and accelerations by the recursive forward pass along each leg, in body axes
     (θ2 about z, then θ6, θ9, θ12 and θ19 about y, robot.md), and every Q in closed form from the
@@ -285,9 +297,9 @@ def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, cont
     already computed; ``normals`` (n, 8, 3): the surface normal under each foot, for the
     friction-cone solver (default: world z, level ground).
     """
-    qj, _, (pc, Rc) = kin if kin is not None else leg_jets(
-        robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
-    n = len(np.asarray(poses))
+    state, contact = _motion_args(motion)
+    qj, _, (pc, Rc) = kin if kin is not None else leg_kinematics(robot, state, t=t)
+    n = len(state)
     L, M = robot.n_legs, robot.n_modules
     gvec = np.array([0.0, 0.0, -gravity])
     # modules: body-axes gravity, ω, α and acceleration of the centre of mass
@@ -336,15 +348,15 @@ def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, cont
                   module_of_leg=np.asarray(robot.module_of_leg))
 
 
-def assemble_reference(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact,
-                       gravity=9.81, t=None, kin=None, normals=None) -> System:
+def assemble_reference(robot: Robot, *motion, gravity=9.81, t=None, kin=None,
+                       normals=None) -> System:
     """The same system as :func:`assemble`, the slow obvious way: every frame's world pose,
     velocity and acceleration as jets from the forward kinematics (:func:`frame_jets`), every Q
     from two world poses, every body's ω, α and a_G from its rotation jet (Ṙ Rᵀ = [ω]×)."""
-    qj, _, (pc, Rc) = kin if kin is not None else leg_jets(
-        robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
+    state, contact = _motion_args(motion)
+    qj, _, (pc, Rc) = kin if kin is not None else leg_kinematics(robot, state, t=t)
     fk = frame_jets(robot, qj, pc, Rc)
-    n = len(np.asarray(poses))
+    n = len(state)
     L, M = robot.n_legs, robot.n_modules
     gvec = np.array([0.0, 0.0, -gravity])
     Rv = {k: v.v for k, v in fk.R.items()}

@@ -23,7 +23,8 @@ from .model import LEG_LOOP, LEG_TREE, Robot, _offset
 from .rotations import euler_xyz_matrix, rx, ry, rz
 
 __all__ = ["ANGLES", "forward_kinematics", "inverse_kinematics", "reach_margins",
-           "joint_rates", "module_jets", "FKResult", "foot_singular"]
+           "joint_rates", "module_jets", "FKResult", "foot_singular", "MotionState",
+           "LegKinematics", "leg_kinematics"]
 
 #: the nine angles of a leg, in the order of interfaces.md
 ANGLES = ("q2", "q6", "q9", "q12", "q15", "q16", "q17", "q19", "q21")
@@ -61,6 +62,44 @@ def module_jets(poses, poses_d=None, poses_dd=None):
     z = np.zeros_like(poses)
     P = Jet(poses, z if poses_d is None else poses_d, z if poses_dd is None else poses_dd)
     return P[..., :3], euler_xyz_matrix(P[..., 3], P[..., 4], P[..., 5])
+
+
+@dataclass(frozen=True)
+class MotionState:
+    """Module poses (N, 2, 6) and feet (N, 8, 3) with their first and second time derivatives:
+    what the joint kinematics and the dynamics take.  Iterates as the six arrays in this order
+    (``assemble(robot, *state, contact)`` is the positional form)."""
+    poses: np.ndarray
+    poses_d: np.ndarray
+    poses_dd: np.ndarray
+    feet: np.ndarray
+    feet_d: np.ndarray
+    feet_dd: np.ndarray
+
+    def __iter__(self):
+        return iter((self.poses, self.poses_d, self.poses_dd, self.feet, self.feet_d,
+                     self.feet_dd))
+
+    def __len__(self):
+        return len(self.poses)
+
+    def take(self, idx) -> "MotionState":
+        """The samples idx (a slice or index array) only."""
+        return MotionState(*(a[idx] for a in self))
+
+
+@dataclass(frozen=True)
+class LegKinematics:
+    """The joint kinematics of a chunk: every angle as a jet (value, rate, acceleration; (N, 8)),
+    the reach margins per sub-chain (N, 8) and the module frames as jets (pc (N, 2, 3),
+    Rc (N, 2, 3, 3)).  Iterates as ``(angles, margins, (pc, Rc))``."""
+    angles: dict
+    margins: dict
+    pc: Jet
+    Rc: Jet
+
+    def __iter__(self):
+        return iter((self.angles, self.margins, (self.pc, self.Rc)))
 
 
 @dataclass
@@ -329,13 +368,20 @@ def leg_jets(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=No
              singular_tol=1e-3):
     """The nine angles of every leg as jets (value, rate, acceleration), unwrapped in time, and
     the module poses as jets: what the dynamics needs.  Checks reach and singularities like
-    :func:`joint_rates`.  Returns (angles, margins, (pc, Rc))."""
+    :func:`joint_rates`.  Returns a :class:`LegKinematics` (which unpacks as
+    (angles, margins, (pc, Rc)))."""
     pc, Rc = module_jets(poses, poses_d, poses_dd)
     F = Jet(np.asarray(feet, float), np.asarray(feet_d, float), np.asarray(feet_dd, float))
     qj, margins, extras = _ik(robot, _legs_of(robot, pc), _legs_of(robot, Rc), F, t=t,
                               offset=offset)
     check_singular(extras, None if t is None else np.asarray(t), offset, singular_tol)
-    return _unwrap(qj), margins, (pc, Rc)
+    return LegKinematics(_unwrap(qj), margins, pc, Rc)
+
+
+def leg_kinematics(robot: Robot, state: MotionState, t=None, offset=0,
+                   singular_tol=1e-3) -> LegKinematics:
+    """:func:`leg_jets` of a :class:`MotionState`."""
+    return leg_jets(robot, *state, t=t, offset=offset, singular_tol=singular_tol)
 
 
 def frame_jets(robot: Robot, qj, pc, Rc) -> FKResult:

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dynamics as D
-from .kinematics import ANGLES, FOOT_SINGULAR_COS, leg_jets
+from .kinematics import ANGLES, FOOT_SINGULAR_COS, MotionState, leg_kinematics
 from .model import LEG_COUNT, Robot
 from .scenario import Scenario, motion_at, naming_the_file, plan_motion, sample_times
 
@@ -91,16 +91,17 @@ def compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
 
 def chunk_kinematics(plan: Plan, start: int, stop: int):
     """Module poses, feet, contacts and leg-angle jets of samples start:stop.
-    Returns (t, args, contact, kin, gait warnings, seconds per stage); ``args`` are the poses,
-    feet and their derivatives as :func:`octopod.dynamics.assemble` takes them."""
+    Returns (t, state, contact, kin, gait warnings, seconds per stage): ``state`` the poses,
+    feet and their derivatives (:class:`~octopod.kinematics.MotionState`, iterable as the six
+    arrays), ``kin`` the :class:`~octopod.kinematics.LegKinematics`."""
     sc, robot = plan.scenario, plan.robot
     t = plan.t[start:stop]
     secs = {}
     mp_, feet, feet_d, feet_dd, contact, warnings = motion_at(
         sc, robot, (plan.surface, plan.curve, plan.timing, plan.gait), t, secs)
     c2 = time.perf_counter()
-    args = (mp_.poses, mp_.poses_d, mp_.poses_dd, feet, feet_d, feet_dd)
-    kin = leg_jets(robot, *args, t=t, offset=start)
+    args = MotionState(mp_.poses, mp_.poses_d, mp_.poses_dd, feet, feet_d, feet_dd)
+    kin = leg_kinematics(robot, args, t=t, offset=start)
     secs["joint kinematics"] = time.perf_counter() - c2
     return t, args, contact, kin, warnings, secs
 
@@ -109,8 +110,9 @@ def chunk_system(plan: Plan, t, args, contact, kin) -> D.System:
     """The Newton–Euler system of a chunk; with the surface normal under each foot where the
     solver needs it (the friction cones)."""
     sc = plan.scenario
-    normals = None if sc.solver == "min-norm" else plan.surface.normal(args[3])
-    return D.assemble(plan.robot, *args, contact, gravity=sc.gravity, t=t, kin=kin,
+    state = args if isinstance(args, MotionState) else MotionState(*args)
+    normals = None if sc.solver == "min-norm" else plan.surface.normal(state.feet)
+    return D.assemble(plan.robot, state, contact, gravity=sc.gravity, t=t, kin=kin,
                       normals=normals)
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from .errors import PathError, ScenarioError
 from .expressions import parse_expression
+from .kinematics import MotionState
 from .gait import Gait, GaitSettings, check_order, feet_motion, plan_gait
 from .model import Robot, load_robot, neutral_stance
 from .path import Curve, Surface, Timing, module_poses
@@ -330,6 +331,12 @@ class Motion:
     timing: Timing = None
     warnings: list = field(default_factory=list)
     settings: GaitSettings = None    # the gait settings the feet were made with
+
+    @property
+    def state(self) -> MotionState:
+        """The poses and feet with derivatives, as the kinematics and dynamics take them."""
+        return MotionState(self.poses, self.poses_d, self.poses_dd, self.feet, self.feet_d,
+                           self.feet_dd)
 
 
 def geometry_of(sc: Scenario):
