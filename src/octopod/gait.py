@@ -23,6 +23,12 @@ __all__ = ["GaitSettings", "Gait", "plan_gait", "feet_motion", "check_order", "M
 #: module's moment balance about it needs at least two feet (one foot leaves the system without
 #: full row rank at every sample)
 MIN_FEET_DOWN = 2
+#: a chord shorter than this [m] has no direction (the foot lands where it lifted)
+CHORD_EPS = 1e-12
+#: a swing foot deeper than this [m] below the surface is a warning ...
+CLEARANCE_TOL = 1e-9
+#: ... away from the ends of the swing (u within this of 0 or 1), where it touches by design
+SWING_END_TOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -147,7 +153,7 @@ def _lift_direction(surface: Surface, P0, P1, inclination):
     chord = P1 - P0
     length = np.linalg.norm(chord, axis=-1, keepdims=True)
     n = surface.normal(0.5 * (P0 + P1))
-    c = np.where(length > 1e-12, chord / np.where(length > 1e-12, length, 1.0), 0.0)
+    c = np.where(length > CHORD_EPS, chord / np.where(length > CHORD_EPS, length, 1.0), 0.0)
     e = n - np.einsum("ni,ni->n", n, c)[:, None] * c
     e = e / np.linalg.norm(e, axis=-1, keepdims=True)
     return np.cos(inclination) * e + np.sin(inclination) * np.cross(c, e)
@@ -196,7 +202,8 @@ def feet_motion(gait: Gait, settings: GaitSettings, surface: Surface, t, warning
             f = surface.value(feet[s, leg]) * surface.side
             g = np.linalg.norm(surface.gradient(feet[s, leg]), axis=-1)
             depth = -f / g
-            inside = (depth > 1e-9) & (u[s] > 1e-6) & (u[s] < 1 - 1e-6)
+            inside = ((depth > CLEARANCE_TOL) & (u[s] > SWING_END_TOL)
+                      & (u[s] < 1 - SWING_END_TOL))
             if inside.any():
                 m = int(np.argmax(np.where(inside, depth, -np.inf)))
                 if warnings is not None:

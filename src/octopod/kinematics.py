@@ -30,6 +30,11 @@ __all__ = ["ANGLES", "forward_kinematics", "inverse_kinematics", "reach_margins"
 ANGLES = ("q2", "q6", "q9", "q12", "q15", "q16", "q17", "q19", "q21")
 #: |cos θ16| below this flags the foot's Euler-angle singularity (kinematics.md step 5)
 FOOT_SINGULAR_COS = 0.05
+#: |sin θ21|, |sin θ9| or the yaw cosine below this: a stretched or folded sub-chain, unbounded
+#: rates (SingularityError)
+SINGULAR_TOL = 1e-3
+#: a given position solution q must match the closed form to this [rad] (joint_rates)
+MATCH_TOL = 1e-6
 
 
 def _mm(a, b):
@@ -311,7 +316,7 @@ def foot_singular(q16) -> np.ndarray:
 
 
 def joint_rates(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, q=None, t=None,
-                singular_tol=1e-3):
+                singular_tol=SINGULAR_TOL):
     """Exact first and second time derivatives of the nine angles of every leg.
 
     Forward-mode automatic differentiation (:mod:`octopod.jet`) of the closed-form IK: exact to
@@ -330,7 +335,7 @@ def joint_rates(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, q
     if q is not None:
         for k in ANGLES:
             diff = np.angle(np.exp(1j * (np.asarray(q[k]) - out.pop(k))))
-            if np.abs(diff).max() > 1e-6:
+            if np.abs(diff).max() > MATCH_TOL:
                 raise ValueError(f"joint_rates: q['{k}'] does not match the closed-form solution "
                                  "of these poses and feet")
     return {k: v for k, v in out.items() if k not in ANGLES}
@@ -353,7 +358,7 @@ _SINGULAR_TEXT = (
     ("yaw_cos", "foot on the edge of the yaw workspace (cos = {:.2e})"))
 
 
-def check_singular(extras, t=None, offset=0, tol=1e-3):
+def check_singular(extras, t=None, offset=0, tol=SINGULAR_TOL):
     """Raise :class:`~octopod.errors.SingularityError` where a sub-chain is stretched or folded."""
     for name, what in _SINGULAR_TEXT:
         s = np.abs(extras[name])
@@ -365,7 +370,7 @@ def check_singular(extras, t=None, offset=0, tol=1e-3):
 
 
 def leg_jets(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=None, offset=0,
-             singular_tol=1e-3):
+             singular_tol=SINGULAR_TOL):
     """The nine angles of every leg as jets (value, rate, acceleration), unwrapped in time, and
     the module poses as jets: what the dynamics needs.  Checks reach and singularities like
     :func:`joint_rates`.  Returns a :class:`LegKinematics` (which unpacks as
@@ -379,7 +384,7 @@ def leg_jets(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=No
 
 
 def leg_kinematics(robot: Robot, state: MotionState, t=None, offset=0,
-                   singular_tol=1e-3) -> LegKinematics:
+                   singular_tol=SINGULAR_TOL) -> LegKinematics:
     """:func:`leg_jets` of a :class:`MotionState`."""
     return leg_jets(robot, *state, t=t, offset=offset, singular_tol=singular_tol)
 

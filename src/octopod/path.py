@@ -21,8 +21,23 @@ from .rotations import euler_xyz_angles
 
 #: |f| a projected point may keep (Surface.project raises beyond it)
 PROJECT_TOL = 1e-10
+#: Surface.project stops iterating once |f| is below this
+PROJECT_STOP = 1e-13
 #: arc-length error of γ(t), relative to the path's length (Timing.gamma raises beyond it)
 GAMMA_TOL = 1e-9
+#: Newton steps of z on the surface stop below this [m]; the root must leave |f| ≤ PROJECT_TOL
+Z_STEP_TOL = 1e-14
+#: relative convergence of the arc-length quadrature and of γ(t)'s Newton iteration
+ARC_RTOL = 1e-13
+#: bisection width of time_of_distance (fraction of the duration)
+BISECT_TOL = 1e-15
+#: a curve speed ‖r′(γ)‖ or surface gradient below this is "vanishing"
+DEGENERATE = 1e-12
+#: a given path.z must keep the path on the surface to this [m] (trajectory.md)
+ON_SURFACE_TOL = 1e-6
+#: module 2's joint-distance residual, relative to ‖s2‖² (Newton stop) and absolute [m] (check)
+JOINT_RTOL = 1e-14
+JOINT_TOL = 1e-12
 
 __all__ = ["Surface", "Curve", "quintic", "Timing", "module_poses", "ModulePoses"]
 
@@ -55,7 +70,7 @@ class Surface:
             return _scale(g, self.side / J.norm(g))
         return g * (self.side / np.linalg.norm(g, axis=-1))[..., None]
 
-    def project(self, P, iterations=60, tol=1e-13):
+    def project(self, P, iterations=60, tol=PROJECT_STOP):
         """The point of the surface reached from P along the gradient (Newton), values only."""
         X = np.array(P, float)
         for _ in range(iterations):
@@ -94,9 +109,9 @@ class Curve:
             fv, fzv = f(X, Y, Z), fz(X, Y, Z)
             step = fv / np.where(fzv == 0, np.nan, fzv)
             Z = Z - step
-            if np.all(np.abs(step) < 1e-14):
+            if np.all(np.abs(step) < Z_STEP_TOL):
                 break
-        if not np.all(np.isfinite(Z)) or np.abs(f(X, Y, Z)).max(initial=0) > 1e-10:
+        if not np.all(np.isfinite(Z)) or np.abs(f(X, Y, Z)).max(initial=0) > PROJECT_TOL:
             raise PathError("cannot solve the surface for z on the path (no root found from "
                             "z = 0)", key=key)
         return Z
@@ -154,7 +169,7 @@ class Timing:
         total = self._cumulative(panels)[-1]
         while panels < 2 ** 16:
             finer = self._cumulative(2 * panels)
-            if abs(finer[-1] - total) <= 1e-13 * max(finer[-1], 1e-300):
+            if abs(finer[-1] - total) <= ARC_RTOL * max(finer[-1], 1e-300):
                 break
             panels, total = 2 * panels, finer[-1]
         self.edges = np.linspace(gamma0, gamma1, 2 * panels + 1)
@@ -193,7 +208,7 @@ class Timing:
         for _ in range(200):
             u = quintic(tau)[0]
             lo, hi = np.where(u < target, tau, lo), np.where(u >= target, tau, hi)
-            if np.all(hi - lo < 1e-15):
+            if np.all(hi - lo < BISECT_TOL):
                 break
             tau = 0.5 * (lo + hi)
         return 0.5 * (lo + hi) * self.tf
@@ -206,7 +221,7 @@ class Timing:
             speed = self.curve.speed(g)
             err = self.arc(g) - s
             g = np.clip(g - err / speed, self.g0, self.g1)
-            if np.abs(err).max(initial=0) <= 1e-13 * self.length:
+            if np.abs(err).max(initial=0) <= ARC_RTOL * self.length:
                 break
         err = np.abs(self.arc(g) - s)
         if not np.all(err <= GAMMA_TOL * self.length):
@@ -215,7 +230,7 @@ class Timing:
                             f"the arc length did not converge: error {float(err.ravel()[k]):.3g} m)",
                             key="path")
         speed = self.curve.speed(g)
-        if speed.min(initial=np.inf) <= 1e-12:
+        if speed.min(initial=np.inf) <= DEGENERATE:
             k = int(np.argmin(speed))
             raise PathError(f"the curve's speed ‖r′(γ)‖ vanishes at γ = {g[k]:.6g} "
                             f"(t = {np.asarray(t)[k]:.4f} s)", key="path")
@@ -261,7 +276,7 @@ def _check_on_surface(curve: Curve, P, gam, t):
     f = curve.surface.value(P)
     g = np.linalg.norm(curve.surface.gradient(P), axis=-1)
     dist = np.abs(f) / g
-    if dist.max(initial=0) > 1e-6:
+    if dist.max(initial=0) > ON_SURFACE_TOL:
         k = int(np.argmax(dist))
         raise PathError(f"the path leaves the surface by {dist[k]:.3g} m at γ = {gam[k]:.6g} "
                         f"(t = {t[k]:.4f} s); omit path.z to put it on the surface",
@@ -270,7 +285,7 @@ def _check_on_surface(curve: Curve, P, gam, t):
 
 def _check_gradient(curve: Curve, P, gam, t):
     g = np.linalg.norm(curve.surface.gradient(P), axis=-1)
-    if not np.all(np.isfinite(g)) or g.min(initial=np.inf) < 1e-12:
+    if not np.all(np.isfinite(g)) or g.min(initial=np.inf) < DEGENERATE:
         k = int(np.nanargmin(np.where(np.isfinite(g), g, -1)))
         raise PathError(f"the surface gradient vanishes on the path at γ = {gam[k]:.6g} "
                         f"(t = {t[k]:.4f} s): no normal there", key="surface.f",
@@ -306,12 +321,12 @@ def module_poses(curve: Curve, timing: Timing, t, height: float, s1, s2) -> Modu
         step = res / np.where(slope == 0, np.nan, slope)
         step = np.clip(step, -0.5 * L2 / curve.speed(g2), 0.5 * L2 / curve.speed(g2))
         g2 = g2 - step
-        if np.all(np.abs(res) < 1e-14 * L2 * L2):
+        if np.all(np.abs(res) < JOINT_RTOL * L2 * L2):
             break
     Q = curve.offset(g2, height)
     res = np.abs(np.linalg.norm(Q - Jv, axis=-1) - L2)
     behind = np.einsum("ni,ni->n", Q - Jv, x1.v) < 0
-    bad = ~np.isfinite(g2) | (res > 1e-12) | ~behind
+    bad = ~np.isfinite(g2) | (res > JOINT_TOL) | ~behind
     if bad.any():
         k = int(np.argmax(bad))
         raise PathError(f"no point of the offset path lies at {L2} m behind the spherical joint "
