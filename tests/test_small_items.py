@@ -1,0 +1,40 @@
+"""Issue 10, item 6: Newton loops that do not converge raise; the robot file is read once."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from octopod import scenario as S
+from octopod.errors import PathError
+from octopod.expressions import parse_expression
+from octopod.path import Surface
+from octopod.scenario import geometry_of, load_scenario, robot_for
+
+
+def test_surface_projection_that_does_not_converge_raises():
+    # f = z² + 1 has no zero: Newton along the gradient wanders, it must not return a point
+    s = Surface(parse_expression("z**2 + 1", "surface.f", ("x", "y", "z")))
+    with pytest.raises(PathError, match="cannot project"):
+        s.project(np.array([[0.0, 0.0, 0.3]]))
+    plane = Surface(parse_expression("z - 0.1*x", "surface.f", ("x", "y", "z")))
+    P = plane.project(np.array([[1.0, 2.0, 0.5]]))
+    assert abs(plane.value(P)[0]) < 1e-13
+
+
+def test_gamma_of_t_that_does_not_converge_raises():
+    surface, curve, timing = geometry_of(load_scenario())
+    g = timing.gamma(np.array([1.0, 20.0]))
+    np.testing.assert_allclose(timing.arc(g.v), timing.profile(np.array([1.0, 20.0]))[0],
+                               atol=1e-12)
+    timing.arc = lambda gamma: np.full(np.shape(gamma), -1.0)     # an arc length with no root
+    with pytest.raises(PathError, match=r"cannot find γ\(t\) at t = 20\.0000 s"):
+        timing.gamma(np.array([0.0, 20.0]))
+
+
+def test_the_robot_file_is_read_once(monkeypatch):
+    sc = load_scenario()
+    monkeypatch.setattr(S, "load_robot", lambda *a: pytest.fail("robot file read again"))
+    robot = robot_for(sc)
+    assert robot.height == sc.height and robot.n_legs == 8 and robot.n_modules == 2
+    assert robot.legs_of_module == ((0, 1, 2, 3), (4, 5, 6, 7))
