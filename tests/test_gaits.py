@@ -32,7 +32,11 @@ rate = {rate}
 TROT = [[1, 4, 5, 8], [2, 3, 6, 7]]
 #: one leg at a time: seven feet down (the stance foot sweeps 7/8 of the stride)
 ONE = [[3], [7], [1], [5], [4], [8], [2], [6]]
-GAITS = {"trot": (TROT, 0.16, 4), "one-at-a-time": (ONE, 0.12, 7)}
+#: groups of different sizes: six and four feet down in turn, so a chunk mixes stance counts
+MIXED = [[1, 5], [2, 3, 6, 7], [4, 8]]
+#: name -> (gait.order, stride, the numbers of feet down)
+GAITS = {"trot": (TROT, 0.16, {4}), "one-at-a-time": (ONE, 0.12, {7}),
+         "mixed": (MIXED, 0.16, {4, 6})}
 
 
 def _text(name, rate=20.0):
@@ -56,7 +60,7 @@ def test_gait_runs_end_to_end(tmp_path, name):
     res = {k: np.asarray(v) for k, v in pacsv.read_csv(out / "results.csv").to_pydict().items()}
     assert all(np.isfinite(v).all() for v in res.values())
     down = sum(res[f"leg{i}_contact"] for i in range(1, 9))
-    assert (down == GAITS[name][2]).all()
+    assert set(down.tolist()) == GAITS[name][2]
     # every foot swings at least once, and a swing foot carries nothing
     for i in range(1, 9):
         swing = res[f"leg{i}_contact"] == 0
@@ -71,7 +75,7 @@ def test_gait_phases_and_footholds(gait_case):
     order, stride, feet = GAITS[name]
     g = m.gait
     assert g.n_groups == len(order)
-    assert (m.contact.sum(1) == feet).all()
+    assert set(m.contact.sum(1).tolist()) == feet
     # the legs of a group swing together, each leg once per cycle of len(order) phases
     for k, group in enumerate(order):
         legs = np.array(group) - 1
@@ -97,7 +101,7 @@ def test_gait_pinocchio_balance_and_dense_reference(gait_case):
     assert (np.abs(x - xr)[big] / np.abs(xr)[big]).max() <= 1e-9
     assert (np.abs(x - xr) / scale)[~big].max() <= 1e-13
     A, b = D.dense(sub)
-    assert A.shape[1] == D.n_rows(8 - GAITS[name][2])
+    assert A.shape[1] == D.n_rows(8 - min(GAITS[name][2]))
     assert np.abs(np.einsum("nij,njk->nik", A, x) - b).max() <= 1e-10 * np.abs(b).max()
     # Pinocchio: τ_RNEA − Sᵀτ − Σ J_footᵀ f in the span of the loop constraints' Jacobians
     qj, _, (pc, Rc) = kin

@@ -32,7 +32,7 @@ import numpy as np
 from .errors import InputError
 from .jet import Jet
 from .kinematics import MotionState, frame_jets, leg_kinematics
-from .model import LEG_COUNT, LEG_FRAMES, LEG_LOOP, LEG_TREE, LINK_BODIES, Robot
+from .model import LEG_COUNT, LEG_FRAMES, LEG_LOOP, LEG_TREE, LINK_BODIES, MODULE_COUNT, Robot
 from .rotations import angular_from_rotation_jet
 
 __all__ = ["JOINTS", "COMPONENTS", "assemble", "assemble_reference", "System", "solve", "solve_reference", "dense",
@@ -46,7 +46,7 @@ BODIES = ("b3", "b4", "b5", "b6", "b7")
 BODY_FRAME = {"body3": "2", "body4": "6", "body5": "19", "body6": "9", "body7": "12"}
 N_WRENCH = len(COMPONENTS)                     # 6: force and moment
 N_LEGS = LEG_COUNT                             # 8 (the model's count; a System carries its own)
-N_MODULES = 2
+N_MODULES = MODULE_COUNT
 N_LEG = len(JOINTS) * N_WRENCH                 # 42 unknowns per leg
 N_SPH = N_WRENCH                               # F_12, the spherical joint's wrench
 N_COLS = N_LEGS * N_LEG + N_SPH                # 342

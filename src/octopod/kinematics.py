@@ -51,11 +51,6 @@ def _T(a):
     return J.transpose(a) if isinstance(a, Jet) else np.swapaxes(a, -1, -2)
 
 
-def _vec(*comps):
-    """A (8, 3) constant vector per leg from three (8,) columns (or scalars)."""
-    return np.stack(np.broadcast_arrays(*[np.asarray(c, float) for c in comps]), -1)
-
-
 def _legs_of(robot: Robot, a):
     """Module quantity (N, 2, ...) -> per leg (N, 8, ...)."""
     return a[:, robot.module_of_leg]

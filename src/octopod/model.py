@@ -18,9 +18,11 @@ import numpy as np
 from .errors import ModelError
 
 __all__ = ["Robot", "load_robot", "GEOMETRY_KEYS", "LINK_BODIES", "LEG_COUNT", "builtin_robot_path",
-           "LegJoint", "LEG_TREE", "LEG_FRAMES", "LEG_LOOP"]
+           "MODULE_COUNT", "LegJoint", "LEG_TREE", "LEG_FRAMES", "LEG_LOOP"]
 
 LEG_COUNT = 8
+#: modules, joined by the spherical joint; the legs are split evenly, module 1 first (robot.md)
+MODULE_COUNT = 2
 GEOMETRY_KEYS = ("dx", "dy", "dz", "d3", "d4", "d5", "d7", "d8", "d10", "d11", "d13", "d14",
                  "d18", "d20", "d22")
 #: lengths that must be strictly positive (links of the five-bar and the terminal link)
@@ -292,7 +294,8 @@ def load_robot(path=None) -> Robot:
     return Robot(
         name=name, source=file, text=text,
         geometry={k: _readonly(v) for k, v in geometry.items()},
-        hip=_readonly(hip), module_of_leg=np.repeat([0, 1], 4), long=long,
+        hip=_readonly(hip), long=long,
+        module_of_leg=np.repeat(np.arange(MODULE_COUNT), LEG_COUNT // MODULE_COUNT),
         s1=_readonly(s1), s2=_readonly(s2), height=height, long_reach=long_reach,
         short_reach=short_reach, neutral=_readonly(neutral),
         knee21=knees["knee21"], knee9=knees["knee9"], modules=modules, links=links,

@@ -17,7 +17,7 @@ import numpy as np
 
 from . import dynamics as D
 from .kinematics import ANGLES, FOOT_SINGULAR_COS, MotionState, leg_kinematics
-from .model import LEG_COUNT, Robot
+from .model import LEG_COUNT, MODULE_COUNT, Robot
 from .scenario import Scenario, motion_at, naming_the_file, plan_motion, sample_times
 
 __all__ = ["Plan", "make_plan", "compute_chunk", "run_chunks", "result_columns",
@@ -28,7 +28,7 @@ POSE_NAMES = ("x", "y", "z", "psi", "theta", "phi")
 ACTUATORS = ("tau2", "tau6", "tau19")
 
 
-def result_columns(mode: str, n_legs=LEG_COUNT, n_modules=2):
+def result_columns(mode: str, n_legs=LEG_COUNT, n_modules=MODULE_COUNT):
     """The results columns of interfaces.md, in order, for a dynamics mode."""
     legs, mods = range(1, n_legs + 1), range(1, n_modules + 1)
     cols = ["t"]
