@@ -23,6 +23,10 @@ __all__ = ["Robot", "load_robot", "GEOMETRY_KEYS", "LINK_BODIES", "LEG_COUNT", "
 LEG_COUNT = 8
 #: modules, joined by the spherical joint; the legs are split evenly, module 1 first (robot.md)
 MODULE_COUNT = 2
+#: relative round-off allowed in the robot file's checks (tensor symmetry, triangle inequality)
+MODEL_RTOL = 1e-12
+#: |d8 − d11 + d22| above this [m]: the five-bar's two branches are not in one plane
+PLANAR_TOL = 1e-12
 GEOMETRY_KEYS = ("dx", "dy", "dz", "d3", "d4", "d5", "d7", "d8", "d10", "d11", "d13", "d14",
                  "d18", "d20", "d22")
 #: lengths that must be strictly positive (links of the five-bar and the terminal link)
@@ -165,7 +169,7 @@ class _Reader:
 def _check_inertia(r: _Reader, key: str, mass, tensor):
     if mass <= 0:
         raise r.err(f"{key}.mass", mass, "mass must be > 0")
-    if not np.allclose(tensor, tensor.T, rtol=0, atol=1e-12 * max(1.0, np.abs(tensor).max())):
+    if not np.allclose(tensor, tensor.T, rtol=0, atol=MODEL_RTOL * max(1.0, np.abs(tensor).max())):
         raise r.err(f"{key}.tensor", tensor.tolist(), "inertia tensor is not symmetric")
     ev = np.linalg.eigvalsh(tensor)
     if ev.min() <= 0:
@@ -173,7 +177,7 @@ def _check_inertia(r: _Reader, key: str, mass, tensor):
                     f"inertia tensor is not positive definite (eigenvalues {ev.tolist()})")
     d = np.diag(tensor)
     for a, b, c in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-        if d[a] + d[b] < d[c] * (1 - 1e-12):
+        if d[a] + d[b] < d[c] * (1 - MODEL_RTOL):
             raise r.err(f"{key}.tensor", tensor.tolist(),
                         "inertia tensor breaks the triangle inequality "
                         f"(I{'xyz'[a]} + I{'xyz'[b]} < I{'xyz'[c]})")
@@ -225,7 +229,7 @@ def load_robot(path=None) -> Robot:
             raise r.err(f"geometry.{k}[{i}]", float(geometry[k][i]),
                         f"link length of leg {i + 1} must be > 0")
     closure = geometry["d8"] - geometry["d11"] + geometry["d22"]
-    bad = np.flatnonzero(np.abs(closure) > 1e-12)
+    bad = np.flatnonzero(np.abs(closure) > PLANAR_TOL)
     if bad.size:
         i = int(bad[0])
         raise r.err(f"geometry.d22[{i}]", float(geometry["d22"][i]),
