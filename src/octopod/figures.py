@@ -25,7 +25,6 @@ __all__ = ["make_figures", "save_figures", "write_figures", "figure_names", "KIN
 #: file-name ending of the zoomed version of a time-series figure (one gait cycle, full rate)
 CYCLE_SUFFIX = "_cycle.png"
 
-_SUB = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
 KINEMATIC_UNITS = {"": ("angle", "θ{k}", "rad"), "_d": ("rate", "dθ{k}/dt", "rad/s"),
                    "_dd": ("acceleration", "d²θ{k}/dt²", "rad/s²")}
 
@@ -158,7 +157,10 @@ def _gait_figure(t, data):
     ax.invert_yaxis()
     ax.set_xlabel("t [s]")
     ax.set_ylabel("leg (bar: foot on the ground)")
-    ax.set_title("gait diagram: six of eight feet on the ground")
+    # feet down per sample: six of eight with the default gait
+    down = sum(data[f"leg{i + 1}_contact"].astype(int) for i in range(8))
+    feet = f"{down.min()}" if down.min() == down.max() else f"{down.min()}-{down.max()}"
+    ax.set_title(f"gait diagram: {feet} of eight feet on the ground")
     return fig
 
 

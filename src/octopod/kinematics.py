@@ -19,18 +19,22 @@ import numpy as np
 from . import jet as J
 from .errors import ReachError, SingularityError
 from .jet import Jet
-from .model import Robot
+from .model import LEG_LOOP, LEG_TREE, Robot, _offset
 from .rotations import euler_xyz_matrix, rx, ry, rz
 
-__all__ = ["ANGLES", "FRAMES", "forward_kinematics", "inverse_kinematics", "reach_margins",
-           "joint_rates", "module_jets", "FKResult", "foot_singular"]
+__all__ = ["ANGLES", "forward_kinematics", "inverse_kinematics", "reach_margins",
+           "joint_rates", "module_jets", "FKResult", "foot_singular", "MotionState",
+           "LegKinematics", "leg_kinematics"]
 
 #: the nine angles of a leg, in the order of interfaces.md
 ANGLES = ("q2", "q6", "q9", "q12", "q15", "q16", "q17", "q19", "q21")
-#: the frames of robot.md that forward_kinematics returns (plus "c", the module frame)
-FRAMES = ("2", "6", "9", "12", "14", "17", "19", "21", "22")
 #: |cos θ16| below this flags the foot's Euler-angle singularity (kinematics.md step 5)
 FOOT_SINGULAR_COS = 0.05
+#: |sin θ21|, |sin θ9| or the yaw cosine below this: a stretched or folded sub-chain, unbounded
+#: rates (SingularityError)
+SINGULAR_TOL = 1e-3
+#: a given position solution q must match the closed form to this [rad] (joint_rates)
+MATCH_TOL = 1e-6
 
 
 def _mm(a, b):
@@ -47,11 +51,6 @@ def _T(a):
     return J.transpose(a) if isinstance(a, Jet) else np.swapaxes(a, -1, -2)
 
 
-def _vec(*comps):
-    """A (8, 3) constant vector per leg from three (8,) columns (or scalars)."""
-    return np.stack(np.broadcast_arrays(*[np.asarray(c, float) for c in comps]), -1)
-
-
 def _legs_of(robot: Robot, a):
     """Module quantity (N, 2, ...) -> per leg (N, 8, ...)."""
     return a[:, robot.module_of_leg]
@@ -65,6 +64,44 @@ def module_jets(poses, poses_d=None, poses_dd=None):
     return P[..., :3], euler_xyz_matrix(P[..., 3], P[..., 4], P[..., 5])
 
 
+@dataclass(frozen=True)
+class MotionState:
+    """Module poses (N, 2, 6) and feet (N, 8, 3) with their first and second time derivatives:
+    what the joint kinematics and the dynamics take.  Iterates as the six arrays in this order
+    (``assemble(robot, *state, contact)`` is the positional form)."""
+    poses: np.ndarray
+    poses_d: np.ndarray
+    poses_dd: np.ndarray
+    feet: np.ndarray
+    feet_d: np.ndarray
+    feet_dd: np.ndarray
+
+    def __iter__(self):
+        return iter((self.poses, self.poses_d, self.poses_dd, self.feet, self.feet_d,
+                     self.feet_dd))
+
+    def __len__(self):
+        return len(self.poses)
+
+    def take(self, idx) -> "MotionState":
+        """The samples idx (a slice or index array) only."""
+        return MotionState(*(a[idx] for a in self))
+
+
+@dataclass(frozen=True)
+class LegKinematics:
+    """The joint kinematics of a chunk: every angle as a jet (value, rate, acceleration; (N, 8)),
+    the reach margins per sub-chain (N, 8) and the module frames as jets (pc (N, 2, 3),
+    Rc (N, 2, 3, 3)).  Iterates as ``(angles, margins, (pc, Rc))``."""
+    angles: dict
+    margins: dict
+    pc: Jet
+    Rc: Jet
+
+    def __iter__(self):
+        return iter((self.angles, self.margins, (self.pc, self.Rc)))
+
+
 @dataclass
 class FKResult:
     """World poses of the frames of every leg and the loop-closure residuals."""
@@ -75,37 +112,29 @@ class FKResult:
     loop_orientation: np.ndarray  # (N, 8) max |R12ᵀ R22 - I|
 
 
+_ROT = {"x": rx, "y": ry, "z": rz}
+
+
 def _fk(robot: Robot, pc, Rc, q, foot_frame=True) -> FKResult:
-    """The transformation chain of robot.md for per-leg module poses pc (N,8,3), Rc (N,8,3,3).
+    """The transformation chain of robot.md for per-leg module poses pc (N,8,3), Rc (N,8,3,3),
+    frame by frame along the leg's tree (:data:`octopod.model.LEG_TREE`).
     ``foot_frame=False`` skips frame 17i (the foot's spherical joint), which the dynamics does
     not need (the foot wrench is in world axes)."""
-    g = robot.g
-    zero = np.zeros(8)
     R, p = {"c": Rc}, {"c": pc}
-    R["2"] = _mm(Rc, rz(q["q2"]))
-    p["2"] = pc + _mv(Rc, robot.hip)
-    p5 = p["2"] + _mv(R["2"], _vec(g("d4"), g("d5"), g("d3")))
-    R["6"] = _mm(R["2"], ry(q["q6"]))
-    p["6"] = p5
-    R["9"] = _mm(R["6"], ry(q["q9"]))
-    p["9"] = p["6"] + _mv(R["6"], _vec(g("d7"), g("d8"), zero))
-    R["12"] = _mm(R["9"], ry(q["q12"]))
-    p["12"] = p["9"] + _mv(R["9"], _vec(g("d10"), -g("d11"), zero))
-    R["14"] = R["12"]
-    p["14"] = p["12"] + _mv(R["12"], _vec(g("d13") + g("d14"), zero, zero))
-    if foot_frame:
-        R["17"] = _mm(_mm(_mm(R["14"], rx(q["q15"])), ry(q["q16"])), rz(q["q17"]))
-        p["17"] = p["14"]
-    R["19"] = _mm(R["2"], ry(q["q19"]))
-    p["19"] = p5 + _mv(R["2"], _vec(zero, zero, -g("d18")))
-    R["21"] = _mm(R["19"], ry(q["q21"]))
-    p["21"] = p["19"] + _mv(R["19"], _vec(g("d20"), zero, zero))
-    R["22"] = R["21"]
-    p["22"] = p["21"] + _mv(R["21"], _vec(zero, -g("d22"), zero))
-    loop_p = p["12"] + _mv(R["12"], _vec(g("d13"), zero, zero))
+    for j in LEG_TREE:
+        if j.frame == "17" and not foot_frame:
+            continue
+        Rf = R[j.parent]
+        p[j.frame] = p[j.parent] + _mv(Rf, robot.leg_offset(j.frame))
+        for axis, angle in zip(j.axes, j.angles):
+            Rf = _mm(Rf, _ROT[axis](q[angle]))
+        R[j.frame] = Rf
+    loop = LEG_LOOP
+    loop_p = p[loop.frame] + _mv(R[loop.frame], _offset(robot, loop.point))
     v = lambda a: J.value(a)  # noqa: E731
-    pos_res = np.linalg.norm(v(loop_p) - v(p["22"]), axis=-1)
-    ori_res = np.abs(np.swapaxes(v(R["12"]), -1, -2) @ v(R["22"]) - np.eye(3)).max(axis=(-1, -2))
+    pos_res = np.linalg.norm(v(loop_p) - v(p[loop.closes]), axis=-1)
+    ori_res = np.abs(np.swapaxes(v(R[loop.frame]), -1, -2) @ v(R[loop.closes])
+                     - np.eye(3)).max(axis=(-1, -2))
     return FKResult(R=R, p=p, feet=p["14"], loop_position=pos_res, loop_orientation=ori_res)
 
 
@@ -282,7 +311,7 @@ def foot_singular(q16) -> np.ndarray:
 
 
 def joint_rates(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, q=None, t=None,
-                singular_tol=1e-3):
+                singular_tol=SINGULAR_TOL):
     """Exact first and second time derivatives of the nine angles of every leg.
 
     Forward-mode automatic differentiation (:mod:`octopod.jet`) of the closed-form IK: exact to
@@ -301,7 +330,7 @@ def joint_rates(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, q
     if q is not None:
         for k in ANGLES:
             diff = np.angle(np.exp(1j * (np.asarray(q[k]) - out.pop(k))))
-            if np.abs(diff).max() > 1e-6:
+            if np.abs(diff).max() > MATCH_TOL:
                 raise ValueError(f"joint_rates: q['{k}'] does not match the closed-form solution "
                                  "of these poses and feet")
     return {k: v for k, v in out.items() if k not in ANGLES}
@@ -324,7 +353,7 @@ _SINGULAR_TEXT = (
     ("yaw_cos", "foot on the edge of the yaw workspace (cos = {:.2e})"))
 
 
-def check_singular(extras, t=None, offset=0, tol=1e-3):
+def check_singular(extras, t=None, offset=0, tol=SINGULAR_TOL):
     """Raise :class:`~octopod.errors.SingularityError` where a sub-chain is stretched or folded."""
     for name, what in _SINGULAR_TEXT:
         s = np.abs(extras[name])
@@ -336,16 +365,23 @@ def check_singular(extras, t=None, offset=0, tol=1e-3):
 
 
 def leg_jets(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=None, offset=0,
-             singular_tol=1e-3):
+             singular_tol=SINGULAR_TOL):
     """The nine angles of every leg as jets (value, rate, acceleration), unwrapped in time, and
     the module poses as jets: what the dynamics needs.  Checks reach and singularities like
-    :func:`joint_rates`.  Returns (angles, margins, (pc, Rc))."""
+    :func:`joint_rates`.  Returns a :class:`LegKinematics` (which unpacks as
+    (angles, margins, (pc, Rc)))."""
     pc, Rc = module_jets(poses, poses_d, poses_dd)
     F = Jet(np.asarray(feet, float), np.asarray(feet_d, float), np.asarray(feet_dd, float))
     qj, margins, extras = _ik(robot, _legs_of(robot, pc), _legs_of(robot, Rc), F, t=t,
                               offset=offset)
     check_singular(extras, None if t is None else np.asarray(t), offset, singular_tol)
-    return _unwrap(qj), margins, (pc, Rc)
+    return LegKinematics(_unwrap(qj), margins, pc, Rc)
+
+
+def leg_kinematics(robot: Robot, state: MotionState, t=None, offset=0,
+                   singular_tol=SINGULAR_TOL) -> LegKinematics:
+    """:func:`leg_jets` of a :class:`MotionState`."""
+    return leg_jets(robot, *state, t=t, offset=offset, singular_tol=singular_tol)
 
 
 def frame_jets(robot: Robot, qj, pc, Rc) -> FKResult:

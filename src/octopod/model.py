@@ -18,9 +18,16 @@ import numpy as np
 from .errors import ModelError
 
 __all__ = ["Robot", "load_robot", "GEOMETRY_KEYS", "LINK_BODIES", "LEG_COUNT", "builtin_robot_path",
-           "Limits", "ActuatorLimits", "ACTUATORS", "ACTUATOR_LIMIT_KEYS", "ANGLE_NAMES"]
+           "Limits", "ActuatorLimits", "ACTUATORS", "ACTUATOR_LIMIT_KEYS", "ANGLE_NAMES",
+           "MODULE_COUNT", "LegJoint", "LEG_TREE", "LEG_FRAMES", "LEG_LOOP"]
 
 LEG_COUNT = 8
+#: modules, joined by the spherical joint; the legs are split evenly, module 1 first (robot.md)
+MODULE_COUNT = 2
+#: relative round-off allowed in the robot file's checks (tensor symmetry, triangle inequality)
+MODEL_RTOL = 1e-12
+#: |d8 − d11 + d22| above this [m]: the five-bar's two branches are not in one plane
+PLANAR_TOL = 1e-12
 GEOMETRY_KEYS = ("dx", "dy", "dz", "d3", "d4", "d5", "d7", "d8", "d10", "d11", "d13", "d14",
                  "d18", "d20", "d22")
 #: lengths that must be strictly positive (links of the five-bar and the terminal link)
@@ -121,6 +128,31 @@ class Robot:
         return self.geometry[key]
 
     @property
+    def n_legs(self) -> int:
+        """Number of legs (robot.md: 8)."""
+        return len(self.module_of_leg)
+
+    @property
+    def n_modules(self) -> int:
+        """Number of modules (robot.md: 2, joined by the spherical joint)."""
+        return int(self.module_of_leg.max()) + 1
+
+    @property
+    def legs_of_module(self) -> tuple:
+        """Per module, the indices (0-based) of its legs: ((0, 1, 2, 3), (4, 5, 6, 7))."""
+        return tuple(tuple(int(i) for i in np.flatnonzero(self.module_of_leg == j))
+                     for j in range(self.n_modules))
+
+    def leg_offset(self, frame: str) -> np.ndarray:
+        """(8, 3): the origin of ``frame`` in its parent's axes (:data:`LEG_TREE`), per leg."""
+        return _offset(self, LEG_FRAMES[frame].offset)
+
+    def loop_offset(self) -> np.ndarray:
+        """(8, 3): frame 21's origin in frame 12's axes when the loop is closed (R21 = R12):
+        the loop point of :data:`LEG_LOOP` less frame 22's offset, (d13, d22, 0)."""
+        return _offset(self, LEG_LOOP.point) - self.leg_offset(LEG_LOOP.closes)
+
+    @property
     def total_mass(self) -> float:
         return float(self.modules.mass.sum() + sum(b.mass.sum() for b in self.links.values()))
 
@@ -185,7 +217,7 @@ class _Reader:
 def _check_inertia(r: _Reader, key: str, mass, tensor):
     if mass <= 0:
         raise r.err(f"{key}.mass", mass, "mass must be > 0")
-    if not np.allclose(tensor, tensor.T, rtol=0, atol=1e-12 * max(1.0, np.abs(tensor).max())):
+    if not np.allclose(tensor, tensor.T, rtol=0, atol=MODEL_RTOL * max(1.0, np.abs(tensor).max())):
         raise r.err(f"{key}.tensor", tensor.tolist(), "inertia tensor is not symmetric")
     ev = np.linalg.eigvalsh(tensor)
     if ev.min() <= 0:
@@ -193,7 +225,7 @@ def _check_inertia(r: _Reader, key: str, mass, tensor):
                     f"inertia tensor is not positive definite (eigenvalues {ev.tolist()})")
     d = np.diag(tensor)
     for a, b, c in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-        if d[a] + d[b] < d[c] * (1 - 1e-12):
+        if d[a] + d[b] < d[c] * (1 - MODEL_RTOL):
             raise r.err(f"{key}.tensor", tensor.tolist(),
                         "inertia tensor breaks the triangle inequality "
                         f"(I{'xyz'[a]} + I{'xyz'[b]} < I{'xyz'[c]})")
@@ -245,7 +277,7 @@ def load_robot(path=None) -> Robot:
             raise r.err(f"geometry.{k}[{i}]", float(geometry[k][i]),
                         f"link length of leg {i + 1} must be > 0")
     closure = geometry["d8"] - geometry["d11"] + geometry["d22"]
-    bad = np.flatnonzero(np.abs(closure) > 1e-12)
+    bad = np.flatnonzero(np.abs(closure) > PLANAR_TOL)
     if bad.size:
         i = int(bad[0])
         raise r.err(f"geometry.d22[{i}]", float(geometry["d22"][i]),
@@ -314,7 +346,8 @@ def load_robot(path=None) -> Robot:
     return Robot(
         name=name, source=file, text=text,
         geometry={k: _readonly(v) for k, v in geometry.items()},
-        hip=_readonly(hip), module_of_leg=np.repeat([0, 1], 4), long=long,
+        hip=_readonly(hip), long=long,
+        module_of_leg=np.repeat(np.arange(MODULE_COUNT), LEG_COUNT // MODULE_COUNT),
         s1=_readonly(s1), s2=_readonly(s2), height=height, long_reach=long_reach,
         short_reach=short_reach, neutral=_readonly(neutral),
         knee21=knees["knee21"], knee9=knees["knee9"], modules=modules, links=links,
@@ -392,3 +425,54 @@ def _positive(r: _Reader, key: str) -> float:
     if v <= 0:
         raise r.err(key, v, "must be > 0")
     return v
+# --- the leg's kinematic tree as data (robot.md, "Frames and transformation chain") -------------
+@dataclass(frozen=True)
+class LegJoint:
+    """One frame of a leg's tree: T_parent,frame = Trans(offset) · Rot(axes, angles).
+
+    ``offset``: "hip" (the leg's hip position dx, dy, dz) or three terms, each a tuple of geometry
+    keys summed, a leading "-" subtracting (``()`` is zero), in the parent's axes.  ``axes``: the
+    joint's rotation axes in order ("z", "y"; "xyz" for the foot's spherical joint; "" a fixed
+    frame), ``angles`` their angle names."""
+    frame: str
+    parent: str
+    offset: object
+    axes: str = ""
+    angles: tuple = ()
+
+
+@dataclass(frozen=True)
+class LoopClosure:
+    """The five-bar loop cut at joint 21: frame ``frame``'s point ``point`` (geometry terms, as
+    :class:`LegJoint`'s offset) coincides with frame ``closes`` in position and orientation."""
+    frame: str
+    point: tuple
+    closes: str
+
+
+#: every frame of a leg, parents first. Frame 5i (the five-bar's base point) is folded into its
+#: children 6i and 19i; frame 22i is 21i's point (0, −d22, 0) where the loop closes.
+LEG_TREE = (
+    LegJoint("2", "c", "hip", "z", ("q2",)),
+    LegJoint("6", "2", (("d4",), ("d5",), ("d3",)), "y", ("q6",)),
+    LegJoint("9", "6", (("d7",), ("d8",), ()), "y", ("q9",)),
+    LegJoint("12", "9", (("d10",), ("-d11",), ()), "y", ("q12",)),
+    LegJoint("14", "12", (("d13", "d14"), (), ())),
+    LegJoint("17", "14", ((), (), ()), "xyz", ("q15", "q16", "q17")),
+    LegJoint("19", "2", (("d4",), ("d5",), ("d3", "-d18")), "y", ("q19",)),
+    LegJoint("21", "19", (("d20",), (), ()), "y", ("q21",)),
+    LegJoint("22", "21", ((), ("-d22",), ())),
+)
+LEG_FRAMES = {j.frame: j for j in LEG_TREE}
+LEG_LOOP = LoopClosure("12", (("d13",), (), ()), "22")
+
+
+def _offset(robot: "Robot", offset) -> np.ndarray:
+    if isinstance(offset, str):
+        return getattr(robot, offset)
+    zero = np.zeros(robot.n_legs)
+
+    def term(keys):
+        return sum((-robot.g(k[1:]) if k.startswith("-") else robot.g(k) for k in keys), zero)
+
+    return np.stack([term(t) for t in offset], -1)

@@ -16,11 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dynamics as D
-from .gait import feet_motion, plan_gait
-from .kinematics import ANGLES, FOOT_SINGULAR_COS, leg_jets
-from .model import Robot
-from .path import module_poses
-from .scenario import Scenario, geometry_of, naming_the_file, sample_times
+from .kinematics import ANGLES, FOOT_SINGULAR_COS, MotionState, leg_kinematics
+from .model import LEG_COUNT, MODULE_COUNT, Robot
+from .scenario import Scenario, motion_at, naming_the_file, plan_motion, sample_times
 
 __all__ = ["Plan", "make_plan", "compute_chunk", "run_chunks", "result_columns",
            "reaction_columns", "POSE_NAMES", "CHUNK", "ANGLE_COLUMNS"]
@@ -30,21 +28,22 @@ POSE_NAMES = ("x", "y", "z", "psi", "theta", "phi")
 ACTUATORS = ("tau2", "tau6", "tau19")
 
 
-def result_columns(mode: str):
+def result_columns(mode: str, n_legs=LEG_COUNT, n_modules=MODULE_COUNT):
     """The results columns of interfaces.md, in order, for a dynamics mode."""
+    legs, mods = range(1, n_legs + 1), range(1, n_modules + 1)
     cols = ["t"]
     for suffix in ("", "_d", "_dd"):
-        cols += [f"m{j}_{p}{suffix}" for j in (1, 2) for p in POSE_NAMES]
-    for i in range(1, 9):
+        cols += [f"m{j}_{p}{suffix}" for j in mods for p in POSE_NAMES]
+    for i in legs:
         for k in ANGLES:
             cols += [f"leg{i}_{k}", f"leg{i}_{k}_d", f"leg{i}_{k}_dd"]
-    for i in range(1, 9):
+    for i in legs:
         for suffix in ("", "_d", "_dd"):
             cols += [f"leg{i}_foot_{c}{suffix}" for c in "xyz"]
-    cols += [f"leg{i}_contact" for i in range(1, 9)]
-    cols += [f"leg{i}_reach_margin" for i in range(1, 9)]
-    dyn = [f"leg{i}_{a}" for i in range(1, 9) for a in ACTUATORS]
-    dyn += [f"leg{i}_grf_{c}" for i in range(1, 9) for c in "xyz"]
+    cols += [f"leg{i}_contact" for i in legs]
+    cols += [f"leg{i}_reach_margin" for i in legs]
+    dyn = [f"leg{i}_{a}" for i in legs for a in ACTUATORS]
+    dyn += [f"leg{i}_grf_{c}" for i in legs for c in "xyz"]
     dyn += [f"sph_f{c}" for c in "xyz"]
     if mode in ("dynamic", "both"):
         cols += dyn
@@ -53,8 +52,9 @@ def result_columns(mode: str):
     return cols
 
 
-def reaction_columns(mode: str):
-    base = [f"leg{i}_{j}_{c}" for i in range(1, 9) for j in D.JOINTS for c in D.COMPONENTS]
+def reaction_columns(mode: str, n_legs=LEG_COUNT):
+    base = [f"leg{i}_{j}_{c}" for i in range(1, n_legs + 1) for j in D.JOINTS
+            for c in D.COMPONENTS]
     cols = ["t"]
     if mode in ("dynamic", "both"):
         cols += base
@@ -77,20 +77,10 @@ class Plan:
 
 
 def make_plan(sc: Scenario, robot: Robot) -> Plan:
-    t0 = time.perf_counter()
-    surface, curve, timing = geometry_of(sc)
-    t = sample_times(sc)
-    t1 = time.perf_counter()
-
-    def poses_at(times):
-        m = module_poses(curve, timing, times, sc.height, robot.s1, robot.s2)
-        return m.poses[..., :3], m.R
-
-    with naming_the_file(sc):
-        gait = plan_gait(sc.gait, robot, surface, timing, sc.duration, poses_at)
-    t2 = time.perf_counter()
-    return Plan(sc, robot, surface, curve, timing, gait, t,
-                {"path and poses": t1 - t0, "gait and feet": t2 - t1})
+    """The run's plan (:func:`octopod.scenario.plan_motion`, as :func:`build_motion` makes it)."""
+    secs = {}
+    surface, curve, timing, gait = plan_motion(sc, robot, secs)
+    return Plan(sc, robot, surface, curve, timing, gait, sample_times(sc), secs)
 
 
 def compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
@@ -101,22 +91,18 @@ def compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
 
 def chunk_kinematics(plan: Plan, start: int, stop: int):
     """Module poses, feet, contacts and leg-angle jets of samples start:stop.
-    Returns (t, args, contact, kin, gait warnings, seconds per stage); ``args`` are the poses,
-    feet and their derivatives as :func:`octopod.dynamics.assemble` takes them."""
+    Returns (t, state, contact, kin, gait warnings, seconds per stage): ``state`` the poses,
+    feet and their derivatives (:class:`~octopod.kinematics.MotionState`, iterable as the six
+    arrays), ``kin`` the :class:`~octopod.kinematics.LegKinematics`."""
     sc, robot = plan.scenario, plan.robot
     t = plan.t[start:stop]
-    c0 = time.perf_counter()
-    mp_ = module_poses(plan.curve, plan.timing, t, sc.height, robot.s1, robot.s2)
-    c1 = time.perf_counter()
-    seen = len(plan.gait.warnings)
-    feet, feet_d, feet_dd, contact = feet_motion(plan.gait, sc.gait, plan.surface, t)
-    warnings = plan.gait.warnings[seen:]
-    del plan.gait.warnings[seen:]
+    secs = {}
+    mp_, feet, feet_d, feet_dd, contact, warnings = motion_at(
+        sc, robot, (plan.surface, plan.curve, plan.timing, plan.gait), t, secs)
     c2 = time.perf_counter()
-    args = (mp_.poses, mp_.poses_d, mp_.poses_dd, feet, feet_d, feet_dd)
-    kin = leg_jets(robot, *args, t=t, offset=start)
-    c3 = time.perf_counter()
-    secs = {"path and poses": c1 - c0, "gait and feet": c2 - c1, "joint kinematics": c3 - c2}
+    args = MotionState(mp_.poses, mp_.poses_d, mp_.poses_dd, feet, feet_d, feet_dd)
+    kin = leg_kinematics(robot, args, t=t, offset=start)
+    secs["joint kinematics"] = time.perf_counter() - c2
     return t, args, contact, kin, warnings, secs
 
 
@@ -124,8 +110,9 @@ def chunk_system(plan: Plan, t, args, contact, kin) -> D.System:
     """The Newton–Euler system of a chunk; with the surface normal under each foot where the
     solver needs it (the friction cones)."""
     sc = plan.scenario
-    normals = None if sc.solver == "min-norm" else plan.surface.normal(args[3])
-    return D.assemble(plan.robot, *args, contact, gravity=sc.gravity, t=t, kin=kin,
+    state = args if isinstance(args, MotionState) else MotionState(*args)
+    normals = None if sc.solver == "min-norm" else plan.surface.normal(state.feet)
+    return D.assemble(plan.robot, state, contact, gravity=sc.gravity, t=t, kin=kin,
                       normals=normals)
 
 
@@ -136,11 +123,12 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     qj, margins, _ = kin
     c3 = time.perf_counter()
     res = {"t": t}
+    n_legs = plan.robot.n_legs
     for d, suffix in ((mp_poses, ""), (mp_d, "_d"), (mp_dd, "_dd")):
-        for j in (0, 1):
+        for j in range(plan.robot.n_modules):
             for k, p in enumerate(POSE_NAMES):
                 res[f"m{j + 1}_{p}{suffix}"] = d[:, j, k]
-    for i in range(8):
+    for i in range(n_legs):
         for k in ANGLES:
             res[f"leg{i + 1}_{k}"] = qj[k].v[:, i]
             res[f"leg{i + 1}_{k}_d"] = qj[k].d[:, i]
@@ -150,7 +138,7 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
                 res[f"leg{i + 1}_foot_{c}{suffix}"] = d[:, i, k]
         res[f"leg{i + 1}_contact"] = contact[:, i].astype(np.int8)
     margin = np.minimum.reduce([margins["yaw"], margins["chain19-21"], margins["chain6-9"]])
-    for i in range(8):
+    for i in range(n_legs):
         res[f"leg{i + 1}_reach_margin"] = margin[:, i]
     reac = {"t": t}
     if dynamics:
@@ -176,11 +164,14 @@ def default_jobs() -> int:
 
 def solve(system, sc: Scenario, t=None):
     """The scenario's solver: "min-norm" (the thesis'), "friction" (the same with feet inside
-    their friction cones) or "torque" (least actuator torques, feet inside their cones)."""
+    their friction cones) or "torque" (least actuator torques, feet inside their cones).
+    The constrained solvers see only batches whose samples have the same number of stance feet
+    (:func:`octopod.dynamics.by_stance`), as :func:`octopod.dynamics.reduce` needs."""
     if sc.solver in ("friction", "torque"):
         from .constrained import solve_friction, torque_weights
-        return solve_friction(system, mu=sc.friction, min_normal=sc.min_normal_force, t=t,
-                              weights=torque_weights() if sc.solver == "torque" else None)
+        weights = torque_weights() if sc.solver == "torque" else None
+        return D.by_stance(system, lambda s, tt, _: solve_friction(
+            s, mu=sc.friction, min_normal=sc.min_normal_force, t=tt, weights=weights), t)
     return D.solve(system, t=t)
 
 
@@ -197,7 +188,7 @@ def _worker(args):
 
 
 #: the angle columns, unwrapped within each chunk and made continuous across chunks
-ANGLE_COLUMNS = [f"leg{i}_{k}" for i in range(1, 9) for k in ANGLES] + \
+ANGLE_COLUMNS = [f"leg{i}_{k}" for i in range(1, LEG_COUNT + 1) for k in ANGLES] + \
     [f"m{j}_{a}" for j in (1, 2) for a in ("psi", "theta", "phi")]
 
 

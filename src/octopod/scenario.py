@@ -9,6 +9,7 @@ reason.
 from __future__ import annotations
 
 import math
+import time
 import tomllib
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
@@ -19,12 +20,14 @@ import numpy as np
 
 from .errors import PathError, ScenarioError
 from .expressions import parse_expression
-from .gait import Gait, GaitSettings, feet_motion, plan_gait
+from .kinematics import MotionState
+from .gait import Gait, GaitSettings, check_order, feet_motion, plan_gait
 from .model import Robot, load_robot, neutral_stance
 from .path import Curve, Surface, Timing, module_poses
 
 __all__ = ["Scenario", "load_scenario", "default_scenario_path", "scenario_toml", "Motion",
-           "build_motion", "sample_times", "robot_for", "apply_overrides"]
+           "build_motion", "sample_times", "robot_for", "apply_overrides", "plan_motion",
+           "motion_at"]
 
 MODES = ("static", "dynamic", "both")
 SOLVERS = ("min-norm", "friction", "torque")
@@ -60,6 +63,9 @@ class Scenario:
     source: str = "<default>"       # file the scenario came from
     base_dir: str = "."
     figure_window: tuple | None = None   # [figures] window = [t0, t1] s of the zoomed figures
+    #: the robot file's model as read while validating (so that :func:`robot_for` does not read
+    #: the file a second time); not part of the scenario's value
+    robot_model: Robot = field(default=None, repr=False, compare=False)
 
 
 _SCHEMA = {
@@ -207,15 +213,9 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
     short_reach = k.number("stance.short_reach", robot.short_reach, positive=True)
 
     order, _ = k.get("gait.order", d("gait.order"))
-    ok = (isinstance(order, list) and len(order) == 4
-          and all(isinstance(pq, list) and len(pq) == 2 and all(
-              isinstance(x, int) and not isinstance(x, bool) for x in pq) for pq in order))
-    if ok:
-        ok = (sorted(x for pq in order for x in pq) == list(range(1, 9))
-              and all(1 <= pq[0] <= 4 and 5 <= pq[1] <= 8 for pq in order))
-    if not ok:
-        raise k.err("gait.order", order, "expected four pairs [leg of module 1 (1-4), leg of "
-                    "module 2 (5-8)], every leg exactly once")
+    why = check_order(order, robot.module_of_leg)
+    if why is not None:
+        raise k.err("gait.order", order, f"groups of legs that swing together: {why}")
     gait = GaitSettings(
         timing=k.string("gait.timing", d("gait.timing"), TIMINGS),
         stride=k.number("gait.stride", d("gait.stride"), positive=True),
@@ -238,7 +238,7 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
         friction=k.number("dynamics.friction", d("dynamics.friction"), nonneg=True),
         min_normal_force=k.number("dynamics.min_normal_force", d("dynamics.min_normal_force"),
                                   nonneg=True),
-        rate=rate, robot_file=robot_file, source=file, base_dir=base)
+        rate=rate, robot_file=robot_file, source=file, base_dir=base, robot_model=robot)
     if not name or any(c in name for c in "/\\\0") or name in (".", ".."):
         raise k.err("name", name, "must be a non-empty name without path separators")
     window, given = k.get("figures.window", None)
@@ -273,7 +273,7 @@ def _robot(robot_file: str, base_dir: str) -> Robot:
 
 def robot_for(sc: Scenario) -> Robot:
     """The robot a scenario uses, with the scenario's neutral stance and body height."""
-    robot = _robot(sc.robot_file, sc.base_dir)
+    robot = sc.robot_model if sc.robot_model is not None else _robot(sc.robot_file, sc.base_dir)
     neutral = neutral_stance(robot.geometry, robot.long, sc.height, sc.long_reach,
                              sc.short_reach)
     neutral.setflags(write=False)
@@ -352,6 +352,12 @@ class Motion:
     warnings: list = field(default_factory=list)
     settings: GaitSettings = None    # the gait settings the feet were made with
 
+    @property
+    def state(self) -> MotionState:
+        """The poses and feet with derivatives, as the kinematics and dynamics take them."""
+        return MotionState(self.poses, self.poses_d, self.poses_dd, self.feet, self.feet_d,
+                           self.feet_dd)
+
 
 def geometry_of(sc: Scenario):
     """The surface, curve and timing of a scenario."""
@@ -387,20 +393,48 @@ def naming_the_file(sc: Scenario):
         raise PathError(e.reason, file=sc.source, key=e.key, value=e.value) from None
 
 
-def build_motion(sc: Scenario, robot: Robot, t=None) -> Motion:
-    """Module poses, gait, feet and contacts of a scenario at its sample times (or at ``t``)."""
+def plan_motion(sc: Scenario, robot: Robot, seconds=None):
+    """What a scenario's motion needs planned once for the whole run: (surface, curve, timing,
+    gait).  ``seconds``: a dict that receives the time of each stage."""
+    c0 = time.perf_counter()
     surface, curve, timing = geometry_of(sc)
-    t = sample_times(sc) if t is None else np.asarray(t, float)
+    c1 = time.perf_counter()
+
+    def poses_at(times):
+        m = module_poses(curve, timing, times, sc.height, robot.s1, robot.s2)
+        return m.poses[..., :3], m.R
+
+    with naming_the_file(sc):
+        gait = plan_gait(sc.gait, robot, surface, timing, sc.duration, poses_at)
+    if seconds is not None:
+        seconds.update({"path and poses": c1 - c0, "gait and feet": time.perf_counter() - c1})
+    return surface, curve, timing, gait
+
+
+def motion_at(sc: Scenario, robot: Robot, planned, t, seconds=None):
+    """Module poses, feet and contacts at times t, from what :func:`plan_motion` planned:
+    (module poses of :func:`octopod.path.module_poses`, feet, feet_d, feet_dd, contact,
+    warnings).  ``seconds``: a dict that receives the time of each stage."""
+    surface, curve, timing, gait = planned
+    c0 = time.perf_counter()
     with naming_the_file(sc):
         mp = module_poses(curve, timing, t, sc.height, robot.s1, robot.s2)
+        c1 = time.perf_counter()
+        warnings = []
+        feet, feet_d, feet_dd, contact = feet_motion(gait, sc.gait, surface, t, warnings)
+    if seconds is not None:
+        seconds.update({"path and poses": c1 - c0, "gait and feet": time.perf_counter() - c1})
+    return mp, feet, feet_d, feet_dd, contact, warnings
 
-        def poses_at(times):
-            m = module_poses(curve, timing, times, sc.height, robot.s1, robot.s2)
-            return m.poses[..., :3], m.R
 
-        gait = plan_gait(sc.gait, robot, surface, timing, sc.duration, poses_at)
-        feet, feet_d, feet_dd, contact = feet_motion(gait, sc.gait, surface, t)
+def build_motion(sc: Scenario, robot: Robot, t=None) -> Motion:
+    """Module poses, gait, feet and contacts of a scenario at its sample times (or at ``t``):
+    the same two steps as a run's (:func:`plan_motion` once, :func:`motion_at` per chunk)."""
+    planned = plan_motion(sc, robot)
+    surface, curve, timing, gait = planned
+    t = sample_times(sc) if t is None else np.asarray(t, float)
+    mp, feet, feet_d, feet_dd, contact, warnings = motion_at(sc, robot, planned, t)
     return Motion(t=t, poses=mp.poses, poses_d=mp.poses_d, poses_dd=mp.poses_dd, feet=feet,
                   feet_d=feet_d, feet_dd=feet_dd, contact=contact, gait=gait, gamma=mp.gamma,
                   joint=mp.joint, R=mp.R, surface=surface, curve=curve, timing=timing,
-                  warnings=list(gait.warnings), settings=sc.gait)
+                  warnings=warnings, settings=sc.gait)
