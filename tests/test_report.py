@@ -310,8 +310,7 @@ def _fake_feasibility_run(run_dir, tmp_path, fmt):
                   "first_failure_s": None},
         "friction": {"pass": False, "worst": 1.4, "time_s": 1.5, "leg": 3,
                      "first_failure_s": 1.25}}
-    s["actuators_by_type"] = {"tau19": {"long": {"peak_abs_torque_Nm": 13.78, "leg": 2},
-                                        "short": {"peak_abs_torque_Nm": 12.18, "leg": 3}}}
+    assert "actuators_by_type" in s            # the run's own (octopod.actuators)
     (out / "summary.json").write_text(json.dumps(s))
     return out
 
@@ -321,7 +320,7 @@ def test_feasibility_margins_and_tables_appear_when_present(run_dir, session, tm
     assert main(["report", str(out)]) == 0
     html = (out / "report.html").read_text(encoding="utf-8")
     assert "FAILS" in html and "1 of 2 checks pass" in html
-    assert "actuators_by_type" in html and "tau19 long" in html and "peak_abs_torque_Nm" in html
+    assert "actuators_by_type" in html and "long (1, 2, 7, 8)" in html and "positive work" in html
     d = on(session, out / "report.html")        # the same browser, now on this report
     names = d.execute_script("return document.getElementById('margins').data.map(t => t.name)")
     assert names == ["stability_margin", "m1_stability_margin", "zmp_margin_static"]
