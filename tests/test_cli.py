@@ -148,7 +148,12 @@ def test_init_check_and_system(tmp_path, capsys):
     assert len(z["rows"]) == 309 and len(z["cols"]) == 342 and float(z["t"]) == 20.0
     assert np.abs(z["A"] @ z["x"] - z["b"]).max() < 1e-9
     assert np.linalg.matrix_rank(z["A"]) == 309
-    assert main(["system", str(f), "--time", "20", "--static", "--out", str(npz)]) == 0
+    # an existing file is overwritten only with --force (issue 9)
+    before = npz.read_bytes()
+    assert main(["system", str(f), "--time", "20", "--static", "--out", str(npz)]) == 2
+    assert npz.read_bytes() == before
+    assert main(["system", str(f), "--time", "20", "--static", "--out", str(npz),
+                 "--force"]) == 0
     zs = np.load(npz)
     assert not np.allclose(zs["b"], z["b"])
     assert main(["init", str(f)]) == 2                    # no overwrite without --force

@@ -20,7 +20,12 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
+import signal  # noqa: E402
 import sys  # noqa: E402
+import threading  # noqa: E402
+import tomllib  # noqa: E402
+import warnings  # noqa: E402
 import time  # noqa: E402
 import traceback  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -56,16 +61,53 @@ class Progress:
 
 
 def _overrides(args):
-    return {"sampling.rate": args.rate} if getattr(args, "rate", None) is not None else {}
+    out = {"sampling.rate": args.rate} if getattr(args, "rate", None) is not None else {}
+    out.update(_sets(args)[0])
+    return out
+
+
+def _override_names(args):
+    names = {"sampling.rate": "--rate"}
+    names.update(_sets(args)[1])
+    return names
+
+
+def _sets(args):
+    """The ``--set KEY=VALUE`` options: VALUE parsed as a TOML value (``0.2``, ``"time"``,
+    ``[0, 3]``), else taken as a bare string; the last one of a key wins."""
+    values, names = {}, {}
+    for item in getattr(args, "set", None) or []:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key or any(not p for p in key.split(".")):
+            raise InputError("expected KEY=VALUE with a dotted scenario key, e.g. "
+                             "gait.stride=0.2", file="command line", key="--set", value=item)
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except (tomllib.TOMLDecodeError, RecursionError, ValueError):
+            value = text
+        values[key], names[key] = value, f"--set {key}"
+    return values, names
+
+
+def _jobs(args):
+    """--jobs: 1 ... the cores of this machine (issue 9)."""
+    if args.jobs is None:
+        return default_jobs()
+    cores = os.cpu_count() or 1
+    if not 1 <= args.jobs <= cores:
+        raise InputError(f"must be within 1 ... {cores} (the cores of this machine)",
+                         file="command line", key="--jobs", value=args.jobs)
+    return args.jobs
 
 
 def cmd_run(args, progress):
     from .runner import run
     wall0 = time.perf_counter()
-    jobs = default_jobs() if args.jobs is None else args.jobs
+    jobs = _jobs(args)
     result = run(args.scenario, out=args.out, fmt=args.format, plots=not args.no_plots,
                  jobs=jobs, overrides=_overrides(args),
-                 override_names={"sampling.rate": "--rate"}, progress=progress)
+                 override_names=_override_names(args), progress=progress, force=args.force)
     for w in result.warnings:
         print(f"octopod: warning: {w}", file=sys.stderr)
     print(f"{result.summary['scenario']}: {result.samples} samples in "
@@ -74,13 +116,14 @@ def cmd_run(args, progress):
 
 
 def cmd_check(args, progress):
-    sc = load_scenario(args.scenario, _overrides(args), {"sampling.rate": "--rate"})
+    jobs = _jobs(args)
+    sc = load_scenario(args.scenario, _overrides(args), _override_names(args))
     robot = robot_for(sc)
     plan = make_plan(sc, robot)
     n = len(plan.t)
     margin = np.full(8, np.inf)
     warnings = []
-    for _start, stop, (_res, _reac, st, _secs) in run_chunks(plan, jobs=args.jobs,
+    for _start, stop, (_res, _reac, st, _secs) in run_chunks(plan, jobs=jobs,
                                                              dynamics=False):
         margin = np.minimum(margin, st["margin_min"])
         warnings += st["warnings"]
@@ -109,7 +152,12 @@ def cmd_init(args, progress):
 
 
 def cmd_system(args, progress):
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, _overrides(args), _override_names(args))
+    out = Path(args.out)
+    if os.path.lexists(out) and not args.force:
+        raise InputError("file exists (use --force to overwrite)", file=str(out), key="--out")
+    if out.is_dir() and not out.is_symlink():
+        raise InputError("is a folder, not a file", file=str(out), key="--out")
     robot = robot_for(sc)
     if not np.isfinite(args.time) or not 0 <= args.time <= sc.duration:
         raise InputError(f"must be within [0, {sc.duration}] s (the scenario's duration)",
@@ -121,9 +169,8 @@ def cmd_system(args, progress):
         system = chunk_system(plan, t, state, contact, kin)
     A, b = D.dense(system)
     mode = 0 if args.static else 1
-    x = solve(system, sc, t)[0, :, mode]
-    out = Path(args.out)
-    tmp = out.with_name(f".{out.name}.partial.npz")
+    x = solve(system, sc, t, offset=k)[0, :, mode]
+    tmp = out.with_name(f".octopod-{os.getpid()}.partial.npz")
     try:
         np.savez(tmp, A=A[0], b=b[0, :, mode], x=x, rows=np.array(D.row_labels(contact[0])),
                  cols=np.array(D.column_labels()), t=t[0], sample=k,
@@ -153,25 +200,59 @@ def parser():
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--debug", action="store_true", help="show a traceback on errors")
     common.add_argument("--jobs", type=int, default=None,
-                        help="worker processes (default: up to 2, the cores of this machine)")
-    r = sub.add_parser("run", parents=[common], help="run a scenario (default: the thesis' example)")
+                        help="worker processes, 1 ... the cores of this machine (default: up "
+                             "to 2)")
+    sets = argparse.ArgumentParser(add_help=False)
+    sets.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
+                      help="set a scenario key, e.g. --set gait.stride=0.2 (a TOML value; "
+                           "repeatable)")
+    r = sub.add_parser("run", parents=[common, sets], help="run a scenario (default: the thesis' example)")
     r.add_argument("scenario", nargs="?", default=None)
     r.add_argument("--out", default=None, help="output folder (default: runs/<name>/)")
     r.add_argument("--rate", type=_rate, default=None, help="sampling rate [Hz]")
     r.add_argument("--format", choices=("csv", "parquet"), default="csv")
     r.add_argument("--no-plots", action="store_true")
-    c = sub.add_parser("check", parents=[common], help="validate a scenario and its reachability")
+    r.add_argument("--force", action="store_true",
+                   help="replace an earlier run's folder at --out")
+    c = sub.add_parser("check", parents=[common, sets], help="validate a scenario and its reachability")
     c.add_argument("scenario")
     c.add_argument("--rate", type=_rate, default=None)
     i = sub.add_parser("init", parents=[common], help="write the default scenario for editing")
     i.add_argument("file", nargs="?", default="scenario.toml")
     i.add_argument("--force", action="store_true")
-    s = sub.add_parser("system", parents=[common], help="write the Newton-Euler system at a time")
+    s = sub.add_parser("system", parents=[common, sets], help="write the Newton-Euler system at a time")
     s.add_argument("scenario")
     s.add_argument("--time", type=_rate, required=True)
     s.add_argument("--static", action="store_true")
     s.add_argument("--out", required=True)
+    s.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     return ap
+
+
+class _Signal(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, turned into an interruption of the main process (issue 9)."""
+
+
+def _on_signal(signum, frame):
+    raise _Signal(signum)
+
+
+@contextlib.contextmanager
+def _signals_and_warnings():
+    """While a command runs: SIGTERM and SIGHUP interrupt it like Ctrl-C (workers ended, the
+    partial folder removed), and numerical warnings stay off the terminal (the results are
+    checked for non-finite values instead).  Restored afterwards."""
+    old = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            old[sig] = signal.signal(sig, _on_signal)
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            yield
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
 
 
 def main(argv=None) -> int:
@@ -179,15 +260,24 @@ def main(argv=None) -> int:
     progress = Progress(sys.stderr.isatty())
     commands = {"run": cmd_run, "check": cmd_check, "init": cmd_init, "system": cmd_system}
     try:
-        return commands[args.command](args, progress)
+        with _signals_and_warnings():
+            return commands[args.command](args, progress)
+    except BrokenPipeError:
+        # stdout closed by the reader (octopod check X | head): end quietly
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return 1
     except InputError as e:
         if args.debug:
             traceback.print_exc()
         print(f"octopod: error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
         print("octopod: interrupted", file=sys.stderr)
-        return 130
+        return 128 + (e.args[0] if isinstance(e, _Signal) else signal.SIGINT)
     except Exception as e:  # noqa: BLE001 - anything else is a bug: exit 1
         if args.debug:
             traceback.print_exc()

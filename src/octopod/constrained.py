@@ -137,7 +137,8 @@ def torque_weights():
     return w
 
 
-def solve_friction(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-10, weights=None):
+def solve_friction(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-10, weights=None,
+                   offset=0):
     """x (n, 342, 2) minimizing ½ xᵀ W x (W = diag(``weights``), default the identity: the
     minimum norm) with every stance foot's force in its friction pyramid and a normal force
     ≥ ``min_normal`` [N] (static [..., 0] and dynamic [..., 1]).  ``weights=torque_weights()``
@@ -181,7 +182,8 @@ def solve_friction(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-10, 
     y, ok = _ldp(np.concatenate([E, E]), np.concatenate([f[..., 0], f[..., 1]]), tol=tol)
     if not ok.all():
         k = int(np.flatnonzero(~ok)[0]) % n
-        when = f"sample {k}" + ("" if t is None else f" (t = {np.asarray(t)[k]:.4f} s)")
+        # sample counted over the whole run: ``offset`` is the chunk's first sample (issue 9)
+        when = f"sample {k + offset}" + ("" if t is None else f" (t = {np.asarray(t)[k]:.4f} s)")
         raise FrictionError(f"{when}: no force distribution keeps every stance foot inside the "
                             f"friction cone (mu = {mu}, minimum normal force {min_normal} N)",
                             key="dynamics.friction", value=mu)

@@ -491,7 +491,7 @@ def expand(red: Reduced, w, affine=True) -> np.ndarray:
     return x
 
 
-def solve(system: System, t=None, tol=1e-11):
+def solve(system: System, t=None, tol=1e-11, offset=0):
     """The same minimum-norm x as :func:`solve_reference`, batched and block-structured: the
     minimum-norm solution of the reduced problem (:func:`reduce`), expanded.
     Returns x (n, 342, 2) (static [..., 0], dynamic [..., 1]).
@@ -508,18 +508,18 @@ def solve(system: System, t=None, tol=1e-11):
         L2 = None
     if L2 is None or not np.all(np.isfinite(L2)):
         ev = np.linalg.eigvalsh(N2)
-        _check_rank(np.sqrt(np.maximum(ev[:, 0], 0) / ev[:, -1]), tol, t, "the reduced system")
+        _check_rank(np.sqrt(np.maximum(ev[:, 0], 0) / ev[:, -1]), tol, t, "the reduced system", offset)
     d = np.abs(np.diagonal(L2, axis1=-2, axis2=-1))
-    _check_rank((d.min(-1) / d.max(-1)) ** 2, tol, t, "the reduced system")
+    _check_rank((d.min(-1) / d.max(-1)) ** 2, tol, t, "the reduced system", offset)
     return expand(red, AT @ np.linalg.solve(N2, red.r))
 
 
-def _check_rank(ratio, tol, t, what):
+def _check_rank(ratio, tol, t, what, offset=0):
     ratio = np.asarray(ratio)
     bad = ratio < tol
     if bad.any():
         k = np.unravel_index(int(np.argmin(ratio)), ratio.shape)[0]
-        when = f"sample {k}" + ("" if t is None else f" (t = {np.asarray(t)[k]:.4f} s)")
+        when = f"sample {k + offset}" + ("" if t is None else f" (t = {np.asarray(t)[k]:.4f} s)")
         raise RankError(f"{when}: the Newton–Euler system loses rank in {what} "
                         f"(pivot ratio {ratio.min():.2e}): a singular configuration")
 

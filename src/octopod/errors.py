@@ -27,8 +27,24 @@ class InputError(Exception):
         super().__init__(f"{head}: {reason}" if parts else reason)
 
     def __reduce__(self):
-        # pickles (from a worker process) as an InputError with the same message
-        return (InputError, (str(self),))
+        # pickles (from a worker process) as the same class with the same fields and message
+        return (_rebuild, (type(self), self.args, dict(self.__dict__)))
+
+    def naming(self, file):
+        """This error, naming ``file`` when it names none yet (type and fields kept)."""
+        if self.file is None and file is not None:
+            self.file = file
+            self.args = (f"{file}: {self}",)
+        return self
+
+
+def _rebuild(cls, args, state):
+    """An error of class ``cls`` with message ``args`` and attributes ``state``, without calling
+    its ``__init__`` (whose arguments differ between the subclasses)."""
+    e = Exception.__new__(cls)
+    Exception.__init__(e, *args)
+    e.__dict__.update(state)
+    return e
 
 
 class ModelError(InputError):
@@ -55,8 +71,15 @@ class ReachError(InputError):
         self.leg, self.sample, self.subchain, self.distance, self.time = (
             leg, sample, subchain, distance, time)
         when = f"sample {sample}" + (f" (t = {time:.4f} s)" if time is not None else "")
-        super().__init__(f"leg {leg}, {when}: {subchain}: {reason} by {distance * 1e3:.3f} mm",
-                         file=file, key=key)
+        super().__init__(f"leg {leg}, {when}: {subchain}: {reason} by {distance * 1e3:.3f} mm"
+                         f"{REACH_HINT}", file=file, key=key)
+
+
+#: what a user can change when a foot is out of reach (scenario keys, interfaces.md)
+REACH_HINT = ("; to bring the foot within reach, shorten gait.stride (the feet travel less "
+              "between footholds), or move body.height, stance.long_reach and "
+              "stance.short_reach toward the robot's own neutral stance (a lower body and a "
+              "shorter reach for a stretched leg)")
 
 
 class SingularityError(InputError):

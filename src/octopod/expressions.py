@@ -20,6 +20,7 @@ import sympy as sp
 
 from .errors import ExpressionError
 from .jet import Jet
+from .limits import MAX_EXPONENT, MAX_EXPR_DEPTH, MAX_EXPR_NODES
 
 __all__ = ["Expression", "parse_expression", "FUNCTIONS", "CONSTANTS", "MAX_LENGTH"]
 
@@ -85,6 +86,40 @@ def _reject(field, text, node, what, file=None):
                            f"{', '.join(FUNCTIONS)})", file=file, key=field, value=None)
 
 
+def _check_size(tree, field, file):
+    """Bound the syntax tree's depth and size before anything recursive sees it (limits.py)."""
+    nodes, stack = 0, [(tree, 1)]
+    while stack:
+        node, depth = stack.pop()
+        nodes += 1
+        if depth > MAX_EXPR_DEPTH or nodes > MAX_EXPR_NODES:
+            what = (f"nested deeper than {MAX_EXPR_DEPTH} levels" if depth > MAX_EXPR_DEPTH
+                    else f"more than {MAX_EXPR_NODES} terms and operators")
+            raise ExpressionError(f"expression is {what}; write it more simply", file=file,
+                                  key=field)
+        stack += [(c, depth + 1) for c in ast.iter_child_nodes(node)
+                  if not isinstance(c, (ast.operator, ast.unaryop, ast.expr_context))]
+
+
+def _number(fn, args, field, text, node, file):
+    """A constant sub-expression evaluated now, as one finite real float (so that huge integer
+    products, overflows and poles are errors here, not in NumPy later)."""
+    try:
+        val = fn(*args)
+        val = complex(sp.N(val, 17)) if val.is_finite is not False else math.inf
+    except (OverflowError, ZeroDivisionError, TypeError, ValueError, RecursionError):
+        val = math.inf
+    if abs(val.imag) > 0 if isinstance(val, complex) else False:
+        raise _reject(field, text, node, "value is not real (not a finite real)", file)
+    val = val.real if isinstance(val, complex) else val
+    if not math.isfinite(val):
+        raise _reject(field, text, node, "value of numbers is not a finite real float", file)
+    exact = fn(*args)
+    if exact.is_Rational and max(abs(exact.p), exact.q) > 10**15:
+        return sp.Float(val)            # keep huge integers and fractions out of SymPy
+    return exact
+
+
 def parse_expression(text, field: str, variables: tuple, file=None) -> Expression:
     """Parse ``text`` (the value of scenario key ``field``) as arithmetic in ``variables``.
 
@@ -104,7 +139,11 @@ def parse_expression(text, field: str, variables: tuple, file=None) -> Expressio
     except SyntaxError as e:
         raise ExpressionError(f"not an arithmetic expression ({e.msg}): {text!r}", file=file,
                               key=field) from None
+    except (ValueError, RecursionError, MemoryError) as e:
+        raise ExpressionError(f"not an arithmetic expression ({type(e).__name__}): "
+                              f"{text[:60]!r}", file=file, key=field) from None
     text = text.strip()
+    _check_size(tree, field, file)
 
     def build(node):
         if isinstance(node, ast.Expression):
@@ -113,11 +152,15 @@ def parse_expression(text, field: str, variables: tuple, file=None) -> Expressio
             v = node.value
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise _reject(field, text, node, "only numbers are allowed as constants", file)
-            if not math.isfinite(v):
+            if isinstance(v, float) and not math.isfinite(v):
                 raise _reject(field, text, node, "number is not finite", file)
             if isinstance(v, int) and abs(v) <= 10**6:
                 return sp.Integer(v)
-            return sp.Float(float(v))
+            try:
+                return sp.Float(float(v))
+            except OverflowError:
+                raise _reject(field, text, node, "number is out of the range of a float",
+                              file) from None
         if isinstance(node, ast.Name):
             if node.id in variables:
                 return _SYMBOLS[node.id]
@@ -137,6 +180,11 @@ def parse_expression(text, field: str, variables: tuple, file=None) -> Expressio
                 if isinstance(val, complex) or not math.isfinite(val):
                     raise _reject(field, text, node, "power of numbers is not a finite real", file)
                 return sp.Float(val)
+            if isinstance(node.op, ast.Pow) and not b.free_symbols and abs(float(b)) > MAX_EXPONENT:
+                raise _reject(field, text, node, f"exponent larger than {MAX_EXPONENT} in "
+                              "magnitude", file)
+            if not a.free_symbols and not b.free_symbols:
+                return _number(_BINOPS[type(node.op)], (a, b), field, text, node, file)
             return _BINOPS[type(node.op)](a, b)
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
             a = build(node.operand)
@@ -151,7 +199,10 @@ def parse_expression(text, field: str, variables: tuple, file=None) -> Expressio
                               file)
             if len(node.args) != nargs:
                 raise _reject(field, text, node, f"{node.func.id} takes {nargs} argument(s)", file)
-            return fn(*(build(a) for a in node.args))
+            args = [build(a) for a in node.args]
+            if not any(a.free_symbols for a in args):
+                return _number(fn, args, field, text, node, file)
+            return fn(*args)
         kind = {ast.Attribute: "attribute access", ast.Subscript: "subscript",
                 ast.Lambda: "lambda", ast.ListComp: "comprehension",
                 ast.GeneratorExp: "comprehension", ast.SetComp: "comprehension",

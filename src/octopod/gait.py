@@ -51,10 +51,25 @@ def phase_times(settings: GaitSettings, timing, duration: float) -> np.ndarray:
     """Phase boundaries: an integer number of phases, each a quarter stride of master travel
     (distance timing) or a quarter period (time timing), the quarter adjusted to fit the run."""
     if settings.timing == "distance":
-        n = max(1, int(round(timing.length / (settings.stride / 4))))
+        n = max(1, int(round(_phase_count(timing.length, settings.stride, "gait.stride",
+                                          f"the path's {timing.length:.6g} m"))))
         return timing.time_of_distance(np.arange(n + 1) * timing.length / n)
-    n = max(1, int(round(duration / (settings.period / 4))))
+    n = max(1, int(round(_phase_count(duration, settings.period, "gait.period",
+                                      f"path.duration {duration:g} s"))))
     return np.arange(n + 1) * duration / n
+
+
+def _phase_count(total, step, key, what):
+    """total / (step / 4), checked against limits.MAX_PHASES before anything is allocated."""
+    from .errors import ScenarioError
+    from .limits import MAX_PHASES
+    quarter = step / 4
+    count = total / quarter if quarter > 0 else float("inf")
+    if not count <= MAX_PHASES:
+        raise ScenarioError(f"{what} in quarter steps of {step:g} is {count:.3g} gait phases, "
+                            f"more than the limit of {MAX_PHASES}: increase {key}",
+                            key=key, value=step)
+    return count
 
 
 def plan_gait(settings: GaitSettings, robot, surface: Surface, timing, duration: float,

@@ -164,16 +164,10 @@ def load_robot(path=None) -> Robot:
     """Load and validate a robot model (robot.md); the built-in one when ``path`` is None."""
     p = builtin_robot_path() if path is None else Path(path)
     file = str(p)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ModelError("robot file not found", file=file) from None
-    except OSError as e:
-        raise ModelError(f"cannot read robot file ({e.strerror})", file=file) from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ModelError(f"not valid TOML ({e})", file=file) from None
+    # a regular UTF-8 TOML file of bounded size, every number finite (limits.py, issue 9)
+    from .limits import read_toml_file
+    data = read_toml_file(p, "robot", ModelError)
+    text = p.read_text(encoding="utf-8")
     r = _Reader(data, file)
 
     r.check_keys("", ("name", "legs", "geometry", "spherical_joint", "stance", "branches",

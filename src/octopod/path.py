@@ -17,6 +17,7 @@ from . import jet as J
 from .errors import PathError
 from .expressions import Expression
 from .jet import Jet
+from .limits import MAX_PATH_LENGTH
 from .rotations import euler_xyz_angles
 
 __all__ = ["Surface", "Curve", "quintic", "Timing", "module_poses", "ModulePoses"]
@@ -143,12 +144,32 @@ class Timing:
         total = self._cumulative(panels)[-1]
         while panels < 2 ** 16:
             finer = self._cumulative(2 * panels)
+            if not np.isfinite(finer[-1]):
+                break
             if abs(finer[-1] - total) <= 1e-13 * max(finer[-1], 1e-300):
                 break
             panels, total = 2 * panels, finer[-1]
         self.edges = np.linspace(gamma0, gamma1, 2 * panels + 1)
         self.cum = self._cumulative(2 * panels)
         self.length = float(self.cum[-1])
+        if not np.all(np.isfinite(self.cum)) or self.length > MAX_PATH_LENGTH:
+            # a pole of path.x/y/z inside the range, or a path too long for the table
+            probe = np.linspace(gamma0, gamma1, 2 * panels + 1)
+            with np.errstate(all="ignore"):
+                spd = self.curve.speed(probe)
+            bad = ~np.isfinite(spd)
+            if bad.any() or not np.isfinite(self.length):
+                k = int(np.argmax(bad)) if bad.any() else int(np.nanargmax(spd))
+                raise PathError(f"the path is not defined (its derivative is not a finite "
+                                f"real) near γ = {probe[k]:.6g} inside path.gamma: a pole or "
+                                "the root of a negative number in path.x, path.y or path.z; "
+                                "narrow path.gamma or change the expressions",
+                                key="path.gamma", value=[gamma0, gamma1])
+            k = int(np.argmax(spd))
+            raise PathError(f"the path is {self.length:.3g} m long, more than the limit of "
+                            f"{MAX_PATH_LENGTH:g} m (its speed is largest, {spd[k]:.3g}, at "
+                            f"γ = {probe[k]:.6g}: a pole there?); narrow path.gamma",
+                            key="path.gamma", value=[gamma0, gamma1])
         if not self.length > 0:
             raise PathError("the path has zero length", key="path.gamma",
                             value=[gamma0, gamma1])
@@ -156,9 +177,12 @@ class Timing:
     def _cumulative(self, panels):
         e = np.linspace(self.g0, self.g1, panels + 1)
         a, b = e[:-1], e[1:]
-        nodes = 0.5 * (a + b)[:, None] + 0.5 * (b - a)[:, None] * _GL_X
-        sp = self.curve.speed(nodes)
-        return np.concatenate([[0.0], np.cumsum(0.5 * (b - a) * (sp * _GL_W).sum(1))])
+        parts = []
+        for i in range(0, panels, 4096):        # bounded memory: 4096 panels at a time
+            aa, bb = a[i:i + 4096], b[i:i + 4096]
+            nodes = 0.5 * (aa + bb)[:, None] + 0.5 * (bb - aa)[:, None] * _GL_X
+            parts.append(0.5 * (bb - aa) * (self.curve.speed(nodes) * _GL_W).sum(1))
+        return np.concatenate([[0.0], np.cumsum(np.concatenate(parts))])
 
     def arc(self, gamma):
         """s_arc(γ) = ∫ ‖r′‖ dγ from γ0 (γ inside [γ0, γ1])."""

@@ -18,6 +18,8 @@ import numpy as np
 from . import dynamics as D
 from .gait import feet_motion, plan_gait
 from .kinematics import ANGLES, FOOT_SINGULAR_COS, leg_jets
+from .errors import InputError
+from .limits import first_nonfinite
 from .model import Robot
 from .path import module_poses
 from .scenario import Scenario, geometry_of, naming_the_file, sample_times
@@ -155,7 +157,7 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     reac = {"t": t}
     if dynamics:
         system = chunk_system(plan, t, args, contact, kin)
-        x = solve(system, sc, t)
+        x = solve(system, sc, t, offset=start)
         for mode, suffix in ((1, ""), (0, "_static")):
             if (mode == 1 and sc.mode == "static") or (mode == 0 and sc.mode == "dynamic"):
                 continue
@@ -174,22 +176,84 @@ def default_jobs() -> int:
     return min(os.cpu_count() or 1, 2)
 
 
-def solve(system, sc: Scenario, t=None):
+def solve(system, sc: Scenario, t=None, offset=0):
     """The scenario's solver: "min-norm" (the thesis'), "friction" (the same with feet inside
-    their friction cones) or "torque" (least actuator torques, feet inside their cones)."""
+    their friction cones) or "torque" (least actuator torques, feet inside their cones).
+    ``offset``: the first sample's index in the run (errors count samples over the run)."""
     if sc.solver in ("friction", "torque"):
         from .constrained import solve_friction, torque_weights
-        return solve_friction(system, mu=sc.friction, min_normal=sc.min_normal_force, t=t,
-                              weights=torque_weights() if sc.solver == "torque" else None)
-    return D.solve(system, t=t)
+        weights = torque_weights() if sc.solver == "torque" else None
+        try:
+            return solve_friction(system, mu=sc.friction, min_normal=sc.min_normal_force, t=t,
+                                  weights=weights, offset=offset)
+        except InputError as e:
+            # blame the key a user would change: the least normal force, if the feet could be
+            # kept in their cones without it (issue 9)
+            if sc.min_normal_force <= 0 or e.key != "dynamics.friction":
+                raise
+            try:
+                solve_friction(system, mu=sc.friction, min_normal=0.0, t=t, weights=weights,
+                               offset=offset)
+            except InputError:
+                raise e from None
+            e.key, e.value = "dynamics.min_normal_force", sc.min_normal_force
+            msg = str(e).replace("key 'dynamics.friction'", "key 'dynamics.min_normal_force'")
+            e.args = (msg.replace(f"value {sc.friction!r}", f"value {sc.min_normal_force!r}")
+                      + "; lower dynamics.min_normal_force",)
+            raise e from None
+    return D.solve(system, t=t, offset=offset)
 
 
 _PLAN = None
 
 
-def _worker_init(plan):
+def _worker_init(plan, parent=None):
     global _PLAN
     _PLAN = plan
+    _worker_signals(parent)
+
+
+def _worker_signals(parent):
+    """A worker leaves signals to the main process, which ends it (Ctrl-C reaches the whole
+    process group: no worker traceback), and exits by itself when the main process is gone
+    (killed with SIGKILL): PR_SET_PDEATHSIG on Linux, and a thread polling the parent's pid."""
+    import signal
+    import threading
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
+    if parent is None:
+        return
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+    if os.getppid() != parent:
+        os._exit(1)
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _end_pool(pool):
+    """End a pool's workers now (interrupted run, error, abandoned generator): never waits on
+    work in flight."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        try:
+            p.kill()
+        except (OSError, AttributeError):
+            pass
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        try:
+            p.join(timeout=2)
+        except (OSError, AttributeError, AssertionError):
+            pass
 
 
 def _worker(args):
@@ -207,12 +271,33 @@ def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=CHUNK):
     last = {}
     for start, stop, out in _chunks_in_order(plan, jobs, dynamics, chunk):
         res = out[0]
+        _check_finite(plan, start, res, out[1])
         for key in ANGLE_COLUMNS:
             a = res[key]
             if key in last:
                 a += 2 * np.pi * np.round((last[key] - a[0]) / (2 * np.pi))
             last[key] = a[-1]
         yield start, stop, out
+
+
+def _check_finite(plan, start, res, reac):
+    """Results that come out non-finite are an error naming the first column and time, before
+    anything is written (issue 9): the scenario's numbers are too extreme for the model."""
+    bad = first_nonfinite(res, res["t"]) or first_nonfinite(reac, res["t"])
+    if bad is None:
+        return
+    col, k = bad
+    value = (res if col in res else reac)[col][k]
+    pose = col.startswith("m") and col[1:2] in "12"
+    key = "path.duration" if pose and col.endswith("_dd") else (
+        "path" if pose or "_q" in col or "foot" in col else "dynamics.gravity")
+    hint = {"path.duration": "a longer path.duration (the motion's accelerations scale as "
+                             "1/duration^2)",
+            "path": "the path's expressions and path.gamma",
+            "dynamics.gravity": "dynamics.gravity and the robot's masses and inertias"}[key]
+    raise InputError(f"the results are not finite: column {col} is {value} at t = "
+                     f"{res['t'][k]:.6g} s (sample {start + k}); the numbers are too extreme "
+                     f"for the model: check {hint}", file=plan.scenario.source, key=key)
 
 
 def _chunks_in_order(plan: Plan, jobs, dynamics, chunk):
@@ -224,8 +309,9 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk):
             yield s[0], s[1], compute_chunk(plan, *s)
         return
     ctx = mp.get_context("fork")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init,
-                             initargs=(plan,)) as pool:
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init,
+                               initargs=(plan, os.getpid()))
+    try:
         # a bounded window of chunks in flight keeps memory flat
         window = []
         todo = iter(spans)
@@ -240,3 +326,9 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk):
             if nxt is not None:
                 window.append((nxt, pool.submit(_worker, nxt)))
             yield s[0], s[1], out
+    except BaseException:
+        # interrupted (SIGINT, SIGTERM, SIGHUP), an error, or the consumer stopped: end the
+        # workers now instead of waiting for the chunks in flight (issue 9)
+        _end_pool(pool)
+        raise
+    pool.shutdown(wait=True)

@@ -7,8 +7,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import secrets
 import shutil
-import tempfile
+import socket
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,8 @@ import pyarrow.parquet as pq
 
 from .errors import InputError
 
-__all__ = ["TableWriter", "OutputFolder", "Stats", "PlotBuffer"]
+__all__ = ["TableWriter", "OutputFolder", "Stats", "PlotBuffer", "RUN_MARKER", "is_run_folder",
+           "remove_stale_partials"]
 
 
 class TableWriter:
@@ -63,37 +65,147 @@ class TableWriter:
         self._w.close()
 
 
-class OutputFolder:
-    """A run's output folder, built in a temporary sibling and renamed into place on success."""
+#: the file that marks a folder as an octopod run's (JSON: version and the entries it wrote)
+RUN_MARKER = ".octopod-run"
+#: the file inside a temporary folder naming the process that builds it (stale-folder cleanup)
+PARTIAL_MARKER = ".octopod-partial"
+#: longest folder name (bytes) most file systems accept
+NAME_MAX = 255
 
-    def __init__(self, target: Path):
-        self.target = Path(target).absolute()
+
+def is_run_folder(path: Path) -> bool:
+    """Whether ``path`` is a folder an octopod run wrote (it holds the :data:`RUN_MARKER`)."""
+    path = Path(path)
+    return (path.is_dir() and not path.is_symlink()
+            and (path / RUN_MARKER).is_file() and not (path / RUN_MARKER).is_symlink())
+
+
+def _run_entries(path: Path):
+    try:
+        return set(json.loads((path / RUN_MARKER).read_text())["entries"]) | {RUN_MARKER}
+    except (OSError, ValueError, KeyError, TypeError):
+        return {RUN_MARKER}
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True                 # alive, someone else's
+    return True
+
+
+def remove_stale_partials(parent: Path):
+    """Remove the temporary folders of earlier runs in ``parent`` that are provably octopod's and
+    dead: named ``.octopod-<pid>-*.partial``, holding a :data:`PARTIAL_MARKER` that names the same
+    pid on this host, and that process no longer running."""
+    try:
+        names = os.listdir(parent)
+    except OSError:
+        return
+    host = socket.gethostname()
+    for n in names:
+        if not (n.startswith(".octopod-") and n.endswith(".partial")):
+            continue
+        p = Path(parent) / n
+        try:
+            pid = int(n.split("-")[1])
+            info = json.loads((p / PARTIAL_MARKER).read_text())
+        except (OSError, ValueError, IndexError):
+            continue
+        if (p.is_symlink() or info.get("pid") != pid or info.get("host") != host
+                or pid == os.getpid() or _pid_alive(pid)):
+            continue
+        shutil.rmtree(p, ignore_errors=True)
+
+
+class OutputFolder:
+    """A run's output folder, built in a temporary sibling and renamed into place on success.
+
+    Output safety (issue 9; README "Output folders"): an existing target is replaced only when it
+    is an octopod run folder (:data:`RUN_MARKER`), only with ``force``, and only if it holds
+    nothing but what that run wrote; anything else is refused before any computation.  The
+    temporary folder is made with the usual umask permissions; the permissions of existing
+    folders are never changed; a failed run removes only what it created.
+    """
+
+    def __init__(self, target: Path, force=False):
+        self.target = Path(os.path.abspath(target))
+        self.force = force
+        self.tmp = None
+        name = self.target.name
+        if not name or name in (".", ".."):
+            raise self._err("is not a folder name a run can be written to")
+        if len(os.fsencode(name)) > NAME_MAX:
+            raise self._err(f"folder name is longer than {NAME_MAX} bytes")
+        self._check_target()
         parent = self.target.parent
         # the folders this run creates above the target, removed again if the run fails
-        self.created = [p for p in [parent, *parent.parents] if not p.exists()]
+        self.created = [p for p in [parent, *parent.parents] if not os.path.lexists(p)]
         try:
             parent.mkdir(parents=True, exist_ok=True)
-            self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", suffix=".partial",
-                                             dir=parent))
-            (self.tmp / "figures").mkdir()
+            remove_stale_partials(parent)
+            tmp = parent / f".octopod-{os.getpid()}-{secrets.token_hex(4)}.partial"
+            os.mkdir(tmp)                               # umask permissions, unlike mkdtemp
+            self.tmp = tmp
+            (tmp / PARTIAL_MARKER).write_text(json.dumps({"pid": os.getpid(),
+                                                          "host": socket.gethostname()}))
+            (tmp / "figures").mkdir()
         except OSError as e:
+            self.discard()
             raise InputError(f"cannot write the output folder ({e.strerror})",
                              file=str(self.target), key="--out") from None
+
+    def _err(self, reason):
+        return InputError(reason, file=str(self.target), key="--out")
+
+    def _check_target(self):
+        t = self.target
+        if not os.path.lexists(t):
+            return
+        if t.is_symlink():
+            raise self._err("exists and is a symbolic link: octopod writes only to a new folder "
+                            "or replaces its own run folder; choose another --out")
+        if not is_run_folder(t):
+            kind = "folder" if t.is_dir() else "file"
+            raise self._err(f"exists and is not an octopod run folder (a {kind} without "
+                            f"{RUN_MARKER}): octopod never replaces what it did not write; "
+                            "choose another --out")
+        if not self.force:
+            raise self._err("holds an earlier octopod run: use --force to replace it, or "
+                            "choose another --out")
+        extra = sorted(set(os.listdir(t)) - _run_entries(t))
+        if extra:
+            raise self._err(f"holds files the earlier run did not write ({', '.join(extra[:5])}"
+                            f"{', ...' if len(extra) > 5 else ''}): move them away first")
 
     def path(self, name) -> Path:
         return self.tmp / name
 
     def commit(self):
+        entries = sorted(set(os.listdir(self.tmp)) - {PARTIAL_MARKER})
+        (self.tmp / RUN_MARKER).write_text(json.dumps({"octopod": "run folder",
+                                                       "entries": entries}) + "\n")
+        (self.tmp / PARTIAL_MARKER).unlink()
+        self._check_target()                # again: it may have appeared meanwhile
         old = None
-        if self.target.exists():
-            old = self.target.with_name(f".{self.target.name}.old-{os.getpid()}")
-            os.replace(self.target, old)
-        os.replace(self.tmp, self.target)
+        if os.path.lexists(self.target):
+            old = self.target.parent / f".octopod-{os.getpid()}-{secrets.token_hex(4)}.partial"
+            os.rename(self.target, old)
+            # marked like a temporary folder, so that a kill right now leaves nothing for good
+            (old / PARTIAL_MARKER).write_text(json.dumps({"pid": os.getpid(),
+                                                          "host": socket.gethostname()}))
+        os.rename(self.tmp, self.target)
+        self.tmp = None
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
 
     def discard(self):
-        shutil.rmtree(self.tmp, ignore_errors=True)
+        if self.tmp is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            self.tmp = None
         for p in self.created:                      # innermost first
             try:
                 p.rmdir()
@@ -168,4 +280,5 @@ def write_json(path: Path, obj):
         if isinstance(o, np.ndarray):
             return o.tolist()
         raise TypeError(type(o))
-    Path(path).write_text(json.dumps(obj, indent=2, default=default) + "\n")
+    # strict JSON: a NaN or infinity is a bug caught here, never a file (issue 9)
+    Path(path).write_text(json.dumps(obj, indent=2, default=default, allow_nan=False) + "\n")

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .errors import InputError
 from .model import Robot
 from .pipeline import make_plan, reaction_columns, result_columns, run_chunks, default_jobs
 from .results import OutputFolder, PlotBuffer, Stats, TableWriter, write_json
@@ -107,13 +108,14 @@ def _scenario(scenario, overrides, override_names):
 
 
 def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=None,
-        override_names=None, progress=None) -> RunResult:
+        override_names=None, progress=None, force=False) -> RunResult:
     """Run a scenario (a file, a :class:`~octopod.scenario.Scenario` or None for the built-in
     default) into ``out`` (default ``runs/<name>/``): results and reactions tables (``fmt`` "csv"
     or "parquet"), ``summary.json``, the resolved ``scenario.toml``, ``robot.toml`` and, with
     ``plots``, the figures.  ``overrides`` {"gait.stride": 0.2, ...}: dotted scenario keys set
     on top of the file (:func:`~octopod.scenario.load_scenario`).  ``progress(text, done=False)``
-    is told how far it is.
+    is told how far it is.  An existing ``out`` is replaced only if it is an earlier run's folder
+    and ``force`` is given (:class:`~octopod.results.OutputFolder`).
     Bad input raises :class:`~octopod.errors.InputError`; nothing is left behind on failure."""
     wall0 = time.perf_counter()
     progress = progress or (lambda text, done=False: None)
@@ -121,7 +123,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
     robot = robot_for(sc)
     jobs = default_jobs() if jobs is None else jobs
     target = Path(out) if out else Path("runs") / sc.name
-    folder = OutputFolder(target)
+    folder = OutputFolder(target, force=force)
     try:
         progress("planning path and gait ...")
         plan = make_plan(sc, robot)
@@ -186,6 +188,11 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         })
         write_json(folder.path("summary.json"), summary)
         folder.commit()
+    except OSError as e:
+        # a full disk or a folder removed under us: the target named, what was made removed
+        folder.discard()
+        raise InputError(f"cannot write the output folder ({e.strerror or e})",
+                         file=str(folder.target), key="--out") from None
     except BaseException:
         folder.discard()
         raise

@@ -17,8 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import PathError, ScenarioError
+from .errors import InputError, PathError, ScenarioError
 from .expressions import parse_expression
+from .limits import MAX_GRAVITY, MAX_SAMPLES, MIN_DURATION, check_numbers, read_toml_file
 from .gait import Gait, GaitSettings, feet_motion, plan_gait
 from .model import Robot, load_robot, neutral_stance
 from .path import Curve, Surface, Timing, module_poses
@@ -29,7 +30,6 @@ __all__ = ["Scenario", "load_scenario", "default_scenario_path", "scenario_toml"
 MODES = ("static", "dynamic", "both")
 SOLVERS = ("min-norm", "friction", "torque")
 TIMINGS = ("distance", "time")
-MAX_SAMPLES = 5_000_000
 
 
 def default_scenario_path() -> Path:
@@ -75,16 +75,8 @@ _SCHEMA = {
 
 
 def _read_toml(path: Path, what="scenario"):
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{what} file not found", file=str(path)) from None
-    except OSError as e:
-        raise ScenarioError(f"cannot read {what} file ({e.strerror})", file=str(path)) from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"not valid TOML ({e})", file=str(path)) from None
+    # a regular UTF-8 TOML file of bounded size, every number finite (limits.py)
+    return read_toml_file(path, what, ScenarioError)
 
 
 class _Keys:
@@ -93,6 +85,9 @@ class _Keys:
         self.given = given or {}            # dotted key -> where it was given instead of the file
 
     def err(self, key, value, reason):
+        if key.split("[")[0] in self.given:
+            return ScenarioError(reason, file="command line", key=self.given[key.split("[")[0]],
+                                 value=value)
         if key in self.given:
             return ScenarioError(reason, file="command line", key=self.given[key], value=value)
         return ScenarioError(reason, file=self.file, key=key, value=value)
@@ -174,9 +169,12 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
     names = override_names or {}
     k = _Keys(data, file, {key: names.get(key, key) for key in (overrides or {})})
     k.check_structure()
+    check_numbers(data, k.err)
     d = lambda key: _Keys(default, "").get(key, None)[0]  # noqa: E731
 
-    name = k.string("name", d("name"))
+    # the run's name: the scenario's own, else its file's stem (the built-in default's name
+    # for the built-in default), so that two scenarios never share runs/<name>/ by accident
+    name = k.string("name", d("name") if path is None else Path(path).stem)
     exprs = {}
     for key, variables in (("surface.f", ("x", "y", "z")), ("path.x", ("gamma",)),
                            ("path.y", ("gamma",))):
@@ -237,13 +235,43 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
         min_normal_force=k.number("dynamics.min_normal_force", d("dynamics.min_normal_force"),
                                   nonneg=True),
         rate=rate, robot_file=robot_file, source=file, base_dir=base)
-    if not name or any(c in name for c in "/\\\0") or name in (".", ".."):
-        raise k.err("name", name, "must be a non-empty name without path separators")
+    _check_name(k, name, given=k.get("name", None)[1])
+    if duration < MIN_DURATION:
+        raise k.err("path.duration", duration, f"must be at least {MIN_DURATION} s")
+    if sc.gravity > MAX_GRAVITY:
+        raise k.err("dynamics.gravity", sc.gravity, f"must be at most {MAX_GRAVITY} m/s^2")
     n = duration * sc.rate + 1
     if n > MAX_SAMPLES:
-        raise k.err("sampling.rate", sc.rate, f"{n:.0f} samples exceed the limit of "
-                    f"{MAX_SAMPLES}")
+        # blame the key that made the count too large: a command-line one first, else the
+        # duration if it alone exceeds the limit at the default rate, else the rate
+        rate_default = d("sampling.rate")
+        if "sampling.rate" in k.given:
+            key, value = "sampling.rate", sc.rate
+        elif "path.duration" in k.given or duration * rate_default + 1 > MAX_SAMPLES:
+            key, value = "path.duration", duration
+        else:
+            key, value = "sampling.rate", sc.rate
+        raise k.err(key, value, f"path.duration {duration:g} s x sampling.rate {sc.rate:g} Hz "
+                    f"= {n:.3g} samples, more than the limit of {MAX_SAMPLES}: lower it")
     return sc
+
+
+def _check_name(k, name, given):
+    """A run's name is one safe path component (runs/<name>/): no separators, no control
+    characters, not '.' or '..', at most 200 bytes of UTF-8."""
+    why = None
+    if not name.strip():
+        why = "must not be empty"
+    elif any(c in name for c in "/\\") or name in (".", ".."):
+        why = "must be a single folder name, without path separators"
+    elif any(ord(c) < 32 or ord(c) == 127 for c in name):
+        why = "must not contain control characters"
+    elif len(name.encode("utf-8", "surrogatepass")) > 200:
+        why = "is longer than 200 bytes"
+    if why is not None:
+        if not given:
+            why += " (it comes from the file's name: give the scenario a 'name')"
+        raise k.err("name", name, why)
 
 
 def _robot(robot_file: str, base_dir: str) -> Robot:
@@ -341,9 +369,14 @@ def geometry_of(sc: Scenario):
     z = None if sc.path_z is None else parse_expression(sc.path_z, "path.z", ("gamma",),
                                                         file=sc.source)
     probe = Curve(Surface(f), x, y, z)
-    with naming_the_file(sc):
+    with naming_the_file(sc), np.errstate(all="ignore"):
         start = probe.point(np.array([sc.gamma[0]]))
         gz = Surface(f).gradient(start)[0]
+    if not np.all(np.isfinite(start)):
+        raise PathError(f"the path's start point r(γ0 = {sc.gamma[0]:g}) is not a finite real "
+                        f"({', '.join(f'{c:g}' for c in start[0])}): change path.x, path.y, "
+                        "path.z or path.gamma", file=sc.source, key="path.gamma",
+                        value=list(sc.gamma))
     n = np.linalg.norm(gz)
     if not np.isfinite(n) or n < 1e-12 or abs(gz[2]) < 1e-9 * n:
         raise PathError("the surface normal at the start of the path is not defined or is "
@@ -361,10 +394,12 @@ def naming_the_file(sc: Scenario):
     """Path errors raised deep in the geometry name the scenario file they come from."""
     try:
         yield
-    except PathError as e:
+    except InputError as e:
+        # any input error (reach, friction, singularity, path) names the file; type and fields
+        # are kept (errors.InputError.naming)
         if e.file is not None:
             raise
-        raise PathError(e.reason, file=sc.source, key=e.key, value=e.value) from None
+        raise e.naming(sc.source) from None
 
 
 def build_motion(sc: Scenario, robot: Robot, t=None) -> Motion:

@@ -1,0 +1,116 @@
+"""Stated limits on what an input may ask for, checked before any work is allocated (issue 9;
+``interfaces.md``, "Scenario file").  README "Limits and output folders" lists them.
+
+Input files are untrusted: a scenario or robot file must be a regular file of at most
+:data:`MAX_FILE_BYTES`, UTF-8 TOML, and every number in it a finite float (integers beyond the
+range of a float are refused, not rounded to infinity).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import stat
+import tomllib
+
+__all__ = ["MAX_FILE_BYTES", "MAX_SAMPLES", "MAX_PHASES", "MAX_PATH_LENGTH", "MAX_EXPR_DEPTH",
+           "MAX_EXPR_NODES", "MAX_EXPONENT", "MIN_DURATION", "MAX_GRAVITY", "read_toml_file",
+           "check_numbers", "first_nonfinite"]
+
+#: largest scenario or robot file read [bytes]
+MAX_FILE_BYTES = 1 << 20
+#: most samples of one run (path.duration x sampling.rate + 1)
+MAX_SAMPLES = 5_000_000
+#: most gait phases of one run (path length / (gait.stride / 4), or duration / (gait.period / 4))
+MAX_PHASES = 100_000
+#: longest path [m] (the arc-length table is built by at most 2^16 Gauss-Legendre panels)
+MAX_PATH_LENGTH = 1e5
+#: deepest and largest expression syntax tree given to SymPy
+MAX_EXPR_DEPTH = 60
+MAX_EXPR_NODES = 400
+#: largest |exponent| of a power of a variable (gamma**1000000 overflows any float)
+MAX_EXPONENT = 64
+#: shortest run [s] (the motion's derivatives scale as 1/duration^2)
+MIN_DURATION = 1e-3
+#: strongest gravity [m/s^2]
+MAX_GRAVITY = 1e3
+
+
+def read_toml_file(path, what, error):
+    """The parsed TOML of ``path`` (a scenario or robot file); anything but a regular UTF-8 TOML
+    file of at most :data:`MAX_FILE_BYTES` raises ``error(reason, file=...)`` naming it."""
+    file = str(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise error(f"{what} file not found", file=file) from None
+    except (OSError, ValueError) as e:       # ValueError: a NUL character in the path
+        raise error(f"cannot read {what} file ({getattr(e, 'strerror', None) or e})",
+                    file=file) from None
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"not a regular file (a {what} file must be a plain file, not a device, "
+                    "pipe or folder)", file=file)
+    if st.st_size > MAX_FILE_BYTES:
+        raise error(f"{what} file is {st.st_size} bytes, more than the limit of "
+                    f"{MAX_FILE_BYTES}", file=file)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as e:
+        raise error(f"cannot read {what} file ({e.strerror})", file=file) from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise error(f"{what} file is more than {MAX_FILE_BYTES} bytes", file=file)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise error(f"not UTF-8 text (byte {e.start}); save the file as UTF-8", file=file) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise error(f"not valid TOML ({e})", file=file) from None
+    except RecursionError:
+        raise error("not valid TOML (nested too deeply)", file=file) from None
+    except ValueError as e:                  # e.g. an integer of more than 4300 digits
+        raise error(f"not valid TOML ({str(e)[:120]})", file=file) from None
+    check_numbers(data, lambda key, value, reason: error(reason, file=file, key=key,
+                                                         value=value))
+    return data
+
+
+def check_numbers(data, err, prefix=""):
+    """Every number in parsed TOML ``data`` must be a finite float: ``err(key, value, reason)``
+    is raised for the first that is not (an integer out of float range, nan, inf)."""
+    stack = [(prefix, data)]
+    while stack:
+        key, v = stack.pop()
+        if isinstance(v, dict):
+            stack += [(f"{key}.{k}" if key else str(k), x) for k, x in v.items()]
+        elif isinstance(v, list):
+            stack += [(f"{key}[{i}]", x) for i, x in enumerate(v)]
+        elif isinstance(v, bool):
+            continue
+        elif isinstance(v, int):
+            try:
+                float(v)
+            except OverflowError:
+                raise err(key, None, f"integer of {len(str(abs(v)))} digits is out of the range "
+                          "of a float (at most about 1.8e308)") from None
+        elif isinstance(v, float) and not math.isfinite(v):
+            raise err(key, v, "not a finite number")
+
+
+def first_nonfinite(columns: dict, t):
+    """The first (column, sample index) whose value is not finite, or None."""
+    import numpy as np
+    first = None
+    for name, a in columns.items():
+        a = np.asarray(a)
+        if a.dtype.kind != "f":
+            continue
+        bad = ~np.isfinite(a)
+        if bad.any():
+            k = int(np.argmax(bad))
+            if first is None or k < first[1]:
+                first = (name, k)
+    return first
