@@ -17,7 +17,7 @@ class InputError(Exception):
         self.file, self.key, self.value, self.reason = file, key, value, reason
         parts = []
         if file is not None:
-            parts.append(str(file))
+            parts.append(_printable(str(file)))
         if key is not None:
             parts.append(f"key '{key}'")
         if value is not None:
@@ -34,8 +34,15 @@ class InputError(Exception):
         """This error, naming ``file`` when it names none yet (type and fields kept)."""
         if self.file is None and file is not None:
             self.file = file
-            self.args = (f"{file}: {self}",)
+            msg = str(self)
+            sep = ", " if msg.startswith("key '") else ": "
+            self.args = (f"{_printable(str(file))}{sep}{msg}",)
         return self
+
+
+def _printable(text):
+    """A file name as the one-line message shows it: quoted if it holds control characters."""
+    return repr(text) if any(ord(c) < 32 or ord(c) == 127 for c in text) else text
 
 
 def _rebuild(cls, args, state):

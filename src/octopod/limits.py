@@ -72,7 +72,8 @@ def read_toml_file(path, what, error):
     except RecursionError:
         raise error("not valid TOML (nested too deeply)", file=file) from None
     except ValueError as e:                  # e.g. an integer of more than 4300 digits
-        raise error(f"not valid TOML ({str(e)[:120]})", file=file) from None
+        why = ("an integer of more than 4300 digits" if "digits" in str(e) else str(e)[:120])
+        raise error(f"not valid TOML ({why})", file=file) from None
     check_numbers(data, lambda key, value, reason: error(reason, file=file, key=key,
                                                          value=value))
     return data

@@ -1,0 +1,508 @@
+"""Issue 9: never lose a user's data, never crash on input, say exactly what to change.
+
+Every reproducer of the issue is a case here: exit 2 with one line naming the key (or the folder),
+no traceback, nothing deleted, bounded time; the signal cases leave no process and no folder."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import pickle
+import signal
+import stat
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from octopod.cli import main
+from octopod.errors import InputError, ReachError, ScenarioError
+from octopod.results import RUN_MARKER
+from octopod.scenario import load_scenario
+
+FAST = ["--set", "sampling.rate=2"]
+
+
+def cli(args, timeout=20.0):
+    """main(args) in this process: (exit status, stdout, stderr, seconds)."""
+    out, err = io.StringIO(), io.StringIO()
+    t0 = time.perf_counter()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main([str(a) for a in args])
+    secs = time.perf_counter() - t0
+    assert secs < timeout, (args, secs)
+    return rc, out.getvalue(), err.getvalue(), secs
+
+
+def one_error_line(err, *needles):
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("octopod: error: "), err
+    assert "Traceback" not in err and "Warning" not in err, err
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    return lines[0]
+
+
+def scenario(tmp_path, text, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+# --- output safety -------------------------------------------------------------------------
+
+def tree(path):
+    return sorted(str(p.relative_to(path)) for p in Path(path).rglob("*"))
+
+
+@pytest.mark.parametrize("target", [".", "data", "table.txt", "link"])
+def test_run_never_replaces_what_it_did_not_write(tmp_path, monkeypatch, target):
+    proj = tmp_path / "proj"
+    (proj / "docs").mkdir(parents=True)
+    (proj / "main.c").write_text("int main;")
+    (proj / "data").mkdir()
+    (proj / "data" / "precious.txt").write_text("precious")
+    (proj / "table.txt").write_text("1 2 3")
+    (proj / "link").symlink_to(proj / "nowhere")
+    (proj / "s.toml").write_text('name = "mine"\n')
+    os.chmod(proj, 0o751)
+    before = tree(proj)
+    monkeypatch.chdir(proj)
+    for extra in ([], ["--force"]):
+        rc, _, err, _ = cli(["run", "s.toml", "--out", target, "--no-plots", *FAST, *extra])
+        assert rc == 2
+        line = one_error_line(err, "--out")
+        assert str((proj / target).absolute()) in line or os.path.abspath(target) in line
+    assert tree(proj) == before
+    assert stat.S_IMODE(os.stat(proj).st_mode) == 0o751
+    assert (proj / "data" / "precious.txt").read_text() == "precious"
+
+
+def test_a_run_folder_is_replaced_only_with_force_and_only_if_it_holds_only_the_run(tmp_path):
+    out = tmp_path / "o"
+    assert cli(["run", "--out", out, "--no-plots", *FAST])[0] == 0
+    marker = json.loads((out / RUN_MARKER).read_text())
+    assert "summary.json" in marker["entries"] and "results.csv" in marker["entries"]
+    assert "octopod_version" in json.loads((out / "summary.json").read_text())
+    first = (out / "summary.json").read_text()
+    rc, _, err, _ = cli(["run", "--out", out, "--no-plots", *FAST])
+    assert rc == 2
+    one_error_line(err, str(out), "--force")
+    assert (out / "summary.json").read_text() == first
+    rc, _, err, _ = cli(["run", "--out", out, "--no-plots", "--set", "sampling.rate=3",
+                         "--force"])
+    assert rc == 0, err
+    assert json.loads((out / "summary.json").read_text())["rate_hz"] == 3.0
+    # a file the user added to a run folder is never deleted
+    (out / "notes.txt").write_text("mine")
+    rc, _, err, _ = cli(["run", "--out", out, "--no-plots", *FAST, "--force"])
+    assert rc == 2
+    one_error_line(err, "notes.txt")
+    assert (out / "notes.txt").read_text() == "mine"
+    # nothing left beside the target
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
+
+
+def test_new_folders_get_umask_permissions(tmp_path):
+    old = os.umask(0o022)
+    try:
+        out = tmp_path / "new" / "o"
+        assert cli(["run", "--out", out, "--no-plots", *FAST])[0] == 0
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(os.stat(out).st_mode) == 0o755
+    assert stat.S_IMODE(os.stat(out.parent).st_mode) == 0o755
+
+
+def test_default_name_is_the_scenario_name_else_the_file_stem(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert load_scenario(None).name == "straight-3m"
+    assert load_scenario(scenario(tmp_path, "", "walk-far.toml")).name == "walk-far"
+    assert load_scenario(scenario(tmp_path, 'name = "mine"\n', "x.toml")).name == "mine"
+    rc, out, err, _ = cli(["run", "walk-far.toml", "--no-plots", *FAST])
+    assert rc == 0, err
+    assert (tmp_path / "runs" / "walk-far" / "summary.json").is_file()
+    assert not (tmp_path / "runs" / "straight-3m").exists()
+
+
+@pytest.mark.parametrize("name, why", [
+    ("a/b", "separators"), ("..", "separators"), ("a\u0007b", "control"), ("x" * 255, "200"),
+    ("", "empty")])
+def test_a_name_is_one_safe_path_component(tmp_path, monkeypatch, name, why):
+    monkeypatch.chdir(tmp_path)
+    p = scenario(tmp_path, f"name = {json.dumps(name)}\n")
+    for cmd in (["check", p, *FAST], ["run", p, "--no-plots", *FAST]):
+        rc, _, err, _ = cli(cmd)
+        assert rc == 2
+        one_error_line(err, "key 'name'", why)
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["s.toml"]     # no empty runs/
+
+
+def test_long_names_and_failed_runs_leave_nothing(tmp_path):
+    ok = "n" * 240                              # a legal name: the temporary name is short
+    assert cli(["run", "--out", tmp_path / ok, "--no-plots", *FAST])[0] == 0
+    assert (tmp_path / ok / RUN_MARKER).is_file()
+    deep = tmp_path / "a" / "b" / "c" / ("x" * 256)
+    rc, _, err, _ = cli(["run", "--out", deep, "--no-plots", *FAST])
+    assert rc == 2
+    one_error_line(err, "255 bytes")
+    assert not (tmp_path / "a").exists()
+    # a run failing in the computation removes the folders it made, and only those
+    bad = scenario(tmp_path, "[gait]\nstride = 0.3\n[body]\nheight = 0.25\n")
+    rc, _, err, _ = cli(["run", bad, "--out", tmp_path / "p" / "q" / "o", "--no-plots", *FAST])
+    assert rc == 2
+    one_error_line(err, "gait.stride")
+    assert sorted(x.name for x in tmp_path.iterdir()) == sorted([ok, "s.toml"])
+
+
+@pytest.mark.parametrize("target", ["dangling", "dangling/o", "file/o", ".."])
+def test_unwritable_targets_are_found_before_any_computation(tmp_path, target):
+    (tmp_path / "dangling").symlink_to(tmp_path / "nowhere")
+    (tmp_path / "file").write_text("x")
+    # a long run: were the target found unwritable only at the end, this would take minutes
+    rc, _, err, secs = cli(["run", "--out", tmp_path / target, "--no-plots", "--set",
+                            "sampling.rate=5000"], timeout=30)
+    assert rc == 2
+    one_error_line(err, "--out")
+    assert secs < 5
+    assert (tmp_path / "file").read_text() == "x"
+
+
+def test_system_out_refuses_an_existing_file_without_force(tmp_path):
+    keep = tmp_path / "keep.npz"
+    keep.write_bytes(b"precious")
+    p = scenario(tmp_path, "")
+    rc, _, err, _ = cli(["system", p, "--time", "1", "--out", keep])
+    assert rc == 2
+    one_error_line(err, "keep.npz", "--force")
+    assert keep.read_bytes() == b"precious"
+    assert cli(["system", p, "--time", "1", "--out", keep, "--force"])[0] == 0
+    assert np.load(keep)["A"].shape == (309, 342)
+
+
+def test_stale_partial_folders_of_dead_runs_are_removed(tmp_path):
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = tmp_path / f".octopod-{dead.pid}-abcd.partial"
+    stale.mkdir()
+    (stale / ".octopod-partial").write_text(json.dumps({"pid": dead.pid,
+                                                        "host": os.uname().nodename}))
+    alive = tmp_path / f".octopod-{os.getppid()}-abcd.partial"        # a live process's
+    alive.mkdir()
+    (alive / ".octopod-partial").write_text(json.dumps({"pid": os.getppid(),
+                                                        "host": os.uname().nodename}))
+    foreign = tmp_path / f".octopod-{dead.pid}-ffff.partial"          # not ours: no marker
+    foreign.mkdir()
+    assert cli(["run", "--out", tmp_path / "o", "--no-plots", *FAST])[0] == 0
+    assert not stale.exists() and alive.exists() and foreign.exists()
+
+
+def test_makefile_run_passes_force():
+    make = (Path(__file__).parents[1] / "Makefile").read_text()
+    assert "octopod run --force" in make
+
+
+# --- signals and workers -------------------------------------------------------------------
+
+def _children(pid):
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = Path(f"/proc/{d}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                out.append(int(d))
+    return out
+
+
+def _alive(pid):
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return False
+    return fields[0] != "Z"
+
+
+def _long_run(tmp_path, **kw):
+    cmd = [sys.executable, "-m", "octopod", "run", "--out", str(tmp_path / "o"), "--no-plots",
+           "--jobs", "2", "--set", "sampling.rate=2000"]
+    import octopod
+    env = dict(os.environ, PYTHONPATH=str(Path(octopod.__file__).parents[1]))
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         cwd=tmp_path, env=env, **kw)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        kids = _children(p.pid)
+        if len(kids) >= 2 and any(tmp_path.glob(".octopod-*.partial")):
+            return p, kids
+        assert p.poll() is None, p.communicate()
+        time.sleep(0.05)
+    raise AssertionError("the run's workers did not start")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
+def test_signals_end_the_workers_and_remove_the_partial_folder(tmp_path, sig):
+    p, kids = _long_run(tmp_path, start_new_session=True)
+    time.sleep(0.5)
+    t0 = time.monotonic()
+    if sig == signal.SIGINT:
+        os.killpg(p.pid, sig)               # Ctrl-C reaches the whole process group
+    else:
+        p.send_signal(sig)
+    out, err = p.communicate(timeout=20)
+    assert time.monotonic() - t0 < 10
+    assert p.returncode == 128 + sig
+    assert err.strip().splitlines()[-1] == "octopod: interrupted", err
+    assert "Traceback" not in err and len(err.strip().splitlines()) <= 2, err
+    time.sleep(0.2)
+    assert not any(_alive(k) for k in kids)
+    assert sorted(x.name for x in tmp_path.iterdir()) == []
+
+
+def test_workers_exit_when_the_main_process_is_killed_and_the_next_run_cleans_up(tmp_path):
+    p, kids = _long_run(tmp_path)
+    p.kill()
+    p.communicate(timeout=20)
+    deadline = time.monotonic() + 10
+    while any(_alive(k) for k in kids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(k) for k in kids)
+    assert len(list(tmp_path.glob(".octopod-*.partial"))) == 1
+    assert cli(["run", "--out", tmp_path / "o", "--no-plots", *FAST])[0] == 0
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["o"]
+
+
+@pytest.mark.parametrize("jobs", ["0", "-5", "64"])
+def test_jobs_is_bounded_by_the_cores(tmp_path, jobs):
+    for cmd in ("run", "check"):
+        args = [cmd, scenario(tmp_path, ""), "--jobs", jobs, *FAST]
+        if cmd == "run":
+            args += ["--out", tmp_path / "o"]
+        rc, _, err, _ = cli(args)
+        assert rc == 2
+        one_error_line(err, "--jobs", str(os.cpu_count()))
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_closed_stdout_ends_quietly(tmp_path):
+    p = scenario(tmp_path, "")
+    r = subprocess.run(f"{sys.executable} -m octopod check {p} --rate 2 | true", shell=True,
+                       capture_output=True, text=True, timeout=60)
+    assert r.stderr == ""
+
+
+# --- bounded work, files and numbers ---------------------------------------------------------
+
+SCENARIO_CASES = [
+    ("[gait]\nstride = 1e-6\n", "gait.stride"),
+    ("[gait]\nstride = 1e-9\n", "gait.stride"),
+    ("[gait]\nstride = 5e-324\n", "gait.stride"),
+    ("[gait]\nstride = 1e-300\n", "gait.stride"),
+    ('[gait]\ntiming = "time"\nperiod = 1e-6\n', "gait.period"),
+    ("[path]\ngamma = [0.0, 3e6]\n", "path.gamma"),
+    ("[path]\ngamma = [0.0, 1e308]\n", "path.gamma"),
+    ('[path]\nx = "1/(gamma-1)"\n', "path.gamma"),
+    ('[path]\nx = "sqrt(gamma-5)"\n', "not a finite real"),
+    ("[path]\nduration = 1" + "0" * 100 + "\n", "path.duration"),
+    ("[path]\nduration = 1" + "0" * 5000 + "\n", "4300 digits"),
+    ("[path]\ngamma = [0, 1" + "0" * 400 + "]\n", "path.gamma[1]"),
+    ('[path]\nx = "' + "999999*" * 40 + 'gamma"\n', None),                    # fine: 1e239
+    ('[path]\nx = "' + "999999*" * 60 + 'gamma"\n', "path.x"),
+    ('[path]\nx = "gamma + sin(' + "9" * 400 + ')"\n', "path.x"),
+    ('[path]\nx = "' + "-" * 700 + 'gamma"\n', "path.x"),
+    ('[path]\nx = "gamma' + "+0" * 999 + '"\n', "path.x"),
+    ('[path]\nx = "gamma**1000000"\n', "path.x"),
+    ('[path]\nx = "1e308*1e308*gamma"\n', "path.x"),
+    ('[path]\nx = "gamma + 1/(gamma-gamma)"\n', None),
+    ("a = " + "[" * 3000 + "]" * 3000 + "\n", "nested too deeply"),
+    ("[dynamics]\ngravity = 1e308\n", "dynamics.gravity"),
+    ("[path]\nduration = 1e-300\n", "path.duration"),
+    ("[path]\nduration = 1e9\n", "path.duration"),
+    ("[path]\nduration = nan\n", "path.duration"),
+    ("[path]\nduration = inf\n", "path.duration"),
+    ('name = "a\\u0007b"\n', "key 'name'"),
+    ('[robot]\nfile = "\\u0000"\n', "robot file"),
+    ('[robot]\nfile = "/dev/zero"\n', "/dev/zero"),
+    ('[robot]\nfile = "."\n', "not a regular file"),
+]
+
+
+@pytest.mark.parametrize("text, needle", SCENARIO_CASES)
+def test_hostile_scenarios_exit_2_naming_the_key(tmp_path, text, needle):
+    p = scenario(tmp_path, text)
+    rc, out, err, secs = cli(["check", p, *FAST], timeout=10)
+    if needle is None:
+        assert rc in (0, 2), err
+        if rc == 2:
+            one_error_line(err)
+        return
+    assert rc == 2, (out, err)
+    one_error_line(err, needle)
+
+
+def test_a_fifo_and_a_huge_file_are_refused_by_name(tmp_path):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    rc, _, err, _ = cli(["check", fifo], timeout=5)
+    assert rc == 2
+    one_error_line(err, str(fifo), "not a regular file")
+    p = scenario(tmp_path, f'[robot]\nfile = "{fifo}"\n')
+    rc, _, err, _ = cli(["check", p], timeout=5)
+    assert rc == 2
+    one_error_line(err, str(fifo))
+    big = tmp_path / "big.toml"
+    big.write_text("# " + "x" * (2 << 20) + "\n")
+    rc, _, err, _ = cli(["check", big], timeout=5)
+    assert rc == 2
+    one_error_line(err, "big.toml", "bytes")
+
+
+@pytest.mark.parametrize("data", [b"name = \"\xff\xfe\"\n", "name = 'x'\n".encode("utf-16")])
+def test_files_must_be_utf8(tmp_path, data):
+    p = tmp_path / "s.toml"
+    p.write_bytes(data)
+    rc, _, err, _ = cli(["check", p])
+    assert rc == 2
+    one_error_line(err, "s.toml", "UTF-8")
+
+
+def test_robot_files_are_checked_like_scenarios(tmp_path):
+    from octopod.model import builtin_robot_path
+    text = builtin_robot_path().read_text()
+    (tmp_path / "r.toml").write_text(text.replace("[geometry]", "huge = 1" + "0" * 400
+                                                  + "\n[geometry]", 1))
+    p = scenario(tmp_path, '[robot]\nfile = "r.toml"\n')
+    rc, _, err, _ = cli(["check", p])
+    assert rc == 2
+    one_error_line(err, "r.toml", "out of the range of a float")
+    (tmp_path / "r.toml").write_bytes(text.encode("utf-16"))
+    rc, _, err, _ = cli(["check", p])
+    assert rc == 2
+    one_error_line(err, "r.toml", "UTF-8")
+
+
+def test_the_sample_count_names_the_key_that_made_it_too_large(tmp_path):
+    p = scenario(tmp_path, "[path]\nduration = 1e9\n")
+    one_error_line(cli(["check", p])[2], "key 'path.duration'", "5000000")
+    p = scenario(tmp_path, "")
+    one_error_line(cli(["check", p, "--rate", "1e7"])[2], "command line", "key '--rate'")
+    one_error_line(cli(["check", p, "--set", "path.duration=1e8"])[2],
+                   "key '--set path.duration'")
+
+
+def test_non_finite_results_are_an_error_and_never_a_file(tmp_path):
+    # extreme robot masses: finite inputs, results out of float range
+    from octopod.model import builtin_robot_path
+    text = builtin_robot_path().read_text()
+    import re
+    heavy = re.sub(r"^mass = .*$", "mass = 1e308", text, count=1, flags=re.M)
+    assert heavy != text
+    (tmp_path / "r.toml").write_text(heavy)
+    p = scenario(tmp_path, '[robot]\nfile = "r.toml"\n')
+    rc, _, err, _ = cli(["run", p, "--out", tmp_path / "o", "--no-plots", *FAST])
+    assert rc == 2, err
+    line = one_error_line(err)
+    assert "not finite" in line or "must be" in line or "r.toml" in line, line
+    assert not (tmp_path / "o").exists()
+
+
+def test_summary_json_is_strict_json(tmp_path):
+    out = tmp_path / "o"
+    assert cli(["run", "--out", out, "--no-plots", *FAST])[0] == 0
+
+    def no_constants(name):
+        raise AssertionError(f"non-strict JSON constant {name}")
+    json.loads((out / "summary.json").read_text(), parse_constant=no_constants)
+
+
+def test_no_warning_text_reaches_the_terminal(tmp_path):
+    p = scenario(tmp_path, '[path]\nx = "sqrt(gamma-1)"\n')
+    r = subprocess.run([sys.executable, "-m", "octopod", "check", str(p), "--rate", "2"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    one_error_line(r.stderr)
+
+
+# --- errors that say what to change ----------------------------------------------------------
+
+def test_errors_keep_their_type_and_fields_across_processes():
+    e = ReachError("out of reach", leg=3, sample=1794, subchain="chain", distance=0.01,
+                   time=17.94, file="s.toml")
+    f = pickle.loads(pickle.dumps(e))
+    assert type(f) is ReachError and str(f) == str(e)
+    assert (f.leg, f.sample, f.time, f.file, f.distance) == (3, 1794, 17.94, "s.toml", 0.01)
+    g = pickle.loads(pickle.dumps(ScenarioError("bad", file="f", key="k", value=1)))
+    assert type(g) is ScenarioError and (g.file, g.key, g.value) == ("f", "k", 1)
+
+
+REACH = "[gait]\nstride = 0.3\n[body]\nheight = 0.25\n"
+
+
+def test_reach_errors_name_the_keys_and_are_the_same_for_any_job_count(tmp_path):
+    p = scenario(tmp_path, REACH)
+    lines = []
+    for jobs in ("1", "2"):
+        rc, _, err, _ = cli(["check", p, "--jobs", jobs, "--set", "sampling.rate=20"])
+        assert rc == 2
+        lines.append(one_error_line(err, str(p), "gait.stride", "body.height", "stance."))
+    assert lines[0] == lines[1]
+
+
+def test_sample_numbers_count_over_the_whole_run(tmp_path):
+    from octopod.pipeline import CHUNK, make_plan, run_chunks
+    from octopod.scenario import robot_for
+    sc = load_scenario(scenario(tmp_path, REACH.replace("stride = 0.3", "stride = 0.16")
+                                .replace("height = 0.25", "height = 0.17")))
+    plan = make_plan(sc, robot_for(sc))
+    # the constrained solver told the chunk's offset reports the run's sample number
+    from octopod.constrained import FrictionError, solve_friction
+    from octopod.pipeline import chunk_kinematics, chunk_system
+    t, args, contact, kin, _, _ = chunk_kinematics(plan, 3 * CHUNK, 3 * CHUNK + 4)
+    system = chunk_system(plan, t, args, contact, kin)
+    with pytest.raises(FrictionError, match=rf"sample {3 * CHUNK}\b"):
+        solve_friction(system, mu=0.0, min_normal=1.0, t=t, offset=3 * CHUNK)
+
+
+def test_min_normal_force_is_blamed_when_it_is_the_cause(tmp_path):
+    p = scenario(tmp_path, '[dynamics]\nsolver = "friction"\nmin_normal_force = 1e6\n')
+    rc, _, err, _ = cli(["run", p, "--out", tmp_path / "o", "--no-plots", *FAST], timeout=60)
+    assert rc == 2
+    one_error_line(err, "key 'dynamics.min_normal_force'", str(p))
+    assert not (tmp_path / "o").exists()
+
+
+# --- --set -----------------------------------------------------------------------------------
+
+def test_set_overrides_any_key_and_is_recorded(tmp_path):
+    p = scenario(tmp_path, "")
+    out = tmp_path / "o"
+    rc, _, err, _ = cli(["run", p, "--out", out, "--no-plots", "--set", "gait.stride=0.12",
+                         "--set", 'gait.timing="distance"', "--set", "path.gamma=[0, 2]",
+                         "--set", "name=walk", *FAST])
+    assert rc == 0, err
+    resolved = tomllib.loads((out / "scenario.toml").read_text())
+    assert resolved["gait"]["stride"] == 0.12 and resolved["path"]["gamma"] == [0.0, 2.0]
+    assert resolved["name"] == "walk" and resolved["sampling"]["rate"] == 2.0
+    rc, _, err, _ = cli(["check", p, "--set", "gait.stride=-1"])
+    assert rc == 2
+    one_error_line(err, "command line", "key '--set gait.stride'")
+    rc, _, err, _ = cli(["check", p, "--set", "gait.nope=1"])
+    assert rc == 2
+    one_error_line(err, "--set gait.nope")
+    rc, _, err, _ = cli(["check", p, "--set", "novalue"])
+    assert rc == 2
+    one_error_line(err, "--set")
+    rc, _, err, _ = cli(["system", p, "--time", "1", "--out", tmp_path / "s.npz",
+                         "--set", "dynamics.gravity=5e3"])
+    assert rc == 2
+    one_error_line(err, "--set dynamics.gravity")
+    assert not (tmp_path / "s.npz").exists()
