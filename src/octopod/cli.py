@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 
 from . import __version__  # noqa: E402
 from . import dynamics as D  # noqa: E402
-from .errors import InputError  # noqa: E402
+from .errors import InputError, one_line  # noqa: E402
 from .pipeline import (chunk_kinematics, chunk_system, default_jobs, make_plan,  # noqa: E402
                        run_chunks, solve)
 from .scenario import (default_scenario_path, load_scenario, naming_the_file,  # noqa: E402
@@ -273,7 +273,7 @@ def main(argv=None) -> int:
     except InputError as e:
         if args.debug:
             traceback.print_exc()
-        print(f"octopod: error: {e}", file=sys.stderr)
+        print(f"octopod: error: {one_line(str(e))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as e:
         print("octopod: interrupted", file=sys.stderr)
@@ -281,7 +281,8 @@ def main(argv=None) -> int:
     except Exception as e:  # noqa: BLE001 - anything else is a bug: exit 1
         if args.debug:
             traceback.print_exc()
-        print(f"octopod: internal error: {type(e).__name__}: {e} (run with --debug for a "
+        print(f"octopod: internal error: {type(e).__name__}: {one_line(str(e))} (run with "
+              "--debug for a "
               "traceback)", file=sys.stderr)
         return 1
 

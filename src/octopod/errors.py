@@ -6,7 +6,7 @@ exits with status 2.  Anything else is a bug and exits 1.
 
 from __future__ import annotations
 
-__all__ = ["InputError", "ModelError", "ScenarioError", "ExpressionError", "ReachError",
+__all__ = ["one_line", "InputError", "ModelError", "ScenarioError", "ExpressionError", "ReachError",
            "SingularityError", "PathError"]
 
 
@@ -19,7 +19,7 @@ class InputError(Exception):
         if file is not None:
             parts.append(_printable(str(file)))
         if key is not None:
-            parts.append(f"key '{key}'")
+            parts.append(f"key '{key}'" if _printable(str(key)) == str(key) else f"key {key!r}")
         if value is not None:
             v = repr(value)
             parts.append(f"value {v if len(v) < 80 else v[:77] + '...'}")
@@ -43,6 +43,12 @@ class InputError(Exception):
 def _printable(text):
     """A file name as the one-line message shows it: quoted if it holds control characters."""
     return repr(text) if any(ord(c) < 32 or ord(c) == 127 for c in text) else text
+
+
+def one_line(text: str) -> str:
+    """``text`` on one line: control characters (a newline in a key, a file name or an echoed
+    expression) shown escaped, so that an error is always a single line."""
+    return "".join(c if c.isprintable() or c == " " else repr(c)[1:-1] for c in text)
 
 
 def _rebuild(cls, args, state):

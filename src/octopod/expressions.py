@@ -13,6 +13,7 @@ The user's text itself is never passed to ``eval`` or ``exec``.
 from __future__ import annotations
 
 import ast
+import functools
 import math
 
 import numpy as np
@@ -124,10 +125,17 @@ def parse_expression(text, field: str, variables: tuple, file=None) -> Expressio
     """Parse ``text`` (the value of scenario key ``field``) as arithmetic in ``variables``.
 
     Raises :class:`~octopod.errors.ExpressionError` naming the field and the offending token.
+    The same expression parsed again (a scenario is loaded, then its geometry built) is the
+    same checked :class:`Expression`: SymPy and ``lambdify`` run once per text.
     """
     if isinstance(text, bool) or not isinstance(text, (str, int, float)):
         raise ExpressionError(f"expected an expression string, got {type(text).__name__}",
                               file=file, key=field, value=text)
+    return _parse_cached(type(text), text, field, tuple(variables), file)
+
+
+@functools.lru_cache(maxsize=256)
+def _parse_cached(_kind, text, field: str, variables: tuple, file) -> Expression:
     text = str(text)
     if len(text) > MAX_LENGTH:
         raise ExpressionError(f"expression longer than {MAX_LENGTH} characters", file=file,
