@@ -448,13 +448,26 @@ REACH = "[gait]\nstride = 0.3\n[body]\nheight = 0.25\n"
 
 
 def test_reach_errors_name_the_keys_and_are_the_same_for_any_job_count(tmp_path):
+    from octopod.pipeline import CHUNK, make_plan, run_chunks
+    from octopod.scenario import robot_for
     p = scenario(tmp_path, REACH)
-    lines = []
-    for jobs in ("1", "2"):
-        rc, _, err, _ = cli(["check", p, "--jobs", jobs, "--set", "sampling.rate=20"])
-        assert rc == 2
-        lines.append(one_error_line(err, str(p), "gait.stride", "body.height", "stance."))
-    assert lines[0] == lines[1]
+    rc, _, err, _ = cli(["check", p, "--jobs", "1", "--set", "sampling.rate=5"])
+    assert rc == 2
+    one_error_line(err, str(p), "gait.stride", "body.height", "stance.")
+    sc = load_scenario(p, {"sampling.rate": 50.0})
+    plan = make_plan(sc, robot_for(sc))
+    assert len(plan.t) > 3 * CHUNK                  # enough chunks for the worker processes
+    caught = []
+    for jobs in (1, 2):
+        with pytest.raises(ReachError) as e:
+            for _ in run_chunks(plan, jobs=jobs, dynamics=False):
+                pass
+        caught.append(e.value)
+    a, b = caught
+    assert type(a) is type(b) is ReachError
+    assert (a.leg, a.sample, a.time, a.distance, a.file) == (b.leg, b.sample, b.time,
+                                                             b.distance, b.file)
+    assert a.file == str(p)
 
 
 def test_sample_numbers_count_over_the_whole_run(tmp_path):
