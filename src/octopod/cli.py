@@ -233,7 +233,13 @@ class _Signal(KeyboardInterrupt):
     """SIGTERM or SIGHUP, turned into an interruption of the main process (issue 9)."""
 
 
+_INTERRUPTED = []
+
+
 def _on_signal(signum, frame):
+    if _INTERRUPTED:            # once: a second signal must not interrupt the cleanup
+        return
+    _INTERRUPTED.append(signum)
     raise _Signal(signum)
 
 
@@ -243,6 +249,7 @@ def _signals_and_warnings():
     partial folder removed), and numerical warnings stay off the terminal (the results are
     checked for non-finite values instead).  Restored afterwards."""
     old = {}
+    _INTERRUPTED.clear()
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGTERM, signal.SIGHUP):
             old[sig] = signal.signal(sig, _on_signal)
