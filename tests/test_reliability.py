@@ -149,6 +149,11 @@ def test_long_names_and_failed_runs_leave_nothing(tmp_path):
     ok = "n" * 240                              # a legal name: the temporary name is short
     assert cli(["run", "--out", tmp_path / ok, "--no-plots", *FAST])[0] == 0
     assert (tmp_path / ok / RUN_MARKER).is_file()
+    ok250 = tmp_path / "a" / "b" / "c" / ("y" * 250)
+    assert cli(["run", "--out", ok250, "--no-plots", *FAST])[0] == 0
+    assert sorted(x.name for x in ok250.parent.iterdir()) == ["y" * 250]
+    import shutil
+    shutil.rmtree(tmp_path / "a")
     deep = tmp_path / "a" / "b" / "c" / ("x" * 256)
     rc, _, err, _ = cli(["run", "--out", deep, "--no-plots", *FAST])
     assert rc == 2

@@ -268,6 +268,9 @@ class PlotBuffer:
         idx = np.arange(len(res["t"])) + start
         keep = (idx % self.stride == 0) | (idx == self.n - 1)
         self.parts.append({k: np.asarray(v)[keep] for k, v in res.items()})
+        if len(self.parts) >= 32:
+            # one block instead of many small arrays per chunk: memory flat in run length
+            self.parts = [self.data()]
 
     def data(self) -> dict:
         return {k: np.concatenate([p[k] for p in self.parts]) for k in self.parts[0]}
