@@ -100,7 +100,11 @@ def test_a_run_folder_is_replaced_only_with_force_and_only_if_it_holds_only_the_
                          "--force"])
     assert rc == 0, err
     assert json.loads((out / "summary.json").read_text())["rate_hz"] == 3.0
-    # a file the user added to a run folder is never deleted
+    # what octopod report adds to a run folder is replaced with it ...
+    (out / "report.html").write_text("<html></html>")
+    assert cli(["run", "--out", out, "--no-plots", *FAST, "--force"])[0] == 0
+    assert not (out / "report.html").exists()
+    # ... but a file the user added to a run folder is never deleted
     (out / "notes.txt").write_text("mine")
     rc, _, err, _ = cli(["run", "--out", out, "--no-plots", *FAST, "--force"])
     assert rc == 2

@@ -69,6 +69,9 @@ class TableWriter:
 RUN_MARKER = ".octopod-run"
 #: the file inside a temporary folder naming the process that builds it (stale-folder cleanup)
 PARTIAL_MARKER = ".octopod-partial"
+#: what other octopod commands add to a finished run folder (``octopod report RUN_DIR``, the
+#: actuator and column tables; interfaces.md "Additions"): replaced with the run, like its own
+LATER_ENTRIES = {"report.html", "actuators.csv", "columns.csv"}
 #: longest folder name (bytes) most file systems accept
 NAME_MAX = 255
 
@@ -82,9 +85,10 @@ def is_run_folder(path: Path) -> bool:
 
 def _run_entries(path: Path):
     try:
-        return set(json.loads((path / RUN_MARKER).read_text())["entries"]) | {RUN_MARKER}
+        entries = set(json.loads((path / RUN_MARKER).read_text())["entries"])
     except (OSError, ValueError, KeyError, TypeError):
-        return {RUN_MARKER}
+        entries = set()
+    return entries | {RUN_MARKER} | LATER_ENTRIES
 
 
 def _pid_alive(pid: int) -> bool:
