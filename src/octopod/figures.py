@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import multiprocessing as mp
+import os
 from concurrent.futures import ProcessPoolExecutor
 
 import matplotlib
@@ -164,9 +165,17 @@ def write_figures(data: dict, gait, modes, folder: Path, jobs=2):
     if jobs <= 1:
         return save_figures(make_figures(data, gait, modes), folder)
     _JOB = (data, gait, modes, folder)
+    # workers leave signals to the main process and end with it (pipeline, issue 9)
+    from .pipeline import _end_pool, _worker_signals
     try:
-        with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
+        pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"),
+                                   initializer=_worker_signals, initargs=(os.getpid(),))
+        try:
             done = list(pool.map(_draw, [names[i::jobs] for i in range(jobs)]))
+        except BaseException:
+            _end_pool(pool)
+            raise
+        pool.shutdown(wait=True)
     finally:
         _JOB = None
     return sorted(n for part in done for n in part)
