@@ -206,7 +206,8 @@ def parser():
     sets.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
                       help="set a scenario key, e.g. --set gait.stride=0.2 (a TOML value; "
                            "repeatable)")
-    r = sub.add_parser("run", parents=[common, sets], help="run a scenario (default: the thesis' example)")
+    r = sub.add_parser("run", parents=[common, sets],
+                       help="run a scenario (default: the thesis' example)")
     r.add_argument("scenario", nargs="?", default=None)
     r.add_argument("--out", default=None, help="output folder (default: runs/<name>/)")
     r.add_argument("--rate", type=_rate, default=None, help="sampling rate [Hz]")
@@ -214,13 +215,15 @@ def parser():
     r.add_argument("--no-plots", action="store_true")
     r.add_argument("--force", action="store_true",
                    help="replace an earlier run's folder at --out")
-    c = sub.add_parser("check", parents=[common, sets], help="validate a scenario and its reachability")
+    c = sub.add_parser("check", parents=[common, sets],
+                       help="validate a scenario and its reachability")
     c.add_argument("scenario")
     c.add_argument("--rate", type=_rate, default=None)
     i = sub.add_parser("init", parents=[common], help="write the default scenario for editing")
     i.add_argument("file", nargs="?", default="scenario.toml")
     i.add_argument("--force", action="store_true")
-    s = sub.add_parser("system", parents=[common, sets], help="write the Newton-Euler system at a time")
+    s = sub.add_parser("system", parents=[common, sets],
+                       help="write the Newton-Euler system at a time")
     s.add_argument("scenario")
     s.add_argument("--time", type=_rate, required=True)
     s.add_argument("--static", action="store_true")

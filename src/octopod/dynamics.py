@@ -508,7 +508,8 @@ def solve(system: System, t=None, tol=1e-11, offset=0):
         L2 = None
     if L2 is None or not np.all(np.isfinite(L2)):
         ev = np.linalg.eigvalsh(N2)
-        _check_rank(np.sqrt(np.maximum(ev[:, 0], 0) / ev[:, -1]), tol, t, "the reduced system", offset)
+        _check_rank(np.sqrt(np.maximum(ev[:, 0], 0) / ev[:, -1]), tol, t, "the reduced system",
+                    offset)
     d = np.abs(np.diagonal(L2, axis1=-2, axis2=-1))
     _check_rank((d.min(-1) / d.max(-1)) ** 2, tol, t, "the reduced system", offset)
     return expand(red, AT @ np.linalg.solve(N2, red.r))
