@@ -636,16 +636,16 @@ def by_stance(system: System, fn, t=None):
 RANK_TOL = 1e-11
 
 
-def solve(system: System, t=None, tol=RANK_TOL):
+def solve(system: System, t=None, tol=RANK_TOL, offset=0):
     """The same minimum-norm x as :func:`solve_reference`, batched and block-structured: the
     minimum-norm solution of the reduced problem (:func:`reduce`), expanded, per group of samples
     with the same number of stance feet (:func:`by_stance`).
     Returns x (n, 342, 2) (static [..., 0], dynamic [..., 1]).
     """
-    return by_stance(system, lambda s, tt, idx: _solve_uniform(s, tt, tol, idx), t)
+    return by_stance(system, lambda s, tt, idx: _solve_uniform(s, tt, tol, idx, offset), t)
 
 
-def _solve_uniform(system: System, t, tol, samples=None):
+def _solve_uniform(system: System, t, tol, samples=None, offset=0):
     red = reduce(system)
     # minimum-norm w = Âᵀ(ÂÂᵀ)⁻¹r. The reduced Â is well conditioned (cond ≈ 60 along the
     # default run, against ≈ 220 for the full 309 × 342 A), so its normal equations lose
@@ -660,19 +660,20 @@ def _solve_uniform(system: System, t, tol, samples=None):
         # no Cholesky factor: some sample is singular; name the worst one (always raises)
         ev = np.linalg.eigvalsh(N2)
         _check_rank(np.maximum(ev[:, 0], 0) / ev[:, -1], np.inf, t, "the reduced system",
-                    samples)
+                    samples, offset)
     d = np.abs(np.diagonal(L2, axis1=-2, axis2=-1))
-    _check_rank((d.min(-1) / d.max(-1)) ** 2, tol, t, "the reduced system", samples)
+    _check_rank((d.min(-1) / d.max(-1)) ** 2, tol, t, "the reduced system", samples, offset)
     return expand(red, AT @ np.linalg.solve(N2, red.r))
 
 
-def _check_rank(ratio, tol, t, what, samples=None):
-    """Raise RankError naming the worst sample (its index in ``samples`` if given) below tol."""
+def _check_rank(ratio, tol, t, what, samples=None, offset=0):
+    """Raise RankError naming the worst sample below tol: its index in ``samples`` if given, plus
+    ``offset`` (the batch's first sample in the whole run)."""
     ratio = np.asarray(ratio)
     bad = ratio < tol
     if bad.any():
         k = np.unravel_index(int(np.argmin(ratio)), ratio.shape)[0]
-        name = k if samples is None else int(samples[k])
+        name = (k if samples is None else int(samples[k])) + offset
         when = f"sample {name}" + ("" if t is None else f" (t = {np.asarray(t)[k]:.4f} s)")
         raise RankError(f"{when}: the Newton–Euler system loses rank in {what} "
                         f"(pivot ratio {ratio.min():.2e}): a singular configuration")

@@ -6,7 +6,7 @@ exits with status 2.  Anything else is a bug and exits 1.
 
 from __future__ import annotations
 
-__all__ = ["InputError", "ModelError", "ScenarioError", "ExpressionError", "ReachError",
+__all__ = ["one_line", "InputError", "ModelError", "ScenarioError", "ExpressionError", "ReachError",
            "SingularityError", "PathError"]
 
 
@@ -17,9 +17,9 @@ class InputError(Exception):
         self.file, self.key, self.value, self.reason = file, key, value, reason
         parts = []
         if file is not None:
-            parts.append(str(file))
+            parts.append(_printable(str(file)))
         if key is not None:
-            parts.append(f"key '{key}'")
+            parts.append(f"key '{key}'" if _printable(str(key)) == str(key) else f"key {key!r}")
         if value is not None:
             v = repr(value)
             parts.append(f"value {v if len(v) < 80 else v[:77] + '...'}")
@@ -27,8 +27,37 @@ class InputError(Exception):
         super().__init__(f"{head}: {reason}" if parts else reason)
 
     def __reduce__(self):
-        # pickles (from a worker process) as an InputError with the same message
-        return (InputError, (str(self),))
+        # pickles (from a worker process) as the same class with the same fields and message
+        return (_rebuild, (type(self), self.args, dict(self.__dict__)))
+
+    def naming(self, file):
+        """This error, naming ``file`` when it names none yet (type and fields kept)."""
+        if self.file is None and file is not None:
+            self.file = file
+            msg = str(self)
+            sep = ", " if msg.startswith("key '") else ": "
+            self.args = (f"{_printable(str(file))}{sep}{msg}",)
+        return self
+
+
+def _printable(text):
+    """A file name as the one-line message shows it: quoted if it holds control characters."""
+    return repr(text) if any(ord(c) < 32 or ord(c) == 127 for c in text) else text
+
+
+def one_line(text: str) -> str:
+    """``text`` on one line: control characters (a newline in a key, a file name or an echoed
+    expression) shown escaped, so that an error is always a single line."""
+    return "".join(c if c.isprintable() or c == " " else repr(c)[1:-1] for c in text)
+
+
+def _rebuild(cls, args, state):
+    """An error of class ``cls`` with message ``args`` and attributes ``state``, without calling
+    its ``__init__`` (whose arguments differ between the subclasses)."""
+    e = Exception.__new__(cls)
+    Exception.__init__(e, *args)
+    e.__dict__.update(state)
+    return e
 
 
 class ModelError(InputError):
@@ -55,8 +84,15 @@ class ReachError(InputError):
         self.leg, self.sample, self.subchain, self.distance, self.time = (
             leg, sample, subchain, distance, time)
         when = f"sample {sample}" + (f" (t = {time:.4f} s)" if time is not None else "")
-        super().__init__(f"leg {leg}, {when}: {subchain}: {reason} by {distance * 1e3:.3f} mm",
-                         file=file, key=key)
+        super().__init__(f"leg {leg}, {when}: {subchain}: {reason} by {distance * 1e3:.3f} mm"
+                         f"{REACH_HINT}", file=file, key=key)
+
+
+#: what a user can change when a foot is out of reach (scenario keys, interfaces.md)
+REACH_HINT = ("; to bring the foot within reach, shorten gait.stride (the feet travel less "
+              "between footholds), or move body.height, stance.long_reach and "
+              "stance.short_reach toward the robot's own neutral stance (a lower body and a "
+              "shorter reach for a stretched leg)")
 
 
 class SingularityError(InputError):

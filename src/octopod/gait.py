@@ -97,10 +97,27 @@ def phase_times(settings: GaitSettings, timing, duration: float) -> np.ndarray:
     by default: a quarter), adjusted to fit the run."""
     groups = len(settings.order)
     if settings.timing == "distance":
-        n = max(1, int(round(timing.length / (settings.stride / groups))))
+        n = max(1, int(round(_phase_count(timing.length, settings.stride, groups, "gait.stride",
+                                          f"the path's {timing.length:.6g} m"))))
         return timing.time_of_distance(np.arange(n + 1) * timing.length / n)
-    n = max(1, int(round(duration / (settings.period / groups))))
+    n = max(1, int(round(_phase_count(duration, settings.period, groups, "gait.period",
+                                      f"path.duration {duration:g} s"))))
     return np.arange(n + 1) * duration / n
+
+
+def _phase_count(total, step, groups, key, what):
+    """total / (step / groups), checked against limits.MAX_PHASES before anything is
+    allocated."""
+    from .errors import ScenarioError
+    from .limits import MAX_PHASES
+    phase = step / groups
+    count = total / phase if phase > 0 else float("inf")
+    if not count <= MAX_PHASES:
+        raise ScenarioError(f"{what} in phases of 1/{groups} of {step:g} is {count:.3g} gait "
+                            "phases, "
+                            f"more than the limit of {MAX_PHASES}: increase {key}",
+                            key=key, value=step)
+    return count
 
 
 def plan_gait(settings: GaitSettings, robot, surface: Surface, timing, duration: float,

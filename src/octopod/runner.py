@@ -29,6 +29,7 @@ import numpy as np
 from . import __version__
 from .actuators import ActuatorRequirements
 from .columns import write_columns_csv
+from .errors import InputError
 from .model import Robot
 from .pipeline import make_plan, reaction_columns, result_columns, run_chunks, default_jobs
 from .results import (OutputFolder, PlotBuffer, Stats, TableWriter, WindowBuffer,
@@ -111,14 +112,16 @@ def _scenario(scenario, overrides, override_names):
 
 
 def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=None,
-        override_names=None, progress=None, report=True) -> RunResult:
+        override_names=None, progress=None, force=False, report=True) -> RunResult:
     """Run a scenario (a file, a :class:`~octopod.scenario.Scenario` or None for the built-in
     default) into ``out`` (default ``runs/<name>/``): results and reactions tables (``fmt`` "csv"
     or "parquet"), ``summary.json``, the resolved ``scenario.toml``, ``robot.toml`` and, with
     ``plots``, the figures.  ``overrides`` {"gait.stride": 0.2, ...}: dotted scenario keys set
     on top of the file (:func:`~octopod.scenario.load_scenario`).  ``progress(text, done=False)``
-    is told how far it is.  With ``report``, the interactive ``report.html``
-    (:mod:`octopod.report`) is built from the folder's files before it is committed.
+    is told how far it is.  An existing ``out`` is replaced only if it is an earlier run's folder
+    and ``force`` is given (:class:`~octopod.results.OutputFolder`).  With ``report``, the
+    interactive ``report.html`` (:mod:`octopod.report`) is built from the folder's files before
+    it is committed.
     Bad input raises :class:`~octopod.errors.InputError`; nothing is left behind on failure."""
     wall0 = time.perf_counter()
     progress = progress or (lambda text, done=False: None)
@@ -126,7 +129,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
     robot = robot_for(sc)
     jobs = default_jobs() if jobs is None else jobs
     target = Path(out) if out else Path("runs") / sc.name
-    folder = OutputFolder(target)
+    folder = OutputFolder(target, force=force)
     try:
         progress("planning path and gait ...")
         plan = make_plan(sc, robot)
@@ -214,6 +217,11 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             write_report(folder.path("summary.json").parent)
             progress("report: report.html written", done=True)
         folder.commit()
+    except OSError as e:
+        # a full disk or a folder removed under us: the target named, what was made removed
+        folder.discard()
+        raise InputError(f"cannot write the output folder ({e.strerror or e})",
+                         file=str(folder.target), key="--out") from None
     except BaseException:
         folder.discard()
         raise
