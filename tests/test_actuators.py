@@ -417,7 +417,9 @@ def test_figure_window_in_the_scenario(tmp_path, capsys):
         sc.write_text(f"[figures]\nwindow = {bad}\n")
         assert main(["run", str(sc), "--out", str(tmp_path / "o"), "--no-plots"]) == 2
         err = capsys.readouterr().err
-        assert "key 'figures.window'" in err and reason in err, err
+        # the key, or the element of it that is wrong (a non-finite number is found by the
+        # file's number check first: figures.window[1])
+        assert "key 'figures.window" in err and reason in err, err
 
 
 # -- self-describing files -----------------------------------------------------------------------

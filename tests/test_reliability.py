@@ -103,7 +103,7 @@ def test_a_run_folder_is_replaced_only_with_force_and_only_if_it_holds_only_the_
     # what octopod report adds to a run folder is replaced with it ...
     (out / "report.html").write_text("<html></html>")
     assert cli(["run", "--out", out, "--no-plots", *FAST, "--force"])[0] == 0
-    assert not (out / "report.html").exists()
+    assert (out / "report.html").read_text() != "<html></html>"   # the new run's own report
     # ... but a file the user added to a run folder is never deleted
     (out / "notes.txt").write_text("mine")
     rc, _, err, _ = cli(["run", "--out", out, "--no-plots", *FAST, "--force"])
