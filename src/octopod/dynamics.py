@@ -26,13 +26,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels as _kernels
 from .errors import InputError
 from .jet import Jet
 from .kinematics import frame_jets, leg_jets
 from .model import LINK_BODIES, Robot
 from .rotations import angular_from_rotation_jet
 
-__all__ = ["JOINTS", "COMPONENTS", "assemble", "assemble_reference", "System", "solve", "solve_reference", "dense",
+__all__ = ["JOINTS", "COMPONENTS", "assemble", "assemble_reference", "System", "solve", "solve_numpy", "solve_reference", "dense",
            "reduce", "expand", "Reduced",
            "column_labels", "row_labels", "outputs", "N_ROWS", "N_COLS"]
 
@@ -491,11 +492,20 @@ def expand(red: Reduced, w, affine=True) -> np.ndarray:
     return x
 
 
-def solve(system: System, t=None, tol=1e-11):
+def solve(system: System, t=None, tol=1e-11, kernel=None):
     """The same minimum-norm x as :func:`solve_reference`, batched and block-structured: the
     minimum-norm solution of the reduced problem (:func:`reduce`), expanded.
     Returns x (n, 342, 2) (static [..., 0], dynamic [..., 1]).
+    ``kernel``: the compiled per-sample kernel (:func:`octopod.kernels.solve`, the same
+    mathematics), by default wherever it is built; ``False``: the NumPy code below (its
+    reference twin, :func:`solve_numpy`).
     """
+    if kernel is None:
+        kernel = _kernels.AVAILABLE
+    if kernel:
+        x, ratio = _kernels.solve(system)
+        _check_rank(ratio, tol, t, "the reduced system")
+        return x
     red = reduce(system)
     # minimum-norm w = Âᵀ(ÂÂᵀ)⁻¹r. The reduced Â is well conditioned (cond ≈ 60 along the
     # default run, against ≈ 220 for the full 309 × 342 A), so its normal equations lose
@@ -512,6 +522,11 @@ def solve(system: System, t=None, tol=1e-11):
     d = np.abs(np.diagonal(L2, axis1=-2, axis2=-1))
     _check_rank((d.min(-1) / d.max(-1)) ** 2, tol, t, "the reduced system")
     return expand(red, AT @ np.linalg.solve(N2, red.r))
+
+
+def solve_numpy(system: System, t=None, tol=1e-11):
+    """:func:`solve` by NumPy only (the compiled kernel's reference twin)."""
+    return solve(system, t, tol, kernel=False)
 
 
 def _check_rank(ratio, tol, t, what):

@@ -1,0 +1,363 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+"""Compiled per-sample kernel of the minimum-norm Newton–Euler solve (issue 12).
+
+The same mathematics as :func:`octopod.dynamics.reduce`, :func:`octopod.dynamics.solve` and
+:func:`octopod.dynamics.expand` (their NumPy code is the tested reference twin), done sample by
+sample in one compiled loop on small stack arrays:
+
+1. per leg, the balances of bodies 7, 6, 5, 4, 3 solved from the terminal link down for every free
+   unknown as x = x0 + G u (u: the five free components of F_57 and the foot force), with the two
+   passive-axis constraints H u = −h (``dynamics._leg_affine``); values and Jacobians are carried
+   together as 6 × 10 blocks [J | v], and every product by a Q block skips its zero upper-right
+   3 × 3 (Q = [[R, 0], [S(p)R, R]]);
+2. per leg, GᵀG = L Lᵀ (Cholesky) and one triangular solve of L against
+   [Gᵀx0 | Hᵀ | (Cq J2)ᵀ] gives c, (H L⁻ᵀ)ᵀ and (Cq J2 L⁻ᵀ)ᵀ; a swing leg (no foot force, 5
+   unknowns) uses the leading 5 rows of each (L⁻¹ is lower triangular), a stance leg all 8 — any
+   contact pattern, the reduced problem always has 2 rows per leg + 12 module rows;
+3. the 28 × 28 normal matrix ÂÂᵀ is formed leg by leg (each leg touches its 2 rows and its
+   module's 6), never the dense 28 × 61 Â: its 16 leg rows are block diagonal (2 × 2 per leg), so
+   its Cholesky factorization is 8 factorizations of 2 × 2 and one of the 12 × 12 Schur complement
+   of the module rows — the same pivots as the dense Cholesky of :func:`dynamics.solve`, which
+   are returned for its rank check;
+4. w = Âᵀy and the expansion u = L⁻ᵀ(v − c), x = x0 + G u.
+
+Static and dynamic right-hand sides are the two columns of every right-hand side: they share every
+factorization.
+
+Every array is row-major and every inner loop runs over independent outputs (a row of a product, a
+row of right-hand sides), never along one dependent sum, so the compiler keeps the FMA units busy.
+The factorizations (Cholesky of 8 × 8, 2 × 2 and 12 × 12, triangular solves with ≤ 10 right-hand
+sides) are written here rather than called from LAPACK (scipy.linalg.cython_lapack dpotrf /
+dtrtrs): at these sizes a library call costs more than the arithmetic — measured, the same kernel
+with LAPACK calls took 33 µs per sample against 26 with inline loops before the loops were
+reordered.
+"""
+
+from libc.math cimport sqrt, NAN
+
+# the free unknowns of a leg, in the order of dynamics.FREE (all but the passive axis moments and
+# the foot moments): the rows of x0 and G
+cdef int FREE[36]
+FREE[:] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 23,
+           24, 25, 26, 27, 29, 30, 31, 32, 33, 35, 36, 37, 38]
+# the free components of a passive revolute (all but my)
+cdef int P5[5]
+P5[:] = [0, 1, 2, 3, 5]
+
+cdef enum:
+    W = 10          # a [J | v] block: 8 Jacobian columns (u) and 2 values (static, dynamic)
+
+
+cdef inline int potrf(int n, double* A, int lda) noexcept nogil:
+    """Lower Cholesky factor in place (row-major, lower triangle), as LAPACK dpotrf('L'):
+    returns 0, or the 1-based index of the first non-positive pivot."""
+    cdef int i, j, k
+    cdef double acc, d
+    for j in range(n):
+        d = A[j * lda + j]
+        for k in range(j):
+            d -= A[j * lda + k] * A[j * lda + k]
+        if not d > 0.0:
+            return j + 1
+        d = sqrt(d)
+        A[j * lda + j] = d
+        for i in range(j + 1, n):
+            acc = A[i * lda + j]
+            for k in range(j):
+                acc -= A[i * lda + k] * A[j * lda + k]
+            A[i * lda + j] = acc / d
+    return 0
+
+
+cdef inline void trsm(int n, int m, const double* L, int ldl, double* B, int ldb,
+                      bint trans) noexcept nogil:
+    """B (n × m, row-major) := L⁻¹B, or L⁻ᵀB with ``trans``; L lower triangular, row-major."""
+    cdef int i, j, k
+    cdef double a, d
+    if not trans:
+        for i in range(n):
+            for k in range(i):
+                a = L[i * ldl + k]
+                for j in range(m):
+                    B[i * ldb + j] -= a * B[k * ldb + j]
+            d = L[i * ldl + i]
+            for j in range(m):
+                B[i * ldb + j] /= d
+    else:
+        for i in range(n - 1, -1, -1):
+            for k in range(i + 1, n):
+                a = L[k * ldl + i]
+                for j in range(m):
+                    B[i * ldb + j] -= a * B[k * ldb + j]
+            d = L[i * ldl + i]
+            for j in range(m):
+                B[i * ldb + j] /= d
+
+
+cdef inline void qmul(const double* q, const double* M, double* out, bint zero_my,
+                      bint accumulate) noexcept nogil:
+    """out (6 × W) (+)= Q M, Q 6 × 6 row-major with a zero upper-right 3 × 3; with ``zero_my``
+    row 4 of M (a passive revolute's axis moment) counts as zero."""
+    cdef int i, j, k, kmax
+    cdef double a
+    for i in range(6):
+        if not accumulate:
+            for j in range(W):
+                out[i * W + j] = 0.0
+        kmax = 3 if i < 3 else 6
+        for k in range(kmax):
+            if zero_my and k == 4:
+                continue
+            a = q[i * 6 + k]
+            for j in range(W):
+                out[i * W + j] += a * M[k * W + j]
+
+
+cdef inline void load6(const double[:, :, :, :] Q, Py_ssize_t s, Py_ssize_t l,
+                       double* q) noexcept nogil:
+    cdef int i, k
+    for i in range(6):
+        for k in range(6):
+            q[i * 6 + k] = Q[s, l, i, k]
+
+
+def solve(const double[:, :, :, :] q26, const double[:, :, :, :] q219,
+          const double[:, :, :, :] q69, const double[:, :, :, :] q1921,
+          const double[:, :, :, :] q912, const double[:, :, :, :] q1221,
+          const double[:, :, :, :] q12f, const double[:, :, :, :] Cq,
+          const double[:, :, :] D, const double[:, :, :, :] b_leg,
+          const double[:, :, :] b_mod, const unsigned char[:, :] contact,
+          double[:, :, ::1] x, double[::1] ratio):
+    """Fill x (n, 342, 2), zero on entry, with the minimum-norm solution of every sample (static
+    [..., 0] and dynamic [..., 1]) and ratio (n,) with (smallest / largest Cholesky pivot)² of the
+    reduced normal matrix (0 where it is not positive definite; x is NaN there)."""
+    cdef Py_ssize_t n = x.shape[0], s
+    cdef int l, i, j, k, r, a, b, m, kk, info, ok
+    cdef double q[36]
+    cdef double JV12[6 * W]
+    cdef double JV9[6 * W]
+    cdef double JV19[6 * W]
+    cdef double JV6[6 * W]
+    cdef double JV2[6 * W]
+    cdef double CJV[6 * W]
+    cdef double NG[8 * W]              # Gᵀ[G | x0] (without G's identity block)
+    cdef double X[W * W]               # T[:k]ᵀ T[:k]
+    # per leg, kept for the module elimination and the expansion
+    cdef double Gx[8][28 * W]          # rows of [G | x0] above the identity block
+    cdef double L[8][64]               # Cholesky factor of GᵀG (8 × 8)
+    cdef double T[8][8 * W]            # L⁻¹[Gᵀx0 | Hᵀ | (Cq J2)ᵀ] (8 × 10)
+    cdef double hl[8][4]               # h (2 × 2)
+    cdef double Cv[8][12]              # Cq v2 (6 × 2)
+    cdef int kl[8]
+    # the reduced normal equations
+    cdef double Ml[8][4]               # the leg blocks (2 × 2), then their Cholesky factors
+    cdef double Bz[8][16]              # [B_l | r_l] (2 × 8), then ℓ⁻¹[B_l | r_l] = [W_l | z_l]
+    cdef double S[144]                 # the module rows (12 × 12), then their Schur complement
+    cdef double rm[24]                 # the module right-hand sides (12 × 2), then y_m
+    cdef double yl[4]
+    cdef double v[16]
+    cdef double xf[56]
+    cdef double dmin, dmax, d, acc, t0, t1
+    cdef double* g
+    cdef double* Tl
+
+    with nogil:
+        for s in range(n):
+            ok = 1
+            dmin, dmax = 1e300, 0.0
+            for l in range(8):
+                kl[l] = 8 if contact[s, l] else 5
+                # body 7: w12 = v12 + J12 u, J12 = −[Q_21^12 (free 5) | Q_foot^12 (forces)]
+                for i in range(6):
+                    for j in range(5):
+                        JV12[i * W + j] = -q1221[s, l, i, P5[j]]
+                    for j in range(3):
+                        JV12[i * W + 5 + j] = -q12f[s, l, i, j]
+                    JV12[i * W + 8] = b_leg[s, l, 24 + i, 0]
+                    JV12[i * W + 9] = b_leg[s, l, 24 + i, 1]
+                # body 6: w9 = r6 + Q_12^9 w12 (w12's my = 0)
+                load6(q912, s, l, q)
+                qmul(q, JV12, JV9, 1, 0)
+                for i in range(6):
+                    JV9[i * W + 8] += b_leg[s, l, 18 + i, 0]
+                    JV9[i * W + 9] += b_leg[s, l, 18 + i, 1]
+                # body 5: w19 = r5 + [Q_21^19 (free 5) | 0] u
+                for i in range(6):
+                    for j in range(5):
+                        JV19[i * W + j] = q1921[s, l, i, P5[j]]
+                    for j in range(5, 8):
+                        JV19[i * W + j] = 0.0
+                    JV19[i * W + 8] = b_leg[s, l, 12 + i, 0]
+                    JV19[i * W + 9] = b_leg[s, l, 12 + i, 1]
+                # body 4: w6 = r4 + Q_9^6 w9 (w9's my = 0)
+                load6(q69, s, l, q)
+                qmul(q, JV9, JV6, 1, 0)
+                for i in range(6):
+                    JV6[i * W + 8] += b_leg[s, l, 6 + i, 0]
+                    JV6[i * W + 9] += b_leg[s, l, 6 + i, 1]
+                # body 3: w2 = r3 + Q_6^2 w6 + Q_19^2 w19
+                load6(q26, s, l, q)
+                qmul(q, JV6, JV2, 0, 0)
+                load6(q219, s, l, q)
+                qmul(q, JV19, JV2, 0, 1)
+                for i in range(6):
+                    JV2[i * W + 8] += b_leg[s, l, i, 0]
+                    JV2[i * W + 9] += b_leg[s, l, i, 1]
+                # the j2 wrench in the module balance: Cq [J2 | v2]
+                load6(Cq, s, l, q)
+                qmul(q, JV2, CJV, 0, 0)
+                # [G | x0] rows: w2, w6, w19, w9 (free 5), w12 (free 5); then the identity
+                g = Gx[l]
+                for i in range(6):
+                    for j in range(W):
+                        g[i * W + j] = JV2[i * W + j]
+                        g[(6 + i) * W + j] = JV6[i * W + j]
+                        g[(12 + i) * W + j] = JV19[i * W + j]
+                for i in range(5):
+                    for j in range(W):
+                        g[(18 + i) * W + j] = JV9[P5[i] * W + j]
+                        g[(23 + i) * W + j] = JV12[P5[i] * W + j]
+                # Gᵀ[G | x0] by rank-one updates (row r of G times row r of [G | x0])
+                for a in range(8 * W):
+                    NG[a] = 0.0
+                for r in range(28):
+                    for a in range(8):
+                        t0 = g[r * W + a]
+                        for j in range(W):
+                            NG[a * W + j] += t0 * g[r * W + j]
+                Tl = T[l]
+                for a in range(8):
+                    for b in range(a + 1):
+                        L[l][a * 8 + b] = NG[a * W + b]
+                    L[l][a * 8 + a] += 1.0                  # G's identity block
+                    Tl[a * W] = NG[a * W + 8]
+                    Tl[a * W + 1] = NG[a * W + 9]
+                    Tl[a * W + 2] = JV12[4 * W + a]         # Hᵀ: the axis moments of w12, w9
+                    Tl[a * W + 3] = JV9[4 * W + a]
+                    for j in range(6):
+                        Tl[a * W + 4 + j] = CJV[j * W + a]
+                hl[l][0] = JV12[4 * W + 8]
+                hl[l][1] = JV12[4 * W + 9]
+                hl[l][2] = JV9[4 * W + 8]
+                hl[l][3] = JV9[4 * W + 9]
+                for i in range(6):
+                    Cv[l][2 * i] = CJV[i * W + 8]
+                    Cv[l][2 * i + 1] = CJV[i * W + 9]
+                potrf(8, L[l], 8)                            # I + ..., positive definite
+                trsm(8, W, L[l], 8, Tl, W, 0)
+            # the reduced normal equations, leg by leg: rows 2l, 2l+1 (leg l), 16 + 6m + c
+            for a in range(12):
+                for b in range(a + 1):
+                    acc = 0.0
+                    for k in range(3):
+                        acc += D[s, a, k] * D[s, b, k]
+                    S[a * 12 + b] = acc
+                rm[2 * a] = b_mod[s, a, 0]
+                rm[2 * a + 1] = b_mod[s, a, 1]
+            for l in range(8):
+                m = 6 * (0 if l < 4 else 1)
+                kk = kl[l]
+                Tl = T[l]
+                # X = T[:k]ᵀT[:k] (rows 2–9): with c = T[:k, 0:2], P = T[:k, 2:4], C = T[:k, 4:]
+                for a in range(2 * W, W * W):
+                    X[a] = 0.0
+                for i in range(kk):
+                    for a in range(2, W):
+                        t0 = Tl[i * W + a]
+                        for b in range(W):
+                            X[a * W + b] += t0 * Tl[i * W + b]
+                for a in range(2):
+                    Ml[l][2 * a] = X[(2 + a) * W + 2]
+                    Ml[l][2 * a + 1] = X[(2 + a) * W + 3]
+                    for j in range(6):                  # B_l = Pᵀ C
+                        Bz[l][8 * a + j] = X[(2 + a) * W + 4 + j]
+                    for j in range(2):                  # r_l = −h + Pᵀ c
+                        Bz[l][8 * a + 6 + j] = X[(2 + a) * W + j] - hl[l][2 * a + j]
+                for a in range(6):
+                    for b in range(a + 1):              # CᵀC
+                        S[(m + a) * 12 + m + b] += X[(4 + a) * W + 4 + b]
+                    for j in range(2):                  # Cᵀc − Cq v2
+                        rm[2 * (m + a) + j] += X[(4 + a) * W + j] - Cv[l][2 * a + j]
+                # eliminate the leg rows: M_l = ℓℓᵀ, [W_l | z_l] = ℓ⁻¹[B_l | r_l]
+                info = potrf(2, Ml[l], 2)
+                if info != 0:
+                    ok = 0
+                    break
+                for i in range(2):
+                    d = Ml[l][3 * i]
+                    dmin = d if d < dmin else dmin
+                    dmax = d if d > dmax else dmax
+                trsm(2, 8, Ml[l], 2, Bz[l], 8, 0)
+                for a in range(6):                      # S −= WᵀW, r_m −= Wᵀz
+                    t0 = Bz[l][a]
+                    t1 = Bz[l][8 + a]
+                    for b in range(a + 1):
+                        S[(m + a) * 12 + m + b] -= t0 * Bz[l][b] + t1 * Bz[l][8 + b]
+                    for j in range(2):
+                        rm[2 * (m + a) + j] -= t0 * Bz[l][6 + j] + t1 * Bz[l][14 + j]
+            if ok:
+                if potrf(12, S, 12) != 0:
+                    ok = 0
+            if not ok:
+                ratio[s] = 0.0
+                for r in range(342):
+                    x[s, r, 0] = NAN
+                    x[s, r, 1] = NAN
+                continue
+            for i in range(12):
+                d = S[13 * i]
+                dmin = d if d < dmin else dmin
+                dmax = d if d > dmax else dmax
+            ratio[s] = (dmin / dmax) * (dmin / dmax)
+            # y_m = S⁻¹ r_m
+            trsm(12, 2, S, 12, rm, 2, 0)
+            trsm(12, 2, S, 12, rm, 2, 1)
+            # the spherical joint's forces: D3ᵀ y_m (its moments stay zero)
+            for k in range(3):
+                t0 = 0.0
+                t1 = 0.0
+                for a in range(12):
+                    t0 += D[s, a, k] * rm[2 * a]
+                    t1 += D[s, a, k] * rm[2 * a + 1]
+                x[s, 336 + k, 0] = t0
+                x[s, 336 + k, 1] = t1
+            for l in range(8):
+                m = 6 * (0 if l < 4 else 1)
+                kk = kl[l]
+                Tl = T[l]
+                # y_l = ℓ⁻ᵀ(z_l − W_l y_m)
+                for a in range(2):
+                    yl[2 * a] = Bz[l][8 * a + 6]
+                    yl[2 * a + 1] = Bz[l][8 * a + 7]
+                    for b in range(6):
+                        yl[2 * a] -= Bz[l][8 * a + b] * rm[2 * (m + b)]
+                        yl[2 * a + 1] -= Bz[l][8 * a + b] * rm[2 * (m + b) + 1]
+                trsm(2, 2, Ml[l], 2, yl, 2, 1)
+                # v = P y_l + C y_m − c, then u = L⁻ᵀ v (leading k × k block)
+                for i in range(8):
+                    for j in range(2):
+                        v[2 * i + j] = 0.0
+                for i in range(kk):
+                    for j in range(2):
+                        acc = Tl[i * W + 2] * yl[j] + Tl[i * W + 3] * yl[2 + j] - Tl[i * W + j]
+                        for b in range(6):
+                            acc += Tl[i * W + 4 + b] * rm[2 * (m + b) + j]
+                        v[2 * i + j] = acc
+                trsm(kk, 2, L[l], 8, v, 2, 1)
+                # x = x0 + G u
+                g = Gx[l]
+                for r in range(28):
+                    xf[2 * r] = g[r * W + 8]
+                    xf[2 * r + 1] = g[r * W + 9]
+                for i in range(kk):
+                    t0 = v[2 * i]
+                    t1 = v[2 * i + 1]
+                    for r in range(28):
+                        xf[2 * r] += g[r * W + i] * t0
+                        xf[2 * r + 1] += g[r * W + i] * t1
+                for r in range(28):
+                    x[s, 42 * l + FREE[r], 0] = xf[2 * r]
+                    x[s, 42 * l + FREE[r], 1] = xf[2 * r + 1]
+                for r in range(8):
+                    x[s, 42 * l + FREE[28 + r], 0] = v[2 * r]
+                    x[s, 42 * l + FREE[28 + r], 1] = v[2 * r + 1]
