@@ -1,0 +1,122 @@
+"""The compiled kernel of the min-norm dynamics solve (issue 12) against its NumPy twin
+(dynamics.solve_numpy) and, for contact patterns other than the gait's, against a plain dense
+least-norm solve of the 342 unknowns."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from octopod import dynamics as D
+from octopod import kernels
+
+from helpers import scenario_system, waves
+
+
+def test_the_extension_is_built_and_used():
+    """No silent fallback: the test environment has the compiled kernel, and dynamics.solve uses
+    it by default."""
+    from octopod import _nekernel  # noqa: F401  (ImportError here: `pip install -e .` not run)
+    assert kernels.AVAILABLE
+    sc, robot, m, sl, kin, system = scenario_system(every=400)
+    x, ratio = kernels.solve(system)
+    assert np.array_equal(D.solve(system), x)
+    assert not np.array_equal(D.solve_numpy(system), x)      # another computation, round-off
+    assert (ratio > 1e-4).all() and (ratio <= 1).all()
+
+
+def _agree(x, xr, small=2e-14, big=1e-10, top=1e-12):
+    """Round-off agreement: every unknown to ``small`` of the sample's largest (per mode), those
+    above 1e-4 of it to ``big`` relative, those above 1e-1 of it to ``top`` relative. (1e-12
+    relative down at 1e-4 of the largest is below the round-off of either solver: the NumPy
+    solver and the dense SVD reference differ by ≈ 6e-11 relative there.)"""
+    scale = np.abs(xr).max(axis=1, keepdims=True)
+    err = np.abs(x - xr)
+    b = np.abs(xr) > 1e-4 * scale
+    t = np.abs(xr) > 1e-1 * scale
+    assert (err / scale).max() <= small
+    assert (err[b] / np.abs(xr)[b]).max() <= big
+    assert (err[t] / np.abs(xr)[t]).max() <= top
+
+
+@pytest.mark.parametrize("text,every", [(None, 1), (waves(20.0, 10.0), 1)],
+                         ids=["default", "waves"])
+def test_kernel_matches_the_numpy_solver(tmp_path, text, every):
+    sc, robot, m, sl, kin, system = scenario_system(tmp_path, text, every)
+    x = kernels.solve(system)[0]
+    xn = D.solve_numpy(system)
+    assert np.isfinite(x).all()
+    _agree(x, xn)
+    assert np.abs(xn).max() > 1.0          # forces of newtons: not an all-zero agreement
+
+
+def _dense_any_contact(system):
+    """A (n, 303 + 3 × swing, 342) and b of the samples, the swing-foot rows from the contact
+    (dynamics.dense with its fixed count of swing feet lifted), and their least-norm x."""
+    six = D.System(system.Q, system.Cq, system.D, system.b_leg, system.b_mod,
+                   np.tile([True, True, True, False, True, True, True, False], (len(system), 1)),
+                   system.R1)
+    A6, b6 = D.dense(six)
+    xs = []
+    for s in range(len(system)):
+        swing = np.flatnonzero(~system.contact[s])
+        rows = [np.eye(D.N_COLS)[D.N_LEG * i + c] for i in swing for c in D._FOOT_F]
+        A = np.vstack([A6[s, :D.N_BAL + 51]] + ([np.array(rows)] if rows else []))
+        b = np.vstack([b6[s, :D.N_BAL + 51], np.zeros((len(rows), 2))])
+        x, _, rank, _ = scipy.linalg.lstsq(A, b, lapack_driver="gelsd")
+        assert rank == len(A)
+        xs.append(x)
+    return np.array(xs)
+
+
+PATTERNS = {"all eight": [1, 1, 1, 1, 1, 1, 1, 1],
+            "one swing": [1, 1, 0, 1, 1, 1, 1, 1],
+            "two per module": [0, 1, 0, 1, 1, 0, 1, 0],
+            "two in module 2": [1, 1, 1, 1, 0, 1, 0, 1],
+            "gait's pair moved": [1, 0, 1, 1, 1, 1, 0, 1]}
+
+
+@pytest.mark.parametrize("pattern", list(PATTERNS.values()), ids=list(PATTERNS))
+def test_kernel_solves_any_contact_pattern(pattern):
+    """A stance leg has 8 reduced unknowns, a swing leg 5: any support set is the same 28-row
+    reduced problem. Checked against a dense least-norm solve (SVD) on the default run's samples,
+    to the round-off of a system conditioned as these are (the dense A's cond ≈ 150)."""
+    sc, robot, m, sl, kin, system = scenario_system(every=500)
+    sub = system.take(slice(None))
+    sub.contact = np.tile(np.array(pattern, bool), (len(sub), 1))
+    x, ratio = kernels.solve(sub)
+    xr = _dense_any_contact(sub)
+    assert (ratio > 1e-5).all()
+    _agree(x, xr, small=1e-12, big=1e-9, top=1e-11)
+    swing = np.flatnonzero(~sub.contact[0])
+    foot = x[:, :8 * D.N_LEG].reshape(len(sub), 8, 7, 6, 2)[:, :, D._J["foot"], :3]
+    assert (foot[:, swing] == 0.0).all()
+    assert (np.abs(foot[:, np.flatnonzero(sub.contact[0]), 2]) > 1.0).all()   # all carry
+
+
+def test_a_module_on_one_foot_is_a_rank_loss():
+    """Module 1 on a single foot: nothing balances its moment about the line from that foot to
+    the spherical joint — the kernel reports the rank loss (any pattern reaches it)."""
+    sc, robot, m, sl, kin, system = scenario_system(every=500)
+    sub = system.take(slice(None))
+    sub.contact = np.tile(np.array([0, 0, 1, 0, 1, 1, 1, 1], bool), (len(sub), 1))
+    assert (kernels.solve(sub)[1] < 1e-12).all()        # 0 where Cholesky fails, else ~1e-17
+    with pytest.raises(D.RankError, match=r"sample 0 \(t = 0\.0000 s\).*loses rank"):
+        D.solve(sub, t=m.t[sl])
+
+
+@pytest.mark.parametrize("kernel", [True, False], ids=["kernel", "numpy"])
+def test_rank_loss_names_the_sample_in_both_solvers(kernel):
+    sc, robot, m, sl, kin, system = scenario_system(every=1)
+    sub = system.take(slice(100, 104))
+    Q = dict(sub.Q)
+    for key in (("12", "21"), ("12", "foot")):
+        Q[key] = Q[key].copy()
+        Q[key][2, 3] = 0.0
+    broken = D.System(Q, sub.Cq, sub.D, sub.b_leg, sub.b_mod, sub.contact, sub.R1)
+    with pytest.raises(D.RankError, match=r"sample 2 \(t = 1\.0200 s\).*loses rank"):
+        D.solve(broken, t=m.t[100:104], kernel=kernel)
+    if kernel:
+        x, ratio = kernels.solve(broken)
+        assert ratio[2] == 0.0 and np.isnan(x[2]).all() and np.isfinite(x[[0, 1, 3]]).all()
