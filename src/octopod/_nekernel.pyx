@@ -71,46 +71,54 @@ cdef inline int potrf(int n, double* A, int lda) noexcept nogil:
 
 cdef inline void trsm(int n, int m, const double* L, int ldl, double* B, int ldb,
                       bint trans) noexcept nogil:
-    """B (n × m, row-major) := L⁻¹B, or L⁻ᵀB with ``trans``; L lower triangular, row-major."""
+    """B (n × m ≤ W, row-major) := L⁻¹B, or L⁻ᵀB with ``trans``; L lower triangular, row-major."""
     cdef int i, j, k
     cdef double a, d
+    cdef double acc[W]
     if not trans:
         for i in range(n):
+            for j in range(m):
+                acc[j] = B[i * ldb + j]
             for k in range(i):
                 a = L[i * ldl + k]
                 for j in range(m):
-                    B[i * ldb + j] -= a * B[k * ldb + j]
+                    acc[j] -= a * B[k * ldb + j]
             d = L[i * ldl + i]
             for j in range(m):
-                B[i * ldb + j] /= d
+                B[i * ldb + j] = acc[j] / d
     else:
         for i in range(n - 1, -1, -1):
+            for j in range(m):
+                acc[j] = B[i * ldb + j]
             for k in range(i + 1, n):
                 a = L[k * ldl + i]
                 for j in range(m):
-                    B[i * ldb + j] -= a * B[k * ldb + j]
+                    acc[j] -= a * B[k * ldb + j]
             d = L[i * ldl + i]
             for j in range(m):
-                B[i * ldb + j] /= d
+                B[i * ldb + j] = acc[j] / d
 
 
 cdef inline void qmul(const double* q, const double* M, double* out, bint zero_my,
                       bint accumulate) noexcept nogil:
     """out (6 × W) (+)= Q M, Q 6 × 6 row-major with a zero upper-right 3 × 3; with ``zero_my``
-    row 4 of M (a passive revolute's axis moment) counts as zero."""
+    row 4 of M (a passive revolute's axis moment) counts as zero. (A row accumulates in a local
+    array: no aliasing, so the compiler vectorizes it.)"""
     cdef int i, j, k, kmax
     cdef double a
+    cdef double acc[W]
     for i in range(6):
-        if not accumulate:
-            for j in range(W):
-                out[i * W + j] = 0.0
+        for j in range(W):
+            acc[j] = out[i * W + j] if accumulate else 0.0
         kmax = 3 if i < 3 else 6
         for k in range(kmax):
             if zero_my and k == 4:
                 continue
             a = q[i * 6 + k]
             for j in range(W):
-                out[i * W + j] += a * M[k * W + j]
+                acc[j] += a * M[k * W + j]
+        for j in range(W):
+            out[i * W + j] = acc[j]
 
 
 cdef inline void load6(const double[:, :, :, :] Q, Py_ssize_t s, Py_ssize_t l,
@@ -157,6 +165,7 @@ def solve(const double[:, :, :, :] q26, const double[:, :, :, :] q219,
     cdef double yl[4]
     cdef double v[16]
     cdef double xf[56]
+    cdef double row[W]
     cdef double dmin, dmax, d, acc, t0, t1
     cdef double* g
     cdef double* Tl
@@ -218,13 +227,15 @@ def solve(const double[:, :, :, :] q26, const double[:, :, :, :] q219,
                         g[(18 + i) * W + j] = JV9[P5[i] * W + j]
                         g[(23 + i) * W + j] = JV12[P5[i] * W + j]
                 # Gᵀ[G | x0] by rank-one updates (row r of G times row r of [G | x0])
-                for a in range(8 * W):
-                    NG[a] = 0.0
-                for r in range(28):
-                    for a in range(8):
+                for a in range(8):
+                    for j in range(W):
+                        row[j] = 0.0
+                    for r in range(28):
                         t0 = g[r * W + a]
                         for j in range(W):
-                            NG[a * W + j] += t0 * g[r * W + j]
+                            row[j] += t0 * g[r * W + j]
+                    for j in range(W):
+                        NG[a * W + j] = row[j]
                 Tl = T[l]
                 for a in range(8):
                     for b in range(a + 1):
@@ -259,13 +270,15 @@ def solve(const double[:, :, :, :] q26, const double[:, :, :, :] q219,
                 kk = kl[l]
                 Tl = T[l]
                 # X = T[:k]ᵀT[:k] (rows 2–9): with c = T[:k, 0:2], P = T[:k, 2:4], C = T[:k, 4:]
-                for a in range(2 * W, W * W):
-                    X[a] = 0.0
-                for i in range(kk):
-                    for a in range(2, W):
+                for a in range(2, W):
+                    for b in range(W):
+                        row[b] = 0.0
+                    for i in range(kk):
                         t0 = Tl[i * W + a]
                         for b in range(W):
-                            X[a * W + b] += t0 * Tl[i * W + b]
+                            row[b] += t0 * Tl[i * W + b]
+                    for b in range(W):
+                        X[a * W + b] = row[b]
                 for a in range(2):
                     Ml[l][2 * a] = X[(2 + a) * W + 2]
                     Ml[l][2 * a + 1] = X[(2 + a) * W + 3]
