@@ -67,6 +67,7 @@ def test_hostile_expressions_are_rejected_and_execute_nothing(tmp_path, monkeypa
 
     cases = hostile(marker)
     assert len(cases) >= 15
+    parse_expression("x", "surface.f", XYZ)     # SymPy is imported on first use: not under the spy
     monkeypatch.setattr(builtins, "__import__", spy)
     for text, token in cases:
         with pytest.raises(ExpressionError) as e:

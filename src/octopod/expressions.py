@@ -16,7 +16,6 @@ import ast
 import math
 
 import numpy as np
-import sympy as sp
 
 from .errors import ExpressionError
 from .jet import Jet
@@ -24,17 +23,38 @@ from .jet import Jet
 __all__ = ["Expression", "parse_expression", "FUNCTIONS", "CONSTANTS", "MAX_LENGTH"]
 
 MAX_LENGTH = 2000
+
+
+class _SympyOnDemand:
+    """SymPy, imported on first use (≈ 0.2 s): importing octopod, ``octopod --help`` and
+    ``octopod init`` do not pay for it; the first parsed expression does."""
+
+    def __getattr__(self, name):
+        import sympy
+        globals()["sp"] = sympy
+        return getattr(sympy, name)
+
+
+sp = _SympyOnDemand()
+#: name: (SymPy function, argument count)
 FUNCTIONS = {
-    "sin": (sp.sin, 1), "cos": (sp.cos, 1), "tan": (sp.tan, 1), "asin": (sp.asin, 1),
-    "acos": (sp.acos, 1), "atan": (sp.atan, 1), "atan2": (sp.atan2, 2), "sinh": (sp.sinh, 1),
-    "cosh": (sp.cosh, 1), "tanh": (sp.tanh, 1), "exp": (sp.exp, 1), "log": (sp.log, 1),
-    "sqrt": (sp.sqrt, 1), "abs": (sp.Abs, 1),
+    "sin": ("sin", 1), "cos": ("cos", 1), "tan": ("tan", 1), "asin": ("asin", 1),
+    "acos": ("acos", 1), "atan": ("atan", 1), "atan2": ("atan2", 2), "sinh": ("sinh", 1),
+    "cosh": ("cosh", 1), "tanh": ("tanh", 1), "exp": ("exp", 1), "log": ("log", 1),
+    "sqrt": ("sqrt", 1), "abs": ("Abs", 1),
 }
-CONSTANTS = {"pi": sp.pi, "e": sp.E}
+#: name: SymPy constant
+CONSTANTS = {"pi": "pi", "e": "E"}
 _BINOPS = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
            ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
            ast.Pow: lambda a, b: a ** b}
-_SYMBOLS = {name: sp.Symbol(name, real=True) for name in ("x", "y", "z", "gamma")}
+_SYMBOL_CACHE = {}
+
+
+def _symbol(name):
+    if name not in _SYMBOL_CACHE:
+        _SYMBOL_CACHE[name] = sp.Symbol(name, real=True)
+    return _SYMBOL_CACHE[name]
 
 
 class Expression:
@@ -46,7 +66,7 @@ class Expression:
 
     def __init__(self, field: str, text: str, sym, variables: tuple):
         self.field, self.text, self.sym, self.variables = field, text, sym, variables
-        self._fn = sp.lambdify([_SYMBOLS[v] for v in variables], sym, modules="numpy")
+        self._fn = sp.lambdify([_symbol(v) for v in variables], sym, modules="numpy")
         self._diff = {}
 
     def __call__(self, *args):
@@ -61,7 +81,7 @@ class Expression:
 
     def diff(self, var: str) -> "Expression":
         if var not in self._diff:
-            self._diff[var] = Expression(self.field, self.text, sp.diff(self.sym, _SYMBOLS[var]),
+            self._diff[var] = Expression(self.field, self.text, sp.diff(self.sym, _symbol(var)),
                                          self.variables)
         return self._diff[var]
 
@@ -120,9 +140,9 @@ def parse_expression(text, field: str, variables: tuple, file=None) -> Expressio
             return sp.Float(float(v))
         if isinstance(node, ast.Name):
             if node.id in variables:
-                return _SYMBOLS[node.id]
+                return _symbol(node.id)
             if node.id in CONSTANTS:
-                return CONSTANTS[node.id]
+                return getattr(sp, CONSTANTS[node.id])
             if node.id in FUNCTIONS:
                 raise _reject(field, text, node, "function used without a call", file)
             raise _reject(field, text, node,
@@ -145,7 +165,8 @@ def parse_expression(text, field: str, variables: tuple, file=None) -> Expressio
             if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
                 raise _reject(field, text, node.func, "call of something that is not an allowed "
                               "function", file)
-            fn, nargs = FUNCTIONS[node.func.id]
+            fname, nargs = FUNCTIONS[node.func.id]
+            fn = getattr(sp, fname)
             if node.keywords or any(isinstance(a, ast.Starred) for a in node.args):
                 raise _reject(field, text, node, "only plain positional arguments are allowed",
                               file)
