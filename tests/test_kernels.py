@@ -120,3 +120,25 @@ def test_rank_loss_names_the_sample_in_both_solvers(kernel):
     if kernel:
         x, ratio = kernels.solve(broken)
         assert ratio[2] == 0.0 and np.isnan(x[2]).all() and np.isfinite(x[[0, 1, 3]]).all()
+
+
+def test_chunks_from_workers_are_the_same_columns():
+    """Workers return each table as a few 2-D arrays (pipeline._pack): the parent gets back the
+    same columns, in order, with their dtypes, as views it can adjust in place."""
+    from octopod import pipeline as P
+    from octopod.scenario import load_scenario, robot_for
+
+    sc = load_scenario()
+    robot = robot_for(sc)
+    plan = P.make_plan(sc, robot)
+    one = list(P.run_chunks(plan, jobs=1, chunk=256))[:8]
+    plan = P.make_plan(sc, robot)
+    two = list(P.run_chunks(plan, jobs=2, chunk=256))[:8]
+    assert [c[:2] for c in one] == [c[:2] for c in two]
+    for (_, _, a), (_, _, b) in zip(one, two):
+        for ta, tb in ((a[0], b[0]), (a[1], b[1])):
+            assert list(ta) == list(tb) and len(ta) > 400
+            for k in ta:
+                assert tb[k].dtype == ta[k].dtype and np.array_equal(ta[k], tb[k]), k
+    packed = P._pack(one[0][2][0])
+    assert len(packed[1]) <= 3                       # float64, int8: a few buffers, not ~450

@@ -193,7 +193,28 @@ def _worker_init(plan):
 
 
 def _worker(args):
-    return compute_chunk(_PLAN, *args)
+    res, reac, stats, secs = compute_chunk(_PLAN, *args)
+    return _pack(res), _pack(reac), stats, secs
+
+
+def _pack(columns):
+    """A dict of equal-length columns as a few contiguous arrays, one 2-D array per dtype, and
+    the names: a worker's chunk goes back to the parent as a handful of buffers instead of one
+    pickled array per column (≈ 1100 per chunk; issue 12)."""
+    groups = {}
+    for k, v in columns.items():
+        groups.setdefault(np.asarray(v).dtype.str, []).append(k)
+    return list(columns), [(names, np.stack([columns[k] for k in names]))
+                           for names in groups.values()]
+
+
+def _unpack(packed):
+    """The dict of columns of :func:`_pack`, in its order, each a view of its 2-D array."""
+    order, groups = packed
+    cols = {}
+    for names, block in groups:
+        cols.update(zip(names, block))
+    return {k: cols[k] for k in order}
 
 
 #: the angle columns, unwrapped within each chunk and made continuous across chunks
@@ -235,7 +256,8 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk):
                 break
         while window:
             s, fut = window.pop(0)
-            out = fut.result()
+            res, reac, stats, secs = fut.result()
+            out = (_unpack(res), _unpack(reac), stats, secs)
             nxt = next(todo, None)
             if nxt is not None:
                 window.append((nxt, pool.submit(_worker, nxt)))
