@@ -64,13 +64,15 @@ def tree_upper_kb(pid):
     return private + shared
 
 
-def measure(duration, rate, folder):
+def measure(duration, rate, folder, jobs=None, plots=True):
     sc = Path(folder) / f"run-{duration:g}s.toml"
     length = 3.0 * duration / 40.0
     sc.write_text(f'name = "bench-{duration:g}s"\n[path]\ngamma = [0.0, {length}]\n'
                   f"duration = {duration}\n[sampling]\nrate = {rate}\n")
     cmd = [sys.executable, "-m", "octopod", "run", str(sc), "--format", "parquet",
            "--out", str(Path(folder) / f"out-{duration:g}")]
+    cmd += [] if jobs is None else ["--jobs", str(jobs)]
+    cmd += [] if plots else ["--no-plots"]
     peak, upper = 0, 0
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -93,7 +95,8 @@ def measure(duration, rate, folder):
     if proc.returncode != 0:
         raise SystemExit(f"run failed ({proc.returncode}): {err.decode()}")
     summary = json.loads((Path(folder) / f"out-{duration:g}" / "summary.json").read_text())
-    return {"duration_s": duration, "samples": summary["samples"], "wall_s": round(wall, 2),
+    return {"duration_s": duration, "jobs": jobs, "plots": plots,
+            "samples": summary["samples"], "wall_s": round(wall, 2),
             "peak_memory_MB": round(peak / 1024, 1),
             "peak_memory_upper_bound_MB": round(upper / 1024, 1),
             "stage_seconds": summary["stage_seconds"]}
@@ -103,11 +106,25 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--durations", type=float, nargs="+", default=[10.0, 40.0, 160.0])
+    ap.add_argument("--jobs", type=int, nargs="+", default=[None],
+                    help="worker counts to measure (default: the run's own default)")
+    ap.add_argument("--no-plots", action="store_true", help="also measure each run without figures")
     args = ap.parse_args()
+    plots = [True, False] if args.no_plots else [True]
     with tempfile.TemporaryDirectory() as folder:
-        runs = [measure(d, args.rate, folder) for d in args.durations]
+        runs = [measure(d, args.rate, folder, j, p) for d in args.durations for j in args.jobs
+                for p in plots]
+    # ratios within this process (the machine may be shared: read these rather than seconds)
+    wall = {(r["duration_s"], r["jobs"], r["plots"]): r["wall_s"] for r in runs}
+    ratios = {f"{d:g}s plots={p}: jobs {a} / jobs {b}": round(wall[d, a, p] / wall[d, b, p], 2)
+              for d in args.durations for p in plots for a in args.jobs for b in args.jobs
+              if a is not None and b is not None and a > b}
+    ratios.update({f"{d:g}s jobs={j}: with / without figures": round(wall[d, j, True]
+                                                                      / wall[d, j, False], 2)
+                   for d in args.durations for j in args.jobs if len(plots) == 2})
     print(json.dumps({"benchmark": "octopod run, --format parquet", "rate_hz": args.rate,
-                      "runs": runs, "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+                      "runs": runs, "wall_ratios": ratios, "machine": f"{platform.machine()}, {os.cpu_count()} cores, load "
+                                 f"{os.getloadavg()[0]:.1f}",
                       "python": platform.python_version()}, indent=1))
 
 
