@@ -142,3 +142,21 @@ def test_chunks_from_workers_are_the_same_columns():
                 assert tb[k].dtype == ta[k].dtype and np.array_equal(ta[k], tb[k]), k
     packed = P._pack(one[0][2][0])
     assert len(packed[1]) <= 3                       # float64, int8: a few buffers, not ~450
+
+
+@pytest.mark.parametrize("text,every", [(None, 7), (waves(20.0, 10.0), 1)], ids=["default", "waves"])
+def test_kernel_assembly_matches_the_numpy_assembly(tmp_path, text, every):
+    """The legs' blocks by the compiled kernel against dynamics.assemble's NumPy code (itself
+    tested against the world-frame reference of assemble_reference)."""
+    sc, robot, m, sl, kin, system = scenario_system(tmp_path, text, every)
+    args = [a[sl] for a in (m.poses, m.poses_d, m.poses_dd, m.feet, m.feet_d, m.feet_dd)]
+    a = D.assemble(robot, *args, m.contact[sl], gravity=sc.gravity, kin=kin, kernel=False)
+    b = D.assemble(robot, *args, m.contact[sl], gravity=sc.gravity, kin=kin, kernel=True)
+    assert b.Q.keys() == a.Q.keys()
+    for key in a.Q:
+        np.testing.assert_allclose(b.Q[key], a.Q[key], rtol=0, atol=1e-15, err_msg=key)
+    for name in ("Cq", "D", "b_leg", "b_mod", "R1", "contact", "normals"):
+        x, y = getattr(b, name), getattr(a, name)
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-14 * max(1.0, np.abs(y).max()),
+                                   err_msg=name)
+    assert np.abs(a.b_leg[..., 1] - a.b_leg[..., 0]).max() > 1e-3       # inertia is in

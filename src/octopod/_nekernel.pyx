@@ -33,7 +33,7 @@ with LAPACK calls took 33 µs per sample against 26 with inline loops before the
 reordered.
 """
 
-from libc.math cimport sqrt, NAN
+from libc.math cimport sqrt, sin, cos, NAN
 
 # the free unknowns of a leg, in the order of dynamics.FREE (all but the passive axis moments and
 # the foot moments): the rows of x0 and G
@@ -374,3 +374,199 @@ def solve(const double[:, :, :, :] q26, const double[:, :, :, :] q219,
                 for r in range(8):
                     x[s, 42 * l + FREE[28 + r], 0] = v[2 * r]
                     x[s, 42 * l + FREE[28 + r], 1] = v[2 * r + 1]
+
+
+# ---------------------------------------------------------------------------------------------
+# the assembly of the legs' blocks (the NumPy twin: dynamics.assemble)
+
+cdef inline void rot_t(bint about_z, double c, double sn, const double* v,
+                       double* out) noexcept nogil:
+    """out = Rᵀ v for R = Ry(q) or Rz(q) (cos c, sin sn)."""
+    if about_z:
+        out[0] = c * v[0] + sn * v[1]
+        out[1] = -sn * v[0] + c * v[1]
+        out[2] = v[2]
+    else:
+        out[0] = c * v[0] - sn * v[2]
+        out[1] = v[1]
+        out[2] = sn * v[0] + c * v[2]
+
+
+cdef inline void cross(const double* a, const double* b, double* out) noexcept nogil:
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+cdef inline void child(const double* par, const double* p, bint about_z, double c, double sn,
+                       double qd, double qdd, double* st) noexcept nogil:
+    """Body-axes state (g, ω, α, a: 12) of a child frame T = Trans(p) Rot(axis, q) from its
+    parent's: ω = Rᵀω_p + q̇e, α = Rᵀα_p + q̈e + (Rᵀω_p) × q̇e,
+    a = Rᵀ(a_p + α_p × p + ω_p × (ω_p × p)), g = Rᵀ g_p (dynamics._child)."""
+    cdef double t1[3]
+    cdef double t2[3]
+    cdef double ao[3]
+    cdef double wr[3]
+    cdef int k, e = 2 if about_z else 1
+    rot_t(about_z, c, sn, par, st)                      # g
+    rot_t(about_z, c, sn, par + 3, wr)                  # Rᵀω_p
+    cross(par + 6, p, t1)
+    cross(par + 3, p, t2)
+    cross(par + 3, t2, ao)
+    for k in range(3):
+        ao[k] += par[9 + k] + t1[k]
+    rot_t(about_z, c, sn, ao, st + 9)                   # a
+    rot_t(about_z, c, sn, par + 6, st + 6)              # Rᵀα_p
+    for k in range(3):
+        st[3 + k] = wr[k]
+    st[3 + e] += qd
+    # (Rᵀω_p) × q̇e
+    t1[0] = 0.0
+    t1[1] = 0.0
+    t1[2] = 0.0
+    t1[e] = qd
+    cross(wr, t1, t2)
+    for k in range(3):
+        st[6 + k] += t2[k]
+    st[6 + e] += qdd
+
+
+cdef inline void qblock(const double* R, const double* p, double sign, double[:, ::1] Q) noexcept nogil:
+    """Q = sign [[R, 0], [S(p) R, R]] (dynamics._qblock), R row-major 3 × 3."""
+    cdef int i, j
+    for i in range(3):
+        for j in range(3):
+            Q[i, j] = sign * R[3 * i + j]
+            Q[3 + i, 3 + j] = sign * R[3 * i + j]
+            Q[i, 3 + j] = 0.0
+    for j in range(3):
+        Q[3, j] = sign * (p[1] * R[6 + j] - p[2] * R[3 + j])
+        Q[4, j] = sign * (p[2] * R[j] - p[0] * R[6 + j])
+        Q[5, j] = sign * (p[0] * R[3 + j] - p[1] * R[j])
+
+
+cdef inline void rot_y(double c, double sn, double* R) noexcept nogil:
+    R[0] = c; R[1] = 0.0; R[2] = sn
+    R[3] = 0.0; R[4] = 1.0; R[5] = 0.0
+    R[6] = -sn; R[7] = 0.0; R[8] = c
+
+
+cdef inline void wrenches(const double* st, double m, const double* cg, const double* I,
+                          double[:, ::1] out, int row) noexcept nogil:
+    """−(gravity) and −(gravity + inertia) wrenches of a body in its frame about its origin into
+    out[row:row + 6, 0] and [..., 1] (dynamics._wrenches)."""
+    cdef double fg[3]
+    cdef double ng[3]
+    cdef double aG[3]
+    cdef double t1[3]
+    cdef double t2[3]
+    cdef double Iw[3]
+    cdef double wIw[3]
+    cdef double maG[3]
+    cdef double cm[3]
+    cdef int k
+    for k in range(3):
+        fg[k] = m * st[k]
+    cross(cg, fg, ng)
+    cross(st + 6, cg, t1)
+    cross(st + 3, cg, t2)
+    cross(st + 3, t2, aG)
+    for k in range(3):
+        aG[k] += st[9 + k] + t1[k]
+        maG[k] = m * aG[k]
+        Iw[k] = I[3 * k] * st[3] + I[3 * k + 1] * st[4] + I[3 * k + 2] * st[5]
+    cross(st + 3, Iw, wIw)
+    cross(cg, maG, cm)
+    for k in range(3):
+        out[row + k, 0] = -fg[k]
+        out[row + 3 + k, 0] = -ng[k]
+        out[row + k, 1] = -(fg[k] - maG[k])
+        out[row + 3 + k, 1] = -(ng[k] - (I[3 * k] * st[6] + I[3 * k + 1] * st[7]
+                                         + I[3 * k + 2] * st[8]) - wIw[k] - cm[k])
+
+
+def assemble_legs(const double[:, :, :, :] q, const double[:, :, :] mod,
+                  const double[:, :, :, :] Rm, const double[:, ::1] geo,
+                  const double[:, ::1] mass, const double[:, :, ::1] cg,
+                  const double[:, :, :, ::1] inertia,
+                  double[:, :, :, ::1] q26, double[:, :, :, ::1] q219,
+                  double[:, :, :, ::1] q69, double[:, :, :, ::1] q1921,
+                  double[:, :, :, ::1] q912, double[:, :, :, ::1] q12f,
+                  double[:, :, :, ::1] Cq, double[:, :, :, ::1] b_leg):
+    """The legs' blocks of :func:`octopod.dynamics.assemble`, sample by sample and leg by leg.
+
+    q (n, 8, 3, 6): value, first and second derivative of θ2, θ6, θ9, θ12, θ19, θ21; mod (n, 8, 12)
+    the state (g, ω, α, a in its body axes) of each leg's module; Rm (n, 8, 3, 3) its rotation;
+    geo (8, 14): hip (3), d3, d4, d5, d7, d8, d10, d11, d13, d14, d18, d20; mass (5, 8), cg
+    (5, 8, 3), inertia (5, 8, 3, 3) of bodies 3–7. Fills Q_6^2, Q_19^2, Q_9^6, Q_21^19, Q_12^9,
+    Q_foot^12, Cq (n, 8, 6, 6) and b_leg (n, 8, 30, 2)."""
+    cdef Py_ssize_t n = q.shape[0], s
+    cdef int l, i, j, k
+    cdef double st_c[12]
+    cdef double st2[12]
+    cdef double st6[12]
+    cdef double st9[12]
+    cdef double st12[12]
+    cdef double st19[12]
+    cdef double cs[6]
+    cdef double sn[6]
+    cdef double p[3]
+    cdef double R[9]
+    cdef double Rz[9]
+    cdef double A[9]
+    cdef double R12[9]
+    cdef double cb, sb
+    cdef double* sts[5]
+    with nogil:
+        for s in range(n):
+            for l in range(8):
+                for k in range(6):
+                    cs[k] = cos(q[s, l, 0, k])
+                    sn[k] = sin(q[s, l, 0, k])
+                for k in range(12):
+                    st_c[k] = mod[s, l, k]
+                # θ2 about z at the hip, then θ6, θ9, θ12 and θ19 about y
+                p[0] = geo[l, 0]; p[1] = geo[l, 1]; p[2] = geo[l, 2]
+                child(st_c, p, 1, cs[0], sn[0], q[s, l, 1, 0], q[s, l, 2, 0], st2)
+                p[0] = geo[l, 4]; p[1] = geo[l, 5]; p[2] = geo[l, 3]
+                child(st2, p, 0, cs[1], sn[1], q[s, l, 1, 1], q[s, l, 2, 1], st6)
+                rot_y(cs[1], sn[1], R)
+                qblock(R, p, 1.0, q26[s, l])
+                p[0] = geo[l, 6]; p[1] = geo[l, 7]; p[2] = 0.0
+                child(st6, p, 0, cs[2], sn[2], q[s, l, 1, 2], q[s, l, 2, 2], st9)
+                rot_y(cs[2], sn[2], R)
+                qblock(R, p, 1.0, q69[s, l])
+                p[0] = geo[l, 8]; p[1] = -geo[l, 9]; p[2] = 0.0
+                child(st9, p, 0, cs[3], sn[3], q[s, l, 1, 3], q[s, l, 2, 3], st12)
+                rot_y(cs[3], sn[3], R)
+                qblock(R, p, 1.0, q912[s, l])
+                p[0] = geo[l, 4]; p[1] = geo[l, 5]; p[2] = geo[l, 3] - geo[l, 12]
+                child(st2, p, 0, cs[4], sn[4], q[s, l, 1, 4], q[s, l, 2, 4], st19)
+                rot_y(cs[4], sn[4], R)
+                qblock(R, p, 1.0, q219[s, l])
+                p[0] = geo[l, 13]; p[1] = 0.0; p[2] = 0.0
+                rot_y(cs[5], sn[5], R)
+                qblock(R, p, 1.0, q1921[s, l])
+                # Cq = −Q(Rz(θ2), hip)
+                Rz[0] = cs[0]; Rz[1] = -sn[0]; Rz[2] = 0.0
+                Rz[3] = sn[0]; Rz[4] = cs[0]; Rz[5] = 0.0
+                Rz[6] = 0.0; Rz[7] = 0.0; Rz[8] = 1.0
+                p[0] = geo[l, 0]; p[1] = geo[l, 1]; p[2] = geo[l, 2]
+                qblock(Rz, p, -1.0, Cq[s, l])
+                # the foot block: Q(R12ᵀ, (d13 + d14, 0, 0)), R12 = R_module Rz(θ2) Ry(θ6 + θ9 + θ12)
+                cb = cos(q[s, l, 0, 1] + q[s, l, 0, 2] + q[s, l, 0, 3])
+                sb = sin(q[s, l, 0, 1] + q[s, l, 0, 2] + q[s, l, 0, 3])
+                for i in range(3):
+                    for j in range(3):
+                        A[3 * i + j] = (Rm[s, l, i, 0] * Rz[j] + Rm[s, l, i, 1] * Rz[3 + j]
+                                        + Rm[s, l, i, 2] * Rz[6 + j])
+                rot_y(cb, sb, R)
+                for i in range(3):
+                    for j in range(3):       # R12ᵀ[i, j] = R12[j, i]
+                        R12[3 * i + j] = A[3 * j] * R[i] + A[3 * j + 1] * R[3 + i] + A[3 * j + 2] * R[6 + i]
+                p[0] = geo[l, 10] + geo[l, 11]; p[1] = 0.0; p[2] = 0.0
+                qblock(R12, p, 1.0, q12f[s, l])
+                # right-hand sides: bodies 3, 4, 5, 6, 7 in frames 2, 6, 19, 9, 12
+                sts[0] = st2; sts[1] = st6; sts[2] = st19; sts[3] = st9; sts[4] = st12
+                for k in range(5):
+                    wrenches(sts[k], mass[k, l], &cg[k, l, 0], &inertia[k, l, 0, 0], b_leg[s, l], 6 * k)

@@ -218,7 +218,7 @@ def _wrenches(state, mass, cg, inertia):
 
 
 def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact,
-             gravity=9.81, t=None, kin=None, normals=None) -> System:
+             gravity=9.81, t=None, kin=None, normals=None, kernel=None) -> System:
     """The system of dynamics.md for every sample, static and dynamic right-hand sides.
 
     Body velocities and accelerations by the recursive forward pass along each leg, in body axes
@@ -226,8 +226,15 @@ def assemble(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, cont
     joint angles and robot.md's offsets; :func:`assemble_reference` builds the same from world
     frames.  ``kin``: (angle jets, margins, module jets) of :func:`octopod.kinematics.leg_jets`, if
     already computed; ``normals`` (n, 8, 3): the surface normal under each foot, for the
-    friction-cone solver (default: world z, level ground).
+    friction-cone solver (default: world z, level ground).  ``kernel``: the legs' blocks by the
+    compiled kernel (:func:`octopod.kernels.assemble`), by default wherever it is built;
+    ``False``: the NumPy code below (its reference twin).
     """
+    if kernel is None:
+        kernel = _kernels.AVAILABLE
+    if kernel:
+        return _kernels.assemble(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact,
+                                 gravity, t, kin, normals)
     qj, _, (pc, Rc) = kin if kin is not None else leg_jets(
         robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
     n = len(np.asarray(poses))

@@ -39,3 +39,67 @@ def solve(system):
     _nekernel.solve(*(f(system.Q[k]) for k in _Q_KEYS), f(system.Cq), f(system.D),
                     f(system.b_leg), f(system.b_mod), contact, x, ratio)
     return x, ratio
+
+
+_ANGLES = ("q2", "q6", "q9", "q12", "q19", "q21")
+_GEO = ("d3", "d4", "d5", "d7", "d8", "d10", "d11", "d13", "d14", "d18", "d20")
+
+
+def assemble_legs(robot, qj, mod, R):
+    """The legs' blocks of :func:`octopod.dynamics.assemble` by the compiled kernel: from the
+    angle jets ``qj``, the modules' body-axes state ``mod`` (g, ω, α, a: 4 × (n, 2, 3)) and
+    rotations ``R`` (n, 2, 3, 3). Returns (Q dict without ("12", "21"), Cq, b_leg)."""
+    if _nekernel is None:
+        raise ImportError("octopod._nekernel is not built: run `pip install -e .`")
+    from .model import LINK_BODIES
+    legs = robot.module_of_leg
+    n = len(R)
+    q = np.stack([np.stack([qj[k].v, qj[k].d, qj[k].dd], -1) for k in _ANGLES], -1)  # n,8,3,6
+    st = np.ascontiguousarray(np.concatenate(mod, -1)[:, legs])                         # n,8,12
+    geo = np.ascontiguousarray(np.column_stack([robot.hip] + [robot.g(k) for k in _GEO]),
+                               dtype=float)
+    links = [robot.links[b] for b in LINK_BODIES]
+    mass = np.ascontiguousarray([b.mass for b in links], dtype=float)
+    cg = np.ascontiguousarray([b.cg for b in links], dtype=float)
+    inertia = np.ascontiguousarray([b.tensor for b in links], dtype=float)
+    out = np.empty((7, n, 8, 6, 6))
+    b_leg = np.empty((n, 8, 30, 2))
+    _nekernel.assemble_legs(q, st, np.asarray(R, float)[:, legs], geo, mass, cg, inertia,
+                            *out, b_leg)
+    keys = (("2", "6"), ("2", "19"), ("6", "9"), ("19", "21"), ("9", "12"), ("12", "foot"))
+    return dict(zip(keys, out[:6])), out[6], b_leg
+
+
+def assemble(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact, gravity=9.81,
+             t=None, kin=None, normals=None):
+    """:func:`octopod.dynamics.assemble` with the legs' blocks by the compiled kernel
+    (:func:`assemble_legs`); the modules' part (a few arrays per sample) as there, in NumPy."""
+    from .dynamics import System, _qblock
+    from .kinematics import leg_jets
+    from .rotations import angular_from_rotation_jet
+
+    qj, _, (pc, Rc) = kin if kin is not None else leg_jets(
+        robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
+    n = len(np.asarray(poses))
+    gk = robot.g
+    gvec = np.array([0.0, 0.0, -gravity])
+    R = Rc.v
+    Rt = np.swapaxes(R, -1, -2)
+    w_world, a_world = angular_from_rotation_jet(Rc)
+    mv = lambda M, v: (M @ v[..., None])[..., 0]  # noqa: E731
+    mod = (mv(Rt, np.broadcast_to(gvec, pc.v.shape)), mv(Rt, w_world), mv(Rt, a_world),
+           mv(Rt, pc.dd))
+    Q, Cq, b_leg = assemble_legs(robot, qj, mod, R)
+    zero = np.zeros(8)
+    Q[("12", "21")] = np.broadcast_to(_qblock(np.broadcast_to(np.eye(3), (8, 3, 3)), np.stack(
+        np.broadcast_arrays(gk("d13"), gk("d22"), zero), -1)), (n, 8, 6, 6))
+    D = np.zeros((n, 12, 6))
+    D[:, :6] = -_qblock(np.broadcast_to(np.eye(3), (n, 3, 3)), robot.s1)
+    D[:, 6:] = _qblock(Rt[:, 1] @ R[:, 0], robot.s2)
+    from .dynamics import _wrenches
+    s_, d_ = _wrenches(mod, robot.modules.mass, robot.modules.cg, robot.modules.tensor)
+    b_mod = np.stack([-s_.reshape(n, 12), -d_.reshape(n, 12)], -1)
+    if normals is None:
+        normals = np.broadcast_to([0.0, 0.0, 1.0], (n, 8, 3))
+    return System(Q=Q, Cq=Cq, D=D, b_leg=b_leg, b_mod=b_mod, contact=np.asarray(contact, bool),
+                  R1=R[:, 0], normals=np.asarray(normals, float))
