@@ -68,8 +68,13 @@ def main():
         stages = {k: min(stages[k], tot[k]) for k in stages}
     per.update({k: v / n * 1e6 for k, v in stages.items()})
     systems = []
-    per["assembly"] = best_of(args.repeat, lambda: systems.__setitem__(
+    per["assembly (kernel)"] = best_of(args.repeat, lambda: systems.__setitem__(
         slice(None), [chunk_system(plan, *c) for c in chunks])) / n * 1e6
+
+    def numpy_assembly():
+        return [D.assemble(robot, *a, contact, gravity=sc.gravity, t=t, kin=kin, kernel=False)
+                for t, a, contact, kin in chunks]
+    per["assembly (NumPy twin)"] = best_of(args.repeat, numpy_assembly) / n * 1e6
     per["solve static+dynamic (kernel)"] = best_of(
         args.repeat, lambda: [D.solve(s, kernel=True) for s in systems]) / n * 1e6
     per["solve static+dynamic (NumPy twin)"] = best_of(
@@ -100,14 +105,16 @@ def main():
     t_rnea = best_of(args.repeat, lambda: [pin.rnea(model, data, q, v, acc)
                                            for q, v, acc in states]) / CHUNK * 1e6
 
-    dyn_kernel = per["assembly"] + per["solve static+dynamic (kernel)"]
-    dyn_numpy = per["assembly"] + per["solve static+dynamic (NumPy twin)"]
+    dyn_kernel = per["assembly (kernel)"] + per["solve static+dynamic (kernel)"]
+    dyn_numpy = per["assembly (NumPy twin)"] + per["solve static+dynamic (NumPy twin)"]
     print(json.dumps({
         "benchmark": "stages per sample, default scenario", "samples": n,
         "us_per_sample": {k: round(v, 2) for k, v in per.items()},
         "rnea_call_us": round(t_rnea, 2),
-        "dynamics_in_rnea_calls": {"kernel solve": round(dyn_kernel / t_rnea, 2),
-                                   "NumPy solve": round(dyn_numpy / t_rnea, 2)},
+        "dynamics_us_per_sample": {"kernels": round(dyn_kernel, 2),
+                                   "NumPy twins": round(dyn_numpy, 2)},
+        "dynamics_in_rnea_calls": {"kernels": round(dyn_kernel / t_rnea, 2),
+                                   "NumPy twins": round(dyn_numpy / t_rnea, 2)},
         "dense_thesis_formula_us": round(t_dense, 1),
         "solve_speedup_over_dense": {
             "kernel": round(t_dense / per["solve static+dynamic (kernel)"], 1),
