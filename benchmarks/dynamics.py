@@ -4,7 +4,7 @@ samples (the default scenario's first chunks), against one Pinocchio RNEA call o
 x = Aᵀ(AAᵀ)⁻¹b by its fastest dense route (Cholesky of AAᵀ, single-threaded BLAS); the compiled
 kernel against its NumPy twin. Prints JSON. The machine may be shared: the ratios, measured in the
 same process on the same samples, are the numbers to read; each figure is the best of
-``--repeat`` passes."""
+``--repeat`` passes, in CPU time of this process."""
 
 from __future__ import annotations
 
@@ -27,16 +27,21 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from octopod import dynamics as D  # noqa: E402
 from octopod import kernels  # noqa: E402
-from octopod.pipeline import CHUNK, chunk_kinematics, chunk_system, make_plan  # noqa: E402
+from octopod.gait import feet_motion  # noqa: E402
+from octopod.kinematics import leg_jets  # noqa: E402
+from octopod.path import module_poses  # noqa: E402
+from octopod.pipeline import CHUNK, chunk_system, make_plan  # noqa: E402
 from octopod.scenario import load_scenario, robot_for  # noqa: E402
 
 
 def best_of(repeat, fn):
+    """The best of ``repeat`` passes, in CPU seconds of this process (time.process_time: on a
+    shared machine the wall clock also counts the time the process waits for a core)."""
     best = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best
 
 
@@ -60,10 +65,18 @@ def main():
     for _ in range(args.repeat):
         tot = dict.fromkeys(stages, 0.0)
         chunks = []
-        for s0, s1 in spans:
-            t, a, contact, kin, _, secs = chunk_kinematics(plan, s0, s1)
-            for k in tot:
-                tot[k] += secs[k]
+        for s0, s1 in spans:       # pipeline.chunk_kinematics, timed in CPU seconds
+            t = plan.t[s0:s1]
+            c0 = time.process_time()
+            mp_ = module_poses(plan.curve, plan.timing, t, sc.height, robot.s1, robot.s2)
+            c1 = time.process_time()
+            feet, feet_d, feet_dd, contact = feet_motion(plan.gait, sc.gait, plan.surface, t)
+            c2 = time.process_time()
+            a = (mp_.poses, mp_.poses_d, mp_.poses_dd, feet, feet_d, feet_dd)
+            kin = leg_jets(robot, *a, t=t, offset=s0)
+            c3 = time.process_time()
+            for k, dt in zip(stages, (c1 - c0, c2 - c1, c3 - c2)):
+                tot[k] += dt
             chunks.append((t, a, contact, kin))
         stages = {k: min(stages[k], tot[k]) for k in stages}
     per.update({k: v / n * 1e6 for k, v in stages.items()})

@@ -431,18 +431,18 @@ cdef inline void child(const double* par, const double* p, bint about_z, double 
     st[6 + e] += qdd
 
 
-cdef inline void qblock(const double* R, const double* p, double sign, double[:, ::1] Q) noexcept nogil:
-    """Q = sign [[R, 0], [S(p) R, R]] (dynamics._qblock), R row-major 3 × 3."""
+cdef inline void qblock(const double* R, const double* p, double sign, double* Q) noexcept nogil:
+    """Q (6 × 6, row-major) = sign [[R, 0], [S(p) R, R]] (dynamics._qblock), R row-major 3 × 3."""
     cdef int i, j
     for i in range(3):
         for j in range(3):
-            Q[i, j] = sign * R[3 * i + j]
-            Q[3 + i, 3 + j] = sign * R[3 * i + j]
-            Q[i, 3 + j] = 0.0
+            Q[6 * i + j] = sign * R[3 * i + j]
+            Q[6 * (3 + i) + 3 + j] = sign * R[3 * i + j]
+            Q[6 * i + 3 + j] = 0.0
     for j in range(3):
-        Q[3, j] = sign * (p[1] * R[6 + j] - p[2] * R[3 + j])
-        Q[4, j] = sign * (p[2] * R[j] - p[0] * R[6 + j])
-        Q[5, j] = sign * (p[0] * R[3 + j] - p[1] * R[j])
+        Q[18 + j] = sign * (p[1] * R[6 + j] - p[2] * R[3 + j])
+        Q[24 + j] = sign * (p[2] * R[j] - p[0] * R[6 + j])
+        Q[30 + j] = sign * (p[0] * R[3 + j] - p[1] * R[j])
 
 
 cdef inline void rot_y(double c, double sn, double* R) noexcept nogil:
@@ -452,9 +452,9 @@ cdef inline void rot_y(double c, double sn, double* R) noexcept nogil:
 
 
 cdef inline void wrenches(const double* st, double m, const double* cg, const double* I,
-                          double[:, ::1] out, int row) noexcept nogil:
+                          double* out) noexcept nogil:
     """−(gravity) and −(gravity + inertia) wrenches of a body in its frame about its origin into
-    out[row:row + 6, 0] and [..., 1] (dynamics._wrenches)."""
+    out (6 × 2, row-major) [:, 0] and [:, 1] (dynamics._wrenches)."""
     cdef double fg[3]
     cdef double ng[3]
     cdef double aG[3]
@@ -478,11 +478,11 @@ cdef inline void wrenches(const double* st, double m, const double* cg, const do
     cross(st + 3, Iw, wIw)
     cross(cg, maG, cm)
     for k in range(3):
-        out[row + k, 0] = -fg[k]
-        out[row + 3 + k, 0] = -ng[k]
-        out[row + k, 1] = -(fg[k] - maG[k])
-        out[row + 3 + k, 1] = -(ng[k] - (I[3 * k] * st[6] + I[3 * k + 1] * st[7]
-                                         + I[3 * k + 2] * st[8]) - wIw[k] - cm[k])
+        out[2 * k] = -fg[k]
+        out[2 * (3 + k)] = -ng[k]
+        out[2 * k + 1] = -(fg[k] - maG[k])
+        out[2 * (3 + k) + 1] = -(ng[k] - (I[3 * k] * st[6] + I[3 * k + 1] * st[7]
+                                          + I[3 * k + 2] * st[8]) - wIw[k] - cm[k])
 
 
 def assemble_legs(const double[:, :, :, :] q, const double[:, :, :] mod,
@@ -531,28 +531,28 @@ def assemble_legs(const double[:, :, :, :] q, const double[:, :, :] mod,
                 p[0] = geo[l, 4]; p[1] = geo[l, 5]; p[2] = geo[l, 3]
                 child(st2, p, 0, cs[1], sn[1], q[s, l, 1, 1], q[s, l, 2, 1], st6)
                 rot_y(cs[1], sn[1], R)
-                qblock(R, p, 1.0, q26[s, l])
+                qblock(R, p, 1.0, &q26[s, l, 0, 0])
                 p[0] = geo[l, 6]; p[1] = geo[l, 7]; p[2] = 0.0
                 child(st6, p, 0, cs[2], sn[2], q[s, l, 1, 2], q[s, l, 2, 2], st9)
                 rot_y(cs[2], sn[2], R)
-                qblock(R, p, 1.0, q69[s, l])
+                qblock(R, p, 1.0, &q69[s, l, 0, 0])
                 p[0] = geo[l, 8]; p[1] = -geo[l, 9]; p[2] = 0.0
                 child(st9, p, 0, cs[3], sn[3], q[s, l, 1, 3], q[s, l, 2, 3], st12)
                 rot_y(cs[3], sn[3], R)
-                qblock(R, p, 1.0, q912[s, l])
+                qblock(R, p, 1.0, &q912[s, l, 0, 0])
                 p[0] = geo[l, 4]; p[1] = geo[l, 5]; p[2] = geo[l, 3] - geo[l, 12]
                 child(st2, p, 0, cs[4], sn[4], q[s, l, 1, 4], q[s, l, 2, 4], st19)
                 rot_y(cs[4], sn[4], R)
-                qblock(R, p, 1.0, q219[s, l])
+                qblock(R, p, 1.0, &q219[s, l, 0, 0])
                 p[0] = geo[l, 13]; p[1] = 0.0; p[2] = 0.0
                 rot_y(cs[5], sn[5], R)
-                qblock(R, p, 1.0, q1921[s, l])
+                qblock(R, p, 1.0, &q1921[s, l, 0, 0])
                 # Cq = −Q(Rz(θ2), hip)
                 Rz[0] = cs[0]; Rz[1] = -sn[0]; Rz[2] = 0.0
                 Rz[3] = sn[0]; Rz[4] = cs[0]; Rz[5] = 0.0
                 Rz[6] = 0.0; Rz[7] = 0.0; Rz[8] = 1.0
                 p[0] = geo[l, 0]; p[1] = geo[l, 1]; p[2] = geo[l, 2]
-                qblock(Rz, p, -1.0, Cq[s, l])
+                qblock(Rz, p, -1.0, &Cq[s, l, 0, 0])
                 # the foot block: Q(R12ᵀ, (d13 + d14, 0, 0)), R12 = R_module Rz(θ2) Ry(θ6 + θ9 + θ12)
                 cb = cos(q[s, l, 0, 1] + q[s, l, 0, 2] + q[s, l, 0, 3])
                 sb = sin(q[s, l, 0, 1] + q[s, l, 0, 2] + q[s, l, 0, 3])
@@ -565,8 +565,8 @@ def assemble_legs(const double[:, :, :, :] q, const double[:, :, :] mod,
                     for j in range(3):       # R12ᵀ[i, j] = R12[j, i]
                         R12[3 * i + j] = A[3 * j] * R[i] + A[3 * j + 1] * R[3 + i] + A[3 * j + 2] * R[6 + i]
                 p[0] = geo[l, 10] + geo[l, 11]; p[1] = 0.0; p[2] = 0.0
-                qblock(R12, p, 1.0, q12f[s, l])
+                qblock(R12, p, 1.0, &q12f[s, l, 0, 0])
                 # right-hand sides: bodies 3, 4, 5, 6, 7 in frames 2, 6, 19, 9, 12
                 sts[0] = st2; sts[1] = st6; sts[2] = st19; sts[3] = st9; sts[4] = st12
                 for k in range(5):
-                    wrenches(sts[k], mass[k, l], &cg[k, l, 0], &inertia[k, l, 0, 0], b_leg[s, l], 6 * k)
+                    wrenches(sts[k], mass[k, l], &cg[k, l, 0], &inertia[k, l, 0, 0], &b_leg[s, l, 6 * k, 0])
