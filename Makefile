@@ -27,6 +27,7 @@ test: $(VENV)/.installed-test
 bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/rates.py
 	$(BIN)/python benchmarks/solver.py
+	$(BIN)/python benchmarks/dynamics.py
 	$(BIN)/python benchmarks/run.py
 
 clean:
