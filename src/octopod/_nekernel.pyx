@@ -1,5 +1,6 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
-"""Compiled per-sample kernel of the minimum-norm Newton–Euler solve (issue 12).
+"""Compiled per-sample kernels of the Newton–Euler dynamics (issue 12): the minimum-norm solve
+(:func:`solve`) and the legs' part of the assembly (:func:`assemble_legs`, at the end).
 
 The same mathematics as :func:`octopod.dynamics.reduce`, :func:`octopod.dynamics.solve` and
 :func:`octopod.dynamics.expand` (their NumPy code is the tested reference twin), done sample by
@@ -28,9 +29,9 @@ Every array is row-major and every inner loop runs over independent outputs (a r
 row of right-hand sides), never along one dependent sum, so the compiler keeps the FMA units busy.
 The factorizations (Cholesky of 8 × 8, 2 × 2 and 12 × 12, triangular solves with ≤ 10 right-hand
 sides) are written here rather than called from LAPACK (scipy.linalg.cython_lapack dpotrf /
-dtrtrs): at these sizes a library call costs more than the arithmetic — measured, the same kernel
-with LAPACK calls took 33 µs per sample against 26 with inline loops before the loops were
-reordered.
+dtrtrs): at these sizes a library call costs more than the arithmetic — measured (wall clock, in
+one process on a loaded machine), the same kernel with LAPACK calls took 33 µs per sample against
+26 with inline loops, before the loops were reordered.
 """
 
 from libc.math cimport sqrt, sin, cos, NAN

@@ -2,10 +2,12 @@
 
 :func:`solve` is the minimum-norm Newton–Euler solve of :func:`octopod.dynamics.solve` sample by
 sample in compiled code (the per-leg elimination, the per-leg Cholesky change of variables, the
-reduced normal equations formed leg by leg and the expansion — ``_nekernel.pyx`` says how); the
-NumPy code of :mod:`octopod.dynamics` (``reduce``, ``expand``) is its tested reference twin.
-``AVAILABLE`` is False only where the extension was not built (then dynamics uses NumPy); the
-tests require it.
+reduced normal equations formed leg by leg and the expansion — ``_nekernel.pyx`` says how);
+:func:`assemble` is :func:`octopod.dynamics.assemble` with the legs' blocks (forward pass, Q blocks,
+gravity and inertia wrenches) by the kernel. The NumPy code of :mod:`octopod.dynamics` is their
+tested reference twin (``kernel=False``). ``AVAILABLE`` is False only where the extension was not
+built (then dynamics uses NumPy); the tests require it (``pip install -e .`` builds it; in a
+source tree, ``python setup.py build_ext --inplace``).
 """
 
 from __future__ import annotations
