@@ -66,6 +66,7 @@ def test_hostile_expressions_are_rejected_and_execute_nothing(tmp_path, monkeypa
         return real_import(name, *a, **k)
 
     cases = hostile(marker)
+    parse_expression("x", "surface.f", XYZ)     # SymPy is imported on first use: not under the spy
     monkeypatch.setattr(builtins, "__import__", spy)
     # the spy sees an import of os: the final check below can fail
     __import__("os")

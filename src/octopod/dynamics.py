@@ -29,13 +29,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels as _kernels
 from .errors import InputError
 from .jet import Jet
 from .kinematics import MotionState, frame_jets, leg_kinematics
 from .model import LEG_COUNT, LEG_FRAMES, LEG_LOOP, LEG_TREE, LINK_BODIES, MODULE_COUNT, Robot
 from .rotations import angular_from_rotation_jet
 
-__all__ = ["JOINTS", "COMPONENTS", "assemble", "assemble_reference", "System", "solve", "solve_reference", "dense",
+__all__ = ["JOINTS", "COMPONENTS", "assemble", "assemble_reference", "System", "solve",
+           "solve_numpy", "solve_reference", "dense",
            "reduce", "expand", "Reduced", "by_stance", "n_rows", "row_counts",
            "column_labels", "row_labels", "outputs", "N_ROWS", "N_COLS"]
 
@@ -284,7 +286,8 @@ def _motion_args(args):
     return MotionState(*args[:6]), args[6]
 
 
-def assemble(robot: Robot, *motion, gravity=9.81, t=None, kin=None, normals=None) -> System:
+def assemble(robot: Robot, *motion, gravity=9.81, t=None, kin=None, normals=None,
+             kernel=None) -> System:
     """The system of dynamics.md for every sample, static and dynamic right-hand sides:
     ``assemble(robot, state, contact)`` with a :class:`~octopod.kinematics.MotionState` (or the
     positional form ``assemble(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd,
@@ -295,9 +298,15 @@ def assemble(robot: Robot, *motion, gravity=9.81, t=None, kin=None, normals=None
     joint angles and robot.md's offsets; :func:`assemble_reference` builds the same from world
     frames.  ``kin``: (angle jets, margins, module jets) of :func:`octopod.kinematics.leg_jets`, if
     already computed; ``normals`` (n, 8, 3): the surface normal under each foot, for the
-    friction-cone solver (default: world z, level ground).
+    friction-cone solver (default: world z, level ground).  ``kernel``: the legs' blocks by the
+    compiled kernel (:func:`octopod.kernels.assemble`), by default wherever it is built;
+    ``False``: the NumPy code below (its reference twin).
     """
     state, contact = _motion_args(motion)
+    if kernel is None:
+        kernel = _kernels.AVAILABLE
+    if kernel:
+        return _kernels.assemble(robot, *state, contact, gravity, t, kin, normals)
     qj, _, (pc, Rc) = kin if kin is not None else leg_kinematics(robot, state, t=t)
     n = len(state)
     L, M = robot.n_legs, robot.n_modules
@@ -636,12 +645,22 @@ def by_stance(system: System, fn, t=None):
 RANK_TOL = 1e-11
 
 
-def solve(system: System, t=None, tol=RANK_TOL, offset=0):
+def solve(system: System, t=None, tol=RANK_TOL, offset=0, kernel=None):
     """The same minimum-norm x as :func:`solve_reference`, batched and block-structured: the
     minimum-norm solution of the reduced problem (:func:`reduce`), expanded, per group of samples
     with the same number of stance feet (:func:`by_stance`).
     Returns x (n, 342, 2) (static [..., 0], dynamic [..., 1]).
+    ``kernel``: the compiled per-sample kernel (:func:`octopod.kernels.solve`, the same
+    mathematics), by default wherever it is built; ``False``: the NumPy code below (its
+    reference twin, :func:`solve_numpy`).
     """
+    if kernel is None:
+        kernel = _kernels.AVAILABLE
+    if kernel:
+        # the compiled kernel solves any contact pattern per sample: no grouping needed
+        x, ratio = _kernels.solve(system)
+        _check_rank(ratio, tol, t, "the reduced system", None, offset)
+        return x
     return by_stance(system, lambda s, tt, idx: _solve_uniform(s, tt, tol, idx, offset), t)
 
 
@@ -664,6 +683,11 @@ def _solve_uniform(system: System, t, tol, samples=None, offset=0):
     d = np.abs(np.diagonal(L2, axis1=-2, axis2=-1))
     _check_rank((d.min(-1) / d.max(-1)) ** 2, tol, t, "the reduced system", samples, offset)
     return expand(red, AT @ np.linalg.solve(N2, red.r))
+
+
+def solve_numpy(system: System, t=None, tol=RANK_TOL, offset=0):
+    """:func:`solve` by NumPy only (the compiled kernel's reference twin)."""
+    return solve(system, t, tol, offset, kernel=False)
 
 
 def _check_rank(ratio, tol, t, what, samples=None, offset=0):
