@@ -1,17 +1,17 @@
-"""Physically constrained force distributions (``dynamics.md``, "Solution"): solutions of the
-same Newton–Euler system with every stance foot pushing (a normal force of at least
-``min_normal``) inside a friction pyramid of coefficient μ — of least norm (solver "friction") or
-of least actuator torque (solver "torque", :func:`torque_weights`).
+"""Physically constrained force distributions (``dynamics.md``, "Solution"; issue 15): solutions
+of the same Newton–Euler system with every stance foot pushing (a normal force of at least
+``min_normal``) inside its Coulomb friction cone ‖f_t‖ ≤ μ f_n about the surface normal (a
+second-order cone; ``dynamics.cone = "exact"``, the default) or inside the inscribed pyramid
+(``"pyramid"``, :func:`cone_rows`) — of least norm (solver "friction") or of least actuator torque
+(solver "torque", :func:`torque_weights`).
 
-Per sample this is a convex quadratic program: min ½ xᵀWx s.t. A x = b, C x ≥ d.  On the reduced
-problem of :func:`octopod.dynamics.reduce` (‖x‖² = ‖w‖² + const, Â w = r̂) the equalities are
-eliminated exactly — w = w_p + Z y with w_p the minimum-norm solution and Z an orthonormal basis of
-null(Â), so ‖w‖² = ‖w_p‖² + ‖y‖² (for W ≠ I a Cholesky change of variables gives the same form) —
-which leaves a least-distance problem min ‖y‖² s.t. E y ≥ f, solved for all samples at once by a
-primal-dual interior-point method (Mehrotra predictor–corrector) and polished on its active set.
-Where the unconstrained solution already satisfies the cones, it is the answer.
-:func:`solve_friction_reference` is the slow, obvious counterpart: the dense 342-unknown QP handed
-to quadprog, one sample at a time.
+Per sample this is a convex program: min ½ xᵀWx s.t. A x = b, each stance foot's force in its
+cone.  On the reduced problem of :func:`octopod.dynamics.reduce` the equalities are eliminated
+exactly (:func:`solve_constrained`), which leaves a small second-order cone program in y per
+sample, solved for all samples at once by :func:`socp`, a batched primal-dual interior-point method
+with Nesterov–Todd scaling.  Where the unconstrained solution already satisfies the cones, it is
+the answer.  :func:`solve_friction_reference` is the slow, obvious counterpart: the dense
+342-unknown problem handed to Clarabel (exact cone) or quadprog (pyramid), one sample at a time.
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ import numpy as np
 from . import dynamics as D
 from .errors import InputError
 
-__all__ = ["solve_friction", "solve_friction_reference", "FrictionError", "cone_rows",
+__all__ = ["solve_friction", "solve_constrained", "solve_friction_reference", "FrictionError",
+           "cone_rows", "cone_frame", "socp", "clarabel_feasible", "CONES", "ON_INFEASIBLE",
            "torque_weights", "TORQUE_REGULARIZATION"]
 
 
@@ -38,90 +39,247 @@ def _tangents(nrm):
 
 
 def cone_rows(normals, mu):
-    """The five facets a of the friction pyramid of each foot, a·f ≥ (min_normal, 0, 0, 0, 0):
-    n, μn ± t1, μn ± t2.  normals (..., 3) → (..., 5, 3)."""
+    """The five facets a of the inscribed friction pyramid of each foot,
+    a·f ≥ (min_normal, 0, 0, 0, 0): n, (μ/√2) n ± t1, (μ/√2) n ± t2, with (t1, t2) the tangent
+    pair of :func:`_tangents` (t1 = n × e, e = x̂ unless |n_x| ≥ 0.9, then ŷ; t2 = n × t1).
+    Its edges lie on the cone ‖f_t‖ = μ f_n, so it never allows more than μ (it allows at least
+    μ/√2 in every direction).  normals (..., 3) → (..., 5, 3)."""
     nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     t1, t2 = _tangents(nrm)
-    return np.stack([nrm, mu * nrm + t1, mu * nrm - t1, mu * nrm + t2, mu * nrm - t2], -2)
+    m = mu / np.sqrt(2.0)
+    return np.stack([nrm, m * nrm + t1, m * nrm - t1, m * nrm + t2, m * nrm - t2], -2)
 
 
-def _ldp(E, f, tol=1e-10, iters=100):
-    """min ½‖y‖² s.t. E y ≥ f for a batch: E (B, m, k), f (B, m). Primal-dual interior point.
-    Returns y (B, k) and a per-problem flag of convergence."""
-    B, m, k = E.shape
-    ET = np.swapaxes(E, -1, -2)
-    scale = 1.0 + np.abs(f).max(-1)                                      # (B,)
-    y = np.zeros((B, k))
-    s = np.maximum(-f, 1e-2 * scale[:, None])
-    z = np.ones((B, m))
-    eye = np.eye(k)
-    done = np.zeros(B, bool)
-    failed = np.zeros(B, bool)          # diverged (an infeasible problem): given up
+def cone_frame(normals, mu):
+    """Rows (μ n, t1, t2) of the exact cone ‖(t1·f, t2·f)‖ ≤ μ n·f: (..., 3) → (..., 3, 3)."""
+    nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    t1, t2 = _tangents(nrm)
+    mu = np.asarray(mu, float)[..., None]
+    return np.stack([mu * nrm, t1, t2], -2)
+
+
+def _soc_min_eig(v):
+    """Smallest 'eigenvalue' of cone elements: linear part v, 3-D cone parts v0 − ‖v1‖."""
+    return v[..., 0] - np.linalg.norm(v[..., 1:], axis=-1)
+
+
+def _split(v, nl):
+    """(B, nl + 3m) → the linear part (B, nl) and the cone part (B, m, 3)."""
+    return v[..., :nl], v[..., nl:].reshape(v.shape[:-1] + (-1, 3))
+
+
+def _join(a, b):
+    return np.concatenate([a, b.reshape(b.shape[:-2] + (-1,))], -1)
+
+
+def _max_step(v, dv, nl):
+    """Largest α ≤ 1 with v + α dv in the cone (v strictly inside), per problem."""
+    vl, vc = _split(v, nl)
+    dl, dc = _split(dv, nl)
+    ratio = np.where(dl < 0, -vl / np.where(dl < 0, dl, -1.0), np.inf)
+    al = ratio.min(-1) if nl else np.full(v.shape[0], np.inf)
+    # q(α) = (v0 + α d0)² − ‖v1 + α d1‖² = a α² + 2 b α + c, c > 0: the first positive root
+    a = dc[..., 0] ** 2 - (dc[..., 1:] ** 2).sum(-1)
+    b = vc[..., 0] * dc[..., 0] - (vc[..., 1:] * dc[..., 1:]).sum(-1)
+    c = np.maximum(vc[..., 0] ** 2 - (vc[..., 1:] ** 2).sum(-1), 0.0)
+    disc = np.sqrt(np.maximum(b * b - a * c, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r1 = np.where(a != 0, (-b - disc) / a, np.where(b < 0, -c / (2 * b), np.inf))
+        r2 = np.where(a != 0, (-b + disc) / a, np.inf)
+    r1 = np.where(r1 > 0, r1, np.inf)
+    r2 = np.where(r2 > 0, r2, np.inf)
+    # also never leave through the apex side: v0 + α d0 > 0
+    r3 = np.where(dc[..., 0] < 0, -vc[..., 0] / np.where(dc[..., 0] < 0, dc[..., 0], -1.0),
+                  np.inf)
+    ac = np.minimum(np.minimum(r1, r2), r3).min(-1) if vc.shape[-2] else np.inf
+    return np.minimum(1.0, np.minimum(al, ac))
+
+
+def _nt_scaling(s, z, nl):
+    """Nesterov–Todd scaling W (W z = W⁻¹ s = λ) of s, z: linear parts w = √(s/z); each 3-D cone
+    W = β (2 v vᵀ − J), J = diag(1, −1, −1) (Vandenberghe, "The CVXOPT linear and quadratic cone
+    program solvers", 2010, §4).  Returns (wl, W, Winv, λ)."""
+    sl, sc = _split(s, nl)
+    zl, zc = _split(z, nl)
+    wl = np.sqrt(sl / zl)
+    Jv = np.array([1.0, -1.0, -1.0])
+    sn = np.sqrt(np.maximum(sc[..., 0] ** 2 - (sc[..., 1:] ** 2).sum(-1), 1e-300))
+    zn = np.sqrt(np.maximum(zc[..., 0] ** 2 - (zc[..., 1:] ** 2).sum(-1), 1e-300))
+    sb, zb = sc / sn[..., None], zc / zn[..., None]
+    gamma = np.sqrt(np.maximum((1.0 + (sb * zb).sum(-1)) / 2.0, 1e-300))
+    wb = (sb + Jv * zb) / (2.0 * gamma[..., None])         # W̄ z̄ = s̄ for W̄ = 2w̄w̄ᵀ − J
+    wb = wb + np.array([1.0, 0.0, 0.0])                     # its square root: v = (w̄ + e) /
+    wb /= np.sqrt(2.0 * wb[..., :1])                        # √(2 (w̄₀ + 1))
+    beta = np.sqrt(sn / zn)
+    J = np.diag(Jv)
+    W = beta[..., None, None] * (2.0 * wb[..., :, None] * wb[..., None, :] - J)
+    Jw = Jv * wb
+    Winv = (2.0 * Jw[..., :, None] * Jw[..., None, :] - J) / beta[..., None, None]
+    lam = _join(np.sqrt(sl * zl), (W @ zc[..., None])[..., 0])
+    return wl, W, Winv, lam
+
+
+def _jordan(u, v, nl):
+    """u ∘ v: linear parts elementwise, 3-D cones (uᵀv, u0 v1 + v0 u1)."""
+    ul, uc = _split(u, nl)
+    vl, vc = _split(v, nl)
+    c0 = (uc * vc).sum(-1, keepdims=True)
+    c1 = uc[..., :1] * vc[..., 1:] + vc[..., :1] * uc[..., 1:]
+    return _join(ul * vl, np.concatenate([c0, c1], -1))
+
+
+def _jordan_div(lam, r, nl):
+    """u with λ ∘ u = r (λ strictly inside)."""
+    ll, lc = _split(lam, nl)
+    rl, rc = _split(r, nl)
+    det = lc[..., 0] ** 2 - (lc[..., 1:] ** 2).sum(-1)
+    u0 = (lc[..., 0] * rc[..., 0] - (lc[..., 1:] * rc[..., 1:]).sum(-1)) / det
+    u1 = (rc[..., 1:] - u0[..., None] * lc[..., 1:]) / lc[..., :1]
+    return _join(rl / ll, np.concatenate([u0[..., None], u1], -1))
+
+
+def _apply(wl, M, v, nl):
+    """Block-diagonal scaling: linear parts times wl, cone parts by M (B, m, 3, 3); v (B, r)
+    or (B, r, k) (columns)."""
+    if v.ndim == wl.ndim:
+        vl, vc = _split(v, nl)
+        return _join(wl * vl, (M @ vc[..., None])[..., 0])
+    B, r, k = v.shape
+    vl = v[:, :nl] * wl[..., None]
+    vc = M @ v[:, nl:].reshape(B, -1, 3, k)
+    return np.concatenate([vl, vc.reshape(B, -1, k)], 1)
+
+
+
+
+def _cholesky(H):
+    """Batched Cholesky factors of symmetric matrices (B, k, k) and a flag of those that are not
+    numerically positive definite (their factor is the identity's)."""
+    try:
+        L = np.linalg.cholesky(H)
+        if np.isfinite(L).all():
+            return L, np.zeros(len(H), bool)
+    except np.linalg.LinAlgError:
+        pass
+    k = H.shape[-1]
+    good = np.isfinite(H).all((-1, -2))
+    H = np.where(good[:, None, None], H, np.eye(k))
+    ev = np.linalg.eigvalsh(H)
+    bad = ~good | (ev[:, 0] <= 1e-14 * np.abs(ev[:, -1]))
+    H = np.where(bad[:, None, None], np.eye(k), H)
+    return np.linalg.cholesky(H + (1e-15 * np.abs(ev[:, -1:]))[..., None] * np.eye(k)), bad
+
+_DEBUG = False
+
+
+def socp(P, q, G, h, nl, tol=1e-11, iters=60):
+    """min ½ xᵀPx + qᵀx  s.t.  G x + s = h,  s ∈ K = R₊^nl × (3-D Lorentz cones), for a batch.
+
+    P (B, k, k) or None (an LP: G must have full column rank), q (B, k), G (B, nl + 3m, k),
+    h (B, nl + 3m); each 3-D cone is s0 ≥ ‖(s1, s2)‖.  Mehrotra predictor–corrector with
+    Nesterov–Todd scaling (the algorithm of CVXOPT's coneqp, vectorized over the batch: every
+    problem is a few dense k × k solves per iteration).  Returns (x, s, z, converged (B,)).
+    Problems that are infeasible or unbounded do not converge (they are flagged, not raised)."""
+    B, r, k = G.shape
+    m = (r - nl) // 3
+    deg = nl + m
+    e = _join(np.ones((B, nl)), np.broadcast_to([1.0, 0.0, 0.0], (B, m, 3)))
+    GT = np.swapaxes(G, -1, -2)
     mv = lambda M, v: (M @ v[..., None])[..., 0]  # noqa: E731
+    Pm = np.zeros((B, k, k)) if P is None else np.broadcast_to(P, (B, k, k))
+    sx = 1.0 + np.abs(q).max(-1)
+    sz = 1.0 + np.abs(h).max(-1)
     with np.errstate(all="ignore"):
-        y, s, z, done, failed = _ipm_loop(E, ET, f, y, s, z, done, failed, eye, scale, tol,
-                                          iters, m, mv)
-    return _polish(E, f, y, s, z, done, scale, tol, mv)
+        # start: x least squares of the equalities, s and z shifted into the cone
+        x = np.linalg.solve(Pm + GT @ G + 1e-12 * np.eye(k), (mv(GT, h) - q)[..., None])[..., 0]
+        s = h - mv(G, x)
+        z = -s.copy()
 
+        def shift(v):
+            sl_, sc_ = _split(v, nl)
+            lo = np.minimum(sl_.min(-1) if nl else np.inf, _soc_min_eig(sc_).min(-1)
+                            if m else np.inf)
+            return v + np.where(lo < 1e-8 * sz, 1.0 * sz - lo, 0.0)[:, None] * e
+        s, z = shift(s), shift(z)
+        failed = np.zeros(B, bool)
+        accepted = np.zeros(B, bool)      # stalled by round-off, close enough
 
-def _ipm_loop(E, ET, f, y, s, z, done, failed, eye, scale, tol, iters, m, mv):
-    def step_to_boundary(v, dv):
-        ratio = np.where(dv < 0, -v / np.where(dv < 0, dv, -1.0), np.inf)
-        return np.minimum(1.0, ratio.min(-1))
+        def converged(x, s, z, factor):
+            rx = mv(Pm, x) + q + mv(GT, z)
+            rz = mv(G, x) + s - h
+            gap = (s * z).sum(-1)
+            obj = 0.5 * (x * mv(Pm, x)).sum(-1) + (q * x).sum(-1)
+            kx = sx + np.abs(mv(Pm, x)).max(-1) + np.abs(mv(GT, z)).max(-1)
+            kz = sz + np.abs(mv(G, x)).max(-1)
+            ok = ((np.abs(rx).max(-1) <= factor * tol * kx)
+                  & (np.abs(rz).max(-1) <= factor * tol * kz)
+                  & (gap <= factor * tol * (1.0 + np.abs(obj))))
+            return ok, rx, rz, gap
 
-    for _ in range(iters):
-        r_d = y - mv(ET, z)
-        r_p = mv(E, y) - s - f
-        mu = (s * z).sum(-1) / m
-        done = ((np.abs(r_d).max(-1) <= tol * scale) & (np.abs(r_p).max(-1) <= tol * scale)
-                & (mu <= tol * scale ** 2))
-        failed |= ~(np.isfinite(y).all(-1) & np.isfinite(s).all(-1) & np.isfinite(z).all(-1)
-                    & (z.max(-1) < 1e12 * scale))
-        a = ~done & ~failed
-        if not a.any():
-            break
-        Ea, ETa, sa, za, r_da, r_pa, mua = E[a], ET[a], s[a], z[a], r_d[a], r_p[a], mu[a]
-        M = eye + ETa @ (Ea * (za / sa)[..., None])
-        bad = ~np.isfinite(M).all((-1, -2))
-        if bad.any():                                # diverging: give those problems up
-            failed[np.flatnonzero(a)[bad]] = True
-            M[bad] = eye
+        for _ in range(iters):
+            done, rx, rz, gap = converged(x, s, z, 1.0)
+            done = (done | accepted) & ~failed
+            failed |= (np.abs(z).max(-1) > 1e13 * sx) | (np.abs(x).max(-1) > 1e13 * sz * sx)
+            a = np.flatnonzero(~done & ~failed)
+            if not len(a):
+                break
+            Ga, GTa, sa, za, rxa, rza = G[a], GT[a], s[a], z[a], rx[a], rz[a]
+            wl, W, Winv, lam = _nt_scaling(sa, za, nl)
+            Gs = _apply(1.0 / wl, Winv, Ga, nl)                      # W⁻¹ G
+            H = Pm[a] + np.swapaxes(Gs, -1, -2) @ Gs
+            Lc, bad = _cholesky(H)
+            failed[a[bad]] = True
+            mu = gap[a] / deg
 
-        def newton(rc):
-            rhs = -r_da - mv(ETa, (rc + za * r_pa) / sa)
-            dy = np.linalg.solve(M, rhs[..., None])[..., 0]
-            ds = mv(Ea, dy) + r_pa
-            dz = -(rc + za * ds) / sa
-            return dy, ds, dz
+            GsT = np.swapaxes(Gs, -1, -2)
+            Pa = Pm[a]
 
-        dy, ds, dz = newton(sa * za)
-        ap, ad = step_to_boundary(sa, ds), step_to_boundary(za, dz)
-        mu_aff = ((sa + ap[:, None] * ds) * (za + ad[:, None] * dz)).sum(-1) / m
-        sigma = (mu_aff / mua) ** 3
-        dy, ds, dz = newton(sa * za + ds * dz - (sigma * mua)[:, None])
-        ap = np.minimum(1.0, 0.995 * step_to_boundary(sa, ds))
-        ad = np.minimum(1.0, 0.995 * step_to_boundary(za, dz))
-        y[a] += ap[:, None] * dy
-        s[a] += ap[:, None] * ds
-        z[a] += ad[:, None] * dz
-    return y, s, z, done & ~failed, failed
+            def kkt(r_x, r_z, v):
+                # P dx + Gᵀ dz = −r_x, G dx + ds = −r_z, W dz + W⁻¹ ds = v
+                Wr = _apply(1.0 / wl, Winv, r_z, nl)
+                rhs = -r_x - mv(GsT, Wr + v)
+                dx = np.linalg.solve(np.swapaxes(Lc, -1, -2),
+                                     np.linalg.solve(Lc, rhs[..., None]))[..., 0]
+                tz = mv(Gs, dx) + Wr + v                             # W dz
+                ts = v - tz                                          # W⁻¹ ds
+                return dx, _apply(wl, W, ts, nl), _apply(1.0 / wl, Winv, tz, nl), ts, tz
 
+            def newton(rc):
+                v = _jordan_div(lam, rc, nl)
+                dx, ds, dz, ts, tz = kkt(rxa, rza, v)
+                for _r in range(2):                                  # iterative refinement
+                    e1 = mv(Pa, dx) + mv(GTa, dz) + rxa
+                    e2 = mv(Ga, dx) + ds + rza
+                    e3 = tz + ts - v
+                    c = kkt(e1, e2, -e3)
+                    dx, ds, dz, ts, tz = (u + w for u, w in zip((dx, ds, dz, ts, tz), c))
+                return dx, ds, dz, ts, tz
 
-def _polish(E, f, y, s, z, done, scale, tol, mv):
-    # polish: with the active set the interior point found (z > s), the exact minimum-norm
-    # solution of E_act y = f_act (pseudo-inverse: active facets may be dependent, e.g. all five
-    # of a foot carrying no force); kept where it is primal and dual feasible
-    if not done.any():
-        return y, done
-    idx = np.flatnonzero(done)
-    act = s[idx] < z[idx]
-    Em = E[idx] * act[..., None]
-    yp = mv(np.linalg.pinv(Em, rcond=1e-12), f[idx] * act)
-    lam = mv(np.linalg.pinv(np.swapaxes(Em, -1, -2), rcond=1e-12), yp)
-    slack = tol * scale[idx, None]
-    good = (mv(E[idx], yp) >= f[idx] - slack).all(-1) & (lam >= -slack).all(-1)
-    y[idx[good]] = yp[good]
-    return y, done
+            ll = _jordan(lam, lam, nl)
+            dx, ds, dz, ts, tz = newton(-ll)
+            alpha = np.minimum(_max_step(sa, ds, nl), _max_step(za, dz, nl))
+            mu_aff = ((sa + alpha[:, None] * ds) * (za + alpha[:, None] * dz)).sum(-1) / deg
+            sigma = np.clip(mu_aff / mu, 0.0, 1.0) ** 3
+            dx, ds, dz, _, _ = newton(-ll - _jordan(ts, tz, nl) + (sigma * mu)[:, None] * e[a])
+            alpha = np.minimum(1.0, 0.99 * np.minimum(_max_step(sa, ds, nl),
+                                                      _max_step(za, dz, nl)))
+            xn = x[a] + alpha[:, None] * dx
+            sn = s[a] + alpha[:, None] * ds
+            zn = z[a] + alpha[:, None] * dz
+            fin = (np.isfinite(xn).all(-1) & np.isfinite(sn).all(-1) & np.isfinite(zn).all(-1)
+                   & np.isfinite(alpha))
+            # round-off ends the progress of a problem near its solution: keep its last iterate
+            # and accept it if it is converged to a thousand times the tolerance
+            stall = a[~fin]
+            if len(stall):
+                near = converged(x, s, z, 1e3)[0][stall]
+                accepted[stall[near]] = True
+                failed[stall[~near]] = True
+            ok = a[fin]
+            x[ok], s[ok], z[ok] = xn[fin], sn[fin], zn[fin]
+        else:
+            done = (converged(x, s, z, 1.0)[0] | accepted) & ~failed
+    return x, s, z, done & ~failed
 
 
 #: the weight of every unknown but the 24 actuator torques in the torque-optimal objective
@@ -137,81 +295,223 @@ def torque_weights():
     return w
 
 
-def solve_friction(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-10, weights=None):
+CONES = ("exact", "pyramid")
+ON_INFEASIBLE = ("error", "report")
+#: in "report" mode an infeasible sample is solved at this multiple of the μ it needs
+REPORT_MARGIN = 1.001
+
+
+def _cone_problem(Fy, f0, normals, mu, min_normal, cone):
+    """G (B, r, k), h (B, r), nl of the cone constraints G y + s = h, s ∈ K, on the stance-foot
+    forces f = f0 + Fy y (Fy (B, c, 3, k), f0 (B, c, 3)); mu, min_normal per problem (B,)."""
+    B, c, _, k = Fy.shape
+    nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    if cone == "pyramid":
+        t1, t2 = _tangents(nrm)
+        m = (mu / np.sqrt(2.0))[:, None, None]
+        F = np.stack([nrm, m * nrm + t1, m * nrm - t1, m * nrm + t2, m * nrm - t2], -2)
+        lower = np.zeros((B, c, 5))
+        lower[..., 0] = min_normal[:, None]
+        G = -(F @ Fy).reshape(B, 5 * c, k)
+        h = ((F @ f0[..., None])[..., 0] - lower).reshape(B, 5 * c)
+        return G, h, 5 * c
+    Tm = cone_frame(nrm, mu[:, None])                                   # (B, c, 3, 3)
+    G = np.concatenate([-np.einsum("bci,bcik->bck", nrm, Fy),
+                        -(Tm @ Fy).reshape(B, 3 * c, k)], 1)
+    h = np.concatenate([(nrm * f0).sum(-1) - min_normal[:, None],
+                        (Tm @ f0[..., None])[..., 0].reshape(B, 3 * c)], 1)
+    return G, h, c
+
+
+def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-11, weights=None,
+                      cone="exact", offset=0, on_infeasible="error"):
     """x (n, 342, 2) minimizing ½ xᵀ W x (W = diag(``weights``), default the identity: the
-    minimum norm) with every stance foot's force in its friction pyramid and a normal force
-    ≥ ``min_normal`` [N] (static [..., 0] and dynamic [..., 1]).  ``weights=torque_weights()``
-    gives the torque-optimal distribution."""
+    minimum norm) with every stance foot's force in its friction cone — exact (‖f_t‖ ≤ μ f_n
+    about the surface normal) or the inscribed pyramid (:func:`cone_rows`) — and a normal force
+    ≥ ``min_normal`` [N] (static [..., 0] and dynamic [..., 1]), and a flag (n, 2) of the
+    infeasible problems.  ``weights=torque_weights()`` gives the torque-optimal distribution.
+
+    Where no distribution exists: ``on_infeasible="error"`` raises :class:`FrictionError`
+    naming the sample (``offset`` + its index: counted over the run), its time, static or
+    dynamic, the stance legs and the μ it needs; ``"report"`` gives it the least-violation
+    distribution — the same optimum with μ raised to 1.001 × the μ that sample needs
+    (:func:`octopod.feasibility.mu_required_affine`) and no minimum normal force; where no
+    distribution pushes at all (μ needed infinite), the unconstrained optimum (min-norm) — and
+    flags it.
+
+    Per sample: the reduced problem of :func:`octopod.dynamics.reduce` (‖x‖² = ‖w‖² + const,
+    Â w = r̂), its equalities eliminated exactly — w = w_p + Z y with w_p the minimum-norm
+    solution and Z an orthonormal basis of null(Â), so ‖w‖² = ‖w_p‖² + ‖y‖² (for W ≠ I a
+    Cholesky change of variables gives the same form) — leaves min ½‖y‖² with one cone per
+    stance foot affine in y: a small SOCP, solved for all samples and both modes at once by the
+    batched interior-point method :func:`socp`.  Every size comes from the batch (the number of
+    stance feet is uniform within it)."""
+    if cone not in CONES:
+        raise ValueError(f"cone must be one of {CONES}")
     red = D.reduce(system)
     n = len(system)
-    Q, R = np.linalg.qr(np.swapaxes(red.A, -1, -2), mode="complete")   # (n,61,61), (n,61,28)
-    R1 = R[:, :28]
+    n_st = int(system.contact[0].sum())
+    assert (system.contact.sum(1) == n_st).all(), "one stance count per batch"
+    nr, nw = red.A.shape[1:]
+    Q, R = np.linalg.qr(np.swapaxes(red.A, -1, -2), mode="complete")
+    R1 = R[:, :nr]
     dg = np.abs(np.diagonal(R1, axis1=-2, axis2=-1))
     D._check_rank(dg.min(-1) / dg.max(-1), 1e-11, t, "the reduced system")
-    Z = Q[:, :, 28:]                                                    # (n, 61, 33)
-    w_p = Q[:, :, :28] @ np.linalg.solve(np.swapaxes(R1, -1, -2), red.r)   # (n, 61, 2)
-    # foot force of the stance leg at position k of w: f = L⁻ᵀ[5:8, 5:8] (v[5:8] − c[5:8])
+    Z = Q[:, :, nr:]                                                    # (n, nw, ny)
+    ny = Z.shape[-1]
+    w_p = Q[:, :, :nr] @ np.linalg.solve(np.swapaxes(R1, -1, -2), red.r)   # (n, nw, 2)
+    # the foot force of the stance leg at position k of w: f = L⁻ᵀ[5:8, 5:8] (v[5:8] − c[5:8])
     rows = np.arange(n)[:, None]
-    legs = red.order[:, :6]
-    P = red.LiT[rows, legs][..., 5:, 5:]                                 # (n, 6, 3, 3)
-    cg = red.c[rows, legs][..., 5:, :]                                   # (n, 6, 3, 2)
-    F = cone_rows(system.normals[rows, legs], mu)                        # (n, 6, 5, 3)
-    FP = F @ P                                                           # (n, 6, 5, 3)
-    C = np.zeros((n, 30, 61))
-    for k in range(6):
-        C[:, 5 * k:5 * k + 5, 8 * k + 5:8 * k + 8] = FP[:, k]
-    lower = np.zeros((n, 6, 5, 2))
-    lower[:, :, 0, :] = min_normal
-    d = (lower + FP @ cg).reshape(n, 30, 2)
-    E = C @ Z                                                            # (n, 30, 33)
-    f = d - C @ w_p                                                      # (n, 30, 2)
+    legs = red.order[:, :n_st]
+    P = red.LiT[rows, legs][..., 5:, 5:]                                 # (n, c, 3, 3)
+    cg = red.c[rows, legs][..., 5:, :]                                   # (n, c, 3, 2)
+    idx = (8 * np.arange(n_st)[:, None] + 5 + np.arange(3)).ravel()
+    Fy = P @ Z[:, idx].reshape(n, n_st, 3, ny)                           # (n, c, 3, ny)
+    f0 = P @ (w_p[:, idx].reshape(n, n_st, 3, 2) - cg)                   # (n, c, 3, 2)
+    normals = system.normals[rows, legs]
     if weights is not None:
         # ½ xᵀWx with x = x_off + X w, w = w_p + Z y: ½ yᵀ Hy y + qyᵀ y + const; with Hy = L Lᵀ
-        # and ỹ = Lᵀ y + L⁻¹ qy it is ½‖ỹ‖² again, under E L⁻ᵀ ỹ ≥ f + E L⁻ᵀ L⁻¹ qy
-        X = D.expand(red, np.broadcast_to(np.eye(61), (n, 61, 61)), affine=False)
+        # and ỹ = Lᵀ y + L⁻¹ qy it is ½‖ỹ‖² again: y = L⁻ᵀ (ỹ − L⁻¹ qy)
+        X = D.expand(red, np.broadcast_to(np.eye(nw), (n, nw, nw)), affine=False)
         WX = np.asarray(weights, float)[:, None] * X
-        H = np.swapaxes(X, -1, -2) @ WX                                  # (n, 61, 61)
-        g = np.swapaxes(WX, -1, -2) @ D.expand(red, np.zeros((n, 61, 2)))
+        H = np.swapaxes(X, -1, -2) @ WX
+        g = np.swapaxes(WX, -1, -2) @ D.expand(red, np.zeros((n, nw, 2)))
         ZT = np.swapaxes(Z, -1, -2)
         Li = np.linalg.inv(np.linalg.cholesky(ZT @ H @ Z))
         LiT = np.swapaxes(Li, -1, -2)
-        qt = Li @ (ZT @ (H @ w_p + g))                                   # L⁻¹ qy, (n, 33, 2)
-        E = E @ LiT
-        f = f + E @ qt
-    y, ok = _ldp(np.concatenate([E, E]), np.concatenate([f[..., 0], f[..., 1]]), tol=tol)
-    if not ok.all():
-        k = int(np.flatnonzero(~ok)[0]) % n
-        when = f"sample {k}" + ("" if t is None else f" (t = {np.asarray(t)[k]:.4f} s)")
-        raise FrictionError(f"{when}: no force distribution keeps every stance foot inside the "
-                            f"friction cone (mu = {mu}, minimum normal force {min_normal} N)",
-                            key="dynamics.friction", value=mu)
-    y = np.stack([y[:n], y[n:]], -1)                                    # (n, 33, 2)
-    if weights is not None:
-        y = LiT @ (y - qt)
-    return D.expand(red, w_p + Z @ y)
+        qt = Li @ (ZT @ (H @ w_p + g))                                   # (n, ny, 2)
+    else:
+        LiT, qt = np.broadcast_to(np.eye(ny), (n, ny, ny)), np.zeros((n, ny, 2))
+    # both modes as one batch: problem j·n + s is sample s, mode j (0 static, 1 dynamic)
+    F2 = np.concatenate([Fy, Fy])
+    f02 = np.concatenate([f0[..., 0], f0[..., 1]])
+    # in ỹ: f = f0 − Fy L⁻ᵀ qt + Fy L⁻ᵀ ỹ
+    LiT2 = np.concatenate([LiT, LiT])
+    qt2 = np.concatenate([qt[..., 0], qt[..., 1]])
+    Ft = F2 @ LiT2[:, None]
+    ft0 = f02 - np.einsum("bcik,bk->bci", Ft, qt2)
+    nrm2 = np.concatenate([normals, normals])
+    mu2 = np.full(2 * n, float(mu))
+    mn2 = np.full(2 * n, float(min_normal))
+    G, h, nl = _cone_problem(Ft, ft0, nrm2, mu2, mn2, cone)
+    eye = np.broadcast_to(np.eye(ny), (2 * n, ny, ny))
+    yt, _, _, ok = socp(eye, np.zeros((2 * n, ny)), G, h, nl, tol=tol)
+    infeasible = ~ok
+    if infeasible.any():
+        from .feasibility import mu_required_affine
+        bad = np.flatnonzero(infeasible)
+        need, _ = mu_required_affine(f02[bad], F2[bad], nrm2[bad])
+        if on_infeasible == "error":
+            j = int(np.argmin(bad % n))
+            k = int(bad[j] % n)
+            mode = "static" if bad[j] < n else "dynamic"
+            stance = ", ".join(str(i + 1) for i in legs[k])
+            when = f"sample {offset + k}" + ("" if t is None else
+                                            f" (t = {np.asarray(t)[k]:.4f} s)")
+            nd = need[j]
+            needs = ("every distribution has a stance foot pulling on the ground (no mu is "
+                     "enough)") if not np.isfinite(nd) else f"this sample needs mu >= {nd:.4g}"
+            if np.isfinite(nd) and nd <= mu:
+                needs += f" without the minimum normal force of {min_normal} N"
+            raise FrictionError(
+                f"{when}, {mode}: no force distribution keeps every stance foot (legs {stance}) "
+                f"inside its friction cone (mu = {mu}, minimum normal force {min_normal} N); "
+                f"{needs}; raise dynamics.friction, or set dynamics.on_infeasible = \"report\" "
+                "to complete the run with these samples flagged",
+                key="dynamics.friction", value=mu)
+        fin = np.isfinite(need)
+        yt[bad] = 0.0                      # the unconstrained optimum where nothing pushes
+        if fin.any():
+            b2 = bad[fin]
+            G2, h2, _ = _cone_problem(Ft[b2], ft0[b2], nrm2[b2],
+                                      np.maximum(need[fin] * REPORT_MARGIN, 1e-12),
+                                      np.zeros(len(b2)), cone)
+            y2, _, _, ok2 = socp(eye[b2], np.zeros((len(b2), ny)), G2, h2, nl, tol=tol)
+            yt[b2[ok2]] = y2[ok2]
+    yt = np.stack([yt[:n], yt[n:]], -1)                                 # (n, ny, 2)
+    y = LiT @ (yt - qt)
+    return D.expand(red, w_p + Z @ y), np.stack([infeasible[:n], infeasible[n:]], -1)
 
 
-def solve_friction_reference(system: D.System, mu=0.5, min_normal=0.0, weights=None):
-    """The same problem, dense, one sample at a time: the 342-unknown QP min ½ xᵀWx s.t. A x = b,
-    C x ≥ d handed to quadprog (Goldfarb–Idnani active set; a test dependency). Slow; for tests."""
-    import quadprog
+def solve_friction(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-11, weights=None,
+                   cone="exact", offset=0):
+    """x (n, 342, 2) of :func:`solve_constrained`, raising :class:`FrictionError` where no
+    distribution keeps the feet in their cones."""
+    return solve_constrained(system, mu, min_normal, t, tol, weights, cone, offset, "error")[0]
 
+
+def _foot_col(i):
+    return D.N_LEG * i + 6 * D.JOINTS.index("foot")
+
+
+def solve_friction_reference(system: D.System, mu=0.5, min_normal=0.0, weights=None,
+                             cone="exact"):
+    """The same problem, dense, one sample at a time: the 342-unknown problem
+    min ½ xᵀWx s.t. A x = b with the stance feet in their cones, handed to Clarabel (interior
+    point, a test dependency) for the exact cone and to quadprog (Goldfarb–Idnani active set)
+    for the pyramid.  Slow; for tests."""
     A, b = D.dense(system)
     n = len(A)
     x = np.zeros((n, D.N_COLS, 2))
-    F = cone_rows(system.normals, mu)                                    # (n, 8, 5, 3)
-    eye = np.eye(D.N_COLS) if weights is None else np.diag(np.asarray(weights, float))
+    W = np.ones(D.N_COLS) if weights is None else np.asarray(weights, float)
     for s in range(n):
-        rows, lo = [], []
-        for i in np.flatnonzero(system.contact[s]):
-            c0 = D.N_LEG * i + 6 * D.JOINTS.index("foot")
-            blk = np.zeros((5, D.N_COLS))
-            blk[:, c0:c0 + 3] = F[s, i]
-            rows.append(blk)
-            lo += [min_normal, 0.0, 0.0, 0.0, 0.0]
-        Cmat = np.vstack([A[s]] + rows)
+        stance = np.flatnonzero(system.contact[s])
         for mode in (0, 1):
-            rhs = np.concatenate([b[s, :, mode], lo])
-            x[s, :, mode] = quadprog.solve_qp(eye, np.zeros(D.N_COLS), Cmat.T, rhs,
-                                              meq=D.N_ROWS)[0]
+            if cone == "pyramid":
+                x[s, :, mode] = _quadprog(A[s], b[s, :, mode], W, system.normals[s], stance,
+                                          mu, min_normal)
+            else:
+                x[s, :, mode] = _clarabel(A[s], b[s, :, mode], W, system.normals[s], stance,
+                                          mu, min_normal)
+    return x
+
+
+def _quadprog(A, b, W, normals, stance, mu, min_normal):
+    import quadprog
+
+    F = cone_rows(normals, mu)
+    rows, lo = [], []
+    for i in stance:
+        blk = np.zeros((5, D.N_COLS))
+        blk[:, _foot_col(i):_foot_col(i) + 3] = F[i]
+        rows.append(blk)
+        lo += [min_normal, 0.0, 0.0, 0.0, 0.0]
+    Cmat = np.vstack([A] + rows)
+    return quadprog.solve_qp(np.diag(W), np.zeros(D.N_COLS), Cmat.T,
+                             np.concatenate([b, lo]), meq=len(A))[0]
+
+
+def clarabel_feasible(A, b, normals, stance, mu, min_normal=0.0, W=None):
+    """Clarabel on the dense problem of one sample and mode: (status, x). For tests."""
+    import clarabel
+    import scipy.sparse as sp
+
+    nc = A.shape[1]
+    rows = [A]
+    rhs = [b]
+    lin = np.zeros((len(stance), nc))
+    soc = np.zeros((3 * len(stance), nc))
+    Tm = cone_frame(normals, mu)
+    for k, i in enumerate(stance):
+        c0 = _foot_col(i)
+        lin[k, c0:c0 + 3] = -Tm[i, 0] / mu if mu > 0 else -normals[i]
+        soc[3 * k:3 * k + 3, c0:c0 + 3] = -Tm[i]
+    Gm = np.vstack(rows + [lin, soc])
+    h = np.concatenate(rhs + [np.full(len(stance), -min_normal), np.zeros(3 * len(stance))])
+    cones = [clarabel.ZeroConeT(len(A)), clarabel.NonnegativeConeT(len(stance))] + \
+        [clarabel.SecondOrderConeT(3)] * len(stance)
+    st = clarabel.DefaultSettings()
+    st.verbose = False
+    st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-12
+    st.tol_ktratio = 1e-10
+    st.max_iter = 400
+    Pm = sp.csc_matrix(np.diag(np.ones(nc) if W is None else W))
+    sol = clarabel.DefaultSolver(Pm, np.zeros(nc), sp.csc_matrix(Gm), h, cones, st).solve()
+    return str(sol.status), np.array(sol.x)
+
+
+def _clarabel(A, b, W, normals, stance, mu, min_normal):
+    status, x = clarabel_feasible(A, b, normals, stance, mu, min_normal, W)
+    if status not in ("Solved", "AlmostSolved"):
+        raise FrictionError(f"the reference conic solver finds no distribution ({status})")
     return x

@@ -50,7 +50,17 @@ def result_columns(mode: str):
         cols += dyn
     if mode in ("static", "both"):
         cols += [f"{c}_static" for c in dyn]
+    cols += _feasibility_columns(mode)
     return cols
+
+
+def _feasibility_columns(mode):
+    """The feasibility columns of issue 15 (:mod:`octopod.feasibility`) and the flags of the
+    samples a constrained solver found infeasible (``dynamics.on_infeasible = "report"``)."""
+    from .feasibility import feasibility_column_names
+    flags = {"dynamic": ["infeasible"], "static": ["infeasible_static"],
+             "both": ["infeasible", "infeasible_static"]}[mode]
+    return feasibility_column_names(mode) + flags
 
 
 def reaction_columns(mode: str):
@@ -153,20 +163,42 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     for i in range(8):
         res[f"leg{i + 1}_reach_margin"] = margin[:, i]
     reac = {"t": t}
+    if dynamics == "static-feasibility":
+        # octopod check: the static feasibility only (min-norm static balances, issue 15)
+        system = chunk_system(plan, t, args, contact, kin)
+        x = D.solve(system, t=t)
+        res.update(_feasibility(plan, args, kin, contact, x, "static"))
+        dynamics = False
     if dynamics:
         system = chunk_system(plan, t, args, contact, kin)
-        x = solve(system, sc, t)
+        x, infeasible = solve(system, sc, t, offset=start, flags=True)
         for mode, suffix in ((1, ""), (0, "_static")):
             if (mode == 1 and sc.mode == "static") or (mode == 0 and sc.mode == "dynamic"):
                 continue
             out, reactions = D.outputs(system, x[..., mode])
             res.update({f"{k}{suffix}": v for k, v in out.items()})
             reac.update({f"{k}{suffix}": v for k, v in reactions.items()})
+            res[f"infeasible{suffix}"] = infeasible[:, mode].astype(np.int8)
         secs["dynamics"] = time.perf_counter() - c3
+        c4 = time.perf_counter()
+        res.update(_feasibility(plan, args, kin, contact, x, sc.mode))
+        secs["feasibility"] = time.perf_counter() - c4
     stats = {"margin_min": margin.min(0),
              "foot_singular": (np.abs(np.cos(qj["q16"].v)) < FOOT_SINGULAR_COS).sum(0),
              "warnings": warnings}
     return res, reac, stats, secs
+
+
+def _feasibility(plan: Plan, args, kin, contact, x, mode):
+    """The feasibility columns of a chunk (issue 15) from its solution x (n, 342, 2)."""
+    from .feasibility import feasibility_columns
+    robot = plan.robot
+    feet = args[3]
+    _, _, (pc, Rc) = kin
+    joint = pc.v[:, 0] + Rc.v[:, 0] @ robot.s1
+    normals = plan.surface.normal(feet)
+    return feasibility_columns(robot, feet, joint, contact, normals, x, plan.scenario.friction,
+                               mode, Rc.v[:, 0])
 
 
 def default_jobs() -> int:
@@ -174,14 +206,21 @@ def default_jobs() -> int:
     return min(os.cpu_count() or 1, 2)
 
 
-def solve(system, sc: Scenario, t=None):
+def solve(system, sc: Scenario, t=None, offset=0, flags=False):
     """The scenario's solver: "min-norm" (the thesis'), "friction" (the same with feet inside
-    their friction cones) or "torque" (least actuator torques, feet inside their cones)."""
+    their friction cones) or "torque" (least actuator torques, feet inside their cones).
+    ``offset``: the index of the first sample in the run (for messages); with ``flags``, also
+    the (n, 2) flags of the samples the constrained solvers found infeasible (static, dynamic)."""
     if sc.solver in ("friction", "torque"):
-        from .constrained import solve_friction, torque_weights
-        return solve_friction(system, mu=sc.friction, min_normal=sc.min_normal_force, t=t,
-                              weights=torque_weights() if sc.solver == "torque" else None)
-    return D.solve(system, t=t)
+        from .constrained import solve_constrained, torque_weights
+        x, bad = solve_constrained(
+            system, mu=sc.friction, min_normal=sc.min_normal_force, t=t,
+            weights=torque_weights() if sc.solver == "torque" else None, cone=sc.cone,
+            offset=offset, on_infeasible=sc.on_infeasible)
+    else:
+        x = D.solve(system, t=t)
+        bad = np.zeros((len(system), 2), bool)
+    return (x, bad) if flags else x
 
 
 _PLAN = None

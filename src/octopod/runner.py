@@ -95,7 +95,8 @@ def merge_summary(summary: dict, part: dict) -> dict:
 
 def collectors(sc: Scenario, robot: Robot, plan, modes) -> list:
     """The collectors of a run, in the order their summaries are merged."""
-    return [_ActuatorCollector(modes), _ReachCollector(robot)]
+    from .feasibility import FeasibilityCollector
+    return [_ActuatorCollector(modes), _ReachCollector(robot), FeasibilityCollector(sc, modes)]
 
 
 def _scenario(scenario, overrides, override_names):
@@ -173,6 +174,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         }
         for c in gather:
             merge_summary(summary, c.summary())
+            warnings += getattr(c, "run_warnings", list)()
         summary.update({
             "warnings": warnings,
             "stage_seconds": {k: round(v, 4) for k, v in stage.items()},

@@ -28,6 +28,8 @@ __all__ = ["Scenario", "load_scenario", "default_scenario_path", "scenario_toml"
 
 MODES = ("static", "dynamic", "both")
 SOLVERS = ("min-norm", "friction", "torque")
+CONES = ("exact", "pyramid")
+ON_INFEASIBLE = ("error", "report")
 TIMINGS = ("distance", "time")
 MAX_SAMPLES = 5_000_000
 
@@ -58,6 +60,8 @@ class Scenario:
     rate: float
     robot_file: str                 # "" = built-in
     source: str = "<default>"       # file the scenario came from
+    cone: str = "exact"             # friction cone of the constrained solvers: "exact" | "pyramid"
+    on_infeasible: str = "error"    # constrained solvers without a distribution: "error" | "report"
     base_dir: str = "."
 
 
@@ -68,7 +72,8 @@ _SCHEMA = {
     "body": {"height"},
     "stance": {"long_reach", "short_reach"},
     "gait": {"timing", "stride", "period", "order", "swing_height", "swing_inclination"},
-    "dynamics": {"mode", "solver", "gravity", "friction", "min_normal_force"},
+    "dynamics": {"mode", "solver", "gravity", "friction", "min_normal_force", "cone",
+                 "on_infeasible"},
     "sampling": {"rate"},
     "robot": {"file"},
 }
@@ -236,7 +241,10 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
         friction=k.number("dynamics.friction", d("dynamics.friction"), nonneg=True),
         min_normal_force=k.number("dynamics.min_normal_force", d("dynamics.min_normal_force"),
                                   nonneg=True),
-        rate=rate, robot_file=robot_file, source=file, base_dir=base)
+        rate=rate, robot_file=robot_file, source=file, base_dir=base,
+        cone=k.string("dynamics.cone", d("dynamics.cone"), CONES),
+        on_infeasible=k.string("dynamics.on_infeasible", d("dynamics.on_infeasible"),
+                               ON_INFEASIBLE))
     if not name or any(c in name for c in "/\\\0") or name in (".", ".."):
         raise k.err("name", name, "must be a non-empty name without path separators")
     n = duration * sc.rate + 1
@@ -288,7 +296,8 @@ def scenario_toml(sc: Scenario) -> str:
                  "order": [list(p) for p in sc.gait.order], "swing_height": sc.gait.swing_height,
                  "swing_inclination": sc.gait.swing_inclination},
         "dynamics": {"mode": sc.mode, "solver": sc.solver, "gravity": sc.gravity,
-                     "friction": sc.friction, "min_normal_force": sc.min_normal_force},
+                     "friction": sc.friction, "min_normal_force": sc.min_normal_force,
+                     "cone": sc.cone, "on_infeasible": sc.on_infeasible},
         "sampling": {"rate": sc.rate},
         "robot": {"file": str(Path(sc.base_dir, sc.robot_file).resolve()) if sc.robot_file
                   else ""},

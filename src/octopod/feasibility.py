@@ -1,0 +1,475 @@
+"""Is the motion physically possible? Friction use, the friction a sample needs, stability margins
+and the run's verdict (issue 15; ``dynamics.md``, "Solution").
+
+Everything here is computed on every run, whatever the solver, from the force distribution the
+solver returned (it satisfies the Newton–Euler equations), the stance feet and the joint point:
+
+* ``leg{i}_friction_use`` = ‖f_t‖ / (μ f_n) for a stance foot, the tangential force about the
+  surface normal over what Coulomb friction allows (NaN in swing; > 1: the foot would slip;
+  negative: f_n < 0, the foot pulls on the ground — counted separately).
+* ``mu_required``: the smallest μ for which *some* distribution satisfying the equations keeps
+  every stance foot in its cone ‖f_t‖ ≤ μ f_n (:func:`mu_required`).  Away from leg
+  singularities each leg's three actuators balance any force at its foot, so the feasible foot
+  forces are exactly those that satisfy the two wrench balances of "module j with its legs"
+  (stance-foot forces + the spherical-joint force F_12; gravity and inertia enter through the
+  solver's own solution, which satisfies them): z = z₀ + N y with N a basis of the null space of
+  those 12 equations (3·n_st + 3 unknowns).
+* ``stability_margin`` (McGhee & Frank, "On the stability properties of quadruped creeping gaits",
+  Math. Biosciences 3, 1968): the signed horizontal distance from the whole robot's centre of mass
+  (projected along gravity, −z) to the nearest edge of the convex hull of the stance feet
+  (projected likewise), positive inside, negative outside (then minus the distance to the hull).
+  ``m{j}_stability_margin``: the same for module j with its four legs (its own mass and centre of
+  mass) against its own stance feet — the spherical joint is passive, so a module outside its own
+  feet leans on the other one through F_12.  The centres of mass come from the static solution:
+  at rest the ground forces (and F_12) carry the weight, so the centre of pressure of the
+  external forces of a group *is* its projected centre of mass (no mass data needed here; checked
+  against the bodies' centres of gravity in the tests).
+* ``zmp_margin``: the same distance for the zero-moment point of the whole robot — the point of
+  the horizontal plane through the stance feet's mean height where the moment of the ground
+  forces (the opposite of the gravito-inertial wrench) has no horizontal component, i.e. their
+  centre of pressure on that plane.  It reduces to the projected centre of mass at rest.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .constrained import _tangents, socp
+
+__all__ = ["friction_use", "mu_required", "mu_required_affine", "module_balance",
+           "support_margin", "centre_of_pressure", "feasibility_columns", "FeasibilityCollector",
+           "verdict_lines", "FEASIBILITY_COLUMNS"]
+
+
+def friction_use(forces, normals, contact, mu):
+    """‖f_t‖ / (μ f_n) per foot (n, 8); NaN for swing feet. forces, normals (n, 8, 3)."""
+    nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    fn = (forces * nrm).sum(-1)
+    ft = np.linalg.norm(forces - fn[..., None] * nrm, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        use = ft / (mu * fn)
+    return np.where(contact, use, np.nan)
+
+
+# ---------------------------------------------------------------------------------------------
+# the friction a sample needs
+# ---------------------------------------------------------------------------------------------
+
+def module_balance(feet, joint, contact, module_of_leg):
+    """The two "module with its legs" wrench balances as linear maps of z = (stance-foot forces
+    in leg order, F_12 (the force of module 1 on module 2, world axes)): M (n, 12, 3 n_st + 3),
+    moments about the joint point.  Module 1 receives −F_12, module 2 +F_12.  feet (n, 8, 3),
+    joint (n, 3), contact (n, 8) with the same number of stance feet in every sample."""
+    n = len(feet)
+    n_st = int(contact[0].sum())
+    assert (contact.sum(1) == n_st).all(), "one stance count per batch"
+    legs = np.argsort(~contact, axis=1, kind="stable")[:, :n_st]       # stance legs, in order
+    rows = np.arange(n)[:, None]
+    p = feet[rows, legs] - joint[:, None, :]                            # (n, n_st, 3)
+    mod = np.asarray(module_of_leg)[legs]                              # (n, n_st)
+    M = np.zeros((n, 12, 3 * n_st + 3))
+    eye = np.eye(3)
+    for k in range(n_st):
+        for j in (0, 1):
+            on = (mod[:, k] == j)[:, None, None]
+            M[:, 6 * j:6 * j + 3, 3 * k:3 * k + 3] += np.where(on, eye, 0.0)
+            M[:, 6 * j + 3:6 * j + 6, 3 * k:3 * k + 3] += np.where(on, _cross_matrix(p[:, k]), 0.0)
+    M[:, 0:3, -3:] = -eye
+    M[:, 6:9, -3:] = eye
+    return M, legs
+
+
+def _cross_matrix(v):
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
+    return S
+
+
+def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1e-10):
+    """The smallest friction coefficient of each sample (n,) for which some force distribution
+    satisfying the equations keeps every stance foot in its cone; ``inf`` when no distribution
+    has every stance foot pushing.  ``forces`` (n, 8, 3) and ``f12`` (n, 3) (world axes) are any
+    solution of the equations (the solver's).  Also returns the witness foot forces (n, n_st, 3)
+    at that μ (exactly balanced; in the cone of μ_required up to round-off) and the stance legs."""
+    n = len(feet)
+    M, legs = module_balance(feet, joint, contact, module_of_leg)
+    n_st = legs.shape[1]
+    rows = np.arange(n)[:, None]
+    z0 = np.concatenate([forces[rows, legs].reshape(n, -1), f12], 1)
+    Q, _ = np.linalg.qr(np.swapaxes(M, -1, -2), mode="complete")
+    N = Q[:, :, 12:]                                                   # (n, 3 n_st + 3, k)
+    k = N.shape[-1]
+    f0 = z0[:, :3 * n_st].reshape(n, n_st, 3)
+    Fy = N[:, :3 * n_st].reshape(n, n_st, 3, k)
+    mu, y = mu_required_affine(f0, Fy, normals[rows, legs], tol=tol)
+    return mu, f0 + np.einsum("nfik,nk->nfi", Fy, y), legs
+
+
+def _ratios(f, nrm):
+    fn = (f * nrm).sum(-1)
+    ft = np.linalg.norm(f - fn[..., None] * nrm, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(fn > 0, ft / fn, np.inf)
+    return r.max(-1), fn
+
+
+def mu_required_affine(f0, Fy, normals, tol=1e-10, iters=30):
+    """min over y of max_i ‖f_t,i‖ / f_n,i for foot forces f_i = f0_i + Fy_i y (batched:
+    f0 (B, c, 3), Fy (B, c, 3, k), normals (B, c, 3)).  Returns μ (B,) and the minimizer y (B, k).
+
+    A generalized fractional program (a max of ratios of convex to affine functions: quasiconvex),
+    solved by the Dinkelbach-type method of Crouzeix, Ferland & Schaible (J. Optim. Theory Appl.
+    47, 1985): at μ_k, the ratio of the previous point, solve the convex problem
+    min_y,t t  s.t. ‖f_t,i‖ − μ_k f_n,i ≤ t f_n,i(y_{k−1}) (an SOCP, batched :func:`socp`); its
+    minimizer's ratio is μ_{k+1} < μ_k unless t = 0, which certifies μ_k optimal.  Every μ_k is
+    attained by an exact distribution, so the result is feasible by construction; the iteration
+    converges superlinearly, stopped at a relative change of ``tol``.  The search is bounded to
+    |y_j| ≤ 10⁴ (1 + max|f0|) (a squeeze of the feet against each other beyond that is not a
+    useful distribution).  A first LP maximizes the smallest normal force where the given
+    distribution pulls; if it cannot be made positive, μ = inf."""
+    B, c, _, k = Fy.shape
+    nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    t1, t2 = _tangents(nrm)
+    T = np.stack([t1, t2], -2)                                          # (B, c, 2, 3)
+    a = (nrm * f0).sum(-1)                                              # (B, c)
+    b = np.einsum("bci,bcik->bck", nrm, Fy)                             # (B, c, k)
+    cc = np.einsum("bcji,bci->bcj", T, f0)                              # (B, c, 2)
+    Dm = np.einsum("bcji,bcik->bcjk", T, Fy)                            # (B, c, 2, k)
+    R = 1e4 * (1.0 + np.abs(f0).max((-1, -2)))                          # (B,)
+    eye = np.eye(k)
+    box_G = np.concatenate([eye, -eye])                                 # (2k, k)
+    y = np.zeros((B, k))
+    mu = np.full(B, np.inf)
+    r0, fn0 = _ratios(f0, nrm)
+    push = (fn0 > 0).all(-1)
+    # phase 1 where the given distribution pulls: max s s.t. f_n,i ≥ s, |y| ≤ R
+    idx = np.flatnonzero(~push)
+    if len(idx):
+        Bi = len(idx)
+        G = np.zeros((Bi, c + 2 * k, k + 1))
+        G[:, :c, :k] = -b[idx]
+        G[:, :c, k] = 1.0
+        G[:, c:, :k] = box_G
+        h = np.concatenate([a[idx], np.repeat(R[idx, None], 2 * k, 1)], 1)
+        q = np.zeros((Bi, k + 1))
+        q[:, k] = -1.0
+        x, _, _, ok = socp(None, q, G, h, c + 2 * k, tol=1e-10)
+        good = ok & (x[:, k] > 1e-9 * (1.0 + np.abs(a[idx]).max(-1)))
+        y[idx[good]] = x[good, :k]
+        push[idx[good]] = True
+    act = np.flatnonzero(push)
+    f = f0[act] + np.einsum("bcik,bk->bci", Fy[act], y[act])
+    mu[act], d = _ratios(f, nrm[act])
+    for _ in range(iters):
+        if not len(act):
+            break
+        Ba = len(act)
+        m_k = mu[act]
+        # rows: the box (2k linear), then per foot the cone (μ_k f_n + t d, f_t)
+        G = np.zeros((Ba, 2 * k + 3 * c, k + 1))
+        h = np.zeros((Ba, 2 * k + 3 * c))
+        G[:, :2 * k, :k] = box_G
+        h[:, :2 * k] = R[act, None]
+        cone_G = np.zeros((Ba, c, 3, k + 1))
+        cone_G[:, :, 0, :k] = -m_k[:, None, None] * b[act]
+        cone_G[:, :, 0, k] = -d
+        cone_G[:, :, 1:, :k] = -Dm[act]
+        cone_h = np.concatenate([(m_k[:, None] * a[act])[..., None], cc[act]], -1)
+        G[:, 2 * k:] = cone_G.reshape(Ba, 3 * c, k + 1)
+        h[:, 2 * k:] = cone_h.reshape(Ba, 3 * c)
+        q = np.zeros((Ba, k + 1))
+        q[:, k] = 1.0
+        x, _, _, ok = socp(None, q, G, h, 2 * k, tol=1e-10)
+        ya = np.where(ok[:, None], x[:, :k], y[act])
+        f = f0[act] + np.einsum("bcik,bk->bci", Fy[act], ya)
+        r, dn = _ratios(f, nrm[act])
+        better = ok & (r < m_k)
+        y[act[better]] = ya[better]
+        mu[act[better]] = r[better]
+        d = np.where(better[:, None], dn, d)
+        keep = better & (m_k - r > tol * m_k)
+        act, d = act[keep], d[keep]
+    return mu, y
+
+
+# ---------------------------------------------------------------------------------------------
+# stability margins
+# ---------------------------------------------------------------------------------------------
+
+def support_margin(point, feet, mask):
+    """Signed horizontal distance (n,) from ``point`` (n, 2 or 3; x, y used) to the boundary of
+    the convex hull of the feet ``feet`` (n, 8, 3) selected by ``mask`` (n, 8), positive inside,
+    negative outside; −inf with fewer than three feet not on one line (no area).
+
+    Vectorized: an ordered pair of feet (a, b) is a counter-clockwise hull edge when no selected
+    foot lies to its right; the distance to the hull's boundary is the smallest distance to the
+    segments of those edges, inside when the point is left of every edge."""
+    P = feet[..., :2]
+    c = np.asarray(point)[:, :2]
+    n, L, _ = P.shape
+    a = P[:, :, None, :]                                               # (n, L, 1, 2)
+    e = P[:, None, :, :] - a                                           # (n, L, L, 2) b − a
+    length = np.linalg.norm(e, axis=-1)
+    w = P[:, None, None, :, :] - a[:, :, :, None, :]                    # (n, L, L, L, 2)
+    cross = e[..., None, 0] * w[..., 1] - e[..., None, 1] * w[..., 0]  # (n, L, L, L)
+    eps = 1e-12 * (1.0 + np.abs(P).max((-1, -2)))[:, None, None, None]
+    others = mask[:, None, None, :]
+    pair = mask[:, :, None] & mask[:, None, :] & (length > 1e-12)
+    edge = pair & ~((cross < -eps * np.maximum(length, 1.0)[..., None]) & others).any(-1)
+    # at least one edge with a point strictly to its left: the hull has area
+    area = (edge[..., None] & (cross > eps * np.maximum(length, 1.0)[..., None]) & others).any(
+        (-1, -2, -3))
+    wc = c[:, None, None, :] - a                                       # (n, L, L, 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        side = (e[..., 0] * wc[..., 1] - e[..., 1] * wc[..., 0]) / length   # left > 0
+        s = np.clip((e * wc).sum(-1) / length ** 2, 0.0, 1.0)
+    dist = np.linalg.norm(wc - s[..., None] * e, axis=-1)
+    inside = np.where(edge, side >= 0, True).all((-1, -2))
+    d = np.where(edge, dist, np.inf).min((-1, -2))
+    return np.where(area, np.where(inside, d, -d), -np.inf)
+
+
+def centre_of_pressure(feet, forces, mask, height, extra=None):
+    """The point (n, 2) of the horizontal plane z = ``height`` (n,) where the moment of the given
+    forces (feet (n, 8, 3) where ``mask``, plus ``extra`` = (point (n, 3), force (n, 3))) has no
+    horizontal component: x = (h F_x − M_y)/F_z, y = (M_x + h F_y)/F_z, M about the origin."""
+    f = np.where(mask[..., None], forces, 0.0)
+    F = f.sum(1)
+    Mo = np.cross(feet, f).sum(1)
+    if extra is not None:
+        F = F + extra[1]
+        Mo = Mo + np.cross(extra[0], extra[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = (height * F[:, 0] - Mo[:, 1]) / F[:, 2]
+        y = (Mo[:, 0] + height * F[:, 1]) / F[:, 2]
+    return np.stack([x, y], -1)
+
+
+#: the feasibility columns of the results table (per dynamics mode: friction use and the needed
+#: μ take the mode's suffix; the static stability margins have none; the ZMP is dynamic)
+def feasibility_column_names(mode):
+    cols = []
+    sfx = {"dynamic": ("",), "static": ("_static",), "both": ("", "_static")}[mode]
+    for s in sfx:
+        cols += [f"leg{i}_friction_use{s}" for i in range(1, 9)] + [f"mu_required{s}"]
+    cols += ["stability_margin", "m1_stability_margin", "m2_stability_margin"]
+    if mode in ("dynamic", "both"):
+        cols += ["zmp_margin"]
+    return cols
+
+
+FEASIBILITY_COLUMNS = feasibility_column_names
+
+
+def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
+    """The feasibility columns (dict) of a chunk from a solution x (n, 342, 2) of its system
+    (static [..., 0], dynamic [..., 1]), the feet (n, 8, 3), the joint point (n, 3)."""
+    from . import dynamics as D
+    n = len(x)
+    xl = x[:, :8 * D.N_LEG].reshape(n, 8, 7, 6, 2)
+    grf = xl[:, :, 6, :3]                                              # (n, 8, 3, 2) world
+    f12 = np.einsum("nij,njk->nik", R1, x[:, 8 * D.N_LEG:8 * D.N_LEG + 3])   # (n, 3, 2) world
+    out = {}
+    modes = {"dynamic": ((1, ""),), "static": ((0, "_static"),),
+             "both": ((1, ""), (0, "_static"))}[mode]
+    # solve for the needed μ by stance count (uniform within each group)
+    counts = contact.sum(1)
+    for j, s in modes:
+        use = friction_use(grf[..., j], normals, contact, mu)
+        for i in range(8):
+            out[f"leg{i + 1}_friction_use{s}"] = use[:, i]
+        need = np.full(n, np.inf)
+        for cnt in np.unique(counts):
+            g = np.flatnonzero(counts == cnt)
+            need[g] = mu_required(feet[g], joint[g], contact[g], normals[g], grf[g, :, :, j],
+                                  f12[g, :, j], robot.module_of_leg)[0]
+        out[f"mu_required{s}"] = need
+    # static centres of mass: centres of pressure of each group's external forces at rest
+    hgt = np.where(contact, feet[..., 2], 0.0).sum(1) / np.maximum(contact.sum(1), 1)
+    gs = grf[..., 0]
+    com = centre_of_pressure(feet, gs, contact, hgt)
+    out["stability_margin"] = support_margin(com, feet, contact)
+    mod = np.asarray(robot.module_of_leg)
+    for j in (0, 1):
+        mask = contact & (mod == j)[None]
+        sign = -1.0 if j == 0 else 1.0
+        cj = centre_of_pressure(feet, gs, mask, hgt, extra=(joint, sign * f12[..., 0]))
+        out[f"m{j + 1}_stability_margin"] = support_margin(cj, feet, mask)
+    if mode in ("dynamic", "both"):
+        zmp = centre_of_pressure(feet, grf[..., 1], contact, hgt)
+        out["zmp_margin"] = support_margin(zmp, feet, contact)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# the run's verdict
+# ---------------------------------------------------------------------------------------------
+
+class _Worst:
+    """Running extreme of a (n, legs) or (n,) series with its time and leg, and first failure."""
+
+    def __init__(self, largest=True):
+        self.sign = 1.0 if largest else -1.0
+        self.value, self.t, self.leg, self.first = -np.inf, None, None, None
+        self.count = 0
+
+    def add(self, t, v, fail, legs=True):
+        v = np.asarray(v, float)
+        sv = np.where(np.isnan(v), -np.inf, self.sign * v)
+        if sv.size and np.isfinite(sv).any() or (sv == np.inf).any():
+            k = np.unravel_index(int(np.argmax(sv)), sv.shape)
+            if sv[k] > self.value:
+                self.value, self.t = float(sv[k]), float(t[k[0]])
+                self.leg = int(k[1]) + 1 if legs and v.ndim == 2 else None
+        rows = np.asarray(fail).reshape(len(t), -1).any(1)
+        self.count += int(rows.sum())
+        if self.first is None and rows.any():
+            self.first = float(t[int(np.argmax(rows))])
+
+    def table(self, ok, **extra):
+        worst = self.sign * self.value if np.isfinite(self.value) else (
+            None if self.value == -np.inf else self.sign * math.inf)
+        d = {"pass": bool(ok), "worst": _json_num(worst), "time_s": self.t, "leg": self.leg,
+             "first_failure_s": self.first, "failing_samples": self.count}
+        d.update(extra)
+        return d
+
+
+def _json_num(v):
+    if v is None:
+        return None
+    v = float(v)
+    return v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
+
+
+class FeasibilityCollector:
+    """The ``feasibility`` verdict of ``summary.json`` (checks reach, friction, unilateral and
+    stability), gathered chunk by chunk, plus ``friction_needed`` (the run's largest
+    ``mu_required``: "this gait needs μ ≥ …") and the smallest stability margins."""
+
+    def __init__(self, sc, mode_suffixes):
+        self.mu = sc.friction
+        self.sfx = mode_suffixes
+        self.reach = _Worst(largest=False)
+        self.friction = {s: _Worst() for s in mode_suffixes}
+        self.pull = {s: _Worst(largest=False) for s in mode_suffixes}
+        self.need = {s: _Worst() for s in mode_suffixes}
+        self.margins = {k: _Worst(largest=False) for k in
+                        ("stability_margin", "m1_stability_margin", "m2_stability_margin",
+                         "zmp_margin")}
+        self.infeasible = {s: 0 for s in mode_suffixes}
+        self.infeasible_first = {s: None for s in mode_suffixes}
+
+    def add(self, start, res, st):
+        t = res["t"]
+        reach = np.stack([res[f"leg{i}_reach_margin"] for i in range(1, 9)], 1)
+        self.reach.add(t, reach, reach < 0)
+        for s in self.sfx:
+            if f"mu_required{s}" not in res:
+                continue
+            use = np.stack([res[f"leg{i}_friction_use{s}"] for i in range(1, 9)], 1)
+            fz = np.stack([res[f"leg{i}_friction_use{s}"] for i in range(1, 9)], 1)
+            pulling = fz < 0
+            self.friction[s].add(t, np.where(pulling, np.inf, use), (use > 1 + 1e-9) | pulling)
+            # unilateral: the smallest normal force of a stance foot
+            if f"leg1_grf_z{s}" in res:
+                fn = np.stack([np.where(res[f"leg{i}_contact"] == 1, res[f"leg{i}_grf_z{s}"],
+                                        np.nan) for i in range(1, 9)], 1)
+                self.pull[s].add(t, fn, pulling)
+            else:
+                self.pull[s].add(t, np.where(pulling, -1.0, 1.0), pulling)
+            need = res[f"mu_required{s}"]
+            self.need[s].add(t, need, need > self.mu * (1 + 1e-9), legs=False)
+            if f"infeasible{s}" in res:
+                bad = np.asarray(res[f"infeasible{s}"]) != 0
+                self.infeasible[s] += int(bad.sum())
+                if self.infeasible_first[s] is None and bad.any():
+                    self.infeasible_first[s] = float(t[int(np.argmax(bad))])
+        for k, w in self.margins.items():
+            if k in res:
+                w.add(t, res[k], np.asarray(res[k]) < 0, legs=False)
+
+    def summary(self):
+        feas = {"reach": self.reach.table(self.reach.count == 0, unit="m")}
+        fr, un = {}, {}
+        for s in self.sfx:
+            mode = "dynamic" if s == "" else "static"
+            f, p, nd = self.friction[s], self.pull[s], self.need[s]
+            fr[mode] = f.table(f.count == 0, mu=self.mu, quantity="friction use |f_t|/(mu f_n)",
+                               mu_required=nd.table(nd.count == 0))
+            un[mode] = p.table(p.count == 0, quantity="smallest stance normal force [N]")
+        if fr:
+            feas["friction"] = _merge_modes(fr)
+            feas["unilateral"] = _merge_modes(un)
+        m = self.margins["stability_margin"]
+        st = m.table(m.count == 0, unit="m", quantity="static stability margin (McGhee & Frank)")
+        for k in ("m1_stability_margin", "m2_stability_margin", "zmp_margin"):
+            if self.margins[k].t is not None:
+                w = self.margins[k]
+                st[k] = w.table(w.count == 0, unit="m")
+        feas["stability"] = st
+        out = {"feasibility": feas}
+        need = {("dynamic" if s == "" else "static"): _json_num(self.need[s].value)
+                for s in self.sfx if self.need[s].t is not None}
+        if need:
+            out["friction_needed"] = need
+        if any(self.infeasible.values()):
+            out["infeasible_samples"] = {("dynamic" if s == "" else "static"):
+                                         {"count": c, "first_s": self.infeasible_first[s]}
+                                         for s, c in self.infeasible.items()}
+        return out
+
+
+def _run_warnings(self):
+    """Warnings of an infeasible run (stderr and summary.json)."""
+    out = []
+    s = self.summary()
+    feas = s["feasibility"]
+    for name in ("friction", "unilateral", "stability"):
+        c = feas.get(name)
+        if c is not None and not c["pass"]:
+            out.append(f"infeasible: {verdict_lines({name: c})[0]}")
+    for mode, d in s.get("infeasible_samples", {}).items():
+        out.append(f"infeasible: {d['count']} {mode} samples have no force distribution in the "
+                   f"friction cones (first at t = {d['first_s']:.3f} s); they carry the "
+                   "least-violation distribution and are flagged in the column "
+                   f"infeasible{'' if mode == 'dynamic' else '_static'}")
+    return out
+
+
+FeasibilityCollector.run_warnings = _run_warnings
+
+
+def _merge_modes(tables):
+    """One check over the modes: pass if every mode passes; the dynamic table's worst, and each
+    mode's table under its name."""
+    first = tables.get("dynamic") or tables["static"]
+    out = dict(first)
+    out["pass"] = all(t["pass"] for t in tables.values())
+    out["first_failure_s"] = min((t["first_failure_s"] for t in tables.values()
+                                  if t["first_failure_s"] is not None), default=None)
+    out.update(tables)
+    return out
+
+
+def verdict_lines(feas: dict):
+    """Human-readable lines of a ``feasibility`` table (for stderr and ``octopod check``)."""
+    lines = []
+    for name, c in feas.items():
+        state = "pass" if c.get("pass") else "FAIL"
+        where = "" if c.get("time_s") is None else f" at t = {c['time_s']:.3f} s"
+        leg = "" if c.get("leg") is None else f" (leg {c['leg']})"
+        first = "" if c.get("first_failure_s") is None else \
+            f"; first failure at t = {c['first_failure_s']:.3f} s"
+        extra = ""
+        if name == "friction":
+            need = c.get("mu_required", {}).get("worst")
+            extra = f"; needs mu >= {need:.4g}" if isinstance(need, float) else \
+                f"; needs mu >= {need}"
+            extra += f" (scenario mu = {c.get('mu')})"
+        lines.append(f"{name}: {state}: worst {c.get('worst')}{where}{leg}{first}{extra}")
+    return lines
