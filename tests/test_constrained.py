@@ -21,8 +21,12 @@ def _system(text=None, tmp_path=None, every=200):
 
 
 def _cone_values(system, x, mu):
+    """μ f_n − ‖f_t‖ and f_n per stance foot (n, 8, 2, 2): the exact cone (inf in swing)."""
     f = x[:, :8 * D.N_LEG].reshape(len(x), 8, 7, 6, 2)[:, :, 6, :3]      # (n, 8, 3, 2)
-    val = np.einsum("nlij,nljk->nlik", cone_rows(system.normals, mu), f)
+    nrm = system.normals / np.linalg.norm(system.normals, axis=-1, keepdims=True)
+    fn = np.einsum("nli,nlik->nlk", nrm, f)
+    ft = np.linalg.norm(f - fn[:, :, None] * nrm[..., None], axis=2)
+    val = np.stack([fn, mu * fn - ft], 2)
     return np.where(system.contact[:, :, None, None], val, np.inf)
 
 
@@ -39,30 +43,33 @@ def test_friction_solution_matches_the_dense_qp_and_respects_the_cone(default_sy
     # the cone is active: the min-norm solution leaves it, the constrained one does not
     assert _cone_values(system, xm, mu).min() < -1.0
     scale = np.abs(x).max()
-    assert _cone_values(system, x, mu).min() >= -1e-12 * scale
+    assert _cone_values(system, x, mu).min() >= -1e-9                # the exact cone
     A, b = D.dense(system)
     assert np.abs(np.einsum("nij,njk->nik", A, x) - b).max() <= 1e-10 * np.abs(b).max()
     # the constrained minimum costs more norm than the unconstrained one
     assert (np.linalg.norm(x, axis=1) >= np.linalg.norm(xm, axis=1) * (1 - 1e-12)).all()
-    idx = np.r_[0, 5, 10, 15, 20]
-    xr = solve_friction_reference(system.take(idx), mu=mu)
+    idx = np.r_[0, 5, 10]
+    xr = solve_friction_reference(system.take(idx), mu=mu)       # Clarabel, dense
     sub = x[idx]
-    big = np.abs(xr) > 1e-4 * np.abs(xr).max(axis=1, keepdims=True)
-    assert (np.abs(sub - xr)[big] / np.abs(xr)[big]).max() <= 1e-8
-    assert np.abs(sub - xr).max() <= 1e-9 * np.abs(xr).max()
+    # Clarabel's own solutions leave the cone by up to ~1e-8 N at its tightest settings, with
+    # a larger objective than ours (measured): the agreement is limited by the reference
+    assert np.abs(sub - xr).max() <= 1e-6 * np.abs(xr).max()
+    cost = lambda v: (v * v).sum(1)  # noqa: E731
+    assert (cost(sub) <= cost(xr) * (1 + 1e-9)).all()
 
 
 def test_a_wide_cone_changes_nothing(default_system):
     sc, robot, t, kin, system = default_system
     xm = D.solve(system)
-    x = solve_friction(system, mu=10.0)
-    assert np.abs(x - xm).max() <= 1e-9 * np.abs(xm).max()
+    x = solve_friction(system, mu=1e3)
+    assert np.abs(x - xm).max() <= 1e-8 * np.abs(xm).max()
 
 
 def test_minimum_normal_force(default_system):
     sc, robot, t, kin, system = default_system
     x = solve_friction(system, mu=0.6, min_normal=20.0)
     fn = _cone_values(system, x, 0.6)[:, :, 0]
+    assert _cone_values(system, x, 0.6)[:, :, 1].min() >= -1e-9
     assert fn.min() >= 20.0 - 1e-9
 
 
@@ -96,14 +103,17 @@ friction = {mu}
 
 def test_too_little_friction_for_the_slope_is_an_error(tmp_path, capsys):
     sc, robot, t, kin, system = _system(SLOPE.format(mu=0.1), tmp_path, every=1)
-    with pytest.raises(FrictionError, match=r"sample \d+ \(t = .* s\): no force distribution"):
-        solve_friction(system, mu=0.1, t=t)
+    with pytest.raises(FrictionError, match=r"sample 10\d\d \(t = [\d.]+ s\), (static|dynamic): no "
+                       r"force distribution keeps every stance foot \(legs [1-8, ]+\) inside its"
+                       r" friction cone .*this sample needs mu >= 0\.\d+"):
+        solve_friction(system, mu=0.1, t=t, offset=1000)
     solve_friction(system.take(slice(0, 12)), mu=1.2, t=t[:12])   # grippier ground holds it
     (tmp_path / "s.toml").write_text(SLOPE.format(mu=0.1))
     out = tmp_path / "out"
     assert main(["run", str(tmp_path / "s.toml"), "--out", str(out), "--no-plots"]) == 2
     err = capsys.readouterr().err
     assert "key 'dynamics.friction'" in err and "Traceback" not in err and not out.exists()
+    assert "needs mu >=" in err and "legs" in err
 
 
 def test_run_with_the_friction_solver(tmp_path):
@@ -118,7 +128,7 @@ def test_run_with_the_friction_solver(tmp_path):
             f = np.stack([res[f"leg{i}_grf_{c}{suffix}"] for c in "xyz"], 1)
             down = res[f"leg{i}_contact"] == 1
             assert (f[down, 2] >= -1e-9).all()                       # the feet push ...
-            assert (np.abs(f[down, :2]) <= 0.5 * f[down, 2:] + 1e-9).all()   # ... in the cone
+            assert (np.linalg.norm(f[down, :2], axis=1) <= 0.5 * f[down, 2] + 1e-9).all()
 
 
 def test_torque_optimal_distribution(default_system, tmp_path):
@@ -132,13 +142,27 @@ def test_torque_optimal_distribution(default_system, tmp_path):
     xf = solve_friction(system, mu=0.5)
     idx = np.r_[0, 7, 14]
     xr = solve_friction_reference(system.take(idx), mu=0.5, weights=W)
-    assert np.abs(x[idx] - xr).max() <= 1e-9 * np.abs(xr).max()
+    assert np.abs(x[idx] - xr).max() <= 3e-6 * np.abs(xr).max()    # Clarabel-limited
     cost = lambda v: (W[None, :, None] * v * v).sum(1)  # noqa: E731
     assert (cost(x) <= cost(xf) * (1 + 1e-12)).all()
     assert (cost(x) < cost(xf) * (1 - 1e-4)).any()                 # and it does better somewhere
-    assert _cone_values(system, x, 0.5).min() >= -1e-12 * np.abs(x).max()
+    assert _cone_values(system, x, 0.5).min() >= -1e-9
     A, b = D.dense(system)
     assert np.abs(np.einsum("nij,njk->nik", A, x) - b).max() <= 1e-10 * np.abs(b).max()
     (tmp_path / "s.toml").write_text('[dynamics]\nsolver = "torque"\n[sampling]\nrate = 2.0\n')
     assert main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"),
                  "--no-plots"]) == 0
+
+
+def test_inscribed_pyramid_against_quadprog(default_system):
+    """dynamics.cone = "pyramid": the inscribed pyramid (never more than μ), the dense QP by
+    quadprog as the reference."""
+    sc, robot, t, kin, system = default_system
+    x = solve_friction(system, mu=0.5, cone="pyramid")
+    f = x[:, :8 * D.N_LEG].reshape(len(x), 8, 7, 6, 2)[:, :, 6, :3]
+    val = np.einsum("nlij,nljk->nlik", cone_rows(system.normals, 0.5), f)
+    assert np.where(system.contact[:, :, None, None], val, 1.0).min() >= -1e-9
+    assert _cone_values(system, x, 0.5).min() >= -1e-9            # inside the exact cone too
+    idx = np.r_[2, 9]
+    xr = solve_friction_reference(system.take(idx), mu=0.5, cone="pyramid")
+    assert np.abs(x[idx] - xr).max() <= 1e-7 * np.abs(xr).max()

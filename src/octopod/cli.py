@@ -80,10 +80,13 @@ def cmd_check(args, progress):
     n = len(plan.t)
     margin = np.full(8, np.inf)
     warnings = []
+    from .feasibility import FeasibilityCollector, verdict_lines
+    verdict = FeasibilityCollector(sc, ("_static",))
     for _start, stop, (_res, _reac, st, _secs) in run_chunks(plan, jobs=args.jobs,
-                                                             dynamics=False):
+                                                             dynamics="static-feasibility"):
         margin = np.minimum(margin, st["margin_min"])
         warnings += st["warnings"]
+        verdict.add(_start, _res, st)
         progress(f"checking reach: {100 * stop / n:5.1f} %")
     progress("checking reach: done", done=True)
     for w in warnings:
@@ -93,6 +96,9 @@ def cmd_check(args, progress):
           f"margin {margin[worst] * 1e3:.1f} mm (leg {worst + 1})")
     for i in range(8):
         print(f"  leg {i + 1}: smallest reach margin {margin[i] * 1e3:.1f} mm")
+    print("static feasibility (min-norm static forces):")
+    for line in verdict_lines(verdict.summary()["feasibility"]):
+        print(f"  {line}")
     return 0
 
 

@@ -172,7 +172,7 @@ def _cholesky(H):
 _DEBUG = False
 
 
-def socp(P, q, G, h, nl, tol=1e-11, iters=60):
+def socp(P, q, G, h, nl, tol=1e-11, iters=60, refine=2):
     """min ½ xᵀPx + qᵀx  s.t.  G x + s = h,  s ∈ K = R₊^nl × (3-D Lorentz cones), for a batch.
 
     P (B, k, k) or None (an LP: G must have full column rank), q (B, k), G (B, nl + 3m, k),
@@ -213,7 +213,7 @@ def socp(P, q, G, h, nl, tol=1e-11, iters=60):
             kz = sz + np.abs(mv(G, x)).max(-1)
             ok = ((np.abs(rx).max(-1) <= factor * tol * kx)
                   & (np.abs(rz).max(-1) <= factor * tol * kz)
-                  & (gap <= factor * tol * (1.0 + np.abs(obj))))
+                  & (gap <= factor * tol * (1.0 + np.abs(obj) + sz)))
             return ok, rx, rz, gap
 
         for _ in range(iters):
@@ -228,7 +228,10 @@ def socp(P, q, G, h, nl, tol=1e-11, iters=60):
             Gs = _apply(1.0 / wl, Winv, Ga, nl)                      # W⁻¹ G
             H = Pm[a] + np.swapaxes(Gs, -1, -2) @ Gs
             Lc, bad = _cholesky(H)
-            failed[a[bad]] = True
+            if bad.any():
+                near = converged(x, s, z, 1e3)[0][a[bad]]
+                accepted[a[bad][near]] = True
+                failed[a[bad][~near]] = True
             mu = gap[a] / deg
 
             GsT = np.swapaxes(Gs, -1, -2)
@@ -247,7 +250,7 @@ def socp(P, q, G, h, nl, tol=1e-11, iters=60):
             def newton(rc):
                 v = _jordan_div(lam, rc, nl)
                 dx, ds, dz, ts, tz = kkt(rxa, rza, v)
-                for _r in range(2):                                  # iterative refinement
+                for _r in range(refine):                             # iterative refinement
                     e1 = mv(Pa, dx) + mv(GTa, dz) + rxa
                     e2 = mv(Ga, dx) + ds + rza
                     e3 = tz + ts - v

@@ -117,7 +117,7 @@ def _ratios(f, nrm):
     return r.max(-1), fn
 
 
-def mu_required_affine(f0, Fy, normals, tol=1e-10, iters=30):
+def mu_required_affine(f0, Fy, normals, tol=1e-9, iters=12):
     """min over y of max_i ‖f_t,i‖ / f_n,i for foot forces f_i = f0_i + Fy_i y (batched:
     f0 (B, c, 3), Fy (B, c, 3, k), normals (B, c, 3)).  Returns μ (B,) and the minimizer y (B, k).
 
@@ -157,7 +157,7 @@ def mu_required_affine(f0, Fy, normals, tol=1e-10, iters=30):
         h = np.concatenate([a[idx], np.repeat(R[idx, None], 2 * k, 1)], 1)
         q = np.zeros((Bi, k + 1))
         q[:, k] = -1.0
-        x, _, _, ok = socp(None, q, G, h, c + 2 * k, tol=1e-10)
+        x, _, _, ok = socp(None, q, G, h, c + 2 * k, tol=1e-9, iters=40)
         good = ok & (x[:, k] > 1e-9 * (1.0 + np.abs(a[idx]).max(-1)))
         y[idx[good]] = x[good, :k]
         push[idx[good]] = True
@@ -183,7 +183,9 @@ def mu_required_affine(f0, Fy, normals, tol=1e-10, iters=30):
         h[:, 2 * k:] = cone_h.reshape(Ba, 3 * c)
         q = np.zeros((Ba, k + 1))
         q[:, k] = 1.0
-        x, _, _, ok = socp(None, q, G, h, 2 * k, tol=1e-10)
+        x, _, _, ok = socp(None, q, G, h, 2 * k, tol=1e-9, iters=40, refine=1)
+        # any point is an upper bound: an unconverged iterate that lowers the ratio is kept
+        ok = np.isfinite(x).all(-1)
         ya = np.where(ok[:, None], x[:, :k], y[act])
         f = f0[act] + np.einsum("bcik,bk->bci", Fy[act], ya)
         r, dn = _ratios(f, nrm[act])
@@ -191,7 +193,8 @@ def mu_required_affine(f0, Fy, normals, tol=1e-10, iters=30):
         y[act[better]] = ya[better]
         mu[act[better]] = r[better]
         d = np.where(better[:, None], dn, d)
-        keep = better & (m_k - r > tol * m_k)
+        # t ≥ 0 certifies μ_k optimal (no point strictly inside every cone of μ_k)
+        keep = better & (m_k - r > tol * m_k) & (x[:, k] < -tol)
         act, d = act[keep], d[keep]
     return mu, y
 

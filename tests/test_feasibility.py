@@ -1,0 +1,185 @@
+"""Feasibility (issue 15): friction use, the friction a sample needs (checked against Clarabel on
+the full 342-unknown problem), stability margins on hand-made cases, the ZMP at rest, the verdict
+and the report of infeasible runs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from octopod import dynamics as D
+from octopod.cli import main
+from octopod.constrained import clarabel_feasible, solve_constrained
+from octopod.dynamics import BODY_FRAME
+from octopod.feasibility import (centre_of_pressure, friction_use, mu_required,
+                                 support_margin)
+from octopod.kinematics import frame_jets
+from octopod.model import LINK_BODIES
+
+from helpers import scenario_system
+
+
+def _square(point):
+    feet = np.zeros((1, 8, 3))
+    feet[0, :4, :2] = [[-1, -1], [1, -1], [1, 1], [-1, 1]]
+    feet[0, 4:, :2] = 50.0                       # not selected: far away
+    mask = np.zeros((1, 8), bool)
+    mask[0, [2, 0, 3, 1]] = True
+    return support_margin(np.array([point]), feet, mask)[0]
+
+
+@pytest.mark.parametrize("point, margin", [((0.0, 0.0), 1.0), ((0.5, 0.2), 0.5),
+                                           ((1.0, 0.3), 0.0), ((2.0, 0.0), -1.0),
+                                           ((2.0, 2.0), -np.sqrt(2.0)), ((0.0, -1.5), -0.5)])
+def test_stability_margin_of_a_square_of_feet(point, margin):
+    assert _square(point) == pytest.approx(margin, abs=1e-12)
+
+
+def test_stability_margin_with_collinear_and_duplicate_feet():
+    feet = np.zeros((2, 8, 3))
+    feet[:, :6, :2] = [[0, 0], [1, 0], [2, 0], [2, 2], [0, 2], [1, 0]]   # (1,0) twice, on an edge
+    mask = np.zeros((2, 8), bool)
+    mask[:, :6] = True
+    m = support_margin(np.array([[1.0, 0.5], [1.0, 1.0]]), feet, mask)
+    assert m == pytest.approx([0.5, 1.0], abs=1e-12)
+    line = feet.copy()
+    line[:, :6, 1] = 0.0                           # all on one line: no support area
+    assert np.isneginf(support_margin(np.array([[1.0, 0.0]] * 2), line, mask)).all()
+
+
+@pytest.fixture(scope="module")
+def default_case():
+    sc, robot, m, sl, kin, system = scenario_system(None, None, 400)
+    x = D.solve(system)
+    feet = m.feet[sl]
+    _, _, (pc, Rc) = kin
+    joint = pc.v[:, 0] + Rc.v[:, 0] @ robot.s1
+    normals = m.surface.normal(feet)
+    return sc, robot, m, sl, kin, system, x, feet, joint, normals
+
+
+def _grf(x, mode):
+    n = len(x)
+    return x[:, :8 * D.N_LEG].reshape(n, 8, 7, 6, 2)[:, :, 6, :3, mode]
+
+
+def _f12(system, x, mode):
+    return np.einsum("nij,nj->ni", system.R1, x[:, 8 * D.N_LEG:8 * D.N_LEG + 3, mode])
+
+
+def test_centre_of_pressure_at_rest_is_the_projected_centre_of_mass(default_case):
+    """The static ground forces' centre of pressure (any plane) = the centre of mass of all 42
+    bodies from the forward kinematics; each module's likewise with the joint force."""
+    sc, robot, m, sl, kin, system, x, feet, joint, normals = default_case
+    qj, _, (pc, Rc) = kin
+    fk = frame_jets(robot, qj, pc, Rc)
+    mass = robot.modules.mass                                              # (2,)
+    mc = (pc.v + np.einsum("nmij,mj->nmi", Rc.v, robot.modules.cg)) * mass[None, :, None]
+    num = [mc[:, 0], mc[:, 1]]
+    den = [mass[0], mass[1]]
+    for body in LINK_BODIES:
+        f = BODY_FRAME[body]
+        ine = robot.links[body]
+        cgw = fk.p[f].v + np.einsum("nlij,lj->nli", fk.R[f].v, ine.cg)   # (n, 8, 3)
+        for j in (0, 1):
+            legs = robot.module_of_leg == j
+            num[j] = num[j] + (cgw[:, legs] * ine.mass[legs, None]).sum(1)
+            den[j] = den[j] + ine.mass[legs].sum()
+    com = (num[0] + num[1]) / (den[0] + den[1])
+    contact = system.contact
+    for h in (np.zeros(len(x)), np.full(len(x), 0.3)):
+        cop = centre_of_pressure(feet, _grf(x, 0), contact, h)
+        assert np.abs(cop - com[:, :2]).max() <= 1e-9
+    for j, sign in ((0, -1.0), (1, 1.0)):
+        mask = contact & (robot.module_of_leg == j)[None]
+        cj = centre_of_pressure(feet, _grf(x, 0), mask, np.zeros(len(x)),
+                                extra=(joint, sign * _f12(system, x, 0)))
+        assert np.abs(cj - (num[j] / den[j])[:, :2]).max() <= 1e-9
+
+
+def test_friction_use_definition(default_case):
+    sc, robot, m, sl, kin, system, x, feet, joint, normals = default_case
+    f = _grf(x, 1)
+    use = friction_use(f, normals, system.contact, 0.5)
+    assert np.isnan(use[~system.contact]).all() and np.isfinite(use[system.contact]).all()
+    k, i = np.argwhere(system.contact)[3]
+    nrm = normals[k, i] / np.linalg.norm(normals[k, i])
+    fn = f[k, i] @ nrm
+    assert use[k, i] == pytest.approx(np.linalg.norm(f[k, i] - fn * nrm) / (0.5 * fn), rel=1e-12)
+
+
+def test_mu_required_is_tight_on_the_full_problem(default_case):
+    """Feasible at μ_req (1 + 1e-6), infeasible at μ_req (1 − 1e-3): Clarabel on the dense
+    342-unknown problem, static and dynamic, on sampled instants."""
+    sc, robot, m, sl, kin, system, x, feet, joint, normals = default_case
+    A, b = D.dense(system)
+    for mode in (0, 1):
+        mu, forces, legs = mu_required(feet, joint, system.contact, normals, _grf(x, mode),
+                                       _f12(system, x, mode), robot.module_of_leg)
+        assert np.isfinite(mu).all() and (mu > 0).all()
+        for k in (1, 4, 8):
+            stance = np.flatnonzero(system.contact[k])
+            ok = clarabel_feasible(A[k], b[k, :, mode], normals[k], stance, mu[k] * (1 + 1e-6))
+            no = clarabel_feasible(A[k], b[k, :, mode], normals[k], stance, mu[k] * (1 - 1e-3))
+            assert ok[0] in ("Solved", "AlmostSolved") and no[0] == "PrimalInfeasible"
+
+
+SLOPE = """
+[surface]
+f = "z - {s}*x"
+[path]
+gamma = [0.0, 1.0]
+duration = 10.0
+[sampling]
+rate = {rate}
+[dynamics]
+solver = "{solver}"
+friction = {mu}
+on_infeasible = "{oi}"
+"""
+
+
+def test_report_mode_completes_and_flags_the_infeasible_samples(tmp_path):
+    text = SLOPE.format(s=0.3, rate=2.0, solver="friction", mu=0.45, oi="report")
+    (tmp_path / "s.toml").write_text(text)
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(out), "--no-plots"]) == 0
+    import pyarrow.csv as pacsv
+    res = {k: np.asarray(v) for k, v in pacsv.read_csv(out / "results.csv").to_pydict().items()}
+    summ = json.loads((out / "summary.json").read_text())
+    for s in ("", "_static"):
+        flag = res[f"infeasible{s}"] == 1
+        need = res[f"mu_required{s}"]
+        # flagged exactly where the sample needs more friction than the scenario has
+        assert flag.any() and (~flag).any()
+        assert (flag == (need > 0.45 * (1 + 1e-6))).all()
+    assert summ["infeasible_samples"]["dynamic"]["count"] == int((res["infeasible"] == 1).sum())
+    assert not summ["feasibility"]["friction"]["pass"]
+    assert any("infeasible" in w for w in summ["warnings"])
+
+
+def test_min_norm_run_reports_the_friction_it_needs(tmp_path, capsys):
+    """A 10 % slope with the thesis' solver: exit 0, a warning, the needed μ in summary.json;
+    the friction solver then holds at 1.001 × that μ."""
+    (tmp_path / "s.toml").write_text(SLOPE.format(s=0.1, rate=2.0, solver="min-norm", mu=0.3,
+                                                  oi="error"))
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(out), "--no-plots"]) == 0
+    err = capsys.readouterr().err
+    summ = json.loads((out / "summary.json").read_text())
+    need = max(summ["friction_needed"].values())
+    assert 0.3 < need < 2.0 and "needs mu >=" in err
+    (tmp_path / "t.toml").write_text(SLOPE.format(s=0.1, rate=2.0, solver="friction",
+                                                  mu=round(need * 1.001, 6), oi="error"))
+    assert main(["run", str(tmp_path / "t.toml"), "--out", str(tmp_path / "o2"),
+                 "--no-plots"]) == 0
+
+
+def test_check_prints_the_static_verdict(tmp_path, capsys):
+    (tmp_path / "s.toml").write_text(SLOPE.format(s=0.1, rate=1.0, solver="min-norm", mu=0.3,
+                                                  oi="error"))
+    assert main(["check", str(tmp_path / "s.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "friction: FAIL" in out and "stability:" in out and "needs mu >=" in out
