@@ -183,3 +183,33 @@ def test_check_prints_the_static_verdict(tmp_path, capsys):
     assert main(["check", str(tmp_path / "s.toml")]) == 0
     out = capsys.readouterr().out
     assert "friction: FAIL" in out and "stability:" in out and "needs mu >=" in out
+
+
+def test_feasibility_figures(tmp_path):
+    import pyarrow.csv as pacsv
+    from octopod.figures import make_figures
+    (tmp_path / "s.toml").write_text(SLOPE.format(s=0.1, rate=2.0, solver="min-norm", mu=0.3,
+                                                  oi="error"))
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(out)]) == 0
+    for name in ("friction_use_dynamic.png", "friction_use_static.png", "mu_required.png",
+                 "stability_margins.png"):
+        assert (out / "figures" / name).stat().st_size > 1000
+    data = {k: np.asarray(v, float) for k, v in
+            pacsv.read_csv(out / "results.csv").to_pydict().items()}
+    data["mu"] = np.array([0.3])
+    figs = make_figures(data)
+    ax = figs["friction_use_dynamic.png"].axes[0]
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    assert list(lines["slip (1)"].get_ydata()) == [1.0, 1.0]
+    y3 = lines["leg 3"].get_ydata()
+    assert np.allclose(y3, data["leg3_friction_use"], equal_nan=True)
+    ax = figs["mu_required.png"].axes[0]
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    assert list(lines["scenario's μ"].get_ydata()) == [0.3, 0.3]
+    assert np.allclose(lines["μ needed, dynamic"].get_ydata(), data["mu_required"])
+    ax = figs["stability_margins.png"].axes[0]
+    labels = [ln.get_label() for ln in ax.get_lines()]
+    assert labels[:4] == ["whole robot (static)", "module 1 with its legs", "module 2 with its legs",
+                          "zero-moment point (dynamic)"]
+    assert np.allclose(ax.get_lines()[0].get_ydata(), data["stability_margin"])

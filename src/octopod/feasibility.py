@@ -157,7 +157,7 @@ def mu_required_affine(f0, Fy, normals, tol=1e-9, iters=12):
         h = np.concatenate([a[idx], np.repeat(R[idx, None], 2 * k, 1)], 1)
         q = np.zeros((Bi, k + 1))
         q[:, k] = -1.0
-        x, _, _, ok = socp(None, q, G, h, c + 2 * k, tol=1e-9, iters=40)
+        x, _, _, ok = socp(None, q, G, h, c + 2 * k, tol=1e-8, iters=40, refine=0)
         good = ok & (x[:, k] > 1e-9 * (1.0 + np.abs(a[idx]).max(-1)))
         y[idx[good]] = x[good, :k]
         push[idx[good]] = True
@@ -281,16 +281,21 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
              "both": ((1, ""), (0, "_static"))}[mode]
     # solve for the needed μ by stance count (uniform within each group)
     counts = contact.sum(1)
-    for j, s in modes:
+    J = [j for j, _ in modes]
+    need = np.full((n, len(J)), np.inf)
+    for cnt in np.unique(counts):
+        g = np.flatnonzero(counts == cnt)
+        # both modes in one batch
+        r = lambda a: np.concatenate([a[g]] * len(J))  # noqa: E731
+        mu_all = mu_required(r(feet), r(joint), r(contact), r(normals),
+                             np.concatenate([grf[g, :, :, j] for j in J]),
+                             np.concatenate([f12[g, :, j] for j in J]), robot.module_of_leg)[0]
+        need[g] = mu_all.reshape(len(J), len(g)).T
+    for c, (j, s) in enumerate(modes):
         use = friction_use(grf[..., j], normals, contact, mu)
         for i in range(8):
             out[f"leg{i + 1}_friction_use{s}"] = use[:, i]
-        need = np.full(n, np.inf)
-        for cnt in np.unique(counts):
-            g = np.flatnonzero(counts == cnt)
-            need[g] = mu_required(feet[g], joint[g], contact[g], normals[g], grf[g, :, :, j],
-                                  f12[g, :, j], robot.module_of_leg)[0]
-        out[f"mu_required{s}"] = need
+        out[f"mu_required{s}"] = need[:, c]
     # static centres of mass: centres of pressure of each group's external forces at rest
     hgt = np.where(contact, feet[..., 2], 0.0).sum(1) / np.maximum(contact.sum(1), 1)
     gs = grf[..., 0]

@@ -56,7 +56,7 @@ def figure_names(data: dict, modes=("", "_static")):
         if f"leg1_tau2{suffix}" in data:
             name = "dynamic" if suffix == "" else "static"
             names += [f"tau{k}_{name}.png" for k in (2, 6, 19)] + [f"grf_{name}.png"]
-    return names + ["gait.png", "path.png"]
+    return names + ["gait.png", "path.png"] + feasibility_figure_names(data, modes)
 
 
 def make_figures(data: dict, gait=None, modes=("", "_static"), only=None) -> dict:
@@ -95,6 +95,7 @@ def make_figures(data: dict, gait=None, modes=("", "_static"), only=None) -> dic
         figs["gait.png"] = _gait_figure(t, data)
     if "path.png" in want:
         figs["path.png"] = _path_figure(t, data, gait)
+    figs.update(feasibility_figures(data, modes, want))
     return figs
 
 
@@ -137,6 +138,67 @@ def _path_figure(t, data, gait):
     side.set_title("path seen from the side")
     side.legend(fontsize="small")
     return fig
+
+
+def feasibility_figure_names(data: dict, modes=("", "_static")):
+    """The feasibility figures (issue 15) of the columns present."""
+    names = []
+    for suffix in modes:
+        if f"leg1_friction_use{suffix}" in data:
+            names.append(f"friction_use_{'dynamic' if suffix == '' else 'static'}.png")
+    if any(f"mu_required{s}" in data for s in modes):
+        names.append("mu_required.png")
+    if "stability_margin" in data:
+        names.append("stability_margins.png")
+    return names
+
+
+def feasibility_figures(data: dict, modes, want) -> dict:
+    """Friction use per stance foot with the slip line 1, the needed μ with the scenario's μ,
+    and the stability margins with the zero line (``octopod.feasibility``)."""
+    t = data["t"]
+    figs = {}
+    for suffix in modes:
+        name = f"friction_use_{'dynamic' if suffix == '' else 'static'}.png"
+        if name not in want or f"leg1_friction_use{suffix}" not in data:
+            continue
+        fig, ax = _fig()
+        _legs_axes(ax, t, [data[f"leg{i}_friction_use{suffix}"] for i in range(1, 9)],
+                   "|f_t| / (μ f_n)", f"friction use of the stance feet "
+                   f"({'dynamic' if suffix == '' else 'static'}; > 1 slips, < 0 pulls)")
+        ax.axhline(1.0, color="r", linewidth=1.2, label="slip (1)")
+        figs[name] = fig
+    if "mu_required.png" in want:
+        fig, ax = _fig()
+        for suffix, style in (("", "-"), ("_static", "--")):
+            if f"mu_required{suffix}" in data and suffix in modes:
+                ax.plot(t, data[f"mu_required{suffix}"], style, linewidth=1.0,
+                        label=f"μ needed, {'dynamic' if suffix == '' else 'static'}")
+        if "mu" in data:
+            ax.axhline(float(np.asarray(data["mu"]).ravel()[0]), color="r", linewidth=1.2,
+                       label="scenario's μ")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("μ")
+        ax.set_title("smallest friction coefficient that allows the motion")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
+        figs["mu_required.png"] = fig
+    if "stability_margins.png" in want and "stability_margin" in data:
+        fig, ax = _fig()
+        for key, label in (("stability_margin", "whole robot (static)"),
+                           ("m1_stability_margin", "module 1 with its legs"),
+                           ("m2_stability_margin", "module 2 with its legs"),
+                           ("zmp_margin", "zero-moment point (dynamic)")):
+            if key in data:
+                ax.plot(t, data[key], linewidth=1.0, label=label)
+        ax.axhline(0.0, color="k", linewidth=1.0)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("margin [m]")
+        ax.set_title("stability margins: distance to the support polygon's edge (> 0 inside)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
+        figs["stability_margins.png"] = fig
+    return figs
 
 
 def save_figures(figs: dict, folder: Path, dpi=80):

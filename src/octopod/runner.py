@@ -157,7 +157,8 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             progress("figures ...")
             from .figures import write_figures
             f0 = time.perf_counter()
-            figures = write_figures(plots_buf.data(), plan.gait, modes, folder.path("figures"),
+            figures = write_figures(dict(plots_buf.data(), mu=np.array([sc.friction])),
+                                    plan.gait, modes, folder.path("figures"),
                                     jobs=jobs)
             stage["figures"] = time.perf_counter() - f0
             progress(f"figures: {len(figures)} written", done=True)
