@@ -43,6 +43,10 @@ def test_default_run_writes_every_file_and_column(default_run):
     assert list(res) == result_columns("both")
     assert len(res["t"]) == 201 and res["t"][-1] == 40.0
     for k, v in res.items():
+        if "_friction_use" in k:     # NaN (an empty CSV field) in swing by definition (issue 15)
+            leg = k[:k.index("_")]
+            assert (np.equal(v, None) == (res[f"{leg}_contact"] == 0)).all(), k
+            continue
         assert np.isfinite(v).all(), k
     for i in range(1, 9):
         for k in ANGLES:
@@ -88,7 +92,7 @@ def test_figures_show_what_they_should(default_run):
     folder = default_run / "figures"
     data = read_table(default_run / "results.csv")
     names = figure_names(data)
-    assert len(names) == 27 + 6 + 2 + 2
+    assert len(names) == 27 + 6 + 2 + 2 + 4      # + the 4 feasibility figures (issue 15)
     assert sorted(p.name for p in folder.glob("*.png")) == sorted(names)
     figs = make_figures(data)
     for k in ANGLES:

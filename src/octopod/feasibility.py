@@ -440,7 +440,7 @@ def _run_warnings(self):
     for name in ("friction", "unilateral", "stability"):
         c = feas.get(name)
         if c is not None and not c["pass"]:
-            out.append(f"infeasible: {verdict_lines({name: c})[0]}")
+            out.append(f"infeasible forces: {verdict_lines({name: c})[0]}")
     for mode, d in s.get("infeasible_samples", {}).items():
         out.append(f"infeasible: {d['count']} {mode} samples have no force distribution in the "
                    f"friction cones (first at t = {d['first_s']:.3f} s); they carry the "
@@ -476,8 +476,12 @@ def verdict_lines(feas: dict):
         extra = ""
         if name == "friction":
             need = c.get("mu_required", {}).get("worst")
-            extra = f"; needs mu >= {need:.4g}" if isinstance(need, float) else \
-                f"; needs mu >= {need}"
-            extra += f" (scenario mu = {c.get('mu')})"
+            extra = f"; the motion needs mu >= {need:.4g}" if isinstance(need, float) else \
+                f"; the motion needs mu >= {need}"
+            extra += f" (scenario mu = {c.get('mu')}"
+            if isinstance(need, float) and need <= c.get("mu", 0) and not c.get("pass"):
+                extra += "; the solver's forces slip, but a distribution inside the cones "\
+                         "exists: see dynamics.solver = \"friction\""
+            extra += ")"
         lines.append(f"{name}: {state}: worst {c.get('worst')}{where}{leg}{first}{extra}")
     return lines
