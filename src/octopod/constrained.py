@@ -236,13 +236,14 @@ def socp(P, q, G, h, nl, tol=1e-11, iters=60, refine=2):
 
             GsT = np.swapaxes(Gs, -1, -2)
             Pa = Pm[a]
-            LcT = np.swapaxes(Lc, -1, -2)
+            Li = np.linalg.inv(Lc)                                   # H⁻¹ = L⁻ᵀ L⁻¹
+            LiT = np.swapaxes(Li, -1, -2)
 
             def kkt(r_x, r_z, v):
                 # P dx + Gᵀ dz = −r_x, G dx + ds = −r_z, W dz + W⁻¹ ds = v
                 Wr = _apply(1.0 / wl, Winv, r_z, nl)
                 rhs = -r_x - mv(GsT, Wr + v)
-                dx = np.linalg.solve(LcT, np.linalg.solve(Lc, rhs[..., None]))[..., 0]
+                dx = mv(LiT, mv(Li, rhs))
                 tz = mv(Gs, dx) + Wr + v                             # W dz
                 ts = v - tz                                          # W⁻¹ ds
                 return dx, _apply(wl, W, ts, nl), _apply(1.0 / wl, Winv, tz, nl), ts, tz

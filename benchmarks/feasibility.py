@@ -1,0 +1,78 @@
+"""Benchmark (issue 15): per-sample cost of the feasibility measures and of the exact-cone solver
+next to the minimum-norm dynamics they accompany, on the same chunk of samples of the default
+scenario, in one process. Prints JSON.
+
+    PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/feasibility.py [--samples 512]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import time
+
+import numpy as np
+
+from octopod import dynamics as D
+from octopod.constrained import solve_constrained
+from octopod.pipeline import _feasibility, chunk_kinematics, chunk_system, make_plan
+from octopod.scenario import load_scenario, robot_for
+
+
+def _best(f, repeat):
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = f()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--samples", type=int, default=512)
+    ap.add_argument("--start", type=int, default=400)
+    ap.add_argument("--repeat", type=int, default=2)
+    args = ap.parse_args()
+    sc = load_scenario()
+    robot = robot_for(sc)
+    plan = make_plan(sc, robot)
+    s0, s1 = args.start, args.start + args.samples
+    t, st, contact, kin, _, _ = chunk_kinematics(plan, s0, s1)
+    n = len(t)
+    system = chunk_system(plan, t, st, contact, kin)
+    normals = plan.surface.normal(st[3])
+    system_n = dataclasses.replace(system, normals=normals)
+    t_asm, _ = _best(lambda: chunk_system(plan, t, st, contact, kin), args.repeat)
+    t_mn, x = _best(lambda: D.solve(system, t=t), args.repeat)
+    t_feas, cols = _best(lambda: _feasibility(plan, st, kin, contact, x, "both"), args.repeat)
+    t_cone, (xc, bad) = _best(lambda: solve_constrained(system_n, mu=0.5, t=t,
+                                                        on_infeasible="report"), args.repeat)
+    need = np.maximum(cols["mu_required"], cols["mu_required_static"])
+    out = {
+        "benchmark": "feasibility (issue 15)",
+        "samples": n, "first_sample": s0,
+        "per_sample_us": {
+            "assembly": 1e6 * t_asm / n,
+            "min_norm_solve": 1e6 * t_mn / n,
+            "feasibility_columns_both_modes": 1e6 * t_feas / n,
+            "exact_cone_solver_mu_0.5_both_modes": 1e6 * t_cone / n,
+        },
+        "ratios": {
+            "feasibility_columns / min_norm_solve": t_feas / t_mn,
+            "feasibility_columns / (assembly + min_norm_solve)": t_feas / (t_asm + t_mn),
+            "exact_cone_solver / min_norm_solve": t_cone / t_mn,
+        },
+        "mu_required_max": float(need.max()),
+        "cone_solver_infeasible_problems": int(bad.sum()),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python "
+                   f"{platform.python_version()}, numpy {np.__version__}",
+    }
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
