@@ -51,9 +51,9 @@ def test_friction_solution_matches_the_dense_qp_and_respects_the_cone(default_sy
     idx = np.r_[0, 5, 10]
     xr = solve_friction_reference(system.take(idx), mu=mu)       # Clarabel, dense
     sub = x[idx]
-    # Clarabel's own solutions leave the cone by up to ~1e-8 N at its tightest settings, with
-    # a larger objective than ours (measured): the agreement is limited by the reference
-    assert np.abs(sub - xr).max() <= 1e-6 * np.abs(xr).max()
+    # Clarabel (polished on its active set) agrees to 7e-8 of the largest unknown (measured);
+    # both are feasible, objectives equal to 1e-12 relative: the optimum is flat there
+    assert np.abs(sub - xr).max() <= 2e-7 * np.abs(xr).max()
     cost = lambda v: (v * v).sum(1)  # noqa: E731
     assert (cost(sub) <= cost(xr) * (1 + 1e-9)).all()
 

@@ -210,6 +210,5 @@ def test_feasibility_figures(tmp_path):
     assert np.allclose(lines["μ needed, dynamic"].get_ydata(), data["mu_required"])
     ax = figs["stability_margins.png"].axes[0]
     labels = [ln.get_label() for ln in ax.get_lines()]
-    assert labels[:4] == ["whole robot (static)", "module 1 with its legs", "module 2 with its legs",
-                          "zero-moment point (dynamic)"]
+    assert labels[:4] == ["robot", "module 1", "module 2", "ZMP"]
     assert np.allclose(ax.get_lines()[0].get_ydata(), data["stability_margin"])

@@ -518,4 +518,81 @@ def _clarabel(A, b, W, normals, stance, mu, min_normal):
     status, x = clarabel_feasible(A, b, normals, stance, mu, min_normal, W)
     if status not in ("Solved", "AlmostSolved"):
         raise FrictionError(f"the reference conic solver finds no distribution ({status})")
+    return _polish_reference(A, b, W, normals, stance, mu, min_normal, x)
+
+
+def _polish_reference(A, b, W, normals, stance, mu, min_normal, x, iters=20):
+    """Clarabel stops at ~1e-9 relative (its solutions leave the cones by ~1e-9 N, measured):
+    polish on its active set.  The cones it finds tight, g(x) = μ f_n − ‖f_t‖ = 0, and the
+    normal forces at their lower bound are made equalities and iterated to the fixed point of
+    x ← argmin ½ xᵀWx s.t. A x = b, g(x_k) + ∇g(x_k)(x − x_k) = 0 (dense KKT solves): at the
+    fixed point g = 0 and W x + Aᵀλ + ∇gᵀν = 0, the KKT conditions of the problem with that
+    active set (Newton steps with the cones' curvature: quadratic convergence from Clarabel's
+    point)."""
+    Tm = cone_frame(normals, mu)
+    nc = len(x)
+    scale = np.abs(x).max()
+
+    def parts(xx):
+        out = []
+        for i in stance:
+            c0 = _foot_col(i)
+            f = xx[c0:c0 + 3]
+            v = Tm[i] @ f
+            out.append((i, c0, f, v))
+        return out
+
+    cone_act, lin_act, apex = [], [], []
+    for i, c0, f, v in parts(x):
+        ft = np.linalg.norm(v[1:])
+        if np.linalg.norm(f) <= 1e-6 * scale and min_normal == 0:
+            apex.append(i)                      # an unloaded foot: f = 0
+        elif v[0] - ft <= 1e-7 * scale and ft > 1e-6 * scale:
+            cone_act.append(i)
+        elif mu > 0 and v[0] / mu - min_normal <= 1e-7 * scale:
+            lin_act.append(i)
+    Wd = np.diag(W)
+    lam = None
+    for _ in range(iters):
+        # Newton (SQP) on the KKT conditions: H dx + Cᵀλ = −W x, C dx = −r, with H the Hessian
+        # of the Lagrangian ½xᵀWx + λᵀ(constraints) (curvature of the active cones)
+        rows, res = [A], [A @ x - b]
+        H = Wd.copy()
+        k = len(A)
+        for i, c0, f, v in parts(x):
+            if i in cone_act:
+                ft = np.linalg.norm(v[1:])
+                u = v[1:] / ft
+                Tt = Tm[i, 1:]
+                grad = Tm[i, 0] - u @ Tt                                   # ∇(μ f_n − ‖f_t‖)
+                r = np.zeros(nc)
+                r[c0:c0 + 3] = grad
+                rows.append(r[None])
+                res.append(np.array([v[0] - ft]))
+                if lam is not None:
+                    hess = -Tt.T @ (np.eye(2) - np.outer(u, u)) @ Tt / ft
+                    H[c0:c0 + 3, c0:c0 + 3] += lam[k] * hess
+                k += 1
+            elif i in lin_act:
+                r = np.zeros(nc)
+                r[c0:c0 + 3] = Tm[i, 0] / mu
+                rows.append(r[None])
+                res.append(np.array([v[0] / mu - min_normal]))
+                k += 1
+            elif i in apex:
+                r = np.zeros((3, nc))
+                r[:, c0:c0 + 3] = np.eye(3)
+                rows.append(r)
+                res.append(f.copy())
+                k += 3
+        C = np.vstack(rows)
+        m = len(C)
+        K = np.block([[H, C.T], [C, np.zeros((m, m))]])
+        sol = np.linalg.lstsq(K, np.concatenate([-Wd @ x, -np.concatenate(res)]), rcond=None)[0]
+        dx, lam = sol[:nc], sol[nc:]
+        x = x + dx
+        if _DEBUG:
+            print("polish", np.abs(dx).max(), cone_act, lin_act, apex)
+        if np.abs(dx).max() <= 1e-11 * scale:
+            break
     return x

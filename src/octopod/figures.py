@@ -185,16 +185,16 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         figs["mu_required.png"] = fig
     if "stability_margins.png" in want and "stability_margin" in data:
         fig, ax = _fig()
-        for key, label in (("stability_margin", "whole robot (static)"),
-                           ("m1_stability_margin", "module 1 with its legs"),
-                           ("m2_stability_margin", "module 2 with its legs"),
-                           ("zmp_margin", "zero-moment point (dynamic)")):
+        for key, label in (("stability_margin", "robot"),
+                           ("m1_stability_margin", "module 1"),
+                           ("m2_stability_margin", "module 2"),
+                           ("zmp_margin", "ZMP")):
             if key in data:
                 ax.plot(t, data[key], linewidth=1.0, label=label)
         ax.axhline(0.0, color="k", linewidth=1.0)
         ax.set_xlabel("t [s]")
         ax.set_ylabel("margin [m]")
-        ax.set_title("stability margins: distance to the support polygon's edge (> 0 inside)")
+        ax.set_title("stability margins (static; ZMP dynamic): distance to the support polygon's edge, > 0 inside")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
         figs["stability_margins.png"] = fig
