@@ -212,3 +212,35 @@ def test_feasibility_figures(tmp_path):
     labels = [ln.get_label() for ln in ax.get_lines()]
     assert labels[:4] == ["robot", "module 1", "module 2", "ZMP"]
     assert np.allclose(ax.get_lines()[0].get_ydata(), data["stability_margin"])
+
+
+CIRCLE = """
+name = "circle"
+[path]
+x = "1.5*sin(gamma)"
+y = "1.5*(1 - cos(gamma))"
+gamma = [0.0, 6.283185307179586]
+duration = 60.0
+[sampling]
+rate = 2.0
+"""
+
+
+@pytest.mark.parametrize("name, text, low, high", [
+    ("circle", CIRCLE, 1.0, 1.5),                                        # radius 1.5 m, 60 s
+    ("slope50", SLOPE.format(s=0.5, rate=2.0, solver="min-norm", mu=0.5, oi="error"), 1.5, 3.0),
+])
+def test_the_issue_cases_report_the_friction_they_need(tmp_path, capsys, name, text, low, high):
+    """The cases of issue 15 with the thesis' solver: exit 0, the feet pull somewhere, the verdict
+    fails and warns, and summary.json says what μ the motion needs."""
+    (tmp_path / "s.toml").write_text(text)
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(out), "--no-plots"]) == 0
+    err = capsys.readouterr().err
+    summ = json.loads((out / "summary.json").read_text())
+    need = summ["friction_needed"]["dynamic"]
+    assert low < need <= high, need
+    feas = summ["feasibility"]
+    assert not feas["friction"]["pass"] and feas["friction"]["mu_required"]["worst"] == need
+    assert "infeasible forces: friction: FAIL" in err and f"needs mu >= {need:.4g}" in err
+    assert any(w.startswith("infeasible forces") for w in summ["warnings"])

@@ -291,7 +291,10 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
                              np.concatenate([grf[g, :, :, j] for j in J]),
                              np.concatenate([f12[g, :, j] for j in J]), robot.module_of_leg)[0]
         need[g] = mu_all.reshape(len(J), len(g)).T
+    nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     for c, (j, s) in enumerate(modes):
+        # the normal forces of the stance feet (not a results column: for the verdict)
+        out[f"_normal_force{s}"] = np.where(contact, (grf[..., j] * nrm).sum(-1), np.nan)
         use = friction_use(grf[..., j], normals, contact, mu)
         for i in range(8):
             out[f"leg{i + 1}_friction_use{s}"] = use[:, i]
@@ -380,16 +383,13 @@ class FeasibilityCollector:
             if f"mu_required{s}" not in res:
                 continue
             use = np.stack([res[f"leg{i}_friction_use{s}"] for i in range(1, 9)], 1)
-            fz = np.stack([res[f"leg{i}_friction_use{s}"] for i in range(1, 9)], 1)
-            pulling = fz < 0
+            pulling = use < 0
             self.friction[s].add(t, np.where(pulling, np.inf, use), (use > 1 + 1e-9) | pulling)
-            # unilateral: the smallest normal force of a stance foot
-            if f"leg1_grf_z{s}" in res:
-                fn = np.stack([np.where(res[f"leg{i}_contact"] == 1, res[f"leg{i}_grf_z{s}"],
-                                        np.nan) for i in range(1, 9)], 1)
-                self.pull[s].add(t, fn, pulling)
-            else:
-                self.pull[s].add(t, np.where(pulling, -1.0, 1.0), pulling)
+            # unilateral: the smallest normal force (about the surface normal) of a stance foot
+            fn = st.get(f"normal_force{s}") if isinstance(st, dict) else None
+            if fn is None:
+                fn = np.where(pulling, -1.0, np.where(np.isnan(use), np.nan, 1.0))
+            self.pull[s].add(t, fn, pulling)
             need = res[f"mu_required{s}"]
             self.need[s].add(t, need, need > self.mu * (1 + 1e-9), legs=False)
             if f"infeasible{s}" in res:

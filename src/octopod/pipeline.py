@@ -163,11 +163,14 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     for i in range(8):
         res[f"leg{i + 1}_reach_margin"] = margin[:, i]
     reac = {"t": t}
+    extra = {}         # per-sample feasibility data for the verdict (normal forces), not columns
     if dynamics == "static-feasibility":
         # octopod check: the static feasibility only (min-norm static balances, issue 15)
         system = chunk_system(plan, t, args, contact, kin)
         x = D.solve(system, t=t)
-        res.update(_feasibility(plan, args, kin, contact, x, "static"))
+        feas = _feasibility(plan, args, kin, contact, x, "static")
+        res.update({k: v for k, v in feas.items() if not k.startswith("_")})
+        extra = {k[1:]: v for k, v in feas.items() if k.startswith("_")}
         dynamics = False
     if dynamics:
         system = chunk_system(plan, t, args, contact, kin)
@@ -181,11 +184,13 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
             res[f"infeasible{suffix}"] = infeasible[:, mode].astype(np.int8)
         secs["dynamics"] = time.perf_counter() - c3
         c4 = time.perf_counter()
-        res.update(_feasibility(plan, args, kin, contact, x, sc.mode))
+        feas = _feasibility(plan, args, kin, contact, x, sc.mode)
+        res.update({k: v for k, v in feas.items() if not k.startswith("_")})
+        extra = {k[1:]: v for k, v in feas.items() if k.startswith("_")}
         secs["feasibility"] = time.perf_counter() - c4
     stats = {"margin_min": margin.min(0),
              "foot_singular": (np.abs(np.cos(qj["q16"].v)) < FOOT_SINGULAR_COS).sum(0),
-             "warnings": warnings}
+             "warnings": warnings, **extra}
     return res, reac, stats, secs
 
 
