@@ -178,11 +178,18 @@ def test_min_norm_run_reports_the_friction_it_needs(tmp_path, capsys):
 
 
 def test_check_prints_the_static_verdict(tmp_path, capsys):
+    """octopod check: does *some* static distribution fit the cones (μ_required ≤ μ)?"""
     (tmp_path / "s.toml").write_text(SLOPE.format(s=0.1, rate=1.0, solver="min-norm", mu=0.3,
                                                   oi="error"))
     assert main(["check", str(tmp_path / "s.toml")]) == 0
     out = capsys.readouterr().out
     assert "friction: FAIL" in out and "stability:" in out and "needs mu >=" in out
+    assert ": infeasible (friction)" in out.splitlines()[0]
+    (tmp_path / "s.toml").write_text(SLOPE.format(s=0.1, rate=1.0, solver="min-norm", mu=0.6,
+                                                  oi="error"))
+    assert main(["check", str(tmp_path / "s.toml")]) == 0
+    out = capsys.readouterr().out
+    assert ": ok:" in out.splitlines()[0] and "friction: pass" in out
 
 
 def test_feasibility_figures(tmp_path):

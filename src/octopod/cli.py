@@ -81,7 +81,7 @@ def cmd_check(args, progress):
     margin = np.full(8, np.inf)
     warnings = []
     from .feasibility import FeasibilityCollector, verdict_lines
-    verdict = FeasibilityCollector(sc, ("_static",))
+    verdict = FeasibilityCollector(sc, ("_static",), existence=True)
     for _start, stop, (_res, _reac, st, _secs) in run_chunks(plan, jobs=args.jobs,
                                                              dynamics="static-feasibility"):
         margin = np.minimum(margin, st["margin_min"])
@@ -92,12 +92,15 @@ def cmd_check(args, progress):
     for w in warnings:
         print(f"octopod: warning: {w}", file=sys.stderr)
     worst = int(np.argmin(margin))
-    print(f"{sc.source}: ok: {n} samples, {plan.gait.n_phases} gait phases; smallest reach "
+    feas = verdict.summary()["feasibility"]
+    state = "ok" if all(c["pass"] for c in feas.values()) else \
+        "infeasible (" + ", ".join(k for k, c in feas.items() if not c["pass"]) + ")"
+    print(f"{sc.source}: {state}: {n} samples, {plan.gait.n_phases} gait phases; smallest reach "
           f"margin {margin[worst] * 1e3:.1f} mm (leg {worst + 1})")
     for i in range(8):
         print(f"  leg {i + 1}: smallest reach margin {margin[i] * 1e3:.1f} mm")
     print("static feasibility (min-norm static forces):")
-    for line in verdict_lines(verdict.summary()["feasibility"]):
+    for line in verdict_lines(feas):
         print(f"  {line}")
     return 0
 

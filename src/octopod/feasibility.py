@@ -362,7 +362,10 @@ class FeasibilityCollector:
     stability), gathered chunk by chunk, plus ``friction_needed`` (the run's largest
     ``mu_required``: "this gait needs μ ≥ …") and the smallest stability margins."""
 
-    def __init__(self, sc, mode_suffixes):
+    def __init__(self, sc, mode_suffixes, existence=False):
+        #: existence=True (``octopod check``): friction and unilateral judged by whether *some*
+        #: distribution exists (μ_required ≤ μ, finite), not by the solver's own forces
+        self.existence = existence
         self.mu = sc.friction
         self.sfx = mode_suffixes
         self.reach = _Worst(largest=False)
@@ -407,6 +410,14 @@ class FeasibilityCollector:
         for s in self.sfx:
             mode = "dynamic" if s == "" else "static"
             f, p, nd = self.friction[s], self.pull[s], self.need[s]
+            if self.existence:
+                fr[mode] = nd.table(nd.count == 0, mu=self.mu, quantity="mu_required (some "
+                                    "distribution in the cones)", mu_required=nd.table(
+                                        nd.count == 0))
+                un[mode] = {"pass": nd.value < math.inf, "worst": _json_num(nd.value),
+                            "time_s": nd.t, "leg": None, "first_failure_s": None,
+                            "quantity": "mu_required finite (some distribution pushes)"}
+                continue
             fr[mode] = f.table(f.count == 0, mu=self.mu, quantity="friction use |f_t|/(mu f_n)",
                                mu_required=nd.table(nd.count == 0))
             un[mode] = p.table(p.count == 0, quantity="smallest stance normal force [N]")
