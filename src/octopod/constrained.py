@@ -204,35 +204,45 @@ def socp(P, q, G, h, nl, tol=1e-11, iters=60, refine=2):
         failed = np.zeros(B, bool)
         accepted = np.zeros(B, bool)      # stalled by round-off, close enough
 
-        def converged(x, s, z, factor):
-            rx = mv(Pm, x) + q + mv(GT, z)
-            rz = mv(G, x) + s - h
-            gap = (s * z).sum(-1)
-            obj = 0.5 * (x * mv(Pm, x)).sum(-1) + (q * x).sum(-1)
-            kx = sx + np.abs(mv(Pm, x)).max(-1) + np.abs(mv(GT, z)).max(-1)
-            kz = sz + np.abs(mv(G, x)).max(-1)
+        def converged(idx, factor):
+            """Convergence of problems idx (only those are evaluated)."""
+            xi, si, zi, Pi, Gi, GTi = x[idx], s[idx], z[idx], Pm[idx], G[idx], GT[idx]
+            Px, Gx, GTz = mv(Pi, xi), mv(Gi, xi), mv(GTi, zi)
+            rx = Px + q[idx] + GTz
+            rz = Gx + si - h[idx]
+            gap = (si * zi).sum(-1)
+            obj = 0.5 * (xi * Px).sum(-1) + (q[idx] * xi).sum(-1)
+            kx = sx[idx] + np.abs(Px).max(-1) + np.abs(GTz).max(-1)
+            kz = sz[idx] + np.abs(Gx).max(-1)
             ok = ((np.abs(rx).max(-1) <= factor * tol * kx)
                   & (np.abs(rz).max(-1) <= factor * tol * kz)
-                  & (gap <= factor * tol * (1.0 + np.abs(obj) + sz)))
+                  & (gap <= factor * tol * (1.0 + np.abs(obj) + sz[idx])))
             return ok, rx, rz, gap
 
+        done = np.zeros(B, bool)
         for _ in range(iters):
-            done, rx, rz, gap = converged(x, s, z, 1.0)
-            done = (done | accepted) & ~failed
-            failed |= (np.abs(z).max(-1) > 1e13 * sx) | (np.abs(x).max(-1) > 1e13 * sz * sx)
-            a = np.flatnonzero(~done & ~failed)
+            live = np.flatnonzero(~done & ~failed)
+            if not len(live):
+                break
+            ok_l, rx_l, rz_l, gap_l = converged(live, 1.0)
+            done[live[ok_l | accepted[live]]] = True
+            failed[live] |= ((np.abs(z[live]).max(-1) > 1e13 * sx[live])
+                             | (np.abs(x[live]).max(-1) > 1e13 * sz[live] * sx[live]))
+            sel = ~done[live] & ~failed[live]
+            a = live[sel]
             if not len(a):
                 break
-            Ga, GTa, sa, za, rxa, rza = G[a], GT[a], s[a], z[a], rx[a], rz[a]
+            rx_a, rz_a, gap_a = rx_l[sel], rz_l[sel], gap_l[sel]
+            Ga, GTa, sa, za, rxa, rza = G[a], GT[a], s[a], z[a], rx_a, rz_a
             wl, W, Winv, lam = _nt_scaling(sa, za, nl)
             Gs = _apply(1.0 / wl, Winv, Ga, nl)                      # W⁻¹ G
             H = Pm[a] + np.swapaxes(Gs, -1, -2) @ Gs
             Lc, bad = _cholesky(H)
             if bad.any():
-                near = converged(x, s, z, 1e3)[0][a[bad]]
+                near = converged(a[bad], 1e3)[0]
                 accepted[a[bad][near]] = True
                 failed[a[bad][~near]] = True
-            mu = gap[a] / deg
+            mu = gap_a / deg
 
             GsT = np.swapaxes(Gs, -1, -2)
             Pa = Pm[a]
@@ -276,13 +286,15 @@ def socp(P, q, G, h, nl, tol=1e-11, iters=60, refine=2):
             # and accept it if it is converged to a thousand times the tolerance
             stall = a[~fin]
             if len(stall):
-                near = converged(x, s, z, 1e3)[0][stall]
+                near = converged(stall, 1e3)[0]
                 accepted[stall[near]] = True
                 failed[stall[~near]] = True
             ok = a[fin]
             x[ok], s[ok], z[ok] = xn[fin], sn[fin], zn[fin]
         else:
-            done = (converged(x, s, z, 1.0)[0] | accepted) & ~failed
+            live = np.flatnonzero(~done & ~failed)
+            done[live[converged(live, 1.0)[0]]] = True
+        done |= accepted
     return x, s, z, done & ~failed
 
 
