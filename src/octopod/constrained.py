@@ -143,7 +143,7 @@ def _apply(wl, M, v, nl):
     or (B, r, k) (columns)."""
     if v.ndim == wl.ndim:
         vl, vc = _split(v, nl)
-        return _join(wl * vl, (M @ vc[..., None])[..., 0])
+        return _join(wl * vl, np.einsum("bmij,bmj->bmi", M, vc))     # (faster than matmul)
     B, r, k = v.shape
     vl = v[:, :nl] * wl[..., None]
     vc = M @ v[:, nl:].reshape(B, -1, 3, k)
