@@ -42,7 +42,6 @@ def test_friction_solution_matches_the_dense_qp_and_respects_the_cone(default_sy
     xm = D.solve(system)
     # the cone is active: the min-norm solution leaves it, the constrained one does not
     assert _cone_values(system, xm, mu).min() < -1.0
-    scale = np.abs(x).max()
     assert _cone_values(system, x, mu).min() >= -1e-9                # the exact cone
     A, b = D.dense(system)
     assert np.abs(np.einsum("nij,njk->nik", A, x) - b).max() <= 1e-10 * np.abs(b).max()

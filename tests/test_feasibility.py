@@ -11,7 +11,7 @@ import pytest
 
 from octopod import dynamics as D
 from octopod.cli import main
-from octopod.constrained import clarabel_feasible, solve_constrained
+from octopod.constrained import clarabel_feasible
 from octopod.dynamics import BODY_FRAME
 from octopod.feasibility import (centre_of_pressure, friction_use, mu_required,
                                  support_margin)

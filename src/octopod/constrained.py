@@ -169,9 +169,6 @@ def _cholesky(H):
     H = np.where(bad[:, None, None], np.eye(k), H)
     return np.linalg.cholesky(H + (1e-15 * np.abs(ev[:, -1:]))[..., None] * np.eye(k)), bad
 
-_DEBUG = False
-
-
 def socp(P, q, G, h, nl, tol=1e-11, iters=60, refine=2):
     """min ½ xᵀPx + qᵀx  s.t.  G x + s = h,  s ∈ K = R₊^nl × (3-D Lorentz cones), for a batch.
 
@@ -603,8 +600,6 @@ def _polish_reference(A, b, W, normals, stance, mu, min_normal, x, iters=20):
         sol = np.linalg.lstsq(K, np.concatenate([-Wd @ x, -np.concatenate(res)]), rcond=None)[0]
         dx, lam = sol[:nc], sol[nc:]
         x = x + dx
-        if _DEBUG:
-            print("polish", np.abs(dx).max(), cone_act, lin_act, apex)
         if np.abs(dx).max() <= 1e-11 * scale:
             break
     return x

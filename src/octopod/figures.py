@@ -194,7 +194,8 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         ax.axhline(0.0, color="k", linewidth=1.0)
         ax.set_xlabel("t [s]")
         ax.set_ylabel("margin [m]")
-        ax.set_title("stability margins (static; ZMP dynamic): distance to the support polygon's edge, > 0 inside")
+        ax.set_title("stability margins (static; ZMP dynamic): distance to the support "
+                     "polygon's edge, > 0 inside")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
         figs["stability_margins.png"] = fig
