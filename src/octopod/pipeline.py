@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import re
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -51,7 +52,17 @@ def result_columns(mode: str, n_legs=LEG_COUNT, n_modules=MODULE_COUNT):
         cols += dyn
     if mode in ("static", "both"):
         cols += [f"{c}_static" for c in dyn]
+    cols += _feasibility_columns(mode)
     return cols
+
+
+def _feasibility_columns(mode):
+    """The feasibility columns of issue 15 (:mod:`octopod.feasibility`) and the flags of the
+    samples a constrained solver found infeasible (``dynamics.on_infeasible = "report"``)."""
+    from .feasibility import feasibility_column_names
+    flags = {"dynamic": ["infeasible"], "static": ["infeasible_static"],
+             "both": ["infeasible", "infeasible_static"]}[mode]
+    return feasibility_column_names(mode) + flags
 
 
 def reaction_columns(mode: str, n_legs=LEG_COUNT):
@@ -143,20 +154,47 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     for i in range(n_legs):
         res[f"leg{i + 1}_reach_margin"] = margin[:, i]
     reac = {"t": t}
+    extra = {}         # per-sample feasibility data for the verdict (normal forces), not columns
+    if dynamics == "static-feasibility":
+        # octopod check: the static feasibility only (min-norm static balances, issue 15)
+        system = chunk_system(plan, t, args, contact, kin)
+        x = D.solve(system, t=t, offset=start)
+        feas = _feasibility(plan, args, kin, contact, x, "static")
+        res.update({k: v for k, v in feas.items() if not k.startswith("_")})
+        extra = {k[1:]: v for k, v in feas.items() if k.startswith("_")}
+        dynamics = False
     if dynamics:
         system = chunk_system(plan, t, args, contact, kin)
-        x = solve(system, sc, t, offset=start)
+        x, infeasible = solve(system, sc, t, offset=start, flags=True)
         for mode, suffix in ((1, ""), (0, "_static")):
             if (mode == 1 and sc.mode == "static") or (mode == 0 and sc.mode == "dynamic"):
                 continue
             out, reactions = D.outputs(system, x[..., mode])
             res.update({f"{k}{suffix}": v for k, v in out.items()})
             reac.update({f"{k}{suffix}": v for k, v in reactions.items()})
+            res[f"infeasible{suffix}"] = infeasible[:, mode].astype(np.int8)
         secs["dynamics"] = time.perf_counter() - c3
+        c4 = time.perf_counter()
+        feas = _feasibility(plan, args, kin, contact, x, sc.mode)
+        res.update({k: v for k, v in feas.items() if not k.startswith("_")})
+        extra = {k[1:]: v for k, v in feas.items() if k.startswith("_")}
+        secs["feasibility"] = time.perf_counter() - c4
     stats = {"margin_min": margin.min(0),
              "foot_singular": (np.abs(np.cos(qj["q16"].v)) < FOOT_SINGULAR_COS).sum(0),
-             "warnings": warnings}
+             "warnings": warnings, **extra}
     return res, reac, stats, secs
+
+
+def _feasibility(plan: Plan, args, kin, contact, x, mode):
+    """The feasibility columns of a chunk (issue 15) from its solution x (n, 342, 2)."""
+    from .feasibility import feasibility_columns
+    robot = plan.robot
+    feet = args[3]
+    _, _, (pc, Rc) = kin
+    joint = pc.v[:, 0] + Rc.v[:, 0] @ robot.s1
+    normals = plan.surface.normal(feet)
+    return feasibility_columns(robot, feet, joint, contact, normals, x, plan.scenario.friction,
+                               mode, Rc.v[:, 0])
 
 
 def default_jobs() -> int:
@@ -164,22 +202,31 @@ def default_jobs() -> int:
     return min(os.cpu_count() or 1, 2)
 
 
-def solve(system, sc: Scenario, t=None, offset=0):
+def solve(system, sc: Scenario, t=None, offset=0, flags=False):
     """The scenario's solver: "min-norm" (the thesis'), "friction" (the same with feet inside
     their friction cones) or "torque" (least actuator torques, feet inside their cones).
     The constrained solvers see only batches whose samples have the same number of stance feet
     (:func:`octopod.dynamics.by_stance`), as :func:`octopod.dynamics.reduce` needs.
-    ``offset``: the first sample's index in the run (errors count samples over the run)."""
+    ``offset``: the index of the first sample in the run (errors count samples over the run);
+    with ``flags``, also the (n, 2) flags of the samples the constrained solvers found
+    infeasible (static, dynamic)."""
     if sc.solver in ("friction", "torque"):
-        from .constrained import solve_friction, torque_weights
+        from .constrained import solve_constrained, torque_weights
         weights = torque_weights() if sc.solver == "torque" else None
 
+        def group(s, tt, idx, min_normal):
+            x, bad = solve_constrained(
+                s, mu=sc.friction, min_normal=min_normal, t=tt, weights=weights, cone=sc.cone,
+                offset=offset if idx is None else offset + int(idx[0]),
+                on_infeasible=sc.on_infeasible)
+            # one array for by_stance to scatter: the flags as an extra unknown
+            return np.concatenate([x, bad[:, None, :].astype(float)], 1)
+
         def constrained(min_normal):
-            return D.by_stance(system, lambda s, tt, idx: solve_friction(
-                s, mu=sc.friction, min_normal=min_normal, t=tt, weights=weights,
-                offset=offset if idx is None else offset + int(idx[0])), t)
+            xb = D.by_stance(system, lambda s, tt, idx: group(s, tt, idx, min_normal), t)
+            return xb[:, :-1], xb[:, -1] > 0.5
         try:
-            return constrained(sc.min_normal_force)
+            x, bad = constrained(sc.min_normal_force)
         except InputError as e:
             # blame the key a user would change: the least normal force, if the feet could be
             # kept in their cones without it (issue 9)
@@ -194,7 +241,10 @@ def solve(system, sc: Scenario, t=None, offset=0):
             e.args = (msg.replace(f"value {sc.friction!r}", f"value {sc.min_normal_force!r}")
                       + "; lower dynamics.min_normal_force",)
             raise e from None
-    return D.solve(system, t=t, offset=offset)
+    else:
+        x = D.solve(system, t=t, offset=offset)
+        bad = np.zeros((len(system), 2), bool)
+    return (x, bad) if flags else x
 
 
 _PLAN = None
@@ -294,10 +344,16 @@ def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=CHUNK):
         yield start, stop, out
 
 
+_FEASIBILITY_COLUMN = re.compile(r"_friction_use|^mu_required|stability_margin|^zmp_margin")
+
+
 def _check_finite(plan, start, res, reac):
     """Results that come out non-finite are an error naming the first column and time, before
     anything is written (issue 9): the scenario's numbers are too extreme for the model."""
-    bad = first_nonfinite(res, res["t"]) or first_nonfinite(reac, res["t"])
+    # the feasibility columns (issue 15) are NaN in swing and ±inf where no distribution or
+    # support exists, by definition; the motion and the forces they derive from are checked
+    core = {k: v for k, v in res.items() if not _FEASIBILITY_COLUMN.search(k)}
+    bad = first_nonfinite(core, res["t"]) or first_nonfinite(reac, res["t"])
     if bad is None:
         return
     col, k = bad

@@ -99,8 +99,9 @@ def merge_summary(summary: dict, part: dict) -> dict:
 
 def collectors(sc: Scenario, robot: Robot, plan, modes) -> list:
     """The collectors of a run, in the order their summaries are merged."""
+    from .feasibility import FeasibilityCollector
     return [_ActuatorCollector(modes), _ReachCollector(robot),
-            ActuatorRequirements(sc, robot, plan, modes)]
+            ActuatorRequirements(sc, robot, plan, modes), FeasibilityCollector(sc, modes)]
 
 
 def _scenario(scenario, overrides, override_names):
@@ -171,7 +172,8 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             progress("figures ...")
             from .figures import write_figures
             f0 = time.perf_counter()
-            figures = write_figures(plots_buf.data(), plan.gait, modes, folder.path("figures"),
+            figures = write_figures(dict(plots_buf.data(), mu=np.array([sc.friction])),
+                                    plan.gait, modes, folder.path("figures"),
                                     jobs=jobs, cycle=cycle_buf.data(), window=window,
                                     title=f"{sc.name}, solver {sc.solver}")
             stage["figures"] = time.perf_counter() - f0
@@ -196,9 +198,10 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         }
         for c in gather:
             merge_summary(summary, c.summary())
-        for c in gather:
-            if hasattr(c, "warnings"):
-                warnings += c.warnings()
+        for c in gather:                    # the collectors' warnings (limits, feasibility)
+            for name in ("warnings", "run_warnings"):
+                if hasattr(c, name):
+                    warnings += getattr(c, name)()
         summary.update({
             "warnings": warnings,
             "stage_seconds": {k: round(v, 4) for k, v in stage.items()},

@@ -31,6 +31,8 @@ __all__ = ["Scenario", "load_scenario", "default_scenario_path", "scenario_toml"
 
 MODES = ("static", "dynamic", "both")
 SOLVERS = ("min-norm", "friction", "torque")
+CONES = ("exact", "pyramid")
+ON_INFEASIBLE = ("error", "report")
 TIMINGS = ("distance", "time")
 
 
@@ -60,6 +62,8 @@ class Scenario:
     rate: float
     robot_file: str                 # "" = built-in
     source: str = "<default>"       # file the scenario came from
+    cone: str = "exact"             # friction cone of the constrained solvers: "exact" | "pyramid"
+    on_infeasible: str = "error"    # constrained solvers without a distribution: "error" | "report"
     base_dir: str = "."
     figure_window: tuple | None = None   # [figures] window = [t0, t1] s of the zoomed figures
     #: the robot file's model as read while validating (so that :func:`robot_for` does not read
@@ -74,7 +78,8 @@ _SCHEMA = {
     "body": {"height"},
     "stance": {"long_reach", "short_reach"},
     "gait": {"timing", "stride", "period", "order", "swing_height", "swing_inclination"},
-    "dynamics": {"mode", "solver", "gravity", "friction", "min_normal_force"},
+    "dynamics": {"mode", "solver", "gravity", "friction", "min_normal_force", "cone",
+                 "on_infeasible"},
     "sampling": {"rate"},
     "robot": {"file"},
     "figures": {"window"},
@@ -235,7 +240,10 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
         friction=k.number("dynamics.friction", d("dynamics.friction"), nonneg=True),
         min_normal_force=k.number("dynamics.min_normal_force", d("dynamics.min_normal_force"),
                                   nonneg=True),
-        rate=rate, robot_file=robot_file, source=file, base_dir=base, robot_model=robot)
+        rate=rate, robot_file=robot_file, source=file, base_dir=base, robot_model=robot,
+        cone=k.string("dynamics.cone", d("dynamics.cone"), CONES),
+        on_infeasible=k.string("dynamics.on_infeasible", d("dynamics.on_infeasible"),
+                               ON_INFEASIBLE))
     _check_name(k, name, given=k.get("name", None)[1])
     if duration < MIN_DURATION:
         raise k.err("path.duration", duration, f"must be at least {MIN_DURATION} s")
@@ -331,7 +339,8 @@ def scenario_toml(sc: Scenario) -> str:
                  "order": [list(p) for p in sc.gait.order], "swing_height": sc.gait.swing_height,
                  "swing_inclination": sc.gait.swing_inclination},
         "dynamics": {"mode": sc.mode, "solver": sc.solver, "gravity": sc.gravity,
-                     "friction": sc.friction, "min_normal_force": sc.min_normal_force},
+                     "friction": sc.friction, "min_normal_force": sc.min_normal_force,
+                     "cone": sc.cone, "on_infeasible": sc.on_infeasible},
         "sampling": {"rate": sc.rate},
         "robot": {"file": str(Path(sc.base_dir, sc.robot_file).resolve()) if sc.robot_file
                   else ""},
