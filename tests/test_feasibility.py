@@ -46,7 +46,14 @@ def test_stability_margin_with_collinear_and_duplicate_feet():
     assert m == pytest.approx([0.5, 1.0], abs=1e-12)
     line = feet.copy()
     line[:, :6, 1] = 0.0                           # all on one line: no support area
-    assert np.isneginf(support_margin(np.array([[1.0, 0.0]] * 2), line, mask)).all()
+    # minus the distance to the segment [(0, 0), (2, 0)]: 0 on it, 0.5 beside it, 1 beyond its end
+    m = support_margin(np.array([[1.0, 0.0], [1.0, 0.5]]), line, mask)
+    assert m == pytest.approx([0.0, -0.5], abs=1e-12)
+    assert support_margin(np.array([[3.0, 0.0]] * 2), line, mask) == pytest.approx([-1.0, -1.0])
+    one = np.zeros((1, 8), bool)
+    one[0, 3] = True                               # one foot at (2, 2): minus the distance to it
+    assert support_margin(np.array([[2.0, 5.0]]), feet[:1], one) == pytest.approx([-3.0])
+    assert np.isneginf(support_margin(np.array([[2.0, 5.0]]), feet[:1], ~np.ones((1, 8), bool)))
 
 
 @pytest.fixture(scope="module")

@@ -58,7 +58,12 @@ def test_gait_runs_end_to_end(tmp_path, name):
     out = tmp_path / "out"
     assert main(["run", str(src), "--out", str(out), "--no-plots"]) == 0
     res = {k: np.asarray(v) for k, v in pacsv.read_csv(out / "results.csv").to_pydict().items()}
-    assert all(np.isfinite(v).all() for v in res.values())
+    for k, v in res.items():
+        if "_friction_use" in k:     # NaN (an empty CSV field) in swing by definition (issue 15)
+            leg = k[:k.index("_")]
+            assert (np.equal(v, None) == (res[f"{leg}_contact"] == 0)).all(), k
+            continue
+        assert np.isfinite(v).all(), k
     down = sum(res[f"leg{i}_contact"] for i in range(1, 9))
     assert set(down.tolist()) == GAITS[name][2]
     # every foot swings at least once, and a swing foot carries nothing
@@ -202,7 +207,7 @@ def test_friction_solver_on_any_gait_and_a_mixed_batch(gait_case, tmp_path):
     samples, and on a batch mixing them with six-feet samples, it agrees with the dense QP."""
     from dataclasses import replace
 
-    from octopod.constrained import cone_rows, solve_friction_reference
+    from octopod.constrained import solve_friction_reference
     from octopod.pipeline import solve
 
     name, (sc, robot, m, sl, kin, system) = gait_case
@@ -217,7 +222,10 @@ def test_friction_solver_on_any_gait_and_a_mixed_batch(gait_case, tmp_path):
     scale = np.abs(xr).max(axis=1, keepdims=True)
     assert (np.abs(x - xr) / scale).max() <= 1e-6
     f = x[:, :8 * D.N_LEG].reshape(len(x), 8, 7, 6, 2)[:, :, 6, :3]
-    F = cone_rows(sub.normals, 0.6)
-    inside = np.einsum("nlij,nljk->nlik", F, f)
+    # inside the exact cone |f_t| <= mu f_n about the normal (issue 15's default cone)
+    nrm = sub.normals / np.linalg.norm(sub.normals, axis=-1, keepdims=True)
+    fn = np.einsum("nli,nlik->nlk", nrm, f)
+    ft = np.linalg.norm(f - nrm[..., None] * fn[:, :, None, :], axis=2)
+    inside = 0.6 * fn - ft
     assert inside[contact].min() >= -1e-9 * scale.max()
     assert np.all(f[~contact] == 0.0)

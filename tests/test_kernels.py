@@ -139,7 +139,7 @@ def test_chunks_from_workers_are_the_same_columns():
         for ta, tb in ((a[0], b[0]), (a[1], b[1])):
             assert list(ta) == list(tb) and len(ta) > 400
             for k in ta:
-                assert tb[k].dtype == ta[k].dtype and np.array_equal(ta[k], tb[k]), k
+                assert tb[k].dtype == ta[k].dtype and np.array_equal(ta[k], tb[k], equal_nan=True), k
     packed = P._pack(one[0][2][0])
     assert len(packed[1]) <= 3                       # float64, int8: a few buffers, not ~450
 

@@ -262,8 +262,8 @@ def test_leg_selector_shows_that_legs_torques(page, results):
         np.testing.assert_allclose(y, results[col], atol=1e-5)
     gait = page.execute_script("return document.getElementById('gait').data.length")
     assert gait == 8
-    # no feasibility columns in this run: their plots are hidden
-    assert page.execute_script("return document.getElementById('margins').style.display") == \
+    # every run has the feasibility columns (issue 15): their plots are shown
+    assert page.execute_script("return document.getElementById('margins').style.display") != \
         "none"
 
 
@@ -323,16 +323,22 @@ def test_feasibility_margins_and_tables_appear_when_present(run_dir, session, tm
     assert "actuators_by_type" in html and "long (1, 2, 7, 8)" in html and "positive work" in html
     d = on(session, out / "report.html")        # the same browser, now on this report
     names = d.execute_script("return document.getElementById('margins').data.map(t => t.name)")
-    assert names == ["stability_margin", "m1_stability_margin", "zmp_margin_static"]
+    # the run's own m2_stability_margin and zmp_margin (issue 15), and the fake static column
+    assert names == ["stability_margin", "m1_stability_margin", "m2_stability_margin",
+                     "zmp_margin", "zmp_margin_static"]
     fr = d.execute_script("return document.getElementById('friction').data.map("
                           "t => [t.name, t.y[0]])")
-    assert fr == [["mu_required", pytest.approx(0.2)], ["leg1_friction_use",
-                                                       pytest.approx(0.1)]]
+    # the fake dynamic columns, and the run's own static ones (issue 15)
+    assert [n for n, _ in fr] == ["mu_required", "mu_required_static", "leg1_friction_use",
+                                  "leg1_friction_use_static"]
+    assert dict(fr)["mu_required"] == pytest.approx(0.2)
+    assert dict(fr)["leg1_friction_use"] == pytest.approx(0.1)
     from selenium.webdriver.support.ui import Select
     from selenium.webdriver.common.by import By
     Select(d.find_element(By.ID, "leg")).select_by_value("7")
     fr = d.execute_script("return document.getElementById('friction').data.map(t => t.name)")
-    assert fr == ["mu_required", "leg7_friction_use"]
+    assert fr == ["mu_required", "mu_required_static", "leg7_friction_use",
+                  "leg7_friction_use_static"]
     d.execute_script("window.octopodReport.show(5)")
     cursors = d.execute_script("return Array.from(document.querySelectorAll('.cursor'))"
                                ".map(c => +c.dataset.t)")

@@ -206,7 +206,8 @@ def mu_required_affine(f0, Fy, normals, tol=1e-9, iters=12):
 def support_margin(point, feet, mask):
     """Signed horizontal distance (n,) from ``point`` (n, 2 or 3; x, y used) to the boundary of
     the convex hull of the feet ``feet`` (n, 8, 3) selected by ``mask`` (n, 8), positive inside,
-    negative outside; −inf with fewer than three feet not on one line (no area).
+    negative outside; with no area (one foot, or every foot on one line) minus the distance to
+    that point or segment (≤ 0: the support cannot hold a moment about it); −inf with no foot.
 
     Vectorized: an ordered pair of feet (a, b) is a counter-clockwise hull edge when no selected
     foot lies to its right; the distance to the hull's boundary is the smallest distance to the
@@ -233,7 +234,10 @@ def support_margin(point, feet, mask):
     dist = np.linalg.norm(wc - s[..., None] * e, axis=-1)
     inside = np.where(edge, side >= 0, True).all((-1, -2))
     d = np.where(edge, dist, np.inf).min((-1, -2))
-    return np.where(area, np.where(inside, d, -d), -np.inf)
+    # no area (one foot, or feet on one line): minus the distance to that point or segment, so a
+    # trot's two-footed module has a finite, meaningful (never positive) margin; −inf: no foot
+    nearest = np.where(mask, np.linalg.norm(P - c[:, None, :], axis=-1), np.inf).min(-1)
+    return np.where(area, np.where(inside, d, -d), -np.minimum(d, nearest))
 
 
 def centre_of_pressure(feet, forces, mask, height, extra=None):
