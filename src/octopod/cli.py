@@ -4,6 +4,8 @@
     octopod check SCENARIO.toml
     octopod init [FILE.toml]
     octopod system SCENARIO.toml --time T [--static] --out FILE.npz
+    octopod sweep [SWEEP.toml] [--out DIR] [--scheduler ADDRESS] [--workers N] [--resume]
+                  [--keep-runs]
 
 Bad input exits with status 2 and one message naming the file, the key and the reason, without a
 traceback (``--debug`` shows one); any other failure exits 1.
@@ -138,6 +140,19 @@ def cmd_system(args, progress):
     return 0
 
 
+def cmd_sweep(args, progress):
+    from .sweep import run_sweep, summary_lines
+    result = run_sweep(args.sweep, out=args.out, scheduler=args.scheduler, workers=args.workers,
+                       resume=args.resume, keep_runs=args.keep_runs, progress=progress)
+    n = len(result.rows)
+    print(f"{result.folder}: {n} designs ({result.ran} run, {result.skipped} from the journal, "
+          f"{result.failed} failed) in {result.wall_s:.1f} s -> sweep.parquet, sweep.csv, "
+          f"{len(result.figures)} figures")
+    for line in summary_lines(result):
+        print(line)
+    return 0
+
+
 def _rate(text):
     try:
         return float(text)
@@ -171,13 +186,27 @@ def parser():
     s.add_argument("--time", type=_rate, required=True)
     s.add_argument("--static", action="store_true")
     s.add_argument("--out", required=True)
+    w = sub.add_parser("sweep", parents=[common], help="run a design study on Dask (default: "
+                       "swing inclination x stride)")
+    w.add_argument("sweep", nargs="?", default=None, help="sweep file (default: the packaged "
+                   "example)")
+    w.add_argument("--out", default=None, help="sweep folder (default: runs/<name>/)")
+    w.add_argument("--scheduler", default=None, help="address of a running Dask scheduler "
+                   "(tcp://host:port); default: a local cluster")
+    w.add_argument("--workers", type=int, default=None,
+                   help="local cluster workers (default: the cores)")
+    w.add_argument("--resume", action="store_true", help="skip the designs already in the "
+                   "folder's journal")
+    w.add_argument("--keep-runs", action="store_true", help="keep every design's run folder "
+                   "under runs/")
     return ap
 
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     progress = Progress(sys.stderr.isatty())
-    commands = {"run": cmd_run, "check": cmd_check, "init": cmd_init, "system": cmd_system}
+    commands = {"run": cmd_run, "check": cmd_check, "init": cmd_init, "system": cmd_system,
+                "sweep": cmd_sweep}
     try:
         return commands[args.command](args, progress)
     except InputError as e:

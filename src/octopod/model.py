@@ -80,10 +80,15 @@ class Robot:
 class _Reader:
     """Typed access to a parsed TOML table with messages that name file and key."""
 
-    def __init__(self, data: dict, file: str):
+    def __init__(self, data: dict, file: str, given=None):
         self.data, self.file = data, file
+        self.given = given or {}            # dotted key -> its name where it was overridden
 
     def err(self, key, value, reason):
+        for g, name in self.given.items():
+            if key == g or key.startswith((g + "[", g + ".")):
+                return ModelError(reason, file="command line", key=name + key[len(g):],
+                                  value=value)
         return ModelError(reason, file=self.file, key=key, value=value)
 
     def get(self, key: str):
@@ -160,8 +165,14 @@ def neutral_stance(geometry, long, height, long_reach, short_reach) -> np.ndarra
                      np.full(LEG_COUNT, -height)], -1)
 
 
-def load_robot(path=None) -> Robot:
-    """Load and validate a robot model (robot.md); the built-in one when ``path`` is None."""
+def load_robot(path=None, overrides=None, override_names=None) -> Robot:
+    """Load and validate a robot model (robot.md); the built-in one when ``path`` is None.
+    ``overrides`` {"geometry.d14": [...], "stance.height": 0.16, ...}: dotted keys of the robot
+    file set on the parsed TOML before anything is validated (as scenario overrides are); an
+    error in one names the command line and ``override_names[key]`` (or the key).  With
+    overrides, ``Robot.text`` is the TOML of the robot as overridden (written as robot.toml)."""
+    if overrides:
+        load_robot(path)                    # the file must be valid on its own, too
     p = builtin_robot_path() if path is None else Path(path)
     file = str(p)
     try:
@@ -174,7 +185,14 @@ def load_robot(path=None) -> Robot:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ModelError(f"not valid TOML ({e})", file=file) from None
-    r = _Reader(data, file)
+    if overrides:
+        import tomli_w
+
+        from .scenario import apply_overrides
+        data = apply_overrides(data, overrides)
+        listed = ", ".join(f"{k} = {v!r}" for k, v in overrides.items())
+        text = (f"# robot {file} with overrides: {listed}\n" + tomli_w.dumps(data))
+    r = _Reader(data, file, {k: (override_names or {}).get(k, k) for k in (overrides or {})})
 
     r.check_keys("", ("name", "legs", "geometry", "spherical_joint", "stance", "branches",
                       "inertia"))

@@ -59,6 +59,7 @@ class Scenario:
     robot_file: str                 # "" = built-in
     source: str = "<default>"       # file the scenario came from
     base_dir: str = "."
+    robot_overrides: dict = field(default_factory=dict)   # robot-file keys set on the robot file
 
 
 _SCHEMA = {
@@ -156,12 +157,15 @@ def apply_overrides(data: dict, overrides) -> dict:
     return out
 
 
-def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
+def load_scenario(path=None, overrides=None, override_names=None,
+                  robot_overrides=None) -> Scenario:
     """Parse and validate a scenario file (the built-in default when ``path`` is None).
     ``overrides``: {"sampling.rate": 50.0, "gait.stride": 0.2, ...}, dotted scenario keys set on
     top of the file before anything is validated, so they are checked exactly like the file's
     own values; an error in one names the command line and ``override_names[key]`` (e.g.
-    ``--rate``), or the dotted key."""
+    ``--rate``), or the dotted key.  ``robot_overrides`` {"geometry.d14": [...], ...}: keys of
+    the robot file set on it (:func:`~octopod.model.load_robot`; errors name them ``robot.<key>``),
+    carried by the scenario to :func:`robot_for`."""
     if overrides:
         load_scenario(path)                 # the file must be valid on its own, too
     default = _read_toml(default_scenario_path())
@@ -199,7 +203,7 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
     duration = k.number("path.duration", d("path.duration"), positive=True)
     robot_file = k.string("robot.file", d("robot.file"))
     # the stance defaults to the robot's own (robot.md: a scenario may override it)
-    robot = _robot(robot_file, base)
+    robot = _robot(robot_file, base, robot_overrides)
     height = k.number("body.height", robot.height, positive=True)
     long_reach = k.number("stance.long_reach", robot.long_reach, positive=True)
     short_reach = k.number("stance.short_reach", robot.short_reach, positive=True)
@@ -236,7 +240,8 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
         friction=k.number("dynamics.friction", d("dynamics.friction"), nonneg=True),
         min_normal_force=k.number("dynamics.min_normal_force", d("dynamics.min_normal_force"),
                                   nonneg=True),
-        rate=rate, robot_file=robot_file, source=file, base_dir=base)
+        rate=rate, robot_file=robot_file, source=file, base_dir=base,
+        robot_overrides=dict(robot_overrides or {}))
     if not name or any(c in name for c in "/\\\0") or name in (".", ".."):
         raise k.err("name", name, "must be a non-empty name without path separators")
     n = duration * sc.rate + 1
@@ -246,16 +251,17 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
     return sc
 
 
-def _robot(robot_file: str, base_dir: str) -> Robot:
+def _robot(robot_file: str, base_dir: str, overrides=None) -> Robot:
+    names = {k: f"robot.{k}" for k in overrides or {}}
     if not robot_file:
-        return load_robot()
+        return load_robot(None, overrides, names)
     p = Path(robot_file)
-    return load_robot(p if p.is_absolute() else Path(base_dir) / p)
+    return load_robot(p if p.is_absolute() else Path(base_dir) / p, overrides, names)
 
 
 def robot_for(sc: Scenario) -> Robot:
     """The robot a scenario uses, with the scenario's neutral stance and body height."""
-    robot = _robot(sc.robot_file, sc.base_dir)
+    robot = _robot(sc.robot_file, sc.base_dir, sc.robot_overrides)
     neutral = neutral_stance(robot.geometry, robot.long, sc.height, sc.long_reach,
                              sc.short_reach)
     neutral.setflags(write=False)

@@ -1,0 +1,797 @@
+"""Design studies: many runs of one scenario with some keys varied, on ``dask.distributed``
+(issue 14; ``interfaces.md``, "Command line", for the run each design is).
+
+A *sweep file* (TOML; ``data/sweep_default.toml`` is the packaged example, documented there and in
+the README) names a base scenario, optionally a robot file, keys set on every design (``[fixed]``)
+and the parameters to vary (``[[parameter]]``: a dotted scenario key such as
+``gait.swing_inclination`` or a robot-file key prefixed ``robot.`` such as
+``robot.geometry.d14``; ``values``, ``range = [start, stop, count]`` or ``random = [low, high]``
+with ``count`` and ``seed``), combined as a full ``grid`` or ``zip``\\ ped.
+
+Which error is which:
+
+* the sweep file itself (its structure, an unknown key — of the sweep file, of a scenario or of
+  the robot file —, a malformed range, zipped lists of unequal length, a base scenario or robot
+  that is not valid on its own) raises :class:`~octopod.errors.InputError` naming the sweep file
+  and the key: nothing runs (exit status 2);
+* a *value* a design gives a known key that the scenario or robot validation rejects (a negative
+  stride, an inclination beyond ±π/2, a link length ≤ 0), and anything that fails while a design
+  runs (a foot out of reach, a singular leg, an infeasible force distribution, a bug), is that
+  design's failure: a row with its ``error`` message, and the sweep goes on.  Every design's
+  scenario is resolved and validated on the client before any work is submitted.
+
+Each valid design is one task: :func:`run_design` on a Dask worker runs
+:func:`octopod.runner.run` with ``jobs=1`` and no plots into a folder of its own (kept as
+``runs/<hash>/`` with ``keep_runs``, a temporary folder deleted afterwards otherwise) and returns
+its metrics (:func:`design_metrics`).  The client appends every finished design to
+``journal.jsonl`` (one JSON line, flushed and synced) and rebuilds ``sweep.parquet`` and
+``sweep.csv`` from it atomically, so an interruption loses at most the designs in flight;
+``resume`` skips the designs whose hash (of the resolved scenario and robot) is in the journal.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+import tomllib
+from dataclasses import dataclass, field
+from itertools import product
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["Sweep", "load_sweep", "run_sweep", "run_design", "design_metrics", "SweepResult",
+           "default_sweep_path", "design_hash", "HEADLINE"]
+
+TOP_KEYS = ("name", "scenario", "robot", "combine", "fixed", "parameter")
+PARAM_KEYS = ("key", "values", "range", "random", "count", "seed", "legs")
+COMBINE = ("grid", "zip")
+MAX_DESIGNS = 100_000
+ACTUATOR_TYPES = ("tau2", "tau6", "tau19")
+#: the metrics drawn against the parameters (when present in the table)
+HEADLINE = tuple(f"{a}_{q}" for a in ACTUATOR_TYPES
+                 for q in ("peak_dynamic_Nm", "rms_dynamic_Nm", "peak_power_dynamic_W")) + (
+    "positive_work_dynamic_J", "cost_of_transport_dynamic", "smallest_reach_margin_m",
+    "mu_required", "stability_margin", "wall_s")
+#: summary tables of other collectors picked up, flattened, when a run has them (issues 11, 15)
+OPTIONAL_TABLES = ("actuators_by_type", "energy", "mu_required", "stability_margin",
+                   "m1_stability_margin", "m2_stability_margin", "zmp_margin")
+
+
+def default_sweep_path() -> Path:
+    from importlib import resources
+    return Path(str(resources.files("octopod") / "data" / "sweep_default.toml"))
+
+
+@dataclass
+class Parameter:
+    key: str                    # dotted key as written (robot keys with their "robot." prefix)
+    values: list                # the values of the parameter, as given to the scenario/robot
+    legs: tuple | None = None   # robot per-leg keys: the legs set (1-based), None = all
+
+    @property
+    def column(self) -> str:
+        if self.legs is None:
+            return self.key
+        return f"{self.key}[{','.join(map(str, self.legs))}]"
+
+    @property
+    def is_robot(self) -> bool:
+        return _is_robot_key(self.key)
+
+
+@dataclass
+class Sweep:
+    """A validated sweep file."""
+    name: str
+    source: str
+    scenario: str | None        # the base scenario file (absolute), None = built-in
+    robot: str                  # robot file (absolute) for every design, "" = the scenario's
+    combine: str
+    fixed: dict
+    parameters: list
+    designs: list = field(default_factory=list)   # [{column: value}], in order
+    base_robot_data: dict = field(default_factory=dict)
+
+
+def _is_robot_key(key: str) -> bool:
+    return key.startswith("robot.") and key != "robot.file"
+
+
+def _err(file, key, value, reason):
+    return InputError(reason, file=file, key=key, value=value)
+
+
+def _number(v):
+    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+
+
+def _count(file, key, v):
+    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+        raise _err(file, key, v, "expected a whole number >= 1")
+    return v
+
+
+def load_sweep(path=None) -> Sweep:
+    """Parse and validate a sweep file (the packaged example when ``path`` is None) and expand
+    its designs.  Raises :class:`~octopod.errors.InputError` naming the file and the key."""
+    from .model import load_robot
+    from .scenario import _SCHEMA, default_scenario_path, load_scenario
+    p = default_sweep_path() if path is None else Path(path)
+    file = str(p)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("sweep file not found", file=file) from None
+    except OSError as e:
+        raise InputError(f"cannot read sweep file ({e.strerror})", file=file) from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise InputError(f"not valid TOML ({e})", file=file) from None
+    for k in data:
+        if k not in TOP_KEYS:
+            raise _err(file, k, None, f"unknown key (expected one of: {', '.join(TOP_KEYS)})")
+    base = p.parent
+    name = data.get("name", p.stem)
+    if not isinstance(name, str) or not name or any(c in name for c in "/\\\0") \
+            or name in (".", ".."):
+        raise _err(file, "name", name, "must be a non-empty name without path separators")
+
+    def rel(key):
+        v = data.get(key, "")
+        if not isinstance(v, str):
+            raise _err(file, key, v, "expected a file name (a string; \"\" for the default)")
+        if not v:
+            return None
+        q = Path(v)
+        return str((q if q.is_absolute() else base / q).resolve())
+
+    scenario, robot = rel("scenario"), rel("robot") or ""
+    combine = data.get("combine", "grid")
+    if combine not in COMBINE:
+        raise _err(file, "combine", combine, f"expected one of: {', '.join(COMBINE)}")
+
+    # the base scenario and robot must be valid on their own: that is the sweep file's business
+    try:
+        load_scenario(scenario)
+    except InputError as e:
+        raise _err(file, "scenario", data.get("scenario"), f"the base scenario is not valid: "
+                   f"{e}") from None
+    if scenario is None:
+        scenario_data = {}
+    else:
+        scenario_data = tomllib.loads(Path(scenario).read_text(encoding="utf-8"))
+    if not robot:
+        rf = scenario_data.get("robot", {}).get("file", "")
+        robot_path = (str((Path(scenario).parent / rf).resolve()) if rf else None)
+    else:
+        robot_path = robot
+    try:
+        load_robot(robot_path)
+    except InputError as e:
+        raise _err(file, "robot", data.get("robot"), f"the robot is not valid: {e}") from None
+    from .model import builtin_robot_path
+    robot_data = tomllib.loads(Path(robot_path or builtin_robot_path()).read_text("utf-8"))
+
+    def check_key(where, key, legs=None):
+        """An unknown key is the sweep file's error; a value is checked by the design."""
+        if not isinstance(key, str) or not key:
+            raise _err(file, where, key, "expected a dotted key such as \"gait.stride\"")
+        if _is_robot_key(key):
+            node = robot_data
+            for part in key.split(".")[1:]:
+                if not isinstance(node, dict) or part not in node:
+                    raise _err(file, where, key, "not a key of the robot file "
+                               f"{robot_path or '<built-in robot>'}")
+                node = node[part]
+            if isinstance(node, dict):
+                raise _err(file, where, key, "names a table of the robot file, not a value")
+            if legs is not None and not (isinstance(node, list) and len(node) == 8):
+                raise _err(file, where.replace("key", "legs"), legs,
+                           f"'legs' applies to per-leg keys (a list of 8), not to {key}")
+            return
+        parts = key.split(".")
+        table, leaf = (parts[0], parts[1]) if len(parts) == 2 else ("", parts[0])
+        if len(parts) > 2 or table not in _SCHEMA or leaf not in _SCHEMA[table] \
+                or (table == "" and leaf in _SCHEMA):
+            known = sorted(f"{t}.{k}" if t else k for t, ks in _SCHEMA.items() for k in ks)
+            raise _err(file, where, key, "not a scenario key (one of: " + ", ".join(known)
+                       + ") nor a robot-file key robot.<table>.<key>")
+        if legs is not None:
+            raise _err(file, where.replace("key", "legs"), legs,
+                       "'legs' applies to per-leg robot keys only")
+
+    fixed = data.get("fixed", {})
+    if not isinstance(fixed, dict):
+        raise _err(file, "fixed", fixed, "expected a table of dotted keys and values")
+    for k in fixed:
+        check_key(f"fixed.{k}", k)
+        if isinstance(fixed[k], dict):
+            raise _err(file, f"fixed.{k}", fixed[k], "expected a value, not a table (quote the "
+                       "dotted key: \"gait.stride\" = 0.2)")
+
+    raw = data.get("parameter", [])
+    if not isinstance(raw, list) or not raw or not all(isinstance(x, dict) for x in raw):
+        raise _err(file, "parameter", None, "expected one or more [[parameter]] tables")
+    params, seen = [], set()
+    for i, t in enumerate(raw):
+        where = f"parameter[{i}]"
+        for k in t:
+            if k not in PARAM_KEYS:
+                raise _err(file, f"{where}.{k}", None,
+                           f"unknown key (expected one of: {', '.join(PARAM_KEYS)})")
+        key = t.get("key")
+        legs = t.get("legs")
+        check_key(f"{where}.key", key, legs)
+        if legs is not None:
+            if not isinstance(legs, list) or not legs or any(
+                    isinstance(x, bool) or not isinstance(x, int) or not 1 <= x <= 8
+                    for x in legs) or len(set(legs)) != len(legs):
+                raise _err(file, f"{where}.legs", legs, "expected distinct leg numbers 1..8")
+            legs = tuple(legs)
+        kinds = [k for k in ("values", "range", "random") if k in t]
+        if len(kinds) != 1:
+            raise _err(file, where, key, "give exactly one of 'values', 'range' or 'random'")
+        kind = kinds[0]
+        if kind != "random" and ("seed" in t or "count" in t):
+            raise _err(file, f"{where}.{'seed' if 'seed' in t else 'count'}", None,
+                       "'count' and 'seed' go with 'random' (a range has its count inside)")
+        if kind == "values":
+            values = t["values"]
+            if not isinstance(values, list) or not values:
+                raise _err(file, f"{where}.values", values, "expected a non-empty list")
+        elif kind == "range":
+            r = t["range"]
+            if not isinstance(r, list) or len(r) != 3 or not _number(r[0]) \
+                    or not _number(r[1]):
+                raise _err(file, f"{where}.range", r, "expected [start, stop, count] (both "
+                           "ends included)")
+            n = _count(file, f"{where}.range", r[2])
+            values = [float(r[0])] if n == 1 else np.linspace(r[0], r[1], n).tolist()
+        else:
+            r = t["random"]
+            if not isinstance(r, list) or len(r) != 2 or not all(map(_number, r)) \
+                    or r[1] < r[0]:
+                raise _err(file, f"{where}.random", r, "expected [low, high] with low <= high")
+            if "count" not in t:
+                raise _err(file, f"{where}.count", None, "random samples need a 'count'")
+            n = _count(file, f"{where}.count", t["count"])
+            seed = t.get("seed", 0)
+            if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+                raise _err(file, f"{where}.seed", seed, "expected a whole number >= 0")
+            values = np.random.default_rng(seed).uniform(r[0], r[1], n).tolist()
+        if legs is not None and not all(_number(v) for v in values):
+            raise _err(file, f"{where}.{kind}", values, "with 'legs', every value is one number "
+                       "(set on each of those legs)")
+        par = Parameter(key=key, values=values, legs=legs)
+        if par.column in seen or key in fixed:
+            raise _err(file, f"{where}.key", key, "given twice (as a parameter or in [fixed])")
+        seen.add(par.column)
+        params.append(par)
+    if combine == "zip":
+        n0 = len(params[0].values)
+        for i, par in enumerate(params):
+            if len(par.values) != n0:
+                raise _err(file, f"parameter[{i}]", par.key, f"combine = \"zip\" needs as many "
+                           f"values in every parameter: {len(par.values)} here, {n0} in the "
+                           "first")
+        combos = list(zip(*(par.values for par in params)))
+    else:
+        total = math.prod(len(par.values) for par in params)
+        if total > MAX_DESIGNS:
+            raise _err(file, "parameter", total, f"more than {MAX_DESIGNS} designs")
+        combos = list(product(*(par.values for par in params)))
+    designs = [{par.column: v for par, v in zip(params, c)} for c in combos]
+    return Sweep(name=name, source=file, scenario=scenario, robot=robot, combine=combine,
+                 fixed=dict(fixed), parameters=params, designs=designs,
+                 base_robot_data=robot_data)
+
+
+def _overrides(sweep: Sweep, design: dict):
+    """A design's scenario overrides and robot-file overrides (keys without "robot.")."""
+    sc, rb = {}, {}
+    for k, v in sweep.fixed.items():
+        (rb if _is_robot_key(k) else sc)[k.removeprefix("robot.") if _is_robot_key(k) else k] = v
+    if sweep.robot:
+        sc["robot.file"] = sweep.robot
+    for par in sweep.parameters:
+        v = design[par.column]
+        if par.is_robot:
+            k = par.key.removeprefix("robot.")
+            node = rb.get(k)
+            if node is None:
+                node = sweep.base_robot_data
+                for part in k.split("."):
+                    node = node[part]
+            per_leg = isinstance(node, list) and len(node) == 8
+            if par.legs is not None or (per_leg and _number(v)):
+                node = list(node)
+                for leg in par.legs or range(1, 9):
+                    node[leg - 1] = v
+                v = node
+            rb[k] = v
+        else:
+            sc[par.key] = v
+    return sc, rb
+
+
+def design_hash(sc, robot) -> str:
+    """The key of a design for ``resume``: SHA-256 of the resolved scenario (without its
+    comment lines, which name the source file) and of the robot's TOML text."""
+    from .scenario import scenario_toml
+    text = "\n".join(ln for ln in scenario_toml(sc).splitlines() if not ln.startswith("#"))
+    return hashlib.sha256((text + "\n---\n" + robot.text).encode()).hexdigest()
+
+
+def resolve(sweep: Sweep, design: dict):
+    """A design's validated scenario and robot, or the InputError that rejects its values
+    (named "design: key ..." rather than "command line: ...")."""
+    from .scenario import load_scenario, robot_for
+    sc_over, rb_over = _overrides(sweep, design)
+    try:
+        sc = load_scenario(sweep.scenario, sc_over or None, robot_overrides=rb_over or None)
+        robot = robot_for(sc)
+    except InputError as e:
+        if e.file == "command line":
+            raise InputError(e.reason, file="design", key=e.key, value=e.value) from None
+        raise
+    return sc, robot
+
+
+# ---------------------------------------------------------------- metrics of one run
+
+def _flatten(prefix, obj, out):
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            _flatten(f"{prefix}_{k}" if prefix else str(k), v, out)
+    elif isinstance(obj, bool):
+        out[prefix] = obj
+    elif isinstance(obj, (int, float)):
+        out[prefix] = float(obj)
+
+
+def positive_work(table: dict, modes=("", "_static")) -> dict:
+    """Positive mechanical work ∫ max(τ θ̇, 0) dt of every actuator (trapezoid rule on the
+    samples), by results column: {"leg1_tau19": J, "leg1_tau19_static": J, ...}."""
+    t = np.asarray(table["t"], float)
+    out = {}
+    for i in range(1, 9):
+        for a in ACTUATOR_TYPES:
+            rate = np.asarray(table[f"leg{i}_q{a[3:]}_d"], float)
+            for s in modes:
+                col = f"leg{i}_{a}{s}"
+                if col in table:
+                    p = np.maximum(np.asarray(table[col], float) * rate, 0.0)
+                    out[col] = float(np.trapezoid(p, t))
+    return out
+
+
+def path_length(table: dict) -> float:
+    """Distance travelled by module 1's centre of mass (sum of the chords between samples)."""
+    xyz = np.stack([np.asarray(table[f"m1_{c}"], float) for c in "xyz"], -1)
+    return float(np.linalg.norm(np.diff(xyz, axis=0), axis=-1).sum())
+
+
+def design_metrics(summary: dict, table: dict | None = None) -> dict:
+    """The headline metrics of one run (a row of ``sweep.parquet``), from its ``summary.json``
+    and, when given, its results columns (positive work, cost of transport).
+
+    Always: per actuator type (``tau2``, ``tau6``, ``tau19``; max over the eight legs, RMS over
+    the legs = √(mean of the legs' mean squares)) ``<a>_peak_<mode>_Nm``, ``<a>_rms_<mode>_Nm``,
+    ``<a>_peak_power_<mode>_W`` (mode dynamic/static), ``<a>_peak_speed_rad_s``;
+    ``smallest_reach_margin_m`` and its ``_leg``.  With the results table:
+    ``<a>_positive_work_<mode>_J``, ``positive_work_<mode>_J`` (all 24 actuators),
+    ``path_length_m`` and ``cost_of_transport_<mode>`` = W⁺ / (m g d).
+    Optional parts, when the summary has them (issues 11 and 15): every numeric leaf of
+    ``actuators_by_type``, ``energy``, ``mu_required`` and the stability margins, flattened with
+    "_" (a name this function already computes is not overwritten); from ``feasibility``,
+    ``feasible_<check>`` and ``<check>_worst`` per check.  ``feasible``: every check passes
+    (True when the summary has no feasibility table: the run completed)."""
+    m = {}
+    act = summary.get("actuators", {})
+    modes = [md for md in ("dynamic", "static")
+             if any(md in e for e in act.values() if isinstance(e, dict))]
+    for a in ACTUATOR_TYPES:
+        legs = [act[k] for k in (f"leg{i}_{a}" for i in range(1, 9)) if k in act]
+        if not legs:
+            continue
+        for md in modes:
+            e = [leg[md] for leg in legs]
+            m[f"{a}_peak_{md}_Nm"] = max(x["peak_abs_torque_Nm"] for x in e)
+            m[f"{a}_rms_{md}_Nm"] = math.sqrt(sum(x["rms_torque_Nm"] ** 2 for x in e) / len(e))
+            m[f"{a}_peak_power_{md}_W"] = max(x["peak_mechanical_power_W"] for x in e)
+        m[f"{a}_peak_speed_rad_s"] = max(leg["peak_abs_rate_rad_s"] for leg in legs)
+    reach = summary.get("smallest_reach_margin")
+    if reach:
+        m["smallest_reach_margin_m"] = float(reach["margin_m"])
+        m["smallest_reach_margin_leg"] = int(reach["leg"])
+    if table is not None:
+        suffixes = {"dynamic": "", "static": "_static"}
+        work = positive_work(table, tuple(suffixes[md] for md in modes))
+        d = path_length(table)
+        m["path_length_m"] = d
+        mass = summary.get("robot", {}).get("total_mass_kg")
+        g = summary.get("inputs", {}).get("dynamics", {}).get("gravity")
+        for md in modes:
+            s = suffixes[md]
+            total = 0.0
+            for a in ACTUATOR_TYPES:
+                w = sum(work[f"leg{i}_{a}{s}"] for i in range(1, 9))
+                m[f"{a}_positive_work_{md}_J"] = w
+                total += w
+            m[f"positive_work_{md}_J"] = total
+            denom = (mass or 0.0) * (g or 0.0) * d
+            m[f"cost_of_transport_{md}"] = total / denom if denom > 0 else float("nan")
+    # -- optional parts: tables other collectors add (picked up when present)
+    for name in OPTIONAL_TABLES:
+        if name in summary:
+            flat = {}
+            _flatten("" if name == "actuators_by_type" else name, summary[name], flat)
+            for k, v in flat.items():
+                m.setdefault(k, v)
+    feas = summary.get("feasibility")
+    verdict = True
+    if isinstance(feas, dict):
+        for check, e in feas.items():
+            if isinstance(e, dict) and "pass" in e:
+                m[f"feasible_{check}"] = bool(e["pass"])
+                verdict = verdict and bool(e["pass"])
+                w = e.get("worst")
+                if _number(w):
+                    m[f"{check}_worst"] = float(w)
+    m["feasible"] = verdict
+    return m
+
+
+# ---------------------------------------------------------------- one design on a worker
+
+def run_design(sc, folder: str | None, keep: bool) -> dict:
+    """Run one design (on a Dask worker): :func:`octopod.runner.run` with ``jobs=1``, no plots,
+    Parquet results, into ``folder`` (kept) or a temporary folder (deleted).  Never raises: a
+    failure is returned as ``error``."""
+    import pyarrow.parquet as pq
+
+    from .runner import run
+    t0 = time.perf_counter()
+    tmp = None
+    try:
+        if folder is None:
+            tmp = tempfile.mkdtemp(prefix="octopod-design-")
+            target = Path(tmp) / "run"
+        else:
+            target = Path(folder)
+        result = run(sc, out=target, fmt="parquet", plots=False, jobs=1)
+        table = pq.read_table(target / "results.parquet").to_pydict()
+        metrics, error = design_metrics(result.summary, table), ""
+        warnings = list(result.warnings)
+    except InputError as e:
+        metrics, error, warnings = {"feasible": False}, str(e), []
+    except Exception as e:  # noqa: BLE001 - a bug in one design must not stop the sweep
+        metrics, error, warnings = {"feasible": False}, f"{type(e).__name__}: {e}", []
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return {"metrics": metrics, "error": error, "warnings": len(warnings),
+            "wall_s": time.perf_counter() - t0, "worker_pid": os.getpid()}
+
+
+# ---------------------------------------------------------------- the sweep on the client
+
+@dataclass
+class SweepResult:
+    folder: Path
+    rows: list                  # one dict per design, in design order
+    ran: int                    # designs run by this call
+    skipped: int                # designs found in the journal (resume)
+    failed: int                 # rows with an error
+    wall_s: float
+    figures: list = field(default_factory=list)
+    parameters: list = field(default_factory=list)   # the parameter columns
+
+
+class _Journal:
+    """``journal.jsonl``: one JSON line per finished design, flushed and synced."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def read(self) -> dict:
+        done = {}
+        if self.path.exists():
+            for line in self.path.read_text(encoding="utf-8").splitlines():
+                try:
+                    rec = json.loads(line)
+                except json.JSONDecodeError:
+                    continue                    # a line cut by a crash: that design reruns
+                done[rec["design_hash"]] = rec
+        return done
+
+    def append(self, rec: dict):
+        with open(self.path, "a", encoding="utf-8") as f:
+            f.write(json.dumps(rec, default=_json_default) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    raise TypeError(type(o))
+
+
+def _row(sweep: Sweep, index: int, design: dict, rec: dict) -> dict:
+    row = {"design": index}
+    row.update(design)
+    row.update(rec.get("metrics", {}))
+    row["wall_s"] = rec.get("wall_s", float("nan"))
+    row["error"] = rec.get("error", "")
+    row["design_hash"] = rec["design_hash"]
+    return row
+
+
+def write_table(rows: list, folder: Path, sweep: Sweep):
+    """``sweep.parquet`` and ``sweep.csv`` from the rows, each written to a temporary file and
+    renamed into place (a reader never sees a half-written table)."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+    params = [par.column for par in sweep.parameters]
+    metric_cols = []
+    for r in rows:
+        for k in r:
+            if k not in metric_cols and k not in params and k not in (
+                    "design", "wall_s", "error", "design_hash", "feasible"):
+                metric_cols.append(k)
+    cols = ["design", *params, *metric_cols, "feasible", "wall_s", "error", "design_hash"]
+    data = {c: [r.get(c) for r in rows] for c in cols}
+    for c in metric_cols + ["wall_s"]:
+        if all(v is None or isinstance(v, float) for v in data[c]):
+            data[c] = [float("nan") if v is None else v for v in data[c]]
+    table = pa.table(data)
+    tmp = folder / ".sweep.parquet.partial"
+    pq.write_table(table, tmp)
+    os.replace(tmp, folder / "sweep.parquet")
+    flat = pa.table({c: (pa.array([json.dumps(v) if isinstance(v, list) else v
+                                   for v in data[c]]) if pa.types.is_list(table[c].type)
+                         else table[c]) for c in cols})
+    tmp = folder / ".sweep.csv.partial"
+    pacsv.write_csv(flat, tmp)
+    os.replace(tmp, folder / "sweep.csv")
+
+
+def _fmt_eta(s):
+    s = int(round(s))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+
+
+def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False,
+              keep_runs=False, client=None, progress=None, rebuild_every_s=2.0) -> SweepResult:
+    """Run a sweep file (the packaged example when ``path`` is None) into ``out`` (default
+    ``runs/<name>/``) on Dask: on ``client`` if given, else on the cluster at ``scheduler``
+    (``tcp://host:port``), else on a ``LocalCluster`` of ``workers`` processes (default: the
+    cores) with one thread each.  ``progress(text, done=False)`` is told how far it is."""
+    wall0 = time.perf_counter()
+    progress = progress or (lambda text, done=False: None)
+    sweep = load_sweep(path)
+    folder = Path(out) if out else Path("runs") / sweep.name
+    journal = _Journal(folder / "journal.jsonl")
+    if journal.path.exists() and not resume:
+        raise InputError("this folder holds an earlier sweep's journal: continue it with "
+                         "--resume, or choose another --out", file=str(folder), key="--out")
+    if workers is not None and (isinstance(workers, bool) or workers < 1):
+        raise InputError("must be >= 1", file="command line", key="--workers", value=workers)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(sweep.source, folder / "sweep.toml")
+    except OSError as e:
+        raise InputError(f"cannot write the sweep folder ({e.strerror})", file=str(folder),
+                         key="--out") from None
+    done = journal.read() if resume else {}
+
+    # resolve and validate every design before any work is submitted
+    progress(f"validating {len(sweep.designs)} designs ...")
+    records, todo = {}, []            # design index -> journal record; [(index, sc, hash)]
+    hashes = []
+    for i, design in enumerate(sweep.designs):
+        try:
+            sc, robot = resolve(sweep, design)
+            h = design_hash(sc, robot)
+        except InputError as e:
+            h = hashlib.sha256(("invalid\n" + json.dumps(
+                _overrides(sweep, design), sort_keys=True, default=str)).encode()).hexdigest()
+            sc, err = None, str(e)
+        hashes.append(h)
+        if h in done:
+            records[i] = done[h]
+        elif sc is None:
+            rec = {"design_hash": h, "design": design, "metrics": {"feasible": False},
+                   "error": err, "wall_s": 0.0}
+            journal.append(rec)
+            records[i] = rec
+        else:
+            todo.append((i, sc, h))
+    skipped = sum(1 for h in hashes if h in done)
+    rows_of = lambda: [_row(sweep, i, sweep.designs[i], records[i])  # noqa: E731
+                       for i in sorted(records)]
+    if records:
+        write_table(rows_of(), folder, sweep)
+
+    ran = 0
+    if todo:
+        own_cluster = None
+        if client is None:
+            from dask.distributed import Client, LocalCluster
+            if scheduler:
+                progress(f"connecting to {scheduler} ...")
+                try:
+                    client = Client(scheduler, timeout="20s")
+                except (OSError, TimeoutError) as e:
+                    raise InputError(f"cannot reach the Dask scheduler ({e})",
+                                     file="command line", key="--scheduler",
+                                     value=scheduler) from None
+            else:
+                import logging
+                n = workers or os.cpu_count() or 1
+                progress(f"starting a local Dask cluster of {n} workers ...")
+                own_cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           dashboard_address=None, silence_logs=logging.ERROR)
+                client = Client(own_cluster)
+        try:
+            ran = _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of,
+                          progress, len(sweep.designs), rebuild_every_s)
+        finally:
+            if own_cluster is not None:
+                client.close()
+                own_cluster.close()
+    rows = rows_of()
+    write_table(rows, folder, sweep)
+    figures = plot_sweep(rows, sweep, folder / "figures")
+    failed = sum(1 for r in rows if r["error"])
+    return SweepResult(folder=folder, rows=rows, ran=ran, skipped=skipped, failed=failed,
+                       wall_s=time.perf_counter() - wall0, figures=figures,
+                       parameters=[par.column for par in sweep.parameters])
+
+
+def _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of, progress,
+            total, rebuild_every_s):
+    from dask.distributed import as_completed
+    futures = {}
+    for i, sc, h in todo:
+        target = str((folder / "runs" / h[:16]).absolute()) if keep_runs else None
+        fut = client.submit(run_design, sc, target, keep_runs, key=f"octopod-design-{h}",
+                            pure=False)
+        futures[fut] = (i, h)
+    t0 = time.perf_counter()
+    last_write = time.perf_counter()
+    ran = 0
+    failed = sum(1 for r in records.values() if r.get("error"))
+    for fut in as_completed(futures):
+        i, h = futures[fut]
+        try:
+            out = fut.result()
+        except Exception as e:  # noqa: BLE001 - a lost worker: this design failed
+            out = {"metrics": {"feasible": False}, "error": f"{type(e).__name__}: {e}",
+                   "wall_s": float("nan")}
+        rec = {"design_hash": h, "design": sweep.designs[i], **out}
+        journal.append(rec)
+        records[i] = rec
+        ran += 1
+        failed += bool(out["error"])
+        if time.perf_counter() - last_write >= rebuild_every_s:
+            write_table(rows_of(), folder, sweep)
+            last_write = time.perf_counter()
+        el = time.perf_counter() - t0
+        eta = el / ran * (len(todo) - ran)
+        progress(f"sweep {sweep.name}: {len(records)}/{total} designs, {failed} failed, "
+                 f"ETA {_fmt_eta(eta)}", done=ran == len(todo))
+    return ran
+
+
+# ---------------------------------------------------------------- figures
+
+def _metric_columns(rows):
+    present = [m for m in HEADLINE if any(_number(r.get(m)) for r in rows)]
+    return present
+
+
+def plot_sweep(rows: list, sweep: Sweep, folder: Path) -> list:
+    """For a one- or two-parameter sweep, each headline metric against the parameter(s): lines
+    (one parameter) or a heat map (a two-parameter grid; a scatter for zipped or random ones),
+    failed designs marked ×, infeasible ones hollow, the feasible region's boundary drawn.
+    Returns the PNG paths (none for three or more parameters)."""
+    params = [par for par in sweep.parameters]
+    if not 1 <= len(params) <= 2 or not rows:
+        return []
+    if any(not all(_number(v) for v in par.values) for par in params):
+        return []
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for metric in _metric_columns(rows):
+        fig = sweep_figure(rows, sweep, metric)
+        p = folder / f"{metric}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+    return paths
+
+
+def sweep_figure(rows, sweep: Sweep, metric: str):
+    """The figure of one metric (see :func:`plot_sweep`); returned for inspection."""
+    import matplotlib.pyplot as plt
+    params = sweep.parameters
+    ok = np.array([not r["error"] for r in rows])
+    feas = np.array([bool(r.get("feasible")) and not r["error"] for r in rows])
+    y = np.array([r.get(metric) if _number(r.get(metric)) else np.nan for r in rows], float)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    title = f"{sweep.name}: {metric}"
+    if len(params) == 1:
+        x = np.array([r[params[0].column] for r in rows], float)
+        order = np.argsort(x)
+        x, y, ok, feas = x[order], y[order], ok[order], feas[order]
+        ax.plot(x, y, "-", color="C0", label=metric)
+        ax.plot(x[feas], y[feas], "o", color="C0", label="feasible")
+        ax.plot(x[ok & ~feas], y[ok & ~feas], "o", mfc="none", color="C3", label="infeasible")
+        for xi in x[~ok]:
+            ax.axvline(xi, color="C3", alpha=0.3, lw=4)
+        if (~ok).any():
+            ax.plot([], [], color="C3", alpha=0.3, lw=4, label="failed")
+        if feas.any():
+            ax.axvspan(x[feas].min(), x[feas].max(), color="C2", alpha=0.08,
+                       label="feasible range")
+        ax.set_xlabel(params[0].column)
+        ax.set_ylabel(metric)
+        ax.legend(fontsize=8)
+    else:
+        a = np.array([r[params[0].column] for r in rows], float)
+        b = np.array([r[params[1].column] for r in rows], float)
+        ua, ub = np.unique(a), np.unique(b)
+        if sweep.combine == "grid" and len(ua) * len(ub) == len(rows):
+            grid = np.full((len(ub), len(ua)), np.nan)
+            fgrid = np.zeros((len(ub), len(ua)))
+            ia, ib = np.searchsorted(ua, a), np.searchsorted(ub, b)
+            grid[ib, ia] = y
+            fgrid[ib, ia] = feas
+            mesh = ax.pcolormesh(ua, ub, np.ma.masked_invalid(grid), shading="nearest",
+                                 cmap="viridis")
+            if fgrid.any() and not fgrid.all() and len(ua) > 1 and len(ub) > 1:
+                ax.contour(ua, ub, fgrid, levels=[0.5], colors="w", linewidths=2)
+        else:
+            mesh = ax.scatter(a[ok], b[ok], c=y[ok], cmap="viridis", s=40)
+        fig.colorbar(mesh, ax=ax, label=metric)
+        ax.plot(a[~ok], b[~ok], "x", color="C3", ms=9, mew=2, label="failed")
+        ax.plot(a[ok & ~feas], b[ok & ~feas], "o", mfc="none", color="C3", ms=9,
+                label="infeasible")
+        ax.set_xlabel(params[0].column)
+        ax.set_ylabel(params[1].column)
+        if (~ok).any() or (ok & ~feas).any():
+            ax.legend(fontsize=8, loc="upper right")
+        title += " (white line: edge of the feasible region)" if feas.any() and (~feas).any() \
+            else ""
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def summary_lines(result: SweepResult) -> list:
+    """The printed answer: the best feasible design for each actuator's peak dynamic torque."""
+    lines = []
+    good = [r for r in result.rows if not r["error"] and r.get("feasible")]
+    for metric in ("tau2_peak_dynamic_Nm", "tau6_peak_dynamic_Nm", "tau19_peak_dynamic_Nm",
+                   "positive_work_dynamic_J"):
+        cand = [r for r in good if _number(r.get(metric))]
+        if cand:
+            best = min(cand, key=lambda r: r[metric])
+            where = ", ".join(f"{p} = {best[p]:.4g}" if _number(best[p]) else f"{p} = {best[p]}"
+                              for p in result.parameters)
+            lines.append(f"  smallest {metric}: {best[metric]:.4g} at {where}")
+    return lines
