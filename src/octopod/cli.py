@@ -5,7 +5,7 @@
     octopod init [FILE.toml]
     octopod system SCENARIO.toml --time T [--static] --out FILE.npz
     octopod sweep [SWEEP.toml] [--out DIR] [--scheduler ADDRESS] [--workers N] [--resume]
-                  [--keep-runs]
+                  [--keep-runs] [--no-plots]
 
 Bad input exits with status 2 and one message naming the file, the key and the reason, without a
 traceback (``--debug`` shows one); any other failure exits 1.
@@ -143,7 +143,8 @@ def cmd_system(args, progress):
 def cmd_sweep(args, progress):
     from .sweep import run_sweep, summary_lines
     result = run_sweep(args.sweep, out=args.out, scheduler=args.scheduler, workers=args.workers,
-                       resume=args.resume, keep_runs=args.keep_runs, progress=progress)
+                       resume=args.resume, keep_runs=args.keep_runs, progress=progress,
+                       figures=not args.no_plots)
     n = len(result.rows)
     print(f"{result.folder}: {n} designs ({result.ran} run, {result.skipped} from the journal, "
           f"{result.failed} failed) in {result.wall_s:.1f} s -> sweep.parquet, sweep.csv, "
@@ -199,6 +200,7 @@ def parser():
                    "folder's journal")
     w.add_argument("--keep-runs", action="store_true", help="keep every design's run folder "
                    "under runs/")
+    w.add_argument("--no-plots", action="store_true", help="no figures")
     return ap
 
 

@@ -536,12 +536,10 @@ def _row(sweep: Sweep, index: int, design: dict, rec: dict) -> dict:
     return row
 
 
-def write_table(rows: list, folder: Path, sweep: Sweep):
-    """``sweep.parquet`` and ``sweep.csv`` from the rows, each written to a temporary file and
-    renamed into place (a reader never sees a half-written table)."""
-    import pyarrow as pa
-    import pyarrow.csv as pacsv
-    import pyarrow.parquet as pq
+def table_columns(rows: list, sweep: Sweep):
+    """The table's columns {name: [value per row]}: design, the parameters, the metrics (in the
+    order they first appear), feasible, wall_s, error, design_hash; a metric a row lacks (a failed
+    design) is NaN."""
     params = [par.column for par in sweep.parameters]
     metric_cols = []
     for r in rows:
@@ -554,6 +552,23 @@ def write_table(rows: list, folder: Path, sweep: Sweep):
     for c in metric_cols + ["wall_s"]:
         if all(v is None or isinstance(v, float) for v in data[c]):
             data[c] = [float("nan") if v is None else v for v in data[c]]
+    return data
+
+
+def uniform_rows(rows: list, sweep: Sweep) -> list:
+    """The rows with every column of the table (see :func:`table_columns`)."""
+    data = table_columns(rows, sweep)
+    return [{c: data[c][i] for c in data} for i in range(len(rows))]
+
+
+def write_table(rows: list, folder: Path, sweep: Sweep):
+    """``sweep.parquet`` and ``sweep.csv`` from the rows, each written to a temporary file and
+    renamed into place (a reader never sees a half-written table)."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+    data = table_columns(rows, sweep)
+    cols = list(data)
     table = pa.table(data)
     tmp = folder / ".sweep.parquet.partial"
     pq.write_table(table, tmp)
@@ -572,11 +587,13 @@ def _fmt_eta(s):
 
 
 def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False,
-              keep_runs=False, client=None, progress=None, rebuild_every_s=2.0) -> SweepResult:
+              keep_runs=False, client=None, progress=None, rebuild_every_s=2.0,
+              figures=True) -> SweepResult:
     """Run a sweep file (the packaged example when ``path`` is None) into ``out`` (default
     ``runs/<name>/``) on Dask: on ``client`` if given, else on the cluster at ``scheduler``
     (``tcp://host:port``), else on a ``LocalCluster`` of ``workers`` processes (default: the
-    cores) with one thread each.  ``progress(text, done=False)`` is told how far it is."""
+    cores) with one thread each.  ``progress(text, done=False)`` is told how far it is;
+    ``figures`` False skips the figures."""
     wall0 = time.perf_counter()
     progress = progress or (lambda text, done=False: None)
     sweep = load_sweep(path)
@@ -625,13 +642,13 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
 
     ran = 0
     if todo:
-        own_cluster = None
+        own_cluster = own_client = None
         if client is None:
             from dask.distributed import Client, LocalCluster
             if scheduler:
                 progress(f"connecting to {scheduler} ...")
                 try:
-                    client = Client(scheduler, timeout="20s")
+                    client = own_client = Client(scheduler, timeout="20s")
                 except (OSError, TimeoutError) as e:
                     raise InputError(f"cannot reach the Dask scheduler ({e})",
                                      file="command line", key="--scheduler",
@@ -642,17 +659,18 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                 progress(f"starting a local Dask cluster of {n} workers ...")
                 own_cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                            dashboard_address=None, silence_logs=logging.ERROR)
-                client = Client(own_cluster)
+                client = own_client = Client(own_cluster)
         try:
             ran = _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of,
                           progress, len(sweep.designs), rebuild_every_s)
         finally:
+            if own_client is not None:
+                own_client.close()
             if own_cluster is not None:
-                client.close()
                 own_cluster.close()
-    rows = rows_of()
+    rows = uniform_rows(rows_of(), sweep)
     write_table(rows, folder, sweep)
-    figures = plot_sweep(rows, sweep, folder / "figures")
+    figures = plot_sweep(rows, sweep, folder / "figures") if figures else []
     failed = sum(1 for r in rows if r["error"])
     return SweepResult(folder=folder, rows=rows, ran=ran, skipped=skipped, failed=failed,
                        wall_s=time.perf_counter() - wall0, figures=figures,

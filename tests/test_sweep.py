@@ -1,0 +1,437 @@
+"""`octopod sweep` (issue 14): design studies on dask.distributed.
+
+One LocalCluster (2 worker processes, one thread each, no dashboard) serves the in-process tests;
+a separately started `dask scheduler` + `dask worker` serves the --scheduler test and the killed
+sweep. Designs are short (a 0.6 m path in 8 s at 10 Hz: 81 samples, well under a second each).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from octopod.cli import main
+from octopod.errors import InputError
+from octopod.model import load_robot
+from octopod.sweep import (design_metrics, load_sweep, positive_work, resolve, run_sweep,
+                           sweep_figure, write_table)
+
+BASE = """name = "short"
+[path]
+gamma = [0.0, 0.6]
+duration = 8.0
+[sampling]
+rate = 10.0
+"""
+
+GRID = """name = "grid"
+scenario = "base.toml"
+[[parameter]]
+key = "gait.swing_inclination"
+values = [-0.3, 0.0, 0.3]
+[[parameter]]
+key = "gait.stride"
+range = [0.12, 0.18, 2]
+"""
+
+ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
+def write(folder: Path, sweep_text: str, name="sweep.toml") -> Path:
+    (folder / "base.toml").write_text(BASE)
+    p = folder / name
+    p.write_text(sweep_text)
+    return p
+
+
+@pytest.fixture(scope="module")
+def client():
+    from dask.distributed import Client, LocalCluster
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    c = Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def external_cluster(tmp_path_factory):
+    """`dask scheduler` and one `dask worker --nthreads 1` as subprocesses on 127.0.0.1."""
+    from dask.distributed import Client
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    logs = tmp_path_factory.mktemp("dask")
+    procs = [subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1",
+                               "--port", str(port), "--dashboard-address", ":0"],
+                              stdout=open(logs / "scheduler.log", "w"), stderr=subprocess.STDOUT,
+                              env=ENV)]
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                with socket.create_connection(("127.0.0.1", port), timeout=1):
+                    break
+            except OSError:
+                if time.monotonic() > deadline or procs[0].poll() is not None:
+                    raise RuntimeError((logs / "scheduler.log").read_text())
+                time.sleep(0.2)
+        procs.append(subprocess.Popen([sys.executable, "-m", "dask", "worker", addr,
+                                       "--nthreads", "1", "--nworkers", "2",
+                                       "--no-dashboard"],
+                                      stdout=open(logs / "worker.log", "w"),
+                                      stderr=subprocess.STDOUT, env=ENV))
+        with Client(addr, timeout="30s") as c:
+            c.wait_for_workers(2, timeout=60)
+        yield addr
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+@pytest.fixture(scope="module")
+def grid_sweep(client, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("grid")
+    path = write(folder, GRID)
+    return path, run_sweep(path, out=folder / "out", client=client)
+
+
+def _comparable(rows):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+def _same(a, b):
+    assert len(a) == len(b)
+    for ra, rb in zip(_comparable(a), _comparable(b)):
+        assert ra.keys() == rb.keys()
+        for k in ra:
+            if isinstance(ra[k], float) and math.isnan(ra[k]):
+                assert math.isnan(rb[k]), k
+            else:
+                assert ra[k] == rb[k], k
+
+
+def test_grid_rows_equal_separate_runs(grid_sweep, tmp_path):
+    path, res = grid_sweep
+    assert (res.ran, res.skipped, res.failed) == (6, 0, 0)
+    table = pq.read_table(res.folder / "sweep.parquet").to_pylist()
+    assert len(table) == 6
+    cols = list(table[0])
+    assert cols[:3] == ["design", "gait.swing_inclination", "gait.stride"]
+    assert {"tau19_peak_dynamic_Nm", "tau2_rms_static_Nm", "tau6_peak_speed_rad_s",
+            "positive_work_dynamic_J", "cost_of_transport_dynamic", "smallest_reach_margin_m",
+            "feasible", "wall_s", "error", "design_hash"} <= set(cols)
+    assert [(r["gait.swing_inclination"], r["gait.stride"]) for r in table] == [
+        (a, b) for a in (-0.3, 0.0, 0.3) for b in (0.12, 0.18)]
+    csv = (res.folder / "sweep.csv").read_text().splitlines()
+    assert len(csv) == 7 and csv[0].startswith('"design","gait.swing_inclination"')
+    # the same designs as separate `octopod run`s of scenario files written by hand
+    for row in table:
+        sc = tmp_path / f"d{row['design']}.toml"
+        sc.write_text(BASE + f"[gait]\nswing_inclination = {row['gait.swing_inclination']!r}\n"
+                      f"stride = {row['gait.stride']!r}\n")
+        out = tmp_path / f"run{row['design']}"
+        assert main(["run", str(sc), "--out", str(out), "--no-plots", "--jobs", "1",
+                     "--format", "parquet"]) == 0
+        summary = json.loads((out / "summary.json").read_text())
+        act = summary["actuators"]
+        for a in ("tau2", "tau6", "tau19"):
+            legs = [act[f"leg{i}_{a}"] for i in range(1, 9)]
+            for mode in ("dynamic", "static"):
+                assert row[f"{a}_peak_{mode}_Nm"] == max(e[mode]["peak_abs_torque_Nm"]
+                                                         for e in legs)
+                assert row[f"{a}_peak_power_{mode}_W"] == max(
+                    e[mode]["peak_mechanical_power_W"] for e in legs)
+                assert row[f"{a}_rms_{mode}_Nm"] == pytest.approx(math.sqrt(np.mean(
+                    [e[mode]["rms_torque_Nm"] ** 2 for e in legs])), rel=1e-14)
+            assert row[f"{a}_peak_speed_rad_s"] == max(e["peak_abs_rate_rad_s"] for e in legs)
+        assert row["smallest_reach_margin_m"] == summary["smallest_reach_margin"]["margin_m"]
+        # positive work and cost of transport from the run's own results table
+        res_t = pq.read_table(out / "results.parquet").to_pydict()
+        t = np.array(res_t["t"])
+        w = 0.0
+        for i in range(1, 9):
+            for a, q in (("tau2", "q2"), ("tau6", "q6"), ("tau19", "q19")):
+                p = np.array(res_t[f"leg{i}_{a}"]) * np.array(res_t[f"leg{i}_{q}_d"])
+                p = np.where(p > 0, p, 0.0)
+                w += sum((p[k] + p[k + 1]) / 2 * (t[k + 1] - t[k]) for k in range(len(t) - 1))
+        assert row["positive_work_dynamic_J"] == pytest.approx(w, rel=1e-12)
+        d = row["path_length_m"]
+        assert d == pytest.approx(0.6, rel=1e-3)        # the straight 0.6 m path
+        assert row["cost_of_transport_dynamic"] == pytest.approx(
+            w / (summary["robot"]["total_mass_kg"] * 9.81 * d), rel=1e-12)
+        assert row["error"] == "" and row["feasible"] is True
+
+
+def test_inclination_changes_the_torques(grid_sweep):
+    rows = grid_sweep[1].rows
+    by = {(r["gait.swing_inclination"], r["gait.stride"]): r for r in rows}
+    assert by[(-0.3, 0.12)]["tau19_peak_dynamic_Nm"] != by[(0.0, 0.12)]["tau19_peak_dynamic_Nm"]
+    assert len({r["design_hash"] for r in rows}) == 6
+
+
+def test_figures_draw_each_metric_over_the_grid(grid_sweep):
+    path, res = grid_sweep
+    names = {p.name for p in res.figures}
+    assert {"tau19_peak_dynamic_Nm.png", "cost_of_transport_dynamic.png"} <= names
+    assert all(p.stat().st_size > 5000 for p in res.figures)
+    fig = sweep_figure(res.rows, load_sweep(path), "tau19_peak_dynamic_Nm")
+    mesh = fig.axes[0].collections[0]
+    grid = np.asarray(mesh.get_array()).reshape(2, 3)          # rows: strides, cols: inclinations
+    want = np.array([[r["tau19_peak_dynamic_Nm"] for r in res.rows if r["gait.stride"] == s]
+                     for s in (0.12, 0.18)])
+    np.testing.assert_array_equal(grid, want)
+    assert fig.axes[0].get_xlabel() == "gait.swing_inclination"
+
+
+def test_failing_designs_are_rows_with_their_error(client, tmp_path):
+    path = write(tmp_path, """name = "fails"
+scenario = "base.toml"
+combine = "zip"
+[[parameter]]
+key = "gait.stride"
+values = [0.16, -0.1, 0.16]
+[[parameter]]
+key = "body.height"
+values = [0.17, 0.17, 0.30]
+""")
+    res = run_sweep(path, out=tmp_path / "out", client=client, figures=False)
+    assert (res.ran, res.failed) == (2, 2)       # the bad value is rejected before submitting
+    ok, bad, far = res.rows
+    assert ok["error"] == "" and ok["feasible"] is True and ok["tau19_peak_dynamic_Nm"] > 0
+    assert bad["error"].startswith("design, key 'gait.stride', value -0.1: must be > 0")
+    assert "out of reach" in far["error"] and far["feasible"] is False
+    assert math.isnan(far["tau19_peak_dynamic_Nm"])
+    table = pq.read_table(tmp_path / "out" / "sweep.parquet").to_pylist()
+    assert [r["error"] for r in table] == [r["error"] for r in res.rows]
+    # a zipped two-parameter sweep is drawn as a scatter with the failures marked
+    fig = sweep_figure(res.rows, load_sweep(path), "tau19_peak_dynamic_Nm")
+    failed = [ln for ln in fig.axes[0].lines if ln.get_label() == "failed"][0]
+    assert list(zip(*failed.get_data())) == [(-0.1, 0.17), (0.16, 0.30)]
+
+
+def test_robot_keys_by_leg(client, tmp_path):
+    path = write(tmp_path, """scenario = "base.toml"
+[[parameter]]
+key = "robot.geometry.d14"
+legs = [1, 2, 7, 8]
+values = [0.19, 0.2]
+""")
+    sw = load_sweep(path)
+    assert [d["robot.geometry.d14[1,2,7,8]"] for d in sw.designs] == [0.19, 0.2]
+    sc, robot = resolve(sw, sw.designs[0])
+    assert list(robot.g("d14")) == [0.19, 0.19, 0.143, 0.143, 0.143, 0.143, 0.19, 0.19]
+    with pytest.raises(InputError, match=r"^design, key 'robot.geometry.d14\[0\]', value -0.1: "
+                       "link length of leg 1 must be > 0"):
+        resolve(sw, {"robot.geometry.d14[1,2,7,8]": -0.1})
+    res = run_sweep(path, out=tmp_path / "out", client=client, figures=False)
+    assert res.failed == 0
+    changed, same = res.rows
+    (tmp_path / "plain.toml").write_text(BASE)
+    assert main(["run", str(tmp_path / "plain.toml"), "--out", str(tmp_path / "plain"),
+                 "--no-plots", "--jobs", "1"]) == 0
+    plain = design_metrics(json.loads((tmp_path / "plain" / "summary.json").read_text()))
+    assert same["tau19_peak_dynamic_Nm"] == plain["tau19_peak_dynamic_Nm"]
+    assert changed["tau19_peak_dynamic_Nm"] != plain["tau19_peak_dynamic_Nm"]
+    assert changed["design_hash"] != same["design_hash"]
+    # a one-parameter sweep is drawn as a line over the parameter
+    fig = sweep_figure(res.rows, sw, "tau19_peak_dynamic_Nm")
+    x, y = fig.axes[0].lines[0].get_data()
+    assert list(x) == [0.19, 0.2]
+    assert list(y) == [changed["tau19_peak_dynamic_Nm"], same["tau19_peak_dynamic_Nm"]]
+
+
+def test_robot_overrides_in_load_robot():
+    base = load_robot()
+    d14 = list(base.g("d14"))
+    d14[2] = 0.15
+    r = load_robot(overrides={"geometry.d14": d14, "stance.height": 0.16})
+    assert r.g("d14")[2] == 0.15 and r.height == 0.16 and base.g("d14")[2] == 0.143
+    # the text written as robot.toml is the overridden robot
+    again = tomllib.loads(r.text)
+    assert again["geometry"]["d14"][2] == 0.15 and again["stance"]["height"] == 0.16
+    d14[0] = -1.0
+    with pytest.raises(InputError, match=r"command line, key 'robot.geometry.d14\[0\]', value "
+                       r"-1.0: link length of leg 1 must be > 0"):
+        load_robot(overrides={"geometry.d14": d14}, override_names={"geometry.d14":
+                                                                     "robot.geometry.d14"})
+
+
+def test_metrics_pick_up_the_optional_tables():
+    act = {f"leg{i}_{a}": {"peak_abs_rate_rad_s": float(i),
+                           "dynamic": {"peak_abs_torque_Nm": 10.0 + i, "rms_torque_Nm": 1.0 * i,
+                                       "peak_mechanical_power_W": 2.0 * i}}
+           for i in range(1, 9) for a in ("tau2", "tau6", "tau19")}
+    summary = {"actuators": act, "smallest_reach_margin": {"leg": 3, "margin_m": 0.02}}
+    m = design_metrics(summary)
+    assert m["tau19_peak_dynamic_Nm"] == 18.0 and m["tau6_peak_speed_rad_s"] == 8.0
+    assert m["tau2_rms_dynamic_Nm"] == pytest.approx(math.sqrt(np.mean(np.arange(1, 9) ** 2)))
+    assert "tau2_peak_static_Nm" not in m and m["feasible"] is True
+    summary.update({
+        "actuators_by_type": {"tau19": {"long": {"dynamic": {"peak_abs_torque_Nm": 18.0,
+                                                             "leg": 2}}}},
+        "energy": {"positive_work_J": 5.0, "cost_of_transport": 0.1},
+        "mu_required": {"dynamic": 0.42, "static": 0.40},
+        "stability_margin": {"min_m": 0.031, "time_s": 3.0},
+        "feasibility": {"reach": {"pass": True, "worst": 0.02, "time_s": 1.0, "leg": 3},
+                        "friction": {"pass": False, "worst": 1.3, "time_s": 2.0, "leg": 5}},
+    })
+    m = design_metrics(summary)
+    assert m["tau19_long_dynamic_peak_abs_torque_Nm"] == 18.0
+    assert m["energy_cost_of_transport"] == 0.1
+    assert m["mu_required_dynamic"] == 0.42 and m["stability_margin_min_m"] == 0.031
+    assert m["feasible_reach"] is True and m["feasible_friction"] is False
+    assert m["friction_worst"] == 1.3 and m["feasible"] is False
+    summary["feasibility"]["friction"]["pass"] = True
+    assert design_metrics(summary)["feasible"] is True
+
+
+def test_positive_work_against_a_loop():
+    rng = np.random.default_rng(4)
+    n = 50
+    t = np.cumsum(rng.uniform(0.01, 0.1, n))
+    table = {"t": t}
+    for i in range(1, 9):
+        for k in (2, 6, 19):
+            table[f"leg{i}_tau{k}"] = rng.normal(size=n)
+            table[f"leg{i}_q{k}_d"] = rng.normal(size=n)
+    w = positive_work(table, ("",))
+    p = [max(table["leg3_tau6"][j] * table["leg3_q6_d"][j], 0.0) for j in range(n)]
+    ref = sum((p[j] + p[j + 1]) / 2 * (t[j + 1] - t[j]) for j in range(n - 1))
+    assert w["leg3_tau6"] == pytest.approx(ref, rel=1e-13)
+    assert len(w) == 24
+
+
+@pytest.mark.parametrize("text, key, reason", [
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.strid"\nvalues = [1]\n',
+     "parameter[0].key", "not a scenario key"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "robot.geometry.d99"\nvalues = [1]\n',
+     "parameter[0].key", "not a key of the robot file"),
+    ('scenario = "base.toml"\nsteps = 3\n[[parameter]]\nkey = "gait.stride"\nvalues = [1]\n',
+     "steps", "unknown key"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\nrange = [0.1, 0.2]\n',
+     "parameter[0].range", "expected [start, stop, count]"),
+    ('scenario = "base.toml"\ncombine = "zip"\n[[parameter]]\nkey = "gait.stride"\n'
+     'values = [0.1, 0.2]\n[[parameter]]\nkey = "body.height"\nvalues = [0.17]\n',
+     "parameter[1]", "as many values"),
+    ('scenario = "nowhere.toml"\n[[parameter]]\nkey = "gait.stride"\nvalues = [0.1]\n',
+     "scenario", "scenario file not found"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\nrandom = [0.1, 0.2]\n',
+     "parameter[0].count", "need a 'count'"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "body.height"\nlegs = [1]\nvalues = [1]\n',
+     "parameter[0].legs", "per-leg robot keys only"),
+    ('scenario = "base.toml"\n[fixed]\n"sampling.rat" = 3\n[[parameter]]\nkey = "gait.stride"\n'
+     'values = [0.1]\n', "fixed.sampling.rat", "not a scenario key"),
+])
+def test_bad_sweep_files_exit_2_naming_the_key(tmp_path, capsys, text, key, reason):
+    path = write(tmp_path, text)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"octopod: error: {path}") and f"key '{key}'" in err and reason in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_random_samples_are_seeded_and_a_folder_is_not_reused(client, tmp_path):
+    path = write(tmp_path, 'scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\n'
+                 'random = [0.1, 0.2]\ncount = 4\nseed = 7\n')
+    a = [d["gait.stride"] for d in load_sweep(path).designs]
+    assert a == np.random.default_rng(7).uniform(0.1, 0.2, 4).tolist()
+    assert a == [d["gait.stride"] for d in load_sweep(path).designs]
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "journal.jsonl").write_text("")
+    with pytest.raises(InputError, match="--resume"):
+        run_sweep(path, out=tmp_path / "out", client=client, figures=False)
+
+
+def test_resume_after_a_killed_sweep_runs_only_the_missing_designs(client, external_cluster,
+                                                                   tmp_path):
+    path = write(tmp_path, GRID.replace("values = [-0.3, 0.0, 0.3]",
+                                        "values = [-0.3, -0.1, 0.1, 0.3]"))
+    out = tmp_path / "out"
+    journal = out / "journal.jsonl"
+    proc = subprocess.Popen([sys.executable, "-m", "octopod", "sweep", str(path), "--out",
+                             str(out), "--scheduler", external_cluster],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=ENV,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not (journal.exists() and len(journal.read_text().splitlines()) >= 2):
+            assert proc.poll() is None, proc.stderr.read()
+            assert time.monotonic() < deadline
+            time.sleep(0.02)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    before = journal.read_text().splitlines()
+    finished = [json.loads(ln)["design_hash"] for ln in before]
+    assert 2 <= len(finished) < 8
+    # the table on disk never has more rows than the journal
+    if (out / "sweep.parquet").exists():
+        assert pq.read_table(out / "sweep.parquet").num_rows <= len(finished)
+    res = run_sweep(path, out=out, client=client, resume=True, figures=False)
+    assert (res.skipped, res.ran) == (len(finished), 8 - len(finished))
+    after = journal.read_text().splitlines()
+    assert after[:len(before)] == before                          # nothing rerun or rewritten
+    hashes = [json.loads(ln)["design_hash"] for ln in after]
+    assert len(hashes) == len(set(hashes)) == 8
+    assert {r["design_hash"] for r in res.rows} == set(hashes)
+    assert pq.read_table(out / "sweep.parquet").num_rows == 8
+    # a second resume has nothing left to do
+    again = run_sweep(path, out=out, client=client, resume=True, figures=False)
+    assert (again.ran, again.skipped) == (0, 8)
+    _same(again.rows, res.rows)
+
+
+def test_same_table_through_an_external_scheduler(grid_sweep, external_cluster, tmp_path,
+                                                  capsys):
+    path, local = grid_sweep
+    out = tmp_path / "ext"
+    assert main(["sweep", str(path), "--out", str(out), "--scheduler", external_cluster,
+                 "--keep-runs", "--no-plots"]) == 0
+    assert "6 designs (6 run, 0 from the journal, 0 failed)" in capsys.readouterr().out
+    ext = pq.read_table(out / "sweep.parquet").to_pylist()
+    _same(ext, pq.read_table(local.folder / "sweep.parquet").to_pylist())
+    # --keep-runs keeps each design's run folder, named by its hash
+    kept = sorted(p.name for p in (out / "runs").iterdir())
+    assert kept == sorted(r["design_hash"][:16] for r in ext)
+    assert (out / "runs" / kept[0] / "summary.json").exists()
+    assert not (local.folder / "runs").exists()
+
+
+def test_write_table_is_atomic_and_flattens_lists(tmp_path):
+    path = write(tmp_path, 'scenario = "base.toml"\n[[parameter]]\nkey = "gait.order"\n'
+                 'values = [[[3, 7], [1, 5], [4, 8], [2, 6]]]\n')
+    sw = load_sweep(path)
+    rows = [{"design": 0, "gait.order": sw.designs[0]["gait.order"], "x": 1.0, "feasible": True,
+             "wall_s": 0.1, "error": "", "design_hash": "ab"}]
+    write_table(rows, tmp_path, sw)
+    assert pq.read_table(tmp_path / "sweep.parquet").to_pylist()[0]["gait.order"] == \
+        [[3, 7], [1, 5], [4, 8], [2, 6]]
+    assert "[[3, 7], [1, 5], [4, 8], [2, 6]]" in (tmp_path / "sweep.csv").read_text()
+    assert not list(tmp_path.glob(".*partial"))
