@@ -758,7 +758,9 @@ def sweep_figure(rows, sweep: Sweep, metric: str):
         x, y, ok, feas = x[order], y[order], ok[order], feas[order]
         ax.plot(x, y, "-", color="C0", label=metric)
         ax.plot(x[feas], y[feas], "o", color="C0", label="feasible")
-        ax.plot(x[ok & ~feas], y[ok & ~feas], "o", mfc="none", color="C3", label="infeasible")
+        if (ok & ~feas).any():
+            ax.plot(x[ok & ~feas], y[ok & ~feas], "o", mfc="none", color="C3",
+                    label="infeasible")
         for xi in x[~ok]:
             ax.axvline(xi, color="C3", alpha=0.3, lw=4)
         if (~ok).any():
@@ -779,21 +781,26 @@ def sweep_figure(rows, sweep: Sweep, metric: str):
             ia, ib = np.searchsorted(ua, a), np.searchsorted(ub, b)
             grid[ib, ia] = y
             fgrid[ib, ia] = feas
+            cmap = plt.get_cmap("viridis").copy()
+            cmap.set_bad("0.85")                # failed designs: grey
             mesh = ax.pcolormesh(ua, ub, np.ma.masked_invalid(grid), shading="nearest",
-                                 cmap="viridis")
+                                 cmap=cmap)
             if fgrid.any() and not fgrid.all() and len(ua) > 1 and len(ub) > 1:
-                ax.contour(ua, ub, fgrid, levels=[0.5], colors="w", linewidths=2)
+                ax.contour(ua, ub, fgrid, levels=[0.5], colors="k", linewidths=2,
+                           linestyles="--")
         else:
             mesh = ax.scatter(a[ok], b[ok], c=y[ok], cmap="viridis", s=40)
         fig.colorbar(mesh, ax=ax, label=metric)
-        ax.plot(a[~ok], b[~ok], "x", color="C3", ms=9, mew=2, label="failed")
-        ax.plot(a[ok & ~feas], b[ok & ~feas], "o", mfc="none", color="C3", ms=9,
-                label="infeasible")
+        if (~ok).any():
+            ax.plot(a[~ok], b[~ok], "x", color="C3", ms=9, mew=2, label="failed")
+        if (ok & ~feas).any():
+            ax.plot(a[ok & ~feas], b[ok & ~feas], "o", mfc="none", color="C3", ms=9,
+                    label="infeasible")
         ax.set_xlabel(params[0].column)
         ax.set_ylabel(params[1].column)
         if (~ok).any() or (ok & ~feas).any():
             ax.legend(fontsize=8, loc="upper right")
-        title += " (white line: edge of the feasible region)" if feas.any() and (~feas).any() \
+        title += " (dashed: edge of the feasible region)" if feas.any() and (~feas).any() \
             else ""
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
