@@ -459,7 +459,7 @@ def run_design(sc, folder: str | None, keep: bool) -> dict:
     import pyarrow.parquet as pq
 
     from .runner import run
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     tmp = None
     try:
         if folder is None:
@@ -479,7 +479,8 @@ def run_design(sc, folder: str | None, keep: bool) -> dict:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
     return {"metrics": metrics, "error": error, "warnings": len(warnings),
-            "wall_s": time.perf_counter() - t0, "worker_pid": os.getpid()}
+            "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
+            "worker_pid": os.getpid()}
 
 
 # ---------------------------------------------------------------- the sweep on the client
