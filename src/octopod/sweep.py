@@ -36,7 +36,6 @@ import json
 import math
 import os
 import shutil
-import sys
 import tempfile
 import time
 import tomllib
@@ -124,7 +123,7 @@ def load_sweep(path=None) -> Sweep:
     """Parse and validate a sweep file (the packaged example when ``path`` is None) and expand
     its designs.  Raises :class:`~octopod.errors.InputError` naming the file and the key."""
     from .model import load_robot
-    from .scenario import _SCHEMA, default_scenario_path, load_scenario
+    from .scenario import _SCHEMA, load_scenario
     p = default_sweep_path() if path is None else Path(path)
     file = str(p)
     try:
@@ -584,7 +583,9 @@ def write_table(rows: list, folder: Path, sweep: Sweep):
 
 def _fmt_eta(s):
     s = int(round(s))
-    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+    if s >= 3600:
+        return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
+    return f"{s // 60}:{s % 60:02d}"
 
 
 def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False,
