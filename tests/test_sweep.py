@@ -84,7 +84,7 @@ def external_cluster(tmp_path_factory):
     procs = [subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1",
                                "--port", str(port), "--dashboard-address", ":0"],
                               stdout=open(logs / "scheduler.log", "w"), stderr=subprocess.STDOUT,
-                              env=ENV)]
+                              env=ENV, start_new_session=True)]
     try:
         deadline = time.monotonic() + 60
         while True:
@@ -99,19 +99,16 @@ def external_cluster(tmp_path_factory):
                                        "--nthreads", "1", "--nworkers", "2",
                                        "--no-dashboard"],
                                       stdout=open(logs / "worker.log", "w"),
-                                      stderr=subprocess.STDOUT, env=ENV))
+                                      stderr=subprocess.STDOUT, env=ENV,
+                                      start_new_session=True))
         with Client(addr, timeout="30s") as c:
             c.wait_for_workers(2, timeout=60)
         yield addr
     finally:
+        # each in its own process group: the worker's nanny and its worker process go together
         for p in reversed(procs):
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
 
 
 @pytest.fixture(scope="module")
@@ -215,14 +212,16 @@ scenario = "base.toml"
 combine = "zip"
 [[parameter]]
 key = "gait.stride"
-values = [0.16, -0.1, 0.16]
+values = [0.16, -0.1, 0.16, 0.16]
 [[parameter]]
 key = "body.height"
-values = [0.17, 0.17, 0.30]
+values = [0.17, 0.17, 0.30, 0.17]
 """)
     res = run_sweep(path, out=tmp_path / "out", client=client, figures=False)
-    assert (res.ran, res.failed) == (2, 2)       # the bad value is rejected before submitting
-    ok, bad, far = res.rows
+    # the bad value is rejected before submitting; the repeated design runs once
+    assert (res.ran, res.failed) == (2, 2)
+    ok, bad, far, again = res.rows
+    assert {**again, "design": 0} == ok
     assert ok["error"] == "" and ok["feasible"] is True and ok["tau19_peak_dynamic_Nm"] > 0
     assert bad["error"].startswith("design, key 'gait.stride', value -0.1: must be > 0")
     assert "out of reach" in far["error"] and far["feasible"] is False
@@ -233,6 +232,7 @@ values = [0.17, 0.17, 0.30]
     fig = sweep_figure(res.rows, load_sweep(path), "tau19_peak_dynamic_Nm")
     failed = [ln for ln in fig.axes[0].lines if ln.get_label() == "failed"][0]
     assert list(zip(*failed.get_data())) == [(-0.1, 0.17), (0.16, 0.30)]
+    assert len((tmp_path / "out" / "journal.jsonl").read_text().splitlines()) == 3
 
 
 def test_robot_keys_by_leg(client, tmp_path):

@@ -296,26 +296,31 @@ def load_sweep(path=None) -> Sweep:
 def _overrides(sweep: Sweep, design: dict):
     """A design's scenario overrides and robot-file overrides (keys without "robot.")."""
     sc, rb = {}, {}
+
+    def robot_value(key, v, legs):
+        k = key.removeprefix("robot.")
+        node = sweep.base_robot_data
+        for part in k.split("."):
+            node = node[part]
+        per_leg = isinstance(node, list) and len(node) == 8
+        if legs is not None or (per_leg and _number(v)):
+            node = list(node)
+            for leg in legs or range(1, 9):
+                node[leg - 1] = v
+            v = node
+        rb[k] = v
+
     for k, v in sweep.fixed.items():
-        (rb if _is_robot_key(k) else sc)[k.removeprefix("robot.") if _is_robot_key(k) else k] = v
+        if _is_robot_key(k):
+            robot_value(k, v, None)
+        else:
+            sc[k] = v
     if sweep.robot:
         sc["robot.file"] = sweep.robot
     for par in sweep.parameters:
         v = design[par.column]
         if par.is_robot:
-            k = par.key.removeprefix("robot.")
-            node = rb.get(k)
-            if node is None:
-                node = sweep.base_robot_data
-                for part in k.split("."):
-                    node = node[part]
-            per_leg = isinstance(node, list) and len(node) == 8
-            if par.legs is not None or (per_leg and _number(v)):
-                node = list(node)
-                for leg in par.legs or range(1, 9):
-                    node[leg - 1] = v
-                v = node
-            rb[k] = v
+            robot_value(par.key, v, par.legs)
         else:
             sc[par.key] = v
     return sc, rb
@@ -617,7 +622,7 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
     # resolve and validate every design before any work is submitted
     progress(f"validating {len(sweep.designs)} designs ...")
     records, todo = {}, []            # design index -> journal record; [(index, sc, hash)]
-    hashes = []
+    skipped = 0
     for i, design in enumerate(sweep.designs):
         try:
             sc, robot = resolve(sweep, design)
@@ -626,9 +631,9 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
             h = hashlib.sha256(("invalid\n" + json.dumps(
                 _overrides(sweep, design), sort_keys=True, default=str)).encode()).hexdigest()
             sc, err = None, str(e)
-        hashes.append(h)
-        if h in done:
+        if h in done and not done[h].get("retry"):
             records[i] = done[h]
+            skipped += 1
         elif sc is None:
             rec = {"design_hash": h, "design": design, "metrics": {"feasible": False},
                    "error": err, "wall_s": 0.0}
@@ -636,7 +641,6 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
             records[i] = rec
         else:
             todo.append((i, sc, h))
-    skipped = sum(1 for h in hashes if h in done)
     rows_of = lambda: [_row(sweep, i, sweep.designs[i], records[i])  # noqa: E731
                        for i in sorted(records)]
     if records:
@@ -682,8 +686,12 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
 def _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of, progress,
             total, rebuild_every_s):
     from dask.distributed import as_completed
-    futures = {}
+    futures, same = {}, {}              # designs that resolve to the same scenario run once
     for i, sc, h in todo:
+        if h in same:
+            same[h].append(i)
+            continue
+        same[h] = [i]
         target = str((folder / "runs" / h[:16]).absolute()) if keep_runs else None
         fut = client.submit(run_design, sc, target, keep_runs, key=f"octopod-design-{h}",
                             pure=False)
@@ -696,21 +704,22 @@ def _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of, p
         i, h = futures[fut]
         try:
             out = fut.result()
-        except Exception as e:  # noqa: BLE001 - a lost worker: this design failed
+        except Exception as e:  # noqa: BLE001 - a lost worker: failed now, retried by resume
             out = {"metrics": {"feasible": False}, "error": f"{type(e).__name__}: {e}",
-                   "wall_s": float("nan")}
+                   "wall_s": float("nan"), "retry": True}
         rec = {"design_hash": h, "design": sweep.designs[i], **out}
         journal.append(rec)
-        records[i] = rec
+        for j in same[h]:
+            records[j] = rec
         ran += 1
         failed += bool(out["error"])
         if time.perf_counter() - last_write >= rebuild_every_s:
             write_table(rows_of(), folder, sweep)
             last_write = time.perf_counter()
         el = time.perf_counter() - t0
-        eta = el / ran * (len(todo) - ran)
+        eta = el / ran * (len(futures) - ran)
         progress(f"sweep {sweep.name}: {len(records)}/{total} designs, {failed} failed, "
-                 f"ETA {_fmt_eta(eta)}", done=ran == len(todo))
+                 f"ETA {_fmt_eta(eta)}", done=ran == len(futures))
     return ran
 
 
@@ -783,8 +792,7 @@ def sweep_figure(rows, sweep: Sweep, metric: str):
             ia, ib = np.searchsorted(ua, a), np.searchsorted(ub, b)
             grid[ib, ia] = y
             fgrid[ib, ia] = feas
-            cmap = plt.get_cmap("viridis").copy()
-            cmap.set_bad("0.85")                # failed designs: grey
+            cmap = plt.get_cmap("viridis").with_extremes(bad="0.85")   # failed: grey
             mesh = ax.pcolormesh(ua, ub, np.ma.masked_invalid(grid), shading="nearest",
                                  cmap=cmap)
             if fgrid.any() and not fgrid.all() and len(ua) > 1 and len(ub) > 1:
