@@ -179,7 +179,7 @@ def load_sweep(path=None) -> Sweep:
     from .model import builtin_robot_path
     robot_data = tomllib.loads(Path(robot_path or builtin_robot_path()).read_text("utf-8"))
 
-    def check_key(where, key, legs=None):
+    def check_key(where, key, legs=None, sample=None):
         """An unknown key is the sweep file's error; a value is checked by the design."""
         if not isinstance(key, str) or not key:
             raise _err(file, where, key, "expected a dotted key such as \"gait.stride\"")
@@ -187,8 +187,15 @@ def load_sweep(path=None) -> Sweep:
             node = robot_data
             for part in key.split(".")[1:]:
                 if not isinstance(node, dict) or part not in node:
-                    raise _err(file, where, key, "not a key of the robot file "
-                               f"{robot_path or '<built-in robot>'}")
+                    # a key the file leaves out (an optional table): known if the robot loader
+                    # accepts it with a value of the sweep's (any other complaint is the value's)
+                    try:
+                        load_robot(robot_path, {key.removeprefix("robot."): sample})
+                    except InputError as e:
+                        if "unknown key" in e.reason or legs is not None:
+                            raise _err(file, where, key, "not a key of the robot file "
+                                       f"{robot_path or '<built-in robot>'}") from None
+                    return
                 node = node[part]
             if isinstance(node, dict):
                 raise _err(file, where, key, "names a table of the robot file, not a value")
@@ -211,10 +218,10 @@ def load_sweep(path=None) -> Sweep:
     if not isinstance(fixed, dict):
         raise _err(file, "fixed", fixed, "expected a table of dotted keys and values")
     for k in fixed:
-        check_key(f"fixed.{k}", k)
         if isinstance(fixed[k], dict):
             raise _err(file, f"fixed.{k}", fixed[k], "expected a value, not a table (quote the "
                        "dotted key: \"gait.stride\" = 0.2)")
+        check_key(f"fixed.{k}", k, sample=fixed[k])
 
     raw = data.get("parameter", [])
     if not isinstance(raw, list) or not raw or not all(isinstance(x, dict) for x in raw):
@@ -228,13 +235,8 @@ def load_sweep(path=None) -> Sweep:
                            f"unknown key (expected one of: {', '.join(PARAM_KEYS)})")
         key = t.get("key")
         legs = t.get("legs")
-        check_key(f"{where}.key", key, legs)
-        if legs is not None:
-            if not isinstance(legs, list) or not legs or any(
-                    isinstance(x, bool) or not isinstance(x, int) or not 1 <= x <= 8
-                    for x in legs) or len(set(legs)) != len(legs):
-                raise _err(file, f"{where}.legs", legs, "expected distinct leg numbers 1..8")
-            legs = tuple(legs)
+        if not isinstance(key, str) or not key:
+            raise _err(file, f"{where}.key", key, "expected a dotted key such as \"gait.stride\"")
         kinds = [k for k in ("values", "range", "random") if k in t]
         if len(kinds) != 1:
             raise _err(file, where, key, "give exactly one of 'values', 'range' or 'random'")
@@ -266,6 +268,13 @@ def load_sweep(path=None) -> Sweep:
             if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
                 raise _err(file, f"{where}.seed", seed, "expected a whole number >= 0")
             values = np.random.default_rng(seed).uniform(r[0], r[1], n).tolist()
+        check_key(f"{where}.key", key, legs, sample=values[0])
+        if legs is not None:
+            if not isinstance(legs, list) or not legs or any(
+                    isinstance(x, bool) or not isinstance(x, int) or not 1 <= x <= 8
+                    for x in legs) or len(set(legs)) != len(legs):
+                raise _err(file, f"{where}.legs", legs, "expected distinct leg numbers 1..8")
+            legs = tuple(legs)
         if legs is not None and not all(_number(v) for v in values):
             raise _err(file, f"{where}.{kind}", values, "with 'legs', every value is one number "
                        "(set on each of those legs)")
@@ -301,7 +310,7 @@ def _overrides(sweep: Sweep, design: dict):
         k = key.removeprefix("robot.")
         node = sweep.base_robot_data
         for part in k.split("."):
-            node = node[part]
+            node = node.get(part) if isinstance(node, dict) else None   # None: not in the file
         per_leg = isinstance(node, list) and len(node) == 8
         if legs is not None or (per_leg and _number(v)):
             node = list(node)
