@@ -332,6 +332,8 @@ def test_positive_work_against_a_loop():
      "parameter[0].key", "not a scenario key"),
     ('scenario = "base.toml"\n[[parameter]]\nkey = "robot.geometry.d99"\nvalues = [1]\n',
      "parameter[0].key", "not a key of the robot file"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "robot.limits.tau19"\nvalues = [1]\n',
+     "parameter[0].key", "not a key of the robot file"),
     ('scenario = "base.toml"\nsteps = 3\n[[parameter]]\nkey = "gait.stride"\nvalues = [1]\n',
      "steps", "unknown key"),
     ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\nrange = [0.1, 0.2]\n',
