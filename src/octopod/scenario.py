@@ -69,6 +69,7 @@ class Scenario:
     #: the robot file's model as read while validating (so that :func:`robot_for` does not read
     #: the file a second time); not part of the scenario's value
     robot_model: Robot = field(default=None, repr=False, compare=False)
+    robot_overrides: dict = field(default_factory=dict)   # robot-file keys set on the robot file
 
 
 _SCHEMA = {
@@ -163,12 +164,15 @@ def apply_overrides(data: dict, overrides) -> dict:
     return out
 
 
-def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
+def load_scenario(path=None, overrides=None, override_names=None,
+                  robot_overrides=None) -> Scenario:
     """Parse and validate a scenario file (the built-in default when ``path`` is None).
     ``overrides``: {"sampling.rate": 50.0, "gait.stride": 0.2, ...}, dotted scenario keys set on
     top of the file before anything is validated, so they are checked exactly like the file's
     own values; an error in one names the command line and ``override_names[key]`` (e.g.
-    ``--rate``), or the dotted key."""
+    ``--rate``), or the dotted key.  ``robot_overrides`` {"geometry.d14": [...], ...}: keys of
+    the robot file set on it (:func:`~octopod.model.load_robot`; errors name them ``robot.<key>``),
+    carried by the scenario to :func:`robot_for`."""
     if overrides:
         load_scenario(path)                 # the file must be valid on its own, too
     default = _read_toml(default_scenario_path())
@@ -209,7 +213,7 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
     duration = k.number("path.duration", d("path.duration"), positive=True)
     robot_file = k.string("robot.file", d("robot.file"))
     # the stance defaults to the robot's own (robot.md: a scenario may override it)
-    robot = _robot(robot_file, base)
+    robot = _robot(robot_file, base, robot_overrides)
     height = k.number("body.height", robot.height, positive=True)
     long_reach = k.number("stance.long_reach", robot.long_reach, positive=True)
     short_reach = k.number("stance.short_reach", robot.short_reach, positive=True)
@@ -243,7 +247,8 @@ def load_scenario(path=None, overrides=None, override_names=None) -> Scenario:
         rate=rate, robot_file=robot_file, source=file, base_dir=base, robot_model=robot,
         cone=k.string("dynamics.cone", d("dynamics.cone"), CONES),
         on_infeasible=k.string("dynamics.on_infeasible", d("dynamics.on_infeasible"),
-                               ON_INFEASIBLE))
+                               ON_INFEASIBLE),
+        robot_overrides=dict(robot_overrides or {}))
     _check_name(k, name, given=k.get("name", None)[1])
     if duration < MIN_DURATION:
         raise k.err("path.duration", duration, f"must be at least {MIN_DURATION} s")
@@ -279,6 +284,8 @@ def _figure_window(k: _Keys, w, duration: float) -> tuple:
     if not 0 <= w[0] < w[1] <= duration:
         raise k.err("figures.window", w, f"expected 0 <= t0 < t1 <= {duration} (the duration)")
     return (w[0], w[1])
+
+
 def _check_name(k, name, given):
     """A run's name is one safe path component (runs/<name>/): no separators, no control
     characters, not '.' or '..', at most 200 bytes of UTF-8."""
@@ -297,16 +304,18 @@ def _check_name(k, name, given):
         raise k.err("name", name, why)
 
 
-def _robot(robot_file: str, base_dir: str) -> Robot:
+def _robot(robot_file: str, base_dir: str, overrides=None) -> Robot:
+    names = {k: f"robot.{k}" for k in overrides or {}}
     if not robot_file:
-        return load_robot()
+        return load_robot(None, overrides, names)
     p = Path(robot_file)
-    return load_robot(p if p.is_absolute() else Path(base_dir) / p)
+    return load_robot(p if p.is_absolute() else Path(base_dir) / p, overrides, names)
 
 
 def robot_for(sc: Scenario) -> Robot:
     """The robot a scenario uses, with the scenario's neutral stance and body height."""
-    robot = sc.robot_model if sc.robot_model is not None else _robot(sc.robot_file, sc.base_dir)
+    robot = sc.robot_model if sc.robot_model is not None else _robot(
+        sc.robot_file, sc.base_dir, sc.robot_overrides)
     neutral = neutral_stance(robot.geometry, robot.long, sc.height, sc.long_reach,
                              sc.short_reach)
     neutral.setflags(write=False)
