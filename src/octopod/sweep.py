@@ -480,7 +480,10 @@ def run_design(sc, folder: str | None, keep: bool) -> dict:
             target = Path(tmp) / "run"
         else:
             target = Path(folder)
-        result = run(sc, out=target, fmt="parquet", plots=False, jobs=1)
+        # no report (a sweep reads numbers); force: a kept folder of an interrupted earlier try
+        # of this very design (OutputFolder still refuses anything that is not a run folder)
+        result = run(sc, out=target, fmt="parquet", plots=False, jobs=1, report=False,
+                     force=True)
         table = pq.read_table(target / "results.parquet").to_pydict()
         metrics, error = design_metrics(result.summary, table), ""
         warnings = list(result.warnings)
