@@ -6,6 +6,8 @@
     octopod init [FILE.toml]
     octopod system SCENARIO.toml --time T [--static] --out FILE.npz
     octopod report RUN_DIR
+    octopod sweep [SWEEP.toml] [--out DIR] [--scheduler ADDRESS] [--workers N] [--resume]
+                  [--keep-runs] [--no-plots]
 
 Bad input exits with status 2 and one message naming the file, the key and the reason, without a
 traceback (``--debug`` shows one); any other failure exits 1.
@@ -208,6 +210,20 @@ def cmd_report(args, progress):
     return 0
 
 
+def cmd_sweep(args, progress):
+    from .sweep import run_sweep, summary_lines
+    result = run_sweep(args.sweep, out=args.out, scheduler=args.scheduler, workers=args.workers,
+                       resume=args.resume, keep_runs=args.keep_runs, progress=progress,
+                       figures=not args.no_plots)
+    n = len(result.rows)
+    print(f"{result.folder}: {n} designs ({result.ran} run, {result.skipped} from the journal, "
+          f"{result.failed} failed) in {result.wall_s:.1f} s -> sweep.parquet, sweep.csv, "
+          f"{len(result.figures)} figures")
+    for line in summary_lines(result):
+        print(line)
+    return 0
+
+
 def _rate(text):
     try:
         return float(text)
@@ -256,6 +272,20 @@ def parser():
     rp = sub.add_parser("report", parents=[common],
                         help="(re)build report.html, the interactive report, of a run folder")
     rp.add_argument("run_dir")
+    w = sub.add_parser("sweep", parents=[common], help="run a design study on Dask (default: "
+                       "swing inclination x stride)")
+    w.add_argument("sweep", nargs="?", default=None, help="sweep file (default: the packaged "
+                   "example)")
+    w.add_argument("--out", default=None, help="sweep folder (default: runs/<name>/)")
+    w.add_argument("--scheduler", default=None, help="address of a running Dask scheduler "
+                   "(tcp://host:port); default: a local cluster")
+    w.add_argument("--workers", type=int, default=None,
+                   help="local cluster workers (default: the cores)")
+    w.add_argument("--resume", action="store_true", help="skip the designs already in the "
+                   "folder's journal")
+    w.add_argument("--keep-runs", action="store_true", help="keep every design's run folder "
+                   "under runs/")
+    w.add_argument("--no-plots", action="store_true", help="no figures")
     return ap
 
 
@@ -296,7 +326,7 @@ def main(argv=None) -> int:
     args = parser().parse_args(argv)
     progress = Progress(sys.stderr.isatty())
     commands = {"run": cmd_run, "check": cmd_check, "init": cmd_init, "system": cmd_system,
-                "report": cmd_report}
+                "report": cmd_report, "sweep": cmd_sweep}
     try:
         with _signals_and_warnings():
             return commands[args.command](args, progress)
