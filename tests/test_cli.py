@@ -161,6 +161,7 @@ def test_init_check_and_system(tmp_path, capsys):
     f = tmp_path / "mine.toml"
     assert main(["init", str(f)]) == 0
     assert f.read_text().startswith("# octopod scenario")
+    assert '\nname = "mine"' in f.read_text()        # its own runs/mine/, not the default's
     assert main(["check", str(f), "--rate", "5"]) == 0
     assert "ok:" in capsys.readouterr().out
     npz = tmp_path / "sys.npz"

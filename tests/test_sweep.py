@@ -296,19 +296,33 @@ def test_metrics_pick_up_the_optional_tables():
         "actuators_by_type": {"tau19": {"long": {"dynamic": {"peak_abs_torque_Nm": 18.0,
                                                              "leg": 2}}}},
         "energy": {"positive_work_J": 5.0, "cost_of_transport": 0.1},
-        "mu_required": {"dynamic": 0.42, "static": 0.40},
-        "stability_margin": {"min_m": 0.031, "time_s": 3.0},
+        # the structure octopod.feasibility writes (issue 15)
+        "friction_needed": {"dynamic": 0.42, "static": 0.40},
         "feasibility": {"reach": {"pass": True, "worst": 0.02, "time_s": 1.0, "leg": 3},
-                        "friction": {"pass": False, "worst": 1.3, "time_s": 2.0, "leg": 5}},
+                        "friction": {"pass": False, "worst": 1.3, "time_s": 2.0, "leg": 5},
+                        "stability": {"pass": True, "worst": 0.031, "time_s": 3.0,
+                                      "m1_stability_margin": {"pass": False, "worst": -0.02},
+                                      "zmp_margin": {"pass": True, "worst": "inf"}}},
     })
     m = design_metrics(summary)
     assert m["tau19_long_dynamic_peak_abs_torque_Nm"] == 18.0
     assert m["energy_cost_of_transport"] == 0.1
-    assert m["mu_required_dynamic"] == 0.42 and m["stability_margin_min_m"] == 0.031
+    assert m["mu_required_dynamic"] == 0.42 and m["mu_required"] == 0.42
+    assert m["stability_margin"] == 0.031 and m["m1_stability_margin"] == -0.02
+    assert m["zmp_margin"] == math.inf
     assert m["feasible_reach"] is True and m["feasible_friction"] is False
     assert m["friction_worst"] == 1.3 and m["feasible"] is False
     summary["feasibility"]["friction"]["pass"] = True
     assert design_metrics(summary)["feasible"] is True
+    # friction judged by whether some distribution fits (mu_required <= mu), not the solver's
+    summary["feasibility"]["friction"] = {"pass": False, "worst": 1.3,
+                                          "mu_required": {"pass": True, "worst": 0.42}}
+    summary["feasibility"]["unilateral"] = {"pass": False, "worst": -1.0}
+    m = design_metrics(summary)
+    assert m["feasible_friction"] is False and m["feasible_friction_exists"] is True
+    assert m["feasible"] is True
+    summary["feasibility"]["friction"]["mu_required"]["pass"] = False
+    assert design_metrics(summary)["feasible"] is False
 
 
 def test_positive_work_against_a_loop():
@@ -332,7 +346,7 @@ def test_positive_work_against_a_loop():
      "parameter[0].key", "not a scenario key"),
     ('scenario = "base.toml"\n[[parameter]]\nkey = "robot.geometry.d99"\nvalues = [1]\n',
      "parameter[0].key", "not a key of the robot file"),
-    ('scenario = "base.toml"\n[[parameter]]\nkey = "robot.limits.tau19"\nvalues = [1]\n',
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "robot.limits.tau99"\nvalues = [1]\n',
      "parameter[0].key", "not a key of the robot file"),
     ('scenario = "base.toml"\nsteps = 3\n[[parameter]]\nkey = "gait.stride"\nvalues = [1]\n',
      "steps", "unknown key"),
@@ -369,6 +383,27 @@ def test_random_samples_are_seeded_and_a_folder_is_not_reused(client, tmp_path):
     (tmp_path / "out" / "journal.jsonl").write_text("")
     with pytest.raises(InputError, match="--resume"):
         run_sweep(path, out=tmp_path / "out", client=client, figures=False)
+
+
+def test_a_folder_that_is_not_a_sweep_is_never_written_into(tmp_path, capsys):
+    """An existing --out with the user's files in it (no journal) is refused, untouched; an
+    unreachable scheduler leaves no folder behind (issue 9's output rules, for sweeps)."""
+    path = write(tmp_path, 'scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\n'
+                 'values = [0.14, -0.1]\n')
+    mine = tmp_path / "proj"
+    (mine / "figures").mkdir(parents=True)
+    (mine / "sweep.csv").write_text("MY DATA")
+    (mine / "figures" / "wall_s.png").write_text("mine")
+    assert main(["sweep", str(path), "--out", str(mine), "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "not an octopod sweep folder" in err and str(mine) in err
+    assert (mine / "sweep.csv").read_text() == "MY DATA"
+    assert sorted(p.name for p in mine.rglob("*")) == ["figures", "sweep.csv", "wall_s.png"]
+    out = tmp_path / "new"
+    assert main(["sweep", str(path), "--out", str(out), "--scheduler",
+                 f"tcp://127.0.0.1:{_free_port()}"]) == 2
+    assert "--scheduler" in capsys.readouterr().err
+    assert not out.exists()                 # not even the rejected design's journal line
 
 
 def test_resume_after_a_killed_sweep_runs_only_the_missing_designs(client, external_cluster,

@@ -159,10 +159,18 @@ def cmd_check(args, progress):
 
 def cmd_init(args, progress):
     target = Path(args.file)
+    if target.is_dir():
+        raise InputError("is a folder: give a file name, e.g. my-scenario.toml", file=str(target))
     if target.exists() and not args.force:
         raise InputError("file exists (use --force to overwrite)", file=str(target))
+    # the new scenario is named after its file, so that two scenarios made by init never share
+    # runs/<name>/ (the default scenario itself is "straight-3m")
+    import json
+    import re
+    text = re.sub(r'^name = "[^"\n]*"', lambda m: f"name = {json.dumps(target.stem)}",
+                  default_scenario_path().read_text(), count=1, flags=re.M)
     try:
-        target.write_text(default_scenario_path().read_text())
+        target.write_text(text)
     except OSError as e:
         raise InputError(f"cannot write ({e.strerror})", file=str(target)) from None
     print(f"wrote {target}: the default scenario, commented; run it with 'octopod run {target}'")

@@ -125,6 +125,11 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
     it is committed.
     Bad input raises :class:`~octopod.errors.InputError`; nothing is left behind on failure."""
     wall0 = time.perf_counter()
+    if fmt not in ("csv", "parquet"):
+        raise InputError('must be "csv" or "parquet"', file="octopod.run", key="fmt", value=fmt)
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise InputError("must be a whole number >= 1", file="octopod.run", key="jobs",
+                         value=jobs)
     progress = progress or (lambda text, done=False: None)
     sc = _scenario(scenario, overrides, override_names)
     robot = robot_for(sc)

@@ -97,6 +97,12 @@ class _Keys:
         self.data, self.file = data, file
         self.given = given or {}            # dotted key -> where it was given instead of the file
 
+    def expression(self, text, key, variables):
+        """The expression at ``key``, its errors naming the command line for a ``--set`` key."""
+        if key in self.given:
+            return parse_expression(text, self.given[key], variables, file="command line")
+        return parse_expression(text, key, variables, file=self.file)
+
     def err(self, key, value, reason):
         if key.split("[")[0] in self.given:
             return ScenarioError(reason, file="command line", key=self.given[key.split("[")[0]],
@@ -195,11 +201,11 @@ def load_scenario(path=None, overrides=None, override_names=None,
     for key, variables in (("surface.f", ("x", "y", "z")), ("path.x", ("gamma",)),
                            ("path.y", ("gamma",))):
         v, _ = k.get(key, d(key))
-        exprs[key] = parse_expression(v, key, variables, file=file).text
+        exprs[key] = k.expression(v, key, variables).text
     z, given = k.get("path.z", None)
     if not given and path is None:
         z = d("path.z")
-    path_z = None if z is None else parse_expression(z, "path.z", ("gamma",), file=file).text
+    path_z = None if z is None else k.expression(z, "path.z", ("gamma",)).text
 
     g, _ = k.get("path.gamma", d("path.gamma"))
     if (not isinstance(g, list) or len(g) != 2

@@ -61,8 +61,7 @@ HEADLINE = tuple(f"{a}_{q}" for a in ACTUATOR_TYPES
     "positive_work_dynamic_J", "cost_of_transport_dynamic", "smallest_reach_margin_m",
     "mu_required", "stability_margin", "wall_s")
 #: summary tables of other collectors picked up, flattened, when a run has them (issues 11, 15)
-OPTIONAL_TABLES = ("actuators_by_type", "energy", "mu_required", "stability_margin",
-                   "m1_stability_margin", "m2_stability_margin", "zmp_margin")
+OPTIONAL_TABLES = ("actuators_by_type", "energy")
 
 
 def default_sweep_path() -> Path:
@@ -405,8 +404,12 @@ def design_metrics(summary: dict, table: dict | None = None) -> dict:
     Optional parts, when the summary has them (issues 11 and 15): every numeric leaf of
     ``actuators_by_type``, ``energy``, ``mu_required`` and the stability margins, flattened with
     "_" (a name this function already computes is not overwritten); from ``feasibility``,
-    ``feasible_<check>`` and ``<check>_worst`` per check.  ``feasible``: every check passes
-    (True when the summary has no feasibility table: the run completed)."""
+    ``feasible_<check>`` and ``<check>_worst`` per check; ``mu_required`` (and ``_dynamic``,
+    ``_static``) from ``friction_needed``, the smallest ``stability_margin``,
+    ``m1_/m2_stability_margin`` and ``zmp_margin`` from ``feasibility.stability``.
+    ``feasible``: every check passes, friction judged by whether *some* distribution fits the
+    cones (``mu_required`` ≤ μ) rather than by the solver's own one (True when the summary has
+    no feasibility table: the run completed)."""
     m = {}
     act = summary.get("actuators", {})
     modes = [md for md in ("dynamic", "static")
@@ -450,17 +453,53 @@ def design_metrics(summary: dict, table: dict | None = None) -> dict:
             for k, v in flat.items():
                 m.setdefault(k, v)
     feas = summary.get("feasibility")
+    # the run's headline feasibility numbers (octopod.feasibility): the friction each mode needs
+    # and the smallest stability margins
+    need = summary.get("friction_needed")
+    if isinstance(need, dict):
+        for md, v in need.items():
+            if _as_float(v) is not None:
+                m[f"mu_required_{md}"] = _as_float(v)
+        head = _as_float(need.get("dynamic", need.get("static")))
+        if head is not None:
+            m.setdefault("mu_required", head)
+    stab = feas.get("stability") if isinstance(feas, dict) else None
+    if isinstance(stab, dict):
+        if _as_float(stab.get("worst")) is not None:
+            m.setdefault("stability_margin", _as_float(stab["worst"]))
+        for k in ("m1_stability_margin", "m2_stability_margin", "zmp_margin"):
+            if isinstance(stab.get(k), dict) and _as_float(stab[k].get("worst")) is not None:
+                m.setdefault(k, _as_float(stab[k]["worst"]))
     verdict = True
     if isinstance(feas, dict):
+        exists = isinstance(feas.get("friction"), dict) and \
+            isinstance(feas["friction"].get("mu_required"), dict)
         for check, e in feas.items():
             if isinstance(e, dict) and "pass" in e:
                 m[f"feasible_{check}"] = bool(e["pass"])
-                verdict = verdict and bool(e["pass"])
                 w = e.get("worst")
                 if _number(w):
                     m[f"{check}_worst"] = float(w)
+                # the design is feasible when *some* force distribution is: friction by the μ
+                # it needs (whatever the solver's own distribution does), which also implies
+                # pushing feet (the unilateral check judges the solver's distribution)
+                if check == "friction" and exists:
+                    ok = bool(e["mu_required"]["pass"])
+                    m["feasible_friction_exists"] = ok
+                elif check == "unilateral" and exists:
+                    continue
+                else:
+                    ok = bool(e["pass"])
+                verdict = verdict and ok
     m["feasible"] = verdict
     return m
+
+
+def _as_float(v):
+    """A summary number (strict JSON writes ±inf as the strings "inf", "-inf") as a float."""
+    if isinstance(v, str) and v in ("inf", "-inf"):
+        return float(v)
+    return float(v) if _number(v) else None
 
 
 # ---------------------------------------------------------------- one design on a worker
@@ -623,17 +662,22 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                          "--resume, or choose another --out", file=str(folder), key="--out")
     if workers is not None and (isinstance(workers, bool) or workers < 1):
         raise InputError("must be >= 1", file="command line", key="--workers", value=workers)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(sweep.source, folder / "sweep.toml")
-    except OSError as e:
-        raise InputError(f"cannot write the sweep folder ({e.strerror})", file=str(folder),
-                         key="--out") from None
+    # never write into a folder that is not this sweep's own: an existing --out must be empty or
+    # hold a sweep's journal (nothing of the user's is ever overwritten)
+    if folder.exists() or folder.is_symlink():
+        if not folder.is_dir() or folder.is_symlink():
+            raise InputError("exists and is not a folder: choose another --out",
+                             file=str(folder), key="--out")
+        if any(True for _ in folder.iterdir()) and not journal.path.is_file():
+            raise InputError("exists and is not an octopod sweep folder (it has no "
+                             "journal.jsonl): choose another --out; nothing in it was changed",
+                             file=str(folder), key="--out")
     done = journal.read() if resume else {}
 
     # resolve and validate every design before any work is submitted
     progress(f"validating {len(sweep.designs)} designs ...")
     records, todo = {}, []            # design index -> journal record; [(index, sc, hash)]
+    rejected = []                     # records of designs rejected before running, journaled below
     skipped = 0
     for i, design in enumerate(sweep.designs):
         try:
@@ -649,17 +693,30 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
         elif sc is None:
             rec = {"design_hash": h, "design": design, "metrics": {"feasible": False},
                    "error": err, "wall_s": 0.0}
-            journal.append(rec)
+            rejected.append(rec)
             records[i] = rec
         else:
             todo.append((i, sc, h))
     rows_of = lambda: [_row(sweep, i, sweep.designs[i], records[i])  # noqa: E731
                        for i in sorted(records)]
-    if records:
-        write_table(rows_of(), folder, sweep)
+
+    def open_folder():
+        # created only once the work can start (a scheduler that cannot be reached leaves nothing)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(sweep.source, folder / "sweep.toml")
+        except OSError as e:
+            raise InputError(f"cannot write the sweep folder ({e.strerror})", file=str(folder),
+                             key="--out") from None
+        for rec in rejected:
+            journal.append(rec)
+        if records:
+            write_table(rows_of(), folder, sweep)
 
     ran = 0
-    if todo:
+    if not todo:
+        open_folder()
+    else:
         own_cluster = own_client = None
         if client is None:
             from dask.distributed import Client, LocalCluster
@@ -675,10 +732,12 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                 import logging
                 n = workers or os.cpu_count() or 1
                 progress(f"starting a local Dask cluster of {n} workers ...")
+                # no dashboard wanted; ":0" (any free port) so that a busy 8787 gives no warning
                 own_cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           dashboard_address=None, silence_logs=logging.ERROR)
+                                           dashboard_address=":0", silence_logs=logging.ERROR)
                 client = own_client = Client(own_cluster)
         try:
+            open_folder()
             ran = _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of,
                           progress, len(sweep.designs), rebuild_every_s)
         finally:
