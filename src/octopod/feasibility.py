@@ -43,13 +43,21 @@ __all__ = ["friction_use", "mu_required", "mu_required_affine", "module_balance"
            "verdict_lines", "FEASIBILITY_COLUMNS"]
 
 
+#: a stance foot whose ground force is below this [N] is unloaded: it neither slips nor pulls
+#: (a constrained solver's optimum often unloads a foot, leaving round-off forces of ~1e-12 N
+#: whose ratio ‖f_t‖/f_n means nothing)
+UNLOADED_N = 1e-6
+
+
 def friction_use(forces, normals, contact, mu):
-    """‖f_t‖ / (μ f_n) per foot (n, 8); NaN for swing feet. forces, normals (n, 8, 3)."""
+    """‖f_t‖ / (μ f_n) per foot (n, 8); NaN for swing feet, 0 for an unloaded stance foot
+    (‖f‖ < :data:`UNLOADED_N`). forces, normals (n, 8, 3)."""
     nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     fn = (forces * nrm).sum(-1)
     ft = np.linalg.norm(forces - fn[..., None] * nrm, axis=-1)
     with np.errstate(divide="ignore", invalid="ignore"):
         use = ft / (mu * fn)
+    use = np.where(np.linalg.norm(forces, axis=-1) < UNLOADED_N, 0.0, use)
     return np.where(contact, use, np.nan)
 
 
@@ -298,7 +306,9 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
     nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     for c, (j, s) in enumerate(modes):
         # the normal forces of the stance feet (not a results column: for the verdict)
-        out[f"_normal_force{s}"] = np.where(contact, (grf[..., j] * nrm).sum(-1), np.nan)
+        fn = (grf[..., j] * nrm).sum(-1)
+        fn = np.where(np.linalg.norm(grf[..., j], axis=-1) < UNLOADED_N, 0.0, fn)  # unloaded
+        out[f"_normal_force{s}"] = np.where(contact, fn, np.nan)
         use = friction_use(grf[..., j], normals, contact, mu)
         for i in range(8):
             out[f"leg{i + 1}_friction_use{s}"] = use[:, i]
