@@ -44,7 +44,7 @@ def main():
     t, st, contact, kin, _, _ = chunk_kinematics(plan, s0, s1)
     n = len(t)
     system = chunk_system(plan, t, st, contact, kin)
-    normals = plan.surface.normal(st[3])
+    normals = plan.surface.normal(st.feet)
     system_n = dataclasses.replace(system, normals=normals)
     t_asm, _ = _best(lambda: chunk_system(plan, t, st, contact, kin), args.repeat)
     t_mn, x = _best(lambda: D.solve(system, t=t), args.repeat)

@@ -189,7 +189,7 @@ def _feasibility(plan: Plan, args, kin, contact, x, mode):
     """The feasibility columns of a chunk (issue 15) from its solution x (n, 342, 2)."""
     from .feasibility import feasibility_columns
     robot = plan.robot
-    feet = args[3]
+    feet = tuple(args)[3]                 # a MotionState or its six arrays
     _, _, (pc, Rc) = kin
     joint = pc.v[:, 0] + Rc.v[:, 0] @ robot.s1
     normals = plan.surface.normal(feet)
