@@ -93,6 +93,9 @@ RULES = [
     (r"zmp_margin", "m",
      "signed horizontal distance from the zero-moment point to the nearest edge of the support "
      "polygon (positive inside)"),
+    (r"infeasible", "1",
+     "1 if the constrained solver found no force distribution in the friction cones at this "
+     "sample (dynamics.on_infeasible = \"report\": it carries the least-violation one), else 0"),
 ]
 _COMPILED = [(re.compile(p + r"\Z"), u, d) for p, u, d in RULES]
 
