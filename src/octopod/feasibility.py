@@ -38,7 +38,8 @@ import numpy as np
 
 from .constrained import _tangents, socp
 
-__all__ = ["friction_use", "mu_required", "mu_required_affine", "module_balance",
+__all__ = ["friction_use", "mu_required", "mu_required_affine", "mu_required_warm",
+           "module_balance",
            "support_margin", "centre_of_pressure", "feasibility_columns", "FeasibilityCollector",
            "verdict_lines", "FEASIBILITY_COLUMNS"]
 
@@ -89,12 +90,17 @@ def _cross_matrix(v):
     return S
 
 
-def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1e-10):
+def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1e-10, run=None):
     """The smallest friction coefficient of each sample (n,) for which some force distribution
     satisfying the equations keeps every stance foot in its cone; ``inf`` when no distribution
     has every stance foot pushing.  ``forces`` (n, 8, 3) and ``f12`` (n, 3) (world axes) are any
     solution of the equations (the solver's).  Also returns the witness foot forces (n, n_st, 3)
-    at that μ (exactly balanced; in the cone of μ_required up to round-off) and the stance legs."""
+    at that μ (exactly balanced; in the cone of μ_required up to round-off) and the stance legs.
+
+    ``run`` (n,) labels, optional: samples with the same label are consecutive in time, in
+    order; then the fast path :func:`mu_required_warm` is used (the same values, warm-started
+    from a few solved samples of each support phase); without it, :func:`mu_required_affine`
+    on every sample (the reference)."""
     n = len(feet)
     M, legs = module_balance(feet, joint, contact, module_of_leg)
     n_st = legs.shape[1]
@@ -105,7 +111,13 @@ def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1
     k = N.shape[-1]
     f0 = z0[:, :3 * n_st].reshape(n, n_st, 3)
     Fy = N[:, :3 * n_st].reshape(n, n_st, 3, k)
-    mu, y = mu_required_affine(f0, Fy, normals[rows, legs], tol=tol)
+    if run is None:
+        mu, y = mu_required_affine(f0, Fy, normals[rows, legs], tol=tol)
+    else:
+        # a support phase: the same label and the same stance legs
+        run = np.asarray(run)
+        brk = np.r_[True, (run[1:] != run[:-1]) | (legs[1:] != legs[:-1]).any(-1)]
+        mu, y = mu_required_warm(f0, Fy, normals[rows, legs], np.cumsum(brk) - 1, tol=tol)
     return mu, f0 + np.einsum("nfik,nk->nfi", Fy, y), legs
 
 
@@ -199,6 +211,230 @@ def mu_required_affine(f0, Fy, normals, tol=1e-9, iters=12):
     return mu, y
 
 
+#: the fast path's seeds: one solved sample per block of this many samples of a support phase
+WARM_STRIDE = 32
+
+
+def mu_required_warm(f0, Fy, normals, run, tol=1e-10, stride=None, iters=30, stats=None):
+    """The values of :func:`mu_required_affine` (same arguments; ``run`` (B,) phase labels,
+    nondecreasing, the problems of a label consecutive samples in time with the same stance
+    legs), much cheaper on densely sampled phases.
+
+    The optimum varies smoothly within a support phase.  One problem per block of ``stride``
+    samples of a phase (its middle, the *seed*) is solved by the reference
+    :func:`mu_required_affine`; every other problem starts from its block's seed — the seed's
+    optimal foot forces projected onto the problem's own balanced set (least squares in y), the
+    seed's active feet (ratio = μ) — and is finished by Newton's method on the optimality
+    conditions of min μ s.t. h_i = ‖f_t,i‖ − μ f_n,i ≤ 0:  Σ λ_i ∇_y h_i = 0, Σ λ_i f_n,i = 1,
+    h_i = 0 on the active feet, λ_i = 0 elsewhere (Levenberg–Marquardt-regularized: the
+    optimal y is usually not unique, μ is).  A Newton result is accepted only with a certificate
+    of optimality: λ ≥ 0 and the feet smooth (f_n > 0, f_t ≠ 0) where active, every other foot
+    inside the cone, the residual at round-off.  Then μ is exact: for μ' < μ, h_i(·, μ) is convex
+    for each i, so Σ λ_i h_i(y, μ) ≥ 0 everywhere, while any y' inside every cone of μ' would
+    give Σ λ_i h_i(y', μ) ≤ (μ' − μ) Σ λ_i f_n,i(y') < 0.  As in the reference, μ is the largest
+    ratio of the returned point (attained by an exact distribution).  Problems without a
+    certificate (an active set that changed too much, a far seed) are solved by the reference.
+    ``stats`` (a dict, optional) receives the counts of seeds, accepted and fallback problems."""
+    B, c, _, k = Fy.shape
+    stride = WARM_STRIDE if stride is None else int(stride)
+    run = np.asarray(run)
+    # seeds: the middle of each block of `stride` samples of a phase
+    first = np.flatnonzero(np.r_[True, run[1:] != run[:-1]])
+    length = np.diff(np.r_[first, B])
+    rid = np.cumsum(np.r_[True, run[1:] != run[:-1]]) - 1
+    pos = np.arange(B) - first[rid]
+    blk0 = (pos // stride) * stride
+    blen = np.minimum(stride, length[rid] - blk0)
+    seed = first[rid] + blk0 + (blen - 1) // 2
+    seeds = np.unique(seed)
+    mu = np.full(B, np.inf)
+    y = np.zeros((B, k))
+    mu[seeds], y[seeds] = mu_required_affine(f0[seeds], Fy[seeds], normals[seeds], tol=tol)
+    solved = np.zeros(B, bool)
+    solved[seeds] = True
+    cert = np.zeros(B, bool)
+
+    def newton(idx, src, near=1e-3):
+        ok, m_, y_ = _mu_newton(f0[idx], Fy[idx], normals[idx],
+                                f0[src] + np.einsum("bcik,bk->bci", Fy[src], y[src]), mu[src],
+                                iters=iters, near=near)
+        # a certified optimum: exact (never above the reference's attained upper bound)
+        ok &= ~solved[idx] | (m_ <= mu[idx])
+        mu[idx[ok]], y[idx[ok]] = m_[ok], y_[ok]
+        cert[idx[ok]] = True
+        return ok
+
+    # the seeds' own optimality certificates (the reference stalls where a foot unloads)
+    fin = seeds[np.isfinite(mu[seeds])]
+    for near in (1e-3, 1e-2, 3e-2, 1e-1):          # the active feet: ratio or load "near"
+        if not len(fin):
+            break
+        fin = fin[~newton(fin, fin, near)]
+    # then the others: from the block's seed, then from a certified neighbour, a few rounds
+    pend = np.flatnonzero(~solved & cert[seed])
+    src = seed[pend]
+    for _ in range(8):
+        if not len(pend):
+            break
+        ok = newton(pend, src)
+        solved[pend[ok]] = True
+        pend = pend[~ok]
+        left, right = pend - 1, np.minimum(pend + 1, B - 1)
+        ln = (pend > 0) & (rid[left] == rid[pend]) & cert[left]
+        rn = (rid[right] == rid[pend]) & cert[right] & (right != pend)
+        src = np.where(ln, left, right)
+        has = ln | rn
+        if not has.any():
+            break
+        pend, src = pend[has], src[has]
+    fall = np.flatnonzero(~solved)
+    if len(fall):
+        mu[fall], y[fall] = mu_required_affine(f0[fall], Fy[fall], normals[fall], tol=tol)
+    if stats is not None:
+        stats.update(seeds=len(seeds), certified=int(cert.sum()), fallback=len(fall))
+    return mu, y
+
+
+def _mu_newton(f0, Fy, normals, f_start, mu_start, iters=30, rho=1e-10, near=1e-3):
+    """Newton's method of :func:`mu_required_warm` from the foot forces ``f_start`` (B, c, 3)
+    of a neighbour with its μ ``mu_start`` (B,).  Returns (certified (B,), μ (B,), y (B, k)).
+
+    Three kinds of stance feet, from the neighbour: on the cone (ratio = μ: h_i = 0, a
+    multiplier λ_i ≥ 0), unloaded (f_i = 0, the apex: a multiplier vector ζ_i in the dual cone
+    ‖T ζ‖ ≤ n·ζ / μ) and inside (no multiplier).  Unknowns (y, μ, 3 multiplier slots per foot)."""
+    B, c, _, k = Fy.shape
+    nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    t1, t2 = _tangents(nrm)
+    T = np.stack([t1, t2], -2)                                          # (B, c, 2, 3)
+    scale = 1.0 + np.abs(f0).max((-1, -2))                              # force unit per problem
+    f0s = f0 / scale[:, None, None]
+    a = (nrm * f0s).sum(-1)                                             # f_n = a + b·y
+    b = np.einsum("bci,bcik->bck", nrm, Fy)
+    cc = np.einsum("bcji,bci->bcj", T, f0s)                             # f_t = cc + Dm y
+    Dm = np.einsum("bcji,bcik->bcjk", T, Fy)
+    FyT = np.swapaxes(Fy, -1, -2)                                       # (B, c, k, 3)
+    # start: the neighbour's forces projected on this problem's balanced set; its active feet
+    Fm = Fy.reshape(B, 3 * c, k)
+    FtF = np.swapaxes(Fm, -1, -2) @ Fm
+    fst = f_start / scale[:, None, None]
+    rhs = np.einsum("bik,bi->bk", Fm, (fst - f0s).reshape(B, -1))
+    y = np.linalg.solve(FtF, rhs[..., None])[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fs_n = (nrm * fst).sum(-1)
+        fs_t = np.linalg.norm(np.einsum("bcji,bci->bcj", T, fst), axis=-1)
+        fs_a = np.linalg.norm(fst, axis=-1)
+        apex = fs_a <= near * fs_a.max(-1, keepdims=True)
+        act = ~apex & (fs_t >= (1.0 - near) * mu_start[:, None] * fs_n)
+    m = k + 1 + 3 * c
+    J = np.zeros((B, m, m))
+    dk = np.arange(k)
+    sl = (k + 1 + 3 * np.arange(c)[:, None] + np.arange(3)).reshape(-1)  # multiplier slots
+    mu = lam = zeta = None
+    done = np.zeros(B, bool)
+    bad = np.zeros(B, bool)
+    with np.errstate(all="ignore"):
+        for it in range(iters):
+            fn = a + np.einsum("bck,bk->bc", b, y)
+            v = cc + np.einsum("bcjk,bk->bcj", Dm, y)
+            nv = np.linalg.norm(v, axis=-1)
+            u = v / nv[..., None]
+            if mu is None:
+                mu = np.where(apex, 0.0, nv / fn).max(-1)
+            gy = np.einsum("bcjk,bcj->bck", Dm, u) - mu[:, None, None] * b
+            h = nv - mu[:, None] * fn
+            fa = f0s + np.einsum("bcik,bk->bci", Fy, y)                  # (B, c, 3)
+            if lam is None:
+                # least-squares multipliers of the start's active set: columns [gy; -fn] of
+                # the cone feet, [-Fyᵀ; 0] of the apex feet, against (0, -1)
+                Gc = np.concatenate([gy, -fn[..., None]], -1) * act[..., None]       # (B,c,k+1)
+                Ga = np.concatenate([-FyT, np.zeros((B, c, 1, 3))], -2) * apex[..., None, None]
+                G = np.concatenate([Gc[..., None], Ga[..., 1:]], -1)               # (B,c,k+1,3)
+                G[..., 0] += Ga[..., 0]
+                Gm = np.moveaxis(G, 1, -2).reshape(B, k + 1, 3 * c)
+                used = np.stack([act | apex, apex, apex], -1).reshape(B, 3 * c)
+                GG = np.swapaxes(Gm, -1, -2) @ Gm + np.where(used, 1e-14, 1.0)[..., None] * \
+                    np.eye(3 * c)
+                tr = np.zeros((B, k + 1))
+                tr[:, k] = -1.0
+                sol = np.linalg.solve(GG, np.einsum("bkm,bk->bm", Gm, tr)[..., None])[..., 0]
+                sol = (sol * used).reshape(B, c, 3)
+                lam = sol[..., 0] * act
+                zeta = sol * apex[..., None]
+            up = np.stack([-u[..., 1], u[..., 0]], -1)
+            w = np.einsum("bcjk,bcj->bck", Dm, up) / np.sqrt(nv)[..., None]
+            lc = np.where(act, lam, 0.0)
+            lw = np.where(act[..., None], lc[..., None] * w, 0.0)
+            wz = np.where(act[..., None], w, 0.0)
+            sb = np.einsum("bc,bck->bk", lc, b)
+            stat = (np.einsum("bc,bck->bk", lc, np.where(act[..., None], gy, 0.0))
+                    - np.einsum("bcki,bci->bk", FyT, zeta))
+            # slot rows: cone feet (h, mult1, mult2) — the last two are unused: identity
+            slot = np.where(act[..., None], np.stack([h, zeta[..., 1], zeta[..., 2]], -1),
+                            np.where(apex[..., None], -fa, zeta + lam[..., None] * [1, 0, 0]))
+            Fvec = np.concatenate([stat, (1.0 - (lc * fn).sum(-1))[:, None],
+                                   slot.reshape(B, 3 * c)], -1)
+            J[:] = 0.0
+            J[:, :k, :k] = np.swapaxes(lw, -1, -2) @ wz
+            J[:, dk, dk] += rho
+            J[:, :k, k] = J[:, k, :k] = -sb
+            J[:, k, k] = rho
+            # columns of the multipliers (slot 0 of a cone foot: λ; the 3 slots of an apex: ζ)
+            col = np.zeros((B, c, k + 1, 3))
+            col[..., :k, 0] = np.where(act[..., None], gy, 0.0)
+            col[..., k, 0] = np.where(act, -fn, 0.0)
+            col[..., :k, :] += np.where(apex[..., None, None], -FyT, 0.0)
+            colm = np.moveaxis(col, 1, -2).reshape(B, k + 1, 3 * c)
+            J[:, :k + 1, k + 1:] = colm
+            # rows of the slots: a cone foot's h (slot 0), an apex's −f; identity elsewhere
+            rowm = np.zeros((B, c, 3, k + 1))
+            rowm[:, :, 0, :k] = np.where(act[..., None], gy, 0.0)
+            rowm[:, :, 0, k] = np.where(act, -fn, 0.0)
+            rowm[..., :k] += np.where(apex[..., None, None], -Fy, 0.0)
+            J[:, k + 1:, :k + 1] = rowm.reshape(B, 3 * c, k + 1)
+            ident = np.stack([~act & ~apex, ~apex, ~apex], -1).reshape(B, 3 * c)
+            J[:, sl, sl] = np.where(ident, 1.0, np.where(act[..., None].repeat(3, -1)
+                                                         .reshape(B, 3 * c), -rho, -rho))
+            res = np.abs(Fvec).max(-1)
+            good = np.isfinite(J).all((-1, -2)) & np.isfinite(Fvec).all(-1)
+            bad |= ~good
+            J[~good] = np.eye(m)
+            Fvec[~good] = 0.0
+            conv = good & (res <= 1e-13)
+            # the active set: drop negative multipliers, add feet out of the cone
+            drop = conv[:, None] & act & (lam < -1e-12)
+            add = conv[:, None] & ~act & ~apex & (h > 1e-13 * (1.0 + mu)[:, None])
+            change = (drop | add).any(-1)
+            act = (act & ~drop) | add
+            lam = np.where(drop, 0.0, lam)
+            done = conv & ~change & ~bad
+            if (done | bad).all():
+                break
+            try:
+                d = np.linalg.solve(J, -Fvec[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                return np.zeros(B, bool), mu, y * scale[:, None]
+            step = ~done & ~change & ~bad
+            y = y + np.where(step[:, None], d[:, :k], 0.0)
+            mu = mu + np.where(step, d[:, k], 0.0)
+            dm = d[:, k + 1:].reshape(B, c, 3)
+            lam = lam + np.where(step[:, None] & act, dm[..., 0], 0.0)
+            zeta = zeta + np.where((step[:, None] & apex)[..., None], dm, 0.0)
+        # the certificate, at the final point
+        fn = a + np.einsum("bck,bk->bc", b, y)
+        fa = f0s + np.einsum("bcik,bk->bci", Fy, y)
+        nv = np.linalg.norm(cc + np.einsum("bcjk,bk->bcj", Dm, y), axis=-1)
+        ratio = np.where(fn > 0, nv / fn, np.where(apex, 0.0, np.inf))
+        ratio = np.where(apex, 0.0, ratio)
+        mu_out = ratio.max(-1)
+        zn = (nrm * zeta).sum(-1)
+        zt = np.linalg.norm(np.einsum("bcji,bci->bcj", T, zeta), axis=-1)
+        cert = (done & ~bad & np.isfinite(mu_out) & (lam >= -1e-12).all(-1)
+                & (~act | ((fn > 0) & (nv > 1e-9))).all(-1)
+                & (~apex | (mu_out[:, None] * zt <= zn + 1e-12)).all(-1)
+                & (np.abs(mu_out - mu) <= 1e-10 * (1.0 + mu)) & act.any(-1))
+    return cert, mu_out, y * scale[:, None]
+
+
 # ---------------------------------------------------------------------------------------------
 # stability margins
 # ---------------------------------------------------------------------------------------------
@@ -287,9 +523,13 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
         g = np.flatnonzero(counts == cnt)
         # both modes in one batch
         r = lambda a: np.concatenate([a[g]] * len(J))  # noqa: E731
+        # consecutive samples of one mode share a label: the warm-started fast path
+        seg = np.cumsum(np.r_[True, np.diff(g) != 1])
+        run = np.concatenate([seg + jj * (n + 1) for jj in range(len(J))])
         mu_all = mu_required(r(feet), r(joint), r(contact), r(normals),
                              np.concatenate([grf[g, :, :, j] for j in J]),
-                             np.concatenate([f12[g, :, j] for j in J]), robot.module_of_leg)[0]
+                             np.concatenate([f12[g, :, j] for j in J]), robot.module_of_leg,
+                             run=run)[0]
         need[g] = mu_all.reshape(len(J), len(g)).T
     nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     for c, (j, s) in enumerate(modes):

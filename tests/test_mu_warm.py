@@ -1,0 +1,59 @@
+"""The warm-started fast path of the needed friction (feasibility.mu_required_warm) against its
+reference (mu_required_affine, Dinkelbach over batched SOCPs) and Clarabel on the dense
+342-unknown problem, on consecutive samples of the default run (a support phase)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from octopod import dynamics as D
+from octopod.constrained import clarabel_feasible
+from octopod.feasibility import mu_required
+from octopod.pipeline import chunk_kinematics, chunk_system, make_plan
+from octopod.scenario import load_scenario, robot_for
+
+
+def test_fast_path_is_exact_and_never_above_the_reference():
+    sc = load_scenario()
+    robot = robot_for(sc)
+    plan = make_plan(sc, robot)
+    t, st, contact, kin, _, _ = chunk_kinematics(plan, 420, 500)
+    system = chunk_system(plan, t, st, contact, kin)
+    x = D.solve(system, t=t)
+    n = len(t)
+    _, _, (pc, Rc) = kin
+    joint = pc.v[:, 0] + Rc.v[:, 0] @ robot.s1
+    normals = plan.surface.normal(st.feet)
+    grf = x[:, :8 * D.N_LEG].reshape(n, 8, 7, 6, 2)[:, :, 6, :3]
+    f12 = np.einsum("nij,njk->nik", Rc.v[:, 0], x[:, 8 * D.N_LEG:8 * D.N_LEG + 3])
+    A, b = D.dense(system)
+    stats = {}
+    import octopod.feasibility as F
+    orig = F.mu_required_warm
+    F.mu_required_warm = lambda *a, **k: orig(*a, stats=stats, stride=16, **k)
+    try:
+        fast = mu_required(st.feet, joint, contact, normals, grf[..., 1], f12[..., 1],
+                           robot.module_of_leg, run=np.zeros(n, int))
+    finally:
+        F.mu_required_warm = orig
+    ref = mu_required(st.feet, joint, contact, normals, grf[..., 1], f12[..., 1],
+                      robot.module_of_leg)
+    assert stats["certified"] > n // 2                 # the Newton certificates do the work
+    # the reference is an attained upper bound: the exact value is never above it; where a foot
+    # unloads at the optimum (f = 0, the cone's apex) the reference's Dinkelbach only creeps
+    # towards it (measured here: 1e-4 above in the median, up to 38 % on other phases)
+    assert (fast[0] <= ref[0] * (1 + 1e-12)).all()
+    assert (fast[0] >= 0.5 * ref[0]).all()
+    # the witness forces are balanced (the module balances) and in the cone of mu_required
+    nrm = normals[np.arange(n)[:, None], fast[2]]
+    nrm = nrm / np.linalg.norm(nrm, axis=-1, keepdims=True)
+    fn = (fast[1] * nrm).sum(-1)
+    ft = np.linalg.norm(fast[1] - fn[..., None] * nrm, axis=-1)
+    assert (ft <= fast[0][:, None] * fn + 1e-9 * np.abs(fast[1]).max()).all()
+    # tight on the full problem, also where fast and reference differ most
+    d = np.argsort(fast[0] / ref[0])
+    for k in {int(d[0]), int(d[1]), int(d[n // 2]), 3}:
+        stance = np.flatnonzero(contact[k])
+        ok = clarabel_feasible(A[k], b[k, :, 1], normals[k], stance, fast[0][k] * (1 + 1e-6))
+        no = clarabel_feasible(A[k], b[k, :, 1], normals[k], stance, fast[0][k] * (1 - 1e-3))
+        assert ok[0] in ("Solved", "AlmostSolved") and no[0] == "PrimalInfeasible", k
