@@ -49,6 +49,15 @@ def main():
     t_asm, _ = _best(lambda: chunk_system(plan, t, st, contact, kin), args.repeat)
     t_mn, x = _best(lambda: D.solve(system, t=t), args.repeat)
     t_feas, cols = _best(lambda: _feasibility(plan, st, kin, contact, x, "both"), args.repeat)
+    # the same columns with the reference mu_required on every sample (before the fast path)
+    from octopod import feasibility as F
+    warm = F.mu_required_warm
+    F.mu_required_warm = lambda f0, Fy, nrm, run, tol=1e-10, **k: F.mu_required_affine(
+        f0, Fy, nrm, tol=tol)
+    try:
+        t_ref, cols_ref = _best(lambda: _feasibility(plan, st, kin, contact, x, "both"), 1)
+    finally:
+        F.mu_required_warm = warm
     t_cone, (xc, bad) = _best(lambda: solve_constrained(system_n, mu=0.5, t=t,
                                                         on_infeasible="report"), args.repeat)
     need = np.maximum(cols["mu_required"], cols["mu_required_static"])
@@ -59,14 +68,19 @@ def main():
             "assembly": 1e6 * t_asm / n,
             "min_norm_solve": 1e6 * t_mn / n,
             "feasibility_columns_both_modes": 1e6 * t_feas / n,
+            "feasibility_columns_reference_mu_required": 1e6 * t_ref / n,
             "exact_cone_solver_mu_0.5_both_modes": 1e6 * t_cone / n,
         },
         "ratios": {
             "feasibility_columns / min_norm_solve": t_feas / t_mn,
             "feasibility_columns / (assembly + min_norm_solve)": t_feas / (t_asm + t_mn),
+            "feasibility_columns_reference / min_norm_solve": t_ref / t_mn,
+            "fast path speed-up (reference / fast)": t_ref / t_feas,
             "exact_cone_solver / min_norm_solve": t_cone / t_mn,
         },
         "mu_required_max": float(need.max()),
+        "mu_required_max_reference": float(np.maximum(cols_ref["mu_required"],
+                                                      cols_ref["mu_required_static"]).max()),
         "cone_solver_infeasible_problems": int(bad.sum()),
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python "
                    f"{platform.python_version()}, numpy {np.__version__}",
