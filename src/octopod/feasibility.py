@@ -236,8 +236,57 @@ def mu_required_warm(f0, Fy, normals, run, tol=1e-10, stride=None, iters=30, sta
     certificate (an active set that changed too much, a far seed) are solved by the reference.
     ``stats`` (a dict, optional) receives the counts of seeds, accepted and fallback problems."""
     B, c, _, k = Fy.shape
-    stride = WARM_STRIDE if stride is None else int(stride)
     run = np.asarray(run)
+    mu = np.full(B, np.inf)
+    y = np.zeros((B, k))
+    # μ = 0 where the equations allow purely normal foot forces, all pushing (at rest on level
+    # ground): the least-squares y of f_t = 0, exact to round-off, certifies it (no optimum
+    # for Newton to converge to: the cones' axes)
+    nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    t1, t2 = _tangents(nrm)
+    T = np.stack([t1, t2], -2)
+    Dm = np.einsum("bcji,bcik->bcjk", T, Fy).reshape(B, 2 * c, k)
+    cc = np.einsum("bcji,bci->bcj", T, f0).reshape(B, 2 * c)
+    U, S, Vt = np.linalg.svd(Dm, full_matrices=False)
+    keep = S > 1e-10 * S[:, :1]
+    y0 = -np.einsum("bjk,bj,bij,bi->bk", Vt, np.where(keep, 1.0 / S, 0.0), U, cc)
+    scl = 1.0 + np.abs(f0).max((-1, -2))
+    b = np.einsum("bci,bcik->bck", nrm, Fy)
+    fn0 = (nrm * f0).sum(-1) + np.einsum("bck,bk->bc", b, y0)
+    # f_t = 0 on y0 + w z when the null space of f_t is one direction z: the normal forces
+    # f_n,i = fn0_i + g_i w ≥ 0 on an interval of w (its middle)
+    one = keep.sum(-1) == k - 1
+    z = Vt[:, -1]
+    g = np.einsum("bck,bk->bc", b, z) * one[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        wb = -fn0 / g
+        lo = np.where(g > 1e-12, wb, -np.inf).max(-1)
+        hi = np.where(g < -1e-12, wb, np.inf).min(-1)
+    wm = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi),
+                  np.where(np.isfinite(lo), lo + 1.0, np.where(np.isfinite(hi), hi - 1.0, 0.0)))
+    y0 = y0 + np.where(one & (lo <= hi), wm, 0.0)[:, None] * z
+    f = f0 + np.einsum("bcik,bk->bci", Fy, y0)
+    fn = (f * nrm).sum(-1)
+    loaded = np.linalg.norm(f, axis=-1) > 1e-12 * scl[:, None]
+    zero = ((np.abs(cc + np.einsum("bjk,bk->bj", Dm, y0)).max(-1) <= 1e-12 * scl)
+            & ((fn > 0) | ~loaded).all(-1))
+    # the unloaded feet (f = 0, the apex) are in every cone: their ratio 0/0 counts as 0
+    fz = np.where(loaded[..., None], f, nrm)
+    mu[zero], y[zero] = _ratios(fz[zero], nrm[zero])[0], y0[zero]
+    rest = np.flatnonzero(~zero)
+    st = {}
+    if len(rest):
+        mu[rest], y[rest] = _mu_warm(f0[rest], Fy[rest], normals[rest], run[rest], tol, stride,
+                                     iters, st)
+    if stats is not None:
+        stats.update(st, zero=int(zero.sum()))
+    return mu, y
+
+
+def _mu_warm(f0, Fy, normals, run, tol, stride, iters, stats):
+    """:func:`mu_required_warm` where μ > 0: seeds, Newton, fallbacks."""
+    B, c, _, k = Fy.shape
+    stride = WARM_STRIDE if stride is None else int(stride)
     # seeds: the middle of each block of `stride` samples of a phase
     first = np.flatnonzero(np.r_[True, run[1:] != run[:-1]])
     length = np.diff(np.r_[first, B])
@@ -270,28 +319,30 @@ def mu_required_warm(f0, Fy, normals, run, tol=1e-10, stride=None, iters=30, sta
         if not len(fin):
             break
         fin = fin[~newton(fin, fin, near)]
-    # then the others: from the block's seed, then from a certified neighbour, a few rounds
-    pend = np.flatnonzero(~solved & cert[seed])
+    # then the others (and the seeds without a certificate): from the block's seed, then from
+    # the nearest certified problem of the phase, on either side, a few rounds
+    pend = np.flatnonzero(~cert & np.isfinite(mu[seed]))
     src = seed[pend]
-    for _ in range(8):
+    ar = np.arange(B)
+    for _ in range(6):
         if not len(pend):
             break
         ok = newton(pend, src)
         solved[pend[ok]] = True
-        pend = pend[~ok]
-        left, right = pend - 1, np.minimum(pend + 1, B - 1)
-        ln = (pend > 0) & (rid[left] == rid[pend]) & cert[left]
-        rn = (rid[right] == rid[pend]) & cert[right] & (right != pend)
-        src = np.where(ln, left, right)
-        has = ln | rn
-        if not has.any():
-            break
-        pend, src = pend[has], src[has]
+        pend, src = pend[~ok], src[~ok]
+        left = np.maximum.accumulate(np.where(cert, ar, -1))[pend]
+        right = np.minimum.accumulate(np.where(cert, ar, B)[::-1])[::-1][pend]
+        lv = (left >= 0) & (rid[np.maximum(left, 0)] == rid[pend]) & (left != src)
+        rv = (right < B) & (rid[np.minimum(right, B - 1)] == rid[pend]) & (right != src)
+        use_l = lv & (~rv | (pend - left <= right - pend))
+        has = lv | rv
+        pend, src = pend[has], np.where(use_l, left, right)[has]
     fall = np.flatnonzero(~solved)
     if len(fall):
         mu[fall], y[fall] = mu_required_affine(f0[fall], Fy[fall], normals[fall], tol=tol)
     if stats is not None:
-        stats.update(seeds=len(seeds), certified=int(cert.sum()), fallback=len(fall))
+        stats.update(seeds=len(seeds), certified=int(cert.sum()), fallback=len(fall),
+                     fallback_problems=fall)
     return mu, y
 
 
@@ -299,9 +350,12 @@ def _mu_newton(f0, Fy, normals, f_start, mu_start, iters=30, rho=1e-10, near=1e-
     """Newton's method of :func:`mu_required_warm` from the foot forces ``f_start`` (B, c, 3)
     of a neighbour with its μ ``mu_start`` (B,).  Returns (certified (B,), μ (B,), y (B, k)).
 
-    Three kinds of stance feet, from the neighbour: on the cone (ratio = μ: h_i = 0, a
-    multiplier λ_i ≥ 0), unloaded (f_i = 0, the apex: a multiplier vector ζ_i in the dual cone
-    ‖T ζ‖ ≤ n·ζ / μ) and inside (no multiplier).  Unknowns (y, μ, 3 multiplier slots per foot)."""
+    Three kinds of stance feet, first from the neighbour (``near``: the relative closeness of a
+    ratio to μ, of a load to zero), then updated at each converged point: on the cone (ratio =
+    μ: h_i = 0, a multiplier λ_i ≥ 0; dropped if λ_i < 0), unloaded (f_i = 0, the apex: a
+    multiplier vector ζ_i in the dual cone ‖T ζ‖ ≤ n·ζ / μ; released if not) and inside (no
+    multiplier; on the cone if its ratio exceeds μ, at the apex if it stops pushing).  Unknowns
+    (y, μ, 3 multiplier slots per foot); steps damped to keep the normal forces positive."""
     B, c, _, k = Fy.shape
     nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     t1, t2 = _tangents(nrm)
@@ -326,106 +380,151 @@ def _mu_newton(f0, Fy, normals, f_start, mu_start, iters=30, rho=1e-10, near=1e-
         apex = fs_a <= near * fs_a.max(-1, keepdims=True)
         act = ~apex & (fs_t >= (1.0 - near) * mu_start[:, None] * fs_n)
     m = k + 1 + 3 * c
-    J = np.zeros((B, m, m))
-    dk = np.arange(k)
-    sl = (k + 1 + 3 * np.arange(c)[:, None] + np.arange(3)).reshape(-1)  # multiplier slots
-    mu = lam = zeta = None
+    sl = k + 1 + np.arange(3 * c)                                       # multiplier slots
+    mu = np.zeros(B)
+    mult = np.zeros((B, c, 3))
     done = np.zeros(B, bool)
     bad = np.zeros(B, bool)
+
+    def parts(i):
+        """Values at the problems i: f_n, f_t, ‖f_t‖, u, h, ∇_y h, the whole force."""
+        fn = a[i] + np.einsum("bck,bk->bc", b[i], y[i])
+        v = cc[i] + np.einsum("bcjk,bk->bcj", Dm[i], y[i])
+        nv = np.linalg.norm(v, axis=-1)
+        u = v / nv[..., None]
+        gy = np.einsum("bcjk,bcj->bck", Dm[i], u) - mu[i, None, None] * b[i]
+        return fn, v, nv, u, nv - mu[i, None] * fn, gy, f0s[i] + np.einsum("bcik,bk->bci",
+                                                                             Fy[i], y[i])
+
+    def columns(i, fn, gy):
+        """The multiplier columns (B, k+1, 3c) of the stationarity rows."""
+        ac, ap = act[i], apex[i]
+        col = np.zeros((len(i), c, k + 1, 3))
+        col[..., :k, 0] = np.where(ac[..., None], gy, 0.0)
+        col[..., k, 0] = np.where(ac, -fn, 0.0)
+        col[..., :k, :] += np.where(ap[..., None, None], -FyT[i], 0.0)
+        return np.moveaxis(col, 1, -2).reshape(len(i), k + 1, 3 * c)
+
     with np.errstate(all="ignore"):
-        for it in range(iters):
-            fn = a + np.einsum("bck,bk->bc", b, y)
-            v = cc + np.einsum("bcjk,bk->bcj", Dm, y)
-            nv = np.linalg.norm(v, axis=-1)
-            u = v / nv[..., None]
-            if mu is None:
-                mu = np.where(apex, 0.0, nv / fn).max(-1)
-            gy = np.einsum("bcjk,bcj->bck", Dm, u) - mu[:, None, None] * b
-            h = nv - mu[:, None] * fn
-            fa = f0s + np.einsum("bcik,bk->bci", Fy, y)                  # (B, c, 3)
-            if lam is None:
-                # least-squares multipliers of the start's active set: columns [gy; -fn] of
-                # the cone feet, [-Fyᵀ; 0] of the apex feet, against (0, -1)
-                Gc = np.concatenate([gy, -fn[..., None]], -1) * act[..., None]       # (B,c,k+1)
-                Ga = np.concatenate([-FyT, np.zeros((B, c, 1, 3))], -2) * apex[..., None, None]
-                G = np.concatenate([Gc[..., None], Ga[..., 1:]], -1)               # (B,c,k+1,3)
-                G[..., 0] += Ga[..., 0]
-                Gm = np.moveaxis(G, 1, -2).reshape(B, k + 1, 3 * c)
-                used = np.stack([act | apex, apex, apex], -1).reshape(B, 3 * c)
-                GG = np.swapaxes(Gm, -1, -2) @ Gm + np.where(used, 1e-14, 1.0)[..., None] * \
-                    np.eye(3 * c)
-                tr = np.zeros((B, k + 1))
-                tr[:, k] = -1.0
-                sol = np.linalg.solve(GG, np.einsum("bkm,bk->bm", Gm, tr)[..., None])[..., 0]
-                sol = (sol * used).reshape(B, c, 3)
-                lam = sol[..., 0] * act
-                zeta = sol * apex[..., None]
-            up = np.stack([-u[..., 1], u[..., 0]], -1)
-            w = np.einsum("bcjk,bcj->bck", Dm, up) / np.sqrt(nv)[..., None]
-            lc = np.where(act, lam, 0.0)
-            lw = np.where(act[..., None], lc[..., None] * w, 0.0)
-            wz = np.where(act[..., None], w, 0.0)
-            sb = np.einsum("bc,bck->bk", lc, b)
-            stat = (np.einsum("bc,bck->bk", lc, np.where(act[..., None], gy, 0.0))
-                    - np.einsum("bcki,bci->bk", FyT, zeta))
-            # slot rows: cone feet (h, mult1, mult2) — the last two are unused: identity
-            slot = np.where(act[..., None], np.stack([h, zeta[..., 1], zeta[..., 2]], -1),
-                            np.where(apex[..., None], -fa, zeta + lam[..., None] * [1, 0, 0]))
-            Fvec = np.concatenate([stat, (1.0 - (lc * fn).sum(-1))[:, None],
-                                   slot.reshape(B, 3 * c)], -1)
-            J[:] = 0.0
-            J[:, :k, :k] = np.swapaxes(lw, -1, -2) @ wz
-            J[:, dk, dk] += rho
-            J[:, :k, k] = J[:, k, :k] = -sb
-            J[:, k, k] = rho
-            # columns of the multipliers (slot 0 of a cone foot: λ; the 3 slots of an apex: ζ)
-            col = np.zeros((B, c, k + 1, 3))
-            col[..., :k, 0] = np.where(act[..., None], gy, 0.0)
-            col[..., k, 0] = np.where(act, -fn, 0.0)
-            col[..., :k, :] += np.where(apex[..., None, None], -FyT, 0.0)
-            colm = np.moveaxis(col, 1, -2).reshape(B, k + 1, 3 * c)
-            J[:, :k + 1, k + 1:] = colm
-            # rows of the slots: a cone foot's h (slot 0), an apex's −f; identity elsewhere
-            rowm = np.zeros((B, c, 3, k + 1))
-            rowm[:, :, 0, :k] = np.where(act[..., None], gy, 0.0)
-            rowm[:, :, 0, k] = np.where(act, -fn, 0.0)
-            rowm[..., :k] += np.where(apex[..., None, None], -Fy, 0.0)
-            J[:, k + 1:, :k + 1] = rowm.reshape(B, 3 * c, k + 1)
-            ident = np.stack([~act & ~apex, ~apex, ~apex], -1).reshape(B, 3 * c)
-            J[:, sl, sl] = np.where(ident, 1.0, np.where(act[..., None].repeat(3, -1)
-                                                         .reshape(B, 3 * c), -rho, -rho))
-            res = np.abs(Fvec).max(-1)
-            good = np.isfinite(J).all((-1, -2)) & np.isfinite(Fvec).all(-1)
-            bad |= ~good
-            J[~good] = np.eye(m)
-            Fvec[~good] = 0.0
-            conv = good & (res <= 1e-13)
-            # the active set: drop negative multipliers, add feet out of the cone
-            drop = conv[:, None] & act & (lam < -1e-12)
-            add = conv[:, None] & ~act & ~apex & (h > 1e-13 * (1.0 + mu)[:, None])
-            change = (drop | add).any(-1)
-            act = (act & ~drop) | add
-            lam = np.where(drop, 0.0, lam)
-            done = conv & ~change & ~bad
-            if (done | bad).all():
+        # μ and the least-squares multipliers of the start's active set (against (0, −1))
+        fn = a + np.einsum("bck,bk->bc", b, y)
+        nv = np.linalg.norm(cc + np.einsum("bcjk,bk->bcj", Dm, y), axis=-1)
+        apex |= fn <= 0                          # a pulling foot: try it unloaded
+        act &= ~apex
+        mu[:] = np.where(apex, 0.0, nv / fn).max(-1)
+        allb = np.arange(B)
+        fn, v, nv, u, h, gy, fa = parts(allb)
+        Gm = columns(allb, fn, gy)
+        used = np.stack([act | apex, apex, apex], -1).reshape(B, 3 * c)
+        GG = np.swapaxes(Gm, -1, -2) @ Gm + np.where(used, 1e-14, 1.0)[..., None] * np.eye(3 * c)
+        sol = np.linalg.solve(GG, -Gm[:, k, :, None])[..., 0]
+        mult = (sol * used).reshape(B, c, 3)
+        live = np.flatnonzero(np.isfinite(mu))
+        bad[~np.isfinite(mu)] = True
+        for _ in range(iters):
+            if not len(live):
                 break
-            try:
-                d = np.linalg.solve(J, -Fvec[..., None])[..., 0]
-            except np.linalg.LinAlgError:
-                return np.zeros(B, bool), mu, y * scale[:, None]
-            step = ~done & ~change & ~bad
-            y = y + np.where(step[:, None], d[:, :k], 0.0)
-            mu = mu + np.where(step, d[:, k], 0.0)
-            dm = d[:, k + 1:].reshape(B, c, 3)
-            lam = lam + np.where(step[:, None] & act, dm[..., 0], 0.0)
-            zeta = zeta + np.where((step[:, None] & apex)[..., None], dm, 0.0)
+            i = live
+            n_ = len(i)
+            ac, ap = act[i], apex[i]
+            fn, v, nv, u, h, gy, fa = parts(i)
+            lam = np.where(ac, mult[i, :, 0], 0.0)
+            zeta = np.where(ap[..., None], mult[i], 0.0)
+            up = np.stack([-u[..., 1], u[..., 0]], -1)
+            w = np.where(ac[..., None], np.einsum("bcjk,bcj->bck", Dm[i], up)
+                         / np.sqrt(nv)[..., None], 0.0)
+            sb = np.einsum("bc,bck->bk", lam, b[i])
+            stat = (np.einsum("bc,bck->bk", lam, np.where(ac[..., None], gy, 0.0))
+                    - np.einsum("bcki,bci->bk", FyT[i], zeta))
+            slot = np.where(ac[..., None], np.stack([h, mult[i, :, 1], mult[i, :, 2]], -1),
+                            np.where(ap[..., None], -fa, mult[i]))
+            Fvec = np.concatenate([stat, (1.0 - (lam * fn).sum(-1))[:, None],
+                                   slot.reshape(n_, 3 * c)], -1)
+            res = np.abs(Fvec).max(-1)
+            fin = np.isfinite(Fvec).all(-1)
+            conv = fin & (res <= 1e-13)
+            # at a converged point: update the kinds of feet
+            zn = (nrm[i] * zeta).sum(-1)
+            zt = np.linalg.norm(np.einsum("bcji,bci->bcj", T[i], zeta), axis=-1)
+            cv = conv[:, None]
+            drop = cv & ac & (lam < -1e-12)
+            release = cv & ap & (mu[i, None] * zt > zn + 1e-12 * (1.0 + np.abs(zeta).max(-1)))
+            inside = ~ac & ~ap
+            unload = cv & inside & (fn <= 1e-13)
+            add = cv & inside & ~unload & (h > 1e-13 * (1.0 + mu[i])[:, None])
+            change = (drop | release | unload | add).any(-1)
+            act[i] = (ac & ~drop) | add
+            apex[i] = (ap & ~release) | unload
+            mult[i] = np.where((drop | release | unload | add)[..., None], 0.0, mult[i])
+            done[i] = conv & ~change
+            bad[i] |= ~fin
+            step = ~conv & fin
+            j = i[step]
+            if len(j):
+                # the Newton step on the problems j
+                ac, ap = act[j], apex[j]
+                fn, v, nv, u, h, gy, fa = (q[step] for q in (fn, v, nv, u, h, gy, fa))
+                w, sb = w[step], sb[step]
+                lam = np.where(ac, mult[j, :, 0], 0.0)
+                nj = len(j)
+                J = np.zeros((nj, m, m))
+                J[:, :k, :k] = np.swapaxes(lam[..., None] * w, -1, -2) @ w
+                J[:, :k, k] = J[:, k, :k] = -sb
+                J[:, np.arange(k + 1), np.arange(k + 1)] += rho
+                J[:, :k + 1, k + 1:] = columns(j, fn, gy)
+                rowm = np.zeros((nj, c, 3, k + 1))
+                rowm[:, :, 0, :k] = np.where(ac[..., None], gy, 0.0)
+                rowm[:, :, 0, k] = np.where(ac, -fn, 0.0)
+                rowm[..., :k] += np.where(ap[..., None, None], -Fy[j], 0.0)
+                J[:, k + 1:, :k + 1] = rowm.reshape(nj, 3 * c, k + 1)
+                ident = np.stack([~ac & ~ap, ~ap, ~ap], -1).reshape(nj, 3 * c)
+                J[:, sl, sl] = np.where(ident, 1.0, -rho)
+                try:
+                    d = np.linalg.solve(J, -Fvec[step][..., None])[..., 0]
+                except np.linalg.LinAlgError:
+                    bad[j] = True
+                    live = live[~done[live] & ~bad[live]]
+                    continue
+                # damped: the normal forces of the loaded feet stay positive
+                dfn = np.einsum("bck,bk->bc", b[j], d[:, :k])
+                shrink = ~ap & (dfn < 0) & (fn > 0)
+                alpha = np.minimum(1.0, np.where(shrink, 0.9 * fn / -dfn, np.inf).min(-1))
+                # and the feet inside their cones stay inside (halving the step): the first
+                # foot to leave joins the cone feet (a blocking constraint)
+                ins = ~ac & ~ap & (h <= 0) & (fn > 0)
+                dv = np.einsum("bcjk,bk->bcj", Dm[j], d[:, :k])
+                block = np.zeros_like(ins)
+                for _h in range(12):
+                    vh = v + alpha[:, None, None] * dv
+                    hh = np.linalg.norm(vh, axis=-1) - (mu[j] + alpha * d[:, k])[:, None] * (
+                        fn + alpha[:, None] * dfn)
+                    out = ins & (hh > 0)
+                    o = out.any(-1)
+                    if not o.any():
+                        break
+                    if _h == 0:
+                        block = out
+                    alpha = np.where(o, 0.5 * alpha, alpha)
+                blocked = ins & block
+                act[j] |= blocked
+                mult[j] = np.where(blocked[..., None], 0.0, mult[j])
+                y[j] += alpha[:, None] * d[:, :k]
+                mu[j] += alpha * d[:, k]
+                mult[j] += alpha[:, None, None] * d[:, k + 1:].reshape(nj, c, 3)
+                # a foot whose load the damped steps only shrink: to the apex
+                fnew = np.linalg.norm(f0s[j] + np.einsum("bcik,bk->bci", Fy[j], y[j]), axis=-1)
+                gone = ~apex[j] & (fnew <= 1e-7)
+                apex[j] |= gone
+                act[j] &= ~gone
+                mult[j] = np.where(gone[..., None], 0.0, mult[j])
+            live = live[~done[live] & ~bad[live]]
         # the certificate, at the final point
         fn = a + np.einsum("bck,bk->bc", b, y)
-        fa = f0s + np.einsum("bcik,bk->bci", Fy, y)
         nv = np.linalg.norm(cc + np.einsum("bcjk,bk->bcj", Dm, y), axis=-1)
-        ratio = np.where(fn > 0, nv / fn, np.where(apex, 0.0, np.inf))
-        ratio = np.where(apex, 0.0, ratio)
+        ratio = np.where(apex, 0.0, np.where(fn > 0, nv / fn, np.inf))
         mu_out = ratio.max(-1)
+        lam = np.where(act, mult[..., 0], 0.0)
+        zeta = np.where(apex[..., None], mult, 0.0)
         zn = (nrm * zeta).sum(-1)
         zt = np.linalg.norm(np.einsum("bcji,bci->bcj", T, zeta), axis=-1)
         cert = (done & ~bad & np.isfinite(mu_out) & (lam >= -1e-12).all(-1)
