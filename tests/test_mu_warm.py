@@ -57,3 +57,33 @@ def test_fast_path_is_exact_and_never_above_the_reference():
         ok = clarabel_feasible(A[k], b[k, :, 1], normals[k], stance, fast[0][k] * (1 + 1e-6))
         no = clarabel_feasible(A[k], b[k, :, 1], normals[k], stance, fast[0][k] * (1 - 1e-3))
         assert ok[0] in ("Solved", "AlmostSolved") and no[0] == "PrimalInfeasible", k
+
+
+def test_zero_friction_is_certified_by_purely_normal_forces():
+    """At rest on level ground most samples need no friction: purely normal foot forces balance
+    the weight (one foot may be unloaded). The fast path says μ = 0 to round-off there, where the
+    reference's Dinkelbach creeps towards 0; Clarabel agrees (feasible at μ = 1e-9)."""
+    sc = load_scenario()
+    robot = robot_for(sc)
+    plan = make_plan(sc, robot)
+    t, st, contact, kin, _, _ = chunk_kinematics(plan, 600, 640)
+    system = chunk_system(plan, t, st, contact, kin)
+    x = D.solve(system, t=t)
+    n = len(t)
+    _, _, (pc, Rc) = kin
+    joint = pc.v[:, 0] + Rc.v[:, 0] @ robot.s1
+    normals = plan.surface.normal(st.feet)
+    grf = x[:, :8 * D.N_LEG].reshape(n, 8, 7, 6, 2)[:, :, 6, :3]
+    f12 = np.einsum("nij,njk->nik", Rc.v[:, 0], x[:, 8 * D.N_LEG:8 * D.N_LEG + 3])
+    fast = mu_required(st.feet, joint, contact, normals, grf[..., 0], f12[..., 0],
+                       robot.module_of_leg, run=np.zeros(n, int))[0]
+    ref = mu_required(st.feet, joint, contact, normals, grf[..., 0], f12[..., 0],
+                      robot.module_of_leg)[0]
+    assert (fast <= ref * (1 + 1e-12) + 1e-15).all()
+    zero = np.flatnonzero(fast <= 1e-12)
+    assert len(zero) > n // 4
+    A, b = D.dense(system)
+    for k in zero[[0, len(zero) // 2, -1]]:
+        stance = np.flatnonzero(contact[k])
+        assert clarabel_feasible(A[k], b[k, :, 0], normals[k], stance, 1e-9)[0] in (
+            "Solved", "AlmostSolved")
