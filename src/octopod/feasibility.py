@@ -38,7 +38,8 @@ import numpy as np
 
 from .constrained import _tangents, socp
 
-__all__ = ["friction_use", "mu_required", "mu_required_affine", "module_balance",
+__all__ = ["friction_use", "mu_required", "mu_required_affine", "mu_required_warm",
+           "module_balance",
            "support_margin", "centre_of_pressure", "feasibility_columns", "FeasibilityCollector",
            "verdict_lines", "FEASIBILITY_COLUMNS"]
 
@@ -97,12 +98,17 @@ def _cross_matrix(v):
     return S
 
 
-def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1e-10):
+def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1e-10, run=None):
     """The smallest friction coefficient of each sample (n,) for which some force distribution
     satisfying the equations keeps every stance foot in its cone; ``inf`` when no distribution
     has every stance foot pushing.  ``forces`` (n, 8, 3) and ``f12`` (n, 3) (world axes) are any
     solution of the equations (the solver's).  Also returns the witness foot forces (n, n_st, 3)
-    at that μ (exactly balanced; in the cone of μ_required up to round-off) and the stance legs."""
+    at that μ (exactly balanced; in the cone of μ_required up to round-off) and the stance legs.
+
+    ``run`` (n,) labels, optional: samples with the same label are consecutive in time, in
+    order; then the fast path :func:`mu_required_warm` is used (the same values, warm-started
+    from a few solved samples of each support phase); without it, :func:`mu_required_affine`
+    on every sample (the reference)."""
     n = len(feet)
     M, legs = module_balance(feet, joint, contact, module_of_leg)
     n_st = legs.shape[1]
@@ -113,7 +119,13 @@ def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1
     k = N.shape[-1]
     f0 = z0[:, :3 * n_st].reshape(n, n_st, 3)
     Fy = N[:, :3 * n_st].reshape(n, n_st, 3, k)
-    mu, y = mu_required_affine(f0, Fy, normals[rows, legs], tol=tol)
+    if run is None:
+        mu, y = mu_required_affine(f0, Fy, normals[rows, legs], tol=tol)
+    else:
+        # a support phase: the same label and the same stance legs
+        run = np.asarray(run)
+        brk = np.r_[True, (run[1:] != run[:-1]) | (legs[1:] != legs[:-1]).any(-1)]
+        mu, y = mu_required_warm(f0, Fy, normals[rows, legs], np.cumsum(brk) - 1, tol=tol)
     return mu, f0 + np.einsum("nfik,nk->nfi", Fy, y), legs
 
 
@@ -205,6 +217,329 @@ def mu_required_affine(f0, Fy, normals, tol=1e-9, iters=12):
         keep = better & (m_k - r > tol * m_k) & (x[:, k] < -tol)
         act, d = act[keep], d[keep]
     return mu, y
+
+
+#: the fast path's seeds: one solved sample per block of this many samples of a support phase
+WARM_STRIDE = 32
+
+
+def mu_required_warm(f0, Fy, normals, run, tol=1e-10, stride=None, iters=30, stats=None):
+    """The values of :func:`mu_required_affine` (same arguments; ``run`` (B,) phase labels,
+    nondecreasing, the problems of a label consecutive samples in time with the same stance
+    legs), much cheaper on densely sampled phases.
+
+    The optimum varies smoothly within a support phase.  One problem per block of ``stride``
+    samples of a phase (its middle, the *seed*) is solved by the reference
+    :func:`mu_required_affine`; every other problem starts from its block's seed — the seed's
+    optimal foot forces projected onto the problem's own balanced set (least squares in y), the
+    seed's active feet (ratio = μ) — and is finished by Newton's method on the optimality
+    conditions of min μ s.t. h_i = ‖f_t,i‖ − μ f_n,i ≤ 0:  Σ λ_i ∇_y h_i = 0, Σ λ_i f_n,i = 1,
+    h_i = 0 on the active feet, λ_i = 0 elsewhere (Levenberg–Marquardt-regularized: the
+    optimal y is usually not unique, μ is).  A Newton result is accepted only with a certificate
+    of optimality: λ ≥ 0 and the feet smooth (f_n > 0, f_t ≠ 0) where active, every other foot
+    inside the cone, the residual at round-off.  Then μ is exact: for μ' < μ, h_i(·, μ) is convex
+    for each i, so Σ λ_i h_i(y, μ) ≥ 0 everywhere, while any y' inside every cone of μ' would
+    give Σ λ_i h_i(y', μ) ≤ (μ' − μ) Σ λ_i f_n,i(y') < 0.  As in the reference, μ is the largest
+    ratio of the returned point (attained by an exact distribution).  Problems without a
+    certificate (an active set that changed too much, a far seed) are solved by the reference.
+    ``stats`` (a dict, optional) receives the counts of seeds, accepted and fallback problems."""
+    B, c, _, k = Fy.shape
+    run = np.asarray(run)
+    mu = np.full(B, np.inf)
+    y = np.zeros((B, k))
+    # μ = 0 where the equations allow purely normal foot forces, all pushing (at rest on level
+    # ground): the least-squares y of f_t = 0, exact to round-off, certifies it (no optimum
+    # for Newton to converge to: the cones' axes)
+    nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    t1, t2 = _tangents(nrm)
+    T = np.stack([t1, t2], -2)
+    Dm = np.einsum("bcji,bcik->bcjk", T, Fy).reshape(B, 2 * c, k)
+    cc = np.einsum("bcji,bci->bcj", T, f0).reshape(B, 2 * c)
+    U, S, Vt = np.linalg.svd(Dm, full_matrices=False)
+    keep = S > 1e-10 * S[:, :1]
+    y0 = -np.einsum("bjk,bj,bij,bi->bk", Vt, np.where(keep, 1.0 / S, 0.0), U, cc)
+    scl = 1.0 + np.abs(f0).max((-1, -2))
+    b = np.einsum("bci,bcik->bck", nrm, Fy)
+    fn0 = (nrm * f0).sum(-1) + np.einsum("bck,bk->bc", b, y0)
+    # f_t = 0 on y0 + w z when the null space of f_t is one direction z: the normal forces
+    # f_n,i = fn0_i + g_i w ≥ 0 on an interval of w (its middle)
+    one = keep.sum(-1) == k - 1
+    z = Vt[:, -1]
+    g = np.einsum("bck,bk->bc", b, z) * one[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        wb = -fn0 / g
+        lo = np.where(g > 1e-12, wb, -np.inf).max(-1)
+        hi = np.where(g < -1e-12, wb, np.inf).min(-1)
+    wm = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi),
+                  np.where(np.isfinite(lo), lo + 1.0, np.where(np.isfinite(hi), hi - 1.0, 0.0)))
+    y0 = y0 + np.where(one & (lo <= hi), wm, 0.0)[:, None] * z
+    f = f0 + np.einsum("bcik,bk->bci", Fy, y0)
+    fn = (f * nrm).sum(-1)
+    loaded = np.linalg.norm(f, axis=-1) > 1e-12 * scl[:, None]
+    zero = ((np.abs(cc + np.einsum("bjk,bk->bj", Dm, y0)).max(-1) <= 1e-12 * scl)
+            & ((fn > 0) | ~loaded).all(-1))
+    # the unloaded feet (f = 0, the apex) are in every cone: their ratio 0/0 counts as 0
+    fz = np.where(loaded[..., None], f, nrm)
+    mu[zero], y[zero] = _ratios(fz[zero], nrm[zero])[0], y0[zero]
+    rest = np.flatnonzero(~zero)
+    st = {}
+    if len(rest):
+        mu[rest], y[rest] = _mu_warm(f0[rest], Fy[rest], normals[rest], run[rest], tol, stride,
+                                     iters, st)
+    if stats is not None:
+        stats.update(st, zero=int(zero.sum()))
+    return mu, y
+
+
+def _mu_warm(f0, Fy, normals, run, tol, stride, iters, stats):
+    """:func:`mu_required_warm` where μ > 0: seeds, Newton, fallbacks."""
+    B, c, _, k = Fy.shape
+    stride = WARM_STRIDE if stride is None else int(stride)
+    # seeds: the middle of each block of `stride` samples of a phase
+    first = np.flatnonzero(np.r_[True, run[1:] != run[:-1]])
+    length = np.diff(np.r_[first, B])
+    rid = np.cumsum(np.r_[True, run[1:] != run[:-1]]) - 1
+    pos = np.arange(B) - first[rid]
+    blk0 = (pos // stride) * stride
+    blen = np.minimum(stride, length[rid] - blk0)
+    seed = first[rid] + blk0 + (blen - 1) // 2
+    seeds = np.unique(seed)
+    mu = np.full(B, np.inf)
+    y = np.zeros((B, k))
+    mu[seeds], y[seeds] = mu_required_affine(f0[seeds], Fy[seeds], normals[seeds], tol=tol)
+    solved = np.zeros(B, bool)
+    solved[seeds] = True
+    cert = np.zeros(B, bool)
+
+    def newton(idx, src, near=1e-3):
+        ok, m_, y_ = _mu_newton(f0[idx], Fy[idx], normals[idx],
+                                f0[src] + np.einsum("bcik,bk->bci", Fy[src], y[src]), mu[src],
+                                iters=iters, near=near)
+        # a certified optimum: exact (never above the reference's attained upper bound)
+        ok &= ~solved[idx] | (m_ <= mu[idx])
+        mu[idx[ok]], y[idx[ok]] = m_[ok], y_[ok]
+        cert[idx[ok]] = True
+        return ok
+
+    # the seeds' own optimality certificates (the reference stalls where a foot unloads)
+    fin = seeds[np.isfinite(mu[seeds])]
+    for near in (1e-3, 1e-2, 3e-2, 1e-1):          # the active feet: ratio or load "near"
+        if not len(fin):
+            break
+        fin = fin[~newton(fin, fin, near)]
+    # then the others (and the seeds without a certificate): from the block's seed, then from
+    # the nearest certified problem of the phase, on either side, a few rounds
+    pend = np.flatnonzero(~cert & np.isfinite(mu[seed]))
+    src = seed[pend]
+    ar = np.arange(B)
+    for _ in range(6):
+        if not len(pend):
+            break
+        ok = newton(pend, src)
+        solved[pend[ok]] = True
+        pend, src = pend[~ok], src[~ok]
+        left = np.maximum.accumulate(np.where(cert, ar, -1))[pend]
+        right = np.minimum.accumulate(np.where(cert, ar, B)[::-1])[::-1][pend]
+        lv = (left >= 0) & (rid[np.maximum(left, 0)] == rid[pend]) & (left != src)
+        rv = (right < B) & (rid[np.minimum(right, B - 1)] == rid[pend]) & (right != src)
+        use_l = lv & (~rv | (pend - left <= right - pend))
+        has = lv | rv
+        pend, src = pend[has], np.where(use_l, left, right)[has]
+    fall = np.flatnonzero(~solved)
+    if len(fall):
+        mu[fall], y[fall] = mu_required_affine(f0[fall], Fy[fall], normals[fall], tol=tol)
+    if stats is not None:
+        stats.update(seeds=len(seeds), certified=int(cert.sum()), fallback=len(fall),
+                     fallback_problems=fall)
+    return mu, y
+
+
+def _mu_newton(f0, Fy, normals, f_start, mu_start, iters=30, rho=1e-10, near=1e-3):
+    """Newton's method of :func:`mu_required_warm` from the foot forces ``f_start`` (B, c, 3)
+    of a neighbour with its μ ``mu_start`` (B,).  Returns (certified (B,), μ (B,), y (B, k)).
+
+    Three kinds of stance feet, first from the neighbour (``near``: the relative closeness of a
+    ratio to μ, of a load to zero), then updated at each converged point: on the cone (ratio =
+    μ: h_i = 0, a multiplier λ_i ≥ 0; dropped if λ_i < 0), unloaded (f_i = 0, the apex: a
+    multiplier vector ζ_i in the dual cone ‖T ζ‖ ≤ n·ζ / μ; released if not) and inside (no
+    multiplier; on the cone if its ratio exceeds μ, at the apex if it stops pushing).  Unknowns
+    (y, μ, 3 multiplier slots per foot); steps damped to keep the normal forces positive."""
+    B, c, _, k = Fy.shape
+    nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    t1, t2 = _tangents(nrm)
+    T = np.stack([t1, t2], -2)                                          # (B, c, 2, 3)
+    scale = 1.0 + np.abs(f0).max((-1, -2))                              # force unit per problem
+    f0s = f0 / scale[:, None, None]
+    a = (nrm * f0s).sum(-1)                                             # f_n = a + b·y
+    b = np.einsum("bci,bcik->bck", nrm, Fy)
+    cc = np.einsum("bcji,bci->bcj", T, f0s)                             # f_t = cc + Dm y
+    Dm = np.einsum("bcji,bcik->bcjk", T, Fy)
+    FyT = np.swapaxes(Fy, -1, -2)                                       # (B, c, k, 3)
+    # start: the neighbour's forces projected on this problem's balanced set; its active feet
+    Fm = Fy.reshape(B, 3 * c, k)
+    FtF = np.swapaxes(Fm, -1, -2) @ Fm
+    fst = f_start / scale[:, None, None]
+    rhs = np.einsum("bik,bi->bk", Fm, (fst - f0s).reshape(B, -1))
+    y = np.linalg.solve(FtF, rhs[..., None])[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fs_n = (nrm * fst).sum(-1)
+        fs_t = np.linalg.norm(np.einsum("bcji,bci->bcj", T, fst), axis=-1)
+        fs_a = np.linalg.norm(fst, axis=-1)
+        apex = fs_a <= near * fs_a.max(-1, keepdims=True)
+        act = ~apex & (fs_t >= (1.0 - near) * mu_start[:, None] * fs_n)
+    m = k + 1 + 3 * c
+    sl = k + 1 + np.arange(3 * c)                                       # multiplier slots
+    mu = np.zeros(B)
+    mult = np.zeros((B, c, 3))
+    done = np.zeros(B, bool)
+    bad = np.zeros(B, bool)
+
+    def parts(i):
+        """Values at the problems i: f_n, f_t, ‖f_t‖, u, h, ∇_y h, the whole force."""
+        fn = a[i] + np.einsum("bck,bk->bc", b[i], y[i])
+        v = cc[i] + np.einsum("bcjk,bk->bcj", Dm[i], y[i])
+        nv = np.linalg.norm(v, axis=-1)
+        u = v / nv[..., None]
+        gy = np.einsum("bcjk,bcj->bck", Dm[i], u) - mu[i, None, None] * b[i]
+        return fn, v, nv, u, nv - mu[i, None] * fn, gy, f0s[i] + np.einsum("bcik,bk->bci",
+                                                                             Fy[i], y[i])
+
+    def columns(i, fn, gy):
+        """The multiplier columns (B, k+1, 3c) of the stationarity rows."""
+        ac, ap = act[i], apex[i]
+        col = np.zeros((len(i), c, k + 1, 3))
+        col[..., :k, 0] = np.where(ac[..., None], gy, 0.0)
+        col[..., k, 0] = np.where(ac, -fn, 0.0)
+        col[..., :k, :] += np.where(ap[..., None, None], -FyT[i], 0.0)
+        return np.moveaxis(col, 1, -2).reshape(len(i), k + 1, 3 * c)
+
+    with np.errstate(all="ignore"):
+        # μ and the least-squares multipliers of the start's active set (against (0, −1))
+        fn = a + np.einsum("bck,bk->bc", b, y)
+        nv = np.linalg.norm(cc + np.einsum("bcjk,bk->bcj", Dm, y), axis=-1)
+        apex |= fn <= 0                          # a pulling foot: try it unloaded
+        act &= ~apex
+        mu[:] = np.where(apex, 0.0, nv / fn).max(-1)
+        allb = np.arange(B)
+        fn, v, nv, u, h, gy, fa = parts(allb)
+        Gm = columns(allb, fn, gy)
+        used = np.stack([act | apex, apex, apex], -1).reshape(B, 3 * c)
+        GG = np.swapaxes(Gm, -1, -2) @ Gm + np.where(used, 1e-14, 1.0)[..., None] * np.eye(3 * c)
+        sol = np.linalg.solve(GG, -Gm[:, k, :, None])[..., 0]
+        mult = (sol * used).reshape(B, c, 3)
+        live = np.flatnonzero(np.isfinite(mu))
+        bad[~np.isfinite(mu)] = True
+        for _ in range(iters):
+            if not len(live):
+                break
+            i = live
+            n_ = len(i)
+            ac, ap = act[i], apex[i]
+            fn, v, nv, u, h, gy, fa = parts(i)
+            lam = np.where(ac, mult[i, :, 0], 0.0)
+            zeta = np.where(ap[..., None], mult[i], 0.0)
+            up = np.stack([-u[..., 1], u[..., 0]], -1)
+            w = np.where(ac[..., None], np.einsum("bcjk,bcj->bck", Dm[i], up)
+                         / np.sqrt(nv)[..., None], 0.0)
+            sb = np.einsum("bc,bck->bk", lam, b[i])
+            stat = (np.einsum("bc,bck->bk", lam, np.where(ac[..., None], gy, 0.0))
+                    - np.einsum("bcki,bci->bk", FyT[i], zeta))
+            slot = np.where(ac[..., None], np.stack([h, mult[i, :, 1], mult[i, :, 2]], -1),
+                            np.where(ap[..., None], -fa, mult[i]))
+            Fvec = np.concatenate([stat, (1.0 - (lam * fn).sum(-1))[:, None],
+                                   slot.reshape(n_, 3 * c)], -1)
+            res = np.abs(Fvec).max(-1)
+            fin = np.isfinite(Fvec).all(-1)
+            conv = fin & (res <= 1e-13)
+            # at a converged point: update the kinds of feet
+            zn = (nrm[i] * zeta).sum(-1)
+            zt = np.linalg.norm(np.einsum("bcji,bci->bcj", T[i], zeta), axis=-1)
+            cv = conv[:, None]
+            drop = cv & ac & (lam < -1e-12)
+            release = cv & ap & (mu[i, None] * zt > zn + 1e-12 * (1.0 + np.abs(zeta).max(-1)))
+            inside = ~ac & ~ap
+            unload = cv & inside & (fn <= 1e-13)
+            add = cv & inside & ~unload & (h > 1e-13 * (1.0 + mu[i])[:, None])
+            change = (drop | release | unload | add).any(-1)
+            act[i] = (ac & ~drop) | add
+            apex[i] = (ap & ~release) | unload
+            mult[i] = np.where((drop | release | unload | add)[..., None], 0.0, mult[i])
+            done[i] = conv & ~change
+            bad[i] |= ~fin
+            step = ~conv & fin
+            j = i[step]
+            if len(j):
+                # the Newton step on the problems j
+                ac, ap = act[j], apex[j]
+                fn, v, nv, u, h, gy, fa = (q[step] for q in (fn, v, nv, u, h, gy, fa))
+                w, sb = w[step], sb[step]
+                lam = np.where(ac, mult[j, :, 0], 0.0)
+                nj = len(j)
+                J = np.zeros((nj, m, m))
+                J[:, :k, :k] = np.swapaxes(lam[..., None] * w, -1, -2) @ w
+                J[:, :k, k] = J[:, k, :k] = -sb
+                J[:, np.arange(k + 1), np.arange(k + 1)] += rho
+                J[:, :k + 1, k + 1:] = columns(j, fn, gy)
+                rowm = np.zeros((nj, c, 3, k + 1))
+                rowm[:, :, 0, :k] = np.where(ac[..., None], gy, 0.0)
+                rowm[:, :, 0, k] = np.where(ac, -fn, 0.0)
+                rowm[..., :k] += np.where(ap[..., None, None], -Fy[j], 0.0)
+                J[:, k + 1:, :k + 1] = rowm.reshape(nj, 3 * c, k + 1)
+                ident = np.stack([~ac & ~ap, ~ap, ~ap], -1).reshape(nj, 3 * c)
+                J[:, sl, sl] = np.where(ident, 1.0, -rho)
+                try:
+                    d = np.linalg.solve(J, -Fvec[step][..., None])[..., 0]
+                except np.linalg.LinAlgError:
+                    bad[j] = True
+                    live = live[~done[live] & ~bad[live]]
+                    continue
+                # damped: the normal forces of the loaded feet stay positive
+                dfn = np.einsum("bck,bk->bc", b[j], d[:, :k])
+                shrink = ~ap & (dfn < 0) & (fn > 0)
+                alpha = np.minimum(1.0, np.where(shrink, 0.9 * fn / -dfn, np.inf).min(-1))
+                # and the feet inside their cones stay inside (halving the step): the first
+                # foot to leave joins the cone feet (a blocking constraint)
+                ins = ~ac & ~ap & (h <= 0) & (fn > 0)
+                dv = np.einsum("bcjk,bk->bcj", Dm[j], d[:, :k])
+                block = np.zeros_like(ins)
+                for _h in range(12):
+                    vh = v + alpha[:, None, None] * dv
+                    hh = np.linalg.norm(vh, axis=-1) - (mu[j] + alpha * d[:, k])[:, None] * (
+                        fn + alpha[:, None] * dfn)
+                    out = ins & (hh > 0)
+                    o = out.any(-1)
+                    if not o.any():
+                        break
+                    if _h == 0:
+                        block = out
+                    alpha = np.where(o, 0.5 * alpha, alpha)
+                blocked = ins & block
+                act[j] |= blocked
+                mult[j] = np.where(blocked[..., None], 0.0, mult[j])
+                y[j] += alpha[:, None] * d[:, :k]
+                mu[j] += alpha * d[:, k]
+                mult[j] += alpha[:, None, None] * d[:, k + 1:].reshape(nj, c, 3)
+                # a foot whose load the damped steps only shrink: to the apex
+                fnew = np.linalg.norm(f0s[j] + np.einsum("bcik,bk->bci", Fy[j], y[j]), axis=-1)
+                gone = ~apex[j] & (fnew <= 1e-7)
+                apex[j] |= gone
+                act[j] &= ~gone
+                mult[j] = np.where(gone[..., None], 0.0, mult[j])
+            live = live[~done[live] & ~bad[live]]
+        # the certificate, at the final point
+        fn = a + np.einsum("bck,bk->bc", b, y)
+        nv = np.linalg.norm(cc + np.einsum("bcjk,bk->bcj", Dm, y), axis=-1)
+        ratio = np.where(apex, 0.0, np.where(fn > 0, nv / fn, np.inf))
+        mu_out = ratio.max(-1)
+        lam = np.where(act, mult[..., 0], 0.0)
+        zeta = np.where(apex[..., None], mult, 0.0)
+        zn = (nrm * zeta).sum(-1)
+        zt = np.linalg.norm(np.einsum("bcji,bci->bcj", T, zeta), axis=-1)
+        cert = (done & ~bad & np.isfinite(mu_out) & (lam >= -1e-12).all(-1)
+                & (~act | ((fn > 0) & (nv > 1e-9))).all(-1)
+                & (~apex | (mu_out[:, None] * zt <= zn + 1e-12)).all(-1)
+                & (np.abs(mu_out - mu) <= 1e-10 * (1.0 + mu)) & act.any(-1))
+    return cert, mu_out, y * scale[:, None]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -299,9 +634,13 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
         g = np.flatnonzero(counts == cnt)
         # both modes in one batch
         r = lambda a: np.concatenate([a[g]] * len(J))  # noqa: E731
+        # consecutive samples of one mode share a label: the warm-started fast path
+        seg = np.cumsum(np.r_[True, np.diff(g) != 1])
+        run = np.concatenate([seg + jj * (n + 1) for jj in range(len(J))])
         mu_all = mu_required(r(feet), r(joint), r(contact), r(normals),
                              np.concatenate([grf[g, :, :, j] for j in J]),
-                             np.concatenate([f12[g, :, j] for j in J]), robot.module_of_leg)[0]
+                             np.concatenate([f12[g, :, j] for j in J]), robot.module_of_leg,
+                             run=run)[0]
         need[g] = mu_all.reshape(len(J), len(g)).T
     nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     for c, (j, s) in enumerate(modes):
