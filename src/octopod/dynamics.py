@@ -309,15 +309,9 @@ def assemble(robot: Robot, *motion, gravity=9.81, t=None, kin=None, normals=None
         return _kernels.assemble(robot, *state, contact, gravity, t, kin, normals)
     qj, _, (pc, Rc) = kin if kin is not None else leg_kinematics(robot, state, t=t)
     n = len(state)
-    L, M = robot.n_legs, robot.n_modules
-    gvec = np.array([0.0, 0.0, -gravity])
-    # modules: body-axes gravity, ω, α and acceleration of the centre of mass
+    L = robot.n_legs
     R = Rc.v
-    Rt = np.swapaxes(R, -1, -2)
-    w_world, a_world = angular_from_rotation_jet(Rc)
-    mv = lambda M, v: (M @ v[..., None])[..., 0]  # noqa: E731
-    mod = (mv(Rt, np.broadcast_to(gvec, pc.v.shape)), mv(Rt, w_world), mv(Rt, a_world),
-           mv(Rt, pc.dd))
+    mod, D, b_mod = module_blocks(robot, pc, Rc, gravity)
     legs = robot.module_of_leg
     # the forward pass down the leg's tree (model.LEG_TREE), for the frames of the link bodies
     st = {"c": tuple(x[:, legs] for x in mod)}
@@ -339,22 +333,38 @@ def assemble(robot: Robot, *motion, gravity=9.81, t=None, kin=None, normals=None
     Q = {key: Q[key] for key in _LEG_Q}
     j2 = LEG_FRAMES["2"]
     Cq = -_qblock(_rot(j2.axes, *cs[j2.angles[0]]), robot.leg_offset("2"))
-    D = np.zeros((n, M * N_WRENCH, N_WRENCH))
-    D[:, :6] = -_qblock(np.broadcast_to(np.eye(3), (n, 3, 3)), robot.s1)
-    D[:, 6:] = _qblock(Rt[:, 1] @ R[:, 0], robot.s2)
     b_leg = np.zeros((n, L, N_LEG_ROWS, 2))
     for k, body in enumerate(LINK_BODIES):
         ine = robot.links[body]
         s_, d_ = _wrenches(st[BODY_FRAME[body]], ine.mass, ine.cg, ine.tensor)
         b_leg[:, :, 6 * k:6 * k + 6, 0] = -s_
         b_leg[:, :, 6 * k:6 * k + 6, 1] = -d_
-    s_, d_ = _wrenches(mod, robot.modules.mass, robot.modules.cg, robot.modules.tensor)
-    b_mod = np.stack([-s_.reshape(n, M * N_WRENCH), -d_.reshape(n, M * N_WRENCH)], -1)
     if normals is None:
         normals = np.broadcast_to([0.0, 0.0, 1.0], (n, L, 3))
     return System(Q=Q, Cq=Cq, D=D, b_leg=b_leg, b_mod=b_mod, contact=np.asarray(contact, bool),
                   R1=R[:, 0], normals=np.asarray(normals, float),
                   module_of_leg=np.asarray(robot.module_of_leg))
+
+
+def module_blocks(robot: Robot, pc: Jet, Rc: Jet, gravity=9.81):
+    """The modules' part of the system (dynamics.md, bodies 1 and 2), shared by :func:`assemble`
+    and the compiled kernel's assembly: the modules' body-axes gravity, ω, α and centre-of-mass
+    acceleration ``mod`` (each (n, M, 3)), the spherical-joint blocks ``D`` (n, 6M, 6) and the
+    right-hand sides ``b_mod`` (n, 6M, 2) (−gravity, −gravity − inertia)."""
+    n, M = len(pc.v), robot.n_modules
+    gvec = np.array([0.0, 0.0, -gravity])
+    R = Rc.v
+    Rt = np.swapaxes(R, -1, -2)
+    w_world, a_world = angular_from_rotation_jet(Rc)
+    mv = lambda A, v: (A @ v[..., None])[..., 0]  # noqa: E731
+    mod = (mv(Rt, np.broadcast_to(gvec, pc.v.shape)), mv(Rt, w_world), mv(Rt, a_world),
+           mv(Rt, pc.dd))
+    D = np.zeros((n, M * N_WRENCH, N_WRENCH))
+    D[:, :6] = -_qblock(np.broadcast_to(np.eye(3), (n, 3, 3)), robot.s1)
+    D[:, 6:] = _qblock(Rt[:, 1] @ R[:, 0], robot.s2)
+    s_, d_ = _wrenches(mod, robot.modules.mass, robot.modules.cg, robot.modules.tensor)
+    b_mod = np.stack([-s_.reshape(n, M * N_WRENCH), -d_.reshape(n, M * N_WRENCH)], -1)
+    return mod, D, b_mod
 
 
 def assemble_reference(robot: Robot, *motion, gravity=9.81, t=None, kin=None,

@@ -76,31 +76,17 @@ def assemble(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact, gr
              t=None, kin=None, normals=None):
     """:func:`octopod.dynamics.assemble` with the legs' blocks by the compiled kernel
     (:func:`assemble_legs`); the modules' part (a few arrays per sample) as there, in NumPy."""
-    from .dynamics import System, _qblock
+    from .dynamics import System, _qblock, module_blocks
     from .kinematics import leg_jets
-    from .rotations import angular_from_rotation_jet
 
     qj, _, (pc, Rc) = kin if kin is not None else leg_jets(
         robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
     n = len(np.asarray(poses))
-    gk = robot.g
-    gvec = np.array([0.0, 0.0, -gravity])
     R = Rc.v
-    Rt = np.swapaxes(R, -1, -2)
-    w_world, a_world = angular_from_rotation_jet(Rc)
-    mv = lambda M, v: (M @ v[..., None])[..., 0]  # noqa: E731
-    mod = (mv(Rt, np.broadcast_to(gvec, pc.v.shape)), mv(Rt, w_world), mv(Rt, a_world),
-           mv(Rt, pc.dd))
+    mod, D, b_mod = module_blocks(robot, pc, Rc, gravity)       # the modules: as dynamics'
     Q, Cq, b_leg = assemble_legs(robot, qj, mod, R)
-    zero = np.zeros(8)
-    Q[("12", "21")] = np.broadcast_to(_qblock(np.broadcast_to(np.eye(3), (8, 3, 3)), np.stack(
-        np.broadcast_arrays(gk("d13"), gk("d22"), zero), -1)), (n, 8, 6, 6))
-    D = np.zeros((n, 12, 6))
-    D[:, :6] = -_qblock(np.broadcast_to(np.eye(3), (n, 3, 3)), robot.s1)
-    D[:, 6:] = _qblock(Rt[:, 1] @ R[:, 0], robot.s2)
-    from .dynamics import _wrenches
-    s_, d_ = _wrenches(mod, robot.modules.mass, robot.modules.cg, robot.modules.tensor)
-    b_mod = np.stack([-s_.reshape(n, 12), -d_.reshape(n, 12)], -1)
+    Q[("12", "21")] = np.broadcast_to(_qblock(np.broadcast_to(np.eye(3), (8, 3, 3)),
+                                              robot.loop_offset()), (n, 8, 6, 6))
     if normals is None:
         normals = np.broadcast_to([0.0, 0.0, 1.0], (n, 8, 3))
     return System(Q=Q, Cq=Cq, D=D, b_leg=b_leg, b_mod=b_mod, contact=np.asarray(contact, bool),
