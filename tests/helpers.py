@@ -94,3 +94,14 @@ class SmoothMotion:
             out.append((a[:, :12].reshape(-1, 2, 6), a[:, 12:].reshape(-1, 8, 3)))
         (p, fp), (pd, fd), (pdd, fdd) = out
         return p, pd, pdd, fp, fd, fdd
+
+
+def assert_results_finite(res):
+    """Every column of a results table (read from CSV) finite, except ``leg{i}_friction_use``
+    (issue 15), which is NaN (an empty CSV field) exactly where the leg swings."""
+    for k, v in res.items():
+        if "_friction_use" in k:
+            leg = k[:k.index("_")]
+            assert (np.equal(v, None) == (res[f"{leg}_contact"] == 0)).all(), k
+            continue
+        assert np.isfinite(v).all(), k

@@ -22,6 +22,8 @@ from octopod.model import builtin_robot_path
 from octopod.pipeline import reaction_columns, result_columns
 from octopod.scenario import default_scenario_path
 
+from helpers import assert_results_finite
+
 
 @pytest.fixture(scope="module")
 def default_run(tmp_path_factory):
@@ -56,12 +58,7 @@ def test_default_run_writes_every_file_and_column(default_run):
     assert [c for c in cols if c in set(spec)] == spec
     assert cols == result_columns("both")           # the writer keeps the pipeline's order
     assert len(res["t"]) == 201 and res["t"][-1] == 40.0
-    for k, v in res.items():
-        if "_friction_use" in k:     # NaN (an empty CSV field) in swing by definition (issue 15)
-            leg = k[:k.index("_")]
-            assert (np.equal(v, None) == (res[f"{leg}_contact"] == 0)).all(), k
-            continue
-        assert np.isfinite(v).all(), k
+    assert_results_finite(res)     # friction use empty exactly in swing (issue 15)
     for i in range(1, 9):
         for k in ANGLES:
             assert f"leg{i}_{k}_dd" in res

@@ -158,21 +158,6 @@ def test_pinocchio_generalized_force_balance(tmp_path, text, every):
     assert np.abs(qj["q6"].dd).max() > 1e-3
 
 
-def test_rank_loss_is_reported_with_the_sample(default_case):
-    """A leg whose loop-closing and foot wrenches vanish from its terminal link's balance leaves
-    the system without full row rank: the solver says where, it does not return garbage."""
-    sc, robot, m, sl, kin, system = default_case
-    sub = system.take(slice(100, 104))
-    Q = dict(sub.Q)
-    for key in (("12", "21"), ("12", "foot")):
-        Q[key] = Q[key].copy()
-        Q[key][2, 3] = 0.0
-    broken = D.System(Q, sub.Cq, sub.D, sub.b_leg, sub.b_mod, sub.contact, sub.R1)
-    with pytest.raises(D.RankError, match=r"sample 2 \(t = 1\.0200 s\).*loses rank"):
-        D.solve(broken, t=m.t[100:104])
-    D.solve(sub, t=m.t[100:104])            # the intact samples solve
-
-
 @pytest.mark.parametrize("text,every", [(None, 97), (WAVES, 3)], ids=["default", "waves"])
 def test_fast_assembly_matches_the_world_frame_reference(tmp_path, text, every):
     """The recursive, closed-form assembly against the slow one built from world-frame jets."""

@@ -13,7 +13,7 @@ from octopod.cli import main
 from octopod.errors import InputError
 from octopod.scenario import load_scenario
 
-from helpers import scenario_system
+from helpers import assert_results_finite, scenario_system
 from pinocchio_model import PinRobot
 
 BASE = """
@@ -58,12 +58,7 @@ def test_gait_runs_end_to_end(tmp_path, name):
     out = tmp_path / "out"
     assert main(["run", str(src), "--out", str(out), "--no-plots"]) == 0
     res = {k: np.asarray(v) for k, v in pacsv.read_csv(out / "results.csv").to_pydict().items()}
-    for k, v in res.items():
-        if "_friction_use" in k:     # NaN (an empty CSV field) in swing by definition (issue 15)
-            leg = k[:k.index("_")]
-            assert (np.equal(v, None) == (res[f"{leg}_contact"] == 0)).all(), k
-            continue
-        assert np.isfinite(v).all(), k
+    assert_results_finite(res)     # friction use empty exactly in swing (issue 15)
     down = sum(res[f"leg{i}_contact"] for i in range(1, 9))
     assert set(down.tolist()) == GAITS[name][2]
     # every foot swings at least once, and a swing foot carries nothing

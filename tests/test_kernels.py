@@ -108,6 +108,8 @@ def test_a_module_on_one_foot_is_a_rank_loss():
 
 @pytest.mark.parametrize("kernel", [True, False], ids=["kernel", "numpy"])
 def test_rank_loss_names_the_sample_in_both_solvers(kernel):
+    """A leg whose loop-closing and foot wrenches vanish from its terminal link's balance leaves
+    the system without full row rank: both solvers say where, neither returns garbage."""
     sc, robot, m, sl, kin, system = scenario_system(every=1)
     sub = system.take(slice(100, 104))
     Q = dict(sub.Q)
@@ -117,6 +119,7 @@ def test_rank_loss_names_the_sample_in_both_solvers(kernel):
     broken = D.System(Q, sub.Cq, sub.D, sub.b_leg, sub.b_mod, sub.contact, sub.R1)
     with pytest.raises(D.RankError, match=r"sample 2 \(t = 1\.0200 s\).*loses rank"):
         D.solve(broken, t=m.t[100:104], kernel=kernel)
+    D.solve(sub, t=m.t[100:104], kernel=kernel)         # the intact samples solve
     if kernel:
         x, ratio = kernels.solve(broken)
         assert ratio[2] == 0.0 and np.isnan(x[2]).all() and np.isfinite(x[[0, 1, 3]]).all()

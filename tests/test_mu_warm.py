@@ -13,11 +13,14 @@ from octopod.pipeline import chunk_kinematics, chunk_system, make_plan
 from octopod.scenario import load_scenario, robot_for
 
 
-def test_fast_path_is_exact_and_never_above_the_reference():
+def _chunk_forces(start, stop):
+    """Samples start:stop of the default run: the robot, the system, the motion state, contacts,
+    the spherical joint, the normals under the feet and the min-norm foot and joint forces (world
+    axes, static [..., 0] and dynamic [..., 1])."""
     sc = load_scenario()
     robot = robot_for(sc)
     plan = make_plan(sc, robot)
-    t, st, contact, kin, _, _ = chunk_kinematics(plan, 420, 500)
+    t, st, contact, kin, _, _ = chunk_kinematics(plan, start, stop)
     system = chunk_system(plan, t, st, contact, kin)
     x = D.solve(system, t=t)
     n = len(t)
@@ -26,6 +29,12 @@ def test_fast_path_is_exact_and_never_above_the_reference():
     normals = plan.surface.normal(st.feet)
     grf = x[:, :8 * D.N_LEG].reshape(n, 8, 7, 6, 2)[:, :, 6, :3]
     f12 = np.einsum("nij,njk->nik", Rc.v[:, 0], x[:, 8 * D.N_LEG:8 * D.N_LEG + 3])
+    return robot, system, st, contact, joint, normals, grf, f12
+
+
+def test_fast_path_is_exact_and_never_above_the_reference():
+    robot, system, st, contact, joint, normals, grf, f12 = _chunk_forces(420, 500)
+    n = len(contact)
     A, b = D.dense(system)
     stats = {}
     import octopod.feasibility as F
@@ -63,18 +72,8 @@ def test_zero_friction_is_certified_by_purely_normal_forces():
     """At rest on level ground most samples need no friction: purely normal foot forces balance
     the weight (one foot may be unloaded). The fast path says μ = 0 to round-off there, where the
     reference's Dinkelbach creeps towards 0; Clarabel agrees (feasible at μ = 1e-9)."""
-    sc = load_scenario()
-    robot = robot_for(sc)
-    plan = make_plan(sc, robot)
-    t, st, contact, kin, _, _ = chunk_kinematics(plan, 600, 640)
-    system = chunk_system(plan, t, st, contact, kin)
-    x = D.solve(system, t=t)
-    n = len(t)
-    _, _, (pc, Rc) = kin
-    joint = pc.v[:, 0] + Rc.v[:, 0] @ robot.s1
-    normals = plan.surface.normal(st.feet)
-    grf = x[:, :8 * D.N_LEG].reshape(n, 8, 7, 6, 2)[:, :, 6, :3]
-    f12 = np.einsum("nij,njk->nik", Rc.v[:, 0], x[:, 8 * D.N_LEG:8 * D.N_LEG + 3])
+    robot, system, st, contact, joint, normals, grf, f12 = _chunk_forces(600, 640)
+    n = len(contact)
     fast = mu_required(st.feet, joint, contact, normals, grf[..., 0], f12[..., 0],
                        robot.module_of_leg, run=np.zeros(n, int))[0]
     ref = mu_required(st.feet, joint, contact, normals, grf[..., 0], f12[..., 0],

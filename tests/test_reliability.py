@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from octopod.cli import main
-from octopod.errors import InputError, ReachError, ScenarioError
+from octopod.errors import ReachError, ScenarioError
 from octopod.results import RUN_MARKER
 from octopod.scenario import load_scenario
 
@@ -480,7 +480,7 @@ def test_reach_errors_name_the_keys_and_are_the_same_for_any_job_count(tmp_path)
 
 
 def test_sample_numbers_count_over_the_whole_run(tmp_path):
-    from octopod.pipeline import CHUNK, make_plan, run_chunks
+    from octopod.pipeline import CHUNK, make_plan
     from octopod.scenario import robot_for
     sc = load_scenario(scenario(tmp_path, REACH.replace("stride = 0.3", "stride = 0.16")
                                 .replace("height = 0.25", "height = 0.17")))
