@@ -49,15 +49,27 @@ def main():
     t_asm, _ = _best(lambda: chunk_system(plan, t, st, contact, kin), args.repeat)
     t_mn, x = _best(lambda: D.solve(system, t=t), args.repeat)
     t_feas, cols = _best(lambda: _feasibility(plan, st, kin, contact, x, "both"), args.repeat)
-    # the same columns with the reference mu_required on every sample (before the fast path)
+    # the same columns with the NumPy twins (the fast path before the compiled kernel)
     from octopod import feasibility as F
-    warm = F.mu_required_warm
-    F.mu_required_warm = lambda f0, Fy, nrm, run, tol=1e-10, **k: F.mu_required_affine(
-        f0, Fy, nrm, tol=tol)
+    mu_req, margin = F.mu_required, F.support_margin
+    F.mu_required = lambda *a, **k: mu_req(*a, **k, kernel="numpy")
+    F.support_margin = lambda *a, **k: margin(*a, **k, kernel="numpy")
     try:
         t_ref, cols_ref = _best(lambda: _feasibility(plan, st, kin, contact, x, "both"), 1)
     finally:
-        F.mu_required_warm = warm
+        F.mu_required, F.support_margin = mu_req, margin
+    # how the compiled kernel solved the problems of the chunk
+    from octopod._feaskernel import HOW, iterations
+    routes = {}
+    orig_seq = F._mu_sequence_stats
+    F._mu_sequence_stats = routes
+    try:
+        i0 = iterations()
+        _feasibility(plan, st, kin, contact, x, "both")
+        i1 = iterations()
+    finally:
+        F._mu_sequence_stats = orig_seq
+    how = {HOW[k]: int(v) for k, v in routes.get("how", {}).items()}
     t_cone, (xc, bad) = _best(lambda: solve_constrained(system_n, mu=0.5, t=t,
                                                         on_infeasible="report"), args.repeat)
     need = np.maximum(cols["mu_required"], cols["mu_required_static"])
@@ -68,19 +80,23 @@ def main():
             "assembly": 1e6 * t_asm / n,
             "min_norm_solve": 1e6 * t_mn / n,
             "feasibility_columns_both_modes": 1e6 * t_feas / n,
-            "feasibility_columns_reference_mu_required": 1e6 * t_ref / n,
+            "feasibility_columns_numpy_twins": 1e6 * t_ref / n,
             "exact_cone_solver_mu_0.5_both_modes": 1e6 * t_cone / n,
         },
         "ratios": {
             "feasibility_columns / min_norm_solve": t_feas / t_mn,
             "feasibility_columns / (assembly + min_norm_solve)": t_feas / (t_asm + t_mn),
-            "feasibility_columns_reference / min_norm_solve": t_ref / t_mn,
-            "fast path speed-up (reference / fast)": t_ref / t_feas,
+            "feasibility_columns / (assembly + min_norm_solve), NumPy twins":
+                t_ref / (t_asm + t_mn),
+            "compiled speed-up (NumPy twins / compiled)": t_ref / t_feas,
             "exact_cone_solver / min_norm_solve": t_cone / t_mn,
         },
         "mu_required_max": float(need.max()),
-        "mu_required_max_reference": float(np.maximum(cols_ref["mu_required"],
-                                                      cols_ref["mu_required_static"]).max()),
+        "mu_required_max_numpy_twin": float(np.maximum(cols_ref["mu_required"],
+                                                       cols_ref["mu_required_static"]).max()),
+        "mu_required_problems_by_route": how,
+        "newton_iterations, barrier_newton_steps, dinkelbach_steps":
+            [int(b - a) for a, b in zip(i0, i1)],
         "cone_solver_infeasible_problems": int(bad.sum()),
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python "
                    f"{platform.python_version()}, numpy {np.__version__}",

@@ -4,12 +4,14 @@ and the report of infeasible runs."""
 
 from __future__ import annotations
 
+import functools
 import json
 
 import numpy as np
 import pytest
 
 from octopod import dynamics as D
+from octopod import feasibility as F
 from octopod.cli import main
 from octopod.constrained import clarabel_feasible
 from octopod.dynamics import BODY_FRAME
@@ -21,23 +23,29 @@ from octopod.model import LINK_BODIES
 from helpers import scenario_system
 
 
-def _square(point):
+KERNELS = pytest.mark.parametrize("kernel", ["compiled", "numpy"])
+
+
+def _square(point, kernel="compiled"):
     feet = np.zeros((1, 8, 3))
     feet[0, :4, :2] = [[-1, -1], [1, -1], [1, 1], [-1, 1]]
     feet[0, 4:, :2] = 50.0                       # not selected: far away
     mask = np.zeros((1, 8), bool)
     mask[0, [2, 0, 3, 1]] = True
-    return support_margin(np.array([point]), feet, mask)[0]
+    return support_margin(np.array([point]), feet, mask, kernel=kernel)[0]
 
 
+@KERNELS
 @pytest.mark.parametrize("point, margin", [((0.0, 0.0), 1.0), ((0.5, 0.2), 0.5),
                                            ((1.0, 0.3), 0.0), ((2.0, 0.0), -1.0),
                                            ((2.0, 2.0), -np.sqrt(2.0)), ((0.0, -1.5), -0.5)])
-def test_stability_margin_of_a_square_of_feet(point, margin):
-    assert _square(point) == pytest.approx(margin, abs=1e-12)
+def test_stability_margin_of_a_square_of_feet(point, margin, kernel):
+    assert _square(point, kernel) == pytest.approx(margin, abs=1e-12)
 
 
-def test_stability_margin_with_collinear_and_duplicate_feet():
+@KERNELS
+def test_stability_margin_with_collinear_and_duplicate_feet(kernel):
+    support_margin = functools.partial(F.support_margin, kernel=kernel)
     feet = np.zeros((2, 8, 3))
     feet[:, :6, :2] = [[0, 0], [1, 0], [2, 0], [2, 2], [0, 2], [1, 0]]   # (1,0) twice, on an edge
     mask = np.zeros((2, 8), bool)
@@ -54,6 +62,25 @@ def test_stability_margin_with_collinear_and_duplicate_feet():
     one[0, 3] = True                               # one foot at (2, 2): minus the distance to it
     assert support_margin(np.array([[2.0, 5.0]]), feet[:1], one) == pytest.approx([-3.0])
     assert np.isneginf(support_margin(np.array([[2.0, 5.0]]), feet[:1], ~np.ones((1, 8), bool)))
+
+
+def test_compiled_stability_margin_agrees_with_the_numpy_reference():
+    """Random feet (some coincident, some collinear), random masks of 0..8 feet, points inside
+    and outside: the compiled margin equals the NumPy one to round-off."""
+    rng = np.random.default_rng(7)
+    n = 4000
+    feet = rng.uniform(-1, 1, (n, 8, 3))
+    feet[::7, 1] = feet[::7, 0]                               # a duplicate foot
+    feet[::5, :, 1] = 0.3 * feet[::5, :, 0]                   # every foot on one line
+    mask = rng.random((n, 8)) < rng.uniform(0, 1, (n, 1))
+    point = rng.uniform(-1.5, 1.5, (n, 2))
+    point[::2] *= 0.2                                         # many inside
+    a = F.support_margin(point, feet, mask, kernel="compiled")
+    b = F.support_margin(point, feet, mask, kernel="numpy")
+    assert np.isneginf(a[~mask.any(1)]).all() and np.isneginf(b[~mask.any(1)]).all()
+    fin = mask.any(1)
+    assert np.abs(a[fin] - b[fin]).max() <= 1e-12
+    assert (a > 0).sum() > n // 10 and (a < 0).sum() > n // 10   # both sides exercised
 
 
 @pytest.fixture(scope="module")

@@ -42,7 +42,7 @@ def test_fast_path_is_exact_and_never_above_the_reference():
     F.mu_required_warm = lambda *a, **k: orig(*a, stats=stats, stride=16, **k)
     try:
         fast = mu_required(st.feet, joint, contact, normals, grf[..., 1], f12[..., 1],
-                           robot.module_of_leg, run=np.zeros(n, int))
+                           robot.module_of_leg, run=np.zeros(n, int), kernel="numpy")
     finally:
         F.mu_required_warm = orig
     ref = mu_required(st.feet, joint, contact, normals, grf[..., 1], f12[..., 1],
@@ -75,7 +75,7 @@ def test_zero_friction_is_certified_by_purely_normal_forces():
     robot, system, st, contact, joint, normals, grf, f12 = _chunk_forces(600, 640)
     n = len(contact)
     fast = mu_required(st.feet, joint, contact, normals, grf[..., 0], f12[..., 0],
-                       robot.module_of_leg, run=np.zeros(n, int))[0]
+                       robot.module_of_leg, run=np.zeros(n, int), kernel="numpy")[0]
     ref = mu_required(st.feet, joint, contact, normals, grf[..., 0], f12[..., 0],
                       robot.module_of_leg)[0]
     assert (fast <= ref * (1 + 1e-12) + 1e-15).all()

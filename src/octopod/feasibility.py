@@ -98,7 +98,12 @@ def _cross_matrix(v):
     return S
 
 
-def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1e-10, run=None):
+#: a dict to count the compiled kernel's routes into (benchmarks), or None
+_mu_sequence_stats = None
+
+
+def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1e-10, run=None,
+                kernel="compiled"):
     """The smallest friction coefficient of each sample (n,) for which some force distribution
     satisfying the equations keeps every stance foot in its cone; ``inf`` when no distribution
     has every stance foot pushing.  ``forces`` (n, 8, 3) and ``f12`` (n, 3) (world axes) are any
@@ -106,9 +111,46 @@ def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1
     at that μ (exactly balanced; in the cone of μ_required up to round-off) and the stance legs.
 
     ``run`` (n,) labels, optional: samples with the same label are consecutive in time, in
-    order; then the fast path :func:`mu_required_warm` is used (the same values, warm-started
-    from a few solved samples of each support phase); without it, :func:`mu_required_affine`
-    on every sample (the reference)."""
+    order; then a warm-started fast path is used (the same values): with ``kernel="compiled"``
+    the compiled sequence :func:`octopod._feaskernel.mu_sequence` (each problem from the previous
+    one's certified optimum), its uncertified problems by :func:`mu_required_warm`; with
+    ``kernel="numpy"`` :func:`mu_required_warm` on every problem (the NumPy twin).  Without
+    ``run``, :func:`mu_required_affine` on every sample (the reference)."""
+    n = len(feet)
+    n_st = int(contact[0].sum()) if n else 0
+    legs = np.argsort(~contact, axis=1, kind="stable")[:, :n_st]        # stance legs, in order
+    rows = np.arange(n)[:, None]
+    if run is not None:
+        # a support phase: the same label and the same stance legs
+        run = np.asarray(run)
+        brk = np.r_[True, (run[1:] != run[:-1]) | (legs[1:] != legs[:-1]).any(-1)]
+        run = np.cumsum(brk) - 1
+    if run is None or kernel != "compiled" or not n:
+        return _mu_required_numpy(feet, joint, contact, normals, forces, f12, module_of_leg,
+                                  tol, run) + (legs,)
+    assert (contact.sum(1) == n_st).all(), "one stance count per batch"
+    from ._feaskernel import mu_sequence
+    nrm = normals[rows, legs]
+    nrm = np.ascontiguousarray(nrm / np.linalg.norm(nrm, axis=-1, keepdims=True))
+    z0 = np.ascontiguousarray(np.concatenate([forces[rows, legs].reshape(n, -1), f12], 1))
+    p = np.ascontiguousarray(feet[rows, legs] - joint[:, None, :])
+    mod = np.ascontiguousarray(np.asarray(module_of_leg, dtype=np.int64)[legs])
+    mu, f, cert, how = mu_sequence(p, mod, z0, nrm, np.ascontiguousarray(run, dtype=np.int64),
+                                   np.ascontiguousarray(legs, dtype=np.int64))
+    if _mu_sequence_stats is not None:                 # (the benchmark's statistics)
+        for k, v in zip(*np.unique(how, return_counts=True)):
+            h = _mu_sequence_stats.setdefault("how", {})
+            h[int(k)] = h.get(int(k), 0) + int(v)
+    rest = np.flatnonzero(cert == 0)
+    if len(rest):
+        mu[rest], f[rest] = _mu_required_numpy(feet[rest], joint[rest], contact[rest],
+                                               normals[rest], forces[rest], f12[rest],
+                                               module_of_leg, tol, run[rest])
+    return mu, f, legs
+
+
+def _mu_required_numpy(feet, joint, contact, normals, forces, f12, module_of_leg, tol, run):
+    """:func:`mu_required` in NumPy: (μ, witness forces); ``run`` the phase labels or None."""
     n = len(feet)
     M, legs = module_balance(feet, joint, contact, module_of_leg)
     n_st = legs.shape[1]
@@ -122,11 +164,8 @@ def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1
     if run is None:
         mu, y = mu_required_affine(f0, Fy, normals[rows, legs], tol=tol)
     else:
-        # a support phase: the same label and the same stance legs
-        run = np.asarray(run)
-        brk = np.r_[True, (run[1:] != run[:-1]) | (legs[1:] != legs[:-1]).any(-1)]
-        mu, y = mu_required_warm(f0, Fy, normals[rows, legs], np.cumsum(brk) - 1, tol=tol)
-    return mu, f0 + np.einsum("nfik,nk->nfi", Fy, y), legs
+        mu, y = mu_required_warm(f0, Fy, normals[rows, legs], run, tol=tol)
+    return mu, f0 + np.einsum("nfik,nk->nfi", Fy, y)
 
 
 def _ratios(f, nrm):
@@ -546,7 +585,7 @@ def _mu_newton(f0, Fy, normals, f_start, mu_start, iters=30, rho=1e-10, near=1e-
 # stability margins
 # ---------------------------------------------------------------------------------------------
 
-def support_margin(point, feet, mask):
+def support_margin(point, feet, mask, kernel="compiled"):
     """Signed horizontal distance (n,) from ``point`` (n, 2 or 3; x, y used) to the boundary of
     the convex hull of the feet ``feet`` (n, 8, 3) selected by ``mask`` (n, 8), positive inside,
     negative outside; with no area (one foot, or every foot on one line) minus the distance to
@@ -554,7 +593,14 @@ def support_margin(point, feet, mask):
 
     Vectorized: an ordered pair of feet (a, b) is a counter-clockwise hull edge when no selected
     foot lies to its right; the distance to the hull's boundary is the smallest distance to the
-    segments of those edges, inside when the point is left of every edge."""
+    segments of those edges, inside when the point is left of every edge.  ``kernel="compiled"``:
+    the same rule in :func:`octopod._feaskernel.support_margin` (NaN for a non-finite point);
+    ``"numpy"``: this code, the reference."""
+    if kernel == "compiled":
+        from ._feaskernel import support_margin as _compiled
+        pt = np.asarray(point, dtype=float)
+        return _compiled(pt[:, :2], np.asarray(feet, dtype=float)[..., :2],
+                         np.ascontiguousarray(mask, dtype=np.uint8))
     P = feet[..., :2]
     c = np.asarray(point)[:, :2]
     n, L, _ = P.shape

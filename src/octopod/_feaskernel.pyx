@@ -1,0 +1,1158 @@
+# cython: boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+"""The compiled needed friction (issues 15 and 12): :func:`octopod.feasibility.mu_required` on a
+time-ordered batch of problems, one after the other, each warm-started from the previous one's
+certified optimum.
+
+For each problem (one sample and one dynamics mode; ``feasibility.md``-style definitions in
+:mod:`octopod.feasibility`): the two "module with its legs" wrench balances M z = M z₀ on
+z = (stance-foot forces, F_12) (:func:`octopod.feasibility.module_balance`), their null space N by
+Householder QR of Mᵀ (as NumPy's ``qr(mode="complete")``), then the active-set Newton method
+with its optimality certificate of :func:`octopod.feasibility._mu_newton` — the NumPy twin, which
+stays the tested reference: the same start rule (the neighbour's forces projected on this
+problem's balanced set by least squares, its active and unloaded feet), the same steps, damping,
+foot updates and certificate, so that a certified μ is exact (see
+:func:`octopod.feasibility.mu_required_warm` for the argument).  The start is the previous
+problem's certified optimum when it belongs to the same support phase (same label), with its
+kinds of feet carried over; else the solver's own distribution.  A problem without a certificate
+is returned flagged; :func:`octopod.feasibility.mu_required_fast` solves those with the NumPy
+path (which also certifies μ = 0, purely normal forces, a case Newton cannot reach).
+
+The factorizations (LU with partial pivoting of ≤ 40 × 40, Householder QR of ≤ 27 × 12) are
+written here rather than called from LAPACK for the reason given in :mod:`octopod._nekernel`: at
+these sizes a library call costs more than the arithmetic.
+"""
+
+from libc.math cimport sqrt, fabs, log, INFINITY, NAN, isfinite
+
+import numpy as np
+
+cdef enum:
+    CMAX = 8        # stance feet
+    ZMAX = 27       # unknowns of the module balances: 3 CMAX + 3
+    KMAX = 15       # null-space dimension: ZMAX − 12
+    NMAX = 40       # Newton unknowns: KMAX + 1 + 3 CMAX
+    NEQ = 12        # the two module wrench balances
+
+
+cdef long N_ITER = 0      # Newton iterations (statistics, for the benchmark)
+cdef long N_BARRIER = 0   # Newton steps on the barrier path of Dinkelbach's steps
+cdef long N_OUT = 0       # Dinkelbach steps
+
+
+cdef struct Prob:
+    int c, k
+    double scale
+    double f0s[CMAX * 3]          # the solver's forces / scale
+    double Fy[CMAX * 3 * KMAX]    # feet rows of N: Fy[(i*3 + r)*KMAX + j]
+    double nrm[CMAX * 3]
+    double a[CMAX]                # f_n = a + b·y
+    double b[CMAX * KMAX]
+    double cc[CMAX * 2]           # f_t = cc + Dm y (tangent coordinates)
+    double Dm[CMAX * 2 * KMAX]
+
+
+cdef int lu_solve(int n, double* A, int lda, double* rhs) noexcept nogil:
+    """Solve A x = rhs in place (A row-major n × n, destroyed; rhs := x) by Gaussian elimination
+    with partial pivoting; returns 0, or 1 if a pivot is zero or not finite."""
+    cdef int i, j, r, p
+    cdef double m, piv, tmp
+    for j in range(n):
+        p = j
+        m = fabs(A[j * lda + j])
+        for i in range(j + 1, n):
+            if fabs(A[i * lda + j]) > m:
+                m = fabs(A[i * lda + j])
+                p = i
+        if not (m > 0.0 and isfinite(m)):
+            return 1
+        if p != j:
+            for r in range(n):
+                tmp = A[j * lda + r]
+                A[j * lda + r] = A[p * lda + r]
+                A[p * lda + r] = tmp
+            tmp = rhs[j]
+            rhs[j] = rhs[p]
+            rhs[p] = tmp
+        piv = A[j * lda + j]
+        for i in range(j + 1, n):
+            m = A[i * lda + j] / piv
+            if m != 0.0:
+                for r in range(j + 1, n):
+                    A[i * lda + r] -= m * A[j * lda + r]
+                rhs[i] -= m * rhs[j]
+    for j in range(n - 1, -1, -1):
+        tmp = rhs[j]
+        for r in range(j + 1, n):
+            tmp -= A[j * lda + r] * rhs[r]
+        rhs[j] = tmp / A[j * lda + j]
+    return 0
+
+
+cdef void nullspace(int m, double* A, double* N) noexcept nogil:
+    """N (m × (m − 12), row-major, leading dimension KMAX) := an orthonormal basis of the null
+    space of Aᵀ, A (m × 12, row-major, destroyed): the last columns of Q of A = QR (Householder)."""
+    cdef double V[ZMAX * NEQ]
+    cdef int i, j, l, kk = m - NEQ
+    cdef double s, nx, alpha
+    for j in range(NEQ):
+        nx = 0.0
+        for i in range(j, m):
+            nx += A[i * NEQ + j] * A[i * NEQ + j]
+        nx = sqrt(nx)
+        alpha = -nx if A[j * NEQ + j] >= 0.0 else nx
+        for i in range(m):
+            V[i * NEQ + j] = 0.0
+        for i in range(j, m):
+            V[i * NEQ + j] = A[i * NEQ + j]
+        V[j * NEQ + j] -= alpha
+        s = 0.0
+        for i in range(j, m):
+            s += V[i * NEQ + j] * V[i * NEQ + j]
+        s = sqrt(s)
+        if s > 0.0:
+            for i in range(j, m):
+                V[i * NEQ + j] /= s
+        # A[j:, j:] := (I − 2 v vᵀ) A[j:, j:]
+        for l in range(j, NEQ):
+            s = 0.0
+            for i in range(j, m):
+                s += V[i * NEQ + j] * A[i * NEQ + l]
+            for i in range(j, m):
+                A[i * NEQ + l] -= 2.0 * s * V[i * NEQ + j]
+    # N = H_0 H_1 … H_11 [0; I]
+    for i in range(m):
+        for l in range(kk):
+            N[i * KMAX + l] = 1.0 if i == NEQ + l else 0.0
+    for j in range(NEQ - 1, -1, -1):
+        for l in range(kk):
+            s = 0.0
+            for i in range(j, m):
+                s += V[i * NEQ + j] * N[i * KMAX + l]
+            for i in range(j, m):
+                N[i * KMAX + l] -= 2.0 * s * V[i * NEQ + j]
+
+
+cdef inline void tangents(const double* n, double* t1, double* t2) noexcept nogil:
+    """As constrained._tangents: t1 = n × e (e = x̂ unless |n_x| ≥ 0.9, then ŷ), t2 = n × t1."""
+    cdef double e0 = 1.0, e1 = 0.0, s
+    if not fabs(n[0]) < 0.9:
+        e0 = 0.0
+        e1 = 1.0
+    # n × (e0, e1, 0)
+    t1[0] = -n[2] * e1
+    t1[1] = n[2] * e0
+    t1[2] = n[0] * e1 - n[1] * e0
+    s = sqrt(t1[0] * t1[0] + t1[1] * t1[1] + t1[2] * t1[2])
+    t1[0] /= s
+    t1[1] /= s
+    t1[2] /= s
+    t2[0] = n[1] * t1[2] - n[2] * t1[1]
+    t2[1] = n[2] * t1[0] - n[0] * t1[2]
+    t2[2] = n[0] * t1[1] - n[1] * t1[0]
+
+
+cdef void setup(Prob* P, int c, const double* p, const long* mod, const double* z0,
+                const double* nrm) noexcept nogil:
+    """The problem of one sample: p (c × 3) stance feet from the joint point, mod (c) their
+    module (0, 1), z0 (3c + 3) the solver's (feet, F_12), nrm (c × 3) unit normals."""
+    cdef double A[ZMAX * NEQ]
+    cdef double N[ZMAX * KMAX]
+    cdef double t1[3]
+    cdef double t2[3]
+    cdef int m = 3 * c + 3, k = m - NEQ, i, j, r, l, o
+    cdef double s
+    P.c = c
+    P.k = k
+    # Aᵀ = M: rows 6 j + (0..2) forces of module j, 6 j + (3..5) moments about the joint
+    for i in range(m * NEQ):
+        A[i] = 0.0
+    for i in range(c):
+        o = 6 * mod[i]
+        for r in range(3):
+            A[(3 * i + r) * NEQ + o + r] = 1.0
+        # moment p × f: column r of the cross matrix of p
+        A[(3 * i + 0) * NEQ + o + 4] = p[3 * i + 2]
+        A[(3 * i + 0) * NEQ + o + 5] = -p[3 * i + 1]
+        A[(3 * i + 1) * NEQ + o + 3] = -p[3 * i + 2]
+        A[(3 * i + 1) * NEQ + o + 5] = p[3 * i + 0]
+        A[(3 * i + 2) * NEQ + o + 3] = p[3 * i + 1]
+        A[(3 * i + 2) * NEQ + o + 4] = -p[3 * i + 0]
+    for r in range(3):
+        A[(3 * c + r) * NEQ + r] = -1.0
+        A[(3 * c + r) * NEQ + 6 + r] = 1.0
+    nullspace(m, A, N)
+    s = 0.0
+    for i in range(3 * c):
+        if fabs(z0[i]) > s:
+            s = fabs(z0[i])
+    P.scale = 1.0 + s
+    for i in range(c):
+        for r in range(3):
+            P.f0s[3 * i + r] = z0[3 * i + r] / P.scale
+            P.nrm[3 * i + r] = nrm[3 * i + r]
+            for l in range(k):
+                P.Fy[(3 * i + r) * KMAX + l] = N[(3 * i + r) * KMAX + l]
+        tangents(&nrm[3 * i], t1, t2)
+        P.a[i] = 0.0
+        P.cc[2 * i] = 0.0
+        P.cc[2 * i + 1] = 0.0
+        for r in range(3):
+            P.a[i] += nrm[3 * i + r] * P.f0s[3 * i + r]
+            P.cc[2 * i] += t1[r] * P.f0s[3 * i + r]
+            P.cc[2 * i + 1] += t2[r] * P.f0s[3 * i + r]
+        for l in range(k):
+            P.b[i * KMAX + l] = 0.0
+            P.Dm[(2 * i) * KMAX + l] = 0.0
+            P.Dm[(2 * i + 1) * KMAX + l] = 0.0
+            for r in range(3):
+                P.b[i * KMAX + l] += nrm[3 * i + r] * N[(3 * i + r) * KMAX + l]
+                P.Dm[(2 * i) * KMAX + l] += t1[r] * N[(3 * i + r) * KMAX + l]
+                P.Dm[(2 * i + 1) * KMAX + l] += t2[r] * N[(3 * i + r) * KMAX + l]
+
+
+cdef struct Parts:
+    double fn[CMAX]
+    double v[CMAX * 2]
+    double nv[CMAX]
+    double u[CMAX * 2]
+    double h[CMAX]
+    double gy[CMAX * KMAX]
+    double fa[CMAX * 3]
+
+
+cdef void parts(const Prob* P, const double* y, double mu, Parts* Q) noexcept nogil:
+    cdef int i, j, l, c = P.c, k = P.k
+    cdef double s
+    for i in range(c):
+        s = P.a[i]
+        for l in range(k):
+            s += P.b[i * KMAX + l] * y[l]
+        Q.fn[i] = s
+        for j in range(2):
+            s = P.cc[2 * i + j]
+            for l in range(k):
+                s += P.Dm[(2 * i + j) * KMAX + l] * y[l]
+            Q.v[2 * i + j] = s
+        Q.nv[i] = sqrt(Q.v[2 * i] * Q.v[2 * i] + Q.v[2 * i + 1] * Q.v[2 * i + 1])
+        Q.u[2 * i] = Q.v[2 * i] / Q.nv[i]
+        Q.u[2 * i + 1] = Q.v[2 * i + 1] / Q.nv[i]
+        Q.h[i] = Q.nv[i] - mu * Q.fn[i]
+        for l in range(k):
+            Q.gy[i * KMAX + l] = (P.Dm[(2 * i) * KMAX + l] * Q.u[2 * i]
+                                  + P.Dm[(2 * i + 1) * KMAX + l] * Q.u[2 * i + 1]
+                                  - mu * P.b[i * KMAX + l])
+        for j in range(3):
+            s = P.f0s[3 * i + j]
+            for l in range(k):
+                s += P.Fy[(3 * i + j) * KMAX + l] * y[l]
+            Q.fa[3 * i + j] = s
+
+
+cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, char* apex,
+                bint carried, double near, int iters, double* y, double* mu_out) noexcept nogil:
+    """:func:`octopod.feasibility._mu_newton` on one problem from the forces ``fst`` (c × 3,
+    scaled) and ``mu_start``; with ``carried``, ``act`` and ``apex`` are the start's kinds of
+    feet (else they are found by the rule ``near``).  Returns 1 with a certificate (else ≤ 0: why not, for the tests); y (k,
+    scaled units), mu_out (the largest ratio of the point), act, apex: the final point."""
+    cdef int c = P.c, k = P.k, i, j, l, r, n, it, hh, col
+    cdef double FtF[KMAX * KMAX]
+    cdef double rhs[NMAX]
+    cdef double J[NMAX * NMAX]
+    cdef double G[(KMAX + 1) * NMAX]
+    cdef double mult[CMAX * 3]
+    cdef int slot[CMAX]
+    cdef double w[CMAX * KMAX]
+    cdef double dfn[CMAX]
+    cdef double dv[CMAX * 2]
+    cdef char block[CMAX]
+    cdef char ins[CMAX]
+    cdef double s, s2, mu, fs_n, fs_t, fs_a, fmax, res, alpha, lam, zn, zt, za, rho = 1e-10
+    cdef double mx, vh0, vh1
+    cdef bint done = False, bad = False, change, out_any, first
+    cdef Parts Q
+    # start: the neighbour's forces projected on this problem's balanced set (least squares in y)
+    for l in range(k):
+        for j in range(k):
+            s = 0.0
+            for i in range(3 * c):
+                s += P.Fy[i * KMAX + l] * P.Fy[i * KMAX + j]
+            FtF[l * KMAX + j] = s
+        s = 0.0
+        for i in range(3 * c):
+            s += P.Fy[i * KMAX + l] * (fst[i] - P.f0s[i])
+        rhs[l] = s
+    if lu_solve(k, FtF, KMAX, rhs):
+        return -1
+    for l in range(k):
+        y[l] = rhs[l]
+    if not carried:
+        fmax = 0.0
+        for i in range(c):
+            fs_a = sqrt(fst[3 * i] ** 2 + fst[3 * i + 1] ** 2 + fst[3 * i + 2] ** 2)
+            if fs_a > fmax:
+                fmax = fs_a
+        for i in range(c):
+            fs_a = sqrt(fst[3 * i] ** 2 + fst[3 * i + 1] ** 2 + fst[3 * i + 2] ** 2)
+            fs_n = (P.nrm[3 * i] * fst[3 * i] + P.nrm[3 * i + 1] * fst[3 * i + 1]
+                    + P.nrm[3 * i + 2] * fst[3 * i + 2])
+            fs_t = sqrt(fabs(fs_a * fs_a - fs_n * fs_n))
+            apex[i] = fs_a <= near * fmax
+            act[i] = (not apex[i]) and fs_t >= (1.0 - near) * mu_start * fs_n
+    # μ and the least-squares multipliers of the start's active set (against (0, −1))
+    mu = 0.0
+    parts(P, y, 0.0, &Q)
+    for i in range(c):
+        if Q.fn[i] <= 0.0:
+            apex[i] = 1
+        if apex[i]:
+            act[i] = 0
+        else:
+            s = Q.nv[i] / Q.fn[i]
+            if not s <= mu:
+                mu = s
+    if not isfinite(mu):
+        return -2
+    parts(P, y, mu, &Q)
+    for i in range(3 * c):
+        mult[i] = 0.0
+    # the used multiplier columns of the stationarity rows (k + 1 rows)
+    n = 0
+    for i in range(c):
+        slot[i] = n
+        if act[i]:
+            for l in range(k):
+                G[l * NMAX + n] = Q.gy[i * KMAX + l]
+            G[k * NMAX + n] = -Q.fn[i]
+            n += 1
+        elif apex[i]:
+            for r in range(3):
+                for l in range(k):
+                    G[l * NMAX + n] = -P.Fy[(3 * i + r) * KMAX + l]
+                G[k * NMAX + n] = 0.0
+                n += 1
+    if n:
+        for i in range(n):
+            for j in range(n):
+                s = 0.0
+                for l in range(k + 1):
+                    s += G[l * NMAX + i] * G[l * NMAX + j]
+                J[i * NMAX + j] = s + (1e-14 if i == j else 0.0)
+            rhs[i] = -G[k * NMAX + i]
+        if lu_solve(n, J, NMAX, rhs):
+            return -3
+        for i in range(c):
+            if act[i]:
+                mult[3 * i] = rhs[slot[i]]
+            elif apex[i]:
+                for r in range(3):
+                    mult[3 * i + r] = rhs[slot[i] + r]
+    global N_ITER
+    for it in range(iters):
+        N_ITER += 1
+        parts(P, y, mu, &Q)
+        # the residual: stationarity (k), Σ λ f_n = 1, the slots
+        s2 = 0.0
+        for i in range(c):
+            if act[i]:
+                s2 += mult[3 * i] * Q.fn[i]
+        res = fabs(1.0 - s2)
+        for l in range(k):
+            s = 0.0
+            for i in range(c):
+                if act[i]:
+                    s += mult[3 * i] * Q.gy[i * KMAX + l]
+                elif apex[i]:
+                    for r in range(3):
+                        s -= P.Fy[(3 * i + r) * KMAX + l] * mult[3 * i + r]
+            rhs[l] = -s
+            if not fabs(s) <= res:
+                res = fabs(s)
+        rhs[k] = -(1.0 - s2)
+        for i in range(c):
+            if act[i]:
+                if not fabs(Q.h[i]) <= res:
+                    res = fabs(Q.h[i])
+            elif apex[i]:
+                for r in range(3):
+                    if not fabs(Q.fa[3 * i + r]) <= res:
+                        res = fabs(Q.fa[3 * i + r])
+        if not isfinite(res):
+            bad = True
+            break
+        if res <= 1e-13:
+            # a converged point: update the kinds of feet
+            change = False
+            mx = 0.0
+            for i in range(c):
+                if apex[i]:
+                    za = 0.0
+                    for r in range(3):
+                        if fabs(mult[3 * i + r]) > za:
+                            za = fabs(mult[3 * i + r])
+                    zn = (P.nrm[3 * i] * mult[3 * i] + P.nrm[3 * i + 1] * mult[3 * i + 1]
+                          + P.nrm[3 * i + 2] * mult[3 * i + 2])
+                    zt = sqrt(fabs(mult[3 * i] ** 2 + mult[3 * i + 1] ** 2
+                                   + mult[3 * i + 2] ** 2 - zn * zn))
+                    if mu * zt > zn + 1e-12 * (1.0 + za):          # release
+                        apex[i] = 0
+                        change = True
+                        mult[3 * i] = mult[3 * i + 1] = mult[3 * i + 2] = 0.0
+                elif act[i]:
+                    if mult[3 * i] < -1e-12:                       # drop
+                        act[i] = 0
+                        change = True
+                        mult[3 * i] = 0.0
+                elif Q.fn[i] <= 1e-13:                             # unload
+                    apex[i] = 1
+                    change = True
+                elif Q.h[i] > 1e-13 * (1.0 + mu):                  # add
+                    act[i] = 1
+                    change = True
+            if not change:
+                done = True
+                break
+            continue
+        # the Newton step: unknowns y (k), μ, λ of the cone feet, ζ of the unloaded feet
+        n = k + 1
+        for i in range(c):
+            slot[i] = n
+            if act[i]:
+                rhs[n] = -Q.h[i]
+                n += 1
+            elif apex[i]:
+                for r in range(3):
+                    rhs[n + r] = Q.fa[3 * i + r]
+                n += 3
+        for i in range(n * NMAX):
+            J[i] = 0.0
+        for i in range(c):
+            if act[i]:
+                s = 1.0 / sqrt(Q.nv[i])
+                for l in range(k):
+                    w[i * KMAX + l] = (-P.Dm[(2 * i) * KMAX + l] * Q.u[2 * i + 1]
+                                       + P.Dm[(2 * i + 1) * KMAX + l] * Q.u[2 * i]) * s
+        for l in range(k):
+            for j in range(l, k):
+                s = 0.0
+                for i in range(c):
+                    if act[i]:
+                        s += mult[3 * i] * w[i * KMAX + l] * w[i * KMAX + j]
+                J[l * NMAX + j] = s
+                J[j * NMAX + l] = s
+            J[l * NMAX + l] += rho
+            s = 0.0
+            for i in range(c):
+                if act[i]:
+                    s += mult[3 * i] * P.b[i * KMAX + l]
+            J[l * NMAX + k] = -s
+            J[k * NMAX + l] = -s
+        J[k * NMAX + k] = rho
+        for i in range(c):
+            col = slot[i]
+            if act[i]:
+                for l in range(k):
+                    J[l * NMAX + col] = Q.gy[i * KMAX + l]
+                    J[col * NMAX + l] = Q.gy[i * KMAX + l]
+                J[k * NMAX + col] = -Q.fn[i]
+                J[col * NMAX + k] = -Q.fn[i]
+                J[col * NMAX + col] = -rho
+            elif apex[i]:
+                for r in range(3):
+                    for l in range(k):
+                        J[l * NMAX + col + r] = -P.Fy[(3 * i + r) * KMAX + l]
+                        J[(col + r) * NMAX + l] = -P.Fy[(3 * i + r) * KMAX + l]
+                    J[(col + r) * NMAX + col + r] = -rho
+        if lu_solve(n, J, NMAX, rhs):
+            bad = True
+            break
+        # damped: the normal forces of the loaded feet stay positive
+        alpha = 1.0
+        for i in range(c):
+            s = 0.0
+            for l in range(k):
+                s += P.b[i * KMAX + l] * rhs[l]
+            dfn[i] = s
+            if not apex[i] and s < 0.0 and Q.fn[i] > 0.0:
+                if 0.9 * Q.fn[i] / -s < alpha:
+                    alpha = 0.9 * Q.fn[i] / -s
+            ins[i] = (not act[i]) and (not apex[i]) and Q.h[i] <= 0.0 and Q.fn[i] > 0.0
+            block[i] = 0
+            for j in range(2):
+                s = 0.0
+                for l in range(k):
+                    s += P.Dm[(2 * i + j) * KMAX + l] * rhs[l]
+                dv[2 * i + j] = s
+        # and the feet inside their cones stay inside (halving): the first to leave joins the
+        # cone feet (a blocking constraint)
+        first = True
+        for hh in range(12):
+            out_any = False
+            for i in range(c):
+                if ins[i]:
+                    vh0 = Q.v[2 * i] + alpha * dv[2 * i]
+                    vh1 = Q.v[2 * i + 1] + alpha * dv[2 * i + 1]
+                    s = sqrt(vh0 * vh0 + vh1 * vh1) - (mu + alpha * rhs[k]) * (
+                        Q.fn[i] + alpha * dfn[i])
+                    if s > 0.0:
+                        out_any = True
+                        if first:
+                            block[i] = 1
+            if not out_any:
+                break
+            first = False
+            alpha *= 0.5
+        for l in range(k):
+            y[l] += alpha * rhs[l]
+        mu += alpha * rhs[k]
+        for i in range(c):
+            if act[i]:
+                mult[3 * i] += alpha * rhs[slot[i]]
+            elif apex[i]:
+                for r in range(3):
+                    mult[3 * i + r] += alpha * rhs[slot[i] + r]
+            if ins[i] and block[i]:
+                act[i] = 1
+                mult[3 * i] = mult[3 * i + 1] = mult[3 * i + 2] = 0.0
+        # a foot whose load the damped steps only shrink: to the apex
+        for i in range(c):
+            if not apex[i]:
+                s = 0.0
+                for r in range(3):
+                    s2 = P.f0s[3 * i + r]
+                    for l in range(k):
+                        s2 += P.Fy[(3 * i + r) * KMAX + l] * y[l]
+                    s += s2 * s2
+                if sqrt(s) <= 1e-7:
+                    apex[i] = 1
+                    act[i] = 0
+                    mult[3 * i] = mult[3 * i + 1] = mult[3 * i + 2] = 0.0
+    # the certificate, at the final point
+    parts(P, y, mu, &Q)
+    s = 0.0
+    for i in range(c):
+        if not apex[i]:
+            s2 = Q.nv[i] / Q.fn[i] if Q.fn[i] > 0.0 else INFINITY
+            if not s2 <= s:
+                s = s2
+    mu_out[0] = s
+    if not done:
+        return -4
+    if bad:
+        return -5
+    if not isfinite(s) or not fabs(s - mu) <= 1e-10 * (1.0 + mu):
+        return -6
+    first = False
+    for i in range(c):
+        if act[i]:
+            first = True
+            if not (mult[3 * i] >= -1e-12 and Q.fn[i] > 0.0 and Q.nv[i] > 1e-9):
+                return -7
+        elif apex[i]:
+            zn = (P.nrm[3 * i] * mult[3 * i] + P.nrm[3 * i + 1] * mult[3 * i + 1]
+                  + P.nrm[3 * i + 2] * mult[3 * i + 2])
+            zt = sqrt(fabs(mult[3 * i] ** 2 + mult[3 * i + 1] ** 2 + mult[3 * i + 2] ** 2
+                           - zn * zn))
+            if not s * zt <= zn + 1e-12:
+                return -8
+    return 1 if first else -9
+
+
+cdef double ratio_max(const Prob* P, const double* y) noexcept nogil:
+    """The largest ‖f_t‖ / f_n of the point y (inf if a foot does not push)."""
+    cdef int i, l, j
+    cdef double fn, v0, v1, r = 0.0
+    for i in range(P.c):
+        fn = P.a[i]
+        v0 = P.cc[2 * i]
+        v1 = P.cc[2 * i + 1]
+        for l in range(P.k):
+            fn += P.b[i * KMAX + l] * y[l]
+            v0 += P.Dm[(2 * i) * KMAX + l] * y[l]
+            v1 += P.Dm[(2 * i + 1) * KMAX + l] * y[l]
+        if not fn > 0.0:
+            return INFINITY
+        if sqrt(v0 * v0 + v1 * v1) / fn > r:
+            r = sqrt(v0 * v0 + v1 * v1) / fn
+    return r
+
+
+cdef double barrier(const Prob* P, const double* x, double mu, const double* d, double tau,
+                    double R, double* g, double* H) noexcept nogil:
+    """The inner problem of one Dinkelbach step at μ (the reference's, ``mu_required_affine``):
+    min t s.t. ‖f_t,i(y)‖ ≤ μ f_n,i(y) + t d_i, |y_j| ≤ R, on its barrier path:
+    F(x) = τ t − Σ log(s_i² − ‖v_i‖²) − Σ log(R² − y_j²), x = (y, t), s_i = μ f_n,i + t d_i
+    (inf outside) and, with g, H not NULL, its gradient and Hessian (row-major, KMAX + 1)."""
+    cdef int i, l, j, k = P.k, n = P.k + 1
+    cdef double fn, v0, v1, q, sn, val, val_lj
+    cdef double dq[KMAX + 1]
+    cdef double e[KMAX + 1]
+    val = tau * x[k]
+    if g != NULL:
+        for l in range(n):
+            g[l] = 0.0
+            for j in range(n):
+                H[l * (KMAX + 1) + j] = 0.0
+        g[k] = tau
+    for l in range(k):
+        q = R * R - x[l] * x[l]
+        if not q > 0.0:
+            return INFINITY
+        val -= log(q)
+        if g != NULL:
+            g[l] += 2.0 * x[l] / q
+            H[l * (KMAX + 1) + l] += 2.0 * (R * R + x[l] * x[l]) / (q * q)
+    for i in range(P.c):
+        fn = P.a[i]
+        v0 = P.cc[2 * i]
+        v1 = P.cc[2 * i + 1]
+        for l in range(k):
+            fn += P.b[i * KMAX + l] * x[l]
+            v0 += P.Dm[(2 * i) * KMAX + l] * x[l]
+            v1 += P.Dm[(2 * i + 1) * KMAX + l] * x[l]
+        sn = mu * fn + x[k] * d[i]
+        q = sn * sn - v0 * v0 - v1 * v1
+        if not (sn > 0.0 and q > 0.0):
+            return INFINITY
+        val -= log(q)
+        if g != NULL:
+            # q = s² − ‖v‖²: ∇q = 2 s e − 2 Dmᵀ v, ∇²q = 2 e eᵀ − 2 Dmᵀ Dm (e = ∂s/∂x)
+            for l in range(k):
+                e[l] = mu * P.b[i * KMAX + l]
+                dq[l] = 2.0 * sn * e[l] - 2.0 * (P.Dm[(2 * i) * KMAX + l] * v0
+                                                 + P.Dm[(2 * i + 1) * KMAX + l] * v1)
+            e[k] = d[i]
+            dq[k] = 2.0 * sn * d[i]
+            for l in range(n):
+                g[l] -= dq[l] / q
+            for l in range(n):
+                for j in range(n):
+                    val_lj = dq[l] * dq[j] / (q * q) - 2.0 * e[l] * e[j] / q
+                    if l < k and j < k:
+                        val_lj += 2.0 * (P.Dm[(2 * i) * KMAX + l] * P.Dm[(2 * i) * KMAX + j]
+                                         + P.Dm[(2 * i + 1) * KMAX + l]
+                                         * P.Dm[(2 * i + 1) * KMAX + j]) / q
+                    H[l * (KMAX + 1) + j] += val_lj
+    return val
+
+
+cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last0) noexcept nogil:
+    """A cold start (no neighbour): the reference's Dinkelbach-type iteration (Crouzeix, Ferland
+    & Schaible 1985; :func:`octopod.feasibility.mu_required_affine`) from y (every foot
+    pushing), each convex step solved on its log-barrier path (damped Newton, τ × 30 per round,
+    to a gap of a hundredth of the previous step's change of μ — ``last0`` μ for the first
+    — at least of ``rel`` μ).  Stops at a relative change ``rel`` of μ: an attained upper bound near
+    the optimum, for Newton to finish.  Returns 1 if it got there."""
+    cdef int k = P.k, n = P.k + 1, it, rnd, nt, l, ls, i
+    cdef double g[KMAX + 1]
+    cdef double H[(KMAX + 1) * (KMAX + 1)]
+    cdef double dx[KMAX + 1]
+    cdef double x[KMAX + 1]
+    cdef double xt[KMAX + 1]
+    cdef double d[CMAX]
+    cdef double mu, r, val, vt, dec, step, tau, R = 1e4, gap, last
+    cdef double theta = 2.0 * P.c + 2.0 * P.k           # the barrier parameter
+    global N_BARRIER, N_OUT
+    cdef int nls = 0
+    mu = ratio_max(P, y)
+    if not isfinite(mu):
+        return 0
+    last = last0 * mu
+    for it in range(outer):
+        N_OUT += 1
+        for i in range(P.c):
+            d[i] = P.a[i]
+            for l in range(k):
+                d[i] += P.b[i * KMAX + l] * y[l]
+        for l in range(k):
+            x[l] = y[l]
+        x[k] = 1e-2 * mu + 1e-12
+        tau = 10.0 * theta / (mu + 1e-12)
+        # the inner accuracy: a hundredth of the last step's change of μ, at least of rel μ
+        gap = 1e-2 * (rel * mu if rel * mu > last else last) + 1e-15
+        for rnd in range(16):
+            for nt in range(60):
+                N_BARRIER += 1
+                val = barrier(P, x, mu, d, tau, R, g, H)
+                if not isfinite(val):
+                    return 0
+                for l in range(n):
+                    dx[l] = -g[l]
+                if lu_solve(n, H, KMAX + 1, dx):
+                    return 0
+                dec = 0.0
+                for l in range(n):
+                    dec -= g[l] * dx[l]
+                if dec < 1e-6:
+                    break
+                step = 1.0
+                for ls in range(50):
+                    for l in range(n):
+                        xt[l] = x[l] + step * dx[l]
+                    vt = barrier(P, xt, mu, d, tau, R, NULL, NULL)
+                    if vt <= val - 0.25 * step * dec:
+                        break
+                    step *= 0.5
+                for l in range(n):
+                    x[l] = xt[l]
+            if theta / tau < gap:
+                break
+            tau *= 30.0
+        r = ratio_max(P, x)
+        if not (r < mu):
+            return 1
+        for l in range(k):
+            y[l] = x[l]
+        if mu - r <= rel * mu:
+            return 1
+        last = mu - r
+        mu = r
+    return 1
+
+
+cdef void svd_jacobi(int m, int n, double* A, int lda, double* S, double* V) noexcept nogil:
+    """A (m × n, row-major, leading dimension lda) = U diag(S) Vᵀ by one-sided Jacobi
+    (Hestenes): on return the columns of A are U_j S_j, S the singular values (unsorted), V
+    (n × n, row-major, leading dimension KMAX) the right singular vectors as columns."""
+    cdef int i, j, l, sweep
+    cdef double al, be, ga, zeta, t, cs, sn, tmp, off
+    for i in range(n):
+        for j in range(n):
+            V[i * KMAX + j] = 1.0 if i == j else 0.0
+    for sweep in range(30):
+        off = 0.0
+        for i in range(n - 1):
+            for j in range(i + 1, n):
+                al = 0.0
+                be = 0.0
+                ga = 0.0
+                for l in range(m):
+                    al += A[l * lda + i] * A[l * lda + i]
+                    be += A[l * lda + j] * A[l * lda + j]
+                    ga += A[l * lda + i] * A[l * lda + j]
+                if ga == 0.0 or fabs(ga) <= 1e-15 * sqrt(al * be):
+                    continue
+                if fabs(ga) / sqrt(al * be) > off:
+                    off = fabs(ga) / sqrt(al * be)
+                zeta = (be - al) / (2.0 * ga)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta))
+                cs = 1.0 / sqrt(1.0 + t * t)
+                sn = cs * t
+                for l in range(m):
+                    tmp = A[l * lda + i]
+                    A[l * lda + i] = cs * tmp - sn * A[l * lda + j]
+                    A[l * lda + j] = sn * tmp + cs * A[l * lda + j]
+                for l in range(n):
+                    tmp = V[l * KMAX + i]
+                    V[l * KMAX + i] = cs * tmp - sn * V[l * KMAX + j]
+                    V[l * KMAX + j] = sn * tmp + cs * V[l * KMAX + j]
+        if off <= 1e-15:
+            break
+    for j in range(n):
+        al = 0.0
+        for l in range(m):
+            al += A[l * lda + j] * A[l * lda + j]
+        S[j] = sqrt(al)
+
+
+cdef int zero_friction(const Prob* P, double* y, double* mu_out) noexcept nogil:
+    """μ = 0 where the equations allow purely normal foot forces, all pushing (at rest on level
+    ground), as :func:`octopod.feasibility.mu_required_warm` certifies it: the least-squares y
+    of f_t = 0 (by SVD, singular values below 1e-10 of the largest dropped), moved along a
+    single null direction to the middle of the interval where every normal force is ≥ 0;
+    accepted if f_t = 0 to round-off and every loaded foot pushes.  Returns 1 then."""
+    cdef int c = P.c, k = P.k, i, j, l, nkeep = 0, jz = -1
+    cdef double A[CMAX * 2 * KMAX]
+    cdef double S[KMAX]
+    cdef double V[KMAX * KMAX]
+    cdef double coef[KMAX]
+    cdef double smax = 0.0, s, g, fn, lo = -INFINITY, hi = INFINITY, wm, r, ft
+    for i in range(2 * c * k):
+        A[i] = P.Dm[(i // k) * KMAX + i % k]
+    svd_jacobi(2 * c, k, A, k, S, V)
+    for j in range(k):
+        if S[j] > smax:
+            smax = S[j]
+    # y = −V diag(1/S) Uᵀ cc, U_j = A[:, j] / S_j
+    for l in range(k):
+        y[l] = 0.0
+    for j in range(k):
+        if S[j] > 1e-10 * smax:
+            nkeep += 1
+            s = 0.0
+            for i in range(2 * c):
+                s += A[i * k + j] * P.cc[i]
+            coef[j] = -s / (S[j] * S[j])
+            for l in range(k):
+                y[l] += V[l * KMAX + j] * coef[j]
+        else:
+            jz = j
+    if nkeep == k - 1:
+        for i in range(c):
+            fn = P.a[i]
+            g = 0.0
+            for l in range(k):
+                fn += P.b[i * KMAX + l] * y[l]
+                g += P.b[i * KMAX + l] * V[l * KMAX + jz]
+            if g > 1e-12 and -fn / g > lo:
+                lo = -fn / g
+            if g < -1e-12 and -fn / g < hi:
+                hi = -fn / g
+        if lo <= hi:
+            if isfinite(lo) and isfinite(hi):
+                wm = 0.5 * (lo + hi)
+            elif isfinite(lo):
+                wm = lo + 1.0
+            elif isfinite(hi):
+                wm = hi - 1.0
+            else:
+                wm = 0.0
+            for l in range(k):
+                y[l] += wm * V[l * KMAX + jz]
+    r = 0.0
+    for i in range(c):
+        fn = P.a[i]
+        for l in range(k):
+            fn += P.b[i * KMAX + l] * y[l]
+        ft = 0.0
+        for j in range(2):
+            s = P.cc[2 * i + j]
+            for l in range(k):
+                s += P.Dm[(2 * i + j) * KMAX + l] * y[l]
+            if fabs(s) > 1e-12:
+                return 0
+            ft += s * s
+        s = 0.0
+        for j in range(3):
+            g = P.f0s[3 * i + j]
+            for l in range(k):
+                g += P.Fy[(3 * i + j) * KMAX + l] * y[l]
+            s += g * g
+        if sqrt(s) > 1e-12:                      # loaded: it must push
+            if not fn > 0.0:
+                return 0
+            if sqrt(ft) / fn > r:
+                r = sqrt(ft) / fn
+    mu_out[0] = r
+    return 1
+
+
+cdef int project(const Prob* P, const double* fst, double* y) noexcept nogil:
+    """y := the least-squares y of f0 + Fy y = fst (scaled): the forces projected on the
+    problem's balanced set (as in :func:`newton`). Returns 0, or 1 if singular."""
+    cdef int c = P.c, k = P.k, i, j, l
+    cdef double FtF[KMAX * KMAX]
+    cdef double s
+    for l in range(k):
+        for j in range(k):
+            s = 0.0
+            for i in range(3 * c):
+                s += P.Fy[i * KMAX + l] * P.Fy[i * KMAX + j]
+            FtF[l * KMAX + j] = s
+        s = 0.0
+        for i in range(3 * c):
+            s += P.Fy[i * KMAX + l] * (fst[i] - P.f0s[i])
+        y[l] = s
+    return lu_solve(k, FtF, KMAX, y)
+
+
+cdef void forces(const Prob* P, const double* y, double* f) noexcept nogil:
+    """f := f0 + Fy y (scaled), c × 3."""
+    cdef int i, l
+    cdef double s
+    for i in range(3 * P.c):
+        s = P.f0s[i]
+        for l in range(P.k):
+            s += P.Fy[i * KMAX + l] * y[l]
+        f[i] = s
+
+
+#: how each problem was solved (the ``how`` output of :func:`mu_sequence`)
+HOW = {0: "not solved", 1: "zero, as its neighbour", 2: "Newton from the neighbour, its feet",
+       3: "Newton from the neighbour, the rule", 4: "zero test", 5: "Dinkelbach then Newton",
+       6: "Dinkelbach's bound"}
+
+
+def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[:, ::1] z0,
+                const double[:, :, ::1] nrm, const long[::1] run, const long[:, ::1] legs,
+                int iters=30, int warm_iters=10):
+    """μ_required of B time-ordered problems with c stance feet each: p (B, c, 3) stance feet
+    from the joint point, mod (B, c) their module (0 or 1), z0 (B, 3c + 3) the solver's (stance
+    forces in leg order, F_12), nrm (B, c, 3) unit normals, run (B,) support-phase labels
+    (consecutive problems with the same label are consecutive samples of one phase), legs
+    (B, c) the stance legs.
+
+    Each problem starts from the previous solved one (the *neighbour*): μ = 0 again if it was
+    zero (:func:`zero_friction`); else Newton (:func:`newton`) from its forces on the legs still
+    in stance (a landing foot: the solver's force), with its kinds of feet within a phase, then
+    by the neighbour rule (at most ``warm_iters`` iterations each: from a close neighbour Newton
+    converges in a few); else the zero test; else :func:`dinkelbach` from the neighbour's forces
+    projected on this problem (or, without one or if they do not push, the solver's forces):
+    two of its steps, then Newton; if that fails, Dinkelbach to its end, then Newton.  Returns (μ (B,), witness forces (B, c, 3), status (B,), how (B,)):
+    status 1 certified (exact), 2 Dinkelbach's attained upper bound without a Newton
+    certificate (where feet unload at the optimum; within 1e-5 of the optimum on the measured
+    cases, by Clarabel), 0 not solved (the solver's distribution pulls and no neighbour: the
+    caller's NumPy path, with its phase 1); ``how`` the route (:data:`HOW`)."""
+    cdef Py_ssize_t B = p.shape[0], bi
+    cdef int c = p.shape[1], k = 3 * c + 3 - NEQ, i, j, r, l, ok, tries, hw, rnd
+    if c > CMAX or k < 1:
+        raise ValueError("mu_sequence: 1..8 stance feet with a null space")
+    mu_np = np.full(B, np.inf)
+    f_np = np.zeros((B, c, 3))
+    cert_np = np.zeros(B, np.uint8)
+    how_np = np.zeros(B, np.uint8)
+    cdef double[::1] mu_o = mu_np
+    cdef double[:, :, ::1] f_o = f_np
+    cdef unsigned char[::1] cert_o = cert_np
+    cdef unsigned char[::1] how_o = how_np
+    cdef Prob P
+    cdef double y[KMAX]
+    cdef double yd[KMAX]
+    cdef double fst[CMAX * 3]
+    cdef double fw[CMAX * 3]
+    cdef double prev_f[CMAX * 3]
+    cdef long prev_legs[CMAX]
+    cdef char act[CMAX]
+    cdef char apex[CMAX]
+    cdef char pact[CMAX]
+    cdef char papex[CMAX]
+    cdef double prev_mu = 0.0, m, md, last
+    cdef double near_a[5]
+    cdef double near_c[3]
+    near_a[:] = [0.0, 1e-3, 1e-2, 1e-1, 3e-1]
+    near_c[:] = [1e-2, 1e-1, 3e-1]
+    cdef bint have = False, same = False, prev_zero = False, zero = False, prev_cert = False
+    cdef long lab = 0
+    with nogil:
+        for bi in range(B):
+            same = have and bi > 0 and run[bi] == lab
+            lab = run[bi]
+            setup(&P, c, &p[bi, 0, 0], &mod[bi, 0], &z0[bi, 0], &nrm[bi, 0, 0])
+            ok = 0
+            hw = 0
+            zero = False
+            if have and prev_zero:
+                ok = zero = zero_friction(&P, y, &m)
+                hw = 1
+            if have and not ok:
+                # the neighbour's forces on the legs still in stance
+                for i in range(c):
+                    for r in range(3):
+                        fst[3 * i + r] = P.f0s[3 * i + r]    # a landing foot: the solver's
+                    act[i] = 0
+                    apex[i] = 0
+                    for j in range(c):
+                        if prev_legs[j] == legs[bi, i]:
+                            for r in range(3):
+                                fst[3 * i + r] = prev_f[3 * j + r] / P.scale
+                            if same and prev_cert:
+                                act[i] = pact[j]
+                                apex[i] = papex[j]
+                for tries in range(0 if same and prev_cert else 1, 5):
+                    ok = newton(&P, fst, prev_mu, act, apex, tries == 0,
+                                near_a[tries], warm_iters if tries == 0 else iters, y, &m)
+                    if ok == 1:
+                        hw = 2 if tries == 0 else 3
+                        break
+                    ok = 0
+            if not ok and not (have and prev_zero) and (not same or prev_mu < 1e-2):
+                ok = zero = zero_friction(&P, y, &m)
+                hw = 4
+            if not ok:
+                # Dinkelbach from the neighbour's forces, else from the solver's, then Newton
+                md = INFINITY
+                if have and not project(&P, fst, y):
+                    md = ratio_max(&P, y)
+                last = 1e-2
+                if not isfinite(md):
+                    for l in range(P.k):
+                        y[l] = 0.0
+                    last = 1.0
+                # two of its steps, then Newton; if that fails, Dinkelbach to the end
+                for rnd in range(2):
+                    if not dinkelbach(&P, y, 1e-3, 2 if rnd == 0 else 30, last):
+                        break
+                    last = 1e-2
+                    md = ratio_max(&P, y)
+                    forces(&P, y, fw)
+                    for l in range(P.k):
+                        yd[l] = y[l]
+                    for tries in range(3):
+                        ok = newton(&P, fw, md, act, apex, False, near_c[tries], iters, y, &m)
+                        if ok == 1:
+                            hw = 5
+                            break
+                        ok = 0
+                    if ok:
+                        break
+                    for l in range(P.k):
+                        y[l] = yd[l]
+                    if rnd == 1 and isfinite(md):
+                        # no certificate: Dinkelbach's attained upper bound
+                        ok = 2
+                        hw = 6
+                        m = md
+            if ok:
+                if zero:
+                    for i in range(c):
+                        act[i] = 0
+                        apex[i] = 0
+                mu_o[bi] = m
+                cert_o[bi] = ok
+                how_o[bi] = hw
+                forces(&P, y, fw)
+                for i in range(c):
+                    for r in range(3):
+                        f_o[bi, i, r] = fw[3 * i + r] * P.scale
+                        prev_f[3 * i + r] = fw[3 * i + r] * P.scale
+                    pact[i] = act[i]
+                    papex[i] = apex[i]
+                    prev_legs[i] = legs[bi, i]
+                prev_mu = m
+                prev_zero = zero
+                prev_cert = ok == 1
+                have = True
+    return mu_np, f_np, cert_np, how_np
+
+
+def problem(const double[:, ::1] p, const long[::1] mod, const double[::1] z0,
+            const double[:, ::1] nrm):
+    """The data of one problem as the kernel builds it (for the tests): (scale, f0/scale (c, 3),
+    Fy (c, 3, k) the feet rows of the null-space basis, a (c), b (c, k), cc (c, 2), Dm (c, 2, k))."""
+    cdef Prob P
+    cdef int c = p.shape[0]
+    setup(&P, c, &p[0, 0], &mod[0], &z0[0], &nrm[0, 0])
+    k = P.k
+    Fy = np.array([P.Fy[i] for i in range(CMAX * 3 * KMAX)]).reshape(CMAX, 3, KMAX)[:c, :, :k]
+    b = np.array([P.b[i] for i in range(CMAX * KMAX)]).reshape(CMAX, KMAX)[:c, :k]
+    Dm = np.array([P.Dm[i] for i in range(CMAX * 2 * KMAX)]).reshape(CMAX, 2, KMAX)[:c, :, :k]
+    return (P.scale, np.array([P.f0s[i] for i in range(3 * c)]).reshape(c, 3), Fy,
+            np.array([P.a[i] for i in range(c)]), b,
+            np.array([P.cc[i] for i in range(2 * c)]).reshape(c, 2), Dm)
+
+
+def newton_one(const double[:, ::1] p, const long[::1] mod, const double[::1] z0,
+               const double[:, ::1] nrm, const double[:, ::1] f_start, double mu_start,
+               double near=1e-3, int iters=30):
+    """One Newton solve from the forces f_start (c, 3) (for the tests): (code, μ, y)."""
+    cdef Prob P
+    cdef int c = p.shape[0], i, r
+    cdef double y[KMAX]
+    cdef double fst[CMAX * 3]
+    cdef char act[CMAX]
+    cdef char apex[CMAX]
+    cdef double m = 0.0
+    setup(&P, c, &p[0, 0], &mod[0], &z0[0], &nrm[0, 0])
+    for i in range(c):
+        for r in range(3):
+            fst[3 * i + r] = f_start[i, r] / P.scale
+    code = newton(&P, fst, mu_start, act, apex, False, near, iters, y, &m)
+    return code, m, np.array([y[i] for i in range(P.k)]) * P.scale, \
+        np.array([act[i] for i in range(c)]), np.array([apex[i] for i in range(c)])
+
+
+def centers_one(const double[:, ::1] p, const long[::1] mod, const double[::1] z0,
+                const double[:, ::1] nrm, double rel=1e-4, int outer=30):
+    """The cold start of one problem from the solver's forces (for the tests): (ok, μ, forces)."""
+    cdef Prob P
+    cdef int c = p.shape[0], i, r, l
+    cdef double y[KMAX]
+    setup(&P, c, &p[0, 0], &mod[0], &z0[0], &nrm[0, 0])
+    for l in range(P.k):
+        y[l] = 0.0
+    ok = dinkelbach(&P, y, rel, outer, 1.0)
+    f = np.zeros((c, 3))
+    for i in range(c):
+        for r in range(3):
+            f[i, r] = (P.f0s[3 * i + r] + sum(P.Fy[(3 * i + r) * KMAX + l] * y[l]
+                                               for l in range(P.k))) * P.scale
+    return ok, ratio_max(&P, y), f
+
+
+def iterations():
+    """(Newton iterations, barrier Newton steps, Dinkelbach steps) done so far by this process
+    (statistics, for the benchmark)."""
+    return N_ITER, N_BARRIER, N_OUT
+
+
+def support_margin(const double[:, :] point, const double[:, :, :] feet,
+                   const unsigned char[:, :] mask):
+    """:func:`octopod.feasibility.support_margin` compiled (the NumPy version is the tested
+    reference): the signed horizontal distance (n,) from point (n, ≥ 2; x, y) to the boundary of
+    the convex hull of the feet (n, L, ≥ 2) selected by mask (n, L), positive inside; with no
+    area minus the distance to the point or segment; −inf with no foot; NaN for a point that is
+    not finite.  The same edge rule: an ordered pair (a, b) is a counter-clockwise hull edge when
+    no selected foot lies to its right (beyond 1e-12 (1 + max |x|, |y| of the feet))."""
+    cdef Py_ssize_t n = feet.shape[0], s
+    cdef int L = feet.shape[1], a, b, w
+    out_np = np.empty(n)
+    cdef double[::1] out = out_np
+    cdef double eps, ex, ey, ln, lm, cr, cx, cy, wx, wy, side, t, dx, dy, dist, d, nearest
+    cdef bint area, inside, edge, anyf
+    with nogil:
+        for s in range(n):
+            cx = point[s, 0]
+            cy = point[s, 1]
+            eps = 0.0
+            for a in range(L):
+                if fabs(feet[s, a, 0]) > eps:
+                    eps = fabs(feet[s, a, 0])
+                if fabs(feet[s, a, 1]) > eps:
+                    eps = fabs(feet[s, a, 1])
+            eps = 1e-12 * (1.0 + eps)
+            area = False
+            inside = True
+            d = INFINITY
+            nearest = INFINITY
+            anyf = False
+            for a in range(L):
+                if not mask[s, a]:
+                    continue
+                anyf = True
+                dx = feet[s, a, 0] - cx
+                dy = feet[s, a, 1] - cy
+                if sqrt(dx * dx + dy * dy) < nearest:
+                    nearest = sqrt(dx * dx + dy * dy)
+                for b in range(L):
+                    if not mask[s, b] or b == a:
+                        continue
+                    ex = feet[s, b, 0] - feet[s, a, 0]
+                    ey = feet[s, b, 1] - feet[s, a, 1]
+                    ln = sqrt(ex * ex + ey * ey)
+                    if not ln > 1e-12:
+                        continue
+                    lm = eps * (ln if ln > 1.0 else 1.0)
+                    edge = True
+                    for w in range(L):
+                        if mask[s, w]:
+                            cr = ex * (feet[s, w, 1] - feet[s, a, 1]) - ey * (
+                                feet[s, w, 0] - feet[s, a, 0])
+                            if cr < -lm:
+                                edge = False
+                                break
+                    if not edge:
+                        continue
+                    if not area:
+                        for w in range(L):
+                            if mask[s, w]:
+                                cr = ex * (feet[s, w, 1] - feet[s, a, 1]) - ey * (
+                                    feet[s, w, 0] - feet[s, a, 0])
+                                if cr > lm:
+                                    area = True
+                                    break
+                    wx = cx - feet[s, a, 0]
+                    wy = cy - feet[s, a, 1]
+                    side = (ex * wy - ey * wx) / ln
+                    if not side >= 0.0:
+                        inside = False
+                    t = (ex * wx + ey * wy) / (ln * ln)
+                    t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+                    dist = sqrt((wx - t * ex) ** 2 + (wy - t * ey) ** 2)
+                    if dist < d:
+                        d = dist
+            if not (isfinite(cx) and isfinite(cy)):
+                out[s] = NAN if anyf else -INFINITY
+            elif area:
+                out[s] = d if inside else -d
+            else:
+                out[s] = -(d if d < nearest else nearest)
+    return out_np

@@ -1,0 +1,119 @@
+"""The compiled needed friction (octopod._feaskernel.mu_sequence, the production path of
+feasibility.mu_required) against its NumPy twin (the same Newton method and certificate,
+feasibility._mu_newton) and Clarabel on the dense 342-unknown problem, on consecutive samples of
+the default run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from octopod import dynamics as D
+from octopod import feasibility as F
+from octopod._feaskernel import mu_sequence, problem
+from octopod.constrained import clarabel_feasible
+
+from test_mu_warm import _chunk_forces
+
+
+@pytest.fixture(scope="module")
+def chunk():
+    robot, system, st, contact, joint, normals, grf, f12 = _chunk_forces(560, 660)
+    A, b = D.dense(system)
+    return robot, st, contact, joint, normals, grf, f12, A, b
+
+
+def _inputs(robot, st, contact, joint, normals, grf, f12, mode):
+    n = len(contact)
+    rows = np.arange(n)[:, None]
+    n_st = int(contact[0].sum())
+    legs = np.argsort(~contact, axis=1, kind="stable")[:, :n_st]
+    run = np.cumsum(np.r_[True, (legs[1:] != legs[:-1]).any(-1)]) - 1
+    nrm = normals[rows, legs]
+    nrm = np.ascontiguousarray(nrm / np.linalg.norm(nrm, axis=-1, keepdims=True))
+    z0 = np.ascontiguousarray(np.concatenate([grf[rows, legs, :, mode].reshape(n, -1),
+                                              f12[:, :, mode]], 1))
+    p = np.ascontiguousarray(st.feet[rows, legs] - joint[:, None, :])
+    mod = np.ascontiguousarray(np.asarray(robot.module_of_leg, dtype=np.int64)[legs])
+    return p, mod, z0, nrm, run.astype(np.int64), np.ascontiguousarray(legs, dtype=np.int64)
+
+
+def test_null_space_is_that_of_the_module_balances(chunk):
+    robot, st, contact, joint, normals, grf, f12, A, b = chunk
+    p, mod, z0, nrm, run, legs = _inputs(robot, st, contact, joint, normals, grf, f12, 1)
+    M, _ = F.module_balance(st.feet, joint, contact, robot.module_of_leg)
+    for k in (0, 37, 99):
+        scale, f0s, Fy, a, bb, cc, Dm = problem(p[k], mod[k], z0[k], nrm[k])
+        c, kk = Fy.shape[0], Fy.shape[-1]
+        assert kk == 3 * c + 3 - 12
+        Q, _ = np.linalg.qr(M[k].T, mode="complete")
+        Nf = Q[:3 * c, 12:]
+        Fm = Fy.reshape(3 * c, kk)
+        # the same subspace (any basis will do) and the same data
+        assert np.abs(Nf @ np.linalg.lstsq(Nf, Fm, rcond=None)[0] - Fm).max() < 1e-12
+        assert np.linalg.matrix_rank(Fm) == kk
+        assert np.abs(a - (nrm[k] * f0s).sum(-1)).max() < 1e-15
+        assert scale * f0s == pytest.approx(z0[k, :3 * c].reshape(c, 3), rel=1e-15)
+
+
+@pytest.mark.parametrize("mode", [0, 1])
+def test_kernel_agrees_with_its_numpy_twin_and_clarabel(chunk, mode):
+    robot, st, contact, joint, normals, grf, f12, A, b = chunk
+    args = _inputs(robot, st, contact, joint, normals, grf, f12, mode)
+    mu, f, status, _ = mu_sequence(*args)
+    n = len(mu)
+    assert (status > 0).all()
+    assert (status == 1).sum() >= 0.9 * n                  # certified exact by Newton
+    # the NumPy twin from the kernel's own witness: the same certified optimum
+    p, mod, z0, nrm, run, legs = args
+    one = np.flatnonzero((status == 1) & (mu > 1e-9))       # (not the zero test's μ = 0)
+    M, _ = F.module_balance(st.feet, joint, contact, robot.module_of_leg)
+    Q, _ = np.linalg.qr(np.swapaxes(M, -1, -2), mode="complete")
+    c = legs.shape[1]
+    Fy = Q[:, :3 * c, 12:].reshape(n, c, 3, -1)
+    f0 = z0[:, :3 * c].reshape(n, c, 3)
+    cert = np.zeros(len(one), bool)
+    mu_np = np.full(len(one), np.nan)
+    for near in (1e-6, 1e-3, 1e-2, 1e-1):          # the start rule's closeness (see _mu_newton)
+        todo = np.flatnonzero(~cert)
+        if not len(todo):
+            break
+        ok, m_, _ = F._mu_newton(f0[one[todo]], Fy[one[todo]], nrm[one[todo]], f[one[todo]],
+                                 mu[one[todo]], near=near)
+        cert[todo[ok]], mu_np[todo[ok]] = True, m_[ok]
+    assert cert.mean() > 0.95
+    assert np.abs(mu_np[cert] - mu[one][cert]).max() <= 1e-12 * mu[one].max()
+    # never above the NumPy path (an attained upper bound too), the witness in its cone
+    ref = F.mu_required(st.feet, joint, contact, normals, grf[..., mode], f12[..., mode],
+                        robot.module_of_leg, run=np.zeros(n, int), kernel="numpy")[0]
+    assert (mu <= ref * (1 + 1e-10) + 1e-12).all()        # (μ = 0 to round-off alike)
+    fn = (f * nrm).sum(-1)
+    ft = np.linalg.norm(f - fn[..., None] * nrm, axis=-1)
+    assert (ft <= mu[:, None] * fn + 1e-9 * np.abs(f).max()).all()
+    # balanced: the module balances hold for the witness as for the solver's forces
+    zw = np.concatenate([f.reshape(n, -1), z0[:, 3 * c:]], 1)
+    # (F_12 of the witness is not returned: compare the feet's part through the null space)
+    dz = (zw - z0)[:, :3 * c]
+    coef = np.linalg.lstsq(Fy[5].reshape(3 * c, -1), dz[5], rcond=None)[0]
+    assert np.abs(Fy[5].reshape(3 * c, -1) @ coef - dz[5]).max() < 1e-9 * np.abs(z0).max()
+    # tight on the full problem (Clarabel), certified and uncertified problems alike
+    pos = np.flatnonzero(mu > 1e-9)
+    picks = {int(np.argmax(mu)), int(pos[0]), int(pos[len(pos) // 2]), int(np.argmin(np.where(mu > 1e-9, mu, np.inf)))}
+    picks |= set(np.flatnonzero(status == 2)[:2].tolist())
+    for k in picks:
+        stance = np.flatnonzero(contact[k])
+        ok = clarabel_feasible(A[k], b[k, :, mode], normals[k], stance, mu[k] * (1 + 1e-6))
+        no = clarabel_feasible(A[k], b[k, :, mode], normals[k], stance, mu[k] * (1 - 1e-3))
+        assert ok[0] in ("Solved", "AlmostSolved") and no[0] == "PrimalInfeasible", (k, mu[k])
+
+
+def test_kernel_certifies_zero_friction_at_rest():
+    robot, system, st, contact, joint, normals, grf, f12 = _chunk_forces(600, 640)
+    mu, f, status, _ = mu_sequence(*_inputs(robot, st, contact, joint, normals, grf, f12, 0))
+    zero = np.flatnonzero(mu <= 1e-12)
+    assert len(zero) > len(mu) // 4 and (status[zero] == 1).all()
+    A, b = D.dense(system)
+    for k in zero[[0, -1]]:
+        stance = np.flatnonzero(contact[k])
+        assert clarabel_feasible(A[k], b[k, :, 0], normals[k], stance, 1e-9)[0] in (
+            "Solved", "AlmostSolved")
