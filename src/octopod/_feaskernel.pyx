@@ -34,6 +34,7 @@ cdef enum:
     NEQ = 12        # the two module wrench balances
 
 
+
 cdef long N_ITER = 0      # Newton iterations (statistics, for the benchmark)
 cdef long N_BARRIER = 0   # Newton steps on the barrier path of Dinkelbach's steps
 cdef long N_OUT = 0       # Dinkelbach steps
@@ -465,8 +466,8 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
         if lu_solve(n, J, NMAX, rhs):
             bad = True
             break
-        # damped: the normal forces of the loaded feet stay positive
         alpha = 1.0
+        # damped: the normal forces of the loaded feet stay positive
         for i in range(c):
             s = 0.0
             for l in range(k):
@@ -947,7 +948,9 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
                             if same and prev_cert:
                                 act[i] = pact[j]
                                 apex[i] = papex[j]
-                for tries in range(0 if same and prev_cert else 1, 5):
+                # (after an uncertified neighbour, one try: Newton would fail again)
+                for tries in range(0 if same and prev_cert else (1 if prev_cert else 2),
+                                   5 if prev_cert else 3):
                     ok = newton(&P, fst, prev_mu, act, apex, tries == 0,
                                 near_a[tries], warm_iters if tries == 0 else iters, y, &m)
                     if ok == 1:
