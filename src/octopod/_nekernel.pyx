@@ -15,9 +15,10 @@ sample in one compiled loop on small stack arrays:
    [Gᵀx0 | Hᵀ | (Cq J2)ᵀ] gives c, (H L⁻ᵀ)ᵀ and (Cq J2 L⁻ᵀ)ᵀ; a swing leg (no foot force, 5
    unknowns) uses the leading 5 rows of each (L⁻¹ is lower triangular), a stance leg all 8 — any
    contact pattern, the reduced problem always has 2 rows per leg + 12 module rows;
-3. the 28 × 28 normal matrix ÂÂᵀ is formed leg by leg (each leg touches its 2 rows and its
-   module's 6), never the dense 28 × 61 Â: its 16 leg rows are block diagonal (2 × 2 per leg), so
-   its Cholesky factorization is 8 factorizations of 2 × 2 and one of the 12 × 12 Schur complement
+3. the (2L + 6M) × (2L + 6M) normal matrix ÂÂᵀ (L legs, M modules: 28 × 28 for the default
+   robot) is formed leg by leg (each leg touches its 2 rows and its module's 6), never the dense Â:
+   its 2L leg rows are block diagonal (2 × 2 per leg), so its Cholesky factorization is L
+   factorizations of 2 × 2 and one of the 6M × 6M Schur complement
    of the module rows — the same pivots as the dense Cholesky of :func:`dynamics.solve`, which
    are returned for its rank check;
 4. w = Âᵀy and the expansion u = L⁻ᵀ(v − c), x = x0 + G u.
@@ -35,6 +36,7 @@ one process on a loaded machine), the same kernel with LAPACK calls took 33 µs 
 """
 
 from libc.math cimport sqrt, sin, cos, NAN
+from libc.stdlib cimport malloc, free
 
 # the free unknowns of a leg, in the order of dynamics.FREE (all but the passive axis moments and
 # the foot moments): the rows of x0 and G
@@ -45,8 +47,20 @@ FREE[:] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
 cdef int P5[5]
 P5[:] = [0, 1, 2, 3, 5]
 
+# the per-leg sizes (dynamics.N_LEG, N_FREE, U_STANCE, U_SWING; kernels.py checks them against
+# dynamics' at import): none is a count of legs or modules, which come from the arrays
 cdef enum:
-    W = 10          # a [J | v] block: 8 Jacobian columns (u) and 2 values (static, dynamic)
+    N_LEG = 42      # unknowns of a leg (7 wrenches)
+    NU = 8          # u of a stance leg: F_57's five free components and the foot force
+    NU_SWING = 5    # u of a swing leg (no foot force)
+    NGX = 28        # free unknowns of a leg above G's identity block (N_FREE − NU)
+    W = NU + 2      # a [J | v] block: NU Jacobian columns (u) and 2 values (static, dynamic)
+    BZ = 6 + 2      # a row of [B_l | r_l]: a module's six balances and the two right-hand sides
+
+
+def sizes():
+    """The per-leg sizes compiled in: (N_LEG, N_FREE, U_STANCE, U_SWING)."""
+    return N_LEG, NGX + NU, NU, NU_SWING
 
 
 cdef inline int potrf(int n, double* A, int lda) noexcept nogil:
@@ -136,10 +150,12 @@ def solve(const double[:, :, :, :] q26, const double[:, :, :, :] q219,
           const double[:, :, :, :] q12f, const double[:, :, :, :] Cq,
           const double[:, :, :] D, const double[:, :, :, :] b_leg,
           const double[:, :, :] b_mod, const unsigned char[:, :] contact,
-          double[:, :, ::1] x, double[::1] ratio):
-    """Fill x (n, 342, 2), zero on entry, with the minimum-norm solution of every sample (static
-    [..., 0] and dynamic [..., 1]) and ratio (n,) with (smallest / largest Cholesky pivot)² of the
-    reduced normal matrix (0 where it is not positive definite; x is NaN there)."""
+          const int[::1] module_of_leg, double[:, :, ::1] x, double[::1] ratio):
+    """Fill x (n, N_LEG L + 6, 2), zero on entry, with the minimum-norm solution of every sample
+    (static [..., 0] and dynamic [..., 1]) and ratio (n,) with (smallest / largest Cholesky pivot)²
+    of the reduced normal matrix (0 where it is not positive definite; x is NaN there).  The
+    counts come from the arrays: L legs (``contact`` (n, L)), M modules (``D`` (n, 6M, 6)), leg l
+    on module ``module_of_leg[l]`` (L,) — the model's (8 legs, legs 1–4 on module 1 by default)."""
     cdef Py_ssize_t n = x.shape[0], s
     cdef int l, i, j, k, r, a, b, m, kk, info, ok
     cdef double q[36]
@@ -149,75 +165,101 @@ def solve(const double[:, :, :, :] q26, const double[:, :, :, :] q219,
     cdef double JV6[6 * W]
     cdef double JV2[6 * W]
     cdef double CJV[6 * W]
-    cdef double NG[8 * W]              # Gᵀ[G | x0] (without G's identity block)
+    cdef double NG[NU * W]              # Gᵀ[G | x0] (without G's identity block)
     cdef double X[W * W]               # T[:k]ᵀ T[:k]
     # per leg, kept for the module elimination and the expansion
-    cdef double Gx[8][28 * W]          # rows of [G | x0] above the identity block
-    cdef double L[8][64]               # Cholesky factor of GᵀG (8 × 8)
-    cdef double T[8][8 * W]            # L⁻¹[Gᵀx0 | Hᵀ | (Cq J2)ᵀ] (8 × 10)
-    cdef double hl[8][4]               # h (2 × 2)
-    cdef double Cv[8][12]              # Cq v2 (6 × 2)
-    cdef int kl[8]
+    cdef double* Gx                    # rows of [G | x0] above the identity block (NGX × W)
+    cdef double* Lf                    # Cholesky factor of GᵀG (NU × NU)
+    cdef double* T                     # L⁻¹[Gᵀx0 | Hᵀ | (Cq J2)ᵀ] (NU × W)
+    cdef double* hl                    # h (2 × 2)
+    cdef double* Cv                    # Cq v2 (6 × 2)
+    cdef int* kl
     # the reduced normal equations
-    cdef double Ml[8][4]               # the leg blocks (2 × 2), then their Cholesky factors
-    cdef double Bz[8][16]              # [B_l | r_l] (2 × 8), then ℓ⁻¹[B_l | r_l] = [W_l | z_l]
-    cdef double S[144]                 # the module rows (12 × 12), then their Schur complement
-    cdef double rm[24]                 # the module right-hand sides (12 × 2), then y_m
+    cdef double* Ml                    # the leg blocks (2 × 2), then their Cholesky factors
+    cdef double* Bz                    # [B_l | r_l] (2 × BZ), then ℓ⁻¹[B_l | r_l] = [W_l | z_l]
+    cdef double* S                     # the module rows (nm × nm), then their Schur complement
+    cdef double* rm                    # the module right-hand sides (nm × 2), then y_m
     cdef double yl[4]
-    cdef double v[16]
-    cdef double xf[56]
+    cdef double v[2 * NU]
+    cdef double xf[2 * NGX]
     cdef double row[W]
     cdef double dmin, dmax, d, acc, t0, t1
     cdef double* g
     cdef double* Tl
+    cdef double* Ll
+    # the counts, from the arrays (the model's): legs, module rows (6 per module), unknowns
+    cdef int nl = contact.shape[1], nm = D.shape[1], ncol = x.shape[1]
+    cdef const int* mol = &module_of_leg[0]
+    if module_of_leg.shape[0] != nl or ncol != nl * N_LEG + 6 or b_mod.shape[1] != nm:
+        raise ValueError("solve: inconsistent sizes (legs, modules, unknowns)")
+    for l in range(nl):
+        if not 0 <= mol[l] < nm // 6:
+            raise ValueError("solve: module_of_leg out of range")
+    Gx = <double*> malloc(nl * (NGX * W + NU * NU + NU * W + 4 + 12 + 4 + 2 * BZ)
+                          * sizeof(double))
+    S = <double*> malloc(nm * (nm + 2) * sizeof(double))
+    kl = <int*> malloc(nl * sizeof(int))
+    if Gx == NULL or S == NULL or kl == NULL:
+        free(Gx)
+        free(S)
+        free(kl)
+        raise MemoryError()
+    Lf = Gx + nl * NGX * W
+    T = Lf + nl * NU * NU
+    hl = T + nl * NU * W
+    Cv = hl + nl * 4
+    Ml = Cv + nl * 12
+    Bz = Ml + nl * 4
+    rm = S + nm * nm
 
+    # (nothing below raises: the buffers are freed at the end)
     with nogil:
         for s in range(n):
             ok = 1
             dmin, dmax = 1e300, 0.0
-            for l in range(8):
-                kl[l] = 8 if contact[s, l] else 5
+            for l in range(nl):
+                kl[l] = NU if contact[s, l] else NU_SWING
                 # body 7: w12 = v12 + J12 u, J12 = −[Q_21^12 (free 5) | Q_foot^12 (forces)]
                 for i in range(6):
                     for j in range(5):
                         JV12[i * W + j] = -q1221[s, l, i, P5[j]]
                     for j in range(3):
-                        JV12[i * W + 5 + j] = -q12f[s, l, i, j]
-                    JV12[i * W + 8] = b_leg[s, l, 24 + i, 0]
-                    JV12[i * W + 9] = b_leg[s, l, 24 + i, 1]
+                        JV12[i * W + NU_SWING + j] = -q12f[s, l, i, j]
+                    JV12[i * W + NU] = b_leg[s, l, 24 + i, 0]
+                    JV12[i * W + NU + 1] = b_leg[s, l, 24 + i, 1]
                 # body 6: w9 = r6 + Q_12^9 w12 (w12's my = 0)
                 load6(q912, s, l, q)
                 qmul(q, JV12, JV9, 1, 0)
                 for i in range(6):
-                    JV9[i * W + 8] += b_leg[s, l, 18 + i, 0]
-                    JV9[i * W + 9] += b_leg[s, l, 18 + i, 1]
+                    JV9[i * W + NU] += b_leg[s, l, 18 + i, 0]
+                    JV9[i * W + NU + 1] += b_leg[s, l, 18 + i, 1]
                 # body 5: w19 = r5 + [Q_21^19 (free 5) | 0] u
                 for i in range(6):
                     for j in range(5):
                         JV19[i * W + j] = q1921[s, l, i, P5[j]]
-                    for j in range(5, 8):
+                    for j in range(NU_SWING, NU):
                         JV19[i * W + j] = 0.0
-                    JV19[i * W + 8] = b_leg[s, l, 12 + i, 0]
-                    JV19[i * W + 9] = b_leg[s, l, 12 + i, 1]
+                    JV19[i * W + NU] = b_leg[s, l, 12 + i, 0]
+                    JV19[i * W + NU + 1] = b_leg[s, l, 12 + i, 1]
                 # body 4: w6 = r4 + Q_9^6 w9 (w9's my = 0)
                 load6(q69, s, l, q)
                 qmul(q, JV9, JV6, 1, 0)
                 for i in range(6):
-                    JV6[i * W + 8] += b_leg[s, l, 6 + i, 0]
-                    JV6[i * W + 9] += b_leg[s, l, 6 + i, 1]
+                    JV6[i * W + NU] += b_leg[s, l, 6 + i, 0]
+                    JV6[i * W + NU + 1] += b_leg[s, l, 6 + i, 1]
                 # body 3: w2 = r3 + Q_6^2 w6 + Q_19^2 w19
                 load6(q26, s, l, q)
                 qmul(q, JV6, JV2, 0, 0)
                 load6(q219, s, l, q)
                 qmul(q, JV19, JV2, 0, 1)
                 for i in range(6):
-                    JV2[i * W + 8] += b_leg[s, l, i, 0]
-                    JV2[i * W + 9] += b_leg[s, l, i, 1]
+                    JV2[i * W + NU] += b_leg[s, l, i, 0]
+                    JV2[i * W + NU + 1] += b_leg[s, l, i, 1]
                 # the j2 wrench in the module balance: Cq [J2 | v2]
                 load6(Cq, s, l, q)
                 qmul(q, JV2, CJV, 0, 0)
                 # [G | x0] rows: w2, w6, w19, w9 (free 5), w12 (free 5); then the identity
-                g = Gx[l]
+                g = Gx + l * NGX * W
                 for i in range(6):
                     for j in range(W):
                         g[i * W + j] = JV2[i * W + j]
@@ -228,48 +270,50 @@ def solve(const double[:, :, :, :] q26, const double[:, :, :, :] q219,
                         g[(18 + i) * W + j] = JV9[P5[i] * W + j]
                         g[(23 + i) * W + j] = JV12[P5[i] * W + j]
                 # Gᵀ[G | x0] by rank-one updates (row r of G times row r of [G | x0])
-                for a in range(8):
+                for a in range(NU):
                     for j in range(W):
                         row[j] = 0.0
-                    for r in range(28):
+                    for r in range(NGX):
                         t0 = g[r * W + a]
                         for j in range(W):
                             row[j] += t0 * g[r * W + j]
                     for j in range(W):
                         NG[a * W + j] = row[j]
-                Tl = T[l]
-                for a in range(8):
+                Tl = T + l * NU * W
+                Ll = Lf + l * NU * NU
+                for a in range(NU):
                     for b in range(a + 1):
-                        L[l][a * 8 + b] = NG[a * W + b]
-                    L[l][a * 8 + a] += 1.0                  # G's identity block
-                    Tl[a * W] = NG[a * W + 8]
-                    Tl[a * W + 1] = NG[a * W + 9]
+                        Ll[a * NU + b] = NG[a * W + b]
+                    Ll[a * NU + a] += 1.0                  # G's identity block
+                    Tl[a * W] = NG[a * W + NU]
+                    Tl[a * W + 1] = NG[a * W + NU + 1]
                     Tl[a * W + 2] = JV12[4 * W + a]         # Hᵀ: the axis moments of w12, w9
                     Tl[a * W + 3] = JV9[4 * W + a]
                     for j in range(6):
                         Tl[a * W + 4 + j] = CJV[j * W + a]
-                hl[l][0] = JV12[4 * W + 8]
-                hl[l][1] = JV12[4 * W + 9]
-                hl[l][2] = JV9[4 * W + 8]
-                hl[l][3] = JV9[4 * W + 9]
+                hl[4 * l + 0] = JV12[4 * W + NU]
+                hl[4 * l + 1] = JV12[4 * W + NU + 1]
+                hl[4 * l + 2] = JV9[4 * W + NU]
+                hl[4 * l + 3] = JV9[4 * W + NU + 1]
                 for i in range(6):
-                    Cv[l][2 * i] = CJV[i * W + 8]
-                    Cv[l][2 * i + 1] = CJV[i * W + 9]
-                potrf(8, L[l], 8)                            # I + ..., positive definite
-                trsm(8, W, L[l], 8, Tl, W, 0)
-            # the reduced normal equations, leg by leg: rows 2l, 2l+1 (leg l), 16 + 6m + c
-            for a in range(12):
+                    Cv[12 * l + 2 * i] = CJV[i * W + NU]
+                    Cv[12 * l + 2 * i + 1] = CJV[i * W + NU + 1]
+                potrf(NU, Ll, NU)                            # I + ..., positive definite
+                trsm(NU, W, Ll, NU, Tl, W, 0)
+            # the reduced normal equations, leg by leg: rows 2l, 2l+1 (leg l), 2L + 6m + c
+            for a in range(nm):
                 for b in range(a + 1):
                     acc = 0.0
                     for k in range(3):
                         acc += D[s, a, k] * D[s, b, k]
-                    S[a * 12 + b] = acc
+                    S[a * nm + b] = acc
                 rm[2 * a] = b_mod[s, a, 0]
                 rm[2 * a + 1] = b_mod[s, a, 1]
-            for l in range(8):
-                m = 6 * (0 if l < 4 else 1)
+            for l in range(nl):
+                m = 6 * mol[l]
                 kk = kl[l]
-                Tl = T[l]
+                Tl = T + l * NU * W
+                Ll = Lf + l * NU * NU
                 # X = T[:k]ᵀT[:k] (rows 2–9): with c = T[:k, 0:2], P = T[:k, 2:4], C = T[:k, 4:]
                 for a in range(2, W):
                     for b in range(W):
@@ -281,74 +325,78 @@ def solve(const double[:, :, :, :] q26, const double[:, :, :, :] q219,
                     for b in range(W):
                         X[a * W + b] = row[b]
                 for a in range(2):
-                    Ml[l][2 * a] = X[(2 + a) * W + 2]
-                    Ml[l][2 * a + 1] = X[(2 + a) * W + 3]
+                    Ml[4 * l + 2 * a] = X[(2 + a) * W + 2]
+                    Ml[4 * l + 2 * a + 1] = X[(2 + a) * W + 3]
                     for j in range(6):                  # B_l = Pᵀ C
-                        Bz[l][8 * a + j] = X[(2 + a) * W + 4 + j]
+                        Bz[2 * BZ * l + BZ * a + j] = X[(2 + a) * W + 4 + j]
                     for j in range(2):                  # r_l = −h + Pᵀ c
-                        Bz[l][8 * a + 6 + j] = X[(2 + a) * W + j] - hl[l][2 * a + j]
+                        Bz[2 * BZ * l + BZ * a + 6 + j] = (X[(2 + a) * W + j]
+                                                           - hl[4 * l + 2 * a + j])
                 for a in range(6):
                     for b in range(a + 1):              # CᵀC
-                        S[(m + a) * 12 + m + b] += X[(4 + a) * W + 4 + b]
+                        S[(m + a) * nm + m + b] += X[(4 + a) * W + 4 + b]
                     for j in range(2):                  # Cᵀc − Cq v2
-                        rm[2 * (m + a) + j] += X[(4 + a) * W + j] - Cv[l][2 * a + j]
+                        rm[2 * (m + a) + j] += X[(4 + a) * W + j] - Cv[12 * l + 2 * a + j]
                 # eliminate the leg rows: M_l = ℓℓᵀ, [W_l | z_l] = ℓ⁻¹[B_l | r_l]
-                info = potrf(2, Ml[l], 2)
+                info = potrf(2, Ml + 4 * l, 2)
                 if info != 0:
                     ok = 0
                     break
                 for i in range(2):
-                    d = Ml[l][3 * i]
+                    d = Ml[4 * l + 3 * i]
                     dmin = d if d < dmin else dmin
                     dmax = d if d > dmax else dmax
-                trsm(2, 8, Ml[l], 2, Bz[l], 8, 0)
+                trsm(2, BZ, Ml + 4 * l, 2, Bz + 2 * BZ * l, BZ, 0)
                 for a in range(6):                      # S −= WᵀW, r_m −= Wᵀz
-                    t0 = Bz[l][a]
-                    t1 = Bz[l][8 + a]
+                    t0 = Bz[2 * BZ * l + a]
+                    t1 = Bz[2 * BZ * l + BZ + a]
                     for b in range(a + 1):
-                        S[(m + a) * 12 + m + b] -= t0 * Bz[l][b] + t1 * Bz[l][8 + b]
+                        S[(m + a) * nm + m + b] -= (t0 * Bz[2 * BZ * l + b]
+                                                    + t1 * Bz[2 * BZ * l + BZ + b])
                     for j in range(2):
-                        rm[2 * (m + a) + j] -= t0 * Bz[l][6 + j] + t1 * Bz[l][14 + j]
+                        rm[2 * (m + a) + j] -= (t0 * Bz[2 * BZ * l + 6 + j]
+                                                + t1 * Bz[2 * BZ * l + BZ + 6 + j])
             if ok:
-                if potrf(12, S, 12) != 0:
+                if potrf(nm, S, nm) != 0:
                     ok = 0
             if not ok:
                 ratio[s] = 0.0
-                for r in range(342):
+                for r in range(ncol):
                     x[s, r, 0] = NAN
                     x[s, r, 1] = NAN
                 continue
-            for i in range(12):
-                d = S[13 * i]
+            for i in range(nm):
+                d = S[(nm + 1) * i]
                 dmin = d if d < dmin else dmin
                 dmax = d if d > dmax else dmax
             ratio[s] = (dmin / dmax) * (dmin / dmax)
             # y_m = S⁻¹ r_m
-            trsm(12, 2, S, 12, rm, 2, 0)
-            trsm(12, 2, S, 12, rm, 2, 1)
+            trsm(nm, 2, S, nm, rm, 2, 0)
+            trsm(nm, 2, S, nm, rm, 2, 1)
             # the spherical joint's forces: D3ᵀ y_m (its moments stay zero)
             for k in range(3):
                 t0 = 0.0
                 t1 = 0.0
-                for a in range(12):
+                for a in range(nm):
                     t0 += D[s, a, k] * rm[2 * a]
                     t1 += D[s, a, k] * rm[2 * a + 1]
-                x[s, 336 + k, 0] = t0
-                x[s, 336 + k, 1] = t1
-            for l in range(8):
-                m = 6 * (0 if l < 4 else 1)
+                x[s, nl * N_LEG + k, 0] = t0
+                x[s, nl * N_LEG + k, 1] = t1
+            for l in range(nl):
+                m = 6 * mol[l]
                 kk = kl[l]
-                Tl = T[l]
+                Tl = T + l * NU * W
+                Ll = Lf + l * NU * NU
                 # y_l = ℓ⁻ᵀ(z_l − W_l y_m)
                 for a in range(2):
-                    yl[2 * a] = Bz[l][8 * a + 6]
-                    yl[2 * a + 1] = Bz[l][8 * a + 7]
+                    yl[2 * a] = Bz[2 * BZ * l + BZ * a + 6]
+                    yl[2 * a + 1] = Bz[2 * BZ * l + BZ * a + 7]
                     for b in range(6):
-                        yl[2 * a] -= Bz[l][8 * a + b] * rm[2 * (m + b)]
-                        yl[2 * a + 1] -= Bz[l][8 * a + b] * rm[2 * (m + b) + 1]
-                trsm(2, 2, Ml[l], 2, yl, 2, 1)
+                        yl[2 * a] -= Bz[2 * BZ * l + BZ * a + b] * rm[2 * (m + b)]
+                        yl[2 * a + 1] -= Bz[2 * BZ * l + BZ * a + b] * rm[2 * (m + b) + 1]
+                trsm(2, 2, Ml + 4 * l, 2, yl, 2, 1)
                 # v = P y_l + C y_m − c, then u = L⁻ᵀ v (leading k × k block)
-                for i in range(8):
+                for i in range(NU):
                     for j in range(2):
                         v[2 * i + j] = 0.0
                 for i in range(kk):
@@ -357,24 +405,27 @@ def solve(const double[:, :, :, :] q26, const double[:, :, :, :] q219,
                         for b in range(6):
                             acc += Tl[i * W + 4 + b] * rm[2 * (m + b) + j]
                         v[2 * i + j] = acc
-                trsm(kk, 2, L[l], 8, v, 2, 1)
+                trsm(kk, 2, Ll, NU, v, 2, 1)
                 # x = x0 + G u
-                g = Gx[l]
-                for r in range(28):
-                    xf[2 * r] = g[r * W + 8]
-                    xf[2 * r + 1] = g[r * W + 9]
+                g = Gx + l * NGX * W
+                for r in range(NGX):
+                    xf[2 * r] = g[r * W + NU]
+                    xf[2 * r + 1] = g[r * W + NU + 1]
                 for i in range(kk):
                     t0 = v[2 * i]
                     t1 = v[2 * i + 1]
-                    for r in range(28):
+                    for r in range(NGX):
                         xf[2 * r] += g[r * W + i] * t0
                         xf[2 * r + 1] += g[r * W + i] * t1
-                for r in range(28):
-                    x[s, 42 * l + FREE[r], 0] = xf[2 * r]
-                    x[s, 42 * l + FREE[r], 1] = xf[2 * r + 1]
-                for r in range(8):
-                    x[s, 42 * l + FREE[28 + r], 0] = v[2 * r]
-                    x[s, 42 * l + FREE[28 + r], 1] = v[2 * r + 1]
+                for r in range(NGX):
+                    x[s, N_LEG * l + FREE[r], 0] = xf[2 * r]
+                    x[s, N_LEG * l + FREE[r], 1] = xf[2 * r + 1]
+                for r in range(NU):
+                    x[s, N_LEG * l + FREE[NGX + r], 0] = v[2 * r]
+                    x[s, N_LEG * l + FREE[NGX + r], 1] = v[2 * r + 1]
+    free(Gx)
+    free(S)
+    free(kl)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -496,11 +547,11 @@ def assemble_legs(const double[:, :, :, :] q, const double[:, :, :] mod,
                   double[:, :, :, ::1] Cq, double[:, :, :, ::1] b_leg):
     """The legs' blocks of :func:`octopod.dynamics.assemble`, sample by sample and leg by leg.
 
-    q (n, 8, 3, 6): value, first and second derivative of θ2, θ6, θ9, θ12, θ19, θ21; mod (n, 8, 12)
-    the state (g, ω, α, a in its body axes) of each leg's module; Rm (n, 8, 3, 3) its rotation;
-    geo (8, 14): hip (3), d3, d4, d5, d7, d8, d10, d11, d13, d14, d18, d20; mass (5, 8), cg
-    (5, 8, 3), inertia (5, 8, 3, 3) of bodies 3–7. Fills Q_6^2, Q_19^2, Q_9^6, Q_21^19, Q_12^9,
-    Q_foot^12, Cq (n, 8, 6, 6) and b_leg (n, 8, 30, 2)."""
+    q (n, L, 3, 6): value, first and second derivative of θ2, θ6, θ9, θ12, θ19, θ21; mod (n, L, 12)
+    the state (g, ω, α, a in its body axes) of each leg's module; Rm (n, L, 3, 3) its rotation;
+    geo (L, 14): hip (3), d3, d4, d5, d7, d8, d10, d11, d13, d14, d18, d20; mass (5, L), cg
+    (5, L, 3), inertia (5, L, 3, 3) of bodies 3–7. Fills Q_6^2, Q_19^2, Q_9^6, Q_21^19, Q_12^9,
+    Q_foot^12, Cq (n, L, 6, 6) and b_leg (n, L, 30, 2). L, the number of legs, is q's."""
     cdef Py_ssize_t n = q.shape[0], s
     cdef int l, i, j, k
     cdef double st_c[12]
@@ -520,7 +571,7 @@ def assemble_legs(const double[:, :, :, :] q, const double[:, :, :] mod,
     cdef double* sts[5]
     with nogil:
         for s in range(n):
-            for l in range(8):
+            for l in range(q.shape[1]):
                 for k in range(6):
                     cs[k] = cos(q[s, l, 0, k])
                     sn[k] = sin(q[s, l, 0, k])

@@ -12,6 +12,8 @@ source tree, ``python setup.py build_ext --inplace``).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 try:
@@ -21,25 +23,37 @@ except ImportError:             # not built (a source tree without `pip install 
 
 AVAILABLE = _nekernel is not None
 
+
+@functools.cache
+def _check_sizes():
+    """The per-leg sizes compiled into the kernel are dynamics' (a stale build fails loudly)."""
+    from . import dynamics as D
+    want = (D.N_LEG, D.N_FREE, D.U_STANCE, D.U_SWING)
+    if _nekernel.sizes() != want:
+        raise ImportError(f"octopod._nekernel was built with per-leg sizes {_nekernel.sizes()}, "
+                          f"dynamics has {want}: rebuild it (`pip install -e .`)")
+
 #: the order of the Q blocks the kernel takes
 _Q_KEYS = (("2", "6"), ("2", "19"), ("6", "9"), ("19", "21"), ("9", "12"), ("12", "21"),
            ("12", "foot"))
 
 
 def solve(system):
-    """Minimum-norm x (n, 342, 2) of a :class:`octopod.dynamics.System`, static [..., 0] and
+    """Minimum-norm x (n, n_cols, 2) of a :class:`octopod.dynamics.System`, static [..., 0] and
     dynamic [..., 1], any contact pattern (a stance leg has 8 reduced unknowns, a swing leg 5),
     and per sample (smallest / largest Cholesky pivot)² of the reduced normal matrix (n,) — 0 where
     it is not positive definite (x is NaN there) — for :func:`octopod.dynamics._check_rank`."""
     if _nekernel is None:
         raise ImportError("octopod._nekernel is not built: run `pip install -e .`")
+    _check_sizes()
     n = len(system)
     f = lambda a: np.asarray(a, dtype=float)  # noqa: E731  (strided views are fine)
-    x = np.zeros((n, 8 * 42 + 6, 2))
+    x = np.zeros((n, system.n_cols, 2))
     ratio = np.empty(n)
     contact = np.ascontiguousarray(system.contact, dtype=bool).view(np.uint8)
+    module_of_leg = np.ascontiguousarray(system.module_of_leg, dtype=np.intc)
     _nekernel.solve(*(f(system.Q[k]) for k in _Q_KEYS), f(system.Cq), f(system.D),
-                    f(system.b_leg), f(system.b_mod), contact, x, ratio)
+                    f(system.b_leg), f(system.b_mod), contact, module_of_leg, x, ratio)
     return x, ratio
 
 
@@ -50,22 +64,24 @@ _GEO = ("d3", "d4", "d5", "d7", "d8", "d10", "d11", "d13", "d14", "d18", "d20")
 def assemble_legs(robot, qj, mod, R):
     """The legs' blocks of :func:`octopod.dynamics.assemble` by the compiled kernel: from the
     angle jets ``qj``, the modules' body-axes state ``mod`` (g, ω, α, a: 4 × (n, 2, 3)) and
-    rotations ``R`` (n, 2, 3, 3). Returns (Q dict without ("12", "21"), Cq, b_leg)."""
+    rotations ``R`` (n, M, 3, 3); each leg takes its module's (``robot.module_of_leg``). Returns
+    (Q dict without ("12", "21"), Cq, b_leg), every leading leg axis of ``robot.n_legs``."""
     if _nekernel is None:
         raise ImportError("octopod._nekernel is not built: run `pip install -e .`")
+    from .dynamics import N_LEG_ROWS
     from .model import LINK_BODIES
     legs = robot.module_of_leg
-    n = len(R)
-    q = np.stack([np.stack([qj[k].v, qj[k].d, qj[k].dd], -1) for k in _ANGLES], -1)  # n,8,3,6
-    st = np.ascontiguousarray(np.concatenate(mod, -1)[:, legs])                         # n,8,12
+    n, L = len(R), robot.n_legs
+    q = np.stack([np.stack([qj[k].v, qj[k].d, qj[k].dd], -1) for k in _ANGLES], -1)  # n,L,3,6
+    st = np.ascontiguousarray(np.concatenate(mod, -1)[:, legs])                         # n,L,12
     geo = np.ascontiguousarray(np.column_stack([robot.hip] + [robot.g(k) for k in _GEO]),
                                dtype=float)
     links = [robot.links[b] for b in LINK_BODIES]
     mass = np.ascontiguousarray([b.mass for b in links], dtype=float)
     cg = np.ascontiguousarray([b.cg for b in links], dtype=float)
     inertia = np.ascontiguousarray([b.tensor for b in links], dtype=float)
-    out = np.empty((7, n, 8, 6, 6))
-    b_leg = np.empty((n, 8, 30, 2))
+    out = np.empty((7, n, L, 6, 6))
+    b_leg = np.empty((n, L, N_LEG_ROWS, 2))
     _nekernel.assemble_legs(q, st, np.asarray(R, float)[:, legs], geo, mass, cg, inertia,
                             *out, b_leg)
     keys = (("2", "6"), ("2", "19"), ("6", "9"), ("19", "21"), ("9", "12"), ("12", "foot"))
@@ -81,14 +97,14 @@ def assemble(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact, gr
 
     qj, _, (pc, Rc) = kin if kin is not None else leg_jets(
         robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
-    n = len(np.asarray(poses))
+    n, L = len(np.asarray(poses)), robot.n_legs
     R = Rc.v
     mod, D, b_mod = module_blocks(robot, pc, Rc, gravity)       # the modules: as dynamics'
     Q, Cq, b_leg = assemble_legs(robot, qj, mod, R)
-    Q[("12", "21")] = np.broadcast_to(_qblock(np.broadcast_to(np.eye(3), (8, 3, 3)),
-                                              robot.loop_offset()), (n, 8, 6, 6))
+    Q[("12", "21")] = np.broadcast_to(_qblock(np.broadcast_to(np.eye(3), (L, 3, 3)),
+                                              robot.loop_offset()), (n, L, 6, 6))
     if normals is None:
-        normals = np.broadcast_to([0.0, 0.0, 1.0], (n, 8, 3))
+        normals = np.broadcast_to([0.0, 0.0, 1.0], (n, L, 3))
     return System(Q=Q, Cq=Cq, D=D, b_leg=b_leg, b_mod=b_mod, contact=np.asarray(contact, bool),
                   R1=R[:, 0], normals=np.asarray(normals, float),
                   module_of_leg=np.asarray(robot.module_of_leg))
