@@ -1,5 +1,6 @@
 """Newton–Euler inverse dynamics of the 42 bodies: the 309 × 342 system and its minimum-norm
-solution (``dynamics.md``; thesis chapter 3 and appendix D).
+solution (``dynamics.md``; thesis chapter 3 and appendix D).  The counts here are the thesis
+robot's (8 legs, 2 modules); the code takes every count from the robot (:class:`Sizes`).
 
 Unknowns (342), per leg i (42, in this order): the wrenches ``j2`` = F_13 (module on body 3i, in
 frame 2i), ``j6`` = F_34 (in 6i), ``j19`` = F_35 (in 19i), ``j9`` = F_46 (in 9i), ``j12`` = F_67
@@ -39,7 +40,8 @@ from .rotations import angular_from_rotation_jet
 __all__ = ["JOINTS", "COMPONENTS", "assemble", "assemble_reference", "System", "solve",
            "solve_numpy", "solve_reference", "dense",
            "reduce", "expand", "Reduced", "by_stance", "n_rows", "row_counts",
-           "column_labels", "row_labels", "outputs", "N_ROWS", "N_COLS"]
+           "column_labels", "row_labels", "outputs", "N_ROWS", "N_COLS", "Sizes",
+           "DEFAULT_SIZES"]
 
 JOINTS = ("j2", "j6", "j19", "j9", "j12", "j21", "foot")
 COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
@@ -47,41 +49,94 @@ BODIES = ("b3", "b4", "b5", "b6", "b7")
 #: the frame each link body is described in (robot.md)
 BODY_FRAME = {"body3": "2", "body4": "6", "body5": "19", "body6": "9", "body7": "12"}
 N_WRENCH = len(COMPONENTS)                     # 6: force and moment
-N_LEGS = LEG_COUNT                             # 8 (the model's count; a System carries its own)
-N_MODULES = MODULE_COUNT
-N_LEG = len(JOINTS) * N_WRENCH                 # 42 unknowns per leg
+N_LEG = len(JOINTS) * N_WRENCH                 # unknowns per leg: seven wrenches
 N_SPH = N_WRENCH                               # F_12, the spherical joint's wrench
-N_COLS = N_LEGS * N_LEG + N_SPH                # 342
-N_LEG_ROWS = len(BODIES) * N_WRENCH            # 30: a leg's five body balances
-N_BAL = N_MODULES * N_WRENCH + N_LEGS * N_LEG_ROWS      # 252
+N_LEG_ROWS = len(BODIES) * N_WRENCH            # a leg's five body balances
 N_FOOT = 3                                     # foot force components (zeroed on a swing foot)
 _J = {j: k for k, j in enumerate(JOINTS)}
 #: constrained (zero) unknowns of a leg: passive axis moments and the foot moments
-_ZERO = [6 * _J["j9"] + 4, 6 * _J["j12"] + 4, 6 * _J["j21"] + 4,
-         6 * _J["foot"] + 3, 6 * _J["foot"] + 4, 6 * _J["foot"] + 5]
-FREE = np.array([c for c in range(N_LEG) if c not in _ZERO])          # 36 free leg unknowns
+_ZERO = [N_WRENCH * _J["j9"] + 4, N_WRENCH * _J["j12"] + 4, N_WRENCH * _J["j21"] + 4,
+         N_WRENCH * _J["foot"] + 3, N_WRENCH * _J["foot"] + 4, N_WRENCH * _J["foot"] + 5]
+FREE = np.array([c for c in range(N_LEG) if c not in _ZERO])          # free leg unknowns
 N_FREE = len(FREE)
-_FOOT_F = [6 * _J["foot"] + k for k in range(N_FOOT)]
+_FOOT_F = [N_WRENCH * _J["foot"] + k for k in range(N_FOOT)]
 _SPH_ZERO = (3, 4, 5)                          # the spherical joint carries no moment
-N_CON = N_LEGS * len(_ZERO) + len(_SPH_ZERO)   # 51 constraints
 #: the reduced per-leg variable u: the five free components of F_57, then the foot force
 U_SWING = 5
-U_STANCE = U_SWING + N_FOOT                    # 8
+U_STANCE = U_SWING + N_FOOT
 N_LEG_EQ = 2                                   # the two axis-moment constraints H u = −h per leg
+
+
+@dataclass(frozen=True)
+class Sizes:
+    """Every count of the system (dynamics.md), from the robot's two: ``n_legs`` legs on
+    ``n_modules`` modules (:class:`~octopod.model.Robot`; a :class:`System` carries its own).
+    With the thesis robot (8 legs, 2 modules): 342 unknowns, 252 balances, 51 constraints, 309
+    rows with the default gait's two swing feet, a reduced problem of 28 rows."""
+    n_legs: int
+    n_modules: int
+
+    @classmethod
+    def of(cls, robot) -> "Sizes":
+        """The sizes of a :class:`~octopod.model.Robot` or a :class:`System`."""
+        return cls(int(robot.n_legs), int(robot.n_modules))
+
+    @property
+    def n_cols(self) -> int:
+        """Unknowns: N_LEG per leg, then F_12."""
+        return self.n_legs * N_LEG + N_SPH
+
+    @property
+    def n_mod_rows(self) -> int:
+        """The modules' wrench balances (the first rows)."""
+        return self.n_modules * N_WRENCH
+
+    @property
+    def n_bal(self) -> int:
+        """Wrench balances: the modules', then each leg's five bodies'."""
+        return self.n_mod_rows + self.n_legs * N_LEG_ROWS
+
+    @property
+    def n_con(self) -> int:
+        """Constraint rows: the zero unknowns of every leg and F_12's moments."""
+        return self.n_legs * len(_ZERO) + len(_SPH_ZERO)
+
+    @property
+    def default_swing(self) -> int:
+        """Swing feet of the default wave gait: one per module."""
+        return self.n_modules
+
+    def n_rows(self, n_swing):
+        """Rows with ``n_swing`` feet in the air: balances, constraints, 3 per swing foot."""
+        return self.n_bal + self.n_con + N_FOOT * np.asarray(n_swing)
+
+    @property
+    def n_eq(self) -> int:
+        """Rows of the reduced problem (:class:`Reduced`): 2 per leg, the module balances."""
+        return N_LEG_EQ * self.n_legs + self.n_mod_rows
+
+
+#: the sizes of the model's default robot (model.LEG_COUNT legs, model.MODULE_COUNT modules);
+#: code that has a robot or a System uses :meth:`Sizes.of` instead
+DEFAULT_SIZES = Sizes(LEG_COUNT, MODULE_COUNT)
+N_LEGS = DEFAULT_SIZES.n_legs
+N_MODULES = DEFAULT_SIZES.n_modules
+N_COLS = DEFAULT_SIZES.n_cols                  # 342 with the default robot
+N_BAL = DEFAULT_SIZES.n_bal                    # 252
+N_CON = DEFAULT_SIZES.n_con                    # 51
 
 
 def n_rows(n_swing, n_legs=N_LEGS, n_modules=N_MODULES):
     """Rows of the system with ``n_swing`` feet in the air (309 for the default two)."""
-    return (n_modules * N_WRENCH + n_legs * N_LEG_ROWS + n_legs * len(_ZERO) + len(_SPH_ZERO)
-            + N_FOOT * np.asarray(n_swing))
+    return Sizes(n_legs, n_modules).n_rows(n_swing)
 
 
-N_ROWS = int(n_rows(2))                        # 309: the default gait (six feet down)
+N_ROWS = int(DEFAULT_SIZES.n_rows(DEFAULT_SIZES.default_swing))    # 309: six feet down
 
 
 def row_counts(system) -> np.ndarray:
     """The true row count of every sample's system (n,) (:func:`dense` pads to the largest)."""
-    return n_rows(system.n_legs - system.contact.sum(1), system.n_legs, system.n_modules)
+    return system.sizes.n_rows(system.n_legs - system.contact.sum(1))
 
 
 def column_labels(n_legs=N_LEGS):
@@ -164,12 +219,12 @@ _CHILD = tuple((_FRAME_BODY[f], "j" + f) for f in BODY_FRAME.values())
 class System:
     """The Newton–Euler system of n samples, in blocks (dense A from :func:`dense`).
 
-    ``Q`` {(a, b): (n, 8, 6, 6)}: Q_b^a, the wrench at frame b in the balance of the body of
-    frame a, for the couplings of a leg; ``Cq`` (n, 8, 6, 6): the block of a leg's j2 wrench in
-    its module's balance (−Q_2i^cj); ``D`` (n, 12, 6): the spherical-joint wrench in the two module
-    balances; ``b_leg`` (n, 8, 30, 2), ``b_mod`` (n, 12, 2): right-hand sides (−gravity, −gravity −
-    inertia), static [..., 0] and dynamic [..., 1]; ``contact`` (n, 8), any stance set;
-    ``R1`` (n, 3, 3) module 1's orientation (F_12's axes); ``module_of_leg`` (8,) the module of
+    ``Q`` {(a, b): (n, L, 6, 6)}: Q_b^a, the wrench at frame b in the balance of the body of
+    frame a, for the couplings of a leg; ``Cq`` (n, L, 6, 6): the block of a leg's j2 wrench in
+    its module's balance (−Q_2i^cj); ``D`` (n, 6M, 6): the spherical-joint wrench in the two module
+    balances; ``b_leg`` (n, L, 30, 2), ``b_mod`` (n, 6M, 2): right-hand sides (−gravity, −gravity −
+    inertia), static [..., 0] and dynamic [..., 1]; ``contact`` (n, L), any stance set;
+    ``R1`` (n, 3, 3) module 1's orientation (F_12's axes); ``module_of_leg`` (L,) the module of
     each leg (default: the legs split evenly, the first half on module 1).  The counts are those
     of the arrays: :attr:`n_legs`, :attr:`n_modules`.
     """
@@ -180,8 +235,8 @@ class System:
     b_mod: np.ndarray
     contact: np.ndarray
     R1: np.ndarray
-    normals: np.ndarray = None      # (n, 8, 3) surface normal under each foot (friction solver)
-    module_of_leg: np.ndarray = None    # (8,) int
+    normals: np.ndarray = None      # (n, L, 3) surface normal under each foot (friction solver)
+    module_of_leg: np.ndarray = None    # (L,) int
 
     def __post_init__(self):
         if self.module_of_leg is None:
@@ -200,9 +255,14 @@ class System:
         return self.D.shape[-2] // N_WRENCH
 
     @property
+    def sizes(self) -> Sizes:
+        """Every count of this system (:class:`Sizes`), from its arrays."""
+        return Sizes(self.n_legs, self.n_modules)
+
+    @property
     def n_cols(self) -> int:
-        """Unknowns: 42 per leg and F_12 (342)."""
-        return self.n_legs * N_LEG + N_SPH
+        """Unknowns: N_LEG per leg and F_12 (342 with the default robot)."""
+        return self.sizes.n_cols
 
     def take(self, idx) -> "System":
         """The samples idx (a slice or index array) only."""
@@ -212,16 +272,16 @@ class System:
 
     @property
     def B(self):
-        """Each leg's five body balances in its 42 unknowns: (n, 8, 30, 42)."""
+        """Each leg's five body balances in its N_LEG unknowns: (n, L, N_LEG_ROWS, N_LEG)."""
         n = len(self)
         B = np.zeros((n, self.n_legs, N_LEG_ROWS, N_LEG))
-        eye = np.eye(6)
+        eye = np.eye(N_WRENCH)
         for body, joint in _CHILD:
-            r, c = 6 * BODIES.index(body), 6 * _J[joint]
-            B[:, :, r:r + 6, c:c + 6] = eye
+            r, c = N_WRENCH * BODIES.index(body), N_WRENCH * _J[joint]
+            B[:, :, r:r + N_WRENCH, c:c + N_WRENCH] = eye
         for key, (body, joint, sign) in _LEG_LAYOUT.items():
-            r, c = 6 * BODIES.index(body), 6 * _J[joint]
-            B[:, :, r:r + 6, c:c + 6] = sign * self.Q[key]
+            r, c = N_WRENCH * BODIES.index(body), N_WRENCH * _J[joint]
+            B[:, :, r:r + N_WRENCH, c:c + N_WRENCH] = sign * self.Q[key]
         return B
 
 
@@ -297,7 +357,7 @@ def assemble(robot: Robot, *motion, gravity=9.81, t=None, kin=None, normals=None
     (θ2 about z, then θ6, θ9, θ12 and θ19 about y, robot.md), and every Q in closed form from the
     joint angles and robot.md's offsets; :func:`assemble_reference` builds the same from world
     frames.  ``kin``: (angle jets, margins, module jets) of :func:`octopod.kinematics.leg_jets`, if
-    already computed; ``normals`` (n, 8, 3): the surface normal under each foot, for the
+    already computed; ``normals`` (n, L, 3): the surface normal under each foot, for the
     friction-cone solver (default: world z, level ground).  ``kernel``: the legs' blocks by the
     compiled kernel (:func:`octopod.kernels.assemble`), by default wherever it is built;
     ``False``: the NumPy code below (its reference twin).
@@ -337,8 +397,8 @@ def assemble(robot: Robot, *motion, gravity=9.81, t=None, kin=None, normals=None
     for k, body in enumerate(LINK_BODIES):
         ine = robot.links[body]
         s_, d_ = _wrenches(st[BODY_FRAME[body]], ine.mass, ine.cg, ine.tensor)
-        b_leg[:, :, 6 * k:6 * k + 6, 0] = -s_
-        b_leg[:, :, 6 * k:6 * k + 6, 1] = -d_
+        b_leg[:, :, N_WRENCH * k:N_WRENCH * (k + 1), 0] = -s_
+        b_leg[:, :, N_WRENCH * k:N_WRENCH * (k + 1), 1] = -d_
     if normals is None:
         normals = np.broadcast_to([0.0, 0.0, 1.0], (n, L, 3))
     return System(Q=Q, Cq=Cq, D=D, b_leg=b_leg, b_mod=b_mod, contact=np.asarray(contact, bool),
@@ -360,8 +420,8 @@ def module_blocks(robot: Robot, pc: Jet, Rc: Jet, gravity=9.81):
     mod = (mv(Rt, np.broadcast_to(gvec, pc.v.shape)), mv(Rt, w_world), mv(Rt, a_world),
            mv(Rt, pc.dd))
     D = np.zeros((n, M * N_WRENCH, N_WRENCH))
-    D[:, :6] = -_qblock(np.broadcast_to(np.eye(3), (n, 3, 3)), robot.s1)
-    D[:, 6:] = _qblock(Rt[:, 1] @ R[:, 0], robot.s2)
+    D[:, :N_WRENCH] = -_qblock(np.broadcast_to(np.eye(3), (n, 3, 3)), robot.s1)
+    D[:, N_WRENCH:] = _qblock(Rt[:, 1] @ R[:, 0], robot.s2)
     s_, d_ = _wrenches(mod, robot.modules.mass, robot.modules.cg, robot.modules.tensor)
     b_mod = np.stack([-s_.reshape(n, M * N_WRENCH), -d_.reshape(n, M * N_WRENCH)], -1)
     return mod, D, b_mod
@@ -388,16 +448,16 @@ def assemble_reference(robot: Robot, *motion, gravity=9.81, t=None, kin=None,
     R1, p1 = Rc.v[:, 0], pc.v[:, 0]
     Jp = p1 + (R1 @ robot.s1)
     D = np.zeros((n, M * N_WRENCH, N_WRENCH))
-    D[:, :6] = -_qmat(R1, p1, R1, Jp)
-    D[:, 6:] = _qmat(Rc.v[:, 1], pc.v[:, 1], R1, Jp)
+    D[:, :N_WRENCH] = -_qmat(R1, p1, R1, Jp)
+    D[:, N_WRENCH:] = _qmat(Rc.v[:, 1], pc.v[:, 1], R1, Jp)
     # right-hand sides: −(gravity [+ inertia])
     b_leg = np.zeros((n, L, N_LEG_ROWS, 2))
     for k, body in enumerate(LINK_BODIES):
         f = BODY_FRAME[body]
         ine = robot.links[body]
         st, dy = _known_wrench(fk.R[f], fk.p[f], ine.mass, ine.cg, ine.tensor, gvec)
-        b_leg[:, :, 6 * k:6 * k + 6, 0] = -st
-        b_leg[:, :, 6 * k:6 * k + 6, 1] = -dy
+        b_leg[:, :, N_WRENCH * k:N_WRENCH * (k + 1), 0] = -st
+        b_leg[:, :, N_WRENCH * k:N_WRENCH * (k + 1), 1] = -dy
     st, dy = _known_wrench(Rc, pc, robot.modules.mass, robot.modules.cg, robot.modules.tensor,
                            gvec)
     b_mod = np.stack([-st.reshape(n, M * N_WRENCH), -dy.reshape(n, M * N_WRENCH)], -1)
@@ -418,13 +478,14 @@ def dense(system: System, k=None):
     B, Cq, D = system.B[sl], system.Cq[sl], system.D[sl]
     n, L = len(B), system.n_legs
     contact = system.contact[sl]
-    n_mod_rows = system.n_modules * N_WRENCH
-    rows = int(n_rows((L - contact.sum(1)).max(initial=0), L, system.n_modules))
+    sz = system.sizes
+    n_mod_rows = sz.n_mod_rows
+    rows = int(sz.n_rows((L - contact.sum(1)).max(initial=0)))
     A = np.zeros((n, rows, system.n_cols))
     b = np.zeros((n, rows, 2))
     b[:, :n_mod_rows] = system.b_mod[sl]
     for i in range(L):
-        j = 6 * system.module_of_leg[i]
+        j = N_WRENCH * system.module_of_leg[i]
         r = n_mod_rows + N_LEG_ROWS * i
         A[:, j:j + 6, N_LEG * i:N_LEG * i + 6] = Cq[:, i]
         A[:, r:r + N_LEG_ROWS, N_LEG * i:N_LEG * (i + 1)] = B[:, i]
@@ -475,11 +536,12 @@ def _leg_affine(system: System):
 
     Solving the balances from the terminal link down (dynamics.md): body 7 gives w12, body 6 w9,
     body 5 w19, body 4 w6, body 3 w2; the axis-moment rows of bodies 6 and 7 (θ9, θ12 passive)
-    leave two constraints H u = −h.  Returns x0 (n, 8, 36, 2), G (n, 8, 36, 8), H (n, 8, 2, 8),
-    h (n, 8, 2, 2), v2 and J2 (the j2 wrench: value and Jacobian)."""
+    leave two constraints H u = −h.  Returns x0 (n, L, 36, 2), G (n, L, 36, 8), H (n, L, 2, 8),
+    h (n, L, 2, 2), v2 and J2 (the j2 wrench: value and Jacobian)."""
     Q, rhs = system.Q, system.b_leg
     n, L = len(system), system.n_legs
-    r3, r4, r5, r6, r7 = (rhs[:, :, 6 * k:6 * k + 6] for k in range(5))
+    r3, r4, r5, r6, r7 = (rhs[:, :, N_WRENCH * k:N_WRENCH * (k + 1)]
+                          for k in range(len(BODIES)))
     K7 = np.concatenate([Q[("12", "21")][..., _P5], Q[("12", "foot")][..., :3]], -1)
     J12, v12 = -K7, r7                              # w12 (full 6) = v12 + J12 u
     zero_my = lambda a: np.concatenate([a[..., :4, :], 0 * a[..., 4:5, :], a[..., 5:, :]], -2)  # noqa
@@ -512,14 +574,18 @@ class Reduced:
     in the order of w, then the module balances."""
     A: np.ndarray           # (n, n_eq, n_w)
     r: np.ndarray           # (n, n_eq, 2)
-    order: np.ndarray       # (n, 8): legs by position in w (stance legs, then swing legs)
-    c: np.ndarray           # (n, 8, 8, 2): v = Lᵀu + c per leg (leg order)
-    LiT: np.ndarray         # (n, 8, 8, 8): L⁻ᵀ per leg (leg order), u = L⁻ᵀ(v − c)
-    x0: np.ndarray          # (n, 8, 36, 2)
-    G: np.ndarray           # (n, 8, 36, 8)
-    contact: np.ndarray     # (n, 8)
-    n_stance: int = 6       # stance feet of every sample of the batch
+    order: np.ndarray       # (n, L): legs by position in w (stance legs, then swing legs)
+    c: np.ndarray           # (n, L, 8, 2): v = Lᵀu + c per leg (leg order)
+    LiT: np.ndarray         # (n, L, 8, 8): L⁻ᵀ per leg (leg order), u = L⁻ᵀ(v − c)
+    x0: np.ndarray          # (n, L, 36, 2)
+    G: np.ndarray           # (n, L, 36, 8)
+    contact: np.ndarray     # (n, L)
+    n_stance: int = None    # stance feet of every sample of the batch (default: sample 0's)
     n_modules: int = N_MODULES
+
+    def __post_init__(self):
+        if self.n_stance is None:
+            self.n_stance = int(self.contact[0].sum()) if len(self.contact) else self.n_legs
 
     @property
     def n_legs(self) -> int:
@@ -545,7 +611,7 @@ class Reduced:
 
     @property
     def n_eq(self) -> int:
-        return N_LEG_EQ * self.n_legs + N_WRENCH * self.n_modules
+        return Sizes(self.n_legs, self.n_modules).n_eq
 
 
 def reduce(system: System) -> Reduced:
@@ -569,19 +635,19 @@ def reduce(system: System) -> Reduced:
     # force): its factor L₅ and L₅⁻¹ are the leading blocks of L and L⁻¹ (triangular), so every
     # swing quantity below is a truncation of the stance one.
     GT = np.swapaxes(G, -1, -2)
-    Li = np.linalg.inv(np.linalg.cholesky(GT @ G))                     # (n, 8, 8, 8) lower
+    Li = np.linalg.inv(np.linalg.cholesky(GT @ G))                     # (n, L, 8, 8) lower
     LiT = np.swapaxes(Li, -1, -2)
-    c = Li @ (GT @ x0)                                                  # (n, 8, 8, 2)
-    HL = H @ LiT                                                        # (n, 8, 2, 8)
-    CL = system.Cq @ J2 @ LiT                                           # (n, 8, 6, 8)
-    Cv = system.Cq @ v2                                                 # (n, 8, 6, 2)
+    c = Li @ (GT @ x0)                                                  # (n, L, 8, 2)
+    HL = H @ LiT                                                        # (n, L, 2, 8)
+    CL = system.Cq @ J2 @ LiT                                           # (n, L, 6, 8)
+    Cv = system.Cq @ v2                                                 # (n, L, 6, 2)
     stance = contact[:, :, None, None]
     S = U_SWING
-    r_leg = -h + np.where(stance, HL @ c, HL[..., :S] @ c[..., :S, :])  # (n, 8, 2, 2)
-    r_mod = np.where(stance, CL @ c, CL[..., :S] @ c[..., :S, :]) - Cv  # (n, 8, 6, 2)
+    r_leg = -h + np.where(stance, HL @ c, HL[..., :S] @ c[..., :S, :])  # (n, L, 2, 2)
+    r_mod = np.where(stance, CL @ c, CL[..., :S] @ c[..., :S, :]) - Cv  # (n, L, 6, 2)
     module = np.eye(M)[system.module_of_leg]                            # (8, 2) one-hot
     # the reduced system: stance legs (8 columns each), swing legs (5), F_12 forces (3)
-    order = np.argsort(~contact, axis=1, kind="stable")                 # (n, 8)
+    order = np.argsort(~contact, axis=1, kind="stable")                 # (n, L)
     rows = np.arange(n)[:, None]
     HLg, CLg, oh = HL[rows, order], CL[rows, order], module[order]      # gathered per sample
     red = Reduced(A=None, r=None, order=order, c=c, LiT=LiT, x0=x0, G=G, contact=contact,
@@ -593,7 +659,7 @@ def reduce(system: System) -> Reduced:
         n, N_LEG_EQ * ns, ws)
     A[:, N_LEG_EQ * ns:E, ws:wl] = (HLg[:, ns:, :, None, :S] * eye_w[None, :, None, :, None]
                                     ).reshape(n, N_LEG_EQ * nw, wl - ws)
-    blk = oh[:, :, :, None, None] * CLg[:, :, None]                     # (n, 8, 2, 6, 8)
+    blk = oh[:, :, :, None, None] * CLg[:, :, None]                     # (n, L, 2, 6, 8)
     A[:, E:, :ws] = blk[:, :ns].transpose(0, 2, 3, 1, 4).reshape(n, M * N_WRENCH, ws)
     A[:, E:, ws:wl] = blk[:, ns:, ..., :S].transpose(0, 2, 3, 1, 4).reshape(n, M * N_WRENCH,
                                                                            wl - ws)
