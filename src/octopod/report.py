@@ -65,7 +65,13 @@ SURFACE_STEP, SURFACE_MAX = 0.04, 250
 FRAME_JOINTS = ("2", "6", "9", "12", "14", "19", "21", "22")
 #: feasibility columns drawn when a run has them (issue 15), lengths [m] and friction [-]
 MARGIN_COLUMNS = ("stability_margin", "m1_stability_margin", "m2_stability_margin", "zmp_margin")
-FRICTION_COLUMNS = ("mu_required",) + tuple(f"leg{i}_friction_use" for i in range(1, 9))
+
+
+def friction_columns(n_legs: int) -> tuple:
+    """The friction columns drawn when a run has them, for a robot of ``n_legs`` legs."""
+    return ("mu_required",) + tuple(f"leg{i}_friction_use" for i in range(1, n_legs + 1))
+
+
 POSE_NAMES = ("x", "y", "z", "psi", "theta", "phi")
 DECIMALS_M = 7          # positions in the scene: 1e-7 m
 DECIMALS_PLOT = 5
@@ -79,7 +85,7 @@ class RunData:
     scene's frames and the plots' points)."""
     folder: Path
     t: np.ndarray           # (N,) every sample's time
-    contact: np.ndarray     # (N, 8) bool
+    contact: np.ndarray     # (N, n_legs) bool
     rows: np.ndarray        # the samples kept in ``columns``, increasing
     columns: dict           # results column name -> (len(rows),) array
     summary: dict
@@ -100,15 +106,16 @@ def _results_path(folder: Path):
     return None
 
 
-def _wanted(names):
+def _wanted(names, robot):
     want = {"t"}
-    want |= {f"m{j}_{p}" for j in (1, 2) for p in POSE_NAMES}
-    for i in range(1, 9):
+    want |= {f"m{j}_{p}" for j in range(1, robot.n_modules + 1) for p in POSE_NAMES}
+    for i in range(1, robot.n_legs + 1):
         want |= {f"leg{i}_{k}" for k in ("q2", "q6", "q9", "q12", "q15", "q16", "q17", "q19",
                                           "q21")}
         want |= {f"leg{i}_foot_{c}" for c in "xyz"} | {f"leg{i}_contact"}
         want |= {f"leg{i}_tau{k}{s}" for k in (2, 6, 19) for s in ("", "_static")}
-    want |= {f"{c}{s}" for c in MARGIN_COLUMNS + FRICTION_COLUMNS for s in ("", "_static")}
+    want |= {f"{c}{s}" for c in MARGIN_COLUMNS + friction_columns(robot.n_legs)
+             for s in ("", "_static")}
     return [n for n in names if n in want]
 
 
@@ -191,15 +198,16 @@ def load_run(folder) -> RunData:
         names = _column_names(res)
     except (OSError, ValueError) as e:
         raise InputError(f"cannot read the results table ({e})", file=str(res)) from None
-    needed = ["t"] + [f"leg{i}_{c}" for i in range(1, 9) for c in ("q2", "contact")]
+    legs = range(1, robot.n_legs + 1)
+    needed = ["t"] + [f"leg{i}_{c}" for i in legs for c in ("q2", "contact")]
     absent = [c for c in needed if c not in names]
     if absent:
         raise InputError(f"not a run's results table (no column {absent[0]})", file=str(res))
-    first = _read_columns(res, ["t"] + [f"leg{i}_contact" for i in range(1, 9)])
+    first = _read_columns(res, ["t"] + [f"leg{i}_contact" for i in legs])
     t = first["t"]
-    contact = np.stack([first[f"leg{i}_contact"] for i in range(1, 9)], 1).astype(bool)
+    contact = np.stack([first[f"leg{i}_contact"] for i in legs], 1).astype(bool)
     rows = np.union1d(frame_indices(len(t), contact), plot_indices(len(t)))
-    columns = _read_columns(res, _wanted(names), rows)
+    columns = _read_columns(res, _wanted(names, robot), rows)
     return RunData(folder=folder, t=t, contact=contact, rows=rows, columns=columns,
                    summary=summary, scenario_text=scenario_text, scenario=scenario,
                    robot_text=(folder / "robot.toml").read_text("utf-8"), robot=robot)
@@ -220,14 +228,15 @@ def frame_indices(n: int, contact: np.ndarray, max_frames: int = MAX_FRAMES) -> 
 
 
 def scene_frames(robot, columns, idx) -> dict:
-    """Per frame: the origins of FRAME_JOINTS of every leg (F, 8, 8, 3) from the forward
+    """Per frame: the origins of FRAME_JOINTS of every leg (F, L, 8, 3) from the forward
     kinematics of the reported angles, the module centres (F, 2, 3) and the spherical joint
     (F, 3)."""
     from .kinematics import ANGLES, forward_kinematics
     from .rotations import euler_xyz_matrix
     poses = np.stack([np.stack([columns[f"m{j}_{p}"][idx] for p in POSE_NAMES], -1)
-                      for j in (1, 2)], 1)
-    q = {k: np.stack([columns[f"leg{i}_{k}"][idx] for i in range(1, 9)], 1) for k in ANGLES}
+                      for j in range(1, robot.n_modules + 1)], 1)
+    q = {k: np.stack([columns[f"leg{i}_{k}"][idx] for i in range(1, robot.n_legs + 1)], 1)
+         for k in ANGLES}
     fk = forward_kinematics(robot, poses, q)
     points = np.stack([fk.p[name] for name in FRAME_JOINTS], 2)
     R1 = euler_xyz_matrix(poses[:, 0, 3], poses[:, 0, 4], poses[:, 0, 5])
@@ -276,7 +285,7 @@ def footholds(run: RunData) -> np.ndarray:
     """Every foothold: the foot's position at the first sample of each stance (a frame: a gait
     event or the first sample), (M, 4) rows of (x, y, z, leg)."""
     out = []
-    for i in range(8):
+    for i in range(run.contact.shape[1]):
         c = run.contact[:, i]
         start = run.at(np.flatnonzero(c & np.r_[True, ~c[:-1]]))
         P = np.stack([run.columns[f"leg{i + 1}_foot_{a}"][start] for a in "xyz"], 1)
@@ -297,7 +306,7 @@ def _series(columns, names, idx):
 
 def _stance_bars(t, contact):
     bars = []
-    for i in range(8):
+    for i in range(contact.shape[1]):
         c = contact[:, i].astype(int)
         edges = np.flatnonzero(np.diff(np.r_[0, c, 0]))
         bars.append([[float(t[a]), float(t[min(b, len(t) - 1)])]
@@ -327,9 +336,10 @@ def report_data(run: RunData) -> dict:
     GZ = surface_z(f, GX, GY, z0=float(np.nanmedian(path[:, 2])))
     zlo = float(np.nanmin(np.r_[GZ.ravel(), lo[2]])) if np.isfinite(GZ).any() else float(lo[2])
     pidx = plot_indices(n)
-    torque_names = [f"leg{i}_tau{k}{s}" for i in range(1, 9) for k in (2, 6, 19)
+    L = run.robot.n_legs
+    torque_names = [f"leg{i}_tau{k}{s}" for i in range(1, L + 1) for k in (2, 6, 19)
                     for s in ("", "_static")]
-    feas = [f"{c}{s}" for c in MARGIN_COLUMNS + FRICTION_COLUMNS for s in ("", "_static")]
+    feas = [f"{c}{s}" for c in MARGIN_COLUMNS + friction_columns(L) for s in ("", "_static")]
     summary = run.summary
     dyn = run.scenario.get("dynamics", {})
     return {
@@ -355,7 +365,23 @@ def report_data(run: RunData) -> dict:
                   "gait": _stance_bars(t, contact)},
         "mu": dyn.get("friction"),
         "duration": float(t[-1]),
+        "layout": _layout(run.robot),
     }
+
+
+def _layout(robot) -> dict:
+    """The robot's layout for the scene: the number of legs and each module's outline through
+    its hips (left legs front to back, then the right legs back to front: the model's legs
+    alternate left, right), as a polygon of leg indices and its fan of triangles."""
+    outline, tri = [], {"i": [], "j": [], "k": []}
+    for legs in robot.legs_of_module:
+        left, right = list(legs[0::2]), list(legs[1::2])
+        poly = left[:1] + right + left[1:][::-1]
+        o = len(outline)
+        for a in range(1, len(poly) - 1):
+            tri["i"].append(o), tri["j"].append(o + a), tri["k"].append(o + a + 1)
+        outline += poly
+    return {"n_legs": robot.n_legs, "outline": outline, "mesh": tri}
 
 
 # --- the page ----------------------------------------------------------------------------------
@@ -378,11 +404,11 @@ def _table(header, rows, cls=""):
     return f'<table class="{cls}"><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>'
 
 
-def actuator_rows(summary: dict):
+def actuator_rows(summary: dict, robot=None):
     """(title, header, rows) of the actuator requirement table: ``actuators_by_type`` when the run
     has it (one row per type, or per type and set), else rolled up from ``actuators`` per actuator
-    and leg set (long legs 1, 2, 7, 8; short 3–6): the worst leg's peak |τ|, the largest RMS τ,
-    peak |θ̇| and peak mechanical power."""
+    and leg set of ``robot`` (default the built-in one: long legs 1, 2, 7, 8; short 3–6): the
+    worst leg's peak |τ|, the largest RMS τ, peak |θ̇| and peak mechanical power."""
     by_type = summary.get("actuators_by_type")
     if isinstance(by_type, dict) and by_type:
         # the structure of octopod.actuators: {"tau19": {"sets": {"long": {"legs": [...],
@@ -416,7 +442,12 @@ def actuator_rows(summary: dict):
     header += ["peak |θ̇| [rad/s]"]
     rows = []
     for k in (2, 6, 19):
-        for set_name, legs in (("long", (1, 2, 7, 8)), ("short", (3, 4, 5, 6))):
+        if robot is None:
+            from .model import load_robot
+            robot = load_robot()
+        sets = {kind: tuple(int(i) + 1 for i in np.flatnonzero(robot.long == (kind == "long")))
+                for kind in ("long", "short")}
+        for set_name, legs in sets.items():
             entries = {i: act.get(f"leg{i}_tau{k}") for i in legs}
             entries = {i: e for i, e in entries.items() if e}
             if not entries:
@@ -474,7 +505,7 @@ overflow:auto;max-height:420px} .meta{color:#555;font-size:13px}
 _JS = r"""
 (function(){
 const D = JSON.parse(document.getElementById('octopod-data').textContent);
-const F = D.frames, NF = F.t.length, NJ = D.joints.length;
+const F = D.frames, NF = F.t.length, NJ = D.joints.length, NL = D.layout.n_legs;
 const PAT = [0,1,2,3,7,4,-1,1,5,6,7];   // 2-6-9-12-22-14 | 6-19-21-22 (indices into D.joints)
 const LEGC = ['#1f77b4','#2ca02c','#9467bd','#17becf','#ff7f0e','#d62728','#8c564b','#e377c2'];
 const sceneDiv = document.getElementById('scene');
@@ -493,7 +524,7 @@ function legXYZ(f, leg){
 }
 function feet(f){
   const P = F.points[f], x=[], y=[], z=[], sx=[], sy=[], sz=[], c = F.contact[f];
-  for (let i=0;i<8;i++){
+  for (let i=0;i<NL;i++){
     const o = (i*NJ + 4)*3; x.push(P[o]); y.push(P[o+1]); z.push(P[o+2]);
     if (c[i]==='1'){ sx.push(P[o]); sy.push(P[o+1]); sz.push(P[o+2]); }
   }
@@ -501,7 +532,7 @@ function feet(f){
 }
 function modules(f){
   const P = F.points[f], x=[], y=[], z=[];
-  for (const leg of [0,1,3,2,4,5,7,6]){
+  for (const leg of D.layout.outline){
     const o = leg*NJ*3; x.push(P[o]); y.push(P[o+1]); z.push(P[o+2]);
   }
   const C = F.centers[f], J = F.joint[f];
@@ -509,12 +540,12 @@ function modules(f){
 }
 function moving(f){
   const xs=[], ys=[], zs=[];
-  for (let i=0;i<8;i++){ const a = legXYZ(f,i); xs.push(a[0]); ys.push(a[1]); zs.push(a[2]); }
+  for (let i=0;i<NL;i++){ const a = legXYZ(f,i); xs.push(a[0]); ys.push(a[1]); zs.push(a[2]); }
   const ft = feet(f), m = modules(f);
   for (const a of [ft[0], ft[1], m[0], m[1]]){ xs.push(a[0]); ys.push(a[1]); zs.push(a[2]); }
   return {x: xs, y: ys, z: zs};
 }
-const MOVING = [3,4,5,6,7,8,9,10,11,12,13,14];
+const MOVING = Array.from({length: NL + 4}, (_, k) => 3 + k);   // legs, feet, stance, modules, spine
 const lo = D.bounds.lo, hi = D.bounds.hi;
 function ranges(f){
   if (!follow.checked){
@@ -537,18 +568,19 @@ function init(){
   traces.push({type:'scatter3d', mode:'markers', name:'footholds', x:D.footholds.x,
     y:D.footholds.y, z:D.footholds.z, text:D.footholds.leg.map(l=>'leg '+l),
     marker:{size:2.5, color:'#666', symbol:'square'}});
-  for (let i=0;i<8;i++) traces.push({type:'scatter3d', mode:'lines+markers', name:'leg '+(i+1),
-    x:m0.x[i], y:m0.y[i], z:m0.z[i], line:{color:LEGC[i], width:6}, marker:{size:2, color:LEGC[i]},
-    connectgaps:false});
-  traces.push({type:'scatter3d', mode:'markers', name:'feet', x:m0.x[8], y:m0.y[8], z:m0.z[8],
-    text:[1,2,3,4,5,6,7,8].map(l=>'foot '+l), marker:{size:3, color:'#1f3f9f'}});
-  traces.push({type:'scatter3d', mode:'markers', name:'stance feet', x:m0.x[9], y:m0.y[9],
-    z:m0.z[9], marker:{size:5, color:'#d62728', symbol:'circle'}});
-  traces.push({type:'mesh3d', name:'modules', x:m0.x[10], y:m0.y[10], z:m0.z[10],
-    i:[0,0,4,4], j:[1,2,5,6], k:[2,3,6,7], color:'#7f8fa6', opacity:0.9, flatshading:true,
+  for (let i=0;i<NL;i++) traces.push({type:'scatter3d', mode:'lines+markers', name:'leg '+(i+1),
+    x:m0.x[i], y:m0.y[i], z:m0.z[i], line:{color:LEGC[i % LEGC.length], width:6},
+    marker:{size:2, color:LEGC[i % LEGC.length]}, connectgaps:false});
+  traces.push({type:'scatter3d', mode:'markers', name:'feet', x:m0.x[NL], y:m0.y[NL], z:m0.z[NL],
+    text:Array.from({length: NL}, (_, l) => 'foot '+(l+1)), marker:{size:3, color:'#1f3f9f'}});
+  traces.push({type:'scatter3d', mode:'markers', name:'stance feet', x:m0.x[NL+1], y:m0.y[NL+1],
+    z:m0.z[NL+1], marker:{size:5, color:'#d62728', symbol:'circle'}});
+  traces.push({type:'mesh3d', name:'modules', x:m0.x[NL+2], y:m0.y[NL+2], z:m0.z[NL+2],
+    i:D.layout.mesh.i, j:D.layout.mesh.j, k:D.layout.mesh.k, color:'#7f8fa6', opacity:0.9,
+    flatshading:true,
     hoverinfo:'name'});
   traces.push({type:'scatter3d', mode:'lines+markers', name:'spine (centre–joint–centre)',
-    x:m0.x[11], y:m0.y[11], z:m0.z[11], line:{color:'#333', width:8},
+    x:m0.x[NL+3], y:m0.y[NL+3], z:m0.z[NL+3], line:{color:'#333', width:8},
     marker:{size:[3,6,3], color:'#333'}});
   const layout = {margin:{l:0,r:0,t:0,b:0}, showlegend:true, legend:{x:0,y:1,font:{size:10}},
     uirevision:'keep', scene:{aspectmode:'manual', xaxis:{title:{text:'x [m]'}},
@@ -599,11 +631,11 @@ function torqueTraces(leg){
 }
 function gaitTraces(){
   const out = [];
-  for (let i=0;i<8;i++){
+  for (let i=0;i<NL;i++){
     const x=[], y=[];
     for (const b of D.plots.gait[i]){ x.push(b[0], b[1], null); y.push(i+1, i+1, null); }
     out.push({type:'scatter', mode:'lines', x:x, y:y, name:'leg '+(i+1), showlegend:false,
-      line:{color:LEGC[i], width:9}, hoverinfo:'x+name'});
+      line:{color:LEGC[i % LEGC.length], width:9}, hoverinfo:'x+name'});
   }
   return out;
 }
@@ -633,7 +665,7 @@ function show(f){
   Plotly.update(sceneDiv, m, ranges(f), MOVING);
   slider.value = f;
   const c = F.contact[f], air = [];
-  for (let i=0;i<8;i++) if (c[i]==='0') air.push(i+1);
+  for (let i=0;i<NL;i++) if (c[i]==='0') air.push(i+1);
   tlabel.textContent = 't = ' + F.t[f].toFixed(3) + ' s (sample ' + F.sample[f] + ', frame ' +
     (f+1) + '/' + NF + '; in the air: ' + (air.length ? 'legs ' + air.join(', ') : 'none') + ')';
   for (const div of plots) placeCursor(div);
@@ -701,7 +733,7 @@ def render_parts(run: RunData, data: dict):
     """The page in pieces (written one after the other: no copy of the whole page in memory)."""
     from plotly.offline import get_plotlyjs
     s = run.summary
-    title, header, rows = actuator_rows(s)
+    title, header, rows = actuator_rows(s, run.robot)
     warnings = s.get("warnings") or []
     reach = s.get("smallest_reach_margin", {})
     inputs = s.get("inputs", {})
@@ -717,7 +749,8 @@ def render_parts(run: RunData, data: dict):
             f"; {len(data['frames']['t'])} frames in the scene")
     warn = ("<h2>warnings</h2><ul>" + "".join(f"<li>{html.escape(str(w))}</li>" for w in warnings)
             + "</ul>") if warnings else ""
-    legs = "".join(f'<option value="{i}">leg {i}</option>' for i in range(1, 9))
+    legs = "".join(f'<option value="{i}">leg {i}</option>'
+                   for i in range(1, data["layout"]["n_legs"] + 1))
     payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("<", "\\u003c")
     name = html.escape(str(data["name"]))
     yield f"""<!DOCTYPE html>
