@@ -74,7 +74,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .model import ACTUATORS, Robot
+from .model import ACTUATORS, LEG_COUNT, Robot
 
 __all__ = ["ActuatorRequirements", "GrowingHistogram", "format_table", "ROLLUP_KEYS",
            "torque_speed_figure"]
@@ -87,24 +87,24 @@ ROLLUP_KEYS = ("peak_abs_torque_Nm", "peak_torque_leg", "peak_torque_time_s",
                "torque_at_peak_rate_Nm", "peak_mechanical_power_W", "peak_power_leg",
                "peak_power_time_s", "positive_work_J", "negative_work_J")
 _MODE_NAME = {"": "dynamic", "_static": "static"}
-LEGS = 8
 
 
-def _stack(res, fmt):
-    return np.stack([np.asarray(res[fmt.format(i=i)], float) for i in range(1, LEGS + 1)], 1)
+def _stack(res, fmt, n_legs):
+    return np.stack([np.asarray(res[fmt.format(i=i)], float) for i in range(1, n_legs + 1)], 1)
 
 
 class _Peak:
-    """Largest value per leg over the run, with its time and a companion value there."""
+    """Largest value per leg (``n_legs``, the robot's) over the run, with its time and a
+    companion value there."""
 
-    def __init__(self):
-        self.value = np.full(LEGS, -np.inf)
-        self.time = np.full(LEGS, np.nan)
-        self.other = np.full(LEGS, np.nan)
+    def __init__(self, n_legs=LEG_COUNT):
+        self.value = np.full(n_legs, -np.inf)
+        self.time = np.full(n_legs, np.nan)
+        self.other = np.full(n_legs, np.nan)
 
     def add(self, t, values, other):
         j = np.argmax(values, 0)
-        legs = np.arange(LEGS)
+        legs = np.arange(len(self.value))
         v = values[j, legs]
         better = v > self.value
         self.value[better] = v[better]
@@ -115,11 +115,11 @@ class _Peak:
 class _Mode:
     """Accumulators of one actuator type in one mode, per leg."""
 
-    def __init__(self):
-        self.tau, self.power = _Peak(), _Peak()
-        self.sumsq = np.zeros(LEGS)
+    def __init__(self, n_legs=LEG_COUNT):
+        self.tau, self.power = _Peak(n_legs), _Peak(n_legs)
+        self.sumsq = np.zeros(n_legs)
         self.n = 0
-        self.w_pos, self.w_neg = np.zeros(LEGS), np.zeros(LEGS)
+        self.w_pos, self.w_neg = np.zeros(n_legs), np.zeros(n_legs)
         self.last = None                   # (t, power) of the previous chunk's last sample
 
     def add(self, t, tau, rate):
@@ -203,7 +203,7 @@ class _Check:
         self.first = None                  # (time, leg, value, limit, excess)
 
     def add(self, t, severity, value, limit, excess):
-        """All (n, 8); NaN severity where a leg has no such limit."""
+        """All (n, n_legs); NaN severity where a leg has no such limit."""
         s = np.where(np.isnan(severity), -np.inf, severity)
         if not np.isfinite(s).any():
             return
@@ -245,8 +245,9 @@ class ActuatorRequirements:
         self.gravity = sc.gravity
         self.distance = float(plan.timing.length)
         self.design = "" if "" in self.modes else self.modes[0]
-        self.acc = {a: {m: _Mode() for m in self.modes} for a in ACTUATORS}
-        self.rate = {a: _Peak() for a in ACTUATORS}
+        L = self.n_legs = robot.n_legs
+        self.acc = {a: {m: _Mode(L) for m in self.modes} for a in ACTUATORS}
+        self.rate = {a: _Peak(L) for a in ACTUATORS}
         self.set_index = np.where(robot.long, 0, 1)         # 0 long, 1 short
         # per actuator: stance and swing histograms, each with the series long, short
         self.hist = {a: (GrowingHistogram(2), GrowingHistogram(2)) for a in ACTUATORS}
@@ -264,21 +265,22 @@ class ActuatorRequirements:
     # -- accumulation -----------------------------------------------------------------------
     def add(self, start, res, st):
         t = np.asarray(res["t"], float)
-        swing = _stack(res, "leg{i}_contact") == 0
+        L = self.n_legs
+        swing = _stack(res, "leg{i}_contact", L) == 0
         which = np.broadcast_to(self.set_index[None, :], swing.shape)
         for a in ACTUATORS:
-            rate = _stack(res, f"leg{{i}}_{ANGLE_OF[a]}_d")
+            rate = _stack(res, f"leg{{i}}_{ANGLE_OF[a]}_d", L)
             for m in self.modes:
-                tau = _stack(res, f"leg{{i}}_{a}{m}")
+                tau = _stack(res, f"leg{{i}}_{a}{m}", L)
                 self.acc[a][m].add(t, tau, rate)
                 if m == self.design:
                     for phase, sel in ((0, ~swing), (1, swing)):
                         self.hist[a][phase].add(which[sel], np.abs(rate[sel]),
                                                 np.abs(tau[sel]))
                     self._check_actuator(a, t, tau, rate)
-            self.rate[a].add(t, np.abs(rate), _stack(res, f"leg{{i}}_{a}{self.design}"))
+            self.rate[a].add(t, np.abs(rate), _stack(res, f"leg{{i}}_{a}{self.design}", L))
         for q, (lo, hi) in self.robot.limits.angles.items():
-            v = _stack(res, f"leg{{i}}_{q}")
+            v = _stack(res, f"leg{{i}}_{q}", L)
             mid = 0.5 * (lo + hi)
             v = v - 2 * np.pi * np.round((v - mid) / (2 * np.pi))
             excess = np.maximum(lo - v, v - hi)
@@ -338,12 +340,12 @@ class ActuatorRequirements:
                 return {"legs": [int(i) + 1 for i in legs],
                         **{_MODE_NAME[m]: self._rollup(a, m, legs) for m in self.modes}}
             out[a] = {
-                "all": scope(np.arange(LEGS)),
+                "all": scope(np.arange(self.n_legs)),
                 "sets": {"long": scope(long), "short": scope(short)},
                 "legs": {f"leg{i + 1}": {"set": "long" if self.robot.long[i] else "short",
                                          **{_MODE_NAME[m]: self._rollup(a, m, [i])
                                             for m in self.modes}}
-                         for i in range(LEGS)},
+                         for i in range(self.n_legs)},
             }
         return out
 
@@ -491,7 +493,7 @@ def torque_speed_figure(actuator: str, hists, robot: Robot, title: str = ""):
         edges = h.edges()
         image = None
         for s, kind in enumerate(("long", "short")):
-            legs = [i + 1 for i in range(LEGS) if robot.long[i] == (kind == "long")]
+            legs = [i + 1 for i in range(robot.n_legs) if robot.long[i] == (kind == "long")]
             ax = axes[s, p]
             c = h.counts[s]
             if edges is not None:

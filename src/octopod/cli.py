@@ -130,7 +130,7 @@ def cmd_check(args, progress):
     robot = robot_for(sc)
     plan = make_plan(sc, robot)
     n = len(plan.t)
-    margin = np.full(8, np.inf)
+    margin = np.full(robot.n_legs, np.inf)
     warnings = []
     from .feasibility import FeasibilityCollector, verdict_lines
     verdict = FeasibilityCollector(sc, ("_static",), existence=True)
@@ -149,7 +149,7 @@ def cmd_check(args, progress):
         "infeasible (" + ", ".join(k for k, c in feas.items() if not c["pass"]) + ")"
     print(f"{sc.source}: {state}: {n} samples, {plan.gait.n_phases} gait phases; smallest reach "
           f"margin {margin[worst] * 1e3:.1f} mm (leg {worst + 1})")
-    for i in range(8):
+    for i in range(robot.n_legs):
         print(f"  leg {i + 1}: smallest reach margin {margin[i] * 1e3:.1f} mm")
     print("static feasibility (min-norm static forces):")
     for line in verdict_lines(feas):

@@ -21,7 +21,8 @@ import csv
 import re
 from pathlib import Path
 
-__all__ = ["RULES", "describe", "columns_table", "write_columns_csv", "field_metadata"]
+__all__ = ["RULES", "describe", "columns_table", "write_columns_csv", "field_metadata",
+           "layout_of"]
 
 _POSE = {"x": ("m", "x of the centre of mass, world axes"),
          "y": ("m", "y of the centre of mass, world axes"),
@@ -67,20 +68,20 @@ def _reaction(m):
 #: (pattern, unit, description) — unit and description may be callables of the match
 RULES = [
     (r"t", "s", "time since the start of the run"),
-    (r"m(?P<j>[12])_(?P<p>x|y|z|psi|theta|phi)(?P<der>_d|_dd)?", _pose, None),
-    (r"leg(?P<i>\d)_q(?P<k>2|6|9|12|15|16|17|19|21)(?P<der>_d|_dd)?", _angle, None),
-    (r"leg(?P<i>\d)_foot_(?P<c>[xyz])(?P<der>_d|_dd)?", _foot, None),
-    (r"leg(?P<i>\d)_contact", "1", "leg {i}: 1 if the foot is on the ground (stance), 0 in swing"),
-    (r"leg(?P<i>\d)_reach_margin", "m",
+    (r"m(?P<j>\d+)_(?P<p>x|y|z|psi|theta|phi)(?P<der>_d|_dd)?", _pose, None),
+    (r"leg(?P<i>\d+)_q(?P<k>2|6|9|12|15|16|17|19|21)(?P<der>_d|_dd)?", _angle, None),
+    (r"leg(?P<i>\d+)_foot_(?P<c>[xyz])(?P<der>_d|_dd)?", _foot, None),
+    (r"leg(?P<i>\d+)_contact", "1", "leg {i}: 1 if the foot is on the ground (stance), 0 in swing"),
+    (r"leg(?P<i>\d+)_reach_margin", "m",
      "leg {i}: smallest reach margin of its two-link sub-chains and yaw workspace"),
-    (r"leg(?P<i>\d)_tau(?P<k>2|6|19)", "N·m",
+    (r"leg(?P<i>\d+)_tau(?P<k>2|6|19)", "N·m",
      "leg {i}: actuator torque τ{k}, parent on child about the joint's positive axis"),
-    (r"leg(?P<i>\d)_grf_(?P<c>[xyz])", "N", "leg {i}: ground force on the foot, {c}, world axes"),
+    (r"leg(?P<i>\d+)_grf_(?P<c>[xyz])", "N", "leg {i}: ground force on the foot, {c}, world axes"),
     (r"sph_f(?P<c>[xyz])", "N",
      "force of module 1 on module 2 at the spherical joint, {c}, world axes"),
-    (r"leg(?P<i>\d)_(?P<j>j2|j6|j19|j9|j12|j21|foot)_(?P<c>[fm][xyz])", _reaction, None),
+    (r"leg(?P<i>\d+)_(?P<j>j2|j6|j19|j9|j12|j21|foot)_(?P<c>[fm][xyz])", _reaction, None),
     # issue 15 (feasibility): covered here so that they are described when merged
-    (r"leg(?P<i>\d)_friction_use", "1",
+    (r"leg(?P<i>\d+)_friction_use", "1",
      "leg {i}: friction use |f_t| / (mu f_n) of the stance foot (> 1 slips; NaN in swing)"),
     (r"mu_required", "1",
      "smallest friction coefficient for which some force distribution keeps every stance foot "
@@ -88,7 +89,7 @@ RULES = [
     (r"stability_margin", "m",
      "static stability margin of the whole robot: signed horizontal distance from the centre of "
      "mass to the nearest edge of the stance feet's convex hull (positive inside)"),
-    (r"m(?P<j>[12])_stability_margin", "m",
+    (r"m(?P<j>\d+)_stability_margin", "m",
      "static stability margin of module {j} against its own stance feet (positive inside)"),
     (r"zmp_margin", "m",
      "signed horizontal distance from the zero-moment point to the nearest edge of the support "
@@ -98,6 +99,22 @@ RULES = [
      "reports the least-violation one (dynamics.on_infeasible = \"report\"), else 0"),
 ]
 _COMPILED = [(re.compile(p + r"\Z"), u, d) for p, u, d in RULES]
+
+
+_LEG_CONTACT = re.compile(r"leg(\d+)_contact\Z")
+_MODULE_X = re.compile(r"m(\d+)_x\Z")
+
+
+def layout_of(names) -> tuple:
+    """(n_legs, module_of_leg) of a results table from its column names (or a dict of columns):
+    its ``leg{i}_contact`` columns count the legs, its ``m{j}_x`` columns the modules, and the
+    legs in order are split evenly over the modules (the model's count without pose columns),
+    as :func:`octopod.model.load_robot` lays them out (8 legs, legs 1–4 on module 1, with the
+    thesis robot)."""
+    from .model import MODULE_COUNT
+    n_legs = sum(1 for k in names if _LEG_CONTACT.match(k))
+    n_modules = sum(1 for k in names if _MODULE_X.match(k)) or MODULE_COUNT
+    return n_legs, tuple(i * n_modules // max(n_legs, 1) for i in range(n_legs))
 
 
 def describe(name: str):

@@ -1,8 +1,9 @@
 """The figures of the thesis (chapters 2–3) and a few more, with matplotlib (PNG).
 
 :func:`make_figures` returns matplotlib Figure objects by file name, so that what was drawn can be
-inspected; :func:`save_figures` writes them.  Kinematic figures draw the eight legs on one axes,
-legs 1–4 solid and 5–8 dashed, as the thesis does.
+inspected; :func:`save_figures` writes them.  Kinematic figures draw every leg on one axes, the
+legs of module 1 (1–4) solid and the others (5–8) dashed, as the thesis does; the legs and their
+modules are those of the results columns (:func:`octopod.columns.layout_of`).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
+from .columns import layout_of
 from .kinematics import ANGLES
 from .results import cycle_window  # noqa: F401  (the zoomed figures' window; no matplotlib)
 
@@ -30,9 +32,23 @@ KINEMATIC_UNITS = {"": ("angle", "θ{k}", "rad"), "_d": ("rate", "dθ{k}/dt", "r
                    "_dd": ("acceleration", "d²θ{k}/dt²", "rad/s²")}
 
 
-def _legs_axes(ax, t, series, ylabel, title):
-    for i in range(8):
-        ax.plot(t, series[i], linestyle="-" if i < 4 else "--", linewidth=1.0,
+#: number words of the gait figure's title ("six of eight feet"); digits above twelve
+_WORDS = ("no", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten",
+          "eleven", "twelve")
+
+
+def _word(k: int) -> str:
+    return _WORDS[k] if 0 <= k < len(_WORDS) else str(k)
+
+
+def _legs(data):
+    """The leg numbers 1..n_legs of the results columns."""
+    return range(1, layout_of(data)[0] + 1)
+
+
+def _legs_axes(ax, t, series, ylabel, title, module_of_leg):
+    for i in range(len(series)):
+        ax.plot(t, series[i], linestyle="-" if module_of_leg[i] == 0 else "--", linewidth=1.0,
                 label=f"leg {i + 1}")
     ax.set_xlabel("t [s]")
     ax.set_ylabel(ylabel)
@@ -48,9 +64,10 @@ def _fig(size=(10, 4.8)):
 
 
 def _legs_figure(t, data, column, ylabel, title):
-    """One axes with column ``leg{i}_<column>`` of the eight legs."""
+    """One axes with column ``leg{i}_<column>`` of every leg."""
     fig, ax = _fig()
-    _legs_axes(ax, t, [data[f"leg{i}_{column}"] for i in range(1, 9)], ylabel, title)
+    _legs_axes(ax, t, [data[f"leg{i}_{column}"] for i in _legs(data)], ylabel, title,
+               layout_of(data)[1])
     return fig
 
 
@@ -136,8 +153,9 @@ def _plain(t, data, gait, modes, want):
         fig.subplots_adjust(left=0.08, right=0.86, bottom=0.07, top=0.95, hspace=0.35)
         axes = fig.subplots(3, 1, sharex=True)
         for ax, c in zip(axes, "xyz"):
-            _legs_axes(ax, t, [data[f"leg{i}_grf_{c}{suffix}"] for i in range(1, 9)],
-                       f"F{c} [N]", f"ground force on the feet, {c}, {name} analysis")
+            _legs_axes(ax, t, [data[f"leg{i}_grf_{c}{suffix}"] for i in _legs(data)],
+                       f"F{c} [N]", f"ground force on the feet, {c}, {name} analysis",
+                       layout_of(data)[1])
             ax.axhline(0.0, color="k", linewidth=0.8, zorder=0)      # the zero line
         figs[f"grf_{name}.png"] = fig
     if "gait.png" in want:
@@ -150,19 +168,20 @@ def _plain(t, data, gait, modes, want):
 
 def _gait_figure(t, data):
     fig, ax = _fig((10, 4))
-    for i in range(8):
+    n_legs, module = layout_of(data)
+    for i in range(n_legs):
         c = data[f"leg{i + 1}_contact"].astype(bool)
         edges = np.flatnonzero(np.diff(np.r_[0, c.astype(int), 0]))
         bars = [(t[a], t[min(b, len(t) - 1)] - t[a]) for a, b in zip(edges[::2], edges[1::2])]
-        ax.broken_barh(bars, (i + 0.6, 0.8), color="C0" if i < 4 else "C1")
-    ax.set_yticks(range(1, 9), [f"leg {i}" for i in range(1, 9)])
+        ax.broken_barh(bars, (i + 0.6, 0.8), color=f"C{module[i]}")
+    ax.set_yticks(range(1, n_legs + 1), [f"leg {i}" for i in range(1, n_legs + 1)])
     ax.invert_yaxis()
     ax.set_xlabel("t [s]")
     ax.set_ylabel("leg (bar: foot on the ground)")
     # feet down per sample: six of eight with the default gait
-    down = sum(data[f"leg{i + 1}_contact"].astype(int) for i in range(8))
+    down = sum(data[f"leg{i + 1}_contact"].astype(int) for i in range(n_legs))
     feet = f"{down.min()}" if down.min() == down.max() else f"{down.min()}-{down.max()}"
-    ax.set_title(f"gait diagram: {feet} of eight feet on the ground")
+    ax.set_title(f"gait diagram: {feet} of {_word(n_legs)} feet on the ground")
     return fig
 
 
@@ -215,9 +234,10 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         if name not in want or f"leg1_friction_use{suffix}" not in data:
             continue
         fig, ax = _fig()
-        _legs_axes(ax, t, [data[f"leg{i}_friction_use{suffix}"] for i in range(1, 9)],
+        _legs_axes(ax, t, [data[f"leg{i}_friction_use{suffix}"] for i in _legs(data)],
                    "|f_t| / (μ f_n)", f"friction use of the stance feet "
-                   f"({'dynamic' if suffix == '' else 'static'}; > 1 slips, < 0 pulls)")
+                   f"({'dynamic' if suffix == '' else 'static'}; > 1 slips, < 0 pulls)",
+                   layout_of(data)[1])
         ax.axhline(1.0, color="r", linewidth=1.2, label="slip (1)")
         figs[name] = fig
     if "mu_required.png" in want:

@@ -186,7 +186,7 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
 
 
 def _feasibility(plan: Plan, args, kin, contact, x, mode):
-    """The feasibility columns of a chunk (issue 15) from its solution x (n, 342, 2)."""
+    """The feasibility columns of a chunk (issue 15) from its solution x (n, n_cols, 2)."""
     from .feasibility import feasibility_columns
     robot = plan.robot
     feet = tuple(args)[3]                 # a MotionState or its six arrays
@@ -324,19 +324,25 @@ def _unpack(packed):
     return {k: cols[k] for k in order}
 
 
-#: the angle columns, unwrapped within each chunk and made continuous across chunks
-ANGLE_COLUMNS = [f"leg{i}_{k}" for i in range(1, LEG_COUNT + 1) for k in ANGLES] + \
-    [f"m{j}_{a}" for j in (1, 2) for a in ("psi", "theta", "phi")]
+def angle_columns(n_legs=LEG_COUNT, n_modules=MODULE_COUNT) -> list:
+    """The angle columns, unwrapped within each chunk and made continuous across chunks."""
+    return [f"leg{i}_{k}" for i in range(1, n_legs + 1) for k in ANGLES] + \
+        [f"m{j}_{a}" for j in range(1, n_modules + 1) for a in ("psi", "theta", "phi")]
+
+
+#: the angle columns of the model's default robot (a plan's: ``angle_columns(robot.n_legs, ...)``)
+ANGLE_COLUMNS = angle_columns()
 
 
 def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=CHUNK):
     """Yield (start, stop, chunk results) in order, computed by ``jobs`` worker processes, with
     every angle column continuous across chunk boundaries (no 2π jumps between chunks)."""
     last = {}
+    angles = angle_columns(plan.robot.n_legs, plan.robot.n_modules)
     for start, stop, out in _chunks_in_order(plan, jobs, dynamics, chunk):
         res = out[0]
         _check_finite(plan, start, res, out[1])
-        for key in ANGLE_COLUMNS:
+        for key in angles:
             a = res[key]
             if key in last:
                 a += 2 * np.pi * np.round((last[key] - a[0]) / (2 * np.pi))

@@ -19,6 +19,7 @@ import pyarrow.parquet as pq
 
 from .columns import field_metadata
 from .errors import InputError
+from .model import LEG_COUNT
 
 __all__ = ["TableWriter", "OutputFolder", "Stats", "PlotBuffer", "WindowBuffer",
            "cycle_window", "RUN_MARKER", "is_run_folder", "remove_stale_partials"]
@@ -221,18 +222,19 @@ class OutputFolder:
 class Stats:
     """Per-actuator peaks and RMS, accumulated chunk by chunk (summary.json)."""
 
-    def __init__(self, modes):
+    def __init__(self, modes, n_legs=LEG_COUNT):
         self.modes = modes
         self.n = 0
+        self.n_legs = n_legs                # the robot's (model.Robot.n_legs)
         self.peak_tau, self.sumsq, self.peak_rate, self.peak_power = {}, {}, {}, {}
-        self.margin = np.full(8, np.inf)
-        self.foot_singular = np.zeros(8, int)
+        self.margin = np.full(n_legs, np.inf)
+        self.foot_singular = np.zeros(n_legs, int)
 
     def add(self, res: dict, stats: dict):
         self.n += len(res["t"])
         self.margin = np.minimum(self.margin, stats["margin_min"])
         self.foot_singular += stats["foot_singular"]
-        for i in range(1, 9):
+        for i in range(1, self.n_legs + 1):
             for k in (2, 6, 19):
                 key = f"leg{i}_tau{k}"
                 rate = res[f"leg{i}_q{k}_d"]
@@ -247,7 +249,7 @@ class Stats:
 
     def actuators(self):
         out = {}
-        for i in range(1, 9):
+        for i in range(1, self.n_legs + 1):
             for k in (2, 6, 19):
                 key = f"leg{i}_tau{k}"
                 entry = {"peak_abs_rate_rad_s": self.peak_rate.get(key, 0.0)}

@@ -76,8 +76,8 @@ class _ReachCollector:
 class _ActuatorCollector:
     """Per-actuator peaks and RMS (``results.Stats``)."""
 
-    def __init__(self, modes):
-        self.stats = Stats(modes)
+    def __init__(self, modes, n_legs):
+        self.stats = Stats(modes, n_legs)
 
     def add(self, start, res, st):
         self.stats.add(res, st)
@@ -100,7 +100,7 @@ def merge_summary(summary: dict, part: dict) -> dict:
 def collectors(sc: Scenario, robot: Robot, plan, modes) -> list:
     """The collectors of a run, in the order their summaries are merged."""
     from .feasibility import FeasibilityCollector
-    return [_ActuatorCollector(modes), _ReachCollector(robot),
+    return [_ActuatorCollector(modes, robot.n_legs), _ReachCollector(robot),
             ActuatorRequirements(sc, robot, plan, modes), FeasibilityCollector(sc, modes)]
 
 
@@ -141,8 +141,10 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         plan = make_plan(sc, robot)
         n = len(plan.t)
         modes = MODE_SUFFIXES[sc.mode]
-        results = TableWriter(folder.path(f"results.{fmt}"), result_columns(sc.mode), fmt)
-        reactions = TableWriter(folder.path(f"reactions.{fmt}"), reaction_columns(sc.mode), fmt)
+        layout = (robot.n_legs, robot.n_modules)
+        results = TableWriter(folder.path(f"results.{fmt}"), result_columns(sc.mode, *layout), fmt)
+        reactions = TableWriter(folder.path(f"reactions.{fmt}"),
+                                reaction_columns(sc.mode, robot.n_legs), fmt)
         gather = collectors(sc, robot, plan, modes)
         plots_buf = PlotBuffer(n)
         # one gait cycle at full rate, for the zoomed figures (issue 11)
@@ -170,8 +172,8 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         folder.path("scenario.toml").write_text(scenario_toml(sc))
         folder.path("robot.toml").write_text(robot.text)
         write_columns_csv(folder.path("columns.csv"),
-                          {f"results.{fmt}": result_columns(sc.mode),
-                           f"reactions.{fmt}": reaction_columns(sc.mode)})
+                          {f"results.{fmt}": result_columns(sc.mode, *layout),
+                           f"reactions.{fmt}": reaction_columns(sc.mode, robot.n_legs)})
         figures = []
         if plots:
             progress("figures ...")
