@@ -35,6 +35,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 import time
@@ -172,7 +173,7 @@ def load_sweep(path=None) -> Sweep:
     else:
         robot_path = robot
     try:
-        load_robot(robot_path)
+        n_legs = load_robot(robot_path).n_legs          # per-leg keys are lists of n_legs
     except InputError as e:
         raise _err(file, "robot", data.get("robot"), f"the robot is not valid: {e}") from None
     from .model import builtin_robot_path
@@ -198,9 +199,9 @@ def load_sweep(path=None) -> Sweep:
                 node = node[part]
             if isinstance(node, dict):
                 raise _err(file, where, key, "names a table of the robot file, not a value")
-            if legs is not None and not (isinstance(node, list) and len(node) == 8):
+            if legs is not None and not (isinstance(node, list) and len(node) == n_legs):
                 raise _err(file, where.replace("key", "legs"), legs,
-                           f"'legs' applies to per-leg keys (a list of 8), not to {key}")
+                           f"'legs' applies to per-leg keys (a list of {n_legs}), not to {key}")
             return
         parts = key.split(".")
         table, leaf = (parts[0], parts[1]) if len(parts) == 2 else ("", parts[0])
@@ -270,9 +271,10 @@ def load_sweep(path=None) -> Sweep:
         check_key(f"{where}.key", key, legs, sample=values[0])
         if legs is not None:
             if not isinstance(legs, list) or not legs or any(
-                    isinstance(x, bool) or not isinstance(x, int) or not 1 <= x <= 8
+                    isinstance(x, bool) or not isinstance(x, int) or not 1 <= x <= n_legs
                     for x in legs) or len(set(legs)) != len(legs):
-                raise _err(file, f"{where}.legs", legs, "expected distinct leg numbers 1..8")
+                raise _err(file, f"{where}.legs", legs,
+                           f"expected distinct leg numbers 1..{n_legs}")
             legs = tuple(legs)
         if legs is not None and not all(_number(v) for v in values):
             raise _err(file, f"{where}.{kind}", values, "with 'legs', every value is one number "
@@ -310,10 +312,11 @@ def _overrides(sweep: Sweep, design: dict):
         node = sweep.base_robot_data
         for part in k.split("."):
             node = node.get(part) if isinstance(node, dict) else None   # None: not in the file
-        per_leg = isinstance(node, list) and len(node) == 8
+        n_legs = len(sweep.base_robot_data.get("geometry", {}).get("dx", ()))
+        per_leg = isinstance(node, list) and len(node) == n_legs
         if legs is not None or (per_leg and _number(v)):
             node = list(node)
-            for leg in legs or range(1, 9):
+            for leg in legs or range(1, n_legs + 1):
                 node[leg - 1] = v
             v = node
         rb[k] = v
@@ -374,7 +377,8 @@ def positive_work(table: dict, modes=("", "_static")) -> dict:
     samples), by results column: {"leg1_tau19": J, "leg1_tau19_static": J, ...}."""
     t = np.asarray(table["t"], float)
     out = {}
-    for i in range(1, 9):
+    n_legs = sum(1 for k in table if re.fullmatch(r"leg\d+_q2_d", k))      # the table's legs
+    for i in range(1, n_legs + 1):
         for a in ACTUATOR_TYPES:
             rate = np.asarray(table[f"leg{i}_q{a[3:]}_d"], float)
             for s in modes:
@@ -415,7 +419,7 @@ def design_metrics(summary: dict, table: dict | None = None) -> dict:
     modes = [md for md in ("dynamic", "static")
              if any(md in e for e in act.values() if isinstance(e, dict))]
     for a in ACTUATOR_TYPES:
-        legs = [act[k] for k in (f"leg{i}_{a}" for i in range(1, 9)) if k in act]
+        legs = [e for k, e in act.items() if re.fullmatch(rf"leg\d+_{a}", k)]
         if not legs:
             continue
         for md in modes:
@@ -439,7 +443,7 @@ def design_metrics(summary: dict, table: dict | None = None) -> dict:
             s = suffixes[md]
             total = 0.0
             for a in ACTUATOR_TYPES:
-                w = sum(work[f"leg{i}_{a}{s}"] for i in range(1, 9))
+                w = sum(v for k, v in work.items() if re.fullmatch(rf"leg\d+_{a}{s}", k))
                 m[f"{a}_positive_work_{md}_J"] = w
                 total += w
             m[f"positive_work_{md}_J"] = total
