@@ -46,11 +46,16 @@ class GaitSettings:
 class Gait:
     """Phase boundaries and, per leg, its footholds and swing phases."""
     phase_times: np.ndarray             # (n_phases + 1,)
-    swing_phase: np.ndarray             # (8,) index 0..n_groups-1 of the phase each leg swings in
+    swing_phase: np.ndarray             # (L,) index 0..n_groups-1 of the phase each leg swings in
     footholds: list                     # per leg: (m_i + 1, 3) footholds, the first at t = 0
     swings: list                        # per leg: (m_i,) phase numbers of its swings
     warnings: list = field(default_factory=list)
-    n_groups: int = 4                   # phases per cycle (groups of gait.order)
+    n_groups: int = None                # phases per cycle (groups of gait.order; default: from
+                                        # swing_phase, the last group's index + 1)
+
+    def __post_init__(self):
+        if self.n_groups is None:
+            self.n_groups = int(np.max(self.swing_phase)) + 1
 
     @property
     def n_phases(self):

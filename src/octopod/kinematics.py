@@ -52,7 +52,7 @@ def _T(a):
 
 
 def _legs_of(robot: Robot, a):
-    """Module quantity (N, 2, ...) -> per leg (N, 8, ...)."""
+    """Module quantity (N, M, ...) -> per leg (N, L, ...) (each leg its module's)."""
     return a[:, robot.module_of_leg]
 
 
