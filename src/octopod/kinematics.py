@@ -66,7 +66,7 @@ def module_jets(poses, poses_d=None, poses_dd=None):
 
 @dataclass(frozen=True)
 class MotionState:
-    """Module poses (N, 2, 6) and feet (N, 8, 3) with their first and second time derivatives:
+    """Module poses (N, M, 6) and feet (N, L, 3) with their first and second time derivatives:
     what the joint kinematics and the dynamics take.  Iterates as the six arrays in this order
     (``assemble(robot, *state, contact)`` is the positional form)."""
     poses: np.ndarray

@@ -382,14 +382,11 @@ def sample_times(sc: Scenario) -> np.ndarray:
 
 @dataclass
 class Motion:
-    """The per-run arrays of a scenario (model and data apart)."""
+    """The per-run arrays of a scenario (model and data apart): the sample times, the poses and
+    feet with their derivatives (``state``, a :class:`~octopod.kinematics.MotionState`; its six
+    arrays are also read as ``poses`` ... ``feet_dd``), the contacts, the gait and the path."""
     t: np.ndarray
-    poses: np.ndarray
-    poses_d: np.ndarray
-    poses_dd: np.ndarray
-    feet: np.ndarray
-    feet_d: np.ndarray
-    feet_dd: np.ndarray
+    state: MotionState
     contact: np.ndarray
     gait: Gait
     gamma: np.ndarray
@@ -401,11 +398,12 @@ class Motion:
     warnings: list = field(default_factory=list)
     settings: GaitSettings = None    # the gait settings the feet were made with
 
-    @property
-    def state(self) -> MotionState:
-        """The poses and feet with derivatives, as the kinematics and dynamics take them."""
-        return MotionState(self.poses, self.poses_d, self.poses_dd, self.feet, self.feet_d,
-                           self.feet_dd)
+    poses = property(lambda self: self.state.poses)
+    poses_d = property(lambda self: self.state.poses_d)
+    poses_dd = property(lambda self: self.state.poses_dd)
+    feet = property(lambda self: self.state.feet)
+    feet_d = property(lambda self: self.state.feet_d)
+    feet_dd = property(lambda self: self.state.feet_dd)
 
 
 def geometry_of(sc: Scenario):
@@ -490,7 +488,7 @@ def build_motion(sc: Scenario, robot: Robot, t=None) -> Motion:
     surface, curve, timing, gait = planned
     t = sample_times(sc) if t is None else np.asarray(t, float)
     mp, feet, feet_d, feet_dd, contact, warnings = motion_at(sc, robot, planned, t)
-    return Motion(t=t, poses=mp.poses, poses_d=mp.poses_d, poses_dd=mp.poses_dd, feet=feet,
-                  feet_d=feet_d, feet_dd=feet_dd, contact=contact, gait=gait, gamma=mp.gamma,
+    state = MotionState(mp.poses, mp.poses_d, mp.poses_dd, feet, feet_d, feet_dd)
+    return Motion(t=t, state=state, contact=contact, gait=gait, gamma=mp.gamma,
                   joint=mp.joint, R=mp.R, surface=surface, curve=curve, timing=timing,
                   warnings=warnings, settings=sc.gait)
