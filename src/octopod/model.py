@@ -20,6 +20,8 @@ __all__ = ["Robot", "load_robot", "GEOMETRY_KEYS", "LINK_BODIES", "LEG_COUNT", "
            "Limits", "ActuatorLimits", "ACTUATORS", "ACTUATOR_LIMIT_KEYS", "ANGLE_NAMES",
            "MODULE_COUNT", "LegJoint", "LEG_TREE", "LEG_FRAMES", "LEG_LOOP"]
 
+#: legs (robot.md): the one place the count is written; everything else takes it from the Robot
+#: (``Robot.n_legs``) or from sizes derived from it (``dynamics.Sizes``)
 LEG_COUNT = 8
 #: modules, joined by the spherical joint; the legs are split evenly, module 1 first (robot.md)
 MODULE_COUNT = 2
@@ -205,7 +207,7 @@ class _Reader:
         if not isinstance(v, list) or any(isinstance(x, bool) or not isinstance(x, int)
                                           or not 1 <= x <= LEG_COUNT for x in v) \
                 or len(set(v)) != len(v):
-            raise self.err(key, v, "expected a list of distinct leg numbers 1..8")
+            raise self.err(key, v, f"expected a list of distinct leg numbers 1..{LEG_COUNT}")
         return v
 
     def check_keys(self, key, allowed):
@@ -238,10 +240,11 @@ def _check_inertia(r: _Reader, key: str, mass, tensor):
 def neutral_stance(geometry, long, height, long_reach, short_reach) -> np.ndarray:
     """Neutral feet in the module frame (robot.md [decision]): straight out from the hip along ±y
     by the reach of the leg's set, at the hip's x, on the ground ``height`` below the CG."""
-    side = np.where(np.arange(LEG_COUNT) % 2 == 0, 1.0, -1.0)   # odd legs (index even) left
+    n_legs = len(long)
+    side = np.where(np.arange(n_legs) % 2 == 0, 1.0, -1.0)   # odd legs (index even) left
     reach = np.where(long, long_reach, short_reach)
     return np.stack([geometry["dx"], geometry["dy"] + side * reach,
-                     np.full(LEG_COUNT, -height)], -1)
+                     np.full(n_legs, -height)], -1)
 
 
 def load_robot(path=None, overrides=None, override_names=None) -> Robot:

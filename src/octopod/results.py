@@ -309,18 +309,18 @@ class WindowBuffer:
 
 def cycle_window(sc, gait):
     """The time window of the zoomed figures: the scenario's ``[figures] window`` if given, else
-    the gait cycle (four phases, every leg swings once; cycles counted from t = 0) around mid-run;
-    the whole run if it has fewer than four phases."""
+    the gait cycle (``gait.n_groups`` phases — four with the default gait —, every leg swings
+    once; cycles counted from t = 0) around mid-run; the whole run if it has fewer phases."""
     given = getattr(sc, "figure_window", None)
     if given is not None:
         return float(given[0]), float(given[1])
     T = np.asarray(gait.phase_times, float)
-    n = len(T) - 1
-    if n < 4:
+    n, g = len(T) - 1, int(gait.n_groups)
+    if n < g:
         return float(T[0]), float(T[-1])
     k = int(np.clip(np.searchsorted(T, 0.5 * (T[0] + T[-1]), side="right") - 1, 0, n - 1))
-    start = min(4 * (k // 4), n - 4)
-    return float(T[start]), float(T[start + 4])
+    start = min(g * (k // g), n - g)
+    return float(T[start]), float(T[start + g])
 
 
 def write_json(path: Path, obj):
