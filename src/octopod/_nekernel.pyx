@@ -14,7 +14,7 @@ sample in one compiled loop on small stack arrays:
 2. per leg, GᵀG = L Lᵀ (Cholesky) and one triangular solve of L against
    [Gᵀx0 | Hᵀ | (Cq J2)ᵀ] gives c, (H L⁻ᵀ)ᵀ and (Cq J2 L⁻ᵀ)ᵀ; a swing leg (no foot force, 5
    unknowns) uses the leading 5 rows of each (L⁻¹ is lower triangular), a stance leg all 8 — any
-   contact pattern, the reduced problem always has 2 rows per leg + 12 module rows;
+   contact pattern, the reduced problem always has 2 rows per leg + 6 per module;
 3. the (2L + 6M) × (2L + 6M) normal matrix ÂÂᵀ (L legs, M modules: 28 × 28 for the default
    robot) is formed leg by leg (each leg touches its 2 rows and its module's 6), never the dense Â:
    its 2L leg rows are block diagonal (2 × 2 per leg), so its Cholesky factorization is L
@@ -28,7 +28,7 @@ factorization.
 
 Every array is row-major and every inner loop runs over independent outputs (a row of a product, a
 row of right-hand sides), never along one dependent sum, so the compiler keeps the FMA units busy.
-The factorizations (Cholesky of 8 × 8, 2 × 2 and 12 × 12, triangular solves with ≤ 10 right-hand
+The factorizations (Cholesky of 8 × 8, 2 × 2 and 6M × 6M, triangular solves with ≤ 10 right-hand
 sides) are written here rather than called from LAPACK (scipy.linalg.cython_lapack dpotrf /
 dtrtrs): at these sizes a library call costs more than the arithmetic — measured (wall clock, in
 one process on a loaded machine), the same kernel with LAPACK calls took 33 µs per sample against
