@@ -198,8 +198,9 @@ def cmd_system(args, progress):
     x = solve(system, sc, t, offset=k)[0, :, mode]
     tmp = out.with_name(f".octopod-{os.getpid()}.partial.npz")
     try:
-        np.savez(tmp, A=A[0], b=b[0, :, mode], x=x, rows=np.array(D.row_labels(contact[0])),
-                 cols=np.array(D.column_labels()), t=t[0], sample=k,
+        np.savez(tmp, A=A[0], b=b[0, :, mode], x=x,
+                 rows=np.array(D.row_labels(contact[0], robot.n_modules)),
+                 cols=np.array(D.column_labels(robot.n_legs)), t=t[0], sample=k,
                  mode="static" if args.static else "dynamic")
         os.replace(tmp, out)
     except OSError as e:
