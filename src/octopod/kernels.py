@@ -29,8 +29,9 @@ def _check_sizes():
     """The per-leg sizes compiled into the kernel are dynamics' (a stale build fails loudly)."""
     from . import dynamics as D
     want = (D.N_LEG, D.N_FREE, D.U_STANCE, D.U_SWING)
-    if _nekernel.sizes() != want:
-        raise ImportError(f"octopod._nekernel was built with per-leg sizes {_nekernel.sizes()}, "
+    have = _nekernel.sizes() if hasattr(_nekernel, "sizes") else "unknown (an older build)"
+    if have != want:
+        raise ImportError(f"octopod._nekernel was built with per-leg sizes {have}, "
                           f"dynamics has {want}: rebuild it (`pip install -e .`)")
 
 #: the order of the Q blocks the kernel takes
