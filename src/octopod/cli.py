@@ -130,7 +130,7 @@ def cmd_check(args, progress):
     robot = robot_for(sc)
     plan = make_plan(sc, robot)
     n = len(plan.t)
-    margin = np.full(8, np.inf)
+    margin = np.full(robot.n_legs, np.inf)
     warnings = []
     from .feasibility import FeasibilityCollector, verdict_lines
     verdict = FeasibilityCollector(sc, ("_static",), existence=True)
@@ -149,7 +149,7 @@ def cmd_check(args, progress):
         "infeasible (" + ", ".join(k for k, c in feas.items() if not c["pass"]) + ")"
     print(f"{sc.source}: {state}: {n} samples, {plan.gait.n_phases} gait phases; smallest reach "
           f"margin {margin[worst] * 1e3:.1f} mm (leg {worst + 1})")
-    for i in range(8):
+    for i in range(robot.n_legs):
         print(f"  leg {i + 1}: smallest reach margin {margin[i] * 1e3:.1f} mm")
     print("static feasibility (min-norm static forces):")
     for line in verdict_lines(feas):
@@ -198,8 +198,9 @@ def cmd_system(args, progress):
     x = solve(system, sc, t, offset=k)[0, :, mode]
     tmp = out.with_name(f".octopod-{os.getpid()}.partial.npz")
     try:
-        np.savez(tmp, A=A[0], b=b[0, :, mode], x=x, rows=np.array(D.row_labels(contact[0])),
-                 cols=np.array(D.column_labels()), t=t[0], sample=k,
+        np.savez(tmp, A=A[0], b=b[0, :, mode], x=x,
+                 rows=np.array(D.row_labels(contact[0], robot.n_modules)),
+                 cols=np.array(D.column_labels(robot.n_legs)), t=t[0], sample=k,
                  mode="static" if args.static else "dynamic")
         os.replace(tmp, out)
     except OSError as e:

@@ -52,7 +52,7 @@ def _T(a):
 
 
 def _legs_of(robot: Robot, a):
-    """Module quantity (N, 2, ...) -> per leg (N, 8, ...)."""
+    """Module quantity (N, M, ...) -> per leg (N, L, ...) (each leg its module's)."""
     return a[:, robot.module_of_leg]
 
 
@@ -66,7 +66,7 @@ def module_jets(poses, poses_d=None, poses_dd=None):
 
 @dataclass(frozen=True)
 class MotionState:
-    """Module poses (N, 2, 6) and feet (N, 8, 3) with their first and second time derivatives:
+    """Module poses (N, M, 6) and feet (N, L, 3) with their first and second time derivatives:
     what the joint kinematics and the dynamics take.  Iterates as the six arrays in this order
     (``assemble(robot, *state, contact)`` is the positional form)."""
     poses: np.ndarray
