@@ -11,7 +11,8 @@ exactly (:func:`solve_constrained`), which leaves a small second-order cone prog
 sample, solved for all samples at once by :func:`socp`, a batched primal-dual interior-point method
 with Nesterov–Todd scaling.  Where the unconstrained solution already satisfies the cones, it is
 the answer.  :func:`solve_friction_reference` is the slow, obvious counterpart: the dense
-342-unknown problem handed to Clarabel (exact cone) or quadprog (pyramid), one sample at a time.
+full problem (342 unknowns) handed to Clarabel (exact cone) or quadprog (pyramid), one sample
+at a time.
 """
 
 from __future__ import annotations
@@ -299,12 +300,13 @@ def socp(P, q, G, h, nl, tol=1e-11, iters=60, refine=2):
 TORQUE_REGULARIZATION = 1e-4
 
 
-def torque_weights():
-    """Diagonal weights of the torque-optimal objective Σ τ² + ε ‖x‖² over the 342 unknowns."""
-    w = np.full(D.N_COLS, TORQUE_REGULARIZATION)
-    for i in range(8):
-        for joint, comp in (("j2", 5), ("j6", 4), ("j19", 4)):
-            w[D.N_LEG * i + 6 * D.JOINTS.index(joint) + comp] += 1.0
+def torque_weights(n_legs=D.N_LEGS, n_modules=D.N_MODULES):
+    """Diagonal weights of the torque-optimal objective Σ τ² + ε ‖x‖² over the unknowns
+    (342 with the thesis robot; :class:`octopod.dynamics.Sizes`)."""
+    w = np.full(D.Sizes(n_legs, n_modules).n_cols, TORQUE_REGULARIZATION)
+    for i in range(n_legs):
+        for joint, comp in (("j2", 5), ("j6", 4), ("j19", 4)):    # the actuators' axis moments
+            w[D.N_LEG * i + D.N_WRENCH * D.JOINTS.index(joint) + comp] += 1.0
     return w
 
 
@@ -338,7 +340,7 @@ def _cone_problem(Fy, f0, normals, mu, min_normal, cone):
 
 def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-11, weights=None,
                       cone="exact", offset=0, on_infeasible="error"):
-    """x (n, 342, 2) minimizing ½ xᵀ W x (W = diag(``weights``), default the identity: the
+    """x (n, n_cols, 2) minimizing ½ xᵀ W x (W = diag(``weights``), default the identity: the
     minimum norm) with every stance foot's force in its friction cone — exact (‖f_t‖ ≤ μ f_n
     about the surface normal) or the inscribed pyramid (:func:`cone_rows`) — and a normal force
     ≥ ``min_normal`` [N] (static [..., 0] and dynamic [..., 1]), and a flag (n, 2) of the
@@ -376,9 +378,10 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
     # the foot force of the stance leg at position k of w: f = L⁻ᵀ[5:8, 5:8] (v[5:8] − c[5:8])
     rows = np.arange(n)[:, None]
     legs = red.order[:, :n_st]
-    P = red.LiT[rows, legs][..., 5:, 5:]                                 # (n, c, 3, 3)
-    cg = red.c[rows, legs][..., 5:, :]                                   # (n, c, 3, 2)
-    idx = (8 * np.arange(n_st)[:, None] + 5 + np.arange(3)).ravel()
+    U = D.U_SWING                                 # the foot force's place in a leg's w
+    P = red.LiT[rows, legs][..., U:, U:]                                 # (n, c, 3, 3)
+    cg = red.c[rows, legs][..., U:, :]                                   # (n, c, 3, 2)
+    idx = (D.U_STANCE * np.arange(n_st)[:, None] + U + np.arange(D.N_FOOT)).ravel()
     Fy = P @ Z[:, idx].reshape(n, n_st, 3, ny)                           # (n, c, 3, ny)
     f0 = P @ (w_p[:, idx].reshape(n, n_st, 3, 2) - cg)                   # (n, c, 3, 2)
     normals = system.normals[rows, legs]
@@ -448,25 +451,25 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
 
 def solve_friction(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-11, weights=None,
                    cone="exact", offset=0):
-    """x (n, 342, 2) of :func:`solve_constrained`, raising :class:`FrictionError` where no
+    """x (n, n_cols, 2) of :func:`solve_constrained`, raising :class:`FrictionError` where no
     distribution keeps the feet in their cones."""
     return solve_constrained(system, mu, min_normal, t, tol, weights, cone, offset, "error")[0]
 
 
 def _foot_col(i):
-    return D.N_LEG * i + 6 * D.JOINTS.index("foot")
+    return D.N_LEG * i + D.N_WRENCH * D.JOINTS.index("foot")
 
 
 def solve_friction_reference(system: D.System, mu=0.5, min_normal=0.0, weights=None,
                              cone="exact"):
-    """The same problem, dense, one sample at a time: the 342-unknown problem
+    """The same problem, dense, one sample at a time: the n_cols-unknown problem (342)
     min ½ xᵀWx s.t. A x = b with the stance feet in their cones, handed to Clarabel (interior
     point, a test dependency) for the exact cone and to quadprog (Goldfarb–Idnani active set)
     for the pyramid.  Slow; for tests."""
     A, b = D.dense(system)
     n = len(A)
-    x = np.zeros((n, D.N_COLS, 2))
-    W = np.ones(D.N_COLS) if weights is None else np.asarray(weights, float)
+    x = np.zeros((n, system.n_cols, 2))
+    W = np.ones(system.n_cols) if weights is None else np.asarray(weights, float)
     for s in range(n):
         stance = np.flatnonzero(system.contact[s])
         for mode in (0, 1):
@@ -485,12 +488,12 @@ def _quadprog(A, b, W, normals, stance, mu, min_normal):
     F = cone_rows(normals, mu)
     rows, lo = [], []
     for i in stance:
-        blk = np.zeros((5, D.N_COLS))
+        blk = np.zeros((5, A.shape[1]))
         blk[:, _foot_col(i):_foot_col(i) + 3] = F[i]
         rows.append(blk)
         lo += [min_normal, 0.0, 0.0, 0.0, 0.0]
     Cmat = np.vstack([A] + rows)
-    return quadprog.solve_qp(np.diag(W), np.zeros(D.N_COLS), Cmat.T,
+    return quadprog.solve_qp(np.diag(W), np.zeros(A.shape[1]), Cmat.T,
                              np.concatenate([b, lo]), meq=len(A))[0]
 
 

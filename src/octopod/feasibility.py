@@ -36,7 +36,14 @@ import math
 
 import numpy as np
 
+from . import dynamics as D
+from .columns import layout_of
 from .constrained import _tangents, socp
+from .model import LEG_COUNT, MODULE_COUNT
+
+#: the modules the feasibility measures know: two, joined by the spherical joint (its force
+#: F_12 acts on module 1 as −F_12 and on module 2 as +F_12; spec, "dynamics.md")
+MODULES = MODULE_COUNT
 
 __all__ = ["friction_use", "mu_required", "mu_required_affine", "mu_required_warm",
            "module_balance",
@@ -51,8 +58,8 @@ UNLOADED_N = 1e-6
 
 
 def friction_use(forces, normals, contact, mu):
-    """‖f_t‖ / (μ f_n) per foot (n, 8); NaN for swing feet, 0 for an unloaded stance foot
-    (‖f‖ < :data:`UNLOADED_N`). forces, normals (n, 8, 3)."""
+    """‖f_t‖ / (μ f_n) per foot (n, L); NaN for swing feet, 0 for an unloaded stance foot
+    (‖f‖ < :data:`UNLOADED_N`). forces, normals (n, L, 3), L legs."""
     nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     fn = (forces * nrm).sum(-1)
     ft = np.linalg.norm(forces - fn[..., None] * nrm, axis=-1)
@@ -69,8 +76,9 @@ def friction_use(forces, normals, contact, mu):
 def module_balance(feet, joint, contact, module_of_leg):
     """The two "module with its legs" wrench balances as linear maps of z = (stance-foot forces
     in leg order, F_12 (the force of module 1 on module 2, world axes)): M (n, 12, 3 n_st + 3),
-    moments about the joint point.  Module 1 receives −F_12, module 2 +F_12.  feet (n, 8, 3),
-    joint (n, 3), contact (n, 8) with the same number of stance feet in every sample."""
+    moments about the joint point.  Module 1 receives −F_12, module 2 +F_12 (the spherical
+    joint joins the two).  feet (n, L, 3), joint (n, 3), contact (n, L) with the same number of
+    stance feet in every sample."""
     n = len(feet)
     n_st = int(contact[0].sum())
     assert (contact.sum(1) == n_st).all(), "one stance count per batch"
@@ -78,15 +86,17 @@ def module_balance(feet, joint, contact, module_of_leg):
     rows = np.arange(n)[:, None]
     p = feet[rows, legs] - joint[:, None, :]                            # (n, n_st, 3)
     mod = np.asarray(module_of_leg)[legs]                              # (n, n_st)
-    M = np.zeros((n, 12, 3 * n_st + 3))
-    eye = np.eye(3)
+    W, F = D.N_WRENCH, D.N_FOOT
+    M = np.zeros((n, MODULES * W, F * n_st + F))
+    eye = np.eye(F)
     for k in range(n_st):
-        for j in (0, 1):
+        for j in range(MODULES):
             on = (mod[:, k] == j)[:, None, None]
-            M[:, 6 * j:6 * j + 3, 3 * k:3 * k + 3] += np.where(on, eye, 0.0)
-            M[:, 6 * j + 3:6 * j + 6, 3 * k:3 * k + 3] += np.where(on, _cross_matrix(p[:, k]), 0.0)
-    M[:, 0:3, -3:] = -eye
-    M[:, 6:9, -3:] = eye
+            M[:, W * j:W * j + F, F * k:F * (k + 1)] += np.where(on, eye, 0.0)
+            M[:, W * j + F:W * (j + 1), F * k:F * (k + 1)] += np.where(on, _cross_matrix(p[:, k]),
+                                                                        0.0)
+    M[:, 0:F, -F:] = -eye                            # module 1 receives −F_12
+    M[:, W:W + F, -F:] = eye                         # module 2 +F_12
     return M, legs
 
 
@@ -106,7 +116,7 @@ def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1
                 kernel="compiled"):
     """The smallest friction coefficient of each sample (n,) for which some force distribution
     satisfying the equations keeps every stance foot in its cone; ``inf`` when no distribution
-    has every stance foot pushing.  ``forces`` (n, 8, 3) and ``f12`` (n, 3) (world axes) are any
+    has every stance foot pushing.  ``forces`` (n, L, 3) and ``f12`` (n, 3) (world axes) are any
     solution of the equations (the solver's).  Also returns the witness foot forces (n, n_st, 3)
     at that μ (exactly balanced; in the cone of μ_required up to round-off) and the stance legs.
 
@@ -157,7 +167,7 @@ def _mu_required_numpy(feet, joint, contact, normals, forces, f12, module_of_leg
     rows = np.arange(n)[:, None]
     z0 = np.concatenate([forces[rows, legs].reshape(n, -1), f12], 1)
     Q, _ = np.linalg.qr(np.swapaxes(M, -1, -2), mode="complete")
-    N = Q[:, :, 12:]                                                   # (n, 3 n_st + 3, k)
+    N = Q[:, :, M.shape[1]:]                                           # (n, 3 n_st + 3, k)
     k = N.shape[-1]
     f0 = z0[:, :3 * n_st].reshape(n, n_st, 3)
     Fy = N[:, :3 * n_st].reshape(n, n_st, 3, k)
@@ -587,7 +597,7 @@ def _mu_newton(f0, Fy, normals, f_start, mu_start, iters=30, rho=1e-10, near=1e-
 
 def support_margin(point, feet, mask, kernel="compiled"):
     """Signed horizontal distance (n,) from ``point`` (n, 2 or 3; x, y used) to the boundary of
-    the convex hull of the feet ``feet`` (n, 8, 3) selected by ``mask`` (n, 8), positive inside,
+    the convex hull of the feet ``feet`` (n, L, 3) selected by ``mask`` (n, L), positive inside,
     negative outside; with no area (one foot, or every foot on one line) minus the distance to
     that point or segment (≤ 0: the support cannot hold a moment about it); −inf with no foot.
 
@@ -631,7 +641,7 @@ def support_margin(point, feet, mask, kernel="compiled"):
 
 def centre_of_pressure(feet, forces, mask, height, extra=None):
     """The point (n, 2) of the horizontal plane z = ``height`` (n,) where the moment of the given
-    forces (feet (n, 8, 3) where ``mask``, plus ``extra`` = (point (n, 3), force (n, 3))) has no
+    forces (feet (n, L, 3) where ``mask``, plus ``extra`` = (point (n, 3), force (n, 3))) has no
     horizontal component: x = (h F_x − M_y)/F_z, y = (M_x + h F_y)/F_z, M about the origin."""
     f = np.where(mask[..., None], forces, 0.0)
     F = f.sum(1)
@@ -647,12 +657,12 @@ def centre_of_pressure(feet, forces, mask, height, extra=None):
 
 #: the feasibility columns of the results table (per dynamics mode: friction use and the needed
 #: μ take the mode's suffix; the static stability margins have none; the ZMP is dynamic)
-def feasibility_column_names(mode):
+def feasibility_column_names(mode, n_legs=LEG_COUNT):
     cols = []
     sfx = {"dynamic": ("",), "static": ("_static",), "both": ("", "_static")}[mode]
     for s in sfx:
-        cols += [f"leg{i}_friction_use{s}" for i in range(1, 9)] + [f"mu_required{s}"]
-    cols += ["stability_margin", "m1_stability_margin", "m2_stability_margin"]
+        cols += [f"leg{i}_friction_use{s}" for i in range(1, n_legs + 1)] + [f"mu_required{s}"]
+    cols += ["stability_margin"] + [f"m{j}_stability_margin" for j in range(1, MODULES + 1)]
     if mode in ("dynamic", "both"):
         cols += ["zmp_margin"]
     return cols
@@ -662,13 +672,12 @@ FEASIBILITY_COLUMNS = feasibility_column_names
 
 
 def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
-    """The feasibility columns (dict) of a chunk from a solution x (n, 342, 2) of its system
-    (static [..., 0], dynamic [..., 1]), the feet (n, 8, 3), the joint point (n, 3)."""
-    from . import dynamics as D
-    n = len(x)
-    xl = x[:, :8 * D.N_LEG].reshape(n, 8, 7, 6, 2)
-    grf = xl[:, :, 6, :3]                                              # (n, 8, 3, 2) world
-    f12 = np.einsum("nij,njk->nik", R1, x[:, 8 * D.N_LEG:8 * D.N_LEG + 3])   # (n, 3, 2) world
+    """The feasibility columns (dict) of a chunk from a solution x (n, n_cols, 2) of its
+    system (static [..., 0], dynamic [..., 1]), the feet (n, L, 3), the joint point (n, 3)."""
+    n, L = len(x), robot.n_legs
+    xl = x[:, :L * D.N_LEG].reshape(n, L, len(D.JOINTS), D.N_WRENCH, 2)
+    grf = xl[:, :, D.JOINTS.index("foot"), :D.N_FOOT]                  # (n, L, 3, 2) world
+    f12 = np.einsum("nij,njk->nik", R1, x[:, L * D.N_LEG:L * D.N_LEG + D.N_FOOT])  # (n, 3, 2)
     out = {}
     modes = {"dynamic": ((1, ""),), "static": ((0, "_static"),),
              "both": ((1, ""), (0, "_static"))}[mode]
@@ -695,7 +704,7 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
         fn = np.where(np.linalg.norm(grf[..., j], axis=-1) < UNLOADED_N, 0.0, fn)  # unloaded
         out[f"_normal_force{s}"] = np.where(contact, fn, np.nan)
         use = friction_use(grf[..., j], normals, contact, mu)
-        for i in range(8):
+        for i in range(L):
             out[f"leg{i + 1}_friction_use{s}"] = use[:, i]
         out[f"mu_required{s}"] = need[:, c]
     # static centres of mass: centres of pressure of each group's external forces at rest
@@ -704,9 +713,9 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
     com = centre_of_pressure(feet, gs, contact, hgt)
     out["stability_margin"] = support_margin(com, feet, contact)
     mod = np.asarray(robot.module_of_leg)
-    for j in (0, 1):
+    for j in range(MODULES):
         mask = contact & (mod == j)[None]
-        sign = -1.0 if j == 0 else 1.0
+        sign = -1.0 if j == 0 else 1.0                  # module 1 receives −F_12, module 2 +F_12
         cj = centre_of_pressure(feet, gs, mask, hgt, extra=(joint, sign * f12[..., 0]))
         out[f"m{j + 1}_stability_margin"] = support_margin(cj, feet, mask)
     if mode in ("dynamic", "both"):
@@ -772,19 +781,20 @@ class FeasibilityCollector:
         self.pull = {s: _Worst(largest=False) for s in mode_suffixes}
         self.need = {s: _Worst() for s in mode_suffixes}
         self.margins = {k: _Worst(largest=False) for k in
-                        ("stability_margin", "m1_stability_margin", "m2_stability_margin",
-                         "zmp_margin")}
+                        ["stability_margin"] + [f"m{j}_stability_margin"
+                                                for j in range(1, MODULES + 1)] + ["zmp_margin"]}
         self.infeasible = {s: 0 for s in mode_suffixes}
         self.infeasible_first = {s: None for s in mode_suffixes}
 
     def add(self, start, res, st):
         t = res["t"]
-        reach = np.stack([res[f"leg{i}_reach_margin"] for i in range(1, 9)], 1)
+        legs = range(1, layout_of(res)[0] + 1)
+        reach = np.stack([res[f"leg{i}_reach_margin"] for i in legs], 1)
         self.reach.add(t, reach, reach < 0)
         for s in self.sfx:
             if f"mu_required{s}" not in res:
                 continue
-            use = np.stack([res[f"leg{i}_friction_use{s}"] for i in range(1, 9)], 1)
+            use = np.stack([res[f"leg{i}_friction_use{s}"] for i in legs], 1)
             pulling = use < 0
             self.friction[s].add(t, np.where(pulling, np.inf, use), (use > 1 + 1e-9) | pulling)
             # unilateral: the smallest normal force (about the surface normal) of a stance foot
@@ -825,7 +835,7 @@ class FeasibilityCollector:
             feas["unilateral"] = _merge_modes(un)
         m = self.margins["stability_margin"]
         st = m.table(m.count == 0, unit="m", quantity="static stability margin (McGhee & Frank)")
-        for k in ("m1_stability_margin", "m2_stability_margin", "zmp_margin"):
+        for k in [f"m{j}_stability_margin" for j in range(1, MODULES + 1)] + ["zmp_margin"]:
             if self.margins[k].t is not None:
                 w = self.margins[k]
                 st[k] = w.table(w.count == 0, unit="m")

@@ -52,17 +52,17 @@ def result_columns(mode: str, n_legs=LEG_COUNT, n_modules=MODULE_COUNT):
         cols += dyn
     if mode in ("static", "both"):
         cols += [f"{c}_static" for c in dyn]
-    cols += _feasibility_columns(mode)
+    cols += _feasibility_columns(mode, n_legs)
     return cols
 
 
-def _feasibility_columns(mode):
+def _feasibility_columns(mode, n_legs=LEG_COUNT):
     """The feasibility columns of issue 15 (:mod:`octopod.feasibility`) and the flags of the
     samples a constrained solver found infeasible (``dynamics.on_infeasible = "report"``)."""
     from .feasibility import feasibility_column_names
     flags = {"dynamic": ["infeasible"], "static": ["infeasible_static"],
              "both": ["infeasible", "infeasible_static"]}[mode]
-    return feasibility_column_names(mode) + flags
+    return feasibility_column_names(mode, n_legs) + flags
 
 
 def reaction_columns(mode: str, n_legs=LEG_COUNT):
@@ -212,7 +212,8 @@ def solve(system, sc: Scenario, t=None, offset=0, flags=False):
     infeasible (static, dynamic)."""
     if sc.solver in ("friction", "torque"):
         from .constrained import solve_constrained, torque_weights
-        weights = torque_weights() if sc.solver == "torque" else None
+        weights = torque_weights(system.n_legs, system.n_modules) if sc.solver == "torque" \
+            else None
 
         def group(s, tt, idx, min_normal):
             x, bad = solve_constrained(
