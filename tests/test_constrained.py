@@ -50,9 +50,9 @@ def test_friction_solution_matches_the_dense_qp_and_respects_the_cone(default_sy
     idx = np.r_[0, 5, 10]
     xr = solve_friction_reference(system.take(idx), mu=mu)       # Clarabel, dense
     sub = x[idx]
-    # Clarabel (polished on its active set) agrees to 7e-8 of the largest unknown (measured);
-    # both are feasible, objectives equal to 1e-12 relative: the optimum is flat there
-    assert np.abs(sub - xr).max() <= 2e-7 * np.abs(xr).max()
+    # both polished on their active sets (constrained.polish_cones, _polish_reference): they
+    # agree to 1e-8 of the largest unknown (measured 7e-13; 7e-8 before the polish)
+    assert np.abs(sub - xr).max() <= 1e-8 * np.abs(xr).max()
     cost = lambda v: (v * v).sum(1)  # noqa: E731
     assert (cost(sub) <= cost(xr) * (1 + 1e-9)).all()
 
@@ -141,7 +141,7 @@ def test_torque_optimal_distribution(default_system, tmp_path):
     xf = solve_friction(system, mu=0.5)
     idx = np.r_[0, 7, 14]
     xr = solve_friction_reference(system.take(idx), mu=0.5, weights=W)
-    assert np.abs(x[idx] - xr).max() <= 3e-6 * np.abs(xr).max()    # Clarabel-limited
+    assert np.abs(x[idx] - xr).max() <= 1e-8 * np.abs(xr).max()    # both polished
     cost = lambda v: (W[None, :, None] * v * v).sum(1)  # noqa: E731
     assert (cost(x) <= cost(xf) * (1 + 1e-12)).all()
     assert (cost(x) < cost(xf) * (1 - 1e-4)).any()                 # and it does better somewhere

@@ -310,6 +310,102 @@ def torque_weights(n_legs=D.N_LEGS, n_modules=D.N_MODULES):
     return w
 
 
+def polish_cones(y, G, h, nl, iters=4):
+    """The exact optimum of min ½‖y‖² s.t. G y + s = h, s ∈ R₊^nl × (3-D Lorentz cones)^nl
+    (the exact-cone problems of :func:`solve_constrained`: foot i has the linear row i, its
+    normal force, and the cone rows nl + 3i..) from an interior-point solution y (B, k): the
+    interior point stops at its tolerance, ~1e-7 of the largest force away from the optimum
+    where cones are active.  Its active set — the feet at the apex (s = 0), on their cone
+    (s0 = ‖s_t‖), at their lowest normal force — is made equalities c(y) = 0 and Newton's
+    method solves y + ∇cᵀν = 0, c(y) = 0 (the cones' curvature in the Hessian; quadratic
+    convergence from the interior point), as :func:`_polish_reference` does on the dense
+    problem.  A polished point is kept only with the certificate of optimality of a convex
+    problem — every cone and bound satisfied to 1e-10 of the forces, the multipliers of the
+    right sign (ν ≤ 0 on the cones and bounds; −ν in the cone at the apex), the KKT residual at
+    round-off; elsewhere y is returned unchanged.  Returns (y, polished (B,))."""
+    B, r, k = G.shape
+    c = nl
+    GT = np.swapaxes(G, -1, -2)
+    Gl, Gc = G[:, :c], G[:, c:].reshape(B, c, 3, k)
+    hl, hc = h[:, :c], h[:, c:].reshape(B, c, 3)
+    sl = hl - np.einsum("bck,bk->bc", Gl, y)
+    sc_ = hc - np.einsum("bcik,bk->bci", Gc, y)
+    scale = 1.0 + np.abs(h).max(-1) + np.abs(np.einsum("brk,bk->br", G, y)).max(-1)
+    tol = 1e-7 * scale[:, None]
+    st = np.linalg.norm(sc_[..., 1:], axis=-1)
+    apex = np.linalg.norm(sc_, axis=-1) <= 1e-6 * scale[:, None]
+    cone = ~apex & (sc_[..., 0] - st <= tol) & (st > 1e-6 * scale[:, None])
+    low = ~apex & (sl <= tol)
+    m = k + 3 * c
+    yy = y.copy()
+    nu = np.zeros((B, c, 3))
+    eye_k = np.eye(k)
+
+    def rows(yv):
+        """The constraint rows C (B, 3c, k) and values (B, 3c) in the slots; the cone parts."""
+        s_l = hl - np.einsum("bck,bk->bc", Gl, yv)
+        s_c = hc - np.einsum("bcik,bk->bci", Gc, yv)
+        nt = np.linalg.norm(s_c[..., 1:], axis=-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = s_c[..., 1:] / nt[..., None]
+        C = np.zeros((B, c, 3, k))
+        val = np.zeros((B, c, 3))
+        gcone = -Gc[:, :, 0] + np.einsum("bcjk,bcj->bck", Gc[:, :, 1:], np.nan_to_num(u))
+        C[:, :, 0] = np.where(cone[..., None], gcone, np.where(apex[..., None], -Gc[:, :, 0],
+                                                                0.0))
+        val[..., 0] = np.where(cone, s_c[..., 0] - nt, np.where(apex, s_c[..., 0], 0.0))
+        C[:, :, 1] = np.where(low[..., None], -Gl, np.where(apex[..., None], -Gc[:, :, 1], 0.0))
+        val[..., 1] = np.where(low, s_l, np.where(apex, s_c[..., 1], 0.0))
+        C[:, :, 2] = np.where(apex[..., None], -Gc[:, :, 2], 0.0)
+        val[..., 2] = np.where(apex, s_c[..., 2], 0.0)
+        return C.reshape(B, 3 * c, k), val.reshape(B, 3 * c), s_l, s_c, nt, u
+
+    used = np.stack([cone | apex, low | apex, apex], -1).reshape(B, 3 * c)
+    with np.errstate(all="ignore"):
+        C, val, *_ = rows(yy)
+        # the multipliers of the start: least squares of y + Cᵀν = 0
+        CCt = C @ np.swapaxes(C, -1, -2) + np.where(used, 1e-14, 1.0)[..., None] * np.eye(3 * c)
+        nu = np.where(used, -np.linalg.solve(CCt, (C @ yy[..., None]))[..., 0], 0.0)
+        for _ in range(iters):
+            C, val, s_l, s_c, nt, u = rows(yy)
+            nuc = nu.reshape(B, c, 3)
+            # the Hessian of the Lagrangian: I + Σ ν_i ∇²g_i on the cone feet
+            # (∇²g = −G_tᵀ (I − u uᵀ) G_t / ‖s_t‖)
+            Gt = Gc[:, :, 1:]                                              # (B, c, 2, k)
+            uperp = np.stack([-u[..., 1], u[..., 0]], -1)
+            wv = np.einsum("bcjk,bcj->bck", Gt, np.nan_to_num(uperp))
+            coef = np.where(cone, -nuc[..., 0] / nt, 0.0)
+            H = eye_k + np.einsum("bc,bck,bcl->bkl", np.nan_to_num(coef), wv, wv)
+            J = np.zeros((B, m, m))
+            J[:, :k, :k] = H
+            J[:, :k, k:] = np.swapaxes(C, -1, -2)
+            J[:, k:, :k] = C
+            J[:, k + np.arange(3 * c), k + np.arange(3 * c)] = np.where(used, 0.0, 1.0)
+            rhs = -np.concatenate([yy + np.einsum("bjk,bj->bk", C, nu), val], -1)
+            fin = np.isfinite(J).all((-1, -2)) & np.isfinite(rhs).all(-1)
+            J[~fin] = np.eye(m)
+            rhs[~fin] = 0.0
+            try:
+                d = np.linalg.solve(J, rhs[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                break
+            yy = yy + d[:, :k]
+            nu = np.where(used, nu + d[:, k:], 0.0)
+        # the certificate
+        C, val, s_l, s_c, nt, u = rows(yy)
+        nuc = nu.reshape(B, c, 3)
+        res = np.abs(yy + np.einsum("bjk,bj->bk", C, nu)).max(-1)
+        ok = (np.isfinite(yy).all(-1) & (res <= 1e-11 * scale) & (np.abs(val).max(-1) <= 1e-11 *
+                                                                      scale)
+              & ((s_c[..., 0] - nt) >= -1e-10 * scale[:, None]).all(-1)
+              & (s_l >= -1e-10 * scale[:, None]).all(-1)
+              & np.where(cone, nuc[..., 0] <= 1e-12 * scale[:, None], True).all(-1)
+              & np.where(low, nuc[..., 1] <= 1e-12 * scale[:, None], True).all(-1)
+              & np.where(apex, -nuc[..., 0] >= np.linalg.norm(nuc[..., 1:], axis=-1)
+                         - 1e-12 * scale[:, None], True).all(-1))
+    return np.where(ok[:, None], yy, y), ok
+
+
 CONES = ("exact", "pyramid")
 ON_INFEASIBLE = ("error", "report")
 #: in "report" mode an infeasible sample is solved at this multiple of the μ it needs
@@ -359,7 +455,8 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
     solution and Z an orthonormal basis of null(Â), so ‖w‖² = ‖w_p‖² + ‖y‖² (for W ≠ I a
     Cholesky change of variables gives the same form) — leaves min ½‖y‖² with one cone per
     stance foot affine in y: a small SOCP, solved for all samples and both modes at once by the
-    batched interior-point method :func:`socp`.  Every size comes from the batch (the number of
+    batched interior-point method :func:`socp`, then (exact cone) polished to its exact optimum
+    on its active set (:func:`polish_cones`).  Every size comes from the batch (the number of
     stance feet is uniform within it)."""
     if cone not in CONES:
         raise ValueError(f"cone must be one of {CONES}")
@@ -412,6 +509,8 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
     G, h, nl = _cone_problem(Ft, ft0, nrm2, mu2, mn2, cone)
     eye = np.broadcast_to(np.eye(ny), (2 * n, ny, ny))
     yt, _, _, ok = socp(eye, np.zeros((2 * n, ny)), G, h, nl, tol=tol)
+    if cone == "exact" and ok.any():
+        yt[ok] = polish_cones(yt[ok], G[ok], h[ok], nl)[0]
     infeasible = ~ok
     if infeasible.any():
         from .feasibility import mu_required_affine
@@ -443,6 +542,8 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
                                       np.maximum(need[fin] * REPORT_MARGIN, 1e-12),
                                       np.zeros(len(b2)), cone)
             y2, _, _, ok2 = socp(eye[b2], np.zeros((len(b2), ny)), G2, h2, nl, tol=tol)
+            if cone == "exact" and ok2.any():
+                y2[ok2] = polish_cones(y2[ok2], G2[ok2], h2[ok2], nl)[0]
             yt[b2[ok2]] = y2[ok2]
     yt = np.stack([yt[:n], yt[n:]], -1)                                 # (n, ny, 2)
     y = LiT @ (yt - qt)
