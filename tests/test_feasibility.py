@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import functools
 import json
+import re
 
 import numpy as np
 import pytest
@@ -224,6 +225,11 @@ def test_check_prints_the_static_verdict(tmp_path, capsys):
     assert main(["check", str(tmp_path / "s.toml")]) == 0
     out = capsys.readouterr().out
     assert ": ok:" in out.splitlines()[0] and "friction: pass" in out
+    # for people: values to 4 significant digits, lengths in mm, no repeated mu_required
+    assert re.search(r"reach: pass: worst -?[0-9.]+ mm at t = ", out)
+    assert not re.search(r"[0-9]\.[0-9]{6,}", out)
+    assert "unilateral: pass: some distribution pushes with every stance foot" in out
+    assert sum("mu >=" in line for line in out.splitlines()) == 1
 
 
 def test_feasibility_figures(tmp_path):

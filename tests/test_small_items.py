@@ -38,3 +38,14 @@ def test_the_robot_file_is_read_once(monkeypatch):
     robot = robot_for(sc)
     assert robot.height == sc.height and robot.n_legs == 8 and robot.n_modules == 2
     assert robot.legs_of_module == ((0, 1, 2, 3), (4, 5, 6, 7))
+
+
+def test_report_of_a_file_says_it_is_not_a_folder(tmp_path, capsys):
+    from octopod.cli import main
+    f = tmp_path / "summary.json"
+    f.write_text("{}")
+    assert main(["report", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "a file, not a folder" in err and str(f) in err and len(err.splitlines()) == 1
+    assert main(["report", str(tmp_path / "nothing")]) == 2
+    assert "no such folder" in capsys.readouterr().err

@@ -823,9 +823,11 @@ class FeasibilityCollector:
                 fr[mode] = nd.table(nd.count == 0, mu=self.mu, quantity="mu_required (some "
                                     "distribution in the cones)", mu_required=nd.table(
                                         nd.count == 0))
-                un[mode] = {"pass": nd.value < math.inf, "worst": _json_num(nd.value),
-                            "time_s": nd.t, "leg": None, "first_failure_s": None,
-                            "quantity": "mu_required finite (some distribution pushes)"}
+                un[mode] = {"pass": nd.value < math.inf, "worst": None,
+                            "time_s": None, "leg": None, "first_failure_s": None,
+                            "quantity": "some distribution pushes with every stance foot"
+                            + (" at every sample" if nd.value < math.inf else
+                               f" — not at t = {nd.t:.3f} s")}
                 continue
             fr[mode] = f.table(f.count == 0, mu=self.mu, quantity="friction use |f_t|/(mu f_n)",
                                mu_required=nd.table(nd.count == 0))
@@ -903,5 +905,24 @@ def verdict_lines(feas: dict):
                 extra += "; the solver's forces slip, but a distribution inside the cones "\
                          "exists: see dynamics.solver = \"friction\""
             extra += ")"
-        lines.append(f"{name}: {state}: worst {c.get('worst')}{where}{leg}{first}{extra}")
+        worst = c.get("worst")
+        if worst is None and c.get("quantity"):
+            head = c["quantity"]                          # a yes/no check
+        elif name == "friction" and str(c.get("quantity", "")).startswith("mu_required"):
+            head = f"the motion needs mu >= {_fmt(worst)}{where}"       # existence (check)
+            extra = f" (scenario mu = {c.get('mu')})"
+        else:
+            what = c.get("quantity", "")
+            what = f" ({what})" if what and name != "reach" else ""
+            head = f"worst {_fmt(worst, c.get('unit'))}{what}{where}{leg}"
+        lines.append(f"{name}: {state}: {head}{first}{extra}")
     return lines
+
+
+def _fmt(v, unit=None):
+    """A verdict's value for people: 4 significant digits, lengths in mm."""
+    if isinstance(v, float):
+        if unit == "m":
+            return f"{1e3 * v:.4g} mm"
+        return f"{v:.4g}" + (f" {unit}" if unit else "")
+    return str(v)

@@ -175,7 +175,9 @@ def load_run(folder) -> RunData:
     from .model import load_robot
     folder = Path(folder)
     if not folder.is_dir():
-        raise InputError("not a run folder (no such folder)", file=str(folder))
+        what = "a file, not a folder" if folder.exists() else "no such folder"
+        raise InputError(f"not a run folder ({what}); give the folder a run wrote "
+                         "(octopod run --out DIR)", file=str(folder))
     missing = [n for n in ("summary.json", "scenario.toml", "robot.toml")
                if not (folder / n).is_file()]
     res = _results_path(folder)
