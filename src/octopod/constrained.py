@@ -325,7 +325,6 @@ def polish_cones(y, G, h, nl, iters=4):
     round-off; elsewhere y is returned unchanged.  Returns (y, polished (B,))."""
     B, r, k = G.shape
     c = nl
-    GT = np.swapaxes(G, -1, -2)
     Gl, Gc = G[:, :c], G[:, c:].reshape(B, c, 3, k)
     hl, hc = h[:, :c], h[:, c:].reshape(B, c, 3)
     sl = hl - np.einsum("bck,bk->bc", Gl, y)
