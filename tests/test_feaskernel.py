@@ -98,7 +98,8 @@ def test_kernel_agrees_with_its_numpy_twin_and_clarabel(chunk, mode):
     assert np.abs(Fy[5].reshape(3 * c, -1) @ coef - dz[5]).max() < 1e-9 * np.abs(z0).max()
     # tight on the full problem (Clarabel), certified and uncertified problems alike
     pos = np.flatnonzero(mu > 1e-9)
-    picks = {int(np.argmax(mu)), int(pos[0]), int(pos[len(pos) // 2]), int(np.argmin(np.where(mu > 1e-9, mu, np.inf)))}
+    picks = {int(np.argmax(mu)), int(pos[0]), int(pos[len(pos) // 2]),
+             int(pos[np.argmin(mu[pos])])}
     picks |= set(np.flatnonzero(status == 2)[:2].tolist())
     for k in picks:
         stance = np.flatnonzero(contact[k])

@@ -253,7 +253,8 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 bint carried, double near, int iters, double* y, double* mu_out) noexcept nogil:
     """:func:`octopod.feasibility._mu_newton` on one problem from the forces ``fst`` (c × 3,
     scaled) and ``mu_start``; with ``carried``, ``act`` and ``apex`` are the start's kinds of
-    feet (else they are found by the rule ``near``).  Returns 1 with a certificate (else ≤ 0: why not, for the tests); y (k,
+    feet (else they are found by the rule ``near``).  Returns 1 with a certificate (else ≤ 0:
+    why not, for the tests); y (k,
     scaled units), mu_out (the largest ratio of the point), act, apex: the final point."""
     cdef int c = P.c, k = P.k, i, j, l, r, n, it, hh, col
     cdef double FtF[KMAX * KMAX]
@@ -888,7 +889,8 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
     by the neighbour rule (at most ``warm_iters`` iterations each: from a close neighbour Newton
     converges in a few); else the zero test; else :func:`dinkelbach` from the neighbour's forces
     projected on this problem (or, without one or if they do not push, the solver's forces):
-    two of its steps, then Newton; if that fails, Dinkelbach to its end, then Newton.  Returns (μ (B,), witness forces (B, c, 3), status (B,), how (B,)):
+    two of its steps, then Newton; if that fails, Dinkelbach to its end, then Newton.
+    Returns (μ (B,), witness forces (B, c, 3), status (B,), how (B,)):
     status 1 certified (exact), 2 Dinkelbach's attained upper bound without a Newton
     certificate (where feet unload at the optimum; within 1e-5 of the optimum on the measured
     cases, by Clarabel), 0 not solved (the solver's distribution pulls and no neighbour: the
@@ -1020,7 +1022,8 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
 def problem(const double[:, ::1] p, const long[::1] mod, const double[::1] z0,
             const double[:, ::1] nrm):
     """The data of one problem as the kernel builds it (for the tests): (scale, f0/scale (c, 3),
-    Fy (c, 3, k) the feet rows of the null-space basis, a (c), b (c, k), cc (c, 2), Dm (c, 2, k))."""
+    Fy (c, 3, k) the feet rows of the null-space basis, a (c), b (c, k), cc (c, 2),
+    Dm (c, 2, k))."""
     cdef Prob P
     cdef int c = p.shape[0]
     setup(&P, c, &p[0, 0], &mod[0], &z0[0], &nrm[0, 0])
