@@ -886,8 +886,8 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
     Each problem starts from the previous solved one (the *neighbour*): μ = 0 again if it was
     zero (:func:`zero_friction`); else Newton (:func:`newton`) from its forces on the legs still
     in stance (a landing foot: the solver's force), with its kinds of feet within a phase, then
-    by the neighbour rule (at most ``warm_iters`` iterations each: from a close neighbour Newton
-    converges in a few); else the zero test; else :func:`dinkelbach` from the neighbour's forces
+    by the neighbour rule twice (``warm_iters``, then 20 iterations: from a close neighbour
+    Newton converges in a few, and the rule rarely rescues a failure); else the zero test; else :func:`dinkelbach` from the neighbour's forces
     projected on this problem (or, without one or if they do not push, the solver's forces):
     two of its steps, then Newton; if that fails, Dinkelbach to its end, then Newton.
     Returns (μ (B,), witness forces (B, c, 3), status (B,), how (B,)):
@@ -952,9 +952,9 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
                                 apex[i] = papex[j]
                 # (after an uncertified neighbour, one try: Newton would fail again)
                 for tries in range(0 if same and prev_cert else (1 if prev_cert else 2),
-                                   5 if prev_cert else 3):
+                                   3):
                     ok = newton(&P, fst, prev_mu, act, apex, tries == 0,
-                                near_a[tries], warm_iters if tries == 0 else iters, y, &m)
+                                near_a[tries], warm_iters if tries == 0 else 20, y, &m)
                     if ok == 1:
                         hw = 2 if tries == 0 else 3
                         break
