@@ -24,9 +24,14 @@ from .model import LEG_COUNT, MODULE_COUNT, Robot
 from .scenario import Scenario, motion_at, naming_the_file, plan_motion, sample_times
 
 __all__ = ["Plan", "make_plan", "compute_chunk", "run_chunks", "result_columns",
-           "reaction_columns", "POSE_NAMES", "CHUNK", "ANGLE_COLUMNS"]
+           "reaction_columns", "POSE_NAMES", "CHUNK", "MAX_CHUNK", "chunk_size", "ANGLE_COLUMNS"]
 
+#: the fewest samples per chunk (and the chunk of runs too short to share out)
 CHUNK = 512
+#: the most samples per chunk: the per-chunk set-up of path, gait and the writer (≈ 10 ms, the
+#: same for 512 samples as for 4096) amortized, memory still bounded (≈ 40 MB of results per
+#: chunk; issue 12)
+MAX_CHUNK = 4096
 POSE_NAMES = ("x", "y", "z", "psi", "theta", "phi")
 ACTUATORS = ("tau2", "tau6", "tau19")
 
@@ -329,9 +334,19 @@ ANGLE_COLUMNS = [f"leg{i}_{k}" for i in range(1, LEG_COUNT + 1) for k in ANGLES]
     [f"m{j}_{a}" for j in (1, 2) for a in ("psi", "theta", "phi")]
 
 
-def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=CHUNK):
+def chunk_size(n: int, jobs: int) -> int:
+    """Samples per chunk for a run of n samples on ``jobs`` workers: as large as
+    :data:`MAX_CHUNK` allows while every worker still gets about four chunks (load balance at
+    the run's end), and at least :data:`CHUNK`."""
+    return int(np.clip(-(-n // (4 * max(jobs, 1))), CHUNK, MAX_CHUNK))
+
+
+def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=None):
     """Yield (start, stop, chunk results) in order, computed by ``jobs`` worker processes, with
-    every angle column continuous across chunk boundaries (no 2π jumps between chunks)."""
+    every angle column continuous across chunk boundaries (no 2π jumps between chunks).
+    ``chunk``: samples per chunk (default :func:`chunk_size`)."""
+    jobs = default_jobs() if jobs is None else jobs
+    chunk = chunk_size(len(plan.t), jobs) if chunk is None else chunk
     last = {}
     for start, stop, out in _chunks_in_order(plan, jobs, dynamics, chunk):
         res = out[0]
