@@ -196,6 +196,8 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     stats = {"margin_min": margin.min(0),
              "foot_singular": (np.abs(np.cos(qj["q16"].v)) < FOOT_SINGULAR_COS).sum(0),
              "warnings": warnings, **extra}
+    # the few columns still strided (the spherical joint's force, the feasibility's)
+    res = {k: v if v.flags.c_contiguous else np.ascontiguousarray(v) for k, v in res.items()}
     return res, reac, stats, secs
 
 
@@ -205,9 +207,11 @@ _ROWS_BLOCK = 256
 
 def sample_rows(a):
     """An array (n, ...) as a C-contiguous (..., n): the same values, each column a contiguous
-    row.  Transposed in blocks of samples, about 5x faster than one strided copy per column."""
+    row.  Wide arrays are transposed in blocks of samples (4x faster than one strided copy)."""
     a = np.asarray(a)
     n = a.shape[0]
+    if a[:1].size <= _ROWS_BLOCK:                    # a few columns: one copy is cheaper
+        return np.ascontiguousarray(np.moveaxis(a, 0, -1))
     out = np.empty(a.shape[1:] + (n,), a.dtype)
     for s in range(0, n, _ROWS_BLOCK):
         out[..., s:s + _ROWS_BLOCK] = np.moveaxis(a[s:s + _ROWS_BLOCK], 0, -1)

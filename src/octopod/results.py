@@ -10,6 +10,7 @@ import os
 import secrets
 import shutil
 import socket
+import time
 from pathlib import Path
 
 import numpy as np
@@ -25,23 +26,34 @@ __all__ = ["TableWriter", "OutputFolder", "Stats", "PlotBuffer", "WindowBuffer",
 
 
 class TableWriter:
-    """Streams columns chunk by chunk into ``<stem>.csv`` or ``<stem>.parquet``."""
+    """Streams columns chunk by chunk into ``<stem>.csv`` or ``<stem>.parquet``.
+
+    The encoding and compression run on a thread of their own (pyarrow releases the GIL), one
+    batch or row group at a time, so that writing overlaps the computation of the next chunks
+    (issue 12); an error there (a full disk) is raised by the next :meth:`write` or by
+    :meth:`close`.  The columns handed over must not be changed afterwards."""
 
     def __init__(self, path: Path, columns, fmt: str):
+        from concurrent.futures import ThreadPoolExecutor
         self.path, self.columns, self.fmt = Path(path), list(columns), fmt
         # unit and description of every column as field metadata (columns.py)
         fields = [pa.field(c, pa.int8() if c.endswith("_contact") else pa.float64(),
                            metadata=field_metadata(c)) for c in self.columns]
         self.schema = pa.schema(fields)
         self._pending, self._rows = [], 0
+        self._thread, self._busy = ThreadPoolExecutor(1, "octopod-writer"), None
+        #: seconds spent writing on the writer thread
+        self.seconds = 0.0
         if fmt == "parquet":
-            # float columns gain nothing from dictionary encoding, which costs 3x the write time
+            # float columns gain nothing from dictionary encoding, which costs 3x the write time;
+            # snappy: the fastest of pyarrow's codecs here (none, lz4, zstd measured; issue 12)
             self._w = pq.ParquetWriter(str(self.path), self.schema, compression="snappy",
                                        use_dictionary=False, write_statistics=False)
         else:
             self._w = pacsv.CSVWriter(str(self.path), self.schema)
 
     def write(self, data: dict):
+        # contiguous columns (pipeline.sample_rows) are taken without a copy
         arrays = [pa.array(np.ascontiguousarray(data[c]), type=f.type)
                   for c, f in zip(self.columns, self.schema)]
         batch = pa.record_batch(arrays, schema=self.schema)
@@ -51,19 +63,41 @@ class TableWriter:
             if self._rows >= self.ROW_GROUP:
                 self._flush()
         else:
-            self._w.write(batch)
+            self._submit(self._w.write, batch)
 
     #: rows per Parquet row group
     ROW_GROUP = 8192
 
+    def _submit(self, fn, arg):
+        """Run fn(arg) on the writer thread after the previous call (at most one in flight)."""
+        self._wait()
+        self._busy = self._thread.submit(self._timed, fn, arg)
+
+    def _timed(self, fn, arg):
+        t0 = time.perf_counter()
+        try:
+            fn(arg)
+        finally:
+            self.seconds += time.perf_counter() - t0
+
+    def _wait(self):
+        busy, self._busy = self._busy, None
+        if busy is not None:
+            busy.result()
+
     def _flush(self):
         if self._pending:
-            self._w.write_table(pa.Table.from_batches(self._pending, schema=self.schema))
+            self._submit(self._w.write_table, pa.Table.from_batches(self._pending,
+                                                                    schema=self.schema))
         self._pending, self._rows = [], 0
 
     def close(self):
-        if self.fmt == "parquet":
-            self._flush()
+        try:
+            if self.fmt == "parquet":
+                self._flush()
+            self._wait()
+        finally:
+            self._thread.shutdown(wait=True)
         self._w.close()
 
 

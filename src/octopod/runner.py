@@ -166,6 +166,8 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         progress(f"kinematics and dynamics: done ({n} samples)", done=True)
         results.close()
         reactions.close()
+        # what the writer threads spent beside the computation (issue 12)
+        stage["results (writer threads)"] = results.seconds + reactions.seconds
         w0 = time.perf_counter()
         folder.path("scenario.toml").write_text(scenario_toml(sc))
         folder.path("robot.toml").write_text(robot.text)
@@ -211,7 +213,8 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             "warnings": warnings,
             "stage_seconds": {k: round(v, 4) for k, v in stage.items()},
             "stage_seconds_note": "stages computed chunk by chunk are summed over the worker "
-                                  "processes; figures and results are wall time",
+                                  "processes; figures and results are wall time (the "
+                                  "writer threads' overlap the computation)",
             "wall_seconds": round(time.perf_counter() - wall0, 4),
             "jobs": jobs,
             "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python "

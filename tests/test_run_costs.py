@@ -1,0 +1,92 @@
+"""The run's fixed costs (issue 12): chunks sized by the run's length, columns handed on as
+contiguous rows, and the results writer on a thread of its own."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from octopod.pipeline import CHUNK, MAX_CHUNK, chunk_size, compute_chunk, make_plan, sample_rows
+from octopod.results import TableWriter
+from octopod.scenario import load_scenario, robot_for
+
+
+@pytest.mark.parametrize("shape", [(1000,), (1000, 8), (700, 2, 6), (1000, 342, 2), (3, 300),
+                                   (0, 342, 2), (257, 300)])
+def test_sample_rows_is_the_columns_of_the_array(shape):
+    a = np.random.default_rng(1).normal(size=shape)
+    rows = sample_rows(a)
+    assert rows.flags.c_contiguous and rows.shape == shape[1:] + shape[:1]
+    # the obvious reference: column by column
+    ref = np.moveaxis(a, 0, -1)
+    for idx in np.ndindex(*shape[1:]):
+        np.testing.assert_array_equal(rows[idx], ref[idx])
+    assert sample_rows(a.astype(np.int8)).dtype == np.int8
+
+
+def test_chunk_size_keeps_every_worker_busy_within_its_bounds():
+    assert chunk_size(40000, 1) == MAX_CHUNK
+    assert chunk_size(40000, 2) == MAX_CHUNK
+    assert chunk_size(100, 2) == CHUNK
+    for n in (1, 3000, 10000, 40001, 10 ** 6):
+        for jobs in (1, 2, 4):
+            c = chunk_size(n, jobs)
+            assert CHUNK <= c <= MAX_CHUNK
+            if n >= 4 * jobs * CHUNK:                # enough samples: ≥ 4 chunks per worker
+                assert -(-n // c) >= min(4 * jobs, -(-n // MAX_CHUNK))
+
+
+def test_chunk_columns_are_contiguous_rows_and_the_same_for_any_chunking():
+    sc = load_scenario(None, {"sampling.rate": 50.0})
+    plan = make_plan(sc, robot_for(sc))
+    res, reac, _, _ = compute_chunk(plan, 0, 300)
+    assert all(np.asarray(v).flags.c_contiguous for v in {**res, **reac}.values())
+    a, ra, _, _ = compute_chunk(plan, 100, 200)
+    for k, v in a.items():
+        if "friction_use" in k or "mu_required" in k:
+            continue              # the needed friction is solved to a tolerance, warm-started
+        np.testing.assert_array_equal(v, res[k][100:200], err_msg=k)
+    for k, v in ra.items():
+        np.testing.assert_array_equal(v, reac[k][100:200], err_msg=k)
+
+
+@pytest.mark.parametrize("fmt", ["parquet", "csv"])
+def test_writer_thread_writes_every_row_in_order(tmp_path, fmt):
+    cols = ["t", "a", "leg1_contact"]
+    w = TableWriter(tmp_path / f"x.{fmt}", cols, fmt)
+    w.ROW_GROUP = 250
+    parts = []
+    for s in range(0, 1000, 100):
+        part = {"t": np.arange(s, s + 100, dtype=float), "a": np.sin(np.arange(s, s + 100)),
+                "leg1_contact": (np.arange(s, s + 100) % 3 == 0).astype(np.int8)}
+        parts.append(part)
+        w.write(part)
+    w.close()
+    assert w.seconds > 0
+    if fmt == "parquet":
+        table = pq.read_table(tmp_path / "x.parquet")
+        got = {c: table[c].to_numpy() for c in cols}
+    else:
+        import pyarrow.csv as pacsv
+        table = pacsv.read_csv(tmp_path / "x.csv")
+        got = {c: table[c].to_numpy() for c in cols}
+    for c in cols:
+        np.testing.assert_array_equal(got[c], np.concatenate([p[c] for p in parts]))
+
+
+def test_writer_thread_error_is_raised_in_the_caller(tmp_path):
+    w = TableWriter(tmp_path / "x.parquet", ["t"], "parquet")
+    w.ROW_GROUP = 10
+
+    def full_disk(table):
+        raise OSError(28, "No space left on device")
+    w._w.write_table = full_disk
+    w.write({"t": np.arange(20.0)})                  # handed to the thread
+    with pytest.raises(OSError, match="No space"):
+        w.write({"t": np.arange(20.0)})              # the next call finds the failure
+    with pytest.raises(OSError, match="No space"):
+        w2 = TableWriter(tmp_path / "y.parquet", ["t"], "parquet")
+        w2._w.write_table = full_disk
+        w2.write({"t": np.arange(5.0)})
+        w2.close()                                   # or close does
