@@ -152,14 +152,14 @@ def plan_gait(settings: GaitSettings, robot, surface: Surface, timing, duration:
         W = p[idx, j] + np.einsum("nij,nj->ni", R[idx, j], robot.neutral[legs])
         return surface.project(W)
 
-    footholds, swings = [], []
-    for leg in range(robot.n_legs):
-        ks = np.arange(swing_phase[leg], n, groups)
-        first = neutral_foothold(np.array([leg]), np.array([0.0]))
-        land = neutral_foothold(np.full(len(ks), leg), time_at(ks + mid_stance)) if len(ks) \
-            else np.zeros((0, 3))
-        footholds.append(np.concatenate([first, land]))
-        swings.append(ks)
+    # every leg's first foothold (t = 0) and landings in one batch: the module poses once for
+    # the run's footholds instead of twice per leg (issue 12)
+    swings = [np.arange(swing_phase[leg], n, groups) for leg in range(robot.n_legs)]
+    legs = np.concatenate([np.full(1 + len(ks), leg) for leg, ks in enumerate(swings)])
+    times = np.concatenate([np.r_[0.0, time_at(ks + mid_stance) if len(ks) else []]
+                            for ks in swings])
+    footholds = np.split(neutral_foothold(legs, times),
+                         np.cumsum([1 + len(ks) for ks in swings])[:-1])
     return Gait(phase_times=T, swing_phase=swing_phase, footholds=footholds, swings=swings,
                 n_groups=groups)
 
