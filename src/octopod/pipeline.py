@@ -29,9 +29,9 @@ __all__ = ["Plan", "make_plan", "compute_chunk", "run_chunks", "result_columns",
 #: the fewest samples per chunk (and the chunk of runs too short to share out)
 CHUNK = 512
 #: the most samples per chunk: the per-chunk set-up of path, gait and the writer (≈ 10 ms, the
-#: same for 512 samples as for 4096) amortized, memory still bounded (≈ 40 MB of results per
-#: chunk; issue 12)
-MAX_CHUNK = 4096
+#: same for 512 samples as for 2048) amortized, memory still bounded (≈ 19 MB of results per
+#: chunk; 4096 measured 5 % less CPU but 20–35 % more memory; issue 12)
+MAX_CHUNK = 2048
 POSE_NAMES = ("x", "y", "z", "psi", "theta", "phi")
 ACTUATORS = ("tau2", "tau6", "tau19")
 
