@@ -133,7 +133,8 @@ def main():
     ap.add_argument("--jobs", type=int, nargs="+", default=[None],
                     help="worker counts to measure (default: the run's own default)")
     ap.add_argument("--no-plots", action="store_true", help="also measure each run without figures")
-    ap.add_argument("--only-no-plots", action="store_true", help="measure runs without figures only")
+    ap.add_argument("--only-no-plots", action="store_true",
+                    help="measure runs without figures only")
     ap.add_argument("--without-feasibility", action="store_true",
                     help="the feasibility columns replaced by zeros (benchmarks/"
                          "without_feasibility.py): the other stages alone")
