@@ -24,9 +24,14 @@ from .model import LEG_COUNT, MODULE_COUNT, Robot
 from .scenario import Scenario, motion_at, naming_the_file, plan_motion, sample_times
 
 __all__ = ["Plan", "make_plan", "compute_chunk", "run_chunks", "result_columns",
-           "reaction_columns", "POSE_NAMES", "CHUNK", "ANGLE_COLUMNS"]
+           "reaction_columns", "POSE_NAMES", "CHUNK", "MAX_CHUNK", "chunk_size", "ANGLE_COLUMNS"]
 
+#: the fewest samples per chunk (and the chunk of runs too short to share out)
 CHUNK = 512
+#: the most samples per chunk: the per-chunk set-up of path, gait and the writer (≈ 10 ms, the
+#: same for 512 samples as for 2048) amortized, memory still bounded (≈ 19 MB of results per
+#: chunk; 4096 measured 5 % less CPU but 20–35 % more memory; issue 12)
+MAX_CHUNK = 2048
 POSE_NAMES = ("x", "y", "z", "psi", "theta", "phi")
 ACTUATORS = ("tau2", "tau6", "tau19")
 
@@ -137,22 +142,30 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     c3 = time.perf_counter()
     res = {"t": t}
     n_legs = plan.robot.n_legs
+    # every column a contiguous row (sample axis last): the writer, the finiteness check and
+    # the transfer from a worker take it without another copy (issue 12)
     for d, suffix in ((mp_poses, ""), (mp_d, "_d"), (mp_dd, "_dd")):
+        d = sample_rows(d)
         for j in range(plan.robot.n_modules):
             for k, p in enumerate(POSE_NAMES):
-                res[f"m{j + 1}_{p}{suffix}"] = d[:, j, k]
+                res[f"m{j + 1}_{p}{suffix}"] = d[j, k]
+    angles = {k: [sample_rows(a) for a in (qj[k].v, qj[k].d, qj[k].dd)] for k in ANGLES}
+    feet_rows = [sample_rows(d) for d in (feet, feet_d, feet_dd)]
+    contact_rows = np.ascontiguousarray(contact.T, dtype=np.int8)
     for i in range(n_legs):
         for k in ANGLES:
-            res[f"leg{i + 1}_{k}"] = qj[k].v[:, i]
-            res[f"leg{i + 1}_{k}_d"] = qj[k].d[:, i]
-            res[f"leg{i + 1}_{k}_dd"] = qj[k].dd[:, i]
-        for d, suffix in ((feet, ""), (feet_d, "_d"), (feet_dd, "_dd")):
+            v, d, dd = angles[k]
+            res[f"leg{i + 1}_{k}"] = v[i]
+            res[f"leg{i + 1}_{k}_d"] = d[i]
+            res[f"leg{i + 1}_{k}_dd"] = dd[i]
+        for d, suffix in zip(feet_rows, ("", "_d", "_dd")):
             for k, c in enumerate("xyz"):
-                res[f"leg{i + 1}_foot_{c}{suffix}"] = d[:, i, k]
-        res[f"leg{i + 1}_contact"] = contact[:, i].astype(np.int8)
+                res[f"leg{i + 1}_foot_{c}{suffix}"] = d[i, k]
+        res[f"leg{i + 1}_contact"] = contact_rows[i]
     margin = np.minimum.reduce([margins["yaw"], margins["chain19-21"], margins["chain6-9"]])
+    margin_rows = sample_rows(margin)
     for i in range(n_legs):
-        res[f"leg{i + 1}_reach_margin"] = margin[:, i]
+        res[f"leg{i + 1}_reach_margin"] = margin_rows[i]
     reac = {"t": t}
     extra = {}         # per-sample feasibility data for the verdict (normal forces), not columns
     if dynamics == "static-feasibility":
@@ -166,10 +179,11 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     if dynamics:
         system = chunk_system(plan, t, args, contact, kin)
         x, infeasible = solve(system, sc, t, offset=start, flags=True)
+        xr = sample_rows(x)                         # (342, 2, n): contiguous columns
         for mode, suffix in ((1, ""), (0, "_static")):
             if (mode == 1 and sc.mode == "static") or (mode == 0 and sc.mode == "dynamic"):
                 continue
-            out, reactions = D.outputs(system, x[..., mode])
+            out, reactions = D.outputs(system, xr[:, mode].T)
             res.update({f"{k}{suffix}": v for k, v in out.items()})
             reac.update({f"{k}{suffix}": v for k, v in reactions.items()})
             res[f"infeasible{suffix}"] = infeasible[:, mode].astype(np.int8)
@@ -182,7 +196,26 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     stats = {"margin_min": margin.min(0),
              "foot_singular": (np.abs(np.cos(qj["q16"].v)) < FOOT_SINGULAR_COS).sum(0),
              "warnings": warnings, **extra}
+    # the few columns still strided (the spherical joint's force, the feasibility's)
+    res = {k: v if v.flags.c_contiguous else np.ascontiguousarray(v) for k, v in res.items()}
     return res, reac, stats, secs
+
+
+#: samples per block of :func:`sample_rows` (a block's rows stay in cache while transposed)
+_ROWS_BLOCK = 256
+
+
+def sample_rows(a):
+    """An array (n, ...) as a C-contiguous (..., n): the same values, each column a contiguous
+    row.  Wide arrays are transposed in blocks of samples (4x faster than one strided copy)."""
+    a = np.asarray(a)
+    n = a.shape[0]
+    if a[:1].size <= _ROWS_BLOCK:                    # a few columns: one copy is cheaper
+        return np.ascontiguousarray(np.moveaxis(a, 0, -1))
+    out = np.empty(a.shape[1:] + (n,), a.dtype)
+    for s in range(0, n, _ROWS_BLOCK):
+        out[..., s:s + _ROWS_BLOCK] = np.moveaxis(a[s:s + _ROWS_BLOCK], 0, -1)
+    return out
 
 
 def _feasibility(plan: Plan, args, kin, contact, x, mode):
@@ -334,9 +367,19 @@ def angle_columns(n_legs=LEG_COUNT, n_modules=MODULE_COUNT) -> list:
 ANGLE_COLUMNS = angle_columns()
 
 
-def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=CHUNK):
+def chunk_size(n: int, jobs: int) -> int:
+    """Samples per chunk for a run of n samples on ``jobs`` workers: as large as
+    :data:`MAX_CHUNK` allows while every worker still gets about four chunks (load balance at
+    the run's end), and at least :data:`CHUNK`."""
+    return int(np.clip(-(-n // (4 * max(jobs, 1))), CHUNK, MAX_CHUNK))
+
+
+def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=None):
     """Yield (start, stop, chunk results) in order, computed by ``jobs`` worker processes, with
-    every angle column continuous across chunk boundaries (no 2π jumps between chunks)."""
+    every angle column continuous across chunk boundaries (no 2π jumps between chunks).
+    ``chunk``: samples per chunk (default :func:`chunk_size`)."""
+    jobs = default_jobs() if jobs is None else jobs
+    chunk = chunk_size(len(plan.t), jobs) if chunk is None else chunk
     last = {}
     angles = angle_columns(plan.robot.n_legs, plan.robot.n_modules)
     for start, stop, out in _chunks_in_order(plan, jobs, dynamics, chunk):
