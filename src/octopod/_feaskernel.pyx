@@ -868,6 +868,9 @@ cdef void forces(const Prob* P, const double* y, double* f) noexcept nogil:
         f[i] = s
 
 
+#: the most stance feet a problem may have
+MAX_STANCE = CMAX
+
 #: how each problem was solved (the ``how`` output of :func:`mu_sequence`)
 HOW = {0: "not solved", 1: "zero, as its neighbour", 2: "Newton from the neighbour, its feet",
        3: "Newton from the neighbour, the rule", 4: "zero test", 5: "Dinkelbach then Newton",
@@ -899,6 +902,8 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
     cdef int c = p.shape[1], k = 3 * c + 3 - NEQ, i, j, r, l, ok, tries, hw, rnd
     if c > CMAX or k < 1:
         raise ValueError("mu_sequence: 1..8 stance feet with a null space")
+    if B and (np.min(mod) < 0 or np.max(mod) > 1):
+        raise ValueError("mu_sequence: modules 0 and 1 (two modules, one spherical joint)")
     mu_np = np.full(B, np.inf)
     f_np = np.zeros((B, c, 3))
     cert_np = np.zeros(B, np.uint8)

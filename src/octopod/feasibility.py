@@ -135,11 +135,11 @@ def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1
         run = np.asarray(run)
         brk = np.r_[True, (run[1:] != run[:-1]) | (legs[1:] != legs[:-1]).any(-1)]
         run = np.cumsum(brk) - 1
-    if run is None or kernel != "compiled" or not n:
+    from ._feaskernel import MAX_STANCE, mu_sequence
+    if run is None or kernel != "compiled" or not n or n_st > MAX_STANCE:
         return _mu_required_numpy(feet, joint, contact, normals, forces, f12, module_of_leg,
                                   tol, run) + (legs,)
     assert (contact.sum(1) == n_st).all(), "one stance count per batch"
-    from ._feaskernel import mu_sequence
     nrm = normals[rows, legs]
     nrm = np.ascontiguousarray(nrm / np.linalg.norm(nrm, axis=-1, keepdims=True))
     z0 = np.ascontiguousarray(np.concatenate([forces[rows, legs].reshape(n, -1), f12], 1))
