@@ -895,8 +895,8 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
     two of its steps, then Newton; if that fails, Dinkelbach to its end, then Newton.
     Returns (μ (B,), witness forces (B, c, 3), status (B,), how (B,)):
     status 1 certified (exact), 2 Dinkelbach's attained upper bound without a Newton
-    certificate (where feet unload at the optimum; within 1e-5 of the optimum on the measured
-    cases, by Clarabel), 0 not solved (the solver's distribution pulls and no neighbour: the
+    certificate (where feet unload as μ decreases, the infimum is not attained; measured up to
+    about 1 % high, see the README), 0 not solved (the solver's distribution pulls and no neighbour: the
     caller's NumPy path, with its phase 1); ``how`` the route (:data:`HOW`)."""
     cdef Py_ssize_t B = p.shape[0], bi
     cdef int c = p.shape[1], k = 3 * c + 3 - NEQ, i, j, r, l, ok, tries, hw, rnd
