@@ -13,14 +13,20 @@ import multiprocessing as mp
 import os
 from concurrent.futures import ProcessPoolExecutor
 
+import time
+
 import matplotlib
 import numpy as np
+import PIL.Image
+import PIL.PngImagePlugin
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .kinematics import ANGLES
 from .results import cycle_window  # noqa: F401  (the zoomed figures' window; no matplotlib)
 
-__all__ = ["make_figures", "save_figures", "write_figures", "figure_names", "KINEMATIC_UNITS",
+__all__ = ["make_figures", "save_figures", "write_figures", "paint_figures", "start_figures",
+           "FigureJob", "figure_names", "KINEMATIC_UNITS",
            "cycle_window", "CYCLE_SUFFIX"]
 
 #: file-name ending of the zoomed version of a time-series figure (one gait cycle, full rate)
@@ -41,10 +47,26 @@ def _legs_axes(ax, t, series, ylabel, title):
     ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
 
 
-def _fig(size=(10, 4.8)):
+def _fig(size=(10, 4.8), reuse=True):
+    fig, (ax,) = _new_figure(size, dict(left=0.08, right=0.86, bottom=0.11, top=0.92),
+                             reuse=reuse)
+    return fig, ax
+
+
+#: the figures kept for reuse while :func:`paint_figures` draws (None: every figure is new)
+_POOL = None
+
+
+def _new_figure(size, adjust, nrows=1, sharex=False, reuse=True):
+    """A Figure of ``nrows`` axes laid out by ``adjust`` (``subplots_adjust``) and its axes:
+    a new one, or, while :func:`paint_figures` draws, the one of the same layout kept from the
+    previous figure, emptied (:meth:`_FigurePool.get`)."""
+    if _POOL is not None and reuse:
+        return _POOL.get(size, adjust, nrows, sharex)
     fig = Figure(figsize=size)
-    fig.subplots_adjust(left=0.08, right=0.86, bottom=0.11, top=0.92)
-    return fig, fig.add_subplot()
+    fig.subplots_adjust(**adjust)
+    axes = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
+    return fig, list(axes)
 
 
 def _legs_figure(t, data, column, ylabel, title):
@@ -132,9 +154,8 @@ def _plain(t, data, gait, modes, want):
                 t, data, f"tau{k}{suffix}", f"τ{k} [N·m]", f"τ{k}: actuator torque, {name} analysis")
         if f"grf_{name}.png" not in want:
             continue
-        fig = Figure(figsize=(10, 8))
-        fig.subplots_adjust(left=0.08, right=0.86, bottom=0.07, top=0.95, hspace=0.35)
-        axes = fig.subplots(3, 1, sharex=True)
+        fig, axes = _new_figure((10, 8), dict(left=0.08, right=0.86, bottom=0.07, top=0.95,
+                                              hspace=0.35), nrows=3, sharex=True)
         for ax, c in zip(axes, "xyz"):
             _legs_axes(ax, t, [data[f"leg{i}_grf_{c}{suffix}"] for i in range(1, 9)],
                        f"F{c} [N]", f"ground force on the feet, {c}, {name} analysis")
@@ -149,7 +170,7 @@ def _plain(t, data, gait, modes, want):
 
 
 def _gait_figure(t, data):
-    fig, ax = _fig((10, 4))
+    fig, ax = _fig((10, 4), reuse=False)        # its y-axis is inverted: always a new one
     for i in range(8):
         c = data[f"leg{i + 1}_contact"].astype(bool)
         edges = np.flatnonzero(np.diff(np.r_[0, c.astype(int), 0]))
@@ -265,35 +286,194 @@ def save_figures(figs: dict, folder: Path, dpi=80):
     return sorted(figs)
 
 
+class _FigurePool:
+    """One matplotlib Figure (with its Agg canvas) per layout, emptied and drawn again for the
+    next figure of that layout: the axes, their ticks and tick labels are made once instead of
+    once per figure (issue 12).  The content is drawn anew by the same code as for a new Figure
+    (:func:`make_figures`); a test compares the pixels."""
+
+    def __init__(self):
+        self.figures = {}
+        self.legends = {}               # (figure, axes, legend's look) -> its pixels
+
+    def get(self, size, adjust, nrows, sharex):
+        key = (tuple(size), tuple(sorted(adjust.items())), nrows, sharex)
+        if key not in self.figures:
+            fig = Figure(figsize=size)
+            FigureCanvasAgg(fig)
+            fig.subplots_adjust(**adjust)
+            self.figures[key] = fig, list(fig.subplots(nrows, 1, sharex=sharex,
+                                                       squeeze=False)[:, 0])
+            return self.figures[key]
+        fig, axes = self.figures[key]
+        fig.subplots_adjust(**adjust)
+        for ax in axes:
+            for artist in [*ax.lines, *ax.collections, *ax.patches, *ax.texts, *ax.images]:
+                artist.remove()
+            if ax.get_legend() is not None:
+                ax.get_legend().remove()
+            ax.set_title("")
+            ax.set_xlabel("")
+            ax.set_ylabel("")
+            ax.relim()                  # no data: the limits follow the next figure's lines
+            ax.set_autoscale_on(True)   # after a zoomed figure's set_xlim
+            ax.set_prop_cycle(None)     # the lines' colours from C0 again
+        return fig, axes
+
+    def _legend_key(self, fig, ax, leg):
+        look = tuple((type(h).__name__, h.get_label(), str(getattr(h, "get_color", str)()),
+                      str(getattr(h, "get_linestyle", str)()),
+                      getattr(h, "get_linewidth", float)(), str(getattr(h, "get_marker", str)()))
+                     for h in leg.legend_handles)
+        return (id(fig), id(ax), look, tuple(t.get_text() for t in leg.get_texts()),
+                leg._loc, tuple(leg.get_bbox_to_anchor().bounds),
+                leg.get_texts()[0].get_fontsize() if leg.get_texts() else None,
+                tuple(ax.get_position().bounds))
+
+    def draw(self, fig):
+        """Draw ``fig`` on its canvas; in a kept figure, a legend drawn before in the same place
+        and looking the same (labels, line styles, font, position) is pasted from the pixels
+        kept then instead of being laid out and drawn again — only legends outside every axes,
+        whose pixels nothing else touches."""
+        canvas = fig.canvas
+        pasted, new = [], []
+        kept = any(fig is f for f, _ in self.figures.values())
+        for ax in fig.axes if kept else ():
+            leg = ax.get_legend()
+            if leg is None or not leg.get_visible():
+                continue
+            key = self._legend_key(fig, ax, leg)
+            if key in self.legends:
+                pasted.append((leg, self.legends[key]))
+                leg.set_visible(False)
+            else:
+                new.append((leg, key))
+        try:
+            canvas.draw()
+        finally:
+            for leg, _ in pasted:
+                leg.set_visible(True)
+        for _, region in pasted:
+            canvas.restore_region(region)
+        renderer = canvas.get_renderer()
+        for leg, key in new:
+            box = leg.get_window_extent(renderer).padded(2)
+            inside = fig.bbox.x0 <= box.x0 and box.x1 <= fig.bbox.x1 and \
+                fig.bbox.y0 <= box.y0 and box.y1 <= fig.bbox.y1
+            if inside and not any(box.overlaps(a.bbox) for a in fig.axes):
+                self.legends[key] = canvas.copy_from_bbox(box)
+
+
+def _write_png(canvas, path, dpi):
+    """The canvas's pixels as PNG, as ``savefig`` writes them (same metadata and resolution),
+    in RGB when every pixel is opaque (a quarter less to compress) and at zlib level 1 (a third
+    of the default's time for ≈ 7 % larger files)."""
+    rgba = np.asarray(canvas.buffer_rgba())
+    img = PIL.Image.frombuffer("RGBA", (rgba.shape[1], rgba.shape[0]), rgba, "raw", "RGBA", 0, 1)
+    if rgba[..., 3].min() == 255:
+        img = img.convert("RGB")
+    info = PIL.PngImagePlugin.PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, "
+                              "https://matplotlib.org/")
+    img.save(path, format="png", pnginfo=info, dpi=(dpi, dpi), compress_level=1)
+
+
+def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=None, window=None,
+                  title=None):
+    """Draw and save the figures ``names`` one after the other, reusing one Figure per layout
+    (:class:`_FigurePool`): the same pictures as ``save_figures(make_figures(...))``, faster
+    (``benchmarks/figures.py``).  Returns the file names."""
+    global _POOL
+    folder = Path(folder)
+    folder.mkdir(exist_ok=True)
+    pool, kept = _FigurePool(), _POOL
+    rc = {"agg.path.chunksize": 1000,
+          # titles at their place above the axes without the automatic search for x-axis
+          # decorations above it (none here): a tight bounding box less per figure
+          "axes.titley": 1.0}
+    try:
+        _POOL = pool
+        with matplotlib.rc_context(rc):
+            for name in names:
+                (fig,) = make_figures(data, gait, modes, only=[name], cycle=cycle,
+                                      window=window, title=title).values()
+                if not isinstance(fig.canvas, FigureCanvasAgg):
+                    FigureCanvasAgg(fig)
+                fig.set_dpi(dpi)
+                pool.draw(fig)
+                _write_png(fig.canvas, folder / name, dpi)
+    finally:
+        _POOL = kept
+    return sorted(names)
+
+
 _JOB = None
 
 
 def _draw(names):
     data, gait, modes, folder, kw = _JOB
-    return save_figures(make_figures(data, gait, modes, only=names, **kw), folder)
+    t0 = time.time()
+    return paint_figures(data, gait, modes, folder, names, **kw), t0, time.time()
+
+
+class FigureJob:
+    """Figures being drawn and saved by background processes (:func:`start_figures`), while
+    the caller goes on (the report, the summary)."""
+
+    def __init__(self, pool, futures, t0):
+        self.pool, self.futures, self.t0 = pool, futures, t0
+
+    def wait(self):
+        """The file names written and the wall seconds from the start to the last figure
+        saved; an error of a drawing process is raised here."""
+        from .pipeline import _end_pool
+        try:
+            done = [f.result() for f in self.futures]
+        except BaseException:
+            _end_pool(self.pool)
+            raise
+        self.pool.shutdown(wait=True)
+        end = max([t1 for _, _, t1 in done], default=self.t0)
+        return sorted(n for part, _, _ in done for n in part), end - self.t0
+
+    def cancel(self):
+        """End the drawing processes now (the run failed or was interrupted)."""
+        from .pipeline import _end_pool
+        _end_pool(self.pool)
+
+
+def start_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, window=None,
+                  title=None) -> FigureJob:
+    """Start drawing every figure in ``jobs`` forked processes (each reusing its figures,
+    :func:`paint_figures`) and return at once; :meth:`FigureJob.wait` for them.
+    ``cycle``, ``window``, ``title``: as :func:`make_figures`."""
+    global _JOB
+    t0 = time.time()
+    names = figure_names(data, modes, cycle=cycle is not None)
+    jobs = max(1, min(jobs, len(names)))
+    Path(folder).mkdir(exist_ok=True)
+    _JOB = (data, gait, modes, folder, {"cycle": cycle, "window": window, "title": title})
+    # workers leave signals to the main process and end with it (pipeline, issue 9)
+    from .pipeline import _end_pool, _worker_signals
+    pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"),
+                               initializer=_worker_signals, initargs=(os.getpid(),))
+    try:
+        # the processes are forked at the first submit, with _JOB set
+        futures = [pool.submit(_draw, names[i::jobs]) for i in range(jobs)]
+    except BaseException:
+        _end_pool(pool)
+        raise
+    finally:
+        _JOB = None
+    return FigureJob(pool, futures, t0)
 
 
 def write_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, window=None,
                   title=None):
-    """Draw and save every figure, split over ``jobs`` processes. Returns the file names.
-    ``cycle``, ``window``, ``title``: as :func:`make_figures`."""
-    global _JOB
+    """Draw and save every figure, split over ``jobs`` processes (one: in this process).
+    Returns the file names.  ``cycle``, ``window``, ``title``: as :func:`make_figures`."""
     kw = {"cycle": cycle, "window": window, "title": title}
-    names = figure_names(data, modes, cycle=cycle is not None)
     if jobs <= 1:
-        return save_figures(make_figures(data, gait, modes, **kw), folder)
-    _JOB = (data, gait, modes, folder, kw)
-    # workers leave signals to the main process and end with it (pipeline, issue 9)
-    from .pipeline import _end_pool, _worker_signals
-    try:
-        pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"),
-                                   initializer=_worker_signals, initargs=(os.getpid(),))
-        try:
-            done = list(pool.map(_draw, [names[i::jobs] for i in range(jobs)]))
-        except BaseException:
-            _end_pool(pool)
-            raise
-        pool.shutdown(wait=True)
-    finally:
-        _JOB = None
-    return sorted(n for part in done for n in part)
+        return paint_figures(data, gait, modes, folder,
+                             figure_names(data, modes, cycle=cycle is not None), **kw)
+    return start_figures(data, gait, modes, folder, jobs, **kw).wait()[0]

@@ -1,0 +1,97 @@
+"""Benchmark (issue 12): the run's figures drawn the reference way (a new Figure each,
+``save_figures(make_figures(...))``) and the fast way (one Figure per layout reused, legends
+pasted, RGB PNG: ``figures.paint_figures``), in one process on the same data, alternating, with
+the pixels of every figure compared.  The data: the decimated and the one-cycle columns as a run
+gives them to the figures (``results.PlotBuffer``, ``results.WindowBuffer``), from an earlier
+run's ``results.parquet``/``results.csv`` (``--run FOLDER``, its rate read from its
+``scenario.toml``) or from a run of the default scenario at ``--rate`` made here without figures.
+The torque–speed figures (``actuators.py``) are not part of it.  Prints JSON."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def figure_data(folder: Path, rate: float):
+    """The figures' inputs of the run in ``folder`` (``runner.run``'s buffers, chunk by chunk)."""
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+    from octopod.pipeline import make_plan
+    from octopod.results import PlotBuffer, WindowBuffer, cycle_window
+    from octopod.scenario import load_scenario, robot_for
+    path = folder / "results.parquet"
+    table = pq.read_table(path) if path.exists() else pacsv.read_csv(folder / "results.csv")
+    res = {k: table.column(k).to_numpy() for k in table.column_names}
+    sc = load_scenario(folder / "scenario.toml" if (folder / "scenario.toml").exists() else None,
+                       None if (folder / "scenario.toml").exists() else {"sampling.rate": rate})
+    plan = make_plan(sc, robot_for(sc))
+    n = len(res["t"])
+    plots, window = PlotBuffer(n), cycle_window(sc, plan.gait)
+    cycle = WindowBuffer(plan.t, *window)
+    for s in range(0, n, 4096):
+        part = {k: np.asarray(v[s:s + 4096]) for k, v in res.items()}
+        plots.add(s, part)
+        cycle.add(s, part)
+    data = dict(plots.data(), mu=np.array([sc.friction]))
+    return data, plan.gait, cycle.data(), window, f"{sc.name}, solver {sc.solver}", sc
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--run", type=Path, help="an earlier run's folder (default: run one here)")
+    ap.add_argument("--rate", type=float, default=1000.0, help="without --run: its rate [Hz]")
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args()
+    import matplotlib.image as mpimg
+    import octopod
+    from octopod.figures import figure_names, make_figures, paint_figures, save_figures
+    tmp = Path(tempfile.mkdtemp(prefix="octopod-figures-"))
+    folder = a.run
+    if folder is None:
+        folder = tmp / "run"
+        octopod.run(None, out=folder, fmt="parquet", plots=False, report=False,
+                    overrides={"sampling.rate": a.rate})
+    data, gait, cycle, window, title, sc = figure_data(folder, a.rate)
+    names = figure_names(data, cycle=True)
+    kw = {"cycle": cycle, "window": window, "title": title}
+    times = {"before": [], "after": []}
+    for r in range(a.repeat):
+        t0 = time.perf_counter()
+        save_figures(make_figures(data, gait, **kw), tmp / "before")
+        t1 = time.perf_counter()
+        paint_figures(data, gait, ("", "_static"), tmp / "after", names, **kw)
+        t2 = time.perf_counter()
+        times["before"].append(1000 * (t1 - t0) / len(names))
+        times["after"].append(1000 * (t2 - t1) / len(names))
+    differ = [n for n in names
+              if not np.array_equal(mpimg.imread(tmp / "before" / n)[..., :3],
+                                    mpimg.imread(tmp / "after" / n)[..., :3])]
+    size = {k: sum((tmp / k / n).stat().st_size for n in names) for k in times}
+    ratio = [b / f for b, f in zip(times["before"], times["after"])]
+    print(json.dumps({
+        "benchmark": "figures", "rate_hz": sc.rate, "samples": int(round(sc.duration * sc.rate)) + 1,
+        "figures": len(names), "points_per_line": len(data["t"]),
+        "cycle_points_per_line": len(cycle["t"]) if cycle else 0,
+        "ms_per_figure_before": [round(x, 1) for x in times["before"]],
+        "ms_per_figure_after": [round(x, 1) for x in times["after"]],
+        "total_s_before": round(min(times["before"]) * len(names) / 1000, 2),
+        "total_s_after": round(min(times["after"]) * len(names) / 1000, 2),
+        "speed_up": [round(min(ratio), 2), round(max(ratio), 2)],
+        "png_bytes_before": size["before"], "png_bytes_after": size["after"],
+        "figures_with_other_pixels": differ,
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python "
+                   f"{platform.python_version()}",
+        "load_average": [round(x, 2) for x in os.getloadavg()],
+    }, indent=1))
+
+
+if __name__ == "__main__":
+    main()
