@@ -136,6 +136,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
     jobs = default_jobs() if jobs is None else jobs
     target = Path(out) if out else Path("runs") / sc.name
     folder = OutputFolder(target, force=force)
+    drawing = None                          # the figures being drawn (figures.FigureJob)
     try:
         progress("planning path and gait ...")
         plan = make_plan(sc, robot)
@@ -164,6 +165,13 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
                 stage[k] = stage.get(k, 0.0) + v
             progress(f"kinematics and dynamics: {100 * stop / n:5.1f} % ({stop}/{n} samples)")
         progress(f"kinematics and dynamics: done ({n} samples)", done=True)
+        if plots:                           # drawn in the background from here on (issue 12)
+            progress("figures ...")
+            from .figures import start_figures
+            drawing = start_figures(dict(plots_buf.data(), mu=np.array([sc.friction])),
+                                    plan.gait, modes, folder.path("figures"),
+                                    jobs=jobs, cycle=cycle_buf.data(), window=window,
+                                    title=f"{sc.name}, solver {sc.solver}")
         results.close()
         reactions.close()
         w0 = time.perf_counter()
@@ -173,16 +181,9 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
                           {f"results.{fmt}": result_columns(sc.mode),
                            f"reactions.{fmt}": reaction_columns(sc.mode)})
         figures = []
-        if plots:
-            progress("figures ...")
-            from .figures import write_figures
-            f0 = time.perf_counter()
-            figures = write_figures(dict(plots_buf.data(), mu=np.array([sc.friction])),
-                                    plan.gait, modes, folder.path("figures"),
-                                    jobs=jobs, cycle=cycle_buf.data(), window=window,
-                                    title=f"{sc.name}, solver {sc.solver}")
-            stage["figures"] = time.perf_counter() - f0
-            progress(f"figures: {len(figures)} written", done=True)
+        if plots:                           # the names now, the files when drawing is done
+            from .figures import figure_names
+            figures = figure_names(plots_buf.data(), modes, cycle=cycle_buf.data() is not None)
         for c in gather:                    # collectors that write files of their own
             if hasattr(c, "finish"):
                 f0 = time.perf_counter()
@@ -191,6 +192,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
                     stage["figures"] = stage.get("figures", 0.0) + time.perf_counter() - f0
         stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0 - \
             stage.get("figures", 0.0)
+        figures = sorted(figures)
         summary = {
             "octopod_version": __version__,
             "scenario": sc.name,
@@ -224,13 +226,27 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             from .report import write_report
             write_report(folder.path("summary.json").parent)
             progress("report: report.html written", done=True)
+        if drawing is not None:
+            drawn, seconds = drawing.wait()
+            drawing = None
+            # wall seconds from the start of the drawing to its end, overlapping the above
+            summary["stage_seconds"]["figures"] = round(stage.get("figures", 0.0) + seconds, 4)
+            summary["stage_seconds_note"] += "; figures are drawn while the results are " \
+                                             "closed, the summary and the report written"
+            summary["wall_seconds"] = round(time.perf_counter() - wall0, 4)
+            write_json(folder.path("summary.json"), summary)
+            progress(f"figures: {len(drawn)} written", done=True)
         folder.commit()
     except OSError as e:
         # a full disk or a folder removed under us: the target named, what was made removed
+        if drawing is not None:
+            drawing.cancel()
         folder.discard()
         raise InputError(f"cannot write the output folder ({e.strerror or e})",
                          file=str(folder.target), key="--out") from None
     except BaseException:
+        if drawing is not None:
+            drawing.cancel()
         folder.discard()
         raise
     return RunResult(folder=folder.target, summary=summary, warnings=warnings, samples=n)

@@ -1,0 +1,104 @@
+"""The fast way of drawing the figures (issue 12: one Figure per layout reused, unchanged
+legends pasted, RGB PNG; ``figures.paint_figures``, in background processes
+``figures.start_figures``) against the reference (a new Figure each, ``make_figures`` +
+``save_figures``): the same pixels, figure by figure."""
+
+import matplotlib.image as mpimg
+import numpy as np
+import pyarrow.csv as pacsv
+import pytest
+
+import octopod
+from octopod import figures
+from octopod.figures import (CYCLE_SUFFIX, figure_names, make_figures, paint_figures,
+                             save_figures, start_figures)
+from octopod.pipeline import make_plan
+from octopod.results import PlotBuffer, WindowBuffer, cycle_window
+from octopod.scenario import load_scenario, robot_for
+
+TITLE = "straight-3m, solver min-norm"
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory):
+    """The figures' inputs as a run gives them (its buffers filled chunk by chunk), and the
+    reference PNGs."""
+    out = tmp_path_factory.mktemp("fig") / "run"
+    octopod.run(None, out=out, plots=False, report=False, jobs=1,
+                overrides={"sampling.rate": 5.0})
+    table = pacsv.read_csv(out / "results.csv")
+    res = {k: table.column(k).to_numpy() for k in table.column_names}
+    sc = load_scenario(None, {"sampling.rate": 5.0})
+    plan = make_plan(sc, robot_for(sc))
+    n = len(res["t"])
+    plots, window = PlotBuffer(n, points=150), cycle_window(sc, plan.gait)
+    cycle = WindowBuffer(plan.t, *window)
+    for s in range(0, n, 37):
+        part = {k: v[s:s + 37] for k, v in res.items()}
+        plots.add(s, part)
+        cycle.add(s, part)
+    data = dict(plots.data(), mu=np.array([sc.friction]))
+    kw = {"cycle": cycle.data(), "window": window, "title": TITLE}
+    ref = out.parent / "reference"
+    save_figures(make_figures(data, plan.gait, **kw), ref)
+    return data, plan.gait, kw, ref
+
+
+def pixels(path):
+    return mpimg.imread(path)[..., :3]
+
+
+def assert_same_pictures(folder, ref, names):
+    for name in names:
+        a, b = pixels(ref / name), pixels(folder / name)
+        assert a.shape == b.shape and np.array_equal(a, b), name
+
+
+def test_reused_figures_draw_the_same_pixels(inputs, tmp_path, monkeypatch):
+    data, gait, kw, ref = inputs
+    names = figure_names(data, cycle=True)
+    assert len(names) == 77 and len(set(names)) == 77
+    pools = []
+    monkeypatch.setattr(figures, "_FigurePool", lambda cls=figures._FigurePool:
+                        pools.append(cls()) or pools[-1])
+    assert paint_figures(data, gait, ("", "_static"), tmp_path / "a", names, **kw) == \
+        sorted(names)
+    assert_same_pictures(tmp_path / "a", ref, names)
+    (pool,) = pools
+    # the reuse happened: a handful of figures for the 77, legends kept and pasted
+    assert len(pool.figures) == 2                    # the one-axes and the force layouts
+    assert 1 <= len(pool.legends) <= 12
+    # zoomed before plain, each layout: the limits, the title size, the colours start anew
+    some = [n for n in names[::-1] if n.startswith(("q6", "grf_static", "tau2_static",
+                                                      "mu_required", "friction_use_dynamic"))]
+    assert any(n.endswith(CYCLE_SUFFIX) for n in some[:3])
+    paint_figures(data, gait, ("", "_static"), tmp_path / "b", some, **kw)
+    assert_same_pictures(tmp_path / "b", ref, some)
+
+
+def test_the_comparison_sees_a_changed_picture(inputs, tmp_path):
+    """The pixel comparison above is not blind: another title, other pixels."""
+    data, gait, kw, ref = inputs
+    paint_figures(data, gait, ("", "_static"), tmp_path, ["q6.png"],
+                  **dict(kw, title="another"))
+    assert not np.array_equal(pixels(ref / "q6.png"), pixels(tmp_path / "q6.png"))
+    d = data.copy()
+    d["leg3_q6"] = d["leg3_q6"] + 1e-3 * (np.arange(len(d["t"])) % 2)
+    paint_figures(d, gait, ("", "_static"), tmp_path, ["q6.png"], **kw)
+    assert not np.array_equal(pixels(ref / "q6.png"), pixels(tmp_path / "q6.png"))
+
+
+def test_background_drawing_writes_every_figure_and_can_be_ended(inputs, tmp_path):
+    data, gait, kw, ref = inputs
+    kw = dict(kw, cycle=None)                # without the zoomed twins: half the figures
+    job = start_figures(data, gait, ("", "_static"), tmp_path / "f", jobs=2, **kw)
+    names, seconds = job.wait()
+    assert names == sorted(figure_names(data)) and len(names) == 41 and seconds > 0
+    assert sorted(p.name for p in (tmp_path / "f").iterdir()) == names
+    assert_same_pictures(tmp_path / "f", ref, ["q9_dd.png", "grf_dynamic.png", "gait.png",
+                                               "path.png", "stability_margins.png"])
+    job = start_figures(data, gait, ("", "_static"), tmp_path / "g", jobs=2, **kw)
+    procs = list(job.pool._processes.values())
+    assert len(procs) == 2
+    job.cancel()
+    assert all(not p.is_alive() for p in procs)
