@@ -77,7 +77,8 @@ def main():
     size = {k: sum((tmp / k / n).stat().st_size for n in names) for k in times}
     ratio = [b / f for b, f in zip(times["before"], times["after"])]
     print(json.dumps({
-        "benchmark": "figures", "rate_hz": sc.rate, "samples": int(round(sc.duration * sc.rate)) + 1,
+        "benchmark": "figures", "rate_hz": sc.rate,
+        "samples": int(round(sc.duration * sc.rate)) + 1,
         "figures": len(names), "points_per_line": len(data["t"]),
         "cycle_points_per_line": len(cycle["t"]) if cycle else 0,
         "ms_per_figure_before": [round(x, 1) for x in times["before"]],

@@ -102,3 +102,17 @@ def test_background_drawing_writes_every_figure_and_can_be_ended(inputs, tmp_pat
     assert len(procs) == 2
     job.cancel()
     assert all(not p.is_alive() for p in procs)
+
+
+def test_a_run_waits_for_its_figures_and_reports_their_time(tmp_path):
+    import json
+    out = tmp_path / "run"
+    r = octopod.run(None, out=out, report=False, jobs=2, overrides={"sampling.rate": 1.0})
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk["stage_seconds"] == r.summary["stage_seconds"]       # rewritten at the end
+    st = on_disk["stage_seconds"]
+    assert st["figures"] >= st["figures_waited"] >= 0
+    assert on_disk["wall_seconds"] >= st["figures"] - 0.05
+    pngs = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert pngs == on_disk["figures"] and len(pngs) == 80
+    assert not list((out / "figures").glob("*.partial")) and not list(tmp_path.glob(".*"))

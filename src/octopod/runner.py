@@ -192,7 +192,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
                     stage["figures"] = stage.get("figures", 0.0) + time.perf_counter() - f0
         stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0 - \
             stage.get("figures", 0.0)
-        figures = sorted(figures)
+        figures, finished = sorted(figures), time.time()
         summary = {
             "octopod_version": __version__,
             "scenario": sc.name,
@@ -227,13 +227,17 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             write_report(folder.path("summary.json").parent)
             progress("report: report.html written", done=True)
         if drawing is not None:
+            f0 = time.perf_counter()
             drawn, seconds = drawing.wait()
-            drawing = None
-            # wall seconds from the start of the drawing to its end, overlapping the above
-            summary["stage_seconds"]["figures"] = round(stage.get("figures", 0.0) + seconds, 4)
+            # wall seconds from the start of the drawing to its end (or to the end of the
+            # collectors' figures, drawn here meanwhile), overlapping the above, and how long
+            # the run waited for them after everything else
+            summary["stage_seconds"]["figures"] = round(max(seconds, finished - drawing.t0), 4)
+            summary["stage_seconds"]["figures_waited"] = round(time.perf_counter() - f0, 4)
             summary["stage_seconds_note"] += "; figures are drawn while the results are " \
                                              "closed, the summary and the report written"
             summary["wall_seconds"] = round(time.perf_counter() - wall0, 4)
+            drawing = None
             write_json(folder.path("summary.json"), summary)
             progress(f"figures: {len(drawn)} written", done=True)
         folder.commit()
