@@ -11,9 +11,8 @@ from pathlib import Path
 
 import multiprocessing as mp
 import os
-from concurrent.futures import ProcessPoolExecutor
-
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 import matplotlib
 import numpy as np
@@ -321,12 +320,12 @@ class _FigurePool:
         return fig, axes
 
     def _legend_key(self, fig, ax, leg):
-        look = tuple((type(h).__name__, h.get_label(), str(getattr(h, "get_color", str)()),
-                      str(getattr(h, "get_linestyle", str)()),
-                      getattr(h, "get_linewidth", float)(), str(getattr(h, "get_marker", str)()))
+        look = tuple((type(h).__name__, h.get_label(), str(h.get_alpha()),
+                      *(str(getattr(h, f"get_{p}", str)())
+                        for p in ("color", "linestyle", "linewidth", "marker", "markersize")))
                      for h in leg.legend_handles)
-        return (id(fig), id(ax), look, tuple(t.get_text() for t in leg.get_texts()),
-                leg._loc, tuple(leg.get_bbox_to_anchor().bounds),
+        return (id(fig), id(ax), fig.dpi, look, tuple(t.get_text() for t in leg.get_texts()),
+                leg.get_title().get_text(), leg._loc, tuple(leg.get_bbox_to_anchor().bounds),
                 leg.get_texts()[0].get_fontsize() if leg.get_texts() else None,
                 tuple(ax.get_position().bounds))
 
