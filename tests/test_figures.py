@@ -3,6 +3,8 @@ legends pasted, RGB PNG; ``figures.paint_figures``, in background processes
 ``figures.start_figures``) against the reference (a new Figure each, ``make_figures`` +
 ``save_figures``): the same pixels, figure by figure."""
 
+import time
+
 import matplotlib.image as mpimg
 import numpy as np
 import pyarrow.csv as pacsv
@@ -101,7 +103,13 @@ def test_background_drawing_writes_every_figure_and_can_be_ended(inputs, tmp_pat
     procs = list(job.pool._processes.values())
     assert len(procs) == 2
     job.cancel()
+    # killed at once; the pool's own thread may reap a child first, and its state shows a moment
+    # later (the process is gone either way): wait for that, at most a few seconds
+    deadline = time.monotonic() + 5.0
+    while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
+        time.sleep(0.01)
     assert all(not p.is_alive() for p in procs)
+    assert all(p.exitcode is not None for p in procs)
 
 
 def test_a_run_waits_for_its_figures_and_reports_their_time(tmp_path):
