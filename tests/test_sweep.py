@@ -418,14 +418,15 @@ def test_resume_after_a_killed_sweep_runs_only_the_missing_designs(client, exter
                             start_new_session=True)
     try:
         deadline = time.monotonic() + 60
-        while not (journal.exists() and len(journal.read_text().splitlines()) >= 2):
+        while not (journal.exists() and journal.read_text().count("\n") >= 2):
             assert proc.poll() is None, proc.stderr.read()
             assert time.monotonic() < deadline
             time.sleep(0.02)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-    before = journal.read_text().splitlines()
+    text = journal.read_text()
+    before = text[:text.rfind("\n") + 1].splitlines()        # whole lines (the kill may cut one)
     finished = [json.loads(ln)["design_hash"] for ln in before]
     assert 2 <= len(finished) < 8
     # the table on disk never has more rows than the journal
@@ -435,7 +436,8 @@ def test_resume_after_a_killed_sweep_runs_only_the_missing_designs(client, exter
     assert (res.skipped, res.ran) == (len(finished), 8 - len(finished))
     after = journal.read_text().splitlines()
     assert after[:len(before)] == before                          # nothing rerun or rewritten
-    hashes = [json.loads(ln)["design_hash"] for ln in after]
+    hashes = [json.loads(ln)["design_hash"] for ln in after[len(before):] if _whole(ln)]
+    hashes = finished + hashes
     assert len(hashes) == len(set(hashes)) == 8
     assert {r["design_hash"] for r in res.rows} == set(hashes)
     assert pq.read_table(out / "sweep.parquet").num_rows == 8
@@ -472,3 +474,23 @@ def test_write_table_is_atomic_and_flattens_lists(tmp_path):
         [[3, 7], [1, 5], [4, 8], [2, 6]]
     assert "[[3, 7], [1, 5], [4, 8], [2, 6]]" in (tmp_path / "sweep.csv").read_text()
     assert not list(tmp_path.glob(".*partial"))
+
+
+def _whole(line):
+    """A journal line that is a whole record (not one cut by a kill)."""
+    try:
+        json.loads(line)
+        return True
+    except json.JSONDecodeError:
+        return False
+
+
+def test_a_journal_line_cut_by_a_crash_does_not_swallow_the_next(tmp_path):
+    from octopod.sweep import _Journal
+    j = _Journal(tmp_path / "journal.jsonl")
+    j.append({"design_hash": "a"})
+    with open(j.path, "a") as f:
+        f.write('{"design_hash": "b", "met')              # cut by a crash
+    j.append({"design_hash": "c"})
+    assert set(j.read()) == {"a", "c"}
+    assert j.path.read_text().splitlines()[-1] == '{"design_hash": "c"}'
