@@ -25,16 +25,37 @@ def test_sample_rows_is_the_columns_of_the_array(shape):
     assert sample_rows(a.astype(np.int8)).dtype == np.int8
 
 
-def test_chunk_size_keeps_every_worker_busy_within_its_bounds():
+def test_chunk_size_depends_on_the_run_only_within_its_bounds():
+    from octopod.pipeline import MIN_CHUNKS
     assert chunk_size(40000, 1) == MAX_CHUNK
     assert chunk_size(40000, 2) == MAX_CHUNK
     assert chunk_size(100, 2) == CHUNK
     for n in (1, 3000, 10000, 40001, 10 ** 6):
-        for jobs in (1, 2, 4):
-            c = chunk_size(n, jobs)
-            assert CHUNK <= c <= MAX_CHUNK
-            if n >= 4 * jobs * CHUNK:                # enough samples: ≥ 4 chunks per worker
-                assert -(-n // c) >= min(4 * jobs, -(-n // MAX_CHUNK))
+        c = chunk_size(n)
+        assert CHUNK <= c <= MAX_CHUNK
+        assert all(chunk_size(n, jobs) == c for jobs in (1, 2, 4))    # never on --jobs
+        if n >= MIN_CHUNKS * CHUNK:                 # enough samples: ≥ 8 chunks (4 a worker)
+            assert -(-n // c) >= min(MIN_CHUNKS, -(-n // MAX_CHUNK))
+
+
+def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
+    """The same bytes of results.csv and the same summary (but the timings) with one worker
+    and with two (review: the chunk size followed --jobs, and with it the warm starts of the
+    needed friction and the summary's sums)."""
+    import json
+    import octopod
+    out = {}
+    for jobs in (1, 2):
+        d = tmp_path / f"j{jobs}"
+        octopod.run(None, out=d, fmt="csv", plots=False, report=False, jobs=jobs,
+                    overrides={"sampling.rate": 60.0})   # 2401 samples: 601 a chunk before
+        out[jobs] = d
+    assert (out[1] / "results.csv").read_bytes() == (out[2] / "results.csv").read_bytes()
+    assert (out[1] / "reactions.csv").read_bytes() == (out[2] / "reactions.csv").read_bytes()
+    drop = ("stage_seconds", "stage_seconds_note", "wall_seconds", "jobs", "seconds")
+    s1, s2 = (json.loads((out[j] / "summary.json").read_text()) for j in (1, 2))
+    s1, s2 = ({k: v for k, v in s.items() if not any(x in k for x in drop)} for s in (s1, s2))
+    assert s1 == s2
 
 
 def test_chunk_columns_are_contiguous_rows_and_the_same_for_any_chunking():
@@ -90,3 +111,33 @@ def test_writer_thread_error_is_raised_in_the_caller(tmp_path):
         w2._w.write_table = full_disk
         w2.write({"t": np.arange(5.0)})
         w2.close()                                   # or close does
+
+
+def test_a_failed_run_stops_its_writer_threads_and_leaves_nothing(tmp_path, monkeypatch):
+    """An error in the middle of a run (here a collector's): the writers' threads end, their
+    files are closed, the partial folder is removed, the error arrives as raised."""
+    import threading
+    import octopod
+    from octopod import runner
+
+    class Boom(Exception):
+        pass
+
+    orig = runner.collectors
+
+    def failing(*a, **k):
+        class Bad:
+            def add(self, *a):
+                raise Boom("collector")
+
+            def summary(self):
+                return {}
+        return orig(*a, **k) + [Bad()]
+
+    monkeypatch.setattr(runner, "collectors", failing)
+    with pytest.raises(Boom):
+        octopod.run(None, out=tmp_path / "run", plots=False, report=False, jobs=1,
+                    overrides={"sampling.rate": 5.0})
+    assert not any(t.name.startswith("octopod-writer") and t.is_alive()
+                   for t in threading.enumerate())
+    assert list(tmp_path.iterdir()) == []

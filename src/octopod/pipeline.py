@@ -368,11 +368,18 @@ def angle_columns(n_legs=LEG_COUNT, n_modules=MODULE_COUNT) -> list:
 ANGLE_COLUMNS = angle_columns()
 
 
-def chunk_size(n: int, jobs: int) -> int:
-    """Samples per chunk for a run of n samples on ``jobs`` workers: as large as
-    :data:`MAX_CHUNK` allows while every worker still gets about four chunks (load balance at
-    the run's end), and at least :data:`CHUNK`."""
-    return int(np.clip(-(-n // (4 * max(jobs, 1))), CHUNK, MAX_CHUNK))
+#: chunks a run is cut into at least (as long as they keep :data:`CHUNK` samples): four for each
+#: of two workers, the most :func:`default_jobs` gives (load balance at the run's end)
+MIN_CHUNKS = 8
+
+
+def chunk_size(n: int, jobs: int = None) -> int:
+    """Samples per chunk for a run of n samples: as large as :data:`MAX_CHUNK` allows while the
+    run still has :data:`MIN_CHUNKS` chunks, and at least :data:`CHUNK`.  It depends on n only,
+    never on the number of workers (``jobs``, ignored): the chunks' boundaries are where the
+    warm-started needed friction restarts and where the summary's sums are split, so the
+    results do not depend on ``--jobs``."""
+    return int(np.clip(-(-n // MIN_CHUNKS), CHUNK, MAX_CHUNK))
 
 
 def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=None):
@@ -380,7 +387,7 @@ def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=None):
     every angle column continuous across chunk boundaries (no 2π jumps between chunks).
     ``chunk``: samples per chunk (default :func:`chunk_size`)."""
     jobs = default_jobs() if jobs is None else jobs
-    chunk = chunk_size(len(plan.t), jobs) if chunk is None else chunk
+    chunk = chunk_size(len(plan.t)) if chunk is None else chunk
     last = {}
     angles = angle_columns(plan.robot.n_legs, plan.robot.n_modules)
     for start, stop, out in _chunks_in_order(plan, jobs, dynamics, chunk):

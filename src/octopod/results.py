@@ -99,7 +99,22 @@ class TableWriter:
             self._wait()
         finally:
             self._thread.shutdown(wait=True)
-        self._w.close()
+            self._w.close()
+
+    def abort(self):
+        """On a failed run: wait for the write in flight (its error ignored), end the thread and
+        close the file, so that nothing writes into a folder being removed."""
+        try:
+            self._wait()
+        except BaseException:
+            pass
+        finally:
+            self._pending = []
+            self._thread.shutdown(wait=True)
+            try:
+                self._w.close()
+            except BaseException:
+                pass
 
 
 #: the file that marks a folder as an octopod run's (JSON: version and the entries it wrote)

@@ -137,6 +137,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
     target = Path(out) if out else Path("runs") / sc.name
     folder = OutputFolder(target, force=force)
     drawing = None                          # the figures being drawn (figures.FigureJob)
+    writers = []                            # the results writers (stopped on a failure)
     try:
         progress("planning path and gait ...")
         plan = make_plan(sc, robot)
@@ -144,8 +145,10 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         modes = MODE_SUFFIXES[sc.mode]
         layout = (robot.n_legs, robot.n_modules)
         results = TableWriter(folder.path(f"results.{fmt}"), result_columns(sc.mode, *layout), fmt)
+        writers = [results]
         reactions = TableWriter(folder.path(f"reactions.{fmt}"),
                                 reaction_columns(sc.mode, robot.n_legs), fmt)
+        writers = [results, reactions]
         gather = collectors(sc, robot, plan, modes)
         plots_buf = PlotBuffer(n)
         # one gait cycle at full rate, for the zoomed figures (issue 11)
@@ -167,6 +170,10 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
                 stage[k] = stage.get(k, 0.0) + v
             progress(f"kinematics and dynamics: {100 * stop / n:5.1f} % ({stop}/{n} samples)")
         progress(f"kinematics and dynamics: done ({n} samples)", done=True)
+        # the writer threads end before the figure processes are forked (a fork while a
+        # thread holds a lock could hang the child)
+        results.close()
+        reactions.close()
         if plots:                           # drawn in the background from here on (issue 12)
             progress("figures ...")
             from .figures import start_figures
@@ -174,8 +181,6 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
                                     plan.gait, modes, folder.path("figures"),
                                     jobs=jobs, cycle=cycle_buf.data(), window=window,
                                     title=f"{sc.name}, solver {sc.solver}")
-        results.close()
-        reactions.close()
         # what the writer threads spent beside the computation (issue 12)
         stage["results (writer threads)"] = results.seconds + reactions.seconds
         w0 = time.perf_counter()
@@ -248,14 +253,20 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         folder.commit()
     except OSError as e:
         # a full disk or a folder removed under us: the target named, what was made removed
-        if drawing is not None:
-            drawing.cancel()
+        _abort(drawing, writers)
         folder.discard()
         raise InputError(f"cannot write the output folder ({e.strerror or e})",
                          file=str(folder.target), key="--out") from None
     except BaseException:
-        if drawing is not None:
-            drawing.cancel()
+        _abort(drawing, writers)
         folder.discard()
         raise
     return RunResult(folder=folder.target, summary=summary, warnings=warnings, samples=n)
+
+
+def _abort(drawing, writers):
+    """A failed run: the figure processes ended, the results writers stopped and closed."""
+    if drawing is not None:
+        drawing.cancel()
+    for w in writers:
+        w.abort()
