@@ -49,3 +49,20 @@ def test_report_of_a_file_says_it_is_not_a_folder(tmp_path, capsys):
     assert "a file, not a folder" in err and str(f) in err and len(err.splitlines()) == 1
     assert main(["report", str(tmp_path / "nothing")]) == 2
     assert "no such folder" in capsys.readouterr().err
+
+
+def test_a_rate_that_misses_the_swings_is_warned_about(tmp_path):
+    import octopod
+    from octopod.pipeline import MIN_SWING_SAMPLES, make_plan, sampling_warnings
+    slow = octopod.run(None, out=tmp_path / "slow", plots=False, report=False, jobs=1,
+                       overrides={"sampling.rate": 5.0})
+    (w,) = [w for w in slow.warnings if w.startswith("sampling.rate = 5 Hz leaves")]
+    need = int(w.rsplit("at least ", 1)[1].split()[0])
+    # at the rate it asks for, the shortest swing has enough samples: no warning
+    sc = load_scenario(None, {"sampling.rate": float(need)})
+    assert sampling_warnings(make_plan(sc, robot_for(sc))) == []
+    sc = load_scenario(None, {"sampling.rate": need / 2.0})       # ≤ 5.5 samples a swing
+    assert sampling_warnings(make_plan(sc, robot_for(sc)))
+    assert MIN_SWING_SAMPLES == 10
+    default = load_scenario()                                       # 100 Hz: enough
+    assert sampling_warnings(make_plan(default, robot_for(default))) == []

@@ -7,6 +7,7 @@ the run's length.  Chunks come back in order and are written as they arrive.
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 import os
 import re
@@ -99,6 +100,34 @@ def make_plan(sc: Scenario, robot: Robot) -> Plan:
     secs = {}
     surface, curve, timing, gait = plan_motion(sc, robot, secs)
     return Plan(sc, robot, surface, curve, timing, gait, sample_times(sc), secs)
+
+
+#: fewer samples than this inside a swing is warned about (its peaks fall between samples)
+MIN_SWING_SAMPLES = 10
+
+
+def sampling_warnings(plan: Plan, min_samples=MIN_SWING_SAMPLES) -> list:
+    """A warning when the sampling rate leaves fewer than ``min_samples`` samples inside the
+    shortest swing phase: the swing's peaks (torques, joint speeds, foot forces at touchdown)
+    fall between samples and the run's maxima understate them."""
+    T = plan.gait.phase_times
+    phases = sorted({int(k) for s in plan.gait.swings for k in s})
+    if not phases:
+        return []
+    k = np.asarray(phases)
+    inside = np.searchsorted(plan.t, T[k + 1], side="left") - \
+        np.searchsorted(plan.t, T[k], side="right")
+    j = int(np.argmin(inside))
+    if inside[j] >= min_samples:
+        return []
+    a, b = float(T[k[j]]), float(T[k[j] + 1])
+    # at this rate every swing, the shortest too, has ≥ floor(d · rate) − 1 ≥ min_samples inside
+    need = math.ceil((min_samples + 1) / float(np.min(T[k + 1] - T[k])))
+    m = int(inside[j])
+    return [f"sampling.rate = {plan.scenario.rate:g} Hz leaves {m} sample{'' if m == 1 else 's'} "
+            f"inside the shortest swing (t = {a:.3f} to {b:.3f} s, {1e3 * (b - a):.0f} ms): its peaks "
+            f"of torque, speed and force fall between samples; raise sampling.rate to at least "
+            f"{need} Hz"]
 
 
 def compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):

@@ -31,7 +31,8 @@ from .actuators import ActuatorRequirements
 from .columns import write_columns_csv
 from .errors import InputError
 from .model import Robot
-from .pipeline import make_plan, reaction_columns, result_columns, run_chunks, default_jobs
+from .pipeline import (default_jobs, make_plan, reaction_columns, result_columns, run_chunks,
+                       sampling_warnings)
 from .results import (OutputFolder, PlotBuffer, Stats, TableWriter, WindowBuffer,
                       cycle_window, write_json)
 from .scenario import Scenario, load_scenario, robot_for, scenario_toml
@@ -155,7 +156,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         window = cycle_window(sc, plan.gait)
         cycle_buf = WindowBuffer(plan.t, *window)
         stage = dict(plan.stage_seconds)
-        warnings = []
+        warnings = sampling_warnings(plan)
         for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=jobs):
             w0 = time.perf_counter()
             results.write(res)
