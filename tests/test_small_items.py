@@ -66,3 +66,16 @@ def test_a_rate_that_misses_the_swings_is_warned_about(tmp_path):
     assert MIN_SWING_SAMPLES == 10
     default = load_scenario()                                       # 100 Hz: enough
     assert sampling_warnings(make_plan(default, robot_for(default))) == []
+
+
+def test_an_off_surface_message_says_module_2_trails_beyond_path_gamma():
+    """Module 2's point trails the joint, at γ below path.gamma's start at t = 0: the message
+    says so instead of naming a γ the user never gave."""
+    from octopod.errors import InputError
+    from octopod.pipeline import make_plan
+    sc = load_scenario(None, {"path.z": "0.001*(gamma - abs(gamma))"})   # off only for γ < 0
+    with pytest.raises(InputError) as e:
+        make_plan(sc, robot_for(sc))
+    msg = str(e.value)
+    assert "leaves the surface" in msg and "module 2's point behind the joint" in msg
+    assert "outside path.gamma = [0, 3]" in msg and "path.z" in msg

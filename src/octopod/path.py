@@ -293,7 +293,18 @@ def _euler_jet(R: Jet, unwrap=True):
     return out
 
 
-def _check_on_surface(curve: Curve, P, gam, t):
+def _where(gam, t, timing=None):
+    """Where on the path, for a message: γ and t, and, for module 2's point (``timing`` given),
+    that it trails the joint — beyond path.gamma when γ is outside it (the path extended)."""
+    if timing is None:
+        return f"at γ = {gam:.6g} (t = {t:.4f} s)"
+    lo, hi = sorted((timing.g0, timing.g1))
+    out = "" if lo <= gam <= hi else (f", outside path.gamma = [{timing.g0:g}, {timing.g1:g}]: "
+                                      "the path's expressions extended beyond its ends")
+    return f"at γ = {gam:.6g} (t = {t:.4f} s, module 2's point behind the joint{out})"
+
+
+def _check_on_surface(curve: Curve, P, gam, t, timing=None):
     """A given z must keep the path on the surface to 1e-6 m (trajectory.md)."""
     if curve.z is None:
         return
@@ -302,17 +313,17 @@ def _check_on_surface(curve: Curve, P, gam, t):
     dist = np.abs(f) / g
     if dist.max(initial=0) > ON_SURFACE_TOL:
         k = int(np.argmax(dist))
-        raise PathError(f"the path leaves the surface by {dist[k]:.3g} m at γ = {gam[k]:.6g} "
-                        f"(t = {t[k]:.4f} s); omit path.z to put it on the surface",
+        raise PathError(f"the path leaves the surface by {dist[k]:.3g} m "
+                        f"{_where(gam[k], t[k], timing)}; omit path.z to put it on the surface",
                         key="path.z", value=curve.z.text)
 
 
-def _check_gradient(curve: Curve, P, gam, t):
+def _check_gradient(curve: Curve, P, gam, t, timing=None):
     g = np.linalg.norm(curve.surface.gradient(P), axis=-1)
     if not np.all(np.isfinite(g)) or g.min(initial=np.inf) < DEGENERATE:
         k = int(np.nanargmin(np.where(np.isfinite(g), g, -1)))
-        raise PathError(f"the surface gradient vanishes on the path at γ = {gam[k]:.6g} "
-                        f"(t = {t[k]:.4f} s): no normal there", key="surface.f",
+        raise PathError(f"the surface gradient vanishes on the path "
+                        f"{_where(gam[k], t[k], timing)}: no normal there", key="surface.f",
                         value=curve.surface.f.text)
 
 
@@ -357,8 +368,8 @@ def module_poses(curve: Curve, timing: Timing, t, height: float, s1, s2) -> Modu
                         f"at t = {t[k]:.4f} s (γ = {G.v[k]:.6g}): module 2 cannot be placed",
                         key="path")
     Ppath2 = curve.point(g2)
-    _check_on_surface(curve, Ppath2, g2, t)
-    _check_gradient(curve, Ppath2, g2, t)
+    _check_on_surface(curve, Ppath2, g2, t, timing)
+    _check_gradient(curve, Ppath2, g2, t, timing)
     # implicit differentiation of |q(γ2) − J(t)|² = L2², order by order
     q0 = curve.offset(Jet(g2), height)
     gg = 2.0 * np.einsum("ni,ni->n", q0.v - Jv, curve.offset(Jet(g2, np.ones_like(g2)),
