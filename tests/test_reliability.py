@@ -528,3 +528,25 @@ def test_set_overrides_any_key_and_is_recorded(tmp_path):
     assert rc == 2
     one_error_line(err, "--set dynamics.gravity")
     assert not (tmp_path / "s.npz").exists()
+
+
+def test_a_full_disk_ends_the_run_with_one_line_and_leaves_nothing(tmp_path):
+    """Writes fail with EFBIG past 1 MiB (RLIMIT_FSIZE, SIGXFSZ ignored: what a full disk does to
+    the writer): exit 2, one line naming the folder, no partial folder, the user's file intact."""
+    import resource
+    keep = tmp_path / "notes.txt"
+    keep.write_text("mine")
+
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 20, 1 << 20))
+
+    p = subprocess.run([sys.executable, "-m", "octopod", "run", "--no-plots", "--no-report",
+                        "--format", "csv", "--out", str(tmp_path / "run")],
+                       preexec_fn=limit, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "cannot write the output folder" in lines[0], p.stderr
+    assert str(tmp_path / "run") in lines[0] and "Traceback" not in p.stderr
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["notes.txt"]
+    assert keep.read_text() == "mine"
