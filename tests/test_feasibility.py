@@ -206,6 +206,10 @@ def test_min_norm_run_reports_the_friction_it_needs(tmp_path, capsys):
     summ = json.loads((out / "summary.json").read_text())
     need = max(summ["friction_needed"].values())
     assert 0.3 < need < 2.0 and "needs mu >=" in err
+    # how many of the needed μ are bounds without a certificate: counted per mode
+    ub = summ["friction_needed_uncertified_samples"]
+    assert set(ub) == set(summ["friction_needed"]) and all(isinstance(v, int) for v in ub.values())
+    assert all(0 <= v <= summ["samples"] for v in ub.values())
     (tmp_path / "t.toml").write_text(SLOPE.format(s=0.1, rate=2.0, solver="friction",
                                                   mu=round(need * 1.001, 6), oi="error"))
     assert main(["run", str(tmp_path / "t.toml"), "--out", str(tmp_path / "o2"),

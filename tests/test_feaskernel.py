@@ -83,6 +83,11 @@ def test_kernel_agrees_with_its_numpy_twin_and_clarabel(chunk, mode):
         cert[todo[ok]], mu_np[todo[ok]] = True, m_[ok]
     assert cert.mean() > 0.95
     assert np.abs(mu_np[cert] - mu[one][cert]).max() <= 1e-12 * mu[one].max()
+    # mu_required reports the same uncertified problems (its ``bound`` list)
+    ub = []
+    via = F.mu_required(st.feet, joint, contact, normals, grf[..., mode], f12[..., mode],
+                        robot.module_of_leg, run=np.zeros(n, int), bound=ub)[0]
+    assert (ub[0] == (status == 2)).all() and np.array_equal(via, mu)
     # never above the NumPy path (an attained upper bound too), the witness in its cone
     ref = F.mu_required(st.feet, joint, contact, normals, grf[..., mode], f12[..., mode],
                         robot.module_of_leg, run=np.zeros(n, int), kernel="numpy")[0]

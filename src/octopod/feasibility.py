@@ -113,7 +113,7 @@ _mu_sequence_stats = None
 
 
 def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1e-10, run=None,
-                kernel="compiled"):
+                kernel="compiled", bound=None):
     """The smallest friction coefficient of each sample (n,) for which some force distribution
     satisfying the equations keeps every stance foot in its cone; ``inf`` when no distribution
     has every stance foot pushing.  ``forces`` (n, L, 3) and ``f12`` (n, 3) (world axes) are any
@@ -125,7 +125,9 @@ def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1
     the compiled sequence :func:`octopod._feaskernel.mu_sequence` (each problem from the previous
     one's certified optimum), its uncertified problems by :func:`mu_required_warm`; with
     ``kernel="numpy"`` :func:`mu_required_warm` on every problem (the NumPy twin).  Without
-    ``run``, :func:`mu_required_affine` on every sample (the reference)."""
+    ``run``, :func:`mu_required_affine` on every sample (the reference).  ``bound`` (a list,
+    optional) receives a bool array (n,): the compiled path's values that are attained upper
+    bounds without a certificate of optimality (feet unloading; see the README)."""
     n = len(feet)
     n_st = int(contact[0].sum()) if n else 0
     legs = np.argsort(~contact, axis=1, kind="stable")[:, :n_st]        # stance legs, in order
@@ -151,6 +153,8 @@ def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1
         for k, v in zip(*np.unique(how, return_counts=True)):
             h = _mu_sequence_stats.setdefault("how", {})
             h[int(k)] = h.get(int(k), 0) + int(v)
+    if bound is not None:
+        bound.append(cert == 2)
     rest = np.flatnonzero(cert == 0)
     if len(rest):
         mu[rest], f[rest] = _mu_required_numpy(feet[rest], joint[rest], contact[rest],
@@ -685,6 +689,7 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
     counts = contact.sum(1)
     J = [j for j, _ in modes]
     need = np.full((n, len(J)), np.inf)
+    uncertified = np.zeros((n, len(J)), bool)     # the needed μ an upper bound (no certificate)
     for cnt in np.unique(counts):
         g = np.flatnonzero(counts == cnt)
         # both modes in one batch
@@ -692,11 +697,14 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
         # consecutive samples of one mode share a label: the warm-started fast path
         seg = np.cumsum(np.r_[True, np.diff(g) != 1])
         run = np.concatenate([seg + jj * (n + 1) for jj in range(len(J))])
+        ub = []
         mu_all = mu_required(r(feet), r(joint), r(contact), r(normals),
                              np.concatenate([grf[g, :, :, j] for j in J]),
                              np.concatenate([f12[g, :, j] for j in J]), robot.module_of_leg,
-                             run=run)[0]
+                             run=run, bound=ub)[0]
         need[g] = mu_all.reshape(len(J), len(g)).T
+        if ub:
+            uncertified[g] |= ub[0].reshape(len(J), len(g)).T
     nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     for c, (j, s) in enumerate(modes):
         # the normal forces of the stance feet (not a results column: for the verdict)
@@ -707,6 +715,7 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
         for i in range(L):
             out[f"leg{i + 1}_friction_use{s}"] = use[:, i]
         out[f"mu_required{s}"] = need[:, c]
+        out[f"_mu_bound{s}"] = int(uncertified[:, c].sum())          # (a count, for the summary)
     # static centres of mass: centres of pressure of each group's external forces at rest
     hgt = np.where(contact, feet[..., 2], 0.0).sum(1) / np.maximum(contact.sum(1), 1)
     gs = grf[..., 0]
@@ -785,6 +794,8 @@ class FeasibilityCollector:
                                                 for j in range(1, MODULES + 1)] + ["zmp_margin"]}
         self.infeasible = {s: 0 for s in mode_suffixes}
         self.infeasible_first = {s: None for s in mode_suffixes}
+        #: samples whose mu_required is an attained upper bound without a certificate
+        self.bounds = {s: 0 for s in mode_suffixes}
 
     def add(self, start, res, st):
         t = res["t"]
@@ -803,6 +814,8 @@ class FeasibilityCollector:
                 fn = np.where(pulling, -1.0, np.where(np.isnan(use), np.nan, 1.0))
             self.pull[s].add(t, fn, pulling)
             need = res[f"mu_required{s}"]
+            if isinstance(st, dict):
+                self.bounds[s] += int(st.get(f"mu_bound{s}", 0))
             self.need[s].add(t, need, need > self.mu * (1 + 1e-9), legs=False)
             if f"infeasible{s}" in res:
                 bad = np.asarray(res[f"infeasible{s}"]) != 0
@@ -847,6 +860,10 @@ class FeasibilityCollector:
                 for s in self.sfx if self.need[s].t is not None}
         if need:
             out["friction_needed"] = need
+            # how many of the samples' values are upper bounds (no certificate; README)
+            out["friction_needed_uncertified_samples"] = {
+                ("dynamic" if s == "" else "static"): self.bounds[s]
+                for s in self.sfx if self.need[s].t is not None}
         if any(self.infeasible.values()):
             out["infeasible_samples"] = {("dynamic" if s == "" else "static"):
                                          {"count": c, "first_s": self.infeasible_first[s]}
