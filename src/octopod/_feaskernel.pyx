@@ -654,7 +654,6 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
     cdef double mu, r, val, vt, dec, step, tau, R = 1e4, gap, last
     cdef double theta = 2.0 * P.c + 2.0 * P.k           # the barrier parameter
     global N_BARRIER, N_OUT
-    cdef int nls = 0
     mu = ratio_max(P, y)
     if not isfinite(mu):
         return 0
@@ -1039,44 +1038,6 @@ def problem(const double[:, ::1] p, const long[::1] mod, const double[::1] z0,
     return (P.scale, np.array([P.f0s[i] for i in range(3 * c)]).reshape(c, 3), Fy,
             np.array([P.a[i] for i in range(c)]), b,
             np.array([P.cc[i] for i in range(2 * c)]).reshape(c, 2), Dm)
-
-
-def newton_one(const double[:, ::1] p, const long[::1] mod, const double[::1] z0,
-               const double[:, ::1] nrm, const double[:, ::1] f_start, double mu_start,
-               double near=1e-3, int iters=30):
-    """One Newton solve from the forces f_start (c, 3) (for the tests): (code, μ, y)."""
-    cdef Prob P
-    cdef int c = p.shape[0], i, r
-    cdef double y[KMAX]
-    cdef double fst[CMAX * 3]
-    cdef char act[CMAX]
-    cdef char apex[CMAX]
-    cdef double m = 0.0
-    setup(&P, c, &p[0, 0], &mod[0], &z0[0], &nrm[0, 0])
-    for i in range(c):
-        for r in range(3):
-            fst[3 * i + r] = f_start[i, r] / P.scale
-    code = newton(&P, fst, mu_start, act, apex, False, near, iters, y, &m)
-    return code, m, np.array([y[i] for i in range(P.k)]) * P.scale, \
-        np.array([act[i] for i in range(c)]), np.array([apex[i] for i in range(c)])
-
-
-def centers_one(const double[:, ::1] p, const long[::1] mod, const double[::1] z0,
-                const double[:, ::1] nrm, double rel=1e-4, int outer=30):
-    """The cold start of one problem from the solver's forces (for the tests): (ok, μ, forces)."""
-    cdef Prob P
-    cdef int c = p.shape[0], i, r, l
-    cdef double y[KMAX]
-    setup(&P, c, &p[0, 0], &mod[0], &z0[0], &nrm[0, 0])
-    for l in range(P.k):
-        y[l] = 0.0
-    ok = dinkelbach(&P, y, rel, outer, 1.0)
-    f = np.zeros((c, 3))
-    for i in range(c):
-        for r in range(3):
-            f[i, r] = (P.f0s[3 * i + r] + sum(P.Fy[(3 * i + r) * KMAX + l] * y[l]
-                                               for l in range(P.k))) * P.scale
-    return ok, ratio_max(&P, y), f
 
 
 def iterations():
