@@ -249,6 +249,36 @@ cdef void parts(const Prob* P, const double* y, double mu, Parts* Q) noexcept no
             Q.fa[3 * i + j] = s
 
 
+cdef int project(const Prob* P, const double* fst, double* y) noexcept nogil:
+    """y := the least-squares y of f0 + Fy y = fst (scaled): the forces projected on the
+    problem's balanced set (the start of :func:`newton`). Returns 0, or 1 if singular."""
+    cdef int c = P.c, k = P.k, i, j, l
+    cdef double FtF[KMAX * KMAX]
+    cdef double s
+    for l in range(k):
+        for j in range(k):
+            s = 0.0
+            for i in range(3 * c):
+                s += P.Fy[i * KMAX + l] * P.Fy[i * KMAX + j]
+            FtF[l * KMAX + j] = s
+        s = 0.0
+        for i in range(3 * c):
+            s += P.Fy[i * KMAX + l] * (fst[i] - P.f0s[i])
+        y[l] = s
+    return lu_solve(k, FtF, KMAX, y)
+
+
+cdef void forces(const Prob* P, const double* y, double* f) noexcept nogil:
+    """f := f0 + Fy y (scaled), c × 3."""
+    cdef int i, l
+    cdef double s
+    for i in range(3 * P.c):
+        s = P.f0s[i]
+        for l in range(P.k):
+            s += P.Fy[i * KMAX + l] * y[l]
+        f[i] = s
+
+
 cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, char* apex,
                 bint carried, double near, int iters, double* y, double* mu_out) noexcept nogil:
     """:func:`octopod.feasibility._mu_newton` on one problem from the forces ``fst`` (c × 3,
@@ -257,8 +287,8 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     why not, for the tests); y (k,
     scaled units), mu_out (the largest ratio of the point), act, apex: the final point."""
     cdef int c = P.c, k = P.k, i, j, l, r, n, it, hh, col
-    cdef double FtF[KMAX * KMAX]
     cdef double rhs[NMAX]
+    cdef double fnew[CMAX * 3]
     cdef double J[NMAX * NMAX]
     cdef double G[(KMAX + 1) * NMAX]
     cdef double mult[CMAX * 3]
@@ -273,20 +303,8 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     cdef bint done = False, bad = False, change, out_any, first
     cdef Parts Q
     # start: the neighbour's forces projected on this problem's balanced set (least squares in y)
-    for l in range(k):
-        for j in range(k):
-            s = 0.0
-            for i in range(3 * c):
-                s += P.Fy[i * KMAX + l] * P.Fy[i * KMAX + j]
-            FtF[l * KMAX + j] = s
-        s = 0.0
-        for i in range(3 * c):
-            s += P.Fy[i * KMAX + l] * (fst[i] - P.f0s[i])
-        rhs[l] = s
-    if lu_solve(k, FtF, KMAX, rhs):
+    if project(P, fst, y):
         return -1
-    for l in range(k):
-        y[l] = rhs[l]
     if not carried:
         fmax = 0.0
         for i in range(c):
@@ -516,14 +534,12 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 act[i] = 1
                 mult[3 * i] = mult[3 * i + 1] = mult[3 * i + 2] = 0.0
         # a foot whose load the damped steps only shrink: to the apex
+        forces(P, y, fnew)
         for i in range(c):
             if not apex[i]:
                 s = 0.0
                 for r in range(3):
-                    s2 = P.f0s[3 * i + r]
-                    for l in range(k):
-                        s2 += P.Fy[(3 * i + r) * KMAX + l] * y[l]
-                    s += s2 * s2
+                    s += fnew[3 * i + r] * fnew[3 * i + r]
                 if sqrt(s) <= 1e-7:
                     apex[i] = 1
                     act[i] = 0
@@ -835,36 +851,6 @@ cdef int zero_friction(const Prob* P, double* y, double* mu_out) noexcept nogil:
                 r = sqrt(ft) / fn
     mu_out[0] = r
     return 1
-
-
-cdef int project(const Prob* P, const double* fst, double* y) noexcept nogil:
-    """y := the least-squares y of f0 + Fy y = fst (scaled): the forces projected on the
-    problem's balanced set (as in :func:`newton`). Returns 0, or 1 if singular."""
-    cdef int c = P.c, k = P.k, i, j, l
-    cdef double FtF[KMAX * KMAX]
-    cdef double s
-    for l in range(k):
-        for j in range(k):
-            s = 0.0
-            for i in range(3 * c):
-                s += P.Fy[i * KMAX + l] * P.Fy[i * KMAX + j]
-            FtF[l * KMAX + j] = s
-        s = 0.0
-        for i in range(3 * c):
-            s += P.Fy[i * KMAX + l] * (fst[i] - P.f0s[i])
-        y[l] = s
-    return lu_solve(k, FtF, KMAX, y)
-
-
-cdef void forces(const Prob* P, const double* y, double* f) noexcept nogil:
-    """f := f0 + Fy y (scaled), c × 3."""
-    cdef int i, l
-    cdef double s
-    for i in range(3 * P.c):
-        s = P.f0s[i]
-        for l in range(P.k):
-            s += P.Fy[i * KMAX + l] * y[l]
-        f[i] = s
 
 
 #: the most stance feet a problem may have
