@@ -105,3 +105,13 @@ def assert_results_finite(res):
             assert (np.equal(v, None) == (res[f"{leg}_contact"] == 0)).all(), k
             continue
         assert np.isfinite(v).all(), k
+
+
+def assert_mu_tight(A, b, normals, contact, mu, label=None):
+    """The needed friction ``mu`` of one sample and mode is tight on the full problem (A x = b,
+    Clarabel): feasible at μ (1 + 1e-6), infeasible at μ (1 − 1e-3) (issue 15)."""
+    from octopod.constrained import clarabel_feasible
+    stance = np.flatnonzero(contact)
+    ok = clarabel_feasible(A, b, normals, stance, mu * (1 + 1e-6))
+    no = clarabel_feasible(A, b, normals, stance, mu * (1 - 1e-3))
+    assert ok[0] in ("Solved", "AlmostSolved") and no[0] == "PrimalInfeasible", (label, mu)

@@ -14,14 +14,13 @@ import pytest
 from octopod import dynamics as D
 from octopod import feasibility as F
 from octopod.cli import main
-from octopod.constrained import clarabel_feasible
 from octopod.dynamics import BODY_FRAME
 from octopod.feasibility import (centre_of_pressure, friction_use, mu_required,
                                  support_margin)
 from octopod.kinematics import frame_jets
 from octopod.model import LINK_BODIES
 
-from helpers import scenario_system
+from helpers import assert_mu_tight, scenario_system
 
 
 KERNELS = pytest.mark.parametrize("kernel", ["compiled", "numpy"])
@@ -155,10 +154,7 @@ def test_mu_required_is_tight_on_the_full_problem(default_case):
                                        _f12(system, x, mode), robot.module_of_leg)
         assert np.isfinite(mu).all() and (mu > 0).all()
         for k in (1, 4, 8):
-            stance = np.flatnonzero(system.contact[k])
-            ok = clarabel_feasible(A[k], b[k, :, mode], normals[k], stance, mu[k] * (1 + 1e-6))
-            no = clarabel_feasible(A[k], b[k, :, mode], normals[k], stance, mu[k] * (1 - 1e-3))
-            assert ok[0] in ("Solved", "AlmostSolved") and no[0] == "PrimalInfeasible"
+            assert_mu_tight(A[k], b[k, :, mode], normals[k], system.contact[k], mu[k], k)
 
 
 SLOPE = """

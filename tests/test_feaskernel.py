@@ -13,6 +13,7 @@ from octopod import feasibility as F
 from octopod._feaskernel import mu_sequence, problem
 from octopod.constrained import clarabel_feasible
 
+from helpers import assert_mu_tight
 from test_mu_warm import _chunk_forces
 
 
@@ -107,10 +108,7 @@ def test_kernel_agrees_with_its_numpy_twin_and_clarabel(chunk, mode):
              int(pos[np.argmin(mu[pos])])}
     picks |= set(np.flatnonzero(status == 2)[:2].tolist())
     for k in picks:
-        stance = np.flatnonzero(contact[k])
-        ok = clarabel_feasible(A[k], b[k, :, mode], normals[k], stance, mu[k] * (1 + 1e-6))
-        no = clarabel_feasible(A[k], b[k, :, mode], normals[k], stance, mu[k] * (1 - 1e-3))
-        assert ok[0] in ("Solved", "AlmostSolved") and no[0] == "PrimalInfeasible", (k, mu[k])
+        assert_mu_tight(A[k], b[k, :, mode], normals[k], contact[k], mu[k], k)
 
 
 def test_kernel_certifies_zero_friction_at_rest():

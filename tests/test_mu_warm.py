@@ -12,6 +12,8 @@ from octopod.feasibility import mu_required
 from octopod.pipeline import chunk_kinematics, chunk_system, make_plan
 from octopod.scenario import load_scenario, robot_for
 
+from helpers import assert_mu_tight
+
 
 def _chunk_forces(start, stop):
     """Samples start:stop of the default run: the robot, the system, the motion state, contacts,
@@ -62,10 +64,7 @@ def test_fast_path_is_exact_and_never_above_the_reference():
     # tight on the full problem, also where fast and reference differ most
     d = np.argsort(fast[0] / ref[0])
     for k in {int(d[0]), int(d[1]), int(d[n // 2]), 3}:
-        stance = np.flatnonzero(contact[k])
-        ok = clarabel_feasible(A[k], b[k, :, 1], normals[k], stance, fast[0][k] * (1 + 1e-6))
-        no = clarabel_feasible(A[k], b[k, :, 1], normals[k], stance, fast[0][k] * (1 - 1e-3))
-        assert ok[0] in ("Solved", "AlmostSolved") and no[0] == "PrimalInfeasible", k
+        assert_mu_tight(A[k], b[k, :, 1], normals[k], contact[k], fast[0][k], k)
 
 
 def test_zero_friction_is_certified_by_purely_normal_forces():
