@@ -27,13 +27,12 @@ def test_sample_rows_is_the_columns_of_the_array(shape):
 
 def test_chunk_size_depends_on_the_run_only_within_its_bounds():
     from octopod.pipeline import MIN_CHUNKS
-    assert chunk_size(40000, 1) == MAX_CHUNK
-    assert chunk_size(40000, 2) == MAX_CHUNK
-    assert chunk_size(100, 2) == CHUNK
+    # (no worker count among its arguments: test_results_do_not_depend_on_the_number_of_workers)
+    assert chunk_size(40000) == MAX_CHUNK
+    assert chunk_size(100) == CHUNK
     for n in (1, 3000, 10000, 40001, 10 ** 6):
         c = chunk_size(n)
         assert CHUNK <= c <= MAX_CHUNK
-        assert all(chunk_size(n, jobs) == c for jobs in (1, 2, 4))    # never on --jobs
         if n >= MIN_CHUNKS * CHUNK:                 # enough samples: ≥ 8 chunks (4 a worker)
             assert -(-n // c) >= min(MIN_CHUNKS, -(-n // MAX_CHUNK))
 

@@ -402,10 +402,10 @@ ANGLE_COLUMNS = angle_columns()
 MIN_CHUNKS = 8
 
 
-def chunk_size(n: int, jobs: int = None) -> int:
+def chunk_size(n: int) -> int:
     """Samples per chunk for a run of n samples: as large as :data:`MAX_CHUNK` allows while the
     run still has :data:`MIN_CHUNKS` chunks, and at least :data:`CHUNK`.  It depends on n only,
-    never on the number of workers (``jobs``, ignored): the chunks' boundaries are where the
+    never on the number of workers: the chunks' boundaries are where the
     warm-started needed friction restarts and where the summary's sums are split, so the
     results do not depend on ``--jobs``."""
     return int(np.clip(-(-n // MIN_CHUNKS), CHUNK, MAX_CHUNK))
