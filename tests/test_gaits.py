@@ -93,12 +93,7 @@ def test_gait_pinocchio_balance_and_dense_reference(gait_case):
     name, (sc, robot, m, sl, kin, system) = gait_case
     idx = np.linspace(0, len(system) - 1, 12).round().astype(int)
     sub = system.take(idx)
-    x = D.solve(sub)
-    xr, rcond = D.solve_reference(sub)
-    assert rcond.min() > 1e-4
-    scale = np.abs(xr).max(axis=1, keepdims=True)
-    big = np.abs(xr) > 1e-4 * scale
-    assert (np.abs(x - xr)[big] / np.abs(xr)[big]).max() <= 1e-9
+    x, xr, scale, big = _against_reference(sub)
     assert (np.abs(x - xr) / scale)[~big].max() <= 1e-13
     A, b = D.dense(sub)
     assert A.shape[1] == D.n_rows(8 - min(GAITS[name][2]))
@@ -137,12 +132,7 @@ def test_mixed_stance_batch_matches_the_reference(tmp_path):
         contact[k, leg] = False
     sub = D.System(sub.Q, sub.Cq, sub.D, sub.b_leg, sub.b_mod, contact, sub.R1, sub.normals)
     assert len(np.unique(contact.sum(1))) == 4
-    x = D.solve(sub)
-    xr, rcond = D.solve_reference(sub)
-    assert rcond.min() > 1e-4
-    scale = np.abs(xr).max(axis=1, keepdims=True)
-    big = np.abs(xr) > 1e-4 * scale
-    assert (np.abs(x - xr)[big] / np.abs(xr)[big]).max() <= 1e-9
+    x, xr, scale, big = _against_reference(sub)
     # dense pads each sample to the batch's largest row count with zero rows
     A, b = D.dense(sub)
     counts = D.row_counts(sub)
@@ -224,3 +214,15 @@ def test_friction_solver_on_any_gait_and_a_mixed_batch(gait_case, tmp_path):
     inside = 0.6 * fn - ft
     assert inside[contact].min() >= -1e-9 * scale.max()
     assert np.all(f[~contact] == 0.0)
+
+
+def _against_reference(sub):
+    """The production solve of the samples ``sub`` against the dense SVD reference: well
+    conditioned, the large unknowns equal to 1e-9 relative.  Returns (x, xr, scale, big)."""
+    x = D.solve(sub)
+    xr, rcond = D.solve_reference(sub)
+    assert rcond.min() > 1e-4
+    scale = np.abs(xr).max(axis=1, keepdims=True)
+    big = np.abs(xr) > 1e-4 * scale
+    assert (np.abs(x - xr)[big] / np.abs(xr)[big]).max() <= 1e-9
+    return x, xr, scale, big
