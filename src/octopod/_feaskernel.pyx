@@ -35,6 +35,12 @@ cdef enum:
 
 
 
+#: the steps of Newton along the way from the neighbour (route 7 of :data:`HOW`)
+cdef int NSUB = 4
+
+#: a Newton step damped below this twice in a row stops the method (no certificate)
+cdef double STALL = 1e-4
+
 cdef long N_ITER = 0      # Newton iterations (statistics, for the benchmark)
 cdef long N_BARRIER = 0   # Newton steps on the barrier path of Dinkelbach's steps
 cdef long N_OUT = 0       # Dinkelbach steps
@@ -279,6 +285,35 @@ cdef void forces(const Prob* P, const double* y, double* f) noexcept nogil:
         f[i] = s
 
 
+cdef void classify(const Prob* P, const double* fst, double mu_start, double near, char* act,
+                   char* apex) noexcept nogil:
+    """The start rule of :func:`newton`'s kinds of feet from the forces ``fst`` (c × 3, scaled)
+    and ``mu_start``: unloaded if its load is within ``near`` of the largest, else on the cone if
+    its ratio is within ``near`` of ``mu_start``."""
+    cdef int c = P.c, i
+    cdef double fmax = 0.0, fs_a, fs_n, fs_t
+    for i in range(c):
+        fs_a = sqrt(fst[3 * i] ** 2 + fst[3 * i + 1] ** 2 + fst[3 * i + 2] ** 2)
+        if fs_a > fmax:
+            fmax = fs_a
+    for i in range(c):
+        fs_a = sqrt(fst[3 * i] ** 2 + fst[3 * i + 1] ** 2 + fst[3 * i + 2] ** 2)
+        fs_n = (P.nrm[3 * i] * fst[3 * i] + P.nrm[3 * i + 1] * fst[3 * i + 1]
+                + P.nrm[3 * i + 2] * fst[3 * i + 2])
+        fs_t = sqrt(fabs(fs_a * fs_a - fs_n * fs_n))
+        apex[i] = fs_a <= near * fmax
+        act[i] = (not apex[i]) and fs_t >= (1.0 - near) * mu_start * fs_n
+
+
+cdef bint same_kinds(int c, const char* act, const char* apex, const char* act2,
+                     const char* apex2) noexcept nogil:
+    cdef int i
+    for i in range(c):
+        if act[i] != act2[i] or apex[i] != apex2[i]:
+            return False
+    return True
+
+
 cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, char* apex,
                 bint carried, double near, int iters, double* y, double* mu_out) noexcept nogil:
     """:func:`octopod.feasibility._mu_newton` on one problem from the forces ``fst`` (c × 3,
@@ -301,23 +336,13 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     cdef double s, s2, mu, fs_n, fs_t, fs_a, fmax, res, alpha, lam, zn, zt, za, rho = 1e-10
     cdef double mx, vh0, vh1
     cdef bint done = False, bad = False, change, out_any, first
+    cdef int small = 0
     cdef Parts Q
     # start: the neighbour's forces projected on this problem's balanced set (least squares in y)
     if project(P, fst, y):
         return -1
     if not carried:
-        fmax = 0.0
-        for i in range(c):
-            fs_a = sqrt(fst[3 * i] ** 2 + fst[3 * i + 1] ** 2 + fst[3 * i + 2] ** 2)
-            if fs_a > fmax:
-                fmax = fs_a
-        for i in range(c):
-            fs_a = sqrt(fst[3 * i] ** 2 + fst[3 * i + 1] ** 2 + fst[3 * i + 2] ** 2)
-            fs_n = (P.nrm[3 * i] * fst[3 * i] + P.nrm[3 * i + 1] * fst[3 * i + 1]
-                    + P.nrm[3 * i + 2] * fst[3 * i + 2])
-            fs_t = sqrt(fabs(fs_a * fs_a - fs_n * fs_n))
-            apex[i] = fs_a <= near * fmax
-            act[i] = (not apex[i]) and fs_t >= (1.0 - near) * mu_start * fs_n
+        classify(P, fst, mu_start, near, act, apex)
     # μ and the least-squares multipliers of the start's active set (against (0, −1))
     mu = 0.0
     parts(P, y, 0.0, &Q)
@@ -521,6 +546,12 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 break
             first = False
             alpha *= 0.5
+        # stalled: two steps in a row damped below STALL (it will not converge; measured on the
+        # default run, no call that converged ever did this)
+        small = small + 1 if alpha < STALL else 0
+        if small >= 2:
+            bad = True
+            break
         for l in range(k):
             y[l] += alpha * rhs[l]
         mu += alpha * rhs[k]
@@ -859,7 +890,7 @@ MAX_STANCE = CMAX
 #: how each problem was solved (the ``how`` output of :func:`mu_sequence`)
 HOW = {0: "not solved", 1: "zero, as its neighbour", 2: "Newton from the neighbour, its feet",
        3: "Newton from the neighbour, the rule", 4: "zero test", 5: "Dinkelbach then Newton",
-       6: "Dinkelbach's bound"}
+       6: "Dinkelbach's bound", 7: "Newton along the way from the neighbour"}
 
 
 def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[:, ::1] z0,
@@ -875,9 +906,15 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
     zero (:func:`zero_friction`); else Newton (:func:`newton`) from its forces on the legs still
     in stance (a landing foot: the solver's force), with its kinds of feet within a phase, then
     by the neighbour rule twice (``warm_iters``, then 20 iterations: from a close neighbour
-    Newton converges in a few, and the rule rarely rescues a failure); else the zero test; else :func:`dinkelbach` from the neighbour's forces
+    Newton converges in a few, and the rule rarely rescues a failure; a rule that gives the
+    kinds of feet of a failed try is not tried again); else, after the previous sample of the
+    phase, Newton along the way (the problem's data moved linearly from the neighbour's in
+    ``NSUB`` steps, each from the last one's optimum: where the kinds of feet change between
+    samples); else the zero test; else :func:`dinkelbach` from the neighbour's forces
     projected on this problem (or, without one or if they do not push, the solver's forces):
-    two of its steps, then Newton; if that fails, Dinkelbach to its end, then Newton.
+    two of its steps, then Newton; if that fails, Dinkelbach to its end, then Newton.  Newton
+    gives up when two steps in a row are damped below ``STALL`` (measured: no converging call
+    did that).
     Returns (μ (B,), witness forces (B, c, 3), status (B,), how (B,)):
     status 1 certified (exact), 2 Dinkelbach's attained upper bound without a Newton
     certificate (where feet unload as μ decreases, the infimum is not attained; measured up to
@@ -898,6 +935,10 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
     cdef unsigned char[::1] cert_o = cert_np
     cdef unsigned char[::1] how_o = how_np
     cdef Prob P
+    cdef Prob Pw
+    cdef double pw[CMAX * 3]
+    cdef double zw[ZMAX]
+    cdef double nw[CMAX * 3]
     cdef double y[KMAX]
     cdef double yd[KMAX]
     cdef double fst[CMAX * 3]
@@ -907,12 +948,17 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
     cdef char act[CMAX]
     cdef char apex[CMAX]
     cdef char pact[CMAX]
+    cdef char sact[CMAX]
+    cdef char sapex[CMAX]
+    cdef int tried
     cdef char papex[CMAX]
-    cdef double prev_mu = 0.0, m, md, last
+    cdef double prev_mu = 0.0, m, md, last, sg, mw
+    cdef Py_ssize_t prev_bi = -1
+    cdef int sub, good
     cdef double near_a[5]
     cdef double near_c[3]
     near_a[:] = [0.0, 1e-3, 1e-2, 1e-1, 3e-1]
-    near_c[:] = [1e-2, 1e-1, 3e-1]
+    near_c[:] = [1e-3, 1e-2, 1e-1]
     cdef bint have = False, same = False, prev_zero = False, zero = False, prev_cert = False
     cdef long lab = 0
     with nogil:
@@ -941,14 +987,65 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
                                 act[i] = pact[j]
                                 apex[i] = papex[j]
                 # (after an uncertified neighbour, one try: Newton would fail again)
+                tried = 0
                 for tries in range(0 if same and prev_cert else (1 if prev_cert else 2),
                                    3):
-                    ok = newton(&P, fst, prev_mu, act, apex, tries == 0,
-                                near_a[tries], warm_iters if tries == 0 else 20, y, &m)
+                    if tries:
+                        # the rule; not again from the kinds of feet that just failed
+                        classify(&P, fst, prev_mu, near_a[tries], act, apex)
+                        if tried > 1 and same_kinds(c, act, apex, sact, sapex):
+                            continue
+                    for i in range(c):
+                        sact[i] = act[i]
+                        sapex[i] = apex[i]
+                    tried = 1 + tries             # (try 0 has fewer iterations: not a repeat)
+                    ok = newton(&P, fst, prev_mu, act, apex, True, 0.0,
+                                warm_iters if tries == 0 else 20, y, &m)
                     if ok == 1:
                         hw = 2 if tries == 0 else 3
                         break
                     ok = 0
+            if not ok and same and prev_cert and not prev_zero and prev_bi == bi - 1:
+                # Newton along the way: the problem's data moved from the neighbour's in NSUB
+                # steps, each started from the last one's certified optimum with its feet
+                # (more steps, measured: a few more certified, more time lost where it fails)
+                for i in range(c):
+                    act[i] = pact[i]
+                    apex[i] = papex[i]
+                    for r in range(3):
+                        fw[3 * i + r] = prev_f[3 * i + r]
+                mw = prev_mu
+                good = 1
+                for sub in range(1, NSUB + 1):
+                    sg = sub / <double>NSUB
+                    for i in range(3 * c):
+                        pw[i] = (1.0 - sg) * p[bi - 1, i // 3, i % 3] + sg * p[bi, i // 3, i % 3]
+                        nw[i] = (1.0 - sg) * nrm[bi - 1, i // 3, i % 3] + sg * nrm[bi, i // 3, i % 3]
+                    for i in range(c):
+                        md = sqrt(nw[3 * i] ** 2 + nw[3 * i + 1] ** 2 + nw[3 * i + 2] ** 2)
+                        for r in range(3):
+                            nw[3 * i + r] /= md
+                    for i in range(3 * c + 3):
+                        zw[i] = (1.0 - sg) * z0[bi - 1, i] + sg * z0[bi, i]
+                    if sub == NSUB:
+                        Pw = P
+                    else:
+                        setup(&Pw, c, pw, &mod[bi, 0], zw, nw)
+                    for i in range(3 * c):
+                        fst[i] = fw[i] / Pw.scale
+                    if newton(&Pw, fst, mw, act, apex, True, 0.0, warm_iters, y, &mw) != 1:
+                        good = 0
+                        break
+                    forces(&Pw, y, fw)
+                    for i in range(3 * c):
+                        fw[i] *= Pw.scale
+                if good:
+                    ok = 1
+                    hw = 7
+                    m = mw
+                else:
+                    for i in range(3 * c):              # (the neighbour's forces, as before)
+                        fst[i] = prev_f[i] / P.scale
             if not ok and not (have and prev_zero) and (not same or prev_mu < 1e-2):
                 ok = zero = zero_friction(&P, y, &m)
                 hw = 4
@@ -972,7 +1069,13 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
                     for l in range(P.k):
                         yd[l] = y[l]
                     for tries in range(3):
-                        ok = newton(&P, fw, md, act, apex, False, near_c[tries], iters, y, &m)
+                        classify(&P, fw, md, near_c[tries], act, apex)
+                        if tries and same_kinds(c, act, apex, sact, sapex):
+                            continue
+                        for i in range(c):
+                            sact[i] = act[i]
+                            sapex[i] = apex[i]
+                        ok = newton(&P, fw, md, act, apex, True, 0.0, iters, y, &m)
                         if ok == 1:
                             hw = 5
                             break
@@ -1003,6 +1106,7 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
                     papex[i] = apex[i]
                     prev_legs[i] = legs[bi, i]
                 prev_mu = m
+                prev_bi = bi
                 prev_zero = zero
                 prev_cert = ok == 1
                 have = True

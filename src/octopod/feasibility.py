@@ -407,6 +407,11 @@ def _mu_warm(f0, Fy, normals, run, tol, stride, iters, stats):
     return mu, y
 
 
+#: a Newton step damped below this twice in a row stops :func:`_mu_newton` (no certificate;
+#: measured on the default run: no call that converged ever did this)
+STALL = 1e-4
+
+
 def _mu_newton(f0, Fy, normals, f_start, mu_start, iters=30, rho=1e-10, near=1e-3):
     """Newton's method of :func:`mu_required_warm` from the foot forces ``f_start`` (B, c, 3)
     of a neighbour with its μ ``mu_start`` (B,).  Returns (certified (B,), μ (B,), y (B, k)).
@@ -416,7 +421,8 @@ def _mu_newton(f0, Fy, normals, f_start, mu_start, iters=30, rho=1e-10, near=1e-
     μ: h_i = 0, a multiplier λ_i ≥ 0; dropped if λ_i < 0), unloaded (f_i = 0, the apex: a
     multiplier vector ζ_i in the dual cone ‖T ζ‖ ≤ n·ζ / μ; released if not) and inside (no
     multiplier; on the cone if its ratio exceeds μ, at the apex if it stops pushing).  Unknowns
-    (y, μ, 3 multiplier slots per foot); steps damped to keep the normal forces positive."""
+    (y, μ, 3 multiplier slots per foot); steps damped to keep the normal forces positive; a
+    problem whose steps are damped below ``STALL`` twice in a row has stalled (uncertified)."""
     B, c, _, k = Fy.shape
     nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     t1, t2 = _tangents(nrm)
@@ -446,6 +452,7 @@ def _mu_newton(f0, Fy, normals, f_start, mu_start, iters=30, rho=1e-10, near=1e-
     mult = np.zeros((B, c, 3))
     done = np.zeros(B, bool)
     bad = np.zeros(B, bool)
+    small = np.zeros(B, int)                  # steps in a row damped below STALL
 
     def parts(i):
         """Values at the problems i: f_n, f_t, ‖f_t‖, u, h, ∇_y h, the whole force."""
@@ -566,6 +573,9 @@ def _mu_newton(f0, Fy, normals, f_start, mu_start, iters=30, rho=1e-10, near=1e-
                     if _h == 0:
                         block = out
                     alpha = np.where(o, 0.5 * alpha, alpha)
+                # stalled: two steps in a row damped below STALL (the kernel's rule)
+                small[j] = np.where(alpha < STALL, small[j] + 1, 0)
+                bad[j] |= small[j] >= 2
                 blocked = ins & block
                 act[j] |= blocked
                 mult[j] = np.where(blocked[..., None], 0.0, mult[j])
