@@ -1,6 +1,7 @@
 """Benchmark (issue 15): per-sample cost of the feasibility measures and of the exact-cone solver
 next to the minimum-norm dynamics they accompany, on the same chunk of samples of the default
-scenario, in one process. Prints JSON.
+scenario, in one process; and the same over whole default runs at 100 Hz and 1 kHz
+(``whole_runs``), chunked as the run is. Prints JSON.
 
     PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/feasibility.py [--samples 512]
 """
@@ -31,14 +32,49 @@ def _best(f, repeat):
     return best, out
 
 
+def _whole_run(sc, robot, repeat):
+    """Assembly, min-norm solve and feasibility columns over every sample of the scenario's run,
+    in the run's chunks (:func:`octopod.pipeline.chunk_size`: each chunk's warm starts begin
+    cold, as in the run), best of ``repeat`` per chunk: µs per sample and the ratio."""
+    from octopod import feasibility as F
+    from octopod.pipeline import chunk_size
+    plan = make_plan(sc, robot)
+    n_all = len(plan.t)
+    size = chunk_size(n_all)
+    tot = {"assembly": 0.0, "min_norm_solve": 0.0, "feasibility_columns_both_modes": 0.0}
+    routes = {}
+    F._mu_sequence_stats = routes
+    try:
+        for s0 in range(0, n_all, size):
+            t, st, contact, kin, _, _ = chunk_kinematics(plan, s0, min(s0 + size, n_all))
+            t_asm, system = _best(lambda: chunk_system(plan, t, st, contact, kin), repeat)
+            t_mn, x = _best(lambda: D.solve(system, t=t), repeat)
+            t_feas, _ = _best(lambda: _feasibility(plan, st, kin, contact, x, "both"), repeat)
+            for k, v in zip(tot, (t_asm, t_mn, t_feas)):
+                tot[k] += v
+    finally:
+        F._mu_sequence_stats = None
+    from octopod._feaskernel import HOW
+    return {"samples": n_all, "chunk": size,
+            "per_sample_us": {k: 1e6 * v / n_all for k, v in tot.items()},
+            "feasibility_columns / (assembly + min_norm_solve)":
+                tot["feasibility_columns_both_modes"] / (tot["assembly"] + tot["min_norm_solve"]),
+            "mu_required_problems_by_route":
+                {HOW[k]: int(v) for k, v in sorted(routes.get("how", {}).items())}}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--samples", type=int, default=512)
     ap.add_argument("--start", type=int, default=400)
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--rates", default="100,1000",
+                    help="whole default runs at these sampling rates (Hz), in chunks as the run's")
     args = ap.parse_args()
     sc = load_scenario()
     robot = robot_for(sc)
+    whole = {f"{float(r):g} Hz": _whole_run(dataclasses.replace(sc, rate=float(r)), robot,
+                                            args.repeat) for r in args.rates.split(",") if r}
     plan = make_plan(sc, robot)
     s0, s1 = args.start, args.start + args.samples
     t, st, contact, kin, _, _ = chunk_kinematics(plan, s0, s1)
@@ -98,6 +134,7 @@ def main():
         "newton_iterations, barrier_newton_steps, dinkelbach_steps":
             [int(b - a) for a, b in zip(i0, i1)],
         "cone_solver_infeasible_problems": int(bad.sum()),
+        "whole_runs": whole,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python "
                    f"{platform.python_version()}, numpy {np.__version__}",
     }

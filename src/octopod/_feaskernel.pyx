@@ -944,6 +944,9 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
     cdef double fst[CMAX * 3]
     cdef double fw[CMAX * 3]
     cdef double prev_f[CMAX * 3]
+    cdef double prev2_f[CMAX * 3]
+    cdef double prev2_mu = 0.0
+    cdef bint pred = False
     cdef long prev_legs[CMAX]
     cdef char act[CMAX]
     cdef char apex[CMAX]
@@ -999,6 +1002,19 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
                         sact[i] = act[i]
                         sapex[i] = apex[i]
                     tried = 1 + tries             # (try 0 has fewer iterations: not a repeat)
+                    if tries == 0 and pred and prev_bi == bi - 1:
+                        # from the line through the last two optima (then, if that fails, the
+                        # neighbour's)
+                        for i in range(3 * c):
+                            fw[i] = (2.0 * prev_f[i] - prev2_f[i]) / P.scale
+                        ok = newton(&P, fw, 2.0 * prev_mu - prev2_mu, act, apex, True, 0.0,
+                                    warm_iters, y, &m)
+                        if ok == 1:
+                            hw = 2
+                            break
+                        for i in range(c):
+                            act[i] = sact[i]
+                            apex[i] = sapex[i]
                     ok = newton(&P, fst, prev_mu, act, apex, True, 0.0,
                                 warm_iters if tries == 0 else 20, y, &m)
                     if ok == 1:
@@ -1097,6 +1113,8 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
                 mu_o[bi] = m
                 cert_o[bi] = ok
                 how_o[bi] = hw
+                for i in range(3 * c):
+                    prev2_f[i] = prev_f[i]
                 forces(&P, y, fw)
                 for i in range(c):
                     for r in range(3):
@@ -1105,6 +1123,9 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[
                     pact[i] = act[i]
                     papex[i] = apex[i]
                     prev_legs[i] = legs[bi, i]
+                # the last two optima of the phase, certified, consecutive: the predictor's
+                pred = same and ok == 1 and prev_cert and prev_bi == bi - 1 and not zero
+                prev2_mu = prev_mu
                 prev_mu = m
                 prev_bi = bi
                 prev_zero = zero
