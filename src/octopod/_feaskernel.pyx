@@ -56,6 +56,9 @@ cdef struct Prob:
     double b[CMAX * KMAX]
     double cc[CMAX * 2]           # f_t = cc + Dm y (tangent coordinates)
     double Dm[CMAX * 2 * KMAX]
+    double Nf[3 * KMAX]           # the F_12 rows of N: Fyᵀ Fy = I − Nfᵀ Nf (N orthonormal)
+    double S3[9]                  # (I₃ − Nf Nfᵀ)⁻¹, row-major, for project()
+    int s3ok                      # 0 if I₃ − Nf Nfᵀ is singular
 
 
 cdef int lu_solve(int n, double* A, int lda, double* rhs) noexcept nogil:
@@ -193,6 +196,11 @@ cdef void setup(Prob* P, int c, const double* p, const long* mod, const double* 
         if fabs(z0[i]) > s:
             s = fabs(z0[i])
     P.scale = 1.0 + s
+    # project()'s (Fyᵀ Fy)⁻¹ = I + Nfᵀ (I₃ − Nf Nfᵀ)⁻¹ Nf (Woodbury): a 3 × 3 inverse
+    for r in range(3):
+        for l in range(k):
+            P.Nf[r * KMAX + l] = N[(3 * c + r) * KMAX + l]
+    P.s3ok = inverse3(P.Nf, k, P.S3)
     for i in range(c):
         for r in range(3):
             P.f0s[3 * i + r] = z0[3 * i + r] / P.scale
@@ -255,23 +263,59 @@ cdef void parts(const Prob* P, const double* y, double mu, Parts* Q) noexcept no
             Q.fa[3 * i + j] = s
 
 
+cdef int inverse3(const double* Nf, int k, double* S3) noexcept nogil:
+    """S3 := (I₃ − Nf Nfᵀ)⁻¹ (Nf 3 × k, leading dimension KMAX); returns 1, or 0 if singular."""
+    cdef double G[9]
+    cdef double det, s
+    cdef int r, q, l
+    for r in range(3):
+        for q in range(3):
+            s = 1.0 if r == q else 0.0
+            for l in range(k):
+                s -= Nf[r * KMAX + l] * Nf[q * KMAX + l]
+            G[3 * r + q] = s
+    S3[0] = G[4] * G[8] - G[5] * G[7]
+    S3[1] = G[2] * G[7] - G[1] * G[8]
+    S3[2] = G[1] * G[5] - G[2] * G[4]
+    S3[3] = G[5] * G[6] - G[3] * G[8]
+    S3[4] = G[0] * G[8] - G[2] * G[6]
+    S3[5] = G[2] * G[3] - G[0] * G[5]
+    S3[6] = G[3] * G[7] - G[4] * G[6]
+    S3[7] = G[1] * G[6] - G[0] * G[7]
+    S3[8] = G[0] * G[4] - G[1] * G[3]
+    det = G[0] * S3[0] + G[1] * S3[3] + G[2] * S3[6]
+    if not (fabs(det) > 1e-12 and isfinite(det)):
+        return 0
+    for r in range(9):
+        S3[r] /= det
+    return 1
+
+
 cdef int project(const Prob* P, const double* fst, double* y) noexcept nogil:
     """y := the least-squares y of f0 + Fy y = fst (scaled): the forces projected on the
-    problem's balanced set (the start of :func:`newton`). Returns 0, or 1 if singular."""
-    cdef int c = P.c, k = P.k, i, j, l
-    cdef double FtF[KMAX * KMAX]
+    problem's balanced set (the start of :func:`newton`), y = (Fyᵀ Fy)⁻¹ Fyᵀ (fst − f0) with
+    the inverse by Woodbury (setup's S3). Returns 0, or 1 if singular."""
+    cdef int c = P.c, k = P.k, i, r, l
+    cdef double u[3]
+    cdef double w[3]
     cdef double s
+    if not P.s3ok:
+        return 1
     for l in range(k):
-        for j in range(k):
-            s = 0.0
-            for i in range(3 * c):
-                s += P.Fy[i * KMAX + l] * P.Fy[i * KMAX + j]
-            FtF[l * KMAX + j] = s
         s = 0.0
         for i in range(3 * c):
             s += P.Fy[i * KMAX + l] * (fst[i] - P.f0s[i])
         y[l] = s
-    return lu_solve(k, FtF, KMAX, y)
+    for r in range(3):
+        s = 0.0
+        for l in range(k):
+            s += P.Nf[r * KMAX + l] * y[l]
+        u[r] = s
+    for r in range(3):
+        w[r] = P.S3[3 * r] * u[0] + P.S3[3 * r + 1] * u[1] + P.S3[3 * r + 2] * u[2]
+    for l in range(k):
+        y[l] += P.Nf[l] * w[0] + P.Nf[KMAX + l] * w[1] + P.Nf[2 * KMAX + l] * w[2]
+    return 0
 
 
 cdef void forces(const Prob* P, const double* y, double* f) noexcept nogil:
