@@ -121,3 +121,31 @@ def test_kernel_certifies_zero_friction_at_rest():
         stance = np.flatnonzero(contact[k])
         assert clarabel_feasible(A[k], b[k, :, 0], normals[k], stance, 1e-9)[0] in (
             "Solved", "AlmostSolved")
+
+
+def test_modes_solved_together_equal_modes_solved_apart(chunk):
+    """mu_sequence with both dynamics modes of each sample (one null space per sample; a mode's
+    new phase may start from the other mode's optimum) gives the values of one mode at a time:
+    the same certified optimum to round-off, tight on the full problem (Clarabel) where it came
+    from the other mode."""
+    robot, st, contact, joint, normals, grf, f12, A, b = chunk
+    apart = [mu_sequence(*_inputs(robot, st, contact, joint, normals, grf, f12, mode))
+             for mode in (1, 0)]
+    p, mod, _, nrm, run, legs = _inputs(robot, st, contact, joint, normals, grf, f12, 1)
+    z0 = np.stack([_inputs(robot, st, contact, joint, normals, grf, f12, mode)[2]
+                   for mode in (1, 0)], 1)
+    mu, f, status, how = mu_sequence(p, mod, z0, nrm, run, legs)
+    assert mu.shape == status.shape == (len(p), 2) and f.shape == (len(p), 2) + p.shape[1:]
+    assert (status > 0).all()
+    for j, (mu_j, f_j, st_j, _) in enumerate(apart):
+        both = (status[:, j] == 1) & (st_j == 1)
+        assert both.mean() > 0.85
+        assert np.abs(mu[both, j] - mu_j[both]).max() <= 1e-10 * mu_j.max()
+    # the witness forces are balanced and in the cones of their μ (static mode: lane 1)
+    fn = (f * nrm[:, None]).sum(-1)
+    ft = np.linalg.norm(f - fn[..., None] * nrm[:, None], axis=-1)
+    assert (ft <= mu[..., None] * fn + 1e-9 * np.abs(f).max()).all()
+    other = np.flatnonzero(np.isin(how[:, 1], (8, 9)) & (mu[:, 1] > 1e-9))
+    assert len(other)                       # (the chunk has a new phase: a route-8 start)
+    for k in other[:2]:
+        assert_mu_tight(A[k], b[k, :, 0], normals[k], contact[k], mu[k, 1], k)

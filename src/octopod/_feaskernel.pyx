@@ -27,6 +27,7 @@ from libc.math cimport sqrt, fabs, log, INFINITY, NAN, isfinite
 import numpy as np
 
 cdef enum:
+    MMODES = 2      # dynamics modes solved together
     CMAX = 8        # stance feet
     ZMAX = 27       # unknowns of the module balances: 3 CMAX + 3
     KMAX = 15       # null-space dimension: ZMAX − 12
@@ -52,6 +53,8 @@ cdef struct Prob:
     double f0s[CMAX * 3]          # the solver's forces / scale
     double Fy[CMAX * 3 * KMAX]    # feet rows of N: Fy[(i*3 + r)*KMAX + j]
     double nrm[CMAX * 3]
+    double t1[CMAX * 3]           # the tangents of each foot (:func:`tangents`)
+    double t2[CMAX * 3]
     double a[CMAX]                # f_n = a + b·y
     double b[CMAX * KMAX]
     double cc[CMAX * 2]           # f_t = cc + Dm y (tangent coordinates)
@@ -161,16 +164,15 @@ cdef inline void tangents(const double* n, double* t1, double* t2) noexcept nogi
     t2[2] = n[0] * t1[1] - n[1] * t1[0]
 
 
-cdef void setup(Prob* P, int c, const double* p, const long* mod, const double* z0,
-                const double* nrm) noexcept nogil:
-    """The problem of one sample: p (c × 3) stance feet from the joint point, mod (c) their
-    module (0, 1), z0 (3c + 3) the solver's (feet, F_12), nrm (c × 3) unit normals."""
+cdef void setup_geometry(Prob* P, int c, const double* p, const long* mod,
+                         const double* nrm) noexcept nogil:
+    """The part of a sample's problem that its dynamics modes share: p (c × 3) stance feet
+    from the joint point, mod (c) their module (0, 1), nrm (c × 3) unit normals — the null
+    space of the module balances and the feet's rows of it (:func:`setup_forces` adds a mode's
+    forces)."""
     cdef double A[ZMAX * NEQ]
     cdef double N[ZMAX * KMAX]
-    cdef double t1[3]
-    cdef double t2[3]
     cdef int m = 3 * c + 3, k = m - NEQ, i, j, r, l, o
-    cdef double s
     P.c = c
     P.k = k
     # Aᵀ = M: rows 6 j + (0..2) forces of module j, 6 j + (3..5) moments about the joint
@@ -191,11 +193,6 @@ cdef void setup(Prob* P, int c, const double* p, const long* mod, const double* 
         A[(3 * c + r) * NEQ + r] = -1.0
         A[(3 * c + r) * NEQ + 6 + r] = 1.0
     nullspace(m, A, N)
-    s = 0.0
-    for i in range(3 * c):
-        if fabs(z0[i]) > s:
-            s = fabs(z0[i])
-    P.scale = 1.0 + s
     # project()'s (Fyᵀ Fy)⁻¹ = I + Nfᵀ (I₃ − Nf Nfᵀ)⁻¹ Nf (Woodbury): a 3 × 3 inverse
     for r in range(3):
         for l in range(k):
@@ -203,26 +200,45 @@ cdef void setup(Prob* P, int c, const double* p, const long* mod, const double* 
     P.s3ok = inverse3(P.Nf, k, P.S3)
     for i in range(c):
         for r in range(3):
-            P.f0s[3 * i + r] = z0[3 * i + r] / P.scale
             P.nrm[3 * i + r] = nrm[3 * i + r]
             for l in range(k):
                 P.Fy[(3 * i + r) * KMAX + l] = N[(3 * i + r) * KMAX + l]
-        tangents(&nrm[3 * i], t1, t2)
-        P.a[i] = 0.0
-        P.cc[2 * i] = 0.0
-        P.cc[2 * i + 1] = 0.0
-        for r in range(3):
-            P.a[i] += nrm[3 * i + r] * P.f0s[3 * i + r]
-            P.cc[2 * i] += t1[r] * P.f0s[3 * i + r]
-            P.cc[2 * i + 1] += t2[r] * P.f0s[3 * i + r]
+        tangents(&nrm[3 * i], &P.t1[3 * i], &P.t2[3 * i])
         for l in range(k):
             P.b[i * KMAX + l] = 0.0
             P.Dm[(2 * i) * KMAX + l] = 0.0
             P.Dm[(2 * i + 1) * KMAX + l] = 0.0
             for r in range(3):
                 P.b[i * KMAX + l] += nrm[3 * i + r] * N[(3 * i + r) * KMAX + l]
-                P.Dm[(2 * i) * KMAX + l] += t1[r] * N[(3 * i + r) * KMAX + l]
-                P.Dm[(2 * i + 1) * KMAX + l] += t2[r] * N[(3 * i + r) * KMAX + l]
+                P.Dm[(2 * i) * KMAX + l] += P.t1[3 * i + r] * N[(3 * i + r) * KMAX + l]
+                P.Dm[(2 * i + 1) * KMAX + l] += P.t2[3 * i + r] * N[(3 * i + r) * KMAX + l]
+
+
+cdef void setup_forces(Prob* P, const double* z0) noexcept nogil:
+    """A mode's part of the problem: z0 (3c + 3) the solver's (feet, F_12) — the force unit
+    and f_n, f_t of the solver's forces."""
+    cdef int c = P.c, i, r
+    cdef double s = 0.0
+    for i in range(3 * c):
+        if fabs(z0[i]) > s:
+            s = fabs(z0[i])
+    P.scale = 1.0 + s
+    for i in range(c):
+        P.a[i] = 0.0
+        P.cc[2 * i] = 0.0
+        P.cc[2 * i + 1] = 0.0
+        for r in range(3):
+            P.f0s[3 * i + r] = z0[3 * i + r] / P.scale
+            P.a[i] += P.nrm[3 * i + r] * P.f0s[3 * i + r]
+            P.cc[2 * i] += P.t1[3 * i + r] * P.f0s[3 * i + r]
+            P.cc[2 * i + 1] += P.t2[3 * i + r] * P.f0s[3 * i + r]
+
+
+cdef void setup(Prob* P, int c, const double* p, const long* mod, const double* z0,
+                const double* nrm) noexcept nogil:
+    """The problem of one sample and mode: :func:`setup_geometry` then :func:`setup_forces`."""
+    setup_geometry(P, c, p, mod, nrm)
+    setup_forces(P, z0)
 
 
 cdef struct Parts:
@@ -934,247 +950,338 @@ MAX_STANCE = CMAX
 #: how each problem was solved (the ``how`` output of :func:`mu_sequence`)
 HOW = {0: "not solved", 1: "zero, as its neighbour", 2: "Newton from the neighbour, its feet",
        3: "Newton from the neighbour, the rule", 4: "zero test", 5: "Dinkelbach then Newton",
-       6: "Dinkelbach's bound", 7: "Newton along the way from the neighbour"}
+       6: "Dinkelbach's bound", 7: "Newton along the way from the neighbour",
+       8: "Newton from the other mode's optimum", 9: "Newton along the way from the other mode"}
+
+#: the most dynamics modes :func:`mu_sequence` solves together (static and dynamic)
+MAX_MODES = MMODES
 
 
-def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, const double[:, ::1] z0,
-                const double[:, :, ::1] nrm, const long[::1] run, const long[:, ::1] legs,
-                int iters=30, int warm_iters=10):
-    """μ_required of B time-ordered problems with c stance feet each: p (B, c, 3) stance feet
-    from the joint point, mod (B, c) their module (0 or 1), z0 (B, 3c + 3) the solver's (stance
-    forces in leg order, F_12), nrm (B, c, 3) unit normals, run (B,) support-phase labels
-    (consecutive problems with the same label are consecutive samples of one phase), legs
-    (B, c) the stance legs.
+cdef struct Lane:
+    # one dynamics mode's sequence: its last solved problem (the *neighbour*) and the one before
+    bint have, prev_zero, prev_cert, pred
+    long lab
+    Py_ssize_t prev_bi
+    double prev_mu, prev2_mu
+    double prev_f[CMAX * 3]
+    double prev2_f[CMAX * 3]
+    long prev_legs[CMAX]
+    char pact[CMAX]
+    char papex[CMAX]
 
-    Each problem starts from the previous solved one (the *neighbour*): μ = 0 again if it was
-    zero (:func:`zero_friction`); else Newton (:func:`newton`) from its forces on the legs still
-    in stance (a landing foot: the solver's force), with its kinds of feet within a phase, then
-    by the neighbour rule twice (``warm_iters``, then 20 iterations: from a close neighbour
-    Newton converges in a few, and the rule rarely rescues a failure; a rule that gives the
-    kinds of feet of a failed try is not tried again); else, after the previous sample of the
-    phase, Newton along the way (the problem's data moved linearly from the neighbour's in
-    ``NSUB`` steps, each from the last one's optimum: where the kinds of feet change between
-    samples); else the zero test; else :func:`dinkelbach` from the neighbour's forces
-    projected on this problem (or, without one or if they do not push, the solver's forces):
-    two of its steps, then Newton; if that fails, Dinkelbach to its end, then Newton.  Newton
-    gives up when two steps in a row are damped below ``STALL`` (measured: no converging call
-    did that).
-    Returns (μ (B,), witness forces (B, c, 3), status (B,), how (B,)):
-    status 1 certified (exact), 2 Dinkelbach's attained upper bound without a Newton
-    certificate (where feet unload as μ decreases, the infimum is not attained; measured up to
-    about 1 % high, see the README), 0 not solved (the solver's distribution pulls and no neighbour: the
-    caller's NumPy path, with its phase 1); ``how`` the route (:data:`HOW`)."""
-    cdef Py_ssize_t B = p.shape[0], bi
-    cdef int c = p.shape[1], k = 3 * c + 3 - NEQ, i, j, r, l, ok, tries, hw, rnd
-    if c > CMAX or k < 1:
-        raise ValueError("mu_sequence: 1..8 stance feet with a null space")
-    if B and (np.min(mod) < 0 or np.max(mod) > 1):
-        raise ValueError("mu_sequence: modules 0 and 1 (two modules, one spherical joint)")
-    mu_np = np.full(B, np.inf)
-    f_np = np.zeros((B, c, 3))
-    cert_np = np.zeros(B, np.uint8)
-    how_np = np.zeros(B, np.uint8)
-    cdef double[::1] mu_o = mu_np
-    cdef double[:, :, ::1] f_o = f_np
-    cdef unsigned char[::1] cert_o = cert_np
-    cdef unsigned char[::1] how_o = how_np
-    cdef Prob P
-    cdef Prob Pw
+
+cdef int along(Prob* Pw, const Prob* P, int c, const double* p0, const double* p1,
+               const long* mod, const double* z00, const double* z01, const double* n0,
+               const double* n1, bint geometry, const double* f_from, double mu_from,
+               const char* act0, const char* apex0, char* act, char* apex, int warm_iters,
+               double* y, double* m) noexcept nogil:
+    """Newton along the way: the problem's data moved linearly from (p0, z00, n0) to P's
+    (p1, z01, n1) in NSUB steps, each started from the last one's certified optimum with its
+    kinds of feet, the first from ``f_from`` (unscaled), ``mu_from``, ``act0``, ``apex0``; only
+    the forces move without ``geometry`` (two modes of one sample).  Returns 1 with P's
+    certified optimum in y, m, act, apex."""
     cdef double pw[CMAX * 3]
     cdef double zw[ZMAX]
     cdef double nw[CMAX * 3]
-    cdef double y[KMAX]
-    cdef double yd[KMAX]
+    cdef double fw[CMAX * 3]
+    cdef double fst[CMAX * 3]
+    cdef double sg, md, mw = mu_from
+    cdef int sub, i, r
+    for i in range(c):
+        act[i] = act0[i]
+        apex[i] = apex0[i]
+    for i in range(3 * c):
+        fw[i] = f_from[i]
+    for sub in range(1, NSUB + 1):
+        sg = sub / <double>NSUB
+        if sub == NSUB:
+            Pw[0] = P[0]
+        else:
+            for i in range(3 * c + 3):
+                zw[i] = (1.0 - sg) * z00[i] + sg * z01[i]
+            if geometry:
+                for i in range(3 * c):
+                    pw[i] = (1.0 - sg) * p0[i] + sg * p1[i]
+                    nw[i] = (1.0 - sg) * n0[i] + sg * n1[i]
+                for i in range(c):
+                    md = sqrt(nw[3 * i] ** 2 + nw[3 * i + 1] ** 2 + nw[3 * i + 2] ** 2)
+                    for r in range(3):
+                        nw[3 * i + r] /= md
+                setup(Pw, c, pw, mod, zw, nw)
+            else:
+                Pw[0] = P[0]
+                setup_forces(Pw, zw)
+        for i in range(3 * c):
+            fst[i] = fw[i] / Pw.scale
+        if newton(Pw, fst, mw, act, apex, True, 0.0, warm_iters, y, &mw) != 1:
+            return 0
+        forces(Pw, y, fw)
+        for i in range(3 * c):
+            fw[i] *= Pw.scale
+    m[0] = mw
+    return 1
+
+
+cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, Py_ssize_t bi,
+                   const double[:, :, ::1] p, const long[:, ::1] mod,
+                   const double[:, :, ::1] z0, const double[:, :, ::1] nrm,
+                   const long[::1] run, const long[:, ::1] legs, int iters, int warm_iters,
+                   double* y, double* m, char* act, char* apex, bint* zero,
+                   int* how) noexcept nogil:
+    """One problem (sample bi, mode ``lane``) of :func:`mu_sequence` from its mode's sequence S
+    and, for a mode after the first, the first mode's state S0 at this sample.  Returns the
+    status (1, 2 or 0) with μ in m, the point in y, its kinds of feet in act, apex."""
+    cdef int c = P.c, i, j, r, l, ok = 0, tries, rnd, tried, hw = 0
     cdef double fst[CMAX * 3]
     cdef double fw[CMAX * 3]
-    cdef double prev_f[CMAX * 3]
-    cdef double prev2_f[CMAX * 3]
-    cdef double prev2_mu = 0.0
-    cdef bint pred = False
-    cdef long prev_legs[CMAX]
-    cdef char act[CMAX]
-    cdef char apex[CMAX]
-    cdef char pact[CMAX]
+    cdef double yd[KMAX]
     cdef char sact[CMAX]
     cdef char sapex[CMAX]
-    cdef int tried
-    cdef char papex[CMAX]
-    cdef double prev_mu = 0.0, m, md, last, sg, mw
-    cdef Py_ssize_t prev_bi = -1
-    cdef int sub, good
-    cdef double near_a[5]
+    cdef double md, last
+    cdef double near_a[3]
     cdef double near_c[3]
-    near_a[:] = [0.0, 1e-3, 1e-2, 1e-1, 3e-1]
-    near_c[:] = [1e-3, 1e-2, 1e-1]
-    cdef bint have = False, same = False, prev_zero = False, zero = False, prev_cert = False
-    cdef long lab = 0
+    near_a[0] = 0.0
+    near_a[1] = 1e-3
+    near_a[2] = 1e-2
+    near_c[0] = 1e-3
+    near_c[1] = 1e-2
+    near_c[2] = 1e-1
+    cdef bint same = S.have and run[bi] == S.lab
+    # the first mode's certified optimum of this sample (the same feet, in the same order)
+    cdef bint other = lane > 0 and S0.prev_bi == bi and S0.prev_cert and not S0.prev_zero
+    zero[0] = False
+    if S.have and S.prev_zero:
+        ok = zero[0] = zero_friction(P, y, m)
+        hw = 1
+    if not ok and other and not (same and S.prev_cert):
+        # a new phase (or after an uncertified neighbour): from the other mode's optimum
+        for i in range(3 * c):
+            fst[i] = S0.prev_f[i] / P.scale
+        for i in range(c):
+            act[i] = S0.pact[i]
+            apex[i] = S0.papex[i]
+        if newton(P, fst, S0.prev_mu, act, apex, True, 0.0, warm_iters, y, m) == 1:
+            ok = 1
+            hw = 8
+    if S.have and not ok:
+        # the neighbour's forces on the legs still in stance
+        for i in range(c):
+            for r in range(3):
+                fst[3 * i + r] = P.f0s[3 * i + r]    # a landing foot: the solver's
+            act[i] = 0
+            apex[i] = 0
+            for j in range(c):
+                if S.prev_legs[j] == legs[bi, i]:
+                    for r in range(3):
+                        fst[3 * i + r] = S.prev_f[3 * j + r] / P.scale
+                    if same and S.prev_cert:
+                        act[i] = S.pact[j]
+                        apex[i] = S.papex[j]
+        # (after an uncertified neighbour, one try: Newton would fail again)
+        tried = 0
+        for tries in range(0 if same and S.prev_cert else (1 if S.prev_cert else 2), 3):
+            if tries:
+                # the rule; not again from the kinds of feet that just failed
+                classify(P, fst, S.prev_mu, near_a[tries], act, apex)
+                if tried > 1 and same_kinds(c, act, apex, sact, sapex):
+                    continue
+            for i in range(c):
+                sact[i] = act[i]
+                sapex[i] = apex[i]
+            tried = 1 + tries             # (try 0 has fewer iterations: not a repeat)
+            if tries == 0 and S.pred and S.prev_bi == bi - 1:
+                # from the line through the last two optima (then, if that fails, the
+                # neighbour's)
+                for i in range(3 * c):
+                    fw[i] = (2.0 * S.prev_f[i] - S.prev2_f[i]) / P.scale
+                if newton(P, fw, 2.0 * S.prev_mu - S.prev2_mu, act, apex, True, 0.0,
+                          warm_iters, y, m) == 1:
+                    ok = 1
+                    hw = 2
+                    break
+                for i in range(c):
+                    act[i] = sact[i]
+                    apex[i] = sapex[i]
+            if newton(P, fst, S.prev_mu, act, apex, True, 0.0,
+                      warm_iters if tries == 0 else 20, y, m) == 1:
+                ok = 1
+                hw = 2 if tries == 0 else 3
+                break
+    if not ok and same and S.prev_cert and not S.prev_zero and S.prev_bi == bi - 1:
+        # Newton along the way from the neighbour (where the kinds of feet change between
+        # samples; more steps, measured: a few more certified, more time lost where it fails)
+        if along(Pw, P, c, &p[bi - 1, 0, 0], &p[bi, 0, 0], &mod[bi, 0], &z0[bi - 1, lane, 0],
+                 &z0[bi, lane, 0], &nrm[bi - 1, 0, 0], &nrm[bi, 0, 0], True, S.prev_f,
+                 S.prev_mu, S.pact, S.papex, act, apex, warm_iters, y, m):
+            ok = 1
+            hw = 7
+    if not ok and other:
+        # along the way from the other mode's optimum: only the forces move
+        if along(Pw, P, c, &p[bi, 0, 0], &p[bi, 0, 0], &mod[bi, 0], &z0[bi, 0, 0],
+                 &z0[bi, lane, 0], &nrm[bi, 0, 0], &nrm[bi, 0, 0], False, S0.prev_f,
+                 S0.prev_mu, S0.pact, S0.papex, act, apex, warm_iters, y, m):
+            ok = 1
+            hw = 9
+    if not ok and not (S.have and S.prev_zero) and (not same or S.prev_mu < 1e-2):
+        ok = zero[0] = zero_friction(P, y, m)
+        hw = 4
+    if not ok:
+        # Dinkelbach from the neighbour's forces, else from the solver's, then Newton
+        md = INFINITY
+        if S.have:
+            for i in range(c):
+                for r in range(3):
+                    fst[3 * i + r] = P.f0s[3 * i + r]
+                for j in range(c):
+                    if S.prev_legs[j] == legs[bi, i]:
+                        for r in range(3):
+                            fst[3 * i + r] = S.prev_f[3 * j + r] / P.scale
+            if not project(P, fst, y):
+                md = ratio_max(P, y)
+        last = 1e-2
+        if not isfinite(md):
+            for l in range(P.k):
+                y[l] = 0.0
+            last = 1.0
+        # two of its steps, then Newton; if that fails, Dinkelbach to the end
+        for rnd in range(2):
+            if not dinkelbach(P, y, 1e-3, 2 if rnd == 0 else 30, last):
+                break
+            last = 1e-2
+            md = ratio_max(P, y)
+            forces(P, y, fw)
+            for l in range(P.k):
+                yd[l] = y[l]
+            for tries in range(3):
+                classify(P, fw, md, near_c[tries], act, apex)
+                if tries and same_kinds(c, act, apex, sact, sapex):
+                    continue
+                for i in range(c):
+                    sact[i] = act[i]
+                    sapex[i] = apex[i]
+                if newton(P, fw, md, act, apex, True, 0.0, iters, y, m) == 1:
+                    ok = 1
+                    hw = 5
+                    break
+            if ok:
+                break
+            for l in range(P.k):
+                y[l] = yd[l]
+            if rnd == 1 and isfinite(md):
+                # no certificate: Dinkelbach's attained upper bound
+                ok = 2
+                hw = 6
+                m[0] = md
+    how[0] = hw
+    return ok
+
+
+def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
+                const double[:, :, ::1] nrm, const long[::1] run, const long[:, ::1] legs,
+                int iters=30, int warm_iters=10):
+    """μ_required of B time-ordered samples with c stance feet each, in one or more dynamics
+    modes: p (B, c, 3) stance feet from the joint point, mod (B, c) their module (0 or 1), z0
+    (B, 3c + 3) or (B, M, 3c + 3) the solver's (stance forces in leg order, F_12) in each of M
+    modes, nrm (B, c, 3) unit normals, run (B,) support-phase labels (consecutive samples with
+    the same label are consecutive samples of one phase), legs (B, c) the stance legs.  The
+    modes of a sample share its null space (:func:`setup_geometry`, computed once).
+
+    Each mode is a sequence: each problem starts from the previous solved one of its mode (the
+    *neighbour*): μ = 0 again if it was zero (:func:`zero_friction`); else Newton
+    (:func:`newton`) from its forces on the legs still in stance (a landing foot: the solver's
+    force), with its kinds of feet within a phase — first from the line through the phase's
+    last two optima, then from the neighbour — then by the neighbour rule twice
+    (``warm_iters``, then 20 iterations: from a close neighbour Newton converges in a few, and
+    the rule rarely rescues a failure; a rule that gives the kinds of feet of a failed try is
+    not tried again); else, after the previous sample of the phase, Newton along the way (the
+    problem's data moved linearly from the neighbour's in ``NSUB`` steps, each from the last
+    one's optimum: where the kinds of feet change between samples).  A mode after the first
+    starts from the first mode's certified optimum of the same sample where it has no
+    certified neighbour in its phase (a new phase), and goes along the way from it (only the
+    forces move) where the rest fails.  Else the zero test; else :func:`dinkelbach` from the
+    neighbour's forces projected on this problem (or, without one or if they do not push, the
+    solver's forces): two of its steps, then Newton; if that fails, Dinkelbach to its end, then
+    Newton.  Newton gives up when two steps in a row are damped below ``STALL`` (measured: no
+    converging call did that).
+    Returns (μ, witness forces (…, c, 3), status, how), each (B,) or (B, M) like z0: status 1
+    certified (exact), 2 Dinkelbach's attained upper bound without a Newton certificate (where
+    a foot unloads at the optimum; see the README), 0 not solved (the solver's distribution
+    pulls and no neighbour: the caller's NumPy path, with its phase 1); ``how`` the route
+    (:data:`HOW`)."""
+    z = np.ascontiguousarray(z0, dtype=float)
+    single = z.ndim == 2
+    if single:
+        z = z[:, None, :]
+    cdef const double[:, :, ::1] zz = z
+    cdef Py_ssize_t B = p.shape[0], bi
+    cdef int c = p.shape[1], k = 3 * c + 3 - NEQ, M = z.shape[1], i, r, ok, hw, ln
+    if c > CMAX or k < 1:
+        raise ValueError("mu_sequence: 1..8 stance feet with a null space")
+    if M < 1 or M > MMODES or z.shape[0] != B or z.shape[2] != 3 * c + 3:
+        raise ValueError("mu_sequence: z0 (B, 3c + 3) or (B, M, 3c + 3), M = 1 or 2")
+    if B and (np.min(mod) < 0 or np.max(mod) > 1):
+        raise ValueError("mu_sequence: modules 0 and 1 (two modules, one spherical joint)")
+    mu_np = np.full((B, M), np.inf)
+    f_np = np.zeros((B, M, c, 3))
+    cert_np = np.zeros((B, M), np.uint8)
+    how_np = np.zeros((B, M), np.uint8)
+    cdef double[:, ::1] mu_o = mu_np
+    cdef double[:, :, :, ::1] f_o = f_np
+    cdef unsigned char[:, ::1] cert_o = cert_np
+    cdef unsigned char[:, ::1] how_o = how_np
+    cdef Prob P
+    cdef Prob Pw
+    cdef Lane lanes[MMODES]
+    cdef double y[KMAX]
+    cdef double fw[CMAX * 3]
+    cdef char act[CMAX]
+    cdef char apex[CMAX]
+    cdef double m
+    cdef bint zero
+    for ln in range(MMODES):
+        lanes[ln].have = lanes[ln].prev_zero = lanes[ln].prev_cert = lanes[ln].pred = False
+        lanes[ln].lab = 0
+        lanes[ln].prev_bi = -1
+        lanes[ln].prev_mu = lanes[ln].prev2_mu = 0.0
     with nogil:
         for bi in range(B):
-            same = have and bi > 0 and run[bi] == lab
-            lab = run[bi]
-            setup(&P, c, &p[bi, 0, 0], &mod[bi, 0], &z0[bi, 0], &nrm[bi, 0, 0])
-            ok = 0
-            hw = 0
-            zero = False
-            if have and prev_zero:
-                ok = zero = zero_friction(&P, y, &m)
-                hw = 1
-            if have and not ok:
-                # the neighbour's forces on the legs still in stance
-                for i in range(c):
-                    for r in range(3):
-                        fst[3 * i + r] = P.f0s[3 * i + r]    # a landing foot: the solver's
-                    act[i] = 0
-                    apex[i] = 0
-                    for j in range(c):
-                        if prev_legs[j] == legs[bi, i]:
-                            for r in range(3):
-                                fst[3 * i + r] = prev_f[3 * j + r] / P.scale
-                            if same and prev_cert:
-                                act[i] = pact[j]
-                                apex[i] = papex[j]
-                # (after an uncertified neighbour, one try: Newton would fail again)
-                tried = 0
-                for tries in range(0 if same and prev_cert else (1 if prev_cert else 2),
-                                   3):
-                    if tries:
-                        # the rule; not again from the kinds of feet that just failed
-                        classify(&P, fst, prev_mu, near_a[tries], act, apex)
-                        if tried > 1 and same_kinds(c, act, apex, sact, sapex):
-                            continue
-                    for i in range(c):
-                        sact[i] = act[i]
-                        sapex[i] = apex[i]
-                    tried = 1 + tries             # (try 0 has fewer iterations: not a repeat)
-                    if tries == 0 and pred and prev_bi == bi - 1:
-                        # from the line through the last two optima (then, if that fails, the
-                        # neighbour's)
-                        for i in range(3 * c):
-                            fw[i] = (2.0 * prev_f[i] - prev2_f[i]) / P.scale
-                        ok = newton(&P, fw, 2.0 * prev_mu - prev2_mu, act, apex, True, 0.0,
-                                    warm_iters, y, &m)
-                        if ok == 1:
-                            hw = 2
-                            break
-                        for i in range(c):
-                            act[i] = sact[i]
-                            apex[i] = sapex[i]
-                    ok = newton(&P, fst, prev_mu, act, apex, True, 0.0,
-                                warm_iters if tries == 0 else 20, y, &m)
-                    if ok == 1:
-                        hw = 2 if tries == 0 else 3
-                        break
-                    ok = 0
-            if not ok and same and prev_cert and not prev_zero and prev_bi == bi - 1:
-                # Newton along the way: the problem's data moved from the neighbour's in NSUB
-                # steps, each started from the last one's certified optimum with its feet
-                # (more steps, measured: a few more certified, more time lost where it fails)
-                for i in range(c):
-                    act[i] = pact[i]
-                    apex[i] = papex[i]
-                    for r in range(3):
-                        fw[3 * i + r] = prev_f[3 * i + r]
-                mw = prev_mu
-                good = 1
-                for sub in range(1, NSUB + 1):
-                    sg = sub / <double>NSUB
-                    for i in range(3 * c):
-                        pw[i] = (1.0 - sg) * p[bi - 1, i // 3, i % 3] + sg * p[bi, i // 3, i % 3]
-                        nw[i] = (1.0 - sg) * nrm[bi - 1, i // 3, i % 3] + sg * nrm[bi, i // 3, i % 3]
-                    for i in range(c):
-                        md = sqrt(nw[3 * i] ** 2 + nw[3 * i + 1] ** 2 + nw[3 * i + 2] ** 2)
-                        for r in range(3):
-                            nw[3 * i + r] /= md
-                    for i in range(3 * c + 3):
-                        zw[i] = (1.0 - sg) * z0[bi - 1, i] + sg * z0[bi, i]
-                    if sub == NSUB:
-                        Pw = P
-                    else:
-                        setup(&Pw, c, pw, &mod[bi, 0], zw, nw)
-                    for i in range(3 * c):
-                        fst[i] = fw[i] / Pw.scale
-                    if newton(&Pw, fst, mw, act, apex, True, 0.0, warm_iters, y, &mw) != 1:
-                        good = 0
-                        break
-                    forces(&Pw, y, fw)
-                    for i in range(3 * c):
-                        fw[i] *= Pw.scale
-                if good:
-                    ok = 1
-                    hw = 7
-                    m = mw
-                else:
-                    for i in range(3 * c):              # (the neighbour's forces, as before)
-                        fst[i] = prev_f[i] / P.scale
-            if not ok and not (have and prev_zero) and (not same or prev_mu < 1e-2):
-                ok = zero = zero_friction(&P, y, &m)
-                hw = 4
-            if not ok:
-                # Dinkelbach from the neighbour's forces, else from the solver's, then Newton
-                md = INFINITY
-                if have and not project(&P, fst, y):
-                    md = ratio_max(&P, y)
-                last = 1e-2
-                if not isfinite(md):
-                    for l in range(P.k):
-                        y[l] = 0.0
-                    last = 1.0
-                # two of its steps, then Newton; if that fails, Dinkelbach to the end
-                for rnd in range(2):
-                    if not dinkelbach(&P, y, 1e-3, 2 if rnd == 0 else 30, last):
-                        break
-                    last = 1e-2
-                    md = ratio_max(&P, y)
-                    forces(&P, y, fw)
-                    for l in range(P.k):
-                        yd[l] = y[l]
-                    for tries in range(3):
-                        classify(&P, fw, md, near_c[tries], act, apex)
-                        if tries and same_kinds(c, act, apex, sact, sapex):
-                            continue
-                        for i in range(c):
-                            sact[i] = act[i]
-                            sapex[i] = apex[i]
-                        ok = newton(&P, fw, md, act, apex, True, 0.0, iters, y, &m)
-                        if ok == 1:
-                            hw = 5
-                            break
-                        ok = 0
-                    if ok:
-                        break
-                    for l in range(P.k):
-                        y[l] = yd[l]
-                    if rnd == 1 and isfinite(md):
-                        # no certificate: Dinkelbach's attained upper bound
-                        ok = 2
-                        hw = 6
-                        m = md
-            if ok:
+            setup_geometry(&P, c, &p[bi, 0, 0], &mod[bi, 0], &nrm[bi, 0, 0])
+            for ln in range(M):
+                setup_forces(&P, &zz[bi, ln, 0])
+                ok = solve_one(&P, &Pw, &lanes[ln], &lanes[0], ln, bi, p, mod, zz, nrm, run,
+                               legs, iters, warm_iters, y, &m, act, apex, &zero, &hw)
+                how_o[bi, ln] = hw
+                if not ok:
+                    continue
+                S = &lanes[ln]
                 if zero:
                     for i in range(c):
                         act[i] = 0
                         apex[i] = 0
-                mu_o[bi] = m
-                cert_o[bi] = ok
-                how_o[bi] = hw
+                mu_o[bi, ln] = m
+                cert_o[bi, ln] = ok
                 for i in range(3 * c):
-                    prev2_f[i] = prev_f[i]
+                    S.prev2_f[i] = S.prev_f[i]
                 forces(&P, y, fw)
                 for i in range(c):
                     for r in range(3):
-                        f_o[bi, i, r] = fw[3 * i + r] * P.scale
-                        prev_f[3 * i + r] = fw[3 * i + r] * P.scale
-                    pact[i] = act[i]
-                    papex[i] = apex[i]
-                    prev_legs[i] = legs[bi, i]
+                        f_o[bi, ln, i, r] = fw[3 * i + r] * P.scale
+                        S.prev_f[3 * i + r] = fw[3 * i + r] * P.scale
+                    S.pact[i] = act[i]
+                    S.papex[i] = apex[i]
+                    S.prev_legs[i] = legs[bi, i]
                 # the last two optima of the phase, certified, consecutive: the predictor's
-                pred = same and ok == 1 and prev_cert and prev_bi == bi - 1 and not zero
-                prev2_mu = prev_mu
-                prev_mu = m
-                prev_bi = bi
-                prev_zero = zero
-                prev_cert = ok == 1
-                have = True
+                S.pred = (S.have and run[bi] == S.lab and ok == 1 and S.prev_cert
+                          and S.prev_bi == bi - 1 and not zero)
+                S.prev2_mu = S.prev_mu
+                S.prev_mu = m
+                S.prev_bi = bi
+                S.prev_zero = zero
+                S.prev_cert = ok == 1
+                S.lab = run[bi]
+                S.have = True
+    if single:
+        return mu_np[:, 0], f_np[:, 0], cert_np[:, 0], how_np[:, 0]
     return mu_np, f_np, cert_np, how_np
 
 

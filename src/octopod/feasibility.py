@@ -127,7 +127,16 @@ def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1
     ``kernel="numpy"`` :func:`mu_required_warm` on every problem (the NumPy twin).  Without
     ``run``, :func:`mu_required_affine` on every sample (the reference).  ``bound`` (a list,
     optional) receives a bool array (n,): the compiled path's values that are attained upper
-    bounds without a certificate of optimality (feet unloading; see the README)."""
+    bounds without a certificate of optimality (feet unloading; see the README).
+
+    Several dynamics modes at once: ``forces`` (n, L, 3, M) and ``f12`` (n, 3, M); then μ and
+    ``bound`` are (n, M) and the witness forces (n, M, n_st, 3) — the compiled path solves the
+    modes of a sample together (one null space; a mode's new phase starts from another's
+    optimum)."""
+    forces, f12 = np.asarray(forces), np.asarray(f12)
+    if forces.ndim == 4:
+        return _mu_required_modes(feet, joint, contact, normals, forces, f12, module_of_leg,
+                                  tol, run, kernel, bound)
     n = len(feet)
     n_st = int(contact[0].sum()) if n else 0
     legs = np.argsort(~contact, axis=1, kind="stable")[:, :n_st]        # stance legs, in order
@@ -160,6 +169,54 @@ def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1
         mu[rest], f[rest] = _mu_required_numpy(feet[rest], joint[rest], contact[rest],
                                                normals[rest], forces[rest], f12[rest],
                                                module_of_leg, tol, run[rest])
+    return mu, f, legs
+
+
+def _mu_required_modes(feet, joint, contact, normals, forces, f12, module_of_leg, tol, run,
+                       kernel, bound):
+    """:func:`mu_required` of M modes (forces (n, L, 3, M), f12 (n, 3, M))."""
+    n, M = len(feet), forces.shape[-1]
+    from ._feaskernel import MAX_MODES, MAX_STANCE, mu_sequence
+    n_st = int(contact[0].sum()) if n else 0
+    if run is None or kernel != "compiled" or not n or n_st > MAX_STANCE or M > MAX_MODES:
+        # one mode after the other
+        mus, fs, ubs = [], [], []
+        for j in range(M):
+            ub = []
+            mu_j, f_j, legs = mu_required(feet, joint, contact, normals, forces[..., j],
+                                          f12[..., j], module_of_leg, tol, run, kernel, ub)
+            mus.append(mu_j)
+            fs.append(f_j)
+            ubs.append(ub[0] if ub else np.zeros(n, bool))
+        if bound is not None:
+            bound.append(np.stack(ubs, 1))
+        return np.stack(mus, 1), np.stack(fs, 1), legs
+    legs = np.argsort(~contact, axis=1, kind="stable")[:, :n_st]        # stance legs, in order
+    rows = np.arange(n)[:, None]
+    run = np.asarray(run)
+    brk = np.r_[True, (run[1:] != run[:-1]) | (legs[1:] != legs[:-1]).any(-1)]
+    run = np.cumsum(brk) - 1
+    assert (contact.sum(1) == n_st).all(), "one stance count per batch"
+    nrm = normals[rows, legs]
+    nrm = np.ascontiguousarray(nrm / np.linalg.norm(nrm, axis=-1, keepdims=True))
+    fl = np.moveaxis(forces[rows, legs], -1, 1).reshape(n, M, -1)       # (n, M, 3 n_st)
+    z0 = np.ascontiguousarray(np.concatenate([fl, np.moveaxis(f12, -1, 1)], -1))
+    p = np.ascontiguousarray(feet[rows, legs] - joint[:, None, :])
+    mod = np.ascontiguousarray(np.asarray(module_of_leg, dtype=np.int64)[legs])
+    mu, f, cert, how = mu_sequence(p, mod, z0, nrm, np.ascontiguousarray(run, dtype=np.int64),
+                                   np.ascontiguousarray(legs, dtype=np.int64))
+    if _mu_sequence_stats is not None:                 # (the benchmark's statistics)
+        for k, v in zip(*np.unique(how, return_counts=True)):
+            h = _mu_sequence_stats.setdefault("how", {})
+            h[int(k)] = h.get(int(k), 0) + int(v)
+    if bound is not None:
+        bound.append(cert == 2)
+    for j in range(M):
+        rest = np.flatnonzero(cert[:, j] == 0)
+        if len(rest):
+            mu[rest, j], f[rest, j] = _mu_required_numpy(
+                feet[rest], joint[rest], contact[rest], normals[rest], forces[rest, ..., j],
+                f12[rest, :, j], module_of_leg, tol, run[rest])
     return mu, f, legs
 
 
@@ -702,19 +759,13 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
     uncertified = np.zeros((n, len(J)), bool)     # the needed μ an upper bound (no certificate)
     for cnt in np.unique(counts):
         g = np.flatnonzero(counts == cnt)
-        # both modes in one batch
-        r = lambda a: np.concatenate([a[g]] * len(J))  # noqa: E731
-        # consecutive samples of one mode share a label: the warm-started fast path
+        # consecutive samples share a label: the warm-started fast path, the modes together
         seg = np.cumsum(np.r_[True, np.diff(g) != 1])
-        run = np.concatenate([seg + jj * (n + 1) for jj in range(len(J))])
         ub = []
-        mu_all = mu_required(r(feet), r(joint), r(contact), r(normals),
-                             np.concatenate([grf[g, :, :, j] for j in J]),
-                             np.concatenate([f12[g, :, j] for j in J]), robot.module_of_leg,
-                             run=run, bound=ub)[0]
-        need[g] = mu_all.reshape(len(J), len(g)).T
+        need[g] = mu_required(feet[g], joint[g], contact[g], normals[g], grf[g][..., J],
+                              f12[g][..., J], robot.module_of_leg, run=seg, bound=ub)[0]
         if ub:
-            uncertified[g] |= ub[0].reshape(len(J), len(g)).T
+            uncertified[g] |= ub[0]
     nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     for c, (j, s) in enumerate(modes):
         # the normal forces of the stance feet (not a results column: for the verdict)
