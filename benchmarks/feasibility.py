@@ -85,15 +85,9 @@ def main():
     t_asm, _ = _best(lambda: chunk_system(plan, t, st, contact, kin), args.repeat)
     t_mn, x = _best(lambda: D.solve(system, t=t), args.repeat)
     t_feas, cols = _best(lambda: _feasibility(plan, st, kin, contact, x, "both"), args.repeat)
-    # the same columns with the NumPy twins (the fast path before the compiled kernel)
+    # the same columns with the NumPy twins (the fast path before the compiled kernels)
     from octopod import feasibility as F
-    mu_req, margin = F.mu_required, F.support_margin
-    F.mu_required = lambda *a, **k: mu_req(*a, **k, kernel="numpy")
-    F.support_margin = lambda *a, **k: margin(*a, **k, kernel="numpy")
-    try:
-        t_ref, cols_ref = _best(lambda: _feasibility(plan, st, kin, contact, x, "both"), 1)
-    finally:
-        F.mu_required, F.support_margin = mu_req, margin
+    t_ref, cols_ref = _best(lambda: _feasibility(plan, st, kin, contact, x, "both", "numpy"), 1)
     # how the compiled kernel solved the problems of the chunk
     from octopod._feaskernel import HOW, iterations
     routes = {}

@@ -149,3 +149,78 @@ def test_modes_solved_together_equal_modes_solved_apart(chunk):
     assert len(other)                       # (the chunk has a new phase: a route-8 start)
     for k in other[:2]:
         assert_mu_tight(A[k], b[k, :, 0], normals[k], contact[k], mu[k, 1], k)
+
+
+def _same(a, b, tol=1e-12):
+    """Equal to round-off (relative to the largest finite value), NaN and ±inf alike."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    assert np.array_equal(np.isnan(a), np.isnan(b))
+    assert np.array_equal(np.isposinf(a), np.isposinf(b))
+    assert np.array_equal(np.isneginf(a), np.isneginf(b))
+    fin = np.isfinite(b)
+    scale = max(1.0, np.abs(b[fin]).max()) if fin.any() else 1.0
+    assert np.abs(a[fin] - b[fin]).max(initial=0.0) <= tol * scale
+
+
+def test_contact_columns_equal_their_numpy_reference():
+    """The compiled friction use, normal forces and centres of pressure
+    (_feaskernel.contact_columns) equal feasibility.friction_use / centre_of_pressure on random
+    stances: feet unloaded (‖f‖ below UNLOADED_N), pulling, in swing; tilted normals; modules
+    with no, one or several stance feet; non-finite centres where no force acts."""
+    from octopod._feaskernel import contact_columns
+    rng = np.random.default_rng(15)
+    n, L = 3000, 8
+    mod = np.array([0, 0, 0, 0, 1, 1, 1, 1])
+    feet = rng.normal(size=(n, L, 3)) * [0.4, 0.4, 0.05]
+    grf = rng.normal(size=(n, L, 3, 2)) * 20.0 + np.array([0.0, 0.0, 60.0])[:, None] \
+        * (rng.random((n, 1, 1, 1)) > 0.1)
+    grf[rng.random((n, L)) < 0.05] *= 1e-9                        # unloaded feet
+    normals = np.array([0.0, 0.0, 1.0]) + rng.normal(size=(n, L, 3)) * 0.2
+    normals *= rng.uniform(0.5, 2.0, size=(n, L, 1))              # not unit length
+    contact = rng.random((n, L)) < 0.7
+    contact[:5, :4] = False                                       # a module without feet
+    contact[5:10, 1:4] = False                                    # ... with one foot
+    joint = rng.normal(size=(n, 3)) * 0.1
+    f12 = rng.normal(size=(n, 3, 2)) * 30.0
+    mu = 0.6
+    use, fn, cop = contact_columns(feet, grf, normals, contact.astype(np.uint8), mod, joint,
+                                   f12, mu, F.UNLOADED_N)
+    nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    hgt = np.where(contact, feet[..., 2], 0.0).sum(1) / np.maximum(contact.sum(1), 1)
+    with np.errstate(all="ignore"):
+        for j in range(2):
+            _same(use[..., j], F.friction_use(grf[..., j], normals, contact, mu))
+            ref = (grf[..., j] * nrm).sum(-1)
+            ref = np.where(np.linalg.norm(grf[..., j], axis=-1) < F.UNLOADED_N, 0.0, ref)
+            _same(fn[..., j], np.where(contact, ref, np.nan))
+        _same(cop[:, 0], F.centre_of_pressure(feet, grf[..., 0], contact, hgt))
+        for j in range(2):
+            sign = -1.0 if j == 0 else 1.0
+            _same(cop[:, 1 + j], F.centre_of_pressure(feet, grf[..., 0], contact & (mod == j),
+                                                      hgt, extra=(joint, sign * f12[..., 0])))
+        _same(cop[:, 3], F.centre_of_pressure(feet, grf[..., 1], contact, hgt))
+    assert (fn[contact] < 0).any() and (fn[contact] == 0).any() and np.isnan(use).any()
+    with pytest.raises(ValueError):
+        contact_columns(feet, grf, normals, contact.astype(np.uint8), mod + 1, joint, f12, mu,
+                        F.UNLOADED_N)
+
+
+def test_feasibility_columns_compiled_equal_numpy():
+    """feasibility_columns with the compiled kernels equals its NumPy code (the margins and
+    per-foot columns to round-off; the needed μ nowhere above the NumPy path's) on a chunk of
+    the default run."""
+    from octopod.pipeline import _feasibility, chunk_kinematics, chunk_system, make_plan
+    from octopod.scenario import load_scenario, robot_for
+    sc = load_scenario()
+    plan = make_plan(sc, robot_for(sc))
+    t, st, contact, kin, _, _ = chunk_kinematics(plan, 400, 700)
+    x = D.solve(chunk_system(plan, t, st, contact, kin), t=t)
+    a = _feasibility(plan, st, kin, contact, x, "both")
+    b = _feasibility(plan, st, kin, contact, x, "both", "numpy")
+    assert a.keys() == b.keys()
+    for k in a:
+        if k.startswith("mu_required"):
+            assert (a[k] <= b[k] * (1 + 1e-10) + 1e-12).all()
+            assert np.abs(a[k] - b[k]).max() <= 1e-3 * b[k].max()
+        elif not k.startswith("_mu_bound"):
+            _same(a[k], b[k])

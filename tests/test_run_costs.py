@@ -110,6 +110,8 @@ def test_writer_thread_error_is_raised_in_the_caller(tmp_path):
         w2._w.write_table = full_disk
         w2.write({"t": np.arange(5.0)})
         w2.close()                                   # or close does
+    w.abort()
+    w2.abort()
 
 
 def test_a_failed_run_stops_its_writer_threads_and_leaves_nothing(tmp_path, monkeypatch):
@@ -134,9 +136,10 @@ def test_a_failed_run_stops_its_writer_threads_and_leaves_nothing(tmp_path, monk
         return orig(*a, **k) + [Bad()]
 
     monkeypatch.setattr(runner, "collectors", failing)
+    before = set(threading.enumerate())             # (other tests' writers may still be idle)
     with pytest.raises(Boom):
         octopod.run(None, out=tmp_path / "run", plots=False, report=False, jobs=1,
                     overrides={"sampling.rate": 5.0})
     assert not any(t.name.startswith("octopod-writer") and t.is_alive()
-                   for t in threading.enumerate())
+                   for t in set(threading.enumerate()) - before)
     assert list(tmp_path.iterdir()) == []

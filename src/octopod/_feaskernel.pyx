@@ -1390,3 +1390,104 @@ def support_margin(const double[:, :] point, const double[:, :, :] feet,
             else:
                 out[s] = -(d if d < nearest else nearest)
     return out_np
+
+
+def contact_columns(const double[:, :, ::1] feet, const double[:, :, :, ::1] grf,
+                    const double[:, :, ::1] normals, const unsigned char[:, ::1] contact,
+                    const long[::1] module_of_leg, const double[:, ::1] joint,
+                    const double[:, :, ::1] f12, double mu, double unloaded):
+    """The per-foot and centre-of-pressure parts of
+    :func:`octopod.feasibility.feasibility_columns` in one pass (its NumPy code is the tested
+    reference): feet (n, L, 3), grf (n, L, 3, 2) the world foot forces (static [..., 0],
+    dynamic [..., 1]), normals (n, L, 3), contact (n, L), module_of_leg (L,) 0 or 1, joint
+    (n, 3), f12 (n, 3, 2).  Returns
+
+    - friction use (n, L, 2) = :func:`~octopod.feasibility.friction_use` per mode;
+    - normal forces (n, L, 2): f·n̂, 0 where ‖f‖ < ``unloaded``, NaN in swing;
+    - centres of pressure (n, 4, 2) (:func:`~octopod.feasibility.centre_of_pressure` on the
+      plane at the stance feet's mean height): the static forces on all stance feet, on each
+      module's with the joint force (module 1 receives −F_12, module 2 +F_12), the dynamic
+      forces on all stance feet."""
+    cdef Py_ssize_t n = feet.shape[0], s
+    cdef int L = feet.shape[1], i, j, r, g, md
+    if grf.shape[3] != 2 or f12.shape[2] != 2:
+        raise ValueError("contact_columns: both modes (static, dynamic)")
+    if module_of_leg.shape[0] != L or (L and (np.min(module_of_leg) < 0
+                                              or np.max(module_of_leg) > 1)):
+        raise ValueError("contact_columns: a module, 0 or 1, for every leg")
+    use_np = np.empty((n, L, 2))
+    fn_np = np.empty((n, L, 2))
+    cop_np = np.empty((n, 4, 2))
+    cdef double[:, :, ::1] use = use_np
+    cdef double[:, :, ::1] fno = fn_np
+    cdef double[:, :, ::1] cop = cop_np
+    cdef double nn, u0, u1, u2, f0, f1, f2, fn, t0, t1, t2, h, cnt, sgn
+    cdef double F[4][3]
+    cdef double Mo[4][3]
+    with nogil:
+        for s in range(n):
+            h = 0.0
+            cnt = 0.0
+            for g in range(4):
+                for r in range(3):
+                    F[g][r] = 0.0
+                    Mo[g][r] = 0.0
+            for i in range(L):
+                nn = sqrt(normals[s, i, 0] ** 2 + normals[s, i, 1] ** 2 + normals[s, i, 2] ** 2)
+                u0 = normals[s, i, 0] / nn
+                u1 = normals[s, i, 1] / nn
+                u2 = normals[s, i, 2] / nn
+                for j in range(2):
+                    f0 = grf[s, i, 0, j]
+                    f1 = grf[s, i, 1, j]
+                    f2 = grf[s, i, 2, j]
+                    if not contact[s, i]:
+                        use[s, i, j] = NAN
+                        fno[s, i, j] = NAN
+                        continue
+                    fn = f0 * u0 + f1 * u1 + f2 * u2
+                    if sqrt(f0 * f0 + f1 * f1 + f2 * f2) < unloaded:
+                        use[s, i, j] = 0.0
+                        fno[s, i, j] = 0.0
+                        continue
+                    t0 = f0 - fn * u0
+                    t1 = f1 - fn * u1
+                    t2 = f2 - fn * u2
+                    use[s, i, j] = sqrt(t0 * t0 + t1 * t1 + t2 * t2) / (mu * fn)
+                    fno[s, i, j] = fn
+                if not contact[s, i]:
+                    continue
+                h += feet[s, i, 2]
+                cnt += 1.0
+                md = 1 + module_of_leg[i]
+                # static forces: all stance feet (0) and the foot's module (1, 2); dynamic (3)
+                for g in range(4):
+                    if g == 1 or g == 2:
+                        if g != md:
+                            continue
+                    j = 1 if g == 3 else 0
+                    f0 = grf[s, i, 0, j]
+                    f1 = grf[s, i, 1, j]
+                    f2 = grf[s, i, 2, j]
+                    F[g][0] += f0
+                    F[g][1] += f1
+                    F[g][2] += f2
+                    Mo[g][0] += feet[s, i, 1] * f2 - feet[s, i, 2] * f1
+                    Mo[g][1] += feet[s, i, 2] * f0 - feet[s, i, 0] * f2
+                    Mo[g][2] += feet[s, i, 0] * f1 - feet[s, i, 1] * f0
+            h = h / (cnt if cnt > 1.0 else 1.0)
+            for g in range(1, 3):
+                sgn = -1.0 if g == 1 else 1.0
+                f0 = sgn * f12[s, 0, 0]
+                f1 = sgn * f12[s, 1, 0]
+                f2 = sgn * f12[s, 2, 0]
+                F[g][0] += f0
+                F[g][1] += f1
+                F[g][2] += f2
+                Mo[g][0] += joint[s, 1] * f2 - joint[s, 2] * f1
+                Mo[g][1] += joint[s, 2] * f0 - joint[s, 0] * f2
+                Mo[g][2] += joint[s, 0] * f1 - joint[s, 1] * f0
+            for g in range(4):
+                cop[s, g, 0] = (h * F[g][0] - Mo[g][1]) / F[g][2]
+                cop[s, g, 1] = (Mo[g][0] + h * F[g][1]) / F[g][2]
+    return use_np, fn_np, cop_np

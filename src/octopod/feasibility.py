@@ -742,9 +742,13 @@ def feasibility_column_names(mode, n_legs=LEG_COUNT):
 FEASIBILITY_COLUMNS = feasibility_column_names
 
 
-def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
+def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1, kernel="compiled"):
     """The feasibility columns (dict) of a chunk from a solution x (n, n_cols, 2) of its
-    system (static [..., 0], dynamic [..., 1]), the feet (n, L, 3), the joint point (n, 3)."""
+    system (static [..., 0], dynamic [..., 1]), the feet (n, L, 3), the joint point (n, 3).
+    ``kernel="compiled"``: the friction use, normal forces and centres of pressure in one
+    compiled pass (:func:`octopod._feaskernel.contact_columns`) and the compiled kernels of
+    :func:`mu_required` and :func:`support_margin`; ``"numpy"``: the NumPy code, the tested
+    reference."""
     n, L = len(x), robot.n_legs
     xl = x[:, :L * D.N_LEG].reshape(n, L, len(D.JOINTS), D.N_WRENCH, 2)
     grf = xl[:, :, D.JOINTS.index("foot"), :D.N_FOOT]                  # (n, L, 3, 2) world
@@ -763,34 +767,53 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1):
         seg = np.cumsum(np.r_[True, np.diff(g) != 1])
         ub = []
         need[g] = mu_required(feet[g], joint[g], contact[g], normals[g], grf[g][..., J],
-                              f12[g][..., J], robot.module_of_leg, run=seg, bound=ub)[0]
+                              f12[g][..., J], robot.module_of_leg, run=seg, bound=ub,
+                              kernel=kernel)[0]
         if ub:
             uncertified[g] |= ub[0]
-    nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    mod = np.asarray(robot.module_of_leg)
+    if kernel == "compiled":
+        from ._feaskernel import contact_columns
+        use2, fn2, cop = contact_columns(
+            np.ascontiguousarray(feet, dtype=float), np.ascontiguousarray(grf, dtype=float),
+            np.ascontiguousarray(normals, dtype=float), np.ascontiguousarray(contact, np.uint8),
+            np.ascontiguousarray(mod, dtype=np.int64), np.ascontiguousarray(joint, dtype=float),
+            np.ascontiguousarray(f12, dtype=float), float(mu), UNLOADED_N)
+    else:
+        nrm = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
     for c, (j, s) in enumerate(modes):
-        # the normal forces of the stance feet (not a results column: for the verdict)
-        fn = (grf[..., j] * nrm).sum(-1)
-        fn = np.where(np.linalg.norm(grf[..., j], axis=-1) < UNLOADED_N, 0.0, fn)  # unloaded
-        out[f"_normal_force{s}"] = np.where(contact, fn, np.nan)
-        use = friction_use(grf[..., j], normals, contact, mu)
+        if kernel == "compiled":
+            fn, use = fn2[..., j], use2[..., j]
+        else:
+            # the normal forces of the stance feet (not a results column: for the verdict)
+            fn = (grf[..., j] * nrm).sum(-1)
+            fn = np.where(np.linalg.norm(grf[..., j], axis=-1) < UNLOADED_N, 0.0, fn)
+            fn = np.where(contact, fn, np.nan)
+            use = friction_use(grf[..., j], normals, contact, mu)
+        out[f"_normal_force{s}"] = fn
         for i in range(L):
             out[f"leg{i + 1}_friction_use{s}"] = use[:, i]
         out[f"mu_required{s}"] = need[:, c]
         out[f"_mu_bound{s}"] = int(uncertified[:, c].sum())          # (a count, for the summary)
     # static centres of mass: centres of pressure of each group's external forces at rest
-    hgt = np.where(contact, feet[..., 2], 0.0).sum(1) / np.maximum(contact.sum(1), 1)
-    gs = grf[..., 0]
-    com = centre_of_pressure(feet, gs, contact, hgt)
-    out["stability_margin"] = support_margin(com, feet, contact)
-    mod = np.asarray(robot.module_of_leg)
+    masks = [contact] + [contact & (mod == j)[None] for j in range(MODULES)]
+    if kernel == "compiled":
+        points = [cop[:, 0], cop[:, 1], cop[:, 2], cop[:, 3]]
+    else:
+        hgt = np.where(contact, feet[..., 2], 0.0).sum(1) / np.maximum(contact.sum(1), 1)
+        gs = grf[..., 0]
+        points = [centre_of_pressure(feet, gs, contact, hgt)]
+        for j in range(MODULES):
+            sign = -1.0 if j == 0 else 1.0              # module 1 receives −F_12, module 2 +F_12
+            points.append(centre_of_pressure(feet, gs, masks[1 + j], hgt,
+                                             extra=(joint, sign * f12[..., 0])))
+        points.append(centre_of_pressure(feet, grf[..., 1], contact, hgt))
+    out["stability_margin"] = support_margin(points[0], feet, contact, kernel)
     for j in range(MODULES):
-        mask = contact & (mod == j)[None]
-        sign = -1.0 if j == 0 else 1.0                  # module 1 receives −F_12, module 2 +F_12
-        cj = centre_of_pressure(feet, gs, mask, hgt, extra=(joint, sign * f12[..., 0]))
-        out[f"m{j + 1}_stability_margin"] = support_margin(cj, feet, mask)
+        out[f"m{j + 1}_stability_margin"] = support_margin(points[1 + j], feet, masks[1 + j],
+                                                           kernel)
     if mode in ("dynamic", "both"):
-        zmp = centre_of_pressure(feet, grf[..., 1], contact, hgt)
-        out["zmp_margin"] = support_margin(zmp, feet, contact)
+        out["zmp_margin"] = support_margin(points[3], feet, contact, kernel)
     return out
 
 

@@ -247,8 +247,9 @@ def sample_rows(a):
     return out
 
 
-def _feasibility(plan: Plan, args, kin, contact, x, mode):
-    """The feasibility columns of a chunk (issue 15) from its solution x (n, n_cols, 2)."""
+def _feasibility(plan: Plan, args, kin, contact, x, mode, kernel="compiled"):
+    """The feasibility columns of a chunk (issue 15) from its solution x (n, n_cols, 2);
+    ``kernel``: :func:`octopod.feasibility.feasibility_columns`'."""
     from .feasibility import feasibility_columns
     robot = plan.robot
     feet = tuple(args)[3]                 # a MotionState or its six arrays
@@ -256,7 +257,7 @@ def _feasibility(plan: Plan, args, kin, contact, x, mode):
     joint = pc.v[:, 0] + Rc.v[:, 0] @ robot.s1
     normals = plan.surface.normal(feet)
     return feasibility_columns(robot, feet, joint, contact, normals, x, plan.scenario.friction,
-                               mode, Rc.v[:, 0])
+                               mode, Rc.v[:, 0], kernel)
 
 
 def default_jobs() -> int:
