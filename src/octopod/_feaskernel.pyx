@@ -965,6 +965,8 @@ cdef struct Lane:
     double prev_mu, prev2_mu
     double prev_f[CMAX * 3]
     double prev2_f[CMAX * 3]
+    double prev3_f[CMAX * 3]
+    int npred                     # consecutive certified optima behind (for the predictor)
     long prev_legs[CMAX]
     char pact[CMAX]
     char papex[CMAX]
@@ -1092,8 +1094,13 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
             if tries == 0 and S.pred and S.prev_bi == bi - 1:
                 # from the line through the last two optima (then, if that fails, the
                 # neighbour's)
-                for i in range(3 * c):
-                    fw[i] = (2.0 * S.prev_f[i] - S.prev2_f[i]) / P.scale
+                if S.npred >= 3:
+                    # the parabola through the last three optima
+                    for i in range(3 * c):
+                        fw[i] = (3.0 * S.prev_f[i] - 3.0 * S.prev2_f[i] + S.prev3_f[i]) / P.scale
+                else:
+                    for i in range(3 * c):
+                        fw[i] = (2.0 * S.prev_f[i] - S.prev2_f[i]) / P.scale
                 if newton(P, fw, 2.0 * S.prev_mu - S.prev2_mu, act, apex, True, 0.0,
                           warm_iters, y, m) == 1:
                     ok = 1
@@ -1242,6 +1249,7 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
         lanes[ln].have = lanes[ln].prev_zero = lanes[ln].prev_cert = lanes[ln].pred = False
         lanes[ln].lab = 0
         lanes[ln].prev_bi = -1
+        lanes[ln].npred = 0
         lanes[ln].prev_mu = lanes[ln].prev2_mu = 0.0
     with nogil:
         for bi in range(B):
@@ -1261,6 +1269,7 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
                 mu_o[bi, ln] = m
                 cert_o[bi, ln] = ok
                 for i in range(3 * c):
+                    S.prev3_f[i] = S.prev2_f[i]
                     S.prev2_f[i] = S.prev_f[i]
                 forces(&P, y, fw)
                 for i in range(c):
@@ -1273,6 +1282,7 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
                 # the last two optima of the phase, certified, consecutive: the predictor's
                 S.pred = (S.have and run[bi] == S.lab and ok == 1 and S.prev_cert
                           and S.prev_bi == bi - 1 and not zero)
+                S.npred = S.npred + 1 if S.pred else (1 if ok == 1 and not zero else 0)
                 S.prev2_mu = S.prev_mu
                 S.prev_mu = m
                 S.prev_bi = bi
