@@ -1,9 +1,10 @@
-"""The compiled kernels of the dynamics (issue 12) and of the needed friction (issue 15); everything else is in pyproject.toml."""
+"""The compiled kernels of the dynamics and the joint kinematics (issue 12) and of the needed friction (issue 15); everything else is in pyproject.toml."""
 
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 
 setup(ext_modules=cythonize(
     [Extension("octopod._nekernel", ["src/octopod/_nekernel.pyx"], extra_compile_args=["-O3"]),
-     Extension("octopod._feaskernel", ["src/octopod/_feaskernel.pyx"], extra_compile_args=["-O3"])],
+     Extension("octopod._feaskernel", ["src/octopod/_feaskernel.pyx"], extra_compile_args=["-O3"]),
+     Extension("octopod._kinkernel", ["src/octopod/_kinkernel.pyx"], extra_compile_args=["-O3"])],
     compiler_directives={"language_level": 3}))

@@ -22,6 +22,11 @@ from .jet import Jet
 from .model import LEG_LOOP, LEG_TREE, Robot, _offset
 from .rotations import euler_xyz_matrix, rx, ry, rz
 
+try:
+    from . import _kinkernel
+except ImportError:             # not built (a source tree without `pip install -e .`)
+    _kinkernel = None
+
 __all__ = ["ANGLES", "forward_kinematics", "inverse_kinematics", "reach_margins",
            "joint_rates", "module_jets", "FKResult", "foot_singular", "MotionState",
            "LegKinematics", "leg_kinematics"]
@@ -364,12 +369,81 @@ def check_singular(extras, t=None, offset=0, tol=SINGULAR_TOL):
                                    leg=int(leg) + 1, sample=int(n) + offset, time=time)
 
 
+def _kin_geometry(robot: Robot):
+    """(L, 13) the per-leg columns the compiled kernel takes (``_kinkernel.GEO``)."""
+    cols = {"dx": robot.hip[:, 0], "dy": robot.hip[:, 1], "dz": robot.hip[:, 2]}
+    return np.ascontiguousarray(np.column_stack(
+        [cols[k] if k in cols else robot.g(k) for k in _kinkernel.GEO]), dtype=float)
+
+
+def _unwrap_flagged(A, wraps):
+    """:func:`_unwrap` of the compiled kernel's angles A (9, 3, N, L), the same values: an angle
+    whose every step between consecutive samples is below π (``wraps[k]`` = 0) is left as it is
+    but for ``+ 0.0`` (what ``v + (np.unwrap(v) - v)`` gives there: -0.0 becomes 0.0), the others
+    go through :func:`_unwrap`."""
+    out = {}
+    for k, name in enumerate(ANGLES):
+        a = A[k]
+        if wraps[k]:
+            out.update(_unwrap({name: Jet(a[0], a[1], a[2])}))
+        else:
+            a[0] += 0.0
+            out[name] = Jet(a[0], a[1], a[2])
+    return out
+
+
+def _ik_compiled(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd):
+    """:func:`_ik` of :func:`module_jets` and the feet's jets by the compiled kernel
+    (:func:`octopod._kinkernel.leg_jets`), without the checks: (angle array A (9, 3, N, L) of
+    values, rates and accelerations, wrap flags (9,), margins dict, extras dict, pc, Rc)."""
+    if _kinkernel is None:
+        raise ImportError("octopod._kinkernel is not built: run `pip install -e .` "
+                          "(or `python setup.py build_ext --inplace`)")
+    c = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
+    poses = c(poses)
+    z = np.zeros_like(poses)
+    pd = z if poses_d is None else c(poses_d)
+    pdd = z if poses_dd is None else c(poses_dd)
+    feet, fd, fdd = c(feet), c(feet_d), c(feet_dd)
+    n, M = poses.shape[:2]
+    L = robot.n_legs
+    if M > _kinkernel.MAX_MODULES:
+        raise ValueError(f"the compiled joint kinematics takes at most {_kinkernel.MAX_MODULES} "
+                         "modules (kernel='numpy' takes any)")
+    A = np.empty((len(ANGLES), 3, n, L))
+    R = np.empty((3, n, M, 3, 3))
+    m = np.empty((3, n, L))
+    x = np.empty((3, n, L))
+    wraps = np.zeros(len(ANGLES), np.uint8)
+    _kinkernel.leg_jets(poses, pd, pdd, feet, fd, fdd,
+                        np.ascontiguousarray(robot.module_of_leg, dtype=np.intc),
+                        _kin_geometry(robot), int(robot.knee21), int(robot.knee9),
+                        A, R, m, x, wraps)
+    margins = dict(zip(("yaw", "chain19-21", "chain6-9"), m))
+    extras = dict(zip(("sin21", "sin9", "yaw_cos"), x))
+    pc = Jet(poses[..., :3], pd[..., :3], pdd[..., :3])
+    return A, wraps, margins, extras, pc, Jet(R[0], R[1], R[2])
+
+
 def leg_jets(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=None, offset=0,
-             singular_tol=SINGULAR_TOL):
+             singular_tol=SINGULAR_TOL, kernel="compiled"):
     """The nine angles of every leg as jets (value, rate, acceleration), unwrapped in time, and
     the module poses as jets: what the dynamics needs.  Checks reach and singularities like
     :func:`joint_rates`.  Returns a :class:`LegKinematics` (which unpacks as
-    (angles, margins, (pc, Rc)))."""
+    (angles, margins, (pc, Rc))).
+
+    ``kernel="compiled"``: the per-sample compiled kernel (:mod:`octopod._kinkernel`, the same
+    steps, exact derivatives; its margins and singularity measures go through the same checks
+    here, in the NumPy path's order); ``kernel="numpy"``: :func:`_ik` on jets, its tested
+    reference twin."""
+    if kernel == "compiled":
+        A, wraps, margins, extras, pc, Rc = _ik_compiled(robot, poses, poses_d, poses_dd, feet,
+                                                         feet_d, feet_dd)
+        _raise_if_unreachable(margins, ("yaw", "chain19-21", "chain6-9"), t, offset)
+        check_singular(extras, None if t is None else np.asarray(t), offset, singular_tol)
+        return LegKinematics(_unwrap_flagged(A, wraps), margins, pc, Rc)
+    if kernel != "numpy":
+        raise ValueError(f"kernel must be 'compiled' or 'numpy', not {kernel!r}")
     pc, Rc = module_jets(poses, poses_d, poses_dd)
     F = Jet(np.asarray(feet, float), np.asarray(feet_d, float), np.asarray(feet_dd, float))
     qj, margins, extras = _ik(robot, _legs_of(robot, pc), _legs_of(robot, Rc), F, t=t,
@@ -379,9 +453,9 @@ def leg_jets(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=No
 
 
 def leg_kinematics(robot: Robot, state: MotionState, t=None, offset=0,
-                   singular_tol=SINGULAR_TOL) -> LegKinematics:
+                   singular_tol=SINGULAR_TOL, kernel="compiled") -> LegKinematics:
     """:func:`leg_jets` of a :class:`MotionState`."""
-    return leg_jets(robot, *state, t=t, offset=offset, singular_tol=singular_tol)
+    return leg_jets(robot, *state, t=t, offset=offset, singular_tol=singular_tol, kernel=kernel)
 
 
 def frame_jets(robot: Robot, qj, pc, Rc) -> FKResult:
