@@ -5,7 +5,7 @@ The same mathematics as :func:`octopod.kinematics._ik` on jets fed by
 :func:`octopod.kinematics.module_jets` (their NumPy code is the tested reference twin,
 ``leg_jets(..., kernel="numpy")``): the closed-form inverse kinematics of ``kinematics.md``
 steps 1-5 with exact first and second time derivatives (``kinematics.md``, "Velocity and
-acceleration": never finite differences), done sample by sample in one compiled loop.
+acceleration": never finite differences), in one compiled pass over a chunk of samples.
 
 Every quantity is a jet ``{v, d, dd}`` on the stack (value and first and second time derivative),
 carried through the same Taylor rules as :class:`octopod.jet.Jet` -- the product rule to second
@@ -13,18 +13,27 @@ order, the quotient rule, and the chain rule ``g(a)`` = (g, g' a', g' a'' + g'' 
 sqrt, asin, acos, and the two-argument atan2 -- in the same order of operations, so the two
 agree to round-off.
 
-The structure is used rather than translated: per sample the orientation R = Rx(ψ) Ry(θ) Rz(φ)
+The structure is used rather than translated.  Per sample the orientation R = Rx(ψ) Ry(θ) Rz(φ)
 of each module and its two derivatives are formed once, written out as its nine products of
-sines and cosines (no 3 × 3 jet products), and shared by the module's legs; each leg is then
-independent (steps 1-5 from its foot and its module's jets); sine and cosine of one angle come
-from one ``sincos`` (the compiler pairs them).  The kernel only computes: the reach margins and
-the singularity measures are returned and :mod:`octopod.kinematics` raises its errors from them
-with the NumPy path's own checks (same exceptions, messages, sample and leg).  It also reports, per
-angle, whether any step between consecutive samples reaches π -- where ``np.unwrap`` would change
-the history; elsewhere unwrapping is the identity (``kinematics._unwrap_flagged``).
+sines and cosines (no 3 × 3 jet products), and shared by the module's legs.  The legs are then
+independent, and each is solved for a block of B samples at a time, step after step of
+``kinematics.md``: every step is one loop over the block of plain arithmetic on jets kept in
+rows of B (the compiler vectorizes these loops: two samples per instruction), and the values of
+the transcendental functions a step needs (atan2, asin, acos, sin and cos -- paired into one
+``sincos``) come from a separate loop of libm calls between two steps, so that no call breaks a
+vectorized loop or spills its registers.  The values are libm's and the derivatives the jet
+rules', exactly as in the NumPy twin: the two agree to round-off (the tests:
+``tests/test_kinkernel.py``).  ``-fno-math-errno`` (setup.py) only lets sqrt be an instruction in
+those loops; no result changes.
+
+The kernel only computes: the reach margins and the singularity measures are returned and
+:mod:`octopod.kinematics` raises its errors from them with the NumPy path's own checks (same
+exceptions, messages, sample and leg).  It also reports, per angle, whether any step between
+consecutive samples is not below π -- where ``np.unwrap`` would change the history; elsewhere
+unwrapping is the identity (``kinematics._unwrap_flagged``).
 """
 
-from libc.math cimport sqrt, sin, cos, atan2, asin, acos, fabs, M_PI, NAN
+from libc.math cimport sqrt, sin, cos, atan2, asin, acos, fabs, M_PI
 
 cdef enum:
     MMAX = 8        # modules (the robot has 2)
@@ -106,24 +115,27 @@ cdef inline Jt jsqrt(Jt a) noexcept nogil:
     return chain(a, s, 0.5 / s, -0.25 / (s * a.v))
 
 
-cdef inline Jt jasin(Jt a) noexcept nogil:
+cdef inline Jt jasin(Jt a, double f) noexcept nogil:
+    """asin(a), its value f = asin(a.v) given (computed apart, in a loop of libm calls)."""
     cdef double w = 1.0 - a.v * a.v
     cdef double r = 1.0 / sqrt(w)
-    return chain(a, asin(a.v), r, a.v * r / w)
+    return chain(a, f, r, a.v * r / w)
 
 
-cdef inline Jt jacos(Jt a) noexcept nogil:
+cdef inline Jt jacos(Jt a, double f) noexcept nogil:
+    """acos(a), its value f = acos(a.v) given."""
     cdef double w = 1.0 - a.v * a.v
     cdef double r = 1.0 / sqrt(w)
-    return chain(a, acos(a.v), -r, -a.v * r / w)
+    return chain(a, f, -r, -a.v * r / w)
 
 
-cdef inline Jt jatan2(Jt y, Jt x) noexcept nogil:
+cdef inline Jt jatan2(Jt y, Jt x, double f) noexcept nogil:
+    """atan2(y, x), its value f = atan2(y.v, x.v) given."""
     cdef double r2 = x.v * x.v + y.v * y.v
     cdef double num = x.v * y.d - y.v * x.d
     cdef double num_d = x.v * y.dd - y.v * x.dd
     cdef double r2_d = 2.0 * (x.v * x.d + y.v * y.d)
-    return mk(atan2(y.v, x.v), num / r2, (num_d * r2 - num * r2_d) / (r2 * r2))
+    return mk(f, num / r2, (num_d * r2 - num * r2_d) / (r2 * r2))
 
 
 cdef inline Jt dot3(Jt a0, Jt a1, Jt a2, Jt b0, Jt b1, Jt b2) noexcept nogil:
@@ -162,13 +174,67 @@ cdef inline void module_frame(const double* P, const double* Pd, const double* P
     R[8] = mul(cx, cy)
 
 
+# the per-leg scratch of a block of samples: jets (3 rows of B) and plain values (1 row of B)
+cdef enum:
+    B = 16          # samples per block
+    UX = 0
+    UY = 1
+    UZ = 2
+    TQ = 3          # (d5 − d22) / ρ
+    Q2 = 4
+    S2 = 5
+    C2 = 6
+    AA = 7          # the leg-plane arm 19 -> 21 -> foot: a, b
+    BB = 8
+    C21 = 9
+    Q21 = 10
+    YA = 11         # d14 sin θ21, d20 + d14 cos θ21
+    XA = 12
+    Q19 = 13
+    BETA = 14
+    A2 = 15         # the arm 6 -> 9 -> 12: a2, b2
+    B2 = 16
+    C9 = 17
+    Q9 = 18
+    Y2 = 19         # d10 sin θ9, d7 + d10 cos θ9
+    X2 = 20
+    SB = 21
+    CB = 22
+    M12S = 23       # −m12 s, m22 s, m02, c16, −m01 s, m00 s: the foot angles' atan2 arguments
+    M22S = 24
+    M02 = 25
+    C16 = 26
+    M01S = 27
+    M00S = 28
+    Q6 = 29
+    Q12 = 30
+    NJET = 31
+    NVAL = 6
+
+
+cdef inline Jt rget(const double* R, Py_ssize_t sc, Py_ssize_t o) noexcept nogil:
+    """Entry o of the rotation jets R (3, n, M, 3, 3), C order: value, rate, acceleration
+    (sc = n M 9 apart)."""
+    return mk(R[o], R[o + sc], R[o + 2 * sc])
+
+
+cdef inline Jt ld(const double* w, int k, int j) noexcept nogil:
+    return mk(w[3 * k * B + j], w[(3 * k + 1) * B + j], w[(3 * k + 2) * B + j])
+
+
+cdef inline void st(double* w, int k, int j, Jt a) noexcept nogil:
+    w[3 * k * B + j] = a.v
+    w[(3 * k + 1) * B + j] = a.d
+    w[(3 * k + 2) * B + j] = a.dd
+
+
 def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
              const double[:, :, ::1] Pdd, const double[:, :, ::1] F,
              const double[:, :, ::1] Fd, const double[:, :, ::1] Fdd,
              const int[::1] module_of_leg, const double[:, ::1] geo, int knee21, int knee9,
              double[:, :, :, ::1] A, double[:, :, :, :, ::1] R, double[:, :, ::1] margins,
              double[:, :, ::1] extras, unsigned char[::1] wraps):
-    """The joint kinematics of a chunk, sample by sample, leg by leg.
+    """The joint kinematics of a chunk, in blocks of samples, leg by leg.
 
     P, Pd, Pdd (n, M, 6): module poses (x, y, z, ψ, θ, φ) and their first and second time
     derivatives; F, Fd, Fdd (n, L, 3) the feet and theirs; module_of_leg (L,); geo (L, 13) the
@@ -177,17 +243,18 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
     orientations' value, rate, acceleration; margins (3, n, L): yaw, chain19-21, chain6-9;
     extras (3, n, L): sin θ21, sin θ9, the yaw cosine; wraps (9,): 1 where some step of that
     angle between consecutive samples is not below π (or not a number), else 0."""
-    cdef Py_ssize_t n = P.shape[0], s
-    cdef int M = P.shape[1], L = F.shape[1], l, m, i, k
-    cdef Jt Rm[MMAX * 9]
-    cdef Jt pc[3]
-    cdef Jt w[3]
+    cdef Py_ssize_t n = P.shape[0], s0, s
+    cdef int M = P.shape[1], L = F.shape[1], l, m, i, k, j, nb
+    cdef Jt Rm[9]
     cdef Jt q[9]
-    cdef Jt* Rl
-    cdef Jt ux, uy, uz, rho, q2, s2, c2, x2, a, b, c21, q21, s21, c21j, q19, s19, c19, beta
-    cdef Jt sb, cb, a2, b2, c9, q9, s9, c9j, q6, q12, m00, m01, m02, m12, m22, c16
-    cdef Jt A00, A01, A02, A10, A11, A20, A21, zero
-    cdef double e, r, r2, d3, d4, d7, d10, d13, d14, d18, d20, sg, ratio
+    cdef double W[NJET * 3 * B]
+    cdef double T[NVAL * B]
+    cdef Jt ux, uy, uz, w0, w1, w2, rho, x2, a, b, c21, s21, c21j, q19, s19, c19, sb, cb
+    cdef Jt a2, b2, c9, q9, s9, c9j, q6, m00, m01, m02, m12, m22, c16, A00, A01, A02, A20, A21
+    cdef Jt zero, s2, c2, r6, r7, r8
+    cdef Py_ssize_t o, sc = n * M * 9
+    cdef double* R0 = &R[0, 0, 0, 0, 0] if n > 0 else NULL
+    cdef double e, r, r2, d3, d4, d7, d10, d13, d14, d18, d20, sg, ratio, sv, cv
     if M > MMAX:
         raise ValueError(f"at most {MMAX} modules")
     if (Pd.shape[0] != n or Pdd.shape[0] != n or F.shape[0] != n or Fd.shape[0] != n
@@ -205,84 +272,190 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
     for k in range(9):
         wraps[k] = 0
     with nogil:
-        for s in range(n):
-            for m in range(M):
-                module_frame(&P[s, m, 0], &Pd[s, m, 0], &Pdd[s, m, 0], &Rm[9 * m])
-                for i in range(9):
-                    R[0, s, m, i // 3, i % 3] = Rm[9 * m + i].v
-                    R[1, s, m, i // 3, i % 3] = Rm[9 * m + i].d
-                    R[2, s, m, i // 3, i % 3] = Rm[9 * m + i].dd
+        s0 = 0
+        while s0 < n:
+            nb = <int>(n - s0) if n - s0 < B else B
+            # the modules' frames, once per sample, shared by their legs (read back from R)
+            for s in range(s0, s0 + nb):
+                for m in range(M):
+                    module_frame(&P[s, m, 0], &Pd[s, m, 0], &Pdd[s, m, 0], Rm)
+                    for i in range(9):
+                        R[0, s, m, i // 3, i % 3] = Rm[i].v
+                        R[1, s, m, i // 3, i % 3] = Rm[i].d
+                        R[2, s, m, i // 3, i % 3] = Rm[i].dd
             for l in range(L):
                 m = module_of_leg[l]
-                Rl = &Rm[9 * m]
                 d3, d4, d7, d10 = geo[l, 3], geo[l, 4], geo[l, 6], geo[l, 7]
                 d13, d14, d18, d20 = geo[l, 8], geo[l, 9], geo[l, 10], geo[l, 11]
-                # step 1: u = Rcᵀ (foot − pc) − hip
-                for i in range(3):
-                    w[i] = sub(mk(F[s, l, i], Fd[s, l, i], Fdd[s, l, i]),
-                               mk(P[s, m, i], Pd[s, m, i], Pdd[s, m, i]))
-                ux = addc(dot3(Rl[0], Rl[3], Rl[6], w[0], w[1], w[2]), -geo[l, 0])
-                uy = addc(dot3(Rl[1], Rl[4], Rl[7], w[0], w[1], w[2]), -geo[l, 1])
-                uz = addc(dot3(Rl[2], Rl[5], Rl[8], w[0], w[1], w[2]), -geo[l, 2])
                 e = geo[l, 5] - geo[l, 12]
-                rho = jsqrt(add(mul(ux, ux), mul(uy, uy)))
-                margins[0, s, l] = rho.v - fabs(e)
+                # step 1: u = Rcᵀ (foot − pc) − hip; ρ and the yaw margin
+                for j in range(nb):
+                    s = s0 + j
+                    w0 = sub(mk(F[s, l, 0], Fd[s, l, 0], Fdd[s, l, 0]),
+                             mk(P[s, m, 0], Pd[s, m, 0], Pdd[s, m, 0]))
+                    w1 = sub(mk(F[s, l, 1], Fd[s, l, 1], Fdd[s, l, 1]),
+                             mk(P[s, m, 1], Pd[s, m, 1], Pdd[s, m, 1]))
+                    w2 = sub(mk(F[s, l, 2], Fd[s, l, 2], Fdd[s, l, 2]),
+                             mk(P[s, m, 2], Pd[s, m, 2], Pdd[s, m, 2]))
+                    o = (s * M + m) * 9
+                    ux = addc(dot3(rget(R0, sc, o), rget(R0, sc, o + 3), rget(R0, sc, o + 6),
+                                   w0, w1, w2), -geo[l, 0])
+                    uy = addc(dot3(rget(R0, sc, o + 1), rget(R0, sc, o + 4), rget(R0, sc, o + 7),
+                                   w0, w1, w2), -geo[l, 1])
+                    uz = addc(dot3(rget(R0, sc, o + 2), rget(R0, sc, o + 5), rget(R0, sc, o + 8),
+                                   w0, w1, w2), -geo[l, 2])
+                    st(W, UX, j, ux)
+                    st(W, UY, j, uy)
+                    st(W, UZ, j, uz)
+                    rho = jsqrt(add(mul(ux, ux), mul(uy, uy)))
+                    margins[0, s, l] = rho.v - fabs(e)
+                    ratio = e / rho.v
+                    extras[2, s, l] = sqrt(nmax(0.0, 1.0 - ratio * ratio))
+                    st(W, TQ, j, cdiv(e, rho))
                 # step 2: θ2, the branch with the foot ahead (x2 > 0)
-                q2 = sub(jatan2(uy, ux), jasin(cdiv(e, rho)))
-                sincos_jet(q2, &s2, &c2)
-                x2 = add(mul(c2, ux), mul(s2, uy))
+                for j in range(nb):
+                    T[j] = atan2(W[3 * UY * B + j], W[3 * UX * B + j])
+                    T[B + j] = asin(W[3 * TQ * B + j])
+                for j in range(nb):
+                    st(W, Q2, j, sub(jatan2(ld(W, UY, j), ld(W, UX, j), T[j]),
+                                     jasin(ld(W, TQ, j), T[B + j])))
+                for j in range(nb):
+                    T[j] = sin(W[3 * Q2 * B + j])
+                    T[B + j] = cos(W[3 * Q2 * B + j])
                 # step 3: two-link arm joint 19 -> joint 21 -> foot in the leg plane
-                a = addc(x2, -d4)
-                b = addc(addc(neg(uz), d3), -d18)
-                r = sqrt(a.v * a.v + b.v * b.v)
-                margins[1, s, l] = nmin(d20 + d14 - r, r - fabs(d20 - d14))
-                c21 = divc(addc(addc(add(mul(a, a), mul(b, b)), -(d20 * d20)), -(d14 * d14)),
-                           2.0 * d20 * d14)
-                q21 = scale(jacos(c21), knee21)
-                sincos_jet(q21, &s21, &c21j)
-                q19 = sub(jatan2(b, a), jatan2(scale(s21, d14), addc(scale(c21j, d14), d20)))
-                beta = add(q19, q21)
+                for j in range(nb):
+                    s = s0 + j
+                    a = ld(W, Q2, j)
+                    sv, cv = T[j], T[B + j]
+                    st(W, S2, j, chain(a, sv, cv, -sv))
+                    st(W, C2, j, chain(a, cv, -sv, -cv))
+                    x2 = add(mul(ld(W, C2, j), ld(W, UX, j)), mul(ld(W, S2, j), ld(W, UY, j)))
+                    a = addc(x2, -d4)
+                    b = addc(addc(neg(ld(W, UZ, j)), d3), -d18)
+                    st(W, AA, j, a)
+                    st(W, BB, j, b)
+                    r = sqrt(a.v * a.v + b.v * b.v)
+                    margins[1, s, l] = nmin(d20 + d14 - r, r - fabs(d20 - d14))
+                    st(W, C21, j, divc(addc(addc(add(mul(a, a), mul(b, b)), -(d20 * d20)),
+                                            -(d14 * d14)), 2.0 * d20 * d14))
+                for j in range(nb):
+                    T[j] = acos(W[3 * C21 * B + j])
+                for j in range(nb):
+                    st(W, Q21, j, scale(jacos(ld(W, C21, j), T[j]), knee21))
+                for j in range(nb):
+                    T[j] = sin(W[3 * Q21 * B + j])
+                    T[B + j] = cos(W[3 * Q21 * B + j])
+                    T[2 * B + j] = atan2(W[3 * BB * B + j], W[3 * AA * B + j])
+                for j in range(nb):
+                    s = s0 + j
+                    a = ld(W, Q21, j)
+                    sv, cv = T[j], T[B + j]
+                    s21 = chain(a, sv, cv, -sv)
+                    c21j = chain(a, cv, -sv, -cv)
+                    extras[0, s, l] = s21.v
+                    st(W, YA, j, scale(s21, d14))
+                    st(W, XA, j, addc(scale(c21j, d14), d20))
+                for j in range(nb):
+                    T[3 * B + j] = atan2(W[3 * YA * B + j], W[3 * XA * B + j])
+                for j in range(nb):
+                    q19 = sub(jatan2(ld(W, BB, j), ld(W, AA, j), T[2 * B + j]),
+                              jatan2(ld(W, YA, j), ld(W, XA, j), T[3 * B + j]))
+                    st(W, Q19, j, q19)
+                    st(W, BETA, j, add(q19, ld(W, Q21, j)))
+                for j in range(nb):
+                    T[j] = sin(W[3 * Q19 * B + j])
+                    T[B + j] = cos(W[3 * Q19 * B + j])
+                    T[2 * B + j] = sin(W[3 * BETA * B + j])
+                    T[3 * B + j] = cos(W[3 * BETA * B + j])
                 # step 4: joint 12 = joint 21 − d13 (cos β, sin β); chain 6 -> 9 -> 12
-                sincos_jet(q19, &s19, &c19)
-                sincos_jet(beta, &sb, &cb)
-                a2 = sub(scale(c19, d20), scale(cb, d13))
-                b2 = sub(addc(scale(s19, d20), d18), scale(sb, d13))
-                r2 = sqrt(a2.v * a2.v + b2.v * b2.v)
-                margins[2, s, l] = nmin(d7 + d10 - r2, r2 - fabs(d7 - d10))
-                c9 = divc(addc(addc(add(mul(a2, a2), mul(b2, b2)), -(d7 * d7)), -(d10 * d10)),
-                          2.0 * d7 * d10)
-                q9 = scale(jacos(c9), knee9)
-                sincos_jet(q9, &s9, &c9j)
-                q6 = sub(jatan2(b2, a2), jatan2(scale(s9, d10), addc(scale(c9j, d10), d7)))
-                q12 = sub(sub(beta, q6), q9)
+                for j in range(nb):
+                    s = s0 + j
+                    a = ld(W, Q19, j)
+                    sv, cv = T[j], T[B + j]
+                    s19 = chain(a, sv, cv, -sv)
+                    c19 = chain(a, cv, -sv, -cv)
+                    a = ld(W, BETA, j)
+                    sv, cv = T[2 * B + j], T[3 * B + j]
+                    sb = chain(a, sv, cv, -sv)
+                    cb = chain(a, cv, -sv, -cv)
+                    st(W, SB, j, sb)
+                    st(W, CB, j, cb)
+                    a2 = sub(scale(c19, d20), scale(cb, d13))
+                    b2 = sub(addc(scale(s19, d20), d18), scale(sb, d13))
+                    st(W, A2, j, a2)
+                    st(W, B2, j, b2)
+                    r2 = sqrt(a2.v * a2.v + b2.v * b2.v)
+                    margins[2, s, l] = nmin(d7 + d10 - r2, r2 - fabs(d7 - d10))
+                    st(W, C9, j, divc(addc(addc(add(mul(a2, a2), mul(b2, b2)), -(d7 * d7)),
+                                           -(d10 * d10)), 2.0 * d7 * d10))
+                for j in range(nb):
+                    T[j] = acos(W[3 * C9 * B + j])
+                    T[4 * B + j] = atan2(W[3 * B2 * B + j], W[3 * A2 * B + j])
+                for j in range(nb):
+                    st(W, Q9, j, scale(jacos(ld(W, C9, j), T[j]), knee9))
+                for j in range(nb):
+                    T[j] = sin(W[3 * Q9 * B + j])
+                    T[B + j] = cos(W[3 * Q9 * B + j])
+                for j in range(nb):
+                    s = s0 + j
+                    a = ld(W, Q9, j)
+                    sv, cv = T[j], T[B + j]
+                    s9 = chain(a, sv, cv, -sv)
+                    c9j = chain(a, cv, -sv, -cv)
+                    extras[1, s, l] = sv
+                    st(W, Y2, j, scale(s9, d10))
+                    st(W, X2, j, addc(scale(c9j, d10), d7))
+                for j in range(nb):
+                    T[5 * B + j] = atan2(W[3 * Y2 * B + j], W[3 * X2 * B + j])
                 # step 5: Rx(θ15) Ry(θ16) Rz(θ17) = (Rc Rz(θ2) Ry(β))ᵀ, branch |θ15| < π/2;
                 # M_ij = A[:, i] · Rc[j, :] with A = Rz(θ2) Ry(β)
-                A00, A01, A02 = mul(c2, cb), mul(s2, cb), neg(sb)
-                A10, A11 = neg(s2), c2
-                A20, A21 = mul(c2, sb), mul(s2, sb)
-                m00 = dot3(A00, A01, A02, Rl[0], Rl[1], Rl[2])
-                m01 = dot3(A00, A01, A02, Rl[3], Rl[4], Rl[5])
-                m02 = dot3(A00, A01, A02, Rl[6], Rl[7], Rl[8])
-                m12 = dot3(A10, A11, zero, Rl[6], Rl[7], Rl[8])
-                m22 = dot3(A20, A21, cb, Rl[6], Rl[7], Rl[8])
-                sg = 1.0 if m22.v >= 0.0 else -1.0
-                c16 = scale(jsqrt(add(mul(m12, m12), mul(m22, m22))), sg)
-                q[0] = q2
-                q[1] = q6
-                q[2] = q9
-                q[3] = q12
-                q[4] = jatan2(scale(neg(m12), sg), scale(m22, sg))
-                q[5] = jatan2(m02, c16)
-                q[6] = jatan2(scale(neg(m01), sg), scale(m00, sg))
-                q[7] = q19
-                q[8] = q21
-                for k in range(9):
-                    A[k, 0, s, l] = q[k].v
-                    A[k, 1, s, l] = q[k].d
-                    A[k, 2, s, l] = q[k].dd
-                    if s > 0 and not fabs(q[k].v - A[k, 0, s - 1, l]) < M_PI:
-                        wraps[k] = 1
-                extras[0, s, l] = s21.v
-                extras[1, s, l] = sin(q9.v)
-                ratio = e / rho.v
-                extras[2, s, l] = sqrt(nmax(0.0, 1.0 - ratio * ratio))
+                for j in range(nb):
+                    s = s0 + j
+                    q6 = sub(jatan2(ld(W, B2, j), ld(W, A2, j), T[4 * B + j]),
+                             jatan2(ld(W, Y2, j), ld(W, X2, j), T[5 * B + j]))
+                    st(W, Q6, j, q6)
+                    st(W, Q12, j, sub(sub(ld(W, BETA, j), q6), ld(W, Q9, j)))
+                    o = (s * M + m) * 9
+                    c2 = ld(W, C2, j)
+                    s2 = ld(W, S2, j)
+                    cb = ld(W, CB, j)
+                    sb = ld(W, SB, j)
+                    A00, A01, A02 = mul(c2, cb), mul(s2, cb), neg(sb)
+                    A20, A21 = mul(c2, sb), mul(s2, sb)
+                    m00 = dot3(A00, A01, A02, rget(R0, sc, o), rget(R0, sc, o + 1),
+                               rget(R0, sc, o + 2))
+                    m01 = dot3(A00, A01, A02, rget(R0, sc, o + 3), rget(R0, sc, o + 4),
+                               rget(R0, sc, o + 5))
+                    r6, r7, r8 = rget(R0, sc, o + 6), rget(R0, sc, o + 7), rget(R0, sc, o + 8)
+                    m02 = dot3(A00, A01, A02, r6, r7, r8)
+                    m12 = dot3(neg(s2), c2, zero, r6, r7, r8)
+                    m22 = dot3(A20, A21, cb, r6, r7, r8)
+                    sg = 1.0 if m22.v >= 0.0 else -1.0
+                    st(W, M12S, j, scale(neg(m12), sg))
+                    st(W, M22S, j, scale(m22, sg))
+                    st(W, M02, j, m02)
+                    st(W, C16, j, scale(jsqrt(add(mul(m12, m12), mul(m22, m22))), sg))
+                    st(W, M01S, j, scale(neg(m01), sg))
+                    st(W, M00S, j, scale(m00, sg))
+                for j in range(nb):
+                    T[j] = atan2(W[3 * M12S * B + j], W[3 * M22S * B + j])
+                    T[B + j] = atan2(W[3 * M02 * B + j], W[3 * C16 * B + j])
+                    T[2 * B + j] = atan2(W[3 * M01S * B + j], W[3 * M00S * B + j])
+                for j in range(nb):
+                    s = s0 + j
+                    q[0] = ld(W, Q2, j)
+                    q[1] = ld(W, Q6, j)
+                    q[2] = ld(W, Q9, j)
+                    q[3] = ld(W, Q12, j)
+                    q[4] = jatan2(ld(W, M12S, j), ld(W, M22S, j), T[j])
+                    q[5] = jatan2(ld(W, M02, j), ld(W, C16, j), T[B + j])
+                    q[6] = jatan2(ld(W, M01S, j), ld(W, M00S, j), T[2 * B + j])
+                    q[7] = ld(W, Q19, j)
+                    q[8] = ld(W, Q21, j)
+                    for k in range(9):
+                        A[k, 0, s, l] = q[k].v
+                        A[k, 1, s, l] = q[k].d
+                        A[k, 2, s, l] = q[k].dd
+                        if s > 0 and not fabs(q[k].v - A[k, 0, s - 1, l]) < M_PI:
+                            wraps[k] = 1
+            s0 += B
