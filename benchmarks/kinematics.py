@@ -57,13 +57,12 @@ def main():
         return [K.leg_kinematics(robot, st, t=t, offset=s0, kernel=kernel)
                 for s0, t, st in chunks]
 
-    us = {}
-    # interleaved, so that both see the same load
-    for _ in range(args.repeat):
-        for kernel in ("compiled", "numpy"):
-            us[kernel] = min(us.get(kernel, np.inf), best_of(1, lambda: stage(kernel)) / n * 1e6)
-    us["kernel call only"] = best_of(args.repeat, lambda: [
-        K._ik_compiled(robot, *st) for _, _, st in chunks]) / n * 1e6
+    runs = {"compiled": lambda: stage("compiled"), "numpy": lambda: stage("numpy"),
+            "kernel call only": lambda: [K._ik_compiled(robot, *st) for _, _, st in chunks]}
+    us = dict.fromkeys(runs, np.inf)
+    for _ in range(args.repeat):            # interleaved, so that all see the same load
+        for k, fn in runs.items():
+            us[k] = min(us[k], best_of(1, fn) / n * 1e6)
     a, b = stage("compiled"), stage("numpy")
     worst = 0.0
     for ka, kb in zip(a, b):

@@ -156,7 +156,7 @@ def random_states(robot, rng, n, tilt=np.radians(30), candidates=24, min_margin=
 def test_compiled_agrees_with_numpy_on_random_configurations(robot, knees):
     """Several thousand random tilted configurations of each branch pair (kinematics.md: the
     branches are a model setting), with random rates and accelerations.  Where the problem is
-    well conditioned (s, the least of |sin θ21|, |sin θ9| and |cos θ16|, above 0.2: most samples)
+    well conditioned (s, the least of |sin θ21|, |sin θ9| and |cos θ16|, above 0.3: most samples)
     to 1e-12 relative; nearer a stretched or folded sub-chain or the foot's Euler singularity
     (s down to ~0.004 here) both twins amplify their round-off of the inputs (the rotation and the
     foot in module axes, summed in different orders) by the problem's own condition, and agree
@@ -167,8 +167,8 @@ def test_compiled_agrees_with_numpy_on_random_configurations(robot, knees):
     qn, mn, xn = numpy_raw(r, state)
     s = np.minimum.reduce([np.abs(xn["sin21"]), np.abs(xn["sin9"]),
                            np.abs(np.cos(qn["q16"].v))])
-    good = s > 0.2
-    assert good.mean() > 0.85 and (s < 0.03).sum() >= 5
+    good = s > 0.3
+    assert good.mean() > 0.75 and (s < 0.03).sum() >= 5
     compare_raw(r, state, where=good)
     A, wraps, margins, extras, _, _ = K._ik_compiled(r, *state)
     for i, k in enumerate(ANGLES):

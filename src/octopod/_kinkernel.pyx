@@ -7,24 +7,28 @@ The same mathematics as :func:`octopod.kinematics._ik` on jets fed by
 steps 1-5 with exact first and second time derivatives (``kinematics.md``, "Velocity and
 acceleration": never finite differences), in one compiled pass over a chunk of samples.
 
-Every quantity is a jet ``{v, d, dd}`` on the stack (value and first and second time derivative),
-carried through the same Taylor rules as :class:`octopod.jet.Jet` -- the product rule to second
-order, the quotient rule, and the chain rule ``g(a)`` = (g, g' a', g' a'' + g'' a'²) for sin, cos,
-sqrt, asin, acos, and the two-argument atan2 -- in the same order of operations, so the two
-agree to round-off.
+Every quantity is a jet ``{v, d, dd}`` (value and first and second time derivative), carried
+through the same Taylor rules as :class:`octopod.jet.Jet` -- the product rule to second order,
+the quotient rule, and the chain rule ``g(a)`` = (g, g' a', g' a'' + g'' a'²) for sqrt, asin,
+acos, sin, cos and the two-argument atan2 -- so the two agree to round-off (the tests:
+``tests/test_kinkernel.py``).
 
 The structure is used rather than translated.  Per sample the orientation R = Rx(ψ) Ry(θ) Rz(φ)
 of each module and its two derivatives are formed once, written out as its nine products of
 sines and cosines (no 3 × 3 jet products), and shared by the module's legs.  The legs are then
 independent, and each is solved for a block of B samples at a time, step after step of
 ``kinematics.md``: every step is one loop over the block of plain arithmetic on jets kept in
-rows of B (the compiler vectorizes these loops: two samples per instruction), and the values of
-the transcendental functions a step needs (atan2, asin, acos, sin and cos -- paired into one
-``sincos``) come from a separate loop of libm calls between two steps, so that no call breaks a
-vectorized loop or spills its registers.  The values are libm's and the derivatives the jet
-rules', exactly as in the NumPy twin: the two agree to round-off (the tests:
-``tests/test_kinkernel.py``).  ``-fno-math-errno`` (setup.py) only lets sqrt be an instruction in
-those loops; no result changes.
+rows of B (the compiler vectorizes these loops: two samples per instruction), and the
+transcendental values a step needs (atan2, asin, acos) come from a separate loop of libm calls
+between two steps, so that no call breaks a vectorized loop or spills its registers.  The sines
+and cosines of the angles the later steps use are not libm calls but the closed form's own
+algebra, exact jets all the same: θ21 = k acos c21 has cos θ21 = c21 and sin θ21 = k √(1 − c21²)
+(θ9 likewise); θ2 = α − γ with cos α = u_x/ρ, sin α = u_y/ρ, sin γ = (d5 − d22)/ρ; θ19 is the
+difference of the angles of (a, b) and (X, Y) = (d20 + d14 cos θ21, d14 sin θ21), which have the
+same length, so cos θ19 = (a X + b Y)/(a² + b²) and sin θ19 = (b X − a Y)/(a² + b²); β = θ19 + θ21
+by the sum formulas.  (That leaves 8 atan2, 1 asin and 2 acos per leg and sample.)
+``-fno-math-errno`` (setup.py) only lets sqrt be an instruction in those loops; no result
+changes.
 
 The kernel only computes: the reach margins and the singularity measures are returned and
 :mod:`octopod.kinematics` raises its errors from them with the NumPy path's own checks (same
@@ -95,6 +99,14 @@ cdef inline Jt cdiv(double c, Jt b) noexcept nogil:
     cdef double f = c / b.v
     cdef double fd = (0.0 - f * b.d) / b.v
     cdef double fdd = (0.0 - 2.0 * fd * b.d - f * b.dd) / b.v
+    return mk(f, fd, fdd)
+
+
+cdef inline Jt div(Jt a, Jt b) noexcept nogil:
+    """a / b (the quotient rule to second order)."""
+    cdef double f = a.v / b.v
+    cdef double fd = (a.d - f * b.d) / b.v
+    cdef double fdd = (a.dd - 2.0 * fd * b.d - f * b.dd) / b.v
     return mk(f, fd, fdd)
 
 
@@ -208,7 +220,9 @@ cdef enum:
     M00S = 28
     Q6 = 29
     Q12 = 30
-    NJET = 31
+    RHO = 31
+    S21 = 32
+    NJET = 33
     NVAL = 6
 
 
@@ -251,7 +265,7 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
     cdef double T[NVAL * B]
     cdef Jt ux, uy, uz, w0, w1, w2, rho, x2, a, b, c21, s21, c21j, q19, s19, c19, sb, cb
     cdef Jt a2, b2, c9, q9, s9, c9j, q6, m00, m01, m02, m12, m22, c16, A00, A01, A02, A20, A21
-    cdef Jt zero, s2, c2, r6, r7, r8
+    cdef Jt zero, s2, c2, r6, r7, r8, r2j
     cdef Py_ssize_t o, sc = n * M * 9
     cdef double* R0 = &R[0, 0, 0, 0, 0] if n > 0 else NULL
     cdef double e, r, r2, d3, d4, d7, d10, d13, d14, d18, d20, sg, ratio, sv, cv
@@ -312,24 +326,24 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
                     ratio = e / rho.v
                     extras[2, s, l] = sqrt(nmax(0.0, 1.0 - ratio * ratio))
                     st(W, TQ, j, cdiv(e, rho))
+                    st(W, RHO, j, rho)
                 # step 2: θ2, the branch with the foot ahead (x2 > 0)
                 for j in range(nb):
                     T[j] = atan2(W[3 * UY * B + j], W[3 * UX * B + j])
                     T[B + j] = asin(W[3 * TQ * B + j])
-                for j in range(nb):
-                    st(W, Q2, j, sub(jatan2(ld(W, UY, j), ld(W, UX, j), T[j]),
-                                     jasin(ld(W, TQ, j), T[B + j])))
-                for j in range(nb):
-                    T[j] = sin(W[3 * Q2 * B + j])
-                    T[B + j] = cos(W[3 * Q2 * B + j])
-                # step 3: two-link arm joint 19 -> joint 21 -> foot in the leg plane
+                # step 3: two-link arm joint 19 -> joint 21 -> foot in the leg plane; with
+                # θ2 = α − γ, α = atan2(u_y, u_x), sin γ = (d5 − d22)/ρ: cos θ2 and sin θ2 from
+                # cos α = u_x/ρ, sin α = u_y/ρ, cos γ = √(1 − sin²γ) (no libm call)
                 for j in range(nb):
                     s = s0 + j
-                    a = ld(W, Q2, j)
-                    sv, cv = T[j], T[B + j]
-                    st(W, S2, j, chain(a, sv, cv, -sv))
-                    st(W, C2, j, chain(a, cv, -sv, -cv))
-                    x2 = add(mul(ld(W, C2, j), ld(W, UX, j)), mul(ld(W, S2, j), ld(W, UY, j)))
+                    ux, uy, rho, a = ld(W, UX, j), ld(W, UY, j), ld(W, RHO, j), ld(W, TQ, j)
+                    st(W, Q2, j, sub(jatan2(uy, ux, T[j]), jasin(a, T[B + j])))
+                    b = jsqrt(addc(neg(mul(a, a)), 1.0))
+                    c2 = div(add(mul(ux, b), mul(uy, a)), rho)
+                    s2 = div(sub(mul(uy, b), mul(ux, a)), rho)
+                    st(W, S2, j, s2)
+                    st(W, C2, j, c2)
+                    x2 = add(mul(c2, ux), mul(s2, uy))
                     a = addc(x2, -d4)
                     b = addc(addc(neg(ld(W, UZ, j)), d3), -d18)
                     st(W, AA, j, a)
@@ -340,44 +354,34 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
                                             -(d14 * d14)), 2.0 * d20 * d14))
                 for j in range(nb):
                     T[j] = acos(W[3 * C21 * B + j])
-                for j in range(nb):
-                    st(W, Q21, j, scale(jacos(ld(W, C21, j), T[j]), knee21))
-                for j in range(nb):
-                    T[j] = sin(W[3 * Q21 * B + j])
-                    T[B + j] = cos(W[3 * Q21 * B + j])
                     T[2 * B + j] = atan2(W[3 * BB * B + j], W[3 * AA * B + j])
+                # θ21 = k acos c21: cos θ21 = c21, sin θ21 = k √(1 − c21²)
                 for j in range(nb):
                     s = s0 + j
-                    a = ld(W, Q21, j)
-                    sv, cv = T[j], T[B + j]
-                    s21 = chain(a, sv, cv, -sv)
-                    c21j = chain(a, cv, -sv, -cv)
+                    c21 = ld(W, C21, j)
+                    st(W, Q21, j, scale(jacos(c21, T[j]), knee21))
+                    s21 = scale(jsqrt(addc(neg(mul(c21, c21)), 1.0)), knee21)
+                    st(W, S21, j, s21)
                     extras[0, s, l] = s21.v
                     st(W, YA, j, scale(s21, d14))
-                    st(W, XA, j, addc(scale(c21j, d14), d20))
+                    st(W, XA, j, addc(scale(c21, d14), d20))
                 for j in range(nb):
                     T[3 * B + j] = atan2(W[3 * YA * B + j], W[3 * XA * B + j])
-                for j in range(nb):
-                    q19 = sub(jatan2(ld(W, BB, j), ld(W, AA, j), T[2 * B + j]),
-                              jatan2(ld(W, YA, j), ld(W, XA, j), T[3 * B + j]))
-                    st(W, Q19, j, q19)
-                    st(W, BETA, j, add(q19, ld(W, Q21, j)))
-                for j in range(nb):
-                    T[j] = sin(W[3 * Q19 * B + j])
-                    T[B + j] = cos(W[3 * Q19 * B + j])
-                    T[2 * B + j] = sin(W[3 * BETA * B + j])
-                    T[3 * B + j] = cos(W[3 * BETA * B + j])
-                # step 4: joint 12 = joint 21 − d13 (cos β, sin β); chain 6 -> 9 -> 12
+                # step 4: θ19 = atan2(b, a) − atan2(Y, X), with X² + Y² = a² + b²: its cosine
+                # and sine (a X + b Y, b X − a Y)/(a² + b²); β = θ19 + θ21 by the sum formulas;
+                # joint 12 = joint 21 − d13 (cos β, sin β); chain 6 -> 9 -> 12
                 for j in range(nb):
                     s = s0 + j
-                    a = ld(W, Q19, j)
-                    sv, cv = T[j], T[B + j]
-                    s19 = chain(a, sv, cv, -sv)
-                    c19 = chain(a, cv, -sv, -cv)
-                    a = ld(W, BETA, j)
-                    sv, cv = T[2 * B + j], T[3 * B + j]
-                    sb = chain(a, sv, cv, -sv)
-                    cb = chain(a, cv, -sv, -cv)
+                    a, b, x2, c21 = ld(W, AA, j), ld(W, BB, j), ld(W, XA, j), ld(W, YA, j)
+                    q19 = sub(jatan2(b, a, T[2 * B + j]), jatan2(c21, x2, T[3 * B + j]))
+                    st(W, Q19, j, q19)
+                    st(W, BETA, j, add(q19, ld(W, Q21, j)))
+                    r2j = add(mul(a, a), mul(b, b))
+                    c19 = div(add(mul(a, x2), mul(b, c21)), r2j)
+                    s19 = div(sub(mul(b, x2), mul(a, c21)), r2j)
+                    c21, s21 = ld(W, C21, j), ld(W, S21, j)
+                    cb = sub(mul(c19, c21), mul(s19, s21))
+                    sb = add(mul(s19, c21), mul(c19, s21))
                     st(W, SB, j, sb)
                     st(W, CB, j, cb)
                     a2 = sub(scale(c19, d20), scale(cb, d13))
@@ -391,20 +395,15 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
                 for j in range(nb):
                     T[j] = acos(W[3 * C9 * B + j])
                     T[4 * B + j] = atan2(W[3 * B2 * B + j], W[3 * A2 * B + j])
-                for j in range(nb):
-                    st(W, Q9, j, scale(jacos(ld(W, C9, j), T[j]), knee9))
-                for j in range(nb):
-                    T[j] = sin(W[3 * Q9 * B + j])
-                    T[B + j] = cos(W[3 * Q9 * B + j])
+                # θ9 = k acos c9: cos θ9 = c9, sin θ9 = k √(1 − c9²)
                 for j in range(nb):
                     s = s0 + j
-                    a = ld(W, Q9, j)
-                    sv, cv = T[j], T[B + j]
-                    s9 = chain(a, sv, cv, -sv)
-                    c9j = chain(a, cv, -sv, -cv)
-                    extras[1, s, l] = sv
+                    c9 = ld(W, C9, j)
+                    st(W, Q9, j, scale(jacos(c9, T[j]), knee9))
+                    s9 = scale(jsqrt(addc(neg(mul(c9, c9)), 1.0)), knee9)
+                    extras[1, s, l] = s9.v
                     st(W, Y2, j, scale(s9, d10))
-                    st(W, X2, j, addc(scale(c9j, d10), d7))
+                    st(W, X2, j, addc(scale(c9, d10), d7))
                 for j in range(nb):
                     T[5 * B + j] = atan2(W[3 * Y2 * B + j], W[3 * X2 * B + j])
                 # step 5: Rx(θ15) Ry(θ16) Rz(θ17) = (Rc Rz(θ2) Ry(β))ᵀ, branch |θ15| < π/2;
