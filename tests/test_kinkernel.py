@@ -59,8 +59,11 @@ def numpy_raw(robot, state):
 
 def compare_raw(robot, state, where=None):
     """Compiled against NumPy before unwrapping; returns the NumPy extras and angles."""
-    A, wraps, margins, extras, pc, Rc = K._ik_compiled(robot, *state)
+    A, wraps, margins, extras, pc, Rc, flags = K._ik_compiled(robot, *state)
     q, m, x = numpy_raw(robot, state)
+    # the kernel's flags: whether the checks have anything to find
+    np.testing.assert_array_equal(flags.astype(bool), [(margins[k] < 0).any() for k in MARGINS]
+                                  + [(np.abs(extras[k]) < K.SINGULAR_TOL).any() for k in EXTRAS])
     for i, k in enumerate(ANGLES):
         for c, part in enumerate(("v", "d", "dd")):
             assert_agree(A[i, c], getattr(q[k], part), where=where, what=(k, part))
@@ -170,7 +173,7 @@ def test_compiled_agrees_with_numpy_on_random_configurations(robot, knees):
     good = s > 0.3
     assert good.mean() > 0.75 and (s < 0.03).sum() >= 5
     compare_raw(r, state, where=good)
-    A, wraps, margins, extras, _, _ = K._ik_compiled(r, *state)
+    A, wraps, margins, extras, _, _, _ = K._ik_compiled(r, *state)
     for i, k in enumerate(ANGLES):
         for c, part in enumerate(("v", "d", "dd")):
             e = rel_err(A[i, c], getattr(qn[k], part)) * s ** 2
@@ -206,14 +209,14 @@ def test_unwrapping_is_the_same(robot):
     assert np.signbit(K._ik_compiled(robot, *cases[2])[0][ANGLES.index("q15"), 0]).any()
 
 
-def _both(robot, poses, feet, t=None, offset=0, pd=None):
+def _both(robot, poses, feet, t=None, offset=0, pd=None, **kw):
     """The error (type, message, leg, sample) each kernel raises on these poses and feet."""
     z, zp = np.zeros_like(feet), np.zeros_like(poses)
     out = []
     for kernel in ("compiled", "numpy"):
         with pytest.raises((ReachError, SingularityError)) as e:
             leg_jets(robot, poses, zp if pd is None else pd, zp, feet, z, z, t=t, offset=offset,
-                     kernel=kernel)
+                     kernel=kernel, **kw)
         out.append((type(e.value), str(e.value), e.value.leg, e.value.sample))
     assert out[0] == out[1]
     return out[0]
@@ -265,6 +268,10 @@ def test_the_same_singularity_errors(robot):
                                                    s * local2[0] + c * e, local2[2]]
     kind, msg, leg, sample = _both(robot, poses, feet, t=np.arange(4) * 0.1, offset=7)
     assert (kind, leg, sample) == (SingularityError, 6, 9) and "θ21" in msg
+    # a tolerance of the caller's: the neutral stance is "singular" at |sin| < 0.99
+    poses, feet = standing(robot, 3)
+    kind, msg, leg, sample = _both(robot, poses, feet, singular_tol=0.99)
+    assert kind == SingularityError and sample == 0
 
 
 def test_non_finite_input_gives_the_same_nans(robot):

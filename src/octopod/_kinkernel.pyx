@@ -247,7 +247,8 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
              const double[:, :, ::1] Fd, const double[:, :, ::1] Fdd,
              const int[::1] module_of_leg, const double[:, ::1] geo, int knee21, int knee9,
              double[:, :, :, ::1] A, double[:, :, :, :, ::1] R, double[:, :, ::1] margins,
-             double[:, :, ::1] extras, unsigned char[::1] wraps):
+             double[:, :, ::1] extras, unsigned char[::1] wraps, double singular_tol,
+             unsigned char[::1] flags):
     """The joint kinematics of a chunk, in blocks of samples, leg by leg.
 
     P, Pd, Pdd (n, M, 6): module poses (x, y, z, ψ, θ, φ) and their first and second time
@@ -256,7 +257,10 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
     ``kinematics.ANGLES`` its value, rate and acceleration; R (3, n, M, 3, 3): the module
     orientations' value, rate, acceleration; margins (3, n, L): yaw, chain19-21, chain6-9;
     extras (3, n, L): sin θ21, sin θ9, the yaw cosine; wraps (9,): 1 where some step of that
-    angle between consecutive samples is not below π (or not a number), else 0."""
+    angle between consecutive samples is not below π (or not a number), else 0; flags (6,): 1
+    where some margin of (yaw, chain19-21, chain6-9) is below 0, some |extra| of (sin21, sin9,
+    yaw_cos) below singular_tol, else 0 -- whether the checks of :mod:`octopod.kinematics` have
+    anything to find."""
     cdef Py_ssize_t n = P.shape[0], s0, s
     cdef int M = P.shape[1], L = F.shape[1], l, m, i, k, j, nb
     cdef Jt Rm[9]
@@ -277,7 +281,8 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
         raise ValueError("every array must have the same number of samples")
     if (module_of_leg.shape[0] != L or geo.shape[0] != L or geo.shape[1] != NGEO
             or A.shape[0] != 9 or A.shape[1] != 3 or A.shape[3] != L or R.shape[2] != M
-            or margins.shape[2] != L or extras.shape[2] != L or wraps.shape[0] != 9):
+            or margins.shape[2] != L or extras.shape[2] != L or wraps.shape[0] != 9
+            or flags.shape[0] != 6):
         raise ValueError("array shapes do not match")
     for l in range(L):
         if module_of_leg[l] < 0 or module_of_leg[l] >= M:
@@ -285,6 +290,8 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
     zero = mk(0.0, 0.0, 0.0)
     for k in range(9):
         wraps[k] = 0
+    for k in range(6):
+        flags[k] = 0
     with nogil:
         s0 = 0
         while s0 < n:
@@ -458,3 +465,10 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
                         if s > 0 and not fabs(q[k].v - A[k, 0, s - 1, l]) < M_PI:
                             wraps[k] = 1
             s0 += B
+        for k in range(3):
+            for s in range(n):
+                for l in range(L):
+                    if margins[k, s, l] < 0.0:
+                        flags[k] = 1
+                    if fabs(extras[k, s, l]) < singular_tol:
+                        flags[3 + k] = 1

@@ -392,10 +392,13 @@ def _unwrap_flagged(A, wraps):
     return out
 
 
-def _ik_compiled(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd):
+def _ik_compiled(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd,
+                 singular_tol=SINGULAR_TOL):
     """:func:`_ik` of :func:`module_jets` and the feet's jets by the compiled kernel
     (:func:`octopod._kinkernel.leg_jets`), without the checks: (angle array A (9, 3, N, L) of
-    values, rates and accelerations, wrap flags (9,), margins dict, extras dict, pc, Rc)."""
+    values, rates and accelerations, wrap flags (9,), margins dict, extras dict, pc, Rc, flags
+    (6,): whether any margin is negative (yaw, chain19-21, chain6-9), any |extra| below
+    ``singular_tol`` (sin21, sin9, yaw_cos))."""
     if _kinkernel is None:
         raise ImportError("octopod._kinkernel is not built: run `pip install -e .` "
                           "(or `python setup.py build_ext --inplace`)")
@@ -415,14 +418,15 @@ def _ik_compiled(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd):
     m = np.empty((3, n, L))
     x = np.empty((3, n, L))
     wraps = np.zeros(len(ANGLES), np.uint8)
+    flags = np.zeros(6, np.uint8)
     _kinkernel.leg_jets(poses, pd, pdd, feet, fd, fdd,
                         np.ascontiguousarray(robot.module_of_leg, dtype=np.intc),
                         _kin_geometry(robot), int(robot.knee21), int(robot.knee9),
-                        A, R, m, x, wraps)
+                        A, R, m, x, wraps, float(singular_tol), flags)
     margins = dict(zip(("yaw", "chain19-21", "chain6-9"), m))
     extras = dict(zip(("sin21", "sin9", "yaw_cos"), x))
     pc = Jet(poses[..., :3], pd[..., :3], pdd[..., :3])
-    return A, wraps, margins, extras, pc, Jet(R[0], R[1], R[2])
+    return A, wraps, margins, extras, pc, Jet(R[0], R[1], R[2]), flags
 
 
 def leg_jets(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=None, offset=0,
@@ -434,13 +438,15 @@ def leg_jets(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=No
 
     ``kernel="compiled"``: the per-sample compiled kernel (:mod:`octopod._kinkernel`, the same
     steps, exact derivatives; its margins and singularity measures go through the same checks
-    here, in the NumPy path's order); ``kernel="numpy"``: :func:`_ik` on jets, its tested
-    reference twin."""
+    here, in the NumPy path's order, wherever the kernel flags something to find);
+    ``kernel="numpy"``: :func:`_ik` on jets, its tested reference twin."""
     if kernel == "compiled":
-        A, wraps, margins, extras, pc, Rc = _ik_compiled(robot, poses, poses_d, poses_dd, feet,
-                                                         feet_d, feet_dd)
-        _raise_if_unreachable(margins, ("yaw", "chain19-21", "chain6-9"), t, offset)
-        check_singular(extras, None if t is None else np.asarray(t), offset, singular_tol)
+        A, wraps, margins, extras, pc, Rc, flags = _ik_compiled(
+            robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, singular_tol)
+        if flags[:3].any():
+            _raise_if_unreachable(margins, ("yaw", "chain19-21", "chain6-9"), t, offset)
+        if flags[3:].any():
+            check_singular(extras, None if t is None else np.asarray(t), offset, singular_tol)
         return LegKinematics(_unwrap_flagged(A, wraps), margins, pc, Rc)
     if kernel != "numpy":
         raise ValueError(f"kernel must be 'compiled' or 'numpy', not {kernel!r}")
