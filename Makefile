@@ -33,6 +33,7 @@ bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/rates.py
 	$(BIN)/python benchmarks/solver.py
 	$(BIN)/python benchmarks/dynamics.py
+	$(BIN)/python benchmarks/kinematics.py
 	$(BIN)/python benchmarks/run.py
 	$(BIN)/python benchmarks/sweep.py
 
