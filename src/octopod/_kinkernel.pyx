@@ -40,14 +40,11 @@ unwrapping is the identity (``kinematics._unwrap_flagged``).
 from libc.math cimport sqrt, sin, cos, atan2, asin, acos, fabs, M_PI
 
 cdef enum:
-    MMAX = 8        # modules (the robot has 2)
     NGEO = 13       # per-leg geometry columns: see GEO
 
 
 #: the per-leg geometry columns the kernel takes, in this order (``kinematics._kin_geometry``)
 GEO = ("dx", "dy", "dz", "d3", "d4", "d5", "d7", "d10", "d13", "d14", "d18", "d20", "d22")
-#: the modules a call can have at most
-MAX_MODULES = MMAX
 
 
 cdef struct Jt:
@@ -273,8 +270,6 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
     cdef Py_ssize_t o, sc = n * M * 9
     cdef double* R0 = &R[0, 0, 0, 0, 0] if n > 0 else NULL
     cdef double e, r, r2, d3, d4, d7, d10, d13, d14, d18, d20, sg, ratio, sv, cv
-    if M > MMAX:
-        raise ValueError(f"at most {MMAX} modules")
     if (Pd.shape[0] != n or Pdd.shape[0] != n or F.shape[0] != n or Fd.shape[0] != n
             or Fdd.shape[0] != n or A.shape[2] != n or R.shape[1] != n
             or margins.shape[1] != n or extras.shape[1] != n):

@@ -7,7 +7,10 @@ Arrays have a leading sample axis N and a leg axis of 8.  Module poses are (N, 2
 
 The inverse kinematics is written once, for plain arrays and for :class:`~octopod.jet.Jet` s; fed
 jets it returns exact first and second time derivatives (forward-mode automatic differentiation,
-``kinematics.md`` "Velocity and acceleration": never finite differences).
+``kinematics.md`` "Velocity and acceleration": never finite differences).  What a run computes,
+:func:`leg_jets`, goes through the compiled kernel :mod:`octopod._kinkernel` by default (the same
+steps and jet rules, issue 12); this code on jets is its tested reference twin
+(``kernel="numpy"``).
 """
 
 from __future__ import annotations
@@ -410,9 +413,6 @@ def _ik_compiled(robot: Robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd,
     feet, fd, fdd = c(feet), c(feet_d), c(feet_dd)
     n, M = poses.shape[:2]
     L = robot.n_legs
-    if M > _kinkernel.MAX_MODULES:
-        raise ValueError(f"the compiled joint kinematics takes at most {_kinkernel.MAX_MODULES} "
-                         "modules (kernel='numpy' takes any)")
     A = np.empty((len(ANGLES), 3, n, L))
     R = np.empty((3, n, M, 3, 3))
     m = np.empty((3, n, L))
