@@ -58,7 +58,7 @@ def numpy_raw(robot, state):
 
 
 def compare_raw(robot, state, where=None):
-    """Compiled against NumPy before unwrapping; returns the NumPy extras and angles."""
+    """Compiled against NumPy before unwrapping: (NumPy angles, NumPy extras, A, wraps)."""
     A, wraps, margins, extras, pc, Rc, flags = K._ik_compiled(robot, *state)
     q, m, x = numpy_raw(robot, state)
     # the kernel's flags: whether the checks have anything to find
@@ -100,9 +100,18 @@ def compare_leg_jets(robot, state, t=None, weight=1.0):
     return a, b
 
 
-def test_the_kernel_is_built():
+def test_the_kernel_is_built_and_checks_its_arrays():
     assert K._kinkernel is not None        # `pip install -e .` builds it
     assert K._kinkernel.GEO[:3] == ("dx", "dy", "dz")
+    e = np.empty
+    good = [e((4, 2, 6))] * 3 + [e((4, 8, 3))] * 3 + [
+        np.zeros(8, np.intc), e((8, 13)), 1, 1, e((9, 3, 4, 8)), e((3, 4, 2, 3, 3)),
+        e((3, 4, 8)), e((3, 4, 8)), np.zeros(9, np.uint8), 1e-3, np.zeros(6, np.uint8)]
+    K._kinkernel.leg_jets(*good)
+    for i, bad in ((5, e((4, 8, 2))), (1, e((3, 2, 6))), (11, e((3, 4, 2, 3, 2))),
+                   (6, np.full(8, 2, np.intc))):
+        with pytest.raises(ValueError):
+            K._kinkernel.leg_jets(*good[:i], bad, *good[i + 1:])
 
 
 @pytest.mark.parametrize("scenario", ["default", "waves"])

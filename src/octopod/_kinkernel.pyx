@@ -274,10 +274,15 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
             or Fdd.shape[0] != n or A.shape[2] != n or R.shape[1] != n
             or margins.shape[1] != n or extras.shape[1] != n):
         raise ValueError("every array must have the same number of samples")
-    if (module_of_leg.shape[0] != L or geo.shape[0] != L or geo.shape[1] != NGEO
-            or A.shape[0] != 9 or A.shape[1] != 3 or A.shape[3] != L or R.shape[2] != M
-            or margins.shape[2] != L or extras.shape[2] != L or wraps.shape[0] != 9
-            or flags.shape[0] != 6):
+    if (P.shape[2] != 6 or Pd.shape[1] != M or Pd.shape[2] != 6 or Pdd.shape[1] != M
+            or Pdd.shape[2] != 6 or F.shape[2] != 3 or Fd.shape[1] != L or Fd.shape[2] != 3
+            or Fdd.shape[1] != L or Fdd.shape[2] != 3
+            or module_of_leg.shape[0] != L or geo.shape[0] != L or geo.shape[1] != NGEO
+            or A.shape[0] != 9 or A.shape[1] != 3 or A.shape[3] != L
+            or R.shape[0] != 3 or R.shape[2] != M or R.shape[3] != 3 or R.shape[4] != 3
+            or margins.shape[0] != 3 or margins.shape[2] != L
+            or extras.shape[0] != 3 or extras.shape[2] != L
+            or wraps.shape[0] != 9 or flags.shape[0] != 6):
         raise ValueError("array shapes do not match")
     for l in range(L):
         if module_of_leg[l] < 0 or module_of_leg[l] >= M:
