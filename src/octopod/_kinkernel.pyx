@@ -264,12 +264,12 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
     cdef Jt q[9]
     cdef double W[NJET * 3 * B]
     cdef double T[NVAL * B]
-    cdef Jt ux, uy, uz, w0, w1, w2, rho, x2, a, b, c21, s21, c21j, q19, s19, c19, sb, cb
-    cdef Jt a2, b2, c9, q9, s9, c9j, q6, m00, m01, m02, m12, m22, c16, A00, A01, A02, A20, A21
+    cdef Jt ux, uy, uz, w0, w1, w2, rho, x2, a, b, c21, s21, q19, s19, c19, sb, cb
+    cdef Jt a2, b2, c9, s9, q6, m00, m01, m02, m12, m22, A00, A01, A02, A20, A21
     cdef Jt zero, s2, c2, r6, r7, r8, r2j
     cdef Py_ssize_t o, sc = n * M * 9
     cdef double* R0 = &R[0, 0, 0, 0, 0] if n > 0 else NULL
-    cdef double e, r, r2, d3, d4, d7, d10, d13, d14, d18, d20, sg, ratio, sv, cv
+    cdef double e, r, r2, d3, d4, d7, d10, d13, d14, d18, d20, sg, ratio
     if (Pd.shape[0] != n or Pdd.shape[0] != n or F.shape[0] != n or Fd.shape[0] != n
             or Fdd.shape[0] != n or A.shape[2] != n or R.shape[1] != n
             or margins.shape[1] != n or extras.shape[1] != n):
