@@ -10,11 +10,11 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-$(VENV)/.installed: pyproject.toml setup.py src/octopod/_nekernel.pyx src/octopod/_feaskernel.pyx | $(BIN)/python
+$(VENV)/.installed: pyproject.toml setup.py src/octopod/_nekernel.pyx src/octopod/_feaskernel.pyx src/octopod/_kinkernel.pyx | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
 	touch $@
 
-$(VENV)/.installed-test: pyproject.toml setup.py src/octopod/_nekernel.pyx src/octopod/_feaskernel.pyx | $(BIN)/python
+$(VENV)/.installed-test: pyproject.toml setup.py src/octopod/_nekernel.pyx src/octopod/_feaskernel.pyx src/octopod/_kinkernel.pyx | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $@ $(VENV)/.installed
 
@@ -33,6 +33,7 @@ bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/rates.py
 	$(BIN)/python benchmarks/solver.py
 	$(BIN)/python benchmarks/dynamics.py
+	$(BIN)/python benchmarks/kinematics.py
 	$(BIN)/python benchmarks/run.py
 	$(BIN)/python benchmarks/sweep.py
 
