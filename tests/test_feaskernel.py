@@ -44,17 +44,47 @@ def test_null_space_is_that_of_the_module_balances(chunk):
     p, mod, z0, nrm, run, legs = _inputs(robot, st, contact, joint, normals, grf, f12, 1)
     M, _ = F.module_balance(st.feet, joint, contact, robot.module_of_leg)
     for k in (0, 37, 99):
-        scale, f0s, Fy, a, bb, cc, Dm = problem(p[k], mod[k], z0[k], nrm[k])
-        c, kk = Fy.shape[0], Fy.shape[-1]
-        assert kk == 3 * c + 3 - 12
-        Q, _ = np.linalg.qr(M[k].T, mode="complete")
-        Nf = Q[:3 * c, 12:]
-        Fm = Fy.reshape(3 * c, kk)
-        # the same subspace (any basis will do) and the same data
-        assert np.abs(Nf @ np.linalg.lstsq(Nf, Fm, rcond=None)[0] - Fm).max() < 1e-12
-        assert np.linalg.matrix_rank(Fm) == kk
-        assert np.abs(a - (nrm[k] * f0s).sum(-1)).max() < 1e-15
-        assert scale * f0s == pytest.approx(z0[k, :3 * c].reshape(c, 3), rel=1e-15)
+        for blocks in (True, False):
+            scale, f0s, Fy, a, bb, cc, Dm, N12, used = problem(p[k], mod[k], z0[k], nrm[k],
+                                                               blocks)
+            assert used == blocks                 # (3 + 3 stance feet: by modules)
+            _assert_null_space(M[k], Fy, N12)
+            assert np.abs(a - (nrm[k] * f0s).sum(-1)).max() < 1e-15
+            assert scale * f0s == pytest.approx(z0[k, :f0s.size].reshape(-1, 3), rel=1e-15)
+
+
+def _assert_null_space(M, Fy, N12):
+    """(Fy; N12) is an orthonormal basis of the null space of the module balances M."""
+    c, kk = Fy.shape[0], Fy.shape[-1]
+    assert kk == 3 * c + 3 - 12
+    N = np.concatenate([Fy.reshape(3 * c, kk), N12])
+    assert np.abs(N.T @ N - np.eye(kk)).max() < 1e-12
+    assert np.abs(M @ N).max() < 1e-12 * (1.0 + np.abs(M).max())
+
+
+def test_null_space_by_modules_and_by_one_qr():
+    """The module-by-module null space (each module ≥ 3 feet not on a line) and the one-QR
+    fallback (a module with fewer feet, or its feet on a line) are orthonormal bases of the
+    module balances' null space, for random stances of 4 to 8 feet."""
+    rng = np.random.default_rng(12)
+    seen = set()
+    for trial in range(400):
+        c = int(rng.integers(4, 9))
+        mod = np.sort(rng.integers(0, 2, size=c))
+        p = rng.normal(size=(c, 3)) * [0.4, 0.4, 0.1]
+        if trial % 5 == 0 and (mod == 0).sum() >= 3:
+            sel = np.flatnonzero(mod == 0)       # module 1's feet on a line
+            p[sel] = p[sel[0]] + np.outer(rng.normal(size=len(sel)), [1.0, 0.5, 0.0])
+        nrm = np.tile([0.0, 0.0, 1.0], (c, 1))
+        z0 = rng.normal(size=3 * c + 3)
+        feet = p[None]
+        contact = np.ones((1, c), bool)
+        M, _ = F.module_balance(feet, np.zeros((1, 3)), contact, mod)
+        for blocks in (True, False):
+            out = problem(np.ascontiguousarray(p), mod.astype(np.int64), z0, nrm, blocks)
+            _assert_null_space(M[0], out[2], out[7])
+            seen.add((blocks, out[8]))
+    assert seen == {(True, True), (True, False), (False, False)}
 
 
 @pytest.mark.parametrize("mode", [0, 1])

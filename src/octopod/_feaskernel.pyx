@@ -36,6 +36,9 @@ cdef enum:
 
 
 
+#: the null space module by module where it applies (:func:`block_nullspace`), else one QR
+cdef bint BLOCKS = True
+
 #: the steps of Newton along the way from the neighbour (route 7 of :data:`HOW`)
 cdef int NSUB = 4
 
@@ -164,6 +167,144 @@ cdef inline void tangents(const double* n, double* t1, double* t2) noexcept nogi
     t2[2] = n[0] * t1[1] - n[1] * t1[0]
 
 
+cdef int block_nullspace(int c, const double* p, const long* mod, double* N) noexcept nogil:
+    """N (3c + 3 rows, leading dimension KMAX) := an orthonormal basis of the null space of the
+    module balances built module by module, where each module has ≥ 3 stance feet whose
+    wrench map A_j (6 × 3 c_j: forces; moments p × f about the joint) has full rank: the null
+    space of each A_j (the module's internal forces, from a Householder QR of A_jᵀ), and the
+    three F_12 directions (F_12 = e_r with module 1's feet carrying A_1⁺ (e_r, 0), module 2's
+    A_2⁺ (−e_r, 0): module 1 receives −F_12), orthonormalized (Cholesky of their Gram).  The
+    groups are orthogonal (range(A_jᵀ) ⟂ null(A_j)); the same subspace as :func:`nullspace`,
+    at a fraction of its cost.  Returns 1, or 0 where it does not apply (N then partly written:
+    the caller builds it by :func:`nullspace`)."""
+    cdef int idx[2][CMAX]
+    cdef int cnt[2]
+    cdef double At[3 * CMAX * 6]
+    cdef double V[3 * CMAX * 6]
+    cdef double R[36]
+    cdef double W[ZMAX * 3]
+    cdef double x[3 * CMAX]
+    cdef double u[6]
+    cdef double G[9]
+    cdef double Lc[9]
+    cdef int m = 3 * c + 3, kk = m - NEQ, i, j, t, r, q, l, a, col = 0, mj
+    cdef double nx, alpha, sv, rmax, sgn
+    cnt[0] = cnt[1] = 0
+    for i in range(c):
+        idx[mod[i]][cnt[mod[i]]] = i
+        cnt[mod[i]] += 1
+    if cnt[0] < 3 or cnt[1] < 3:
+        return 0
+    for i in range(m * 3):
+        W[i] = 0.0
+    for j in range(2):
+        mj = 3 * cnt[j]
+        # A_jᵀ (mj × 6): the force rows (identity) and the moment rows ([p]×) of each foot
+        for i in range(mj * 6):
+            At[i] = 0.0
+        for t in range(cnt[j]):
+            i = idx[j][t]
+            for r in range(3):
+                At[(3 * t + r) * 6 + r] = 1.0
+            At[(3 * t + 0) * 6 + 4] = p[3 * i + 2]
+            At[(3 * t + 0) * 6 + 5] = -p[3 * i + 1]
+            At[(3 * t + 1) * 6 + 3] = -p[3 * i + 2]
+            At[(3 * t + 1) * 6 + 5] = p[3 * i + 0]
+            At[(3 * t + 2) * 6 + 3] = p[3 * i + 1]
+            At[(3 * t + 2) * 6 + 4] = -p[3 * i + 0]
+        # Householder QR of A_jᵀ
+        rmax = 0.0
+        for a in range(6):
+            nx = 0.0
+            for i in range(a, mj):
+                nx += At[i * 6 + a] * At[i * 6 + a]
+            nx = sqrt(nx)
+            alpha = -nx if At[a * 6 + a] >= 0.0 else nx
+            for i in range(mj):
+                V[i * 6 + a] = At[i * 6 + a] if i >= a else 0.0
+            V[a * 6 + a] -= alpha
+            sv = 0.0
+            for i in range(a, mj):
+                sv += V[i * 6 + a] * V[i * 6 + a]
+            sv = sqrt(sv)
+            if not sv > 0.0:
+                return 0
+            for i in range(a, mj):
+                V[i * 6 + a] /= sv
+            for l in range(a, 6):
+                sv = 0.0
+                for i in range(a, mj):
+                    sv += V[i * 6 + a] * At[i * 6 + l]
+                for i in range(a, mj):
+                    At[i * 6 + l] -= 2.0 * sv * V[i * 6 + a]
+            for l in range(6):
+                R[a * 6 + l] = At[a * 6 + l] if l >= a else 0.0
+            if fabs(R[a * 6 + a]) > rmax:
+                rmax = fabs(R[a * 6 + a])
+        for a in range(6):
+            if not fabs(R[a * 6 + a]) > 1e-9 * rmax:
+                return 0                        # feet on a line: the general path
+        # the module's internal forces: Q e_t, t = 6 .. mj − 1 (Q = H_0 … H_5)
+        for t in range(6, mj):
+            for i in range(mj):
+                x[i] = 1.0 if i == t else 0.0
+            for a in range(5, -1, -1):
+                sv = 0.0
+                for i in range(a, mj):
+                    sv += V[i * 6 + a] * x[i]
+                for i in range(a, mj):
+                    x[i] -= 2.0 * sv * V[i * 6 + a]
+            for q in range(m):
+                N[q * KMAX + col] = 0.0
+            for q in range(cnt[j]):
+                for r in range(3):
+                    N[(3 * idx[j][q] + r) * KMAX + col] = x[3 * q + r]
+            col += 1
+        # the F_12 directions: the least-norm feet forces A_j⁺ (s_j e_r, 0) = Q [R⁻ᵀ b; 0]
+        sgn = 1.0 if j == 0 else -1.0
+        for r in range(3):
+            for a in range(6):
+                sv = (sgn if a == r else 0.0)
+                for q in range(a):
+                    sv -= R[q * 6 + a] * u[q]
+                u[a] = sv / R[a * 6 + a]
+            for i in range(mj):
+                x[i] = u[i] if i < 6 else 0.0
+            for a in range(5, -1, -1):
+                sv = 0.0
+                for i in range(a, mj):
+                    sv += V[i * 6 + a] * x[i]
+                for i in range(a, mj):
+                    x[i] -= 2.0 * sv * V[i * 6 + a]
+            for q in range(cnt[j]):
+                for l in range(3):
+                    W[(3 * idx[j][q] + l) * 3 + r] = x[3 * q + l]
+    for r in range(3):
+        W[(3 * c + r) * 3 + r] = 1.0
+    # orthonormal: W L⁻ᵀ with L Lᵀ = Wᵀ W
+    for r in range(3):
+        for q in range(3):
+            sv = 0.0
+            for i in range(m):
+                sv += W[i * 3 + r] * W[i * 3 + q]
+            G[3 * r + q] = sv
+    Lc[0] = sqrt(G[0])
+    Lc[3] = G[3] / Lc[0]
+    Lc[6] = G[6] / Lc[0]
+    Lc[4] = sqrt(G[4] - Lc[3] * Lc[3])
+    Lc[7] = (G[7] - Lc[6] * Lc[3]) / Lc[4]
+    Lc[8] = sqrt(G[8] - Lc[6] * Lc[6] - Lc[7] * Lc[7])
+    if not (Lc[0] > 0.0 and Lc[4] > 0.0 and Lc[8] > 0.0):
+        return 0
+    for i in range(m):
+        u[0] = W[i * 3] / Lc[0]
+        u[1] = (W[i * 3 + 1] - Lc[3] * u[0]) / Lc[4]
+        u[2] = (W[i * 3 + 2] - Lc[6] * u[0] - Lc[7] * u[1]) / Lc[8]
+        for r in range(3):
+            N[i * KMAX + col + r] = u[r]
+    return col + 3 == kk
+
+
 cdef void setup_geometry(Prob* P, int c, const double* p, const long* mod,
                          const double* nrm) noexcept nogil:
     """The part of a sample's problem that its dynamics modes share: p (c × 3) stance feet
@@ -175,6 +316,9 @@ cdef void setup_geometry(Prob* P, int c, const double* p, const long* mod,
     cdef int m = 3 * c + 3, k = m - NEQ, i, j, r, l, o
     P.c = c
     P.k = k
+    if BLOCKS and block_nullspace(c, p, mod, N):
+        setup_rows(P, c, N, nrm)
+        return
     # Aᵀ = M: rows 6 j + (0..2) forces of module j, 6 j + (3..5) moments about the joint
     for i in range(m * NEQ):
         A[i] = 0.0
@@ -193,6 +337,14 @@ cdef void setup_geometry(Prob* P, int c, const double* p, const long* mod,
         A[(3 * c + r) * NEQ + r] = -1.0
         A[(3 * c + r) * NEQ + 6 + r] = 1.0
     nullspace(m, A, N)
+    setup_rows(P, c, N, nrm)
+
+
+cdef void setup_rows(Prob* P, int c, const double* N, const double* nrm) noexcept nogil:
+    """The parts of the problem taken from the null-space basis N (3c + 3 rows, leading
+    dimension KMAX) and the unit normals: the feet's rows Fy, f_n and f_t per unit y, and the
+    F_12 rows for project()."""
+    cdef int k = P.k, i, r, l
     # project()'s (Fyᵀ Fy)⁻¹ = I + Nfᵀ (I₃ − Nf Nfᵀ)⁻¹ Nf (Woodbury): a 3 × 3 inverse
     for r in range(3):
         for l in range(k):
@@ -1296,20 +1448,31 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
 
 
 def problem(const double[:, ::1] p, const long[::1] mod, const double[::1] z0,
-            const double[:, ::1] nrm):
+            const double[:, ::1] nrm, bint blocks=True):
     """The data of one problem as the kernel builds it (for the tests): (scale, f0/scale (c, 3),
     Fy (c, 3, k) the feet rows of the null-space basis, a (c), b (c, k), cc (c, 2),
-    Dm (c, 2, k))."""
+    Dm (c, 2, k), Nf (3, k) its F_12 rows, whether :func:`block_nullspace` built it);
+    ``blocks=False``: by the one QR (:func:`nullspace`) in any case."""
+    global BLOCKS
     cdef Prob P
     cdef int c = p.shape[0]
-    setup(&P, c, &p[0, 0], &mod[0], &z0[0], &nrm[0, 0])
+    cdef double N[ZMAX * KMAX]
+    if c > CMAX or 3 * c + 3 - NEQ < 1 or mod.shape[0] != c or z0.shape[0] != 3 * c + 3:
+        raise ValueError("problem: 1..8 stance feet, a module each, z0 (3c + 3)")
+    used = bool(blocks) and block_nullspace(c, &p[0, 0], &mod[0], N) == 1
+    BLOCKS = bool(blocks)
+    try:
+        setup(&P, c, &p[0, 0], &mod[0], &z0[0], &nrm[0, 0])
+    finally:
+        BLOCKS = True
     k = P.k
     Fy = np.array([P.Fy[i] for i in range(CMAX * 3 * KMAX)]).reshape(CMAX, 3, KMAX)[:c, :, :k]
     b = np.array([P.b[i] for i in range(CMAX * KMAX)]).reshape(CMAX, KMAX)[:c, :k]
     Dm = np.array([P.Dm[i] for i in range(CMAX * 2 * KMAX)]).reshape(CMAX, 2, KMAX)[:c, :, :k]
+    Nf = np.array([P.Nf[i] for i in range(3 * KMAX)]).reshape(3, KMAX)[:, :k]
     return (P.scale, np.array([P.f0s[i] for i in range(3 * c)]).reshape(c, 3), Fy,
             np.array([P.a[i] for i in range(c)]), b,
-            np.array([P.cc[i] for i in range(2 * c)]).reshape(c, 2), Dm)
+            np.array([P.cc[i] for i in range(2 * c)]).reshape(c, 2), Dm, Nf, used)
 
 
 def iterations():
