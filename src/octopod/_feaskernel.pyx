@@ -431,6 +431,17 @@ cdef void parts(const Prob* P, const double* y, double mu, Parts* Q) noexcept no
             Q.fa[3 * i + j] = s
 
 
+cdef void retarget(const Prob* P, double mu, Parts* Q) noexcept nogil:
+    """Q := parts(P, y, mu, Q) from Q = parts(P, y, μ', Q) of the same y: h and ∇_y h at μ."""
+    cdef int i, l, c = P.c, k = P.k
+    for i in range(c):
+        Q.h[i] = Q.nv[i] - mu * Q.fn[i]
+        for l in range(k):
+            Q.gy[i * KMAX + l] = (P.Dm[(2 * i) * KMAX + l] * Q.u[2 * i]
+                                  + P.Dm[(2 * i + 1) * KMAX + l] * Q.u[2 * i + 1]
+                                  - mu * P.b[i * KMAX + l])
+
+
 cdef int inverse3(const double* Nf, int k, double* S3) noexcept nogil:
     """S3 := (I₃ − Nf Nfᵀ)⁻¹ (Nf 3 × k, leading dimension KMAX); returns 1, or 0 if singular."""
     cdef double G[9]
@@ -549,6 +560,7 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     cdef double mx, vh0, vh1
     cdef bint done = False, bad = False, change, out_any, first
     cdef int small = 0
+    cdef bint fresh
     cdef Parts Q
     # start: the neighbour's forces projected on this problem's balanced set (least squares in y)
     if project(P, fst, y):
@@ -569,7 +581,8 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 mu = s
     if not isfinite(mu):
         return -2
-    parts(P, y, mu, &Q)
+    retarget(P, mu, &Q)
+    fresh = True                        # Q is parts(P, y, mu): y and mu unchanged since
     for i in range(3 * c):
         mult[i] = 0.0
     # the used multiplier columns of the stationarity rows (k + 1 rows)
@@ -606,7 +619,9 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     global N_ITER
     for it in range(iters):
         N_ITER += 1
-        parts(P, y, mu, &Q)
+        if not fresh:
+            parts(P, y, mu, &Q)
+            fresh = True
         # the residual: stationarity (k), Σ λ f_n = 1, the slots
         s2 = 0.0
         for i in range(c):
@@ -767,6 +782,7 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
         for l in range(k):
             y[l] += alpha * rhs[l]
         mu += alpha * rhs[k]
+        fresh = False
         for i in range(c):
             if act[i]:
                 mult[3 * i] += alpha * rhs[slot[i]]
@@ -788,7 +804,8 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                     act[i] = 0
                     mult[3 * i] = mult[3 * i + 1] = mult[3 * i + 2] = 0.0
     # the certificate, at the final point
-    parts(P, y, mu, &Q)
+    if not fresh:
+        parts(P, y, mu, &Q)
     s = 0.0
     for i in range(c):
         if not apex[i]:
