@@ -5,6 +5,7 @@ from setuptools import Extension, setup
 
 setup(ext_modules=cythonize(
     [Extension("octopod._nekernel", ["src/octopod/_nekernel.pyx"], extra_compile_args=["-O3"]),
-     Extension("octopod._feaskernel", ["src/octopod/_feaskernel.pyx"], extra_compile_args=["-O3"]),
+     Extension("octopod._feaskernel", ["src/octopod/_feaskernel.pyx"],
+               extra_compile_args=["-O3", "-funroll-loops"]),
      Extension("octopod._kinkernel", ["src/octopod/_kinkernel.pyx"], extra_compile_args=["-O3", "-fno-math-errno"])],
     compiler_directives={"language_level": 3}))
