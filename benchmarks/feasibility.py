@@ -59,8 +59,8 @@ def _whole_run(sc, robot, repeat):
             "per_sample_us": {k: 1e6 * v / n_all for k, v in tot.items()},
             "feasibility_columns / (assembly + min_norm_solve)":
                 tot["feasibility_columns_both_modes"] / (tot["assembly"] + tot["min_norm_solve"]),
-            "mu_required_problems_by_route":
-                {HOW[k]: int(v) for k, v in sorted(routes.get("how", {}).items())}}
+            "mu_required_problems_by_route":          # (each pass counted the same problems)
+                {HOW[k]: int(v) // repeat for k, v in sorted(routes.get("how", {}).items())}}
 
 
 def main():
