@@ -364,5 +364,22 @@ def main(argv=None) -> int:
         return 1
 
 
+def entry():
+    """The ``octopod`` command (and ``python -m octopod``): :func:`main`, whose exit status is the
+    process's.  After an interruption (status 128 + the signal) the run has already ended its
+    workers and removed its partial folder: the process then exits at once, without the
+    interpreter's shutdown, which waits for the pools' helper threads (on a loaded machine a
+    run had printed "interrupted" and was still alive 20 s later, a test's timeout)."""
+    code = main()
+    if code >= 128:
+        for f in (sys.stdout, sys.stderr):
+            try:
+                f.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
