@@ -167,6 +167,19 @@ cdef inline void tangents(const double* n, double* t1, double* t2) noexcept nogi
     t2[2] = n[0] * t1[1] - n[1] * t1[0]
 
 
+cdef inline void apply_q(const double* V, int mj, double* x) noexcept nogil:
+    """x := Q x, Q = H_0 … H_5 the Householder reflectors of a QR of an mj × 6 matrix (their
+    unit vectors the columns of V, leading dimension 6)."""
+    cdef int a, i
+    cdef double sv
+    for a in range(5, -1, -1):
+        sv = 0.0
+        for i in range(a, mj):
+            sv += V[i * 6 + a] * x[i]
+        for i in range(a, mj):
+            x[i] -= 2.0 * sv * V[i * 6 + a]
+
+
 cdef int block_nullspace(int c, const double* p, const long* mod, double* N) noexcept nogil:
     """N (3c + 3 rows, leading dimension KMAX) := an orthonormal basis of the null space of the
     module balances built module by module, where each module has ≥ 3 stance feet whose
@@ -248,12 +261,7 @@ cdef int block_nullspace(int c, const double* p, const long* mod, double* N) noe
         for t in range(6, mj):
             for i in range(mj):
                 x[i] = 1.0 if i == t else 0.0
-            for a in range(5, -1, -1):
-                sv = 0.0
-                for i in range(a, mj):
-                    sv += V[i * 6 + a] * x[i]
-                for i in range(a, mj):
-                    x[i] -= 2.0 * sv * V[i * 6 + a]
+            apply_q(V, mj, x)
             for q in range(m):
                 N[q * KMAX + col] = 0.0
             for q in range(cnt[j]):
@@ -270,12 +278,7 @@ cdef int block_nullspace(int c, const double* p, const long* mod, double* N) noe
                 u[a] = sv / R[a * 6 + a]
             for i in range(mj):
                 x[i] = u[i] if i < 6 else 0.0
-            for a in range(5, -1, -1):
-                sv = 0.0
-                for i in range(a, mj):
-                    sv += V[i * 6 + a] * x[i]
-                for i in range(a, mj):
-                    x[i] -= 2.0 * sv * V[i * 6 + a]
+            apply_q(V, mj, x)
             for q in range(cnt[j]):
                 for l in range(3):
                     W[(3 * idx[j][q] + l) * 3 + r] = x[3 * q + l]

@@ -134,10 +134,22 @@ def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1
     modes of a sample together (one null space; a mode's new phase starts from another's
     optimum)."""
     forces, f12 = np.asarray(forces), np.asarray(f12)
-    if forces.ndim == 4:
-        return _mu_required_modes(feet, joint, contact, normals, forces, f12, module_of_leg,
-                                  tol, run, kernel, bound)
-    n = len(feet)
+    single = forces.ndim == 3
+    if single:
+        forces, f12 = forces[..., None], f12[..., None]
+    ub = [] if bound is not None else None
+    mu, f, legs = _mu_required_modes(feet, joint, contact, normals, forces, f12, module_of_leg,
+                                     tol, run, kernel, ub)
+    if ub:
+        bound.append(ub[0][:, 0] if single else ub[0])
+    return (mu[:, 0], f[:, 0], legs) if single else (mu, f, legs)
+
+
+def _mu_required_modes(feet, joint, contact, normals, forces, f12, module_of_leg, tol, run,
+                       kernel, bound):
+    """:func:`mu_required` of M modes: forces (n, L, 3, M), f12 (n, 3, M); μ (n, M), witness
+    forces (n, M, n_st, 3), the stance legs; ``bound`` receives (n, M) (compiled path only)."""
+    n, M = len(feet), forces.shape[-1]
     n_st = int(contact[0].sum()) if n else 0
     legs = np.argsort(~contact, axis=1, kind="stable")[:, :n_st]        # stance legs, in order
     rows = np.arange(n)[:, None]
@@ -146,56 +158,12 @@ def mu_required(feet, joint, contact, normals, forces, f12, module_of_leg, tol=1
         run = np.asarray(run)
         brk = np.r_[True, (run[1:] != run[:-1]) | (legs[1:] != legs[:-1]).any(-1)]
         run = np.cumsum(brk) - 1
-    from ._feaskernel import MAX_STANCE, mu_sequence
-    if run is None or kernel != "compiled" or not n or n_st > MAX_STANCE:
-        return _mu_required_numpy(feet, joint, contact, normals, forces, f12, module_of_leg,
-                                  tol, run) + (legs,)
-    assert (contact.sum(1) == n_st).all(), "one stance count per batch"
-    nrm = normals[rows, legs]
-    nrm = np.ascontiguousarray(nrm / np.linalg.norm(nrm, axis=-1, keepdims=True))
-    z0 = np.ascontiguousarray(np.concatenate([forces[rows, legs].reshape(n, -1), f12], 1))
-    p = np.ascontiguousarray(feet[rows, legs] - joint[:, None, :])
-    mod = np.ascontiguousarray(np.asarray(module_of_leg, dtype=np.int64)[legs])
-    mu, f, cert, how = mu_sequence(p, mod, z0, nrm, np.ascontiguousarray(run, dtype=np.int64),
-                                   np.ascontiguousarray(legs, dtype=np.int64))
-    if _mu_sequence_stats is not None:                 # (the benchmark's statistics)
-        for k, v in zip(*np.unique(how, return_counts=True)):
-            h = _mu_sequence_stats.setdefault("how", {})
-            h[int(k)] = h.get(int(k), 0) + int(v)
-    if bound is not None:
-        bound.append(cert == 2)
-    rest = np.flatnonzero(cert == 0)
-    if len(rest):
-        mu[rest], f[rest] = _mu_required_numpy(feet[rest], joint[rest], contact[rest],
-                                               normals[rest], forces[rest], f12[rest],
-                                               module_of_leg, tol, run[rest])
-    return mu, f, legs
-
-
-def _mu_required_modes(feet, joint, contact, normals, forces, f12, module_of_leg, tol, run,
-                       kernel, bound):
-    """:func:`mu_required` of M modes (forces (n, L, 3, M), f12 (n, 3, M))."""
-    n, M = len(feet), forces.shape[-1]
     from ._feaskernel import MAX_MODES, MAX_STANCE, mu_sequence
-    n_st = int(contact[0].sum()) if n else 0
     if run is None or kernel != "compiled" or not n or n_st > MAX_STANCE or M > MAX_MODES:
-        # one mode after the other
-        mus, fs, ubs = [], [], []
-        for j in range(M):
-            ub = []
-            mu_j, f_j, legs = mu_required(feet, joint, contact, normals, forces[..., j],
-                                          f12[..., j], module_of_leg, tol, run, kernel, ub)
-            mus.append(mu_j)
-            fs.append(f_j)
-            ubs.append(ub[0] if ub else np.zeros(n, bool))
-        if bound is not None:
-            bound.append(np.stack(ubs, 1))
-        return np.stack(mus, 1), np.stack(fs, 1), legs
-    legs = np.argsort(~contact, axis=1, kind="stable")[:, :n_st]        # stance legs, in order
-    rows = np.arange(n)[:, None]
-    run = np.asarray(run)
-    brk = np.r_[True, (run[1:] != run[:-1]) | (legs[1:] != legs[:-1]).any(-1)]
-    run = np.cumsum(brk) - 1
+        # the NumPy path, one mode after the other
+        outs = [_mu_required_numpy(feet, joint, contact, normals, forces[..., j], f12[..., j],
+                                   module_of_leg, tol, run) for j in range(M)]
+        return (np.stack([o[0] for o in outs], 1), np.stack([o[1] for o in outs], 1), legs)
     assert (contact.sum(1) == n_st).all(), "one stance count per batch"
     nrm = normals[rows, legs]
     nrm = np.ascontiguousarray(nrm / np.linalg.norm(nrm, axis=-1, keepdims=True))
