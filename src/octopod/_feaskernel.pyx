@@ -316,7 +316,7 @@ cdef void setup_geometry(Prob* P, int c, const double* p, const long* mod,
     forces)."""
     cdef double A[ZMAX * NEQ]
     cdef double N[ZMAX * KMAX]
-    cdef int m = 3 * c + 3, k = m - NEQ, i, j, r, l, o
+    cdef int m = 3 * c + 3, k = m - NEQ, i, r, o
     P.c = c
     P.k = k
     if BLOCKS and block_nullspace(c, p, mod, N):
@@ -559,8 +559,8 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     cdef double dv[CMAX * 2]
     cdef char block[CMAX]
     cdef char ins[CMAX]
-    cdef double s, s2, mu, fs_n, fs_t, fs_a, fmax, res, alpha, lam, zn, zt, za, rho = 1e-10
-    cdef double mx, vh0, vh1
+    cdef double s, s2, mu, res, alpha, zn, zt, za, rho = 1e-10
+    cdef double vh0, vh1
     cdef bint done = False, bad = False, change, out_any, first
     cdef int small = 0
     cdef bint fresh
@@ -657,7 +657,6 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
         if res <= 1e-13:
             # a converged point: update the kinds of feet
             change = False
-            mx = 0.0
             for i in range(c):
                 if apex[i]:
                     za = 0.0
@@ -1393,7 +1392,7 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
         z = z[:, None, :]
     cdef const double[:, :, ::1] zz = z
     cdef Py_ssize_t B = p.shape[0], bi
-    cdef int c = p.shape[1], k = 3 * c + 3 - NEQ, M = z.shape[1], i, r, ok, hw, ln
+    cdef int c = p.shape[1], k = 3 * c + 3 - NEQ, M = z.shape[1], i, r, ok, hw = 0, ln
     if c > CMAX or k < 1:
         raise ValueError("mu_sequence: 1..8 stance feet with a null space")
     if M < 1 or M > MMODES or z.shape[0] != B or z.shape[2] != 3 * c + 3:
@@ -1415,8 +1414,8 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
     cdef double fw[CMAX * 3]
     cdef char act[CMAX]
     cdef char apex[CMAX]
-    cdef double m
-    cdef bint zero
+    cdef double m = 0.0
+    cdef bint zero = False
     for ln in range(MMODES):
         lanes[ln].have = lanes[ln].prev_zero = lanes[ln].prev_cert = lanes[ln].pred = False
         lanes[ln].lab = 0
