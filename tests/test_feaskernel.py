@@ -65,16 +65,19 @@ def _assert_null_space(M, Fy, N12):
 def test_null_space_by_modules_and_by_one_qr():
     """The module-by-module null space (each module ≥ 3 feet not on a line) and the one-QR
     fallback (a module with fewer feet, or its feet on a line) are orthonormal bases of the
-    module balances' null space, for random stances of 4 to 8 feet."""
+    module balances' null space, for random stances of 4 to 8 feet (a module's feet on a line
+    or up to 1e-8 m from one included)."""
     rng = np.random.default_rng(12)
     seen = set()
     for trial in range(400):
         c = int(rng.integers(4, 9))
         mod = np.sort(rng.integers(0, 2, size=c))
         p = rng.normal(size=(c, 3)) * [0.4, 0.4, 0.1]
-        if trial % 5 == 0 and (mod == 0).sum() >= 3:
-            sel = np.flatnonzero(mod == 0)       # module 1's feet on a line
+        if trial % 5 in (0, 1) and (mod == 0).sum() >= 3:
+            sel = np.flatnonzero(mod == 0)       # module 1's feet on a line, or nearly
             p[sel] = p[sel[0]] + np.outer(rng.normal(size=len(sel)), [1.0, 0.5, 0.0])
+            if trial % 5 == 1:
+                p[sel[-1], 2] += 10.0 ** -rng.integers(2, 9)
         nrm = np.tile([0.0, 0.0, 1.0], (c, 1))
         z0 = rng.normal(size=3 * c + 3)
         feet = p[None]
@@ -85,6 +88,8 @@ def test_null_space_by_modules_and_by_one_qr():
             _assert_null_space(M[0], out[2], out[7])
             seen.add((blocks, out[8]))
     assert seen == {(True, True), (True, False), (False, False)}
+    with pytest.raises(ValueError):
+        problem(np.ascontiguousarray(p), np.full(len(p), 2, np.int64), z0, nrm)
 
 
 @pytest.mark.parametrize("mode", [0, 1])

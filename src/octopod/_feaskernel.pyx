@@ -1,21 +1,21 @@
 # cython: boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
 """The compiled needed friction (issues 15 and 12): :func:`octopod.feasibility.mu_required` on a
-time-ordered batch of problems, one after the other, each warm-started from the previous one's
-certified optimum.
+time-ordered batch of samples, one after the other, each of its dynamics modes warm-started from
+that mode's previous certified optima (:func:`mu_sequence` says the order of the routes); and
+the per-foot and centre-of-pressure columns (:func:`contact_columns`) and the support margins.
 
-For each problem (one sample and one dynamics mode; ``feasibility.md``-style definitions in
-:mod:`octopod.feasibility`): the two "module with its legs" wrench balances M z = M z₀ on
-z = (stance-foot forces, F_12) (:func:`octopod.feasibility.module_balance`), their null space N by
-Householder QR of Mᵀ (as NumPy's ``qr(mode="complete")``), then the active-set Newton method
-with its optimality certificate of :func:`octopod.feasibility._mu_newton` — the NumPy twin, which
-stays the tested reference: the same start rule (the neighbour's forces projected on this
-problem's balanced set by least squares, its active and unloaded feet), the same steps, damping,
-foot updates and certificate, so that a certified μ is exact (see
-:func:`octopod.feasibility.mu_required_warm` for the argument).  The start is the previous
-problem's certified optimum when it belongs to the same support phase (same label), with its
-kinds of feet carried over; else the solver's own distribution.  A problem without a certificate
-is returned flagged; :func:`octopod.feasibility.mu_required_fast` solves those with the NumPy
-path (which also certifies μ = 0, purely normal forces, a case Newton cannot reach).
+For each sample: the two "module with its legs" wrench balances M z = M z₀ on z = (stance-foot
+forces, F_12) (:func:`octopod.feasibility.module_balance`) and an orthonormal basis N of their
+null space, shared by the sample's modes — module by module where it applies
+(:func:`block_nullspace`), else by one Householder QR of Mᵀ (:func:`nullspace`, as NumPy's
+``qr(mode="complete")``).  For each mode, the active-set Newton method with its optimality
+certificate of :func:`octopod.feasibility._mu_newton` — the NumPy twin, which stays the tested
+reference: the same start rule (forces projected on this problem's balanced set by least squares,
+the start's active and unloaded feet), the same steps, damping, stall rule, foot updates and
+certificate, so that a certified μ is exact (see :func:`octopod.feasibility.mu_required_warm`
+for the argument); the zero test; Dinkelbach's iteration on a log-barrier path for cold starts.
+A problem without a certificate is returned flagged (an attained upper bound) or unsolved;
+:func:`octopod.feasibility.mu_required` solves the unsolved ones with the NumPy path.
 
 The factorizations (LU with partial pivoting of ≤ 40 × 40, Householder QR of ≤ 27 × 12) are
 written here rather than called from LAPACK for the reason given in :mod:`octopod._nekernel`: at
@@ -38,6 +38,10 @@ cdef enum:
 
 #: the null space module by module where it applies (:func:`block_nullspace`), else one QR
 cdef bint BLOCKS = True
+#: a module whose wrench map's R has a diagonal below this fraction of its largest (feet
+#: nearly on a line) takes the one-QR path: the F_12 directions, A_j⁺ (e_r, 0), are then
+#: computed to ≈ 1e-16 / BLOCK_RCOND
+cdef double BLOCK_RCOND = 1e-4
 
 #: the steps of Newton along the way from the neighbour (route 7 of :data:`HOW`)
 cdef int NSUB = 4
@@ -62,7 +66,8 @@ cdef struct Prob:
     double b[CMAX * KMAX]
     double cc[CMAX * 2]           # f_t = cc + Dm y (tangent coordinates)
     double Dm[CMAX * 2 * KMAX]
-    double Nf[3 * KMAX]           # the F_12 rows of N: Fyᵀ Fy = I − Nfᵀ Nf (N orthonormal)
+    double Nf[3 * KMAX]           # the F_12 rows of N: Fyᵀ Fy = I − Nfᵀ Nf (N orthonormal to
+                                  # round-off: tests/test_feaskernel.py, 1e-12)
     double S3[9]                  # (I₃ − Nf Nfᵀ)⁻¹, row-major, for project()
     int s3ok                      # 0 if I₃ − Nf Nfᵀ is singular
 
@@ -202,6 +207,7 @@ cdef int block_nullspace(int c, const double* p, const long* mod, double* N) noe
     cdef double Lc[9]
     cdef int m = 3 * c + 3, kk = m - NEQ, i, j, t, r, q, l, a, col = 0, mj
     cdef double nx, alpha, sv, rmax, sgn
+    cdef bint second = False
     cnt[0] = cnt[1] = 0
     for i in range(c):
         idx[mod[i]][cnt[mod[i]]] = i
@@ -255,8 +261,8 @@ cdef int block_nullspace(int c, const double* p, const long* mod, double* N) noe
             if fabs(R[a * 6 + a]) > rmax:
                 rmax = fabs(R[a * 6 + a])
         for a in range(6):
-            if not fabs(R[a * 6 + a]) > 1e-9 * rmax:
-                return 0                        # feet on a line: the general path
+            if not fabs(R[a * 6 + a]) > BLOCK_RCOND * rmax:
+                return 0                        # feet (nearly) on a line: the general path
         # the module's internal forces: Q e_t, t = 6 .. mj − 1 (Q = H_0 … H_5)
         for t in range(6, mj):
             for i in range(mj):
@@ -284,27 +290,38 @@ cdef int block_nullspace(int c, const double* p, const long* mod, double* N) noe
                     W[(3 * idx[j][q] + l) * 3 + r] = x[3 * q + l]
     for r in range(3):
         W[(3 * c + r) * 3 + r] = 1.0
-    # orthonormal: W L⁻ᵀ with L Lᵀ = Wᵀ W
-    for r in range(3):
-        for q in range(3):
-            sv = 0.0
-            for i in range(m):
-                sv += W[i * 3 + r] * W[i * 3 + q]
-            G[3 * r + q] = sv
-    Lc[0] = sqrt(G[0])
-    Lc[3] = G[3] / Lc[0]
-    Lc[6] = G[6] / Lc[0]
-    Lc[4] = sqrt(G[4] - Lc[3] * Lc[3])
-    Lc[7] = (G[7] - Lc[6] * Lc[3]) / Lc[4]
-    Lc[8] = sqrt(G[8] - Lc[6] * Lc[6] - Lc[7] * Lc[7])
-    if not (Lc[0] > 0.0 and Lc[4] > 0.0 and Lc[8] > 0.0):
-        return 0
-    for i in range(m):
-        u[0] = W[i * 3] / Lc[0]
-        u[1] = (W[i * 3 + 1] - Lc[3] * u[0]) / Lc[4]
-        u[2] = (W[i * 3 + 2] - Lc[6] * u[0] - Lc[7] * u[1]) / Lc[8]
+    # orthonormal: W := W L⁻ᵀ with L Lᵀ = Wᵀ W.  Cholesky-QR loses orthogonality as cond(W)²:
+    # where L's diagonal spans more than 10 (feet nearly on a line), a second pass restores
+    # it to round-off
+    for a in range(2):
+        if a == 1 and not second:
+            break
         for r in range(3):
-            N[i * KMAX + col + r] = u[r]
+            for q in range(3):
+                sv = 0.0
+                for i in range(m):
+                    sv += W[i * 3 + r] * W[i * 3 + q]
+                G[3 * r + q] = sv
+        Lc[0] = sqrt(G[0])
+        Lc[3] = G[3] / Lc[0]
+        Lc[6] = G[6] / Lc[0]
+        Lc[4] = sqrt(G[4] - Lc[3] * Lc[3])
+        Lc[7] = (G[7] - Lc[6] * Lc[3]) / Lc[4]
+        Lc[8] = sqrt(G[8] - Lc[6] * Lc[6] - Lc[7] * Lc[7])
+        if not (Lc[0] > 0.0 and Lc[4] > 0.0 and Lc[8] > 0.0):
+            return 0
+        if a == 0:
+            second = (min(Lc[0], min(Lc[4], Lc[8]))
+                      < 0.1 * max(Lc[0], max(Lc[4], Lc[8])))
+        for i in range(m):
+            u[0] = W[i * 3] / Lc[0]
+            u[1] = (W[i * 3 + 1] - Lc[3] * u[0]) / Lc[4]
+            u[2] = (W[i * 3 + 2] - Lc[6] * u[0] - Lc[7] * u[1]) / Lc[8]
+            for r in range(3):
+                W[i * 3 + r] = u[r]
+    for i in range(m):
+        for r in range(3):
+            N[i * KMAX + col + r] = W[i * 3 + r]
     return col + 3 == kk
 
 
@@ -1350,7 +1367,7 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
                 ok = 2
                 hw = 6
                 m[0] = md
-    how[0] = hw
+    how[0] = hw if ok else 0                   # (0: not solved, whatever was tried)
     return ok
 
 
@@ -1367,8 +1384,9 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
     Each mode is a sequence: each problem starts from the previous solved one of its mode (the
     *neighbour*): μ = 0 again if it was zero (:func:`zero_friction`); else Newton
     (:func:`newton`) from its forces on the legs still in stance (a landing foot: the solver's
-    force), with its kinds of feet within a phase — first from the line through the phase's
-    last two optima, then from the neighbour — then by the neighbour rule twice
+    force), with its kinds of feet within a phase — first from the parabola through the phase's
+    last three optima (the line through two), then from the neighbour — then by the neighbour
+    rule twice
     (``warm_iters``, then 20 iterations: from a close neighbour Newton converges in a few, and
     the rule rarely rescues a failure; a rule that gives the kinds of feet of a failed try is
     not tried again); else, after the previous sample of the phase, Newton along the way (the
@@ -1476,8 +1494,11 @@ def problem(const double[:, ::1] p, const long[::1] mod, const double[::1] z0,
     cdef Prob P
     cdef int c = p.shape[0]
     cdef double N[ZMAX * KMAX]
-    if c > CMAX or 3 * c + 3 - NEQ < 1 or mod.shape[0] != c or z0.shape[0] != 3 * c + 3:
-        raise ValueError("problem: 1..8 stance feet, a module each, z0 (3c + 3)")
+    if (c > CMAX or 3 * c + 3 - NEQ < 1 or p.shape[1] != 3 or mod.shape[0] != c
+            or z0.shape[0] != 3 * c + 3 or nrm.shape[0] != c or nrm.shape[1] != 3):
+        raise ValueError("problem: 1..8 stance feet (c, 3), a module each, z0 (3c + 3)")
+    if c and (np.min(mod) < 0 or np.max(mod) > 1):
+        raise ValueError("problem: modules 0 and 1 (two modules, one spherical joint)")
     used = bool(blocks) and block_nullspace(c, &p[0, 0], &mod[0], N) == 1
     BLOCKS = bool(blocks)
     try:
@@ -1604,6 +1625,12 @@ def contact_columns(const double[:, :, ::1] feet, const double[:, :, :, ::1] grf
     cdef int L = feet.shape[1], i, j, r, g, md
     if grf.shape[3] != 2 or f12.shape[2] != 2:
         raise ValueError("contact_columns: both modes (static, dynamic)")
+    if (feet.shape[2] != 3 or grf.shape[0] != n or grf.shape[1] != L or grf.shape[2] != 3
+            or normals.shape[0] != n or normals.shape[1] != L or normals.shape[2] != 3
+            or contact.shape[0] != n or contact.shape[1] != L or joint.shape[0] != n
+            or joint.shape[1] != 3 or f12.shape[0] != n or f12.shape[1] != 3):
+        raise ValueError("contact_columns: feet, forces, normals (n, L, 3), contact (n, L), "
+                         "joint (n, 3), f12 (n, 3, 2)")
     if module_of_leg.shape[0] != L or (L and (np.min(module_of_leg) < 0
                                               or np.max(module_of_leg) > 1)):
         raise ValueError("contact_columns: a module, 0 or 1, for every leg")

@@ -44,7 +44,7 @@ from .pipeline import (chunk_kinematics, chunk_system, default_jobs, make_plan, 
 from .scenario import (default_scenario_path, load_scenario, naming_the_file,  # noqa: E402
                        robot_for)
 
-__all__ = ["main"]
+__all__ = ["main", "entry"]
 
 
 class Progress:
@@ -366,9 +366,10 @@ def main(argv=None) -> int:
 
 def entry():
     """The ``octopod`` command (and ``python -m octopod``): :func:`main`, whose exit status is the
-    process's.  After an interruption (status 128 + the signal) the run has already ended its
-    workers and removed its partial folder: the process then exits at once, without the
-    interpreter's shutdown, which waits for the pools' helper threads (on a loaded machine a
+    process's.  After an interruption (status 128 + the signal) the command has already done
+    its cleanup (a run: its workers ended, its partial folder removed; a sweep: its Dask
+    cluster closed, its journal kept for ``--resume``): the process then exits at once, without
+    the interpreter's shutdown, which waits for the pools' helper threads (on a loaded machine a
     run had printed "interrupted" and was still alive 20 s later, a test's timeout)."""
     code = main()
     if code >= 128:

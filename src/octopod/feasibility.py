@@ -598,9 +598,12 @@ def _mu_newton(f0, Fy, normals, f_start, mu_start, iters=30, rho=1e-10, near=1e-
                     if _h == 0:
                         block = out
                     alpha = np.where(o, 0.5 * alpha, alpha)
-                # stalled: two steps in a row damped below STALL (the kernel's rule)
+                # stalled: two steps in a row damped below STALL (the kernel's rule: it stops
+                # before that step, at the point it had)
                 small[j] = np.where(alpha < STALL, small[j] + 1, 0)
-                bad[j] |= small[j] >= 2
+                stalled = small[j] >= 2
+                bad[j] |= stalled
+                alpha = np.where(stalled, 0.0, alpha)
                 blocked = ins & block
                 act[j] |= blocked
                 mult[j] = np.where(blocked[..., None], 0.0, mult[j])

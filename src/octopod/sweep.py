@@ -732,25 +732,29 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
         open_folder()
     else:
         own_cluster = own_client = None
-        if client is None:
-            from dask.distributed import Client, LocalCluster
-            if scheduler:
-                progress(f"connecting to {scheduler} ...")
-                try:
-                    client = own_client = Client(scheduler, timeout="20s")
-                except (OSError, TimeoutError) as e:
-                    raise InputError(f"cannot reach the Dask scheduler ({e})",
-                                     file="command line", key="--scheduler",
-                                     value=scheduler) from None
-            else:
-                import logging
-                n = workers or os.cpu_count() or 1
-                progress(f"starting a local Dask cluster of {n} workers ...")
-                # no dashboard wanted; ":0" (any free port) so that a busy 8787 gives no warning
-                own_cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           dashboard_address=":0", silence_logs=logging.ERROR)
-                client = own_client = Client(own_cluster)
+        # the cluster is closed in the finally below even when the sweep is interrupted while
+        # it starts (an interrupted command ends without the interpreter's exit handlers,
+        # cli.entry, so Dask's own would not run)
         try:
+            if client is None:
+                from dask.distributed import Client, LocalCluster
+                if scheduler:
+                    progress(f"connecting to {scheduler} ...")
+                    try:
+                        client = own_client = Client(scheduler, timeout="20s")
+                    except (OSError, TimeoutError) as e:
+                        raise InputError(f"cannot reach the Dask scheduler ({e})",
+                                         file="command line", key="--scheduler",
+                                         value=scheduler) from None
+                else:
+                    import logging
+                    n = workers or os.cpu_count() or 1
+                    progress(f"starting a local Dask cluster of {n} workers ...")
+                    # no dashboard wanted; ":0" (any free port): a busy 8787 gives no warning
+                    own_cluster = LocalCluster(n_workers=n, threads_per_worker=1,
+                                               processes=True, dashboard_address=":0",
+                                               silence_logs=logging.ERROR)
+                    client = own_client = Client(own_cluster)
             open_folder()
             ran = _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of,
                           progress, len(sweep.designs), rebuild_every_s)
