@@ -1323,16 +1323,9 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
     if not ok:
         # Dinkelbach from the neighbour's forces, else from the solver's, then Newton
         md = INFINITY
-        if S.have:
-            for i in range(c):
-                for r in range(3):
-                    fst[3 * i + r] = P.f0s[3 * i + r]
-                for j in range(c):
-                    if S.prev_legs[j] == legs[bi, i]:
-                        for r in range(3):
-                            fst[3 * i + r] = S.prev_f[3 * j + r] / P.scale
-            if not project(P, fst, y):
-                md = ratio_max(P, y)
+        # (fst: the neighbour's forces on the legs still in stance, from the tries above)
+        if S.have and not project(P, fst, y):
+            md = ratio_max(P, y)
         last = 1e-2
         if not isfinite(md):
             for l in range(P.k):
