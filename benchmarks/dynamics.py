@@ -32,17 +32,7 @@ from octopod.kinematics import leg_jets  # noqa: E402
 from octopod.path import module_poses  # noqa: E402
 from octopod.pipeline import CHUNK, chunk_system, make_plan  # noqa: E402
 from octopod.scenario import load_scenario, robot_for  # noqa: E402
-
-
-def best_of(repeat, fn):
-    """The best of ``repeat`` passes, in CPU seconds of this process (time.process_time: on a
-    shared machine the wall clock also counts the time the process waits for a core)."""
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.process_time()
-        fn()
-        best = min(best, time.process_time() - t0)
-    return best
+from timing import best_of  # noqa: E402  (benchmarks/timing.py)
 
 
 def main():

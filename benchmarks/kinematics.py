@@ -16,23 +16,13 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
-import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 from octopod import kinematics as K  # noqa: E402
 from octopod.pipeline import CHUNK, make_plan  # noqa: E402
 from octopod.scenario import load_scenario, motion_at, robot_for  # noqa: E402
-
-
-def best_of(repeat, fn):
-    """The best of ``repeat`` passes, in CPU seconds of this process."""
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.process_time()
-        fn()
-        best = min(best, time.process_time() - t0)
-    return best
+from timing import best_of  # noqa: E402  (benchmarks/timing.py)
 
 
 def main():
