@@ -96,6 +96,48 @@ class SmoothMotion:
         return p, pd, pdd, fp, fd, fdd
 
 
+def random_poses(rng, n, tilt):
+    """n random pairs of module poses (n, 2, 6): positions in a 2 m box, tilts up to ±tilt, any
+    heading; and their rotation matrices (n, 2, 3, 3)."""
+    poses = np.zeros((n, 2, 6))
+    poses[..., :3] = rng.uniform(-1, 1, (n, 2, 3))
+    poses[..., 3:5] = rng.uniform(-tilt, tilt, (n, 2, 2))
+    poses[..., 5] = rng.uniform(-np.pi, np.pi, (n, 2))
+    return poses, octopod.rotations.euler_xyz_matrix(poses[..., 3], poses[..., 4], poses[..., 5])
+
+
+def reachable_motions(robot, rng, count, samples, duration, tilt=np.radians(20)):
+    """``count`` :class:`SmoothMotion` trajectories whose every leg stays more than 2 mm inside
+    its reach over [0, duration] (the first of twice as many candidates that do), and their
+    sample times (count, samples) on that interval."""
+    motion = SmoothMotion(robot, rng, 2 * count, tilt=tilt)
+    t = np.tile(np.linspace(0.0, duration, 4 * samples), (2 * count, 1))
+    p, _, _, f, _, _ = motion.at(t)
+    margin = octopod.reach_margins(robot, p, f)["min"].reshape(2 * count, -1).min(1)
+    motion = motion.take(np.flatnonzero(margin > 2e-3)[:count])
+    assert len(motion.x0) == count
+    return motion, np.tile(np.linspace(0.0, duration, samples), (count, 1))
+
+
+def assert_rates_match_differences(q, rates, ok_foot, count, k, h):
+    """Exact rates agree with 4th-order central differences of the angles: q {s: {angle: values
+    (count·k, 8)}} at the times t + s h, s = −2 … 2; rates(angle) → (rate, acceleration); the
+    foot's Euler angles compared only where ``ok_foot`` (|cos θ16| not small).  Each relative to
+    its trajectory's scale of that rate: 1e-6 for rates, 1e-5 for accelerations."""
+    for a in q[0]:
+        d = {s: np.angle(np.exp(1j * (q[s][a] - q[0][a]))) for s in q}  # continuous differences
+        fd1 = (-d[2] + 8 * d[1] - 8 * d[-1] + d[-2]) / (12 * h)
+        fd2 = (-d[2] + 16 * d[1] + 16 * d[-1] - d[-2]) / (12 * h * h)
+        m = ok_foot if a in ("q15", "q16", "q17") else np.ones_like(ok_foot)
+        e1, e2 = rates(a)
+        s1 = np.maximum(np.abs(e1).reshape(count, k, 8).max(1, keepdims=True), 1e-3)
+        s2 = np.maximum(np.abs(e2).reshape(count, k, 8).max(1, keepdims=True), 1e-3)
+        r1 = (np.abs(fd1 - e1).reshape(count, k, 8) / s1).reshape(-1, 8)[m]
+        r2 = (np.abs(fd2 - e2).reshape(count, k, 8) / s2).reshape(-1, 8)[m]
+        assert r1.max() <= 1e-6, (a, r1.max())
+        assert r2.max() <= 1e-5, (a, r2.max())
+
+
 def assert_results_finite(res):
     """Every column of a results table (read from CSV) finite, except ``leg{i}_friction_use``
     (issue 15), which is NaN (an empty CSV field) exactly where the leg swings."""

@@ -11,7 +11,7 @@ from octopod import kinematics as K
 from octopod.errors import ReachError
 from octopod.rotations import euler_xyz_matrix
 
-from helpers import standing
+from helpers import random_poses, standing
 
 
 @pytest.fixture(scope="module")
@@ -21,11 +21,7 @@ def robot():
 
 def random_reachable(robot, rng, n, tilt=np.radians(30)):
     """n random module poses (tilts up to ±tilt) with feet at random reachable targets."""
-    poses = np.zeros((n, 2, 6))
-    poses[..., :3] = rng.uniform(-1, 1, (n, 2, 3))
-    poses[..., 3:5] = rng.uniform(-tilt, tilt, (n, 2, 2))
-    poses[..., 5] = rng.uniform(-np.pi, np.pi, (n, 2))
-    Rc = euler_xyz_matrix(poses[..., 3], poses[..., 4], poses[..., 5])
+    poses, Rc = random_poses(rng, n, tilt)
     legs = robot.module_of_leg
     local = robot.neutral[None] + rng.uniform(-1, 1, (n, 8, 3)) * [0.08, 0.06, 0.06]
     feet = poses[:, legs, :3] + np.einsum("nlij,nlj->nli", Rc[:, legs], local)

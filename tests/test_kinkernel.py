@@ -17,10 +17,10 @@ from octopod import kinematics as K
 from octopod.errors import ReachError, SingularityError
 from octopod.jet import Jet
 from octopod.kinematics import ANGLES, MotionState, leg_jets, leg_kinematics
-from octopod.rotations import euler_xyz_matrix
 from octopod.scenario import build_motion, load_scenario, robot_for
 
-from helpers import SmoothMotion, standing, waves
+from helpers import (assert_rates_match_differences, random_poses, reachable_motions, standing,
+                     waves)
 
 TOL = 1e-12
 MARGINS = ("yaw", "chain19-21", "chain6-9")
@@ -143,11 +143,7 @@ def random_states(robot, rng, n, tilt=np.radians(30), candidates=24, min_margin=
     the first of ``candidates`` random targets around its hip that the leg reaches with this
     robot's branches (margin > ``min_margin``), and random rates and accelerations of both:
     a MotionState of the samples where every leg found one."""
-    poses = np.zeros((n, 2, 6))
-    poses[..., :3] = rng.uniform(-1, 1, (n, 2, 3))
-    poses[..., 3:5] = rng.uniform(-tilt, tilt, (n, 2, 2))
-    poses[..., 5] = rng.uniform(-np.pi, np.pi, (n, 2))
-    Rc = euler_xyz_matrix(poses[..., 3], poses[..., 4], poses[..., 5])
+    poses, Rc = random_poses(rng, n, tilt)
     legs = robot.module_of_leg
     side = np.sign(robot.hip[:, 1])[:, None] * [0, 1, 0] + [1, 0, 1]
     local = robot.hip[None, None] + side * rng.uniform([-0.1, 0.05, -0.35], [0.35, 0.35, 0.05],
@@ -300,13 +296,7 @@ def test_compiled_rates_agree_with_finite_differences(robot):
     compiled angles on smooth random trajectories (tilted modules, moving feet)."""
     rng = np.random.default_rng(11)
     count, k = 60, 6
-    motion = SmoothMotion(robot, rng, 2 * count, tilt=np.radians(20))
-    t = np.tile(np.linspace(0.0, 3.0, 3 * k), (2 * count, 1))
-    p, _, _, f, _, _ = motion.at(t)
-    margin = octopod.reach_margins(robot, p, f)["min"].reshape(2 * count, -1).min(1)
-    motion = motion.take(np.flatnonzero(margin > 2e-3)[:count])
-    assert len(motion.x0) == count
-    t = np.tile(np.linspace(0.0, 3.0, k), (count, 1))
+    motion, t = reachable_motions(robot, rng, count, k, 3.0)
     kin = leg_jets(robot, *motion.at(t), kernel="compiled")
     h = 1e-3
     qs = {}
@@ -315,19 +305,9 @@ def test_compiled_rates_agree_with_finite_differences(robot):
         qs[s] = leg_jets(robot, p, 0 * pd, 0 * pdd, f, 0 * fd, 0 * fdd).angles
     ok_foot = np.abs(np.cos(kin.angles["q16"].v)) > 0.3
     assert ok_foot.mean() > 0.2
-    wrap = lambda a: np.angle(np.exp(1j * a))  # noqa: E731
-    for a in ANGLES:
-        d = {s: wrap(qs[s][a].v - qs[0][a].v) for s in qs}
-        fd1 = (-d[2] + 8 * d[1] - 8 * d[-1] + d[-2]) / (12 * h)
-        fd2 = (-d[2] + 16 * d[1] + 16 * d[-1] - d[-2]) / (12 * h * h)
-        m = ok_foot if a in ("q15", "q16", "q17") else np.ones_like(ok_foot)
-        e1, e2 = kin.angles[a].d, kin.angles[a].dd
-        s1 = np.maximum(np.abs(e1).reshape(count, k, 8).max(1, keepdims=True), 1e-3)
-        s2 = np.maximum(np.abs(e2).reshape(count, k, 8).max(1, keepdims=True), 1e-3)
-        r1 = (np.abs(fd1 - e1).reshape(count, k, 8) / s1).reshape(-1, 8)[m]
-        r2 = (np.abs(fd2 - e2).reshape(count, k, 8) / s2).reshape(-1, 8)[m]
-        assert r1.max() <= 1e-6, (a, r1.max())
-        assert r2.max() <= 1e-5, (a, r2.max())
+    q = {s: {a: qs[s][a].v for a in ANGLES} for s in qs}
+    assert_rates_match_differences(q, lambda a: (kin.angles[a].d, kin.angles[a].dd), ok_foot,
+                                   count, k, h)
 
 
 def test_an_unknown_kernel_is_refused(robot):

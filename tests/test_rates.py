@@ -11,7 +11,7 @@ from octopod import kinematics as K
 from octopod.errors import SingularityError
 from octopod.rotations import euler_xyz_matrix
 
-from helpers import SmoothMotion, standing
+from helpers import assert_rates_match_differences, reachable_motions, standing
 
 
 @pytest.fixture(scope="module")
@@ -19,20 +19,10 @@ def robot():
     return octopod.load_robot()
 
 
-def _wrap(a):
-    return np.angle(np.exp(1j * a))
-
-
 def test_rates_match_finite_differences_on_200_smooth_trajectories(robot):
     rng = np.random.default_rng(10)
     count, k = 200, 8
-    motion = SmoothMotion(robot, rng, 2 * count, tilt=np.radians(20))
-    t = np.tile(np.linspace(0.0, 4.0, 4 * k), (2 * count, 1))
-    p, _, _, f, _, _ = motion.at(t)
-    margin = octopod.reach_margins(robot, p, f)["min"].reshape(2 * count, -1).min(1)
-    motion = motion.take(np.flatnonzero(margin > 2e-3)[:count])
-    assert len(motion.x0) == count
-    t = np.tile(np.linspace(0.0, 4.0, k), (count, 1))
+    motion, t = reachable_motions(robot, rng, count, k, 4.0)
     p, pd, pdd, f, fd, fdd = motion.at(t)
     assert np.abs(p[..., 3:5]).max() <= np.radians(20)
     rates = octopod.joint_rates(robot, p, pd, pdd, f, fd, fdd,
@@ -42,19 +32,9 @@ def test_rates_match_finite_differences_on_200_smooth_trajectories(robot):
          for s in (-2, -1, 0, 1, 2)}
     ok_foot = np.abs(np.cos(q[0]["q16"])) > 0.3
     assert ok_foot.mean() > 0.2
-    for a in K.ANGLES:
-        d = {s: _wrap(q[s][a] - q[0][a]) for s in q}                 # continuous differences
-        fd1 = (-d[2] + 8 * d[1] - 8 * d[-1] + d[-2]) / (12 * h)
-        fd2 = (-d[2] + 16 * d[1] + 16 * d[-1] - d[-2]) / (12 * h * h)
-        m = ok_foot if a in ("q15", "q16", "q17") else np.ones_like(ok_foot)
-        e1, e2 = rates[f"{a}_d"], rates[f"{a}_dd"]
-        # relative to each trajectory's scale of that rate
-        s1 = np.maximum(np.abs(e1).reshape(count, k, 8).max(1, keepdims=True), 1e-3)
-        s2 = np.maximum(np.abs(e2).reshape(count, k, 8).max(1, keepdims=True), 1e-3)
-        r1 = (np.abs(fd1 - e1).reshape(count, k, 8) / s1).reshape(-1, 8)[m]
-        r2 = (np.abs(fd2 - e2).reshape(count, k, 8) / s2).reshape(-1, 8)[m]
-        assert r1.max() <= 1e-6, (a, r1.max())
-        assert r2.max() <= 1e-5, (a, r2.max())
+    assert set(q[0]) == set(K.ANGLES)
+    assert_rates_match_differences(q, lambda a: (rates[f"{a}_d"], rates[f"{a}_dd"]), ok_foot,
+                                   count, k, h)
 
 
 def test_theta15_rates_vanish_when_a_module_translates_over_level_ground(robot):
