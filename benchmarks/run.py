@@ -117,6 +117,8 @@ def measure(duration, rate, folder, jobs=None, plots=True, src=None, feasibility
             "plots": plots, "feasibility": feasibility,
             "samples": summary["samples"], "wall_s": round(wall, 2),
             "cpu_s": round(cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime - cpu0.ru_stime, 2),
+            "user_s": round(cpu1.ru_utime - cpu0.ru_utime, 2),
+            "sys_s": round(cpu1.ru_stime - cpu0.ru_stime, 2),
             "peak_memory_MB": round(peak / 1024, 1),
             "peak_memory_upper_bound_MB": round(upper / 1024, 1),
             "files_MB": sizes, "stage_seconds": summary["stage_seconds"]}
@@ -147,17 +149,19 @@ def main():
     srcs = [tuple(x.split("=", 1)) for x in args.src] if args.src else [(None, None)]
     configs = [(d, j, p, lab, src) for d in args.durations for j in args.jobs for p in plots
                for lab, src in srcs]
-    runs = []
+    runs, load0 = [], os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as folder:
         for _ in range(args.repeat):            # interleaved: the same load for every config
             runs += [measure(d, args.rate, folder, j, p, src, not args.without_feasibility, lab,
                              not args.no_report) for d, j, p, lab, src in configs]
     # ratios within this process (the machine may be shared: read these rather than seconds)
-    wall, cpu = {}, {}
+    wall, cpu, user, sys_ = {}, {}, {}, {}
     for r in runs:
         key = (r["duration_s"], r["jobs"], r["plots"], r["label"])
         wall.setdefault(key, []).append(r["wall_s"])
         cpu.setdefault(key, []).append(r["cpu_s"])
+        user.setdefault(key, []).append(r["user_s"])
+        sys_.setdefault(key, []).append(r["sys_s"])
     best = {k: min(v) for k, v in wall.items()}
     labels = [lab or "this checkout" for lab, _ in srcs]
     ratios = {f"{d:g}s plots={p} {lab}: jobs {a} / jobs {b}":
@@ -173,13 +177,14 @@ def main():
                    for d in args.durations for j in args.jobs for p in plots
                    for a in labels for b in labels if a < b})
     summary = {f"{k[3]} {k[0]:g}s jobs={k[1]} plots={k[2]}":
-               {"wall_s": _range(v), "cpu_s": _range(cpu[k])} for k, v in wall.items()}
+               {"wall_s": _range(v), "cpu_s": _range(cpu[k]), "user_s": _range(user[k]),
+                "sys_s": _range(sys_[k])} for k, v in wall.items()}
     print(json.dumps({"benchmark": "octopod run, --format parquet"
                                    + (", --no-report" if args.no_report else ""),
                       "rate_hz": args.rate, "feasibility": not args.without_feasibility,
                       "summary": summary, "wall_ratios_of_best": ratios, "runs": runs,
                       "machine": f"{platform.machine()}, {os.cpu_count()} cores, load "
-                                 f"{os.getloadavg()[0]:.1f}",
+                                 f"{load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end",
                       "python": platform.python_version()}, indent=1))
 
 

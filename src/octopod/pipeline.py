@@ -8,6 +8,7 @@ the run's length.  Chunks come back in order and are written as they arrive.
 from __future__ import annotations
 
 import math
+import mmap
 import multiprocessing as mp
 import os
 import re
@@ -312,11 +313,12 @@ def solve(system, sc: Scenario, t=None, offset=0, flags=False):
 
 
 _PLAN = None
+_SLOTS = None
 
 
-def _worker_init(plan, parent=None):
-    global _PLAN
-    _PLAN = plan
+def _worker_init(plan, parent=None, slots=None):
+    global _PLAN, _SLOTS
+    _PLAN, _SLOTS = plan, slots
     _worker_signals(parent)
 
 
@@ -363,29 +365,116 @@ def _end_pool(pool):
             pass
 
 
-def _worker(args):
+def _worker(args, slot=None):
     res, reac, stats, secs = compute_chunk(_PLAN, *args)
-    return _pack(res), _pack(reac), stats, secs
+    tables = None if _SLOTS is None or slot is None else _SLOTS.put(slot, (res, reac))
+    if tables is None:                  # no slot, or the chunk does not fit: pickled instead
+        return "inline", (_pack(res), _pack(reac)), stats, secs
+    return "slot", tables, stats, secs
+
+
+class Columns(dict):
+    """A chunk's table: a dict column name → column, every column a row of one of a few 2-D
+    blocks (one per dtype), the blocks in :attr:`blocks` as [(names, block)]; the finiteness
+    check and the writer take the blocks whole instead of ≈ 1100 columns one by one (issue 12).
+    The columns are views: change them in place, never replace one."""
+    __slots__ = ("blocks",)
+
+
+def _groups(columns):
+    """The column names of a dict of columns by dtype, each group in the dict's order."""
+    groups = {}
+    for k, v in columns.items():
+        groups.setdefault(np.asarray(v).dtype.str, []).append(k)
+    return groups
 
 
 def _pack(columns):
     """A dict of equal-length columns as a few contiguous arrays, one 2-D array per dtype, and
     the names: a worker's chunk goes back to the parent as a handful of buffers instead of one
     pickled array per column (≈ 1100 per chunk; issue 12)."""
-    groups = {}
-    for k, v in columns.items():
-        groups.setdefault(np.asarray(v).dtype.str, []).append(k)
     return list(columns), [(names, np.stack([columns[k] for k in names]))
-                           for names in groups.values()]
+                           for names in _groups(columns).values()]
 
 
 def _unpack(packed):
-    """The dict of columns of :func:`_pack`, in its order, each a view of its 2-D array."""
+    """The :class:`Columns` of :func:`_pack`, in its order, each a view of its 2-D array."""
     order, groups = packed
     cols = {}
     for names, block in groups:
         cols.update(zip(names, block))
-    return {k: cols[k] for k in order}
+    out = Columns((k, cols[k]) for k in order)
+    out.blocks = list(groups)
+    return out
+
+
+#: bytes each block in a slot is aligned to
+_ALIGN = 64
+
+
+class _Slots:
+    """Buffers shared with the forked workers, one per chunk in flight: a worker writes its
+    chunk's blocks (:func:`_pack`) into the slot the parent gave it and sends back only their
+    layout; the parent copies them out and frees the slot.  ≈ 18 MB per chunk no longer pickled
+    through a pipe: one copy instead of four, no system time in the pipe (issue 12).
+
+    One anonymous shared mapping (``mmap(-1)``: MAP_SHARED | MAP_ANONYMOUS) made before the
+    workers are forked: it has no name (nothing in /dev/shm), so nothing can leak — the kernel
+    frees it with the last process that maps it, however the run and its workers end."""
+
+    def __init__(self, count: int, nbytes: int):
+        self.nbytes = -(-int(nbytes) // mmap.PAGESIZE) * mmap.PAGESIZE
+        self.mem = mmap.mmap(-1, count * self.nbytes)
+        self.free = list(range(count))
+
+    def _view(self, slot, dtype, shape, offset):
+        dtype = np.dtype(dtype)
+        return np.frombuffer(self.mem, dtype, math.prod(shape),
+                             slot * self.nbytes + offset).reshape(shape)
+
+    def put(self, slot: int, tables):
+        """In a worker: the dicts of columns ``tables`` packed into ``slot``; their layout
+        [(order, [(names, dtype, shape, offset)])], or None if they do not fit."""
+        groups = [_groups(c) for c in tables]
+        offset, layout = 0, []
+        for columns, by_dtype in zip(tables, groups):
+            blocks = []
+            for dtype, names in by_dtype.items():
+                shape = (len(names), len(columns[names[0]]))
+                blocks.append((names, dtype, shape, offset))
+                offset += -(-math.prod(shape) * np.dtype(dtype).itemsize // _ALIGN) * _ALIGN
+            layout.append((list(columns), blocks))
+        if offset > self.nbytes:
+            return None
+        for columns, (_, blocks) in zip(tables, layout):
+            for names, dtype, shape, off in blocks:
+                np.stack([columns[k] for k in names], out=self._view(slot, dtype, shape, off))
+        return layout
+
+    def take(self, slot: int, layout):
+        """In the parent: the tables of a worker's :meth:`put` (:class:`Columns`, copied out);
+        the slot is free again."""
+        try:
+            return [_unpack((order, [(names, self._view(slot, dtype, shape, off).copy())
+                                     for names, dtype, shape, off in blocks]))
+                    for order, blocks in layout]
+        finally:
+            self.free.append(slot)
+
+    def close(self):
+        try:
+            self.mem.close()
+        except BufferError:             # a view still alive: the mapping goes with it
+            pass
+
+
+def _slot_bytes(plan: Plan, chunk: int) -> int:
+    """Bytes of one chunk's results and reactions (float64 columns at most; a chunk with more
+    is sent pickled)."""
+    mode = plan.scenario.mode
+    layout = (plan.robot.n_legs, plan.robot.n_modules)
+    n_cols = len(result_columns(mode, *layout)) + len(reaction_columns(mode, layout[0]))
+    return n_cols * chunk * 8 + 16 * _ALIGN
 
 
 def angle_columns(n_legs=LEG_COUNT, n_modules=MODULE_COUNT) -> list:
@@ -463,30 +552,44 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk):
     jobs = default_jobs() if jobs is None else jobs
     if jobs <= 1 or len(spans) < 4:
         for s in spans:
-            yield s[0], s[1], compute_chunk(plan, *s)
+            res, reac, stats, secs = compute_chunk(plan, *s)
+            yield s[0], s[1], (_unpack(_pack(res)), _unpack(_pack(reac)), stats, secs)
         return
     ctx = mp.get_context("fork")
+    # a bounded window of chunks in flight keeps memory flat; one shared slot each
+    depth = 2 * jobs
+    slots = _Slots(depth, _slot_bytes(plan, chunk))
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init,
-                               initargs=(plan, os.getpid()))
+                               initargs=(plan, os.getpid(), slots))
     try:
-        # a bounded window of chunks in flight keeps memory flat
         window = []
         todo = iter(spans)
+
+        def submit(s):
+            slot = slots.free.pop()
+            window.append((s, slot, pool.submit(_worker, s, slot)))
         for s in todo:
-            window.append((s, pool.submit(_worker, s)))
-            if len(window) >= 2 * jobs:
+            submit(s)
+            if len(window) >= depth:
                 break
         while window:
-            s, fut = window.pop(0)
-            res, reac, stats, secs = fut.result()
-            out = (_unpack(res), _unpack(reac), stats, secs)
+            s, slot, fut = window.pop(0)
+            how, tables, stats, secs = fut.result()
+            if how == "slot":
+                res, reac = slots.take(slot, tables)
+            else:
+                slots.free.append(slot)
+                res, reac = (_unpack(t) for t in tables)
+            out = (res, reac, stats, secs)
             nxt = next(todo, None)
             if nxt is not None:
-                window.append((nxt, pool.submit(_worker, nxt)))
+                submit(nxt)
             yield s[0], s[1], out
     except BaseException:
         # interrupted (SIGINT, SIGTERM, SIGHUP), an error, or the consumer stopped: end the
         # workers now instead of waiting for the chunks in flight (issue 9)
         _end_pool(pool)
+        slots.close()
         raise
     pool.shutdown(wait=True)
+    slots.close()
