@@ -15,7 +15,7 @@ import tomllib
 
 __all__ = ["MAX_FILE_BYTES", "MAX_SAMPLES", "MAX_PHASES", "MAX_PATH_LENGTH", "MAX_EXPR_DEPTH",
            "MAX_EXPR_NODES", "MAX_EXPONENT", "MIN_DURATION", "MAX_GRAVITY", "read_toml_file",
-           "check_numbers", "first_nonfinite"]
+           "check_numbers", "first_nonfinite", "first_nonfinite_blocks"]
 
 #: largest scenario or robot file read [bytes]
 MAX_FILE_BYTES = 1 << 20
@@ -115,3 +115,22 @@ def first_nonfinite(columns: dict, t):
             if first is None or k < first[1]:
                 first = (name, k)
     return first
+
+
+def first_nonfinite_blocks(order, blocks, skip=None):
+    """:func:`first_nonfinite` of the columns ``order`` (names in the table's order) kept as the
+    rows of a few 2-D ``blocks`` [(names, block)] (``pipeline.Columns``), the columns whose name
+    is in ``skip`` left out: one ``isfinite`` per block instead of one per column (issue 12)."""
+    import numpy as np
+    found = []
+    for names, block in blocks:
+        if block.dtype.kind != "f":
+            continue
+        rows = np.flatnonzero(~np.isfinite(block).all(axis=1))
+        found += [(int(np.argmax(~np.isfinite(block[r]))), names[r]) for r in rows
+                  if not (skip and names[r] in skip)]
+    if not found:
+        return None
+    position = {name: i for i, name in enumerate(order)}
+    k, name = min(found, key=lambda f: (f[0], position[f[1]]))
+    return name, k

@@ -7,6 +7,7 @@ the run's length.  Chunks come back in order and are written as they arrive.
 
 from __future__ import annotations
 
+import functools
 import math
 import mmap
 import multiprocessing as mp
@@ -21,7 +22,7 @@ import numpy as np
 from . import dynamics as D
 from .errors import InputError
 from .kinematics import ANGLES, FOOT_SINGULAR_COS, MotionState, leg_kinematics
-from .limits import first_nonfinite
+from .limits import first_nonfinite, first_nonfinite_blocks
 from .model import LEG_COUNT, MODULE_COUNT, Robot
 from .scenario import Scenario, motion_at, naming_the_file, plan_motion, sample_times
 
@@ -523,13 +524,24 @@ def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=None):
 _FEASIBILITY_COLUMN = re.compile(r"_friction_use|^mu_required|stability_margin|^zmp_margin")
 
 
+@functools.lru_cache(maxsize=8)
+def _feasibility_names(names: tuple) -> frozenset:
+    """The feasibility columns among ``names`` (the same for every chunk of a run)."""
+    return frozenset(k for k in names if _FEASIBILITY_COLUMN.search(k))
+
+
 def _check_finite(plan, start, res, reac):
     """Results that come out non-finite are an error naming the first column and time, before
     anything is written (issue 9): the scenario's numbers are too extreme for the model."""
     # the feasibility columns (issue 15) are NaN in swing and ±inf where no distribution or
     # support exists, by definition; the motion and the forces they derive from are checked
-    core = {k: v for k, v in res.items() if not _FEASIBILITY_COLUMN.search(k)}
-    bad = first_nonfinite(core, res["t"]) or first_nonfinite(reac, res["t"])
+    if hasattr(res, "blocks") and hasattr(reac, "blocks"):     # Columns: a block at a time
+        skip = _feasibility_names(tuple(res))
+        bad = first_nonfinite_blocks(res, res.blocks, skip) or \
+            first_nonfinite_blocks(reac, reac.blocks)
+    else:
+        core = {k: v for k, v in res.items() if not _FEASIBILITY_COLUMN.search(k)}
+        bad = first_nonfinite(core, res["t"]) or first_nonfinite(reac, res["t"])
     if bad is None:
         return
     col, k = bad

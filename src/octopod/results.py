@@ -54,9 +54,13 @@ class TableWriter:
             self._w = pacsv.CSVWriter(str(self.path), self.schema)
 
     def write(self, data: dict):
-        # contiguous columns (pipeline.sample_rows) are taken without a copy
-        arrays = [pa.array(np.ascontiguousarray(data[c]), type=f.type)
-                  for c, f in zip(self.columns, self.schema)]
+        blocks = getattr(data, "blocks", None)
+        if blocks is not None:
+            arrays = self._from_blocks(blocks, len(data["t"]))
+        else:
+            # contiguous columns (pipeline.sample_rows) are taken without a copy
+            arrays = [pa.array(np.ascontiguousarray(data[c]), type=f.type)
+                      for c, f in zip(self.columns, self.schema)]
         batch = pa.record_batch(arrays, schema=self.schema)
         if self.fmt == "parquet":
             self._pending.append(batch)
@@ -68,6 +72,23 @@ class TableWriter:
 
     #: rows per Parquet row group
     ROW_GROUP = 8192
+
+    def _from_blocks(self, blocks, n):
+        """The schema's arrays from the 2-D blocks [(names, block)] of a ``pipeline.Columns``:
+        one Arrow array per block (no copy) and a slice of it per column, the columns whose
+        dtype differs from their field's converted one by one (issue 12)."""
+        where = {}
+        for b, (names, _) in enumerate(blocks):
+            where.update((k, (b, r)) for r, k in enumerate(names))
+        flat = [pa.array(block.reshape(-1)) for _, block in blocks]
+        arrays = []
+        for c, f in zip(self.columns, self.schema):
+            b, r = where[c]
+            if flat[b].type == f.type:
+                arrays.append(flat[b].slice(r * n, n))
+            else:
+                arrays.append(pa.array(blocks[b][1][r], type=f.type))
+        return arrays
 
     def _submit(self, fn, arg):
         """Run fn(arg) on the writer thread after the previous call (at most one in flight)."""

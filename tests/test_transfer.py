@@ -1,0 +1,218 @@
+"""Issue 12: the chunks' way from the workers to the writer — shared slots instead of pickles,
+the finiteness check and the writer a block at a time — gives the same columns, the same errors
+and the same files as the column-by-column reference, and leaves nothing in /dev/shm."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from octopod import pipeline as P
+from octopod.limits import first_nonfinite, first_nonfinite_blocks
+from octopod.results import TableWriter
+from octopod.scenario import load_scenario, robot_for
+
+
+def _table(rng, n_float=7, n_int=2, n=33):
+    cols = {"t": np.arange(n) * 0.01}
+    for i in range(n_float + n_int):
+        if i % 4 == 3 and n_int:
+            cols[f"c{i}_contact"] = rng.integers(0, 2, n).astype(np.int8)
+            n_int -= 1
+        else:
+            cols[f"c{i}"] = rng.standard_normal(n)
+    return cols
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.lists(st.tuples(st.integers(0, 9), st.integers(0, 32),
+                                                    st.sampled_from([np.nan, np.inf, -np.inf])),
+                                          max_size=4),
+       st.booleans())
+def test_first_nonfinite_of_blocks_is_the_reference(seed, bad, skip_some):
+    """The block check names the same column and sample as first_nonfinite on the columns,
+    ties (the same sample in several columns) going to the first column in the table's order."""
+    rng = np.random.default_rng(seed)
+    cols = _table(rng)
+    names = list(cols)
+    for c, k, v in bad:
+        name = names[c % len(names)]
+        if cols[name].dtype.kind == "f":
+            cols[name][k] = v
+    skip = frozenset(names[1::3]) if skip_some else None
+    packed = P._unpack(P._pack(cols))
+    ref = first_nonfinite({k: v for k, v in cols.items() if not (skip and k in skip)},
+                          cols["t"])
+    assert first_nonfinite_blocks(packed, packed.blocks, skip) == ref
+    assert (ref is None) == all(np.isfinite(v).all() or (skip and k in skip)
+                                for k, v in cols.items())
+
+
+def test_the_finiteness_error_is_the_same_from_blocks_and_from_columns(tmp_path):
+    """_check_finite on a Columns (blocks) raises the message of the column-by-column check."""
+    from octopod.errors import InputError
+    sc = load_scenario()
+    plan = P.make_plan(sc, robot_for(sc))
+    res, reac, _, _ = P.compute_chunk(plan, 100, 164)
+    res["leg3_tau6"][40] = np.inf
+    res["leg2_q2_dd"][40] = np.nan               # the same sample, an earlier column: named
+    res["leg1_grf_x"][50] = np.nan
+    reac[list(reac)[5]][10] = np.nan             # earlier, but reactions are checked second
+    feas = next(k for k in res if P._FEASIBILITY_COLUMN.search(k))
+    res[feas][:] = np.nan                        # NaN by definition in swing: not checked
+    messages = []
+    for r, q in ((res, reac), (P._unpack(P._pack(res)), P._unpack(P._pack(reac)))):
+        with pytest.raises(InputError) as e:
+            P._check_finite(plan, 100, r, q)
+        messages.append(str(e.value))
+    assert messages[0] == messages[1]
+    assert "column leg2_q2_dd is nan" in messages[0] and "sample 140" in messages[0]
+
+
+def test_slots_give_back_the_columns_and_refuse_what_does_not_fit():
+    rng = np.random.default_rng(1)
+    a, b = _table(rng, n=50), _table(rng, 3, 1, n=50)
+    slots = P._Slots(2, 12 * 50 * 8 + 16 * P._ALIGN)
+    layout = slots.put(1, (a, b))
+    slots.free.remove(1)
+    ta, tb = slots.take(1, layout)
+    assert 1 in slots.free
+    for x, y in ((a, ta), (b, tb)):
+        assert list(x) == list(y) and len(y.blocks) == 2
+        for k in x:
+            assert y[k].dtype == x[k].dtype and np.array_equal(x[k], y[k])
+            assert any(np.shares_memory(y[k], blk) for _, blk in y.blocks)
+    ta["c0"] += 1.0                              # copies: the slot can be reused at once
+    assert not np.array_equal(ta["c0"], slots.take(1, layout)[0]["c0"])
+    assert slots.put(0, (_table(rng, 30, 0, n=50),)) is None      # too big: sent pickled
+    slots.close()
+
+
+def test_workers_send_every_chunk_through_the_slots(monkeypatch):
+    """In a run with workers each chunk comes back through a shared slot (none pickled), with
+    the same columns as computed in one process (test_kernels compares them value by value)."""
+    sc = load_scenario()
+    plan = P.make_plan(sc, robot_for(sc))
+    taken = []
+    take = P._Slots.take
+
+    def spy(self, slot, layout):
+        taken.append(slot)
+        return take(self, slot, layout)
+    monkeypatch.setattr(P._Slots, "take", spy)
+    chunks = list(P.run_chunks(plan, jobs=2, chunk=512))
+    assert len(taken) == len(chunks) == -(-len(plan.t) // 512) and set(taken) == {0, 1, 2, 3}
+    one = list(P.run_chunks(plan, jobs=1, chunk=512))[3][2]
+    res, reac = chunks[3][2][:2]
+    assert list(res) == list(one[0]) and list(reac) == list(one[1])
+    for k in res:
+        assert np.array_equal(res[k], one[0][k], equal_nan=True), k
+
+
+@pytest.mark.parametrize("fmt", ["parquet", "csv"])
+def test_the_writer_writes_the_same_file_from_blocks(tmp_path, fmt):
+    rng = np.random.default_rng(2)
+    chunks = [_table(rng, n=40) for _ in range(3)]
+    for c in chunks:
+        c["c5"] = rng.integers(0, 2, 40).astype(np.int8)     # int8 data in a float64 field
+    names = ["t", *rng.permutation(list(chunks[0])[1:])]         # not the data's order
+    assert names != list(chunks[0]) and "c3_contact" in names
+    files = []
+    for kind in ("columns", "blocks"):
+        w = TableWriter(tmp_path / f"{kind}.{fmt}", names, fmt)
+        for c in chunks:
+            w.write(dict(c) if kind == "columns" else P._unpack(P._pack(c)))
+        w.close()
+        files.append((tmp_path / f"{kind}.{fmt}").read_bytes())
+    assert files[0] == files[1]
+    if fmt == "parquet":
+        t = pq.read_table(tmp_path / f"blocks.{fmt}")
+        assert t.column_names == names and t.num_rows == 120
+        assert np.array_equal(t["c5"].to_numpy(), np.concatenate([c["c5"] for c in chunks]))
+
+
+# --- nothing left in /dev/shm -----------------------------------------------------------------
+
+def _tree(pid):
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        try:
+            for task in os.listdir(f"/proc/{p}/task"):
+                todo += [int(c) for c in Path(f"/proc/{p}/task/{task}/children").read_text()
+                         .split()]
+        except OSError:
+            pass
+    return out
+
+
+def _alive(pid):
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _shm_use(pids):
+    """What the processes have open or mapped under /dev/shm with a name, and whether they map
+    the slots
+    (shared anonymous memory, named "/dev/zero (deleted)" in /proc/<pid>/maps)."""
+    named, anon = [], False
+    for p in pids:
+        try:
+            maps = Path(f"/proc/{p}/maps").read_text()
+            fds = [os.readlink(f"/proc/{p}/fd/{fd}") for fd in os.listdir(f"/proc/{p}/fd")]
+        except OSError:
+            continue
+        # unlinked already ("(deleted)": the multiprocessing locks' semaphores) cannot leak
+        named += [x for x in maps.splitlines() + fds
+                  if "/dev/shm/" in x and not x.endswith("(deleted)")]
+        anon |= "/dev/zero (deleted)" in maps
+    return named, anon
+
+
+@pytest.mark.parametrize("how", ["SIGINT", "SIGKILL"])
+def test_an_interrupted_run_leaves_nothing_in_dev_shm(tmp_path, how):
+    """The run's processes never hold a named /dev/shm file (the slots are one anonymous shared
+    mapping), so neither Ctrl-C nor a SIGKILL of the main process can leave one behind."""
+    before = set(os.listdir("/dev/shm"))
+    import octopod
+    env = dict(os.environ, PYTHONPATH=str(Path(octopod.__file__).parents[1]))
+    p = subprocess.Popen([sys.executable, "-m", "octopod", "run", "--out", str(tmp_path / "o"),
+                          "--no-plots", "--no-report", "--jobs", "2", "--set",
+                          "sampling.rate=2000"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env,
+                         start_new_session=True)
+    deadline, seen = time.monotonic() + 60, None
+    while time.monotonic() < deadline:
+        pids = _tree(p.pid)
+        named, anon = _shm_use(pids)
+        assert named == [], named
+        if len(pids) >= 3 and anon:
+            seen = pids
+            break
+        assert p.poll() is None, p.communicate()
+        time.sleep(0.05)
+    assert seen, "the run's workers did not start"
+    time.sleep(0.5)
+    assert _shm_use(_tree(p.pid))[0] == []
+    os.killpg(p.pid, signal.SIGINT) if how == "SIGINT" else p.kill()
+    p.communicate(timeout=20)
+    deadline = time.monotonic() + 10
+    while any(_alive(k) for k in seen) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(k) for k in seen)
+    ours = {x for x in set(os.listdir("/dev/shm")) - before
+            if not x.startswith("sem.mp-")}          # other processes' semaphores may appear
+    assert ours == set()
