@@ -321,6 +321,26 @@ def _worker_init(plan, parent=None, slots=None):
     global _PLAN, _SLOTS
     _PLAN, _SLOTS = plan, slots
     _worker_signals(parent)
+    keep_freed_memory()
+
+
+#: glibc's mallopt parameters (malloc.h) and the largest mmap threshold it accepts (64-bit)
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX = -1, -3, 32 << 20
+
+
+def keep_freed_memory(trim=256 << 20):
+    """glibc malloc keeps what is freed for the next chunk instead of returning it to the kernel:
+    arrays up to 32 MB come from the heap (not each a fresh mmap), and the heap's top is given
+    back only above ``trim`` bytes.  A chunk's large temporaries, the same size chunk after
+    chunk, then reuse the same pages instead of faulting in freshly zeroed ones (issue 12: the
+    workers' system time).  Does nothing where the C library has no mallopt."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None)
+        libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)
+        libc.mallopt(_M_TRIM_THRESHOLD, int(trim))
+    except (OSError, AttributeError):
+        pass
 
 
 def _worker_signals(parent):
@@ -562,6 +582,7 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk):
     n = len(plan.t)
     spans = [(s, min(s + chunk, n), dynamics) for s in range(0, n, chunk)]
     jobs = default_jobs() if jobs is None else jobs
+    keep_freed_memory()             # here and in the workers forked from here
     if jobs <= 1 or len(spans) < 4:
         for s in spans:
             res, reac, stats, secs = compute_chunk(plan, *s)
