@@ -333,6 +333,18 @@ class Stats:
         return out
 
 
+def _select(res: dict, keep) -> dict:
+    """The samples ``keep`` (a mask) of every column: one selection per 2-D block of a
+    ``pipeline.Columns`` (issue 12), else per column."""
+    blocks = getattr(res, "blocks", None)
+    if blocks is None:
+        return {k: np.asarray(v)[keep] for k, v in res.items()}
+    cols = {}
+    for names, block in blocks:
+        cols.update(zip(names, block[:, keep]))
+    return {k: cols[k] for k in res}
+
+
 class PlotBuffer:
     """A decimated copy of the columns the figures need (at most ~``points`` samples per line)."""
 
@@ -344,7 +356,7 @@ class PlotBuffer:
     def add(self, start: int, res: dict):
         idx = np.arange(len(res["t"])) + start
         keep = (idx % self.stride == 0) | (idx == self.n - 1)
-        self.parts.append({k: np.asarray(v)[keep] for k, v in res.items()})
+        self.parts.append(_select(res, keep))
         if len(self.parts) >= 32:
             # one block instead of many small arrays per chunk: memory flat in run length
             self.parts = [self.data()]
@@ -368,7 +380,7 @@ class WindowBuffer:
         idx = np.arange(len(res["t"])) + start
         keep = (idx >= self.i0) & (idx < self.i1) & ((idx - self.i0) % self.stride == 0)
         if keep.any():
-            self.parts.append({k: np.asarray(v)[keep] for k, v in res.items()})
+            self.parts.append(_select(res, keep))
 
     def data(self):
         """The window's columns, or None if it holds no sample."""
