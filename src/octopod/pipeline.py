@@ -333,7 +333,8 @@ def keep_freed_memory(trim=256 << 20):
     arrays up to 32 MB come from the heap (not each a fresh mmap), and the heap's top is given
     back only above ``trim`` bytes.  A chunk's large temporaries, the same size chunk after
     chunk, then reuse the same pages instead of faulting in freshly zeroed ones (issue 12: the
-    workers' system time).  Does nothing where the C library has no mallopt."""
+    workers' system time).  Called in the worker processes only (a library caller's process
+    keeps its own settings).  Does nothing where the C library has no mallopt."""
     try:
         import ctypes
         libc = ctypes.CDLL(None)
@@ -582,7 +583,6 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk):
     n = len(plan.t)
     spans = [(s, min(s + chunk, n), dynamics) for s in range(0, n, chunk)]
     jobs = default_jobs() if jobs is None else jobs
-    keep_freed_memory()             # here and in the workers forked from here
     if jobs <= 1 or len(spans) < 4:
         for s in spans:
             res, reac, stats, secs = compute_chunk(plan, *s)
