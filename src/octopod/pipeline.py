@@ -438,7 +438,8 @@ class _Slots:
     """Buffers shared with the forked workers, one per chunk in flight: a worker writes its
     chunk's blocks (:func:`_pack`) into the slot the parent gave it and sends back only their
     layout; the parent copies them out and frees the slot.  ≈ 18 MB per chunk no longer pickled
-    through a pipe: one copy instead of four, no system time in the pipe (issue 12).
+    through a pipe: two copies (into the slot, out of it) instead of the pickling, the pipe's two
+    and the unpickling, and no system time in the pipe (issue 12).
 
     One anonymous shared mapping (``mmap(-1)``: MAP_SHARED | MAP_ANONYMOUS) made before the
     workers are forked: it has no name (nothing in /dev/shm), so nothing can leak — the kernel
