@@ -119,6 +119,23 @@ def test_workers_send_every_chunk_through_the_slots(monkeypatch):
         assert np.array_equal(res[k], one[0][k], equal_nan=True), k
 
 
+def test_chunks_too_big_for_their_slot_come_back_pickled(monkeypatch):
+    """A chunk that does not fit its slot is sent through the pipe instead: the same columns."""
+    sc = load_scenario()
+    plan = P.make_plan(sc, robot_for(sc))
+    monkeypatch.setattr(P, "_slot_bytes", lambda plan, chunk: 4096)
+    monkeypatch.setattr(P._Slots, "take", lambda *a: pytest.fail("a chunk came through a slot"))
+    two = list(P.run_chunks(plan, jobs=2, chunk=512))
+    one = list(P.run_chunks(plan, jobs=1, chunk=512))
+    assert [c[:2] for c in one] == [c[:2] for c in two]
+    for (_, _, a), (_, _, b) in zip(one, two):
+        for ta, tb in ((a[0], b[0]), (a[1], b[1])):
+            assert list(ta) == list(tb) and len(tb.blocks) <= 2
+            for k in ta:
+                assert tb[k].dtype == ta[k].dtype and \
+                    np.array_equal(ta[k], tb[k], equal_nan=True), k
+
+
 @pytest.mark.parametrize("fmt", ["parquet", "csv"])
 def test_the_writer_writes_the_same_file_from_blocks(tmp_path, fmt):
     rng = np.random.default_rng(2)
