@@ -58,7 +58,7 @@ def test_first_nonfinite_of_blocks_is_the_reference(seed, bad, skip_some):
                                 for k, v in cols.items())
 
 
-def test_the_finiteness_error_is_the_same_from_blocks_and_from_columns(tmp_path):
+def test_the_finiteness_error_is_the_same_from_blocks_and_from_columns():
     """_check_finite on a Columns (blocks) raises the message of the column-by-column check."""
     from octopod.errors import InputError
     sc = load_scenario()
@@ -183,8 +183,7 @@ def _alive(pid):
 
 def _shm_use(pids):
     """What the processes have open or mapped under /dev/shm with a name, and whether they map
-    the slots
-    (shared anonymous memory, named "/dev/zero (deleted)" in /proc/<pid>/maps)."""
+    the slots (shared anonymous memory, "/dev/zero (deleted)" in /proc/<pid>/maps)."""
     named, anon = [], False
     for p in pids:
         try:
@@ -224,7 +223,10 @@ def test_an_interrupted_run_leaves_nothing_in_dev_shm(tmp_path, how):
     assert seen, "the run's workers did not start"
     time.sleep(0.5)
     assert _shm_use(_tree(p.pid))[0] == []
-    os.killpg(p.pid, signal.SIGINT) if how == "SIGINT" else p.kill()
+    if how == "SIGINT":
+        os.killpg(p.pid, signal.SIGINT)         # Ctrl-C reaches the whole process group
+    else:
+        p.kill()
     p.communicate(timeout=20)
     deadline = time.monotonic() + 10
     while any(_alive(k) for k in seen) and time.monotonic() < deadline:
