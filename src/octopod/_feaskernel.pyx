@@ -49,6 +49,10 @@ cdef int NSUB = 4
 #: a Newton step damped below this twice in a row stops the method (no certificate)
 cdef double STALL = 1e-4
 
+#: Newton reuses its last factorization (a chord step) where the last step was full and cut
+#: the residual by this factor or more
+cdef double CHORD = 1e-4
+
 cdef long N_ITER = 0      # Newton iterations (statistics, for the benchmark)
 cdef long N_BARRIER = 0   # Newton steps on the barrier path of Dinkelbach's steps
 cdef long N_OUT = 0       # Dinkelbach steps
@@ -107,6 +111,60 @@ cdef int lu_solve(int n, double* A, int lda, double* rhs) noexcept nogil:
             tmp -= A[j * lda + r] * rhs[r]
         rhs[j] = tmp / A[j * lda + j]
     return 0
+
+
+cdef int lu_factor(int n, double* A, int lda, int* piv) noexcept nogil:
+    """A := its LU factors (row-major n × n: unit L below the diagonal, U on and above it) by
+    the elimination of :func:`lu_solve`, the row exchanges in piv, for :func:`lu_apply`;
+    returns 0, or 1 if a pivot is zero or not finite."""
+    cdef int i, j, r, p
+    cdef double m, pv, tmp
+    for j in range(n):
+        p = j
+        m = fabs(A[j * lda + j])
+        for i in range(j + 1, n):
+            if fabs(A[i * lda + j]) > m:
+                m = fabs(A[i * lda + j])
+                p = i
+        if not (m > 0.0 and isfinite(m)):
+            return 1
+        piv[j] = p
+        if p != j:
+            for r in range(n):
+                tmp = A[j * lda + r]
+                A[j * lda + r] = A[p * lda + r]
+                A[p * lda + r] = tmp
+        pv = A[j * lda + j]
+        for i in range(j + 1, n):
+            m = A[i * lda + j] / pv
+            A[i * lda + j] = m
+            if m != 0.0:
+                for r in range(j + 1, n):
+                    A[i * lda + r] -= m * A[j * lda + r]
+    return 0
+
+
+cdef void lu_apply(int n, const double* A, int lda, const int* piv, double* rhs) noexcept nogil:
+    """rhs := A⁻¹ rhs from :func:`lu_factor`'s A and piv: the row exchanges, then the two
+    triangular solves (each row of rhs gets the arithmetic of :func:`lu_solve`, in its order)."""
+    cdef int i, j, r
+    cdef double tmp
+    for j in range(n):
+        if piv[j] != j:
+            tmp = rhs[j]
+            rhs[j] = rhs[piv[j]]
+            rhs[piv[j]] = tmp
+    for j in range(n):
+        tmp = rhs[j]
+        if tmp != 0.0:
+            for i in range(j + 1, n):
+                if A[i * lda + j] != 0.0:
+                    rhs[i] -= A[i * lda + j] * tmp
+    for j in range(n - 1, -1, -1):
+        tmp = rhs[j]
+        for r in range(j + 1, n):
+            tmp -= A[j * lda + r] * rhs[r]
+        rhs[j] = tmp / A[j * lda + j]
 
 
 cdef void nullspace(int m, double* A, double* N) noexcept nogil:
@@ -581,7 +639,11 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     cdef bint done = False, bad = False, change, out_any, first
     cdef int small = 0
     cdef bint fresh
+    cdef int piv[NMAX]
+    cdef int lu_n = 0                   # the size of J's factorization, 0 if none to reuse
+    cdef double res_prev = INFINITY
     cdef Parts Q
+    alpha = 0.0
     # start: the neighbour's forces projected on this problem's balanced set (least squares in y)
     if project(P, fst, y):
         return -1
@@ -702,6 +764,8 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
             if not change:
                 done = True
                 break
+            lu_n = 0
+            res_prev = INFINITY
             continue
         # the Newton step: unknowns y (k), μ, λ of the cone feet, ζ of the unloaded feet
         n = k + 1
@@ -714,48 +778,57 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 for r in range(3):
                     rhs[n + r] = Q.fa[3 * i + r]
                 n += 3
-        for i in range(n * NMAX):
-            J[i] = 0.0
-        for i in range(c):
-            if act[i]:
-                s = 1.0 / sqrt(Q.nv[i])
-                for l in range(k):
-                    w[i * KMAX + l] = (-P.Dm[(2 * i) * KMAX + l] * Q.u[2 * i + 1]
-                                       + P.Dm[(2 * i + 1) * KMAX + l] * Q.u[2 * i]) * s
-        for l in range(k):
-            for j in range(l, k):
+        if lu_n == n and alpha == 1.0 and res <= CHORD * res_prev:
+            # a chord step: the last step was full, the kinds of feet are those of J's
+            # factorization and the residual fell by CHORD or more (Newton's region): the same
+            # factors, a new right-hand side (the residual decides convergence, not the step)
+            lu_apply(n, J, NMAX, piv, rhs)
+        else:
+            for i in range(n * NMAX):
+                J[i] = 0.0
+            for i in range(c):
+                if act[i]:
+                    s = 1.0 / sqrt(Q.nv[i])
+                    for l in range(k):
+                        w[i * KMAX + l] = (-P.Dm[(2 * i) * KMAX + l] * Q.u[2 * i + 1]
+                                           + P.Dm[(2 * i + 1) * KMAX + l] * Q.u[2 * i]) * s
+            for l in range(k):
+                for j in range(l, k):
+                    s = 0.0
+                    for i in range(c):
+                        if act[i]:
+                            s += mult[3 * i] * w[i * KMAX + l] * w[i * KMAX + j]
+                    J[l * NMAX + j] = s
+                    J[j * NMAX + l] = s
+                J[l * NMAX + l] += rho
                 s = 0.0
                 for i in range(c):
                     if act[i]:
-                        s += mult[3 * i] * w[i * KMAX + l] * w[i * KMAX + j]
-                J[l * NMAX + j] = s
-                J[j * NMAX + l] = s
-            J[l * NMAX + l] += rho
-            s = 0.0
+                        s += mult[3 * i] * P.b[i * KMAX + l]
+                J[l * NMAX + k] = -s
+                J[k * NMAX + l] = -s
+            J[k * NMAX + k] = rho
             for i in range(c):
+                col = slot[i]
                 if act[i]:
-                    s += mult[3 * i] * P.b[i * KMAX + l]
-            J[l * NMAX + k] = -s
-            J[k * NMAX + l] = -s
-        J[k * NMAX + k] = rho
-        for i in range(c):
-            col = slot[i]
-            if act[i]:
-                for l in range(k):
-                    J[l * NMAX + col] = Q.gy[i * KMAX + l]
-                    J[col * NMAX + l] = Q.gy[i * KMAX + l]
-                J[k * NMAX + col] = -Q.fn[i]
-                J[col * NMAX + k] = -Q.fn[i]
-                J[col * NMAX + col] = -rho
-            elif apex[i]:
-                for r in range(3):
                     for l in range(k):
-                        J[l * NMAX + col + r] = -P.Fy[(3 * i + r) * KMAX + l]
-                        J[(col + r) * NMAX + l] = -P.Fy[(3 * i + r) * KMAX + l]
-                    J[(col + r) * NMAX + col + r] = -rho
-        if lu_solve(n, J, NMAX, rhs):
-            bad = True
-            break
+                        J[l * NMAX + col] = Q.gy[i * KMAX + l]
+                        J[col * NMAX + l] = Q.gy[i * KMAX + l]
+                    J[k * NMAX + col] = -Q.fn[i]
+                    J[col * NMAX + k] = -Q.fn[i]
+                    J[col * NMAX + col] = -rho
+                elif apex[i]:
+                    for r in range(3):
+                        for l in range(k):
+                            J[l * NMAX + col + r] = -P.Fy[(3 * i + r) * KMAX + l]
+                            J[(col + r) * NMAX + l] = -P.Fy[(3 * i + r) * KMAX + l]
+                        J[(col + r) * NMAX + col + r] = -rho
+            if lu_factor(n, J, NMAX, piv):
+                bad = True
+                break
+            lu_apply(n, J, NMAX, piv, rhs)
+            lu_n = n
+        res_prev = res
         alpha = 1.0
         # damped: the normal forces of the loaded feet stay positive
         for i in range(c):
@@ -811,6 +884,7 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
             if ins[i] and block[i]:
                 act[i] = 1
                 mult[3 * i] = mult[3 * i + 1] = mult[3 * i + 2] = 0.0
+                lu_n = 0
         # a foot whose load the damped steps only shrink: to the apex
         forces(P, y, fnew)
         for i in range(c):
@@ -822,6 +896,7 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                     apex[i] = 1
                     act[i] = 0
                     mult[3 * i] = mult[3 * i + 1] = mult[3 * i + 2] = 0.0
+                    lu_n = 0
     # the certificate, at the final point
     if not fresh:
         parts(P, y, mu, &Q)
@@ -878,11 +953,17 @@ cdef double barrier(const Prob* P, const double* x, double mu, const double* d, 
     """The inner problem of one Dinkelbach step at μ (the reference's, ``mu_required_affine``):
     min t s.t. ‖f_t,i(y)‖ ≤ μ f_n,i(y) + t d_i, |y_j| ≤ R, on its barrier path:
     F(x) = τ t − Σ log(s_i² − ‖v_i‖²) − Σ log(R² − y_j²), x = (y, t), s_i = μ f_n,i + t d_i
-    (inf outside) and, with g, H not NULL, its gradient and Hessian (row-major, KMAX + 1)."""
+    (inf outside) and, with g, H not NULL, its gradient and Hessian (row-major, KMAX + 1).
+    Each foot adds ∇q ∇qᵀ / q² − 2 e eᵀ / q + 2 (D₀ D₀ᵀ + D₁ D₁ᵀ) / q to the Hessian
+    (q = s² − ‖v‖², e = ∂s/∂x, D_r = ∂v_r/∂x): four symmetric rank-one updates of its upper
+    triangle, mirrored at the end."""
     cdef int i, l, j, k = P.k, n = P.k + 1
-    cdef double fn, v0, v1, q, sn, val, val_lj
+    cdef double fn, v0, v1, q, sn, val, iq, c1, c2, c3, c4
     cdef double dq[KMAX + 1]
     cdef double e[KMAX + 1]
+    cdef double D0[KMAX + 1]
+    cdef double D1[KMAX + 1]
+    cdef double* Hl
     val = tau * x[k]
     if g != NULL:
         for l in range(n):
@@ -912,23 +993,30 @@ cdef double barrier(const Prob* P, const double* x, double mu, const double* d, 
             return INFINITY
         val -= log(q)
         if g != NULL:
-            # q = s² − ‖v‖²: ∇q = 2 s e − 2 Dmᵀ v, ∇²q = 2 e eᵀ − 2 Dmᵀ Dm (e = ∂s/∂x)
+            # q = s² − ‖v‖²: ∇q = 2 s e − 2 (D₀ v₀ + D₁ v₁), ∇²q = 2 e eᵀ − 2 (D₀ D₀ᵀ + D₁ D₁ᵀ)
+            iq = 1.0 / q
             for l in range(k):
                 e[l] = mu * P.b[i * KMAX + l]
-                dq[l] = 2.0 * sn * e[l] - 2.0 * (P.Dm[(2 * i) * KMAX + l] * v0
-                                                 + P.Dm[(2 * i + 1) * KMAX + l] * v1)
+                D0[l] = P.Dm[(2 * i) * KMAX + l]
+                D1[l] = P.Dm[(2 * i + 1) * KMAX + l]
+                dq[l] = 2.0 * sn * e[l] - 2.0 * (D0[l] * v0 + D1[l] * v1)
             e[k] = d[i]
+            D0[k] = D1[k] = 0.0
             dq[k] = 2.0 * sn * d[i]
             for l in range(n):
-                g[l] -= dq[l] / q
+                g[l] -= dq[l] * iq
             for l in range(n):
-                for j in range(n):
-                    val_lj = dq[l] * dq[j] / (q * q) - 2.0 * e[l] * e[j] / q
-                    if l < k and j < k:
-                        val_lj += 2.0 * (P.Dm[(2 * i) * KMAX + l] * P.Dm[(2 * i) * KMAX + j]
-                                         + P.Dm[(2 * i + 1) * KMAX + l]
-                                         * P.Dm[(2 * i + 1) * KMAX + j]) / q
-                    H[l * (KMAX + 1) + j] += val_lj
+                c1 = dq[l] * iq * iq
+                c2 = -2.0 * e[l] * iq
+                c3 = 2.0 * D0[l] * iq
+                c4 = 2.0 * D1[l] * iq
+                Hl = &H[l * (KMAX + 1)]
+                for j in range(l, n):
+                    Hl[j] += c1 * dq[j] + c2 * e[j] + c3 * D0[j] + c4 * D1[j]
+    if g != NULL:
+        for l in range(n):
+            for j in range(l):
+                H[l * (KMAX + 1) + j] = H[j * (KMAX + 1) + l]
     return val
 
 
