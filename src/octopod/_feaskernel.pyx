@@ -615,6 +615,250 @@ cdef bint same_kinds(int c, const char* act, const char* apex, const char* act2,
     return True
 
 
+cdef struct ApexBasis:
+    # the unloaded feet's constraints f_i(y) = 0 of :func:`newton`, F y = −f0 (F: their 3a rows
+    # of Fy, q = 3a < k): Z (k × p, p = k − q) an orthonormal basis of F's null space and
+    # P1 = F⁺ (k × q), both from the Householder QR of Fᵀ
+    int q, p
+    double Z[KMAX * KMAX]         # Z[l * KMAX + j]
+    double P1[KMAX * 3 * CMAX]    # P1[l * 3 CMAX + j]
+
+
+cdef int apex_basis(const Prob* P, const char* apex, ApexBasis* B) noexcept nogil:
+    """B := the null-space basis and pseudo-inverse of the unloaded feet's rows (ApexBasis);
+    returns 0, or 1 if there are as many of them as unknowns or they are nearly dependent (the
+    caller then solves the whole system)."""
+    cdef int k = P.k, q = 0, i, r, j, l, t
+    cdef double A[KMAX * 3 * CMAX]            # Fᵀ (k × q), then R above, V below the diagonal
+    cdef double V[KMAX * 3 * CMAX]
+    cdef double Qm[KMAX * KMAX]
+    cdef double x[3 * CMAX]
+    cdef double nx, alpha, sv, rmax = 0.0, rmin = INFINITY
+    for i in range(P.c):
+        if apex[i]:
+            for r in range(3):
+                for l in range(k):
+                    A[l * 3 * CMAX + q] = P.Fy[(3 * i + r) * KMAX + l]
+                q += 1
+    if q == 0 or q >= k:
+        return 1
+    for j in range(q):
+        nx = 0.0
+        for l in range(j, k):
+            nx += A[l * 3 * CMAX + j] * A[l * 3 * CMAX + j]
+        nx = sqrt(nx)
+        alpha = -nx if A[j * 3 * CMAX + j] >= 0.0 else nx
+        for l in range(k):
+            V[l * 3 * CMAX + j] = A[l * 3 * CMAX + j] if l >= j else 0.0
+        V[j * 3 * CMAX + j] -= alpha
+        sv = 0.0
+        for l in range(j, k):
+            sv += V[l * 3 * CMAX + j] * V[l * 3 * CMAX + j]
+        sv = sqrt(sv)
+        if not sv > 0.0:
+            return 1
+        for l in range(j, k):
+            V[l * 3 * CMAX + j] /= sv
+        for t in range(j, q):                       # A[j:, j:] := (I − 2 v vᵀ) A[j:, j:]
+            nx = 0.0
+            for l in range(j, k):
+                nx += V[l * 3 * CMAX + j] * A[l * 3 * CMAX + t]
+            for l in range(j, k):
+                A[l * 3 * CMAX + t] -= 2.0 * V[l * 3 * CMAX + j] * nx
+        if fabs(A[j * 3 * CMAX + j]) > rmax:
+            rmax = fabs(A[j * 3 * CMAX + j])
+        if fabs(A[j * 3 * CMAX + j]) < rmin:
+            rmin = fabs(A[j * 3 * CMAX + j])
+    if not rmin > 1e-6 * rmax:
+        return 1
+    # Q = H_0 … H_{q−1} explicitly (k × k)
+    for l in range(k):
+        for t in range(k):
+            Qm[l * KMAX + t] = 1.0 if l == t else 0.0
+    for j in range(q - 1, -1, -1):
+        for t in range(k):
+            nx = 0.0
+            for l in range(j, k):
+                nx += V[l * 3 * CMAX + j] * Qm[l * KMAX + t]
+            for l in range(j, k):
+                Qm[l * KMAX + t] -= 2.0 * V[l * 3 * CMAX + j] * nx
+    B.q = q
+    B.p = k - q
+    for l in range(k):
+        for t in range(k - q):
+            B.Z[l * KMAX + t] = Qm[l * KMAX + q + t]
+        # row l of P1 = Q1 R⁻ᵀ: R x = (row l of Q1)ᵀ, back substitution (R = A's upper q × q)
+        for j in range(q - 1, -1, -1):
+            nx = Qm[l * KMAX + j]
+            for t in range(j + 1, q):
+                nx -= A[j * 3 * CMAX + t] * x[t]
+            x[j] = nx / A[j * 3 * CMAX + j]
+        for j in range(q):
+            B.P1[l * 3 * CMAX + j] = x[j]
+    return 0
+
+
+cdef int kkt_reduced(const Prob* P, const Parts* Q, const ApexBasis* B, const char* act,
+                     const char* apex, const int* slot, const double* mult, double rho,
+                     double* rhs) noexcept nogil:
+    """:func:`newton`'s step (rhs := J⁻¹ rhs, J its whole system) with the unloaded feet's
+    constraints, which are linear, eliminated: dy = dy_p + Z dw with F dy_p = −(their
+    residuals), a (p + 1 + cone feet) system for (dw, dμ, dλ) — Zᵀ J Z, where J is
+    stationarity's (y, μ) block (Σ λ w wᵀ + ρ I, −Σ λ b) and the cone feet's rows — and their
+    multipliers' step by dζ = P1ᵀ (the y rows' remainder).  The same step as the whole system's
+    but for its ρ on the unloaded feet's rows (1e-10).  Returns 0, or 1 if the reduced system is
+    singular."""
+    cdef int k = P.k, p = B.p, q = B.q, c = P.c, i, j, l, r, t, na = 0, nr
+    cdef double ra[3 * CMAX]
+    cdef double dyp[KMAX]
+    cdef double dy[KMAX]
+    cdef double hy[KMAX]
+    cdef double wz[CMAX * KMAX]
+    cdef double wl[CMAX * KMAX]
+    cdef double gz[CMAX * KMAX]
+    cdef double hz[KMAX]
+    cdef double Jr[NMAX * NMAX]
+    cdef double xr[NMAX]
+    cdef double tt[KMAX]
+    cdef double s, sw, lam
+    cdef int ia[CMAX]
+    # the unloaded feet's residuals, in B's order, and dy_p = −P1 ra
+    j = 0
+    for i in range(c):
+        if apex[i]:
+            for r in range(3):
+                ra[j] = rhs[slot[i] + r]
+                j += 1
+        elif act[i]:
+            ia[na] = i
+            na += 1
+    for l in range(k):
+        s = 0.0
+        for j in range(q):
+            s -= B.P1[l * 3 * CMAX + j] * ra[j]
+        dyp[l] = s
+    # the cone feet's w (the curvature direction of ‖v‖, as in newton) and their Zᵀ images
+    for l in range(k):
+        hy[l] = 0.0
+    for j in range(na):
+        i = ia[j]
+        lam = mult[3 * i]
+        sw = 1.0 / sqrt(Q.nv[i])
+        for l in range(k):
+            wl[j * KMAX + l] = (-P.Dm[(2 * i) * KMAX + l] * Q.u[2 * i + 1]
+                                + P.Dm[(2 * i + 1) * KMAX + l] * Q.u[2 * i]) * sw
+            hy[l] -= lam * P.b[i * KMAX + l]
+        for t in range(p):
+            s = 0.0
+            sw = 0.0
+            for l in range(k):
+                s += B.Z[l * KMAX + t] * wl[j * KMAX + l]
+                sw += B.Z[l * KMAX + t] * Q.gy[i * KMAX + l]
+            wz[j * KMAX + t] = s
+            gz[j * KMAX + t] = sw
+    for t in range(p):
+        s = 0.0
+        for l in range(k):
+            s += B.Z[l * KMAX + t] * hy[l]
+        hz[t] = s
+    # H dy_p = Σ λ w (wᵀ dy_p) + ρ dy_p
+    for l in range(k):
+        tt[l] = rho * dyp[l]
+    for j in range(na):
+        i = ia[j]
+        s = 0.0
+        for l in range(k):
+            s += wl[j * KMAX + l] * dyp[l]
+        s *= mult[3 * i]
+        for l in range(k):
+            tt[l] += s * wl[j * KMAX + l]
+    # the reduced system: unknowns dw (p), dμ, dλ (na)
+    nr = p + 1 + na
+    for i in range(nr * NMAX):
+        Jr[i] = 0.0
+    for l in range(p):
+        for t in range(l, p):
+            s = 0.0
+            for j in range(na):
+                s += mult[3 * ia[j]] * wz[j * KMAX + l] * wz[j * KMAX + t]
+            Jr[l * NMAX + t] = s
+            Jr[t * NMAX + l] = s
+        Jr[l * NMAX + l] += rho
+        Jr[l * NMAX + p] = hz[l]
+        Jr[p * NMAX + l] = hz[l]
+        for j in range(na):
+            Jr[l * NMAX + p + 1 + j] = gz[j * KMAX + l]
+            Jr[(p + 1 + j) * NMAX + l] = gz[j * KMAX + l]
+        s = 0.0
+        for r in range(k):
+            s += B.Z[r * KMAX + l] * (rhs[r] - tt[r])
+        xr[l] = s
+    Jr[p * NMAX + p] = rho
+    s = 0.0
+    for l in range(k):
+        s += hy[l] * dyp[l]
+    xr[p] = rhs[k] - s
+    for j in range(na):
+        i = ia[j]
+        Jr[p * NMAX + p + 1 + j] = -Q.fn[i]
+        Jr[(p + 1 + j) * NMAX + p] = -Q.fn[i]
+        Jr[(p + 1 + j) * NMAX + p + 1 + j] = -rho
+        s = 0.0
+        for l in range(k):
+            s += Q.gy[i * KMAX + l] * dyp[l]
+        xr[p + 1 + j] = rhs[slot[i]] - s
+    if lu_solve(nr, Jr, NMAX, xr):
+        return 1
+    # dy = dy_p + Z dw, then the y rows' remainder t = H dy + hy dμ + G dλ − r_y = Fᵀ dζ
+    for l in range(k):
+        s = dyp[l]
+        for t in range(p):
+            s += B.Z[l * KMAX + t] * xr[t]
+        dy[l] = s
+    for l in range(k):
+        tt[l] = rho * dy[l] + hy[l] * xr[p] - rhs[l]
+    for j in range(na):
+        i = ia[j]
+        s = 0.0
+        for l in range(k):
+            s += wl[j * KMAX + l] * dy[l]
+        s *= mult[3 * i]
+        for l in range(k):
+            tt[l] += s * wl[j * KMAX + l] + xr[p + 1 + j] * Q.gy[i * KMAX + l]
+    # the step, in the whole system's layout
+    for l in range(k):
+        rhs[l] = dy[l]
+    rhs[k] = xr[p]
+    for j in range(na):
+        rhs[slot[ia[j]]] = xr[p + 1 + j]
+    j = 0
+    for i in range(c):
+        if apex[i]:
+            for r in range(3):
+                s = 0.0
+                for l in range(k):
+                    s += B.P1[l * 3 * CMAX + j] * tt[l]
+                rhs[slot[i] + r] = s
+                j += 1
+    return 0
+
+
+cdef inline int na_cone(int c, const char* act) noexcept nogil:
+    cdef int i, n = 0
+    for i in range(c):
+        n += act[i]
+    return n
+
+
+cdef inline bint reduced_ok(const Prob* P, const char* apex, ApexBasis* B, bint* basis,
+                            bint* basis_ok) noexcept nogil:
+    """Whether :func:`kkt_reduced` applies: B (computed once per set of unloaded feet) exists."""
+    if not basis[0]:
+        basis_ok[0] = apex_basis(P, apex, B) == 0
+        basis[0] = True
+    return basis_ok[0]
+
+
 cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, char* apex,
                 bint carried, double near, int iters, double* y, double* mu_out) noexcept nogil:
     """:func:`octopod.feasibility._mu_newton` on one problem from the forces ``fst`` (c × 3,
@@ -642,6 +886,9 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     cdef int piv[NMAX]
     cdef int lu_n = 0                   # the size of J's factorization, 0 if none to reuse
     cdef double res_prev = INFINITY
+    cdef ApexBasis B
+    cdef bint basis = False             # B is that of the unloaded feet of the moment
+    cdef bint basis_ok = False
     cdef Parts Q
     alpha = 0.0
     # start: the neighbour's forces projected on this problem's balanced set (least squares in y)
@@ -766,6 +1013,7 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 break
             lu_n = 0
             res_prev = INFINITY
+            basis = False
             continue
         # the Newton step: unknowns y (k), μ, λ of the cone feet, ζ of the unloaded feet
         n = k + 1
@@ -783,6 +1031,10 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
             # factorization and the residual fell by CHORD or more (Newton's region): the same
             # factors, a new right-hand side (the residual decides convergence, not the step)
             lu_apply(n, J, NMAX, piv, rhs)
+        elif n > k + 1 + na_cone(c, act) and reduced_ok(P, apex, &B, &basis, &basis_ok) and \
+                kkt_reduced(P, &Q, &B, act, apex, slot, mult, rho, rhs) == 0:
+            # unloaded feet: their linear constraints eliminated (a much smaller system)
+            lu_n = 0
         else:
             for i in range(n * NMAX):
                 J[i] = 0.0
@@ -897,6 +1149,7 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                     act[i] = 0
                     mult[3 * i] = mult[3 * i + 1] = mult[3 * i + 2] = 0.0
                     lu_n = 0
+                    basis = False
     # the certificate, at the final point
     if not fresh:
         parts(P, y, mu, &Q)
