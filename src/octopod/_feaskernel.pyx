@@ -58,6 +58,15 @@ cdef long N_BARRIER = 0   # Newton steps on the barrier path of Dinkelbach's ste
 cdef long N_OUT = 0       # Dinkelbach steps
 
 
+cdef struct ApexBasis:
+    # the unloaded feet's constraints f_i(y) = 0 of :func:`newton`, F y = −f0 (F: their 3a rows
+    # of Fy, q = 3a < k): Z (k × p, p = k − q) an orthonormal basis of F's null space and
+    # P1 = F⁺ = Fᵀ (F Fᵀ)⁻¹ (k × q), from the Householder QR of Fᵀ
+    int q, p
+    double Z[KMAX * KMAX]         # Z[l * KMAX + j]
+    double P1[KMAX * 3 * CMAX]    # P1[l * 3 CMAX + j]
+
+
 cdef struct Prob:
     int c, k
     double scale
@@ -74,6 +83,10 @@ cdef struct Prob:
                                   # round-off: tests/test_feaskernel.py, 1e-12)
     double S3[9]                  # (I₃ − Nf Nfᵀ)⁻¹, row-major, for project()
     int s3ok                      # 0 if I₃ − Nf Nfᵀ is singular
+    # the geometry's last ApexBasis (shared by its modes and Newton's tries): for the unloaded
+    # feet of bit mask ab_mask (−1: none yet), ab_ok whether it exists
+    int ab_mask, ab_ok
+    ApexBasis ab
 
 
 cdef int lu_solve(int n, double* A, int lda, double* rhs) noexcept nogil:
@@ -389,6 +402,7 @@ cdef void setup_geometry(Prob* P, int c, const double* p, const long* mod,
     from the joint point, mod (c) their module (0, 1), nrm (c × 3) unit normals — the null
     space of the module balances and the feet's rows of it (:func:`setup_forces` adds a mode's
     forces)."""
+    P.ab_mask = -1
     cdef double A[ZMAX * NEQ]
     cdef double N[ZMAX * KMAX]
     cdef int m = 3 * c + 3, k = m - NEQ, i, r, o
@@ -615,24 +629,15 @@ cdef bint same_kinds(int c, const char* act, const char* apex, const char* act2,
     return True
 
 
-cdef struct ApexBasis:
-    # the unloaded feet's constraints f_i(y) = 0 of :func:`newton`, F y = −f0 (F: their 3a rows
-    # of Fy, q = 3a < k): Z (k × p, p = k − q) an orthonormal basis of F's null space and
-    # P1 = F⁺ (k × q), both from the Householder QR of Fᵀ
-    int q, p
-    double Z[KMAX * KMAX]         # Z[l * KMAX + j]
-    double P1[KMAX * 3 * CMAX]    # P1[l * 3 CMAX + j]
-
-
 cdef int apex_basis(const Prob* P, const char* apex, ApexBasis* B) noexcept nogil:
     """B := the null-space basis and pseudo-inverse of the unloaded feet's rows (ApexBasis);
-    returns 0, or 1 if there are as many of them as unknowns or they are nearly dependent (the
-    caller then solves the whole system)."""
+    returns 0, or 1 if there are as many of them as unknowns or they are nearly dependent
+    (R's diagonal within 1e-4 of its largest: the caller then solves the whole system)."""
     cdef int k = P.k, q = 0, i, r, j, l, t
-    cdef double A[KMAX * 3 * CMAX]            # Fᵀ (k × q), then R above, V below the diagonal
-    cdef double V[KMAX * 3 * CMAX]
-    cdef double Qm[KMAX * KMAX]
-    cdef double x[3 * CMAX]
+    cdef double A[KMAX * 3 * CMAX]            # Fᵀ (k × q), then R on and above the diagonal
+    cdef double V[KMAX * 3 * CMAX]            # the Householder vectors
+    cdef double Ri[3 * CMAX * 3 * CMAX]       # R⁻¹
+    cdef double M[3 * CMAX * 3 * CMAX]        # (F Fᵀ)⁻¹ = R⁻¹ R⁻ᵀ
     cdef double nx, alpha, sv, rmax = 0.0, rmin = INFINITY
     for i in range(P.c):
         if apex[i]:
@@ -669,32 +674,50 @@ cdef int apex_basis(const Prob* P, const char* apex, ApexBasis* B) noexcept nogi
             rmax = fabs(A[j * 3 * CMAX + j])
         if fabs(A[j * 3 * CMAX + j]) < rmin:
             rmin = fabs(A[j * 3 * CMAX + j])
-    if not rmin > 1e-6 * rmax:
+    if not rmin > 1e-4 * rmax:
         return 1
-    # Q = H_0 … H_{q−1} explicitly (k × k)
-    for l in range(k):
-        for t in range(k):
-            Qm[l * KMAX + t] = 1.0 if l == t else 0.0
-    for j in range(q - 1, -1, -1):
-        for t in range(k):
-            nx = 0.0
-            for l in range(j, k):
-                nx += V[l * 3 * CMAX + j] * Qm[l * KMAX + t]
-            for l in range(j, k):
-                Qm[l * KMAX + t] -= 2.0 * V[l * 3 * CMAX + j] * nx
     B.q = q
     B.p = k - q
-    for l in range(k):
-        for t in range(k - q):
-            B.Z[l * KMAX + t] = Qm[l * KMAX + q + t]
-        # row l of P1 = Q1 R⁻ᵀ: R x = (row l of Q1)ᵀ, back substitution (R = A's upper q × q)
+    # Z = the last p columns of Q = H_0 … H_{q−1}: Q e_{q+t}
+    for t in range(k - q):
+        for l in range(k):
+            B.Z[l * KMAX + t] = 1.0 if l == q + t else 0.0
         for j in range(q - 1, -1, -1):
-            nx = Qm[l * KMAX + j]
-            for t in range(j + 1, q):
-                nx -= A[j * 3 * CMAX + t] * x[t]
-            x[j] = nx / A[j * 3 * CMAX + j]
+            nx = 0.0
+            for l in range(j, k):
+                nx += V[l * 3 * CMAX + j] * B.Z[l * KMAX + t]
+            for l in range(j, k):
+                B.Z[l * KMAX + t] -= 2.0 * V[l * 3 * CMAX + j] * nx
+    # P1 = Fᵀ (Rᵀ R)⁻¹: R⁻¹ by back substitution, M = R⁻¹ R⁻ᵀ
+    for t in range(q - 1, -1, -1):
         for j in range(q):
-            B.P1[l * 3 * CMAX + j] = x[j]
+            Ri[j * 3 * CMAX + t] = 0.0
+        Ri[t * 3 * CMAX + t] = 1.0 / A[t * 3 * CMAX + t]
+        for j in range(t - 1, -1, -1):
+            nx = 0.0
+            for l in range(j + 1, t + 1):
+                nx += A[j * 3 * CMAX + l] * Ri[l * 3 * CMAX + t]
+            Ri[j * 3 * CMAX + t] = -nx / A[j * 3 * CMAX + j]
+    for j in range(q):
+        for t in range(j, q):
+            nx = 0.0
+            for l in range(t, q):
+                nx += Ri[j * 3 * CMAX + l] * Ri[t * 3 * CMAX + l]
+            M[j * 3 * CMAX + t] = nx
+            M[t * 3 * CMAX + j] = nx
+    j = 0
+    for i in range(P.c):
+        if apex[i]:
+            for r in range(3):
+                for l in range(k):
+                    A[l * 3 * CMAX + j] = P.Fy[(3 * i + r) * KMAX + l]
+                j += 1
+    for l in range(k):
+        for t in range(q):
+            nx = 0.0
+            for j in range(q):
+                nx += A[l * 3 * CMAX + j] * M[j * 3 * CMAX + t]
+            B.P1[l * 3 * CMAX + t] = nx
     return 0
 
 
@@ -850,13 +873,18 @@ cdef inline int na_cone(int c, const char* act) noexcept nogil:
     return n
 
 
-cdef inline bint reduced_ok(const Prob* P, const char* apex, ApexBasis* B, bint* basis,
-                            bint* basis_ok) noexcept nogil:
-    """Whether :func:`kkt_reduced` applies: B (computed once per set of unloaded feet) exists."""
-    if not basis[0]:
-        basis_ok[0] = apex_basis(P, apex, B) == 0
-        basis[0] = True
-    return basis_ok[0]
+cdef inline bint reduced_ok(const Prob* P, const char* apex) noexcept nogil:
+    """Whether :func:`kkt_reduced` applies: the geometry's ApexBasis for these unloaded feet
+    (computed once per geometry and set of unloaded feet, kept in P)."""
+    cdef int i, mask = 0
+    cdef Prob* Pm = <Prob*>P
+    for i in range(P.c):
+        if apex[i]:
+            mask |= 1 << i
+    if mask != P.ab_mask:
+        Pm.ab_ok = apex_basis(P, apex, &Pm.ab) == 0
+        Pm.ab_mask = mask
+    return P.ab_ok
 
 
 cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, char* apex,
@@ -886,9 +914,6 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     cdef int piv[NMAX]
     cdef int lu_n = 0                   # the size of J's factorization, 0 if none to reuse
     cdef double res_prev = INFINITY
-    cdef ApexBasis B
-    cdef bint basis = False             # B is that of the unloaded feet of the moment
-    cdef bint basis_ok = False
     cdef Parts Q
     alpha = 0.0
     # start: the neighbour's forces projected on this problem's balanced set (least squares in y)
@@ -1013,7 +1038,6 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 break
             lu_n = 0
             res_prev = INFINITY
-            basis = False
             continue
         # the Newton step: unknowns y (k), μ, λ of the cone feet, ζ of the unloaded feet
         n = k + 1
@@ -1031,8 +1055,8 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
             # factorization and the residual fell by CHORD or more (Newton's region): the same
             # factors, a new right-hand side (the residual decides convergence, not the step)
             lu_apply(n, J, NMAX, piv, rhs)
-        elif n > k + 1 + na_cone(c, act) and reduced_ok(P, apex, &B, &basis, &basis_ok) and \
-                kkt_reduced(P, &Q, &B, act, apex, slot, mult, rho, rhs) == 0:
+        elif n > k + 1 + na_cone(c, act) and reduced_ok(P, apex) and \
+                kkt_reduced(P, &Q, &P.ab, act, apex, slot, mult, rho, rhs) == 0:
             # unloaded feet: their linear constraints eliminated (a much smaller system)
             lu_n = 0
         else:
@@ -1149,7 +1173,6 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                     act[i] = 0
                     mult[3 * i] = mult[3 * i + 1] = mult[3 * i + 2] = 0.0
                     lu_n = 0
-                    basis = False
     # the certificate, at the final point
     if not fresh:
         parts(P, y, mu, &Q)
