@@ -158,6 +158,27 @@ def test_kernel_certifies_zero_friction_at_rest():
             "Solved", "AlmostSolved")
 
 
+def test_a_singular_barrier_hessian_is_not_a_failure():
+    """At 1 kHz, samples 10551–10561 of the default run, static mode: μ_required falls to 1e-5;
+    from the fifth sample's cold start, Dinkelbach's barrier Hessian turns singular on the last
+    one (the cones are thin), which left it unsolved (for the slow NumPy path, whose value there
+    is 11× too high). Now the kernel solves it: certified, no higher than the attained bound of a
+    longer history, and feasible on the full problem (Clarabel) at μ (1 + 1e-6)."""
+    def last(start):
+        robot, system, st, contact, joint, normals, grf, f12 = _chunk_forces(start, 10562, 1000)
+        mu, _, status, _ = mu_sequence(*_inputs(robot, st, contact, joint, normals, grf, f12, 0))
+        return mu, status, system, contact, normals
+    mu, status, system, contact, normals = last(10551)
+    assert (status > 0).all() and status[-1] == 1
+    bound, status_long, *_ = last(10500)
+    assert status_long[-1] > 0 and mu[-1] <= bound[-1] * (1 + 1e-12)
+    assert 5e-6 < mu[-1] < 2e-5
+    A, b = D.dense(system)
+    ok, _ = clarabel_feasible(A[-1], b[-1, :, 0], normals[-1], np.flatnonzero(contact[-1]),
+                              mu[-1] * (1 + 1e-6))
+    assert ok in ("Solved", "AlmostSolved")
+
+
 def test_modes_solved_together_equal_modes_solved_apart(chunk):
     """mu_sequence with both dynamics modes of each sample (one null space per sample; a mode's
     new phase may start from the other mode's optimum) gives the values of one mode at a time:

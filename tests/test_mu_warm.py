@@ -4,6 +4,8 @@ reference (mu_required_affine, Dinkelbach over batched SOCPs) and Clarabel on th
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from octopod import dynamics as D
@@ -15,11 +17,13 @@ from octopod.scenario import load_scenario, robot_for
 from helpers import assert_mu_tight
 
 
-def _chunk_forces(start, stop):
-    """Samples start:stop of the default run: the robot, the system, the motion state, contacts,
-    the spherical joint, the normals under the feet and the min-norm foot and joint forces (world
-    axes, static [..., 0] and dynamic [..., 1])."""
+def _chunk_forces(start, stop, rate=None):
+    """Samples start:stop of the default run (at ``rate`` Hz if given): the robot, the system,
+    the motion state, contacts, the spherical joint, the normals under the feet and the min-norm
+    foot and joint forces (world axes, static [..., 0] and dynamic [..., 1])."""
     sc = load_scenario()
+    if rate is not None:
+        sc = dataclasses.replace(sc, rate=float(rate))
     robot = robot_for(sc)
     plan = make_plan(sc, robot)
     t, st, contact, kin, _, _ = chunk_kinematics(plan, start, stop)

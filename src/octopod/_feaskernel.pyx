@@ -1302,7 +1302,9 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
     pushing), each convex step solved on its log-barrier path (damped Newton, τ × 30 per round,
     to a gap of a hundredth of the previous step's change of μ — ``last0`` μ for the first
     — at least of ``rel`` μ).  Stops at a relative change ``rel`` of μ: an attained upper bound near
-    the optimum, for Newton to finish.  Returns 1 if it got there."""
+    the optimum, for Newton to finish, or where a barrier Hessian is singular (μ tiny: the
+    cones thin; y is then the last step's point, an attained upper bound all the same).
+    Returns 1 if it got there, 0 if y does not push or the barrier is infinite."""
     cdef int k = P.k, n = P.k + 1, it, rnd, nt, l, ls, i
     cdef double g[KMAX + 1]
     cdef double H[(KMAX + 1) * (KMAX + 1)]
@@ -1312,6 +1314,7 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
     cdef double d[CMAX]
     cdef double mu, r, val, vt, dec, step, tau, R = 1e4, gap, last
     cdef double theta = 2.0 * P.c + 2.0 * P.k           # the barrier parameter
+    cdef bint stuck = False
     global N_BARRIER, N_OUT
     mu = ratio_max(P, y)
     if not isfinite(mu):
@@ -1338,7 +1341,10 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
                 for l in range(n):
                     dx[l] = -g[l]
                 if lu_solve(n, H, KMAX + 1, dx):
-                    return 0
+                    # a singular Hessian (μ tiny, the cones thin): this step's point is as far
+                    # as the path gets; x is strictly feasible, y the last step's attained point
+                    stuck = True
+                    break
                 dec = 0.0
                 for l in range(n):
                     dec -= g[l] * dx[l]
@@ -1354,7 +1360,7 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
                     step *= 0.5
                 for l in range(n):
                     x[l] = xt[l]
-            if theta / tau < gap:
+            if stuck or theta / tau < gap:
                 break
             tau *= 30.0
         r = ratio_max(P, x)
@@ -1362,7 +1368,7 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
             return 1
         for l in range(k):
             y[l] = x[l]
-        if mu - r <= rel * mu:
+        if stuck or mu - r <= rel * mu:
             return 1
         last = mu - r
         mu = r
