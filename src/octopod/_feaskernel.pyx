@@ -1591,7 +1591,7 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
     """One problem (sample bi, mode ``lane``) of :func:`mu_sequence` from its mode's sequence S
     and, for a mode after the first, the first mode's state S0 at this sample.  Returns the
     status (1, 2 or 0) with μ in m, the point in y, its kinds of feet in act, apex."""
-    cdef int c = P.c, i, j, r, l, ok = 0, tries, rnd, tried, hw = 0
+    cdef int c = P.c, i, j, r, l, ok = 0, tries, tried, hw = 0
     cdef double fst[CMAX * 3]
     cdef double fw[CMAX * 3]
     cdef double yd[KMAX]
@@ -1701,11 +1701,10 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
             for l in range(P.k):
                 y[l] = 0.0
             last = 1.0
-        # two of its steps, then Newton; if that fails, Dinkelbach to the end
-        for rnd in range(2):
-            if not dinkelbach(P, y, 1e-3, 2 if rnd == 0 else 30, last):
-                break
-            last = 1e-2
+        # two of its steps, then (the inner accuracy back at a hundredth of μ) to its end, then
+        # Newton (measured: Newton after the first two steps certified 13 of 559 problems at
+        # 1 kHz, for 7 % of the kernel's time)
+        if dinkelbach(P, y, 1e-3, 2, last) and dinkelbach(P, y, 1e-3, 30, 1e-2):
             md = ratio_max(P, y)
             forces(P, y, fw)
             for l in range(P.k):
@@ -1721,15 +1720,14 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
                     ok = 1
                     hw = 5
                     break
-            if ok:
-                break
-            for l in range(P.k):
-                y[l] = yd[l]
-            if rnd == 1 and isfinite(md):
-                # no certificate: Dinkelbach's attained upper bound
-                ok = 2
-                hw = 6
-                m[0] = md
+            if not ok:
+                for l in range(P.k):
+                    y[l] = yd[l]
+                if isfinite(md):
+                    # no certificate: Dinkelbach's attained upper bound
+                    ok = 2
+                    hw = 6
+                    m[0] = md
     how[0] = hw if ok else 0                   # (0: not solved, whatever was tried)
     return ok
 
@@ -1759,7 +1757,7 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
     certified neighbour in its phase (a new phase), and goes along the way from it (only the
     forces move) where the rest fails.  Else the zero test; else :func:`dinkelbach` from the
     neighbour's forces projected on this problem (or, without one or if they do not push, the
-    solver's forces): two of its steps, then Newton; if that fails, Dinkelbach to its end, then
+    solver's forces): two of its steps, then to its end, then
     Newton.  Newton gives up when two steps in a row are damped below ``STALL`` (measured: no
     converging call did that).
     Returns (μ, witness forces (…, c, 3), status, how), each (B,) or (B, M) like z0: status 1
