@@ -49,9 +49,22 @@ cdef int NSUB = 4
 #: a Newton step damped below this twice in a row stops the method (no certificate)
 cdef double STALL = 1e-4
 
+#: Newton reuses its last factorization (a chord step) where the last step was full and cut
+#: the residual by this factor or more
+cdef double CHORD = 1e-4
+
 cdef long N_ITER = 0      # Newton iterations (statistics, for the benchmark)
 cdef long N_BARRIER = 0   # Newton steps on the barrier path of Dinkelbach's steps
 cdef long N_OUT = 0       # Dinkelbach steps
+
+
+cdef struct ApexBasis:
+    # the unloaded feet's constraints f_i(y) = 0 of :func:`newton`, F y = −f0 (F: their 3a rows
+    # of Fy, q = 3a < k): Z (k × p, p = k − q) an orthonormal basis of F's null space and
+    # P1 = F⁺ = Fᵀ (F Fᵀ)⁻¹ (k × q), from the Householder QR of Fᵀ
+    int q, p
+    double Z[KMAX * KMAX]         # Z[l * KMAX + j]
+    double P1[KMAX * 3 * CMAX]    # P1[l * 3 CMAX + j]
 
 
 cdef struct Prob:
@@ -70,6 +83,10 @@ cdef struct Prob:
                                   # round-off: tests/test_feaskernel.py, 1e-12)
     double S3[9]                  # (I₃ − Nf Nfᵀ)⁻¹, row-major, for project()
     int s3ok                      # 0 if I₃ − Nf Nfᵀ is singular
+    # the geometry's last ApexBasis (shared by its modes and Newton's tries): for the unloaded
+    # feet of bit mask ab_mask (−1: none yet), ab_ok whether it exists
+    int ab_mask, ab_ok
+    ApexBasis ab
 
 
 cdef int lu_solve(int n, double* A, int lda, double* rhs) noexcept nogil:
@@ -107,6 +124,60 @@ cdef int lu_solve(int n, double* A, int lda, double* rhs) noexcept nogil:
             tmp -= A[j * lda + r] * rhs[r]
         rhs[j] = tmp / A[j * lda + j]
     return 0
+
+
+cdef int lu_factor(int n, double* A, int lda, int* piv) noexcept nogil:
+    """A := its LU factors (row-major n × n: unit L below the diagonal, U on and above it) by
+    the elimination of :func:`lu_solve`, the row exchanges in piv, for :func:`lu_apply`;
+    returns 0, or 1 if a pivot is zero or not finite."""
+    cdef int i, j, r, p
+    cdef double m, pv, tmp
+    for j in range(n):
+        p = j
+        m = fabs(A[j * lda + j])
+        for i in range(j + 1, n):
+            if fabs(A[i * lda + j]) > m:
+                m = fabs(A[i * lda + j])
+                p = i
+        if not (m > 0.0 and isfinite(m)):
+            return 1
+        piv[j] = p
+        if p != j:
+            for r in range(n):
+                tmp = A[j * lda + r]
+                A[j * lda + r] = A[p * lda + r]
+                A[p * lda + r] = tmp
+        pv = A[j * lda + j]
+        for i in range(j + 1, n):
+            m = A[i * lda + j] / pv
+            A[i * lda + j] = m
+            if m != 0.0:
+                for r in range(j + 1, n):
+                    A[i * lda + r] -= m * A[j * lda + r]
+    return 0
+
+
+cdef void lu_apply(int n, const double* A, int lda, const int* piv, double* rhs) noexcept nogil:
+    """rhs := A⁻¹ rhs from :func:`lu_factor`'s A and piv: the row exchanges, then the two
+    triangular solves (each row of rhs gets the arithmetic of :func:`lu_solve`, in its order)."""
+    cdef int i, j, r
+    cdef double tmp
+    for j in range(n):
+        if piv[j] != j:
+            tmp = rhs[j]
+            rhs[j] = rhs[piv[j]]
+            rhs[piv[j]] = tmp
+    for j in range(n):
+        tmp = rhs[j]
+        if tmp != 0.0:
+            for i in range(j + 1, n):
+                if A[i * lda + j] != 0.0:
+                    rhs[i] -= A[i * lda + j] * tmp
+    for j in range(n - 1, -1, -1):
+        tmp = rhs[j]
+        for r in range(j + 1, n):
+            tmp -= A[j * lda + r] * rhs[r]
+        rhs[j] = tmp / A[j * lda + j]
 
 
 cdef void nullspace(int m, double* A, double* N) noexcept nogil:
@@ -331,6 +402,7 @@ cdef void setup_geometry(Prob* P, int c, const double* p, const long* mod,
     from the joint point, mod (c) their module (0, 1), nrm (c × 3) unit normals — the null
     space of the module balances and the feet's rows of it (:func:`setup_forces` adds a mode's
     forces)."""
+    P.ab_mask = -1
     cdef double A[ZMAX * NEQ]
     cdef double N[ZMAX * KMAX]
     cdef int m = 3 * c + 3, k = m - NEQ, i, r, o
@@ -557,6 +629,264 @@ cdef bint same_kinds(int c, const char* act, const char* apex, const char* act2,
     return True
 
 
+cdef int apex_basis(const Prob* P, const char* apex, ApexBasis* B) noexcept nogil:
+    """B := the null-space basis and pseudo-inverse of the unloaded feet's rows (ApexBasis);
+    returns 0, or 1 if there are as many of them as unknowns or they are nearly dependent
+    (R's diagonal within 1e-4 of its largest: the caller then solves the whole system)."""
+    cdef int k = P.k, q = 0, i, r, j, l, t
+    cdef double A[KMAX * 3 * CMAX]            # Fᵀ (k × q), then R on and above the diagonal
+    cdef double V[KMAX * 3 * CMAX]            # the Householder vectors
+    cdef double Ri[3 * CMAX * 3 * CMAX]       # R⁻¹
+    cdef double M[3 * CMAX * 3 * CMAX]        # (F Fᵀ)⁻¹ = R⁻¹ R⁻ᵀ
+    cdef double nx, alpha, sv, rmax = 0.0, rmin = INFINITY
+    for i in range(P.c):
+        if apex[i]:
+            for r in range(3):
+                for l in range(k):
+                    A[l * 3 * CMAX + q] = P.Fy[(3 * i + r) * KMAX + l]
+                q += 1
+    if q == 0 or q >= k:
+        return 1
+    for j in range(q):
+        nx = 0.0
+        for l in range(j, k):
+            nx += A[l * 3 * CMAX + j] * A[l * 3 * CMAX + j]
+        nx = sqrt(nx)
+        alpha = -nx if A[j * 3 * CMAX + j] >= 0.0 else nx
+        for l in range(k):
+            V[l * 3 * CMAX + j] = A[l * 3 * CMAX + j] if l >= j else 0.0
+        V[j * 3 * CMAX + j] -= alpha
+        sv = 0.0
+        for l in range(j, k):
+            sv += V[l * 3 * CMAX + j] * V[l * 3 * CMAX + j]
+        sv = sqrt(sv)
+        if not sv > 0.0:
+            return 1
+        for l in range(j, k):
+            V[l * 3 * CMAX + j] /= sv
+        for t in range(j, q):                       # A[j:, j:] := (I − 2 v vᵀ) A[j:, j:]
+            nx = 0.0
+            for l in range(j, k):
+                nx += V[l * 3 * CMAX + j] * A[l * 3 * CMAX + t]
+            for l in range(j, k):
+                A[l * 3 * CMAX + t] -= 2.0 * V[l * 3 * CMAX + j] * nx
+        if fabs(A[j * 3 * CMAX + j]) > rmax:
+            rmax = fabs(A[j * 3 * CMAX + j])
+        if fabs(A[j * 3 * CMAX + j]) < rmin:
+            rmin = fabs(A[j * 3 * CMAX + j])
+    if not rmin > 1e-4 * rmax:
+        return 1
+    B.q = q
+    B.p = k - q
+    # Z = the last p columns of Q = H_0 … H_{q−1}: Q e_{q+t}
+    for t in range(k - q):
+        for l in range(k):
+            B.Z[l * KMAX + t] = 1.0 if l == q + t else 0.0
+        for j in range(q - 1, -1, -1):
+            nx = 0.0
+            for l in range(j, k):
+                nx += V[l * 3 * CMAX + j] * B.Z[l * KMAX + t]
+            for l in range(j, k):
+                B.Z[l * KMAX + t] -= 2.0 * V[l * 3 * CMAX + j] * nx
+    # P1 = Fᵀ (Rᵀ R)⁻¹: R⁻¹ by back substitution, M = R⁻¹ R⁻ᵀ
+    for t in range(q - 1, -1, -1):
+        for j in range(q):
+            Ri[j * 3 * CMAX + t] = 0.0
+        Ri[t * 3 * CMAX + t] = 1.0 / A[t * 3 * CMAX + t]
+        for j in range(t - 1, -1, -1):
+            nx = 0.0
+            for l in range(j + 1, t + 1):
+                nx += A[j * 3 * CMAX + l] * Ri[l * 3 * CMAX + t]
+            Ri[j * 3 * CMAX + t] = -nx / A[j * 3 * CMAX + j]
+    for j in range(q):
+        for t in range(j, q):
+            nx = 0.0
+            for l in range(t, q):
+                nx += Ri[j * 3 * CMAX + l] * Ri[t * 3 * CMAX + l]
+            M[j * 3 * CMAX + t] = nx
+            M[t * 3 * CMAX + j] = nx
+    j = 0
+    for i in range(P.c):
+        if apex[i]:
+            for r in range(3):
+                for l in range(k):
+                    A[l * 3 * CMAX + j] = P.Fy[(3 * i + r) * KMAX + l]
+                j += 1
+    for l in range(k):
+        for t in range(q):
+            nx = 0.0
+            for j in range(q):
+                nx += A[l * 3 * CMAX + j] * M[j * 3 * CMAX + t]
+            B.P1[l * 3 * CMAX + t] = nx
+    return 0
+
+
+cdef int kkt_reduced(const Prob* P, const Parts* Q, const ApexBasis* B, const char* act,
+                     const char* apex, const int* slot, const double* mult, double rho,
+                     double* rhs) noexcept nogil:
+    """:func:`newton`'s step (rhs := J⁻¹ rhs, J its whole system) with the unloaded feet's
+    constraints, which are linear, eliminated: dy = dy_p + Z dw with F dy_p = −(their
+    residuals), a (p + 1 + cone feet) system for (dw, dμ, dλ) — Zᵀ J Z, where J is
+    stationarity's (y, μ) block (Σ λ w wᵀ + ρ I, −Σ λ b) and the cone feet's rows — and their
+    multipliers' step by dζ = P1ᵀ (the y rows' remainder).  The same step as the whole system's
+    but for its ρ on the unloaded feet's rows (1e-10).  Returns 0, or 1 if the reduced system is
+    singular."""
+    cdef int k = P.k, p = B.p, q = B.q, c = P.c, i, j, l, r, t, na = 0, nr
+    cdef double ra[3 * CMAX]
+    cdef double dyp[KMAX]
+    cdef double dy[KMAX]
+    cdef double hy[KMAX]
+    cdef double wz[CMAX * KMAX]
+    cdef double wl[CMAX * KMAX]
+    cdef double gz[CMAX * KMAX]
+    cdef double hz[KMAX]
+    cdef double Jr[NMAX * NMAX]
+    cdef double xr[NMAX]
+    cdef double tt[KMAX]
+    cdef double s, sw, lam
+    cdef int ia[CMAX]
+    # the unloaded feet's residuals, in B's order, and dy_p = −P1 ra
+    j = 0
+    for i in range(c):
+        if apex[i]:
+            for r in range(3):
+                ra[j] = rhs[slot[i] + r]
+                j += 1
+        elif act[i]:
+            ia[na] = i
+            na += 1
+    for l in range(k):
+        s = 0.0
+        for j in range(q):
+            s -= B.P1[l * 3 * CMAX + j] * ra[j]
+        dyp[l] = s
+    # the cone feet's w (the curvature direction of ‖v‖, as in newton) and their Zᵀ images
+    for l in range(k):
+        hy[l] = 0.0
+    for j in range(na):
+        i = ia[j]
+        lam = mult[3 * i]
+        sw = 1.0 / sqrt(Q.nv[i])
+        for l in range(k):
+            wl[j * KMAX + l] = (-P.Dm[(2 * i) * KMAX + l] * Q.u[2 * i + 1]
+                                + P.Dm[(2 * i + 1) * KMAX + l] * Q.u[2 * i]) * sw
+            hy[l] -= lam * P.b[i * KMAX + l]
+        for t in range(p):
+            s = 0.0
+            sw = 0.0
+            for l in range(k):
+                s += B.Z[l * KMAX + t] * wl[j * KMAX + l]
+                sw += B.Z[l * KMAX + t] * Q.gy[i * KMAX + l]
+            wz[j * KMAX + t] = s
+            gz[j * KMAX + t] = sw
+    for t in range(p):
+        s = 0.0
+        for l in range(k):
+            s += B.Z[l * KMAX + t] * hy[l]
+        hz[t] = s
+    # H dy_p = Σ λ w (wᵀ dy_p) + ρ dy_p
+    for l in range(k):
+        tt[l] = rho * dyp[l]
+    for j in range(na):
+        i = ia[j]
+        s = 0.0
+        for l in range(k):
+            s += wl[j * KMAX + l] * dyp[l]
+        s *= mult[3 * i]
+        for l in range(k):
+            tt[l] += s * wl[j * KMAX + l]
+    # the reduced system: unknowns dw (p), dμ, dλ (na)
+    nr = p + 1 + na
+    for i in range(nr * NMAX):
+        Jr[i] = 0.0
+    for l in range(p):
+        for t in range(l, p):
+            s = 0.0
+            for j in range(na):
+                s += mult[3 * ia[j]] * wz[j * KMAX + l] * wz[j * KMAX + t]
+            Jr[l * NMAX + t] = s
+            Jr[t * NMAX + l] = s
+        Jr[l * NMAX + l] += rho
+        Jr[l * NMAX + p] = hz[l]
+        Jr[p * NMAX + l] = hz[l]
+        for j in range(na):
+            Jr[l * NMAX + p + 1 + j] = gz[j * KMAX + l]
+            Jr[(p + 1 + j) * NMAX + l] = gz[j * KMAX + l]
+        s = 0.0
+        for r in range(k):
+            s += B.Z[r * KMAX + l] * (rhs[r] - tt[r])
+        xr[l] = s
+    Jr[p * NMAX + p] = rho
+    s = 0.0
+    for l in range(k):
+        s += hy[l] * dyp[l]
+    xr[p] = rhs[k] - s
+    for j in range(na):
+        i = ia[j]
+        Jr[p * NMAX + p + 1 + j] = -Q.fn[i]
+        Jr[(p + 1 + j) * NMAX + p] = -Q.fn[i]
+        Jr[(p + 1 + j) * NMAX + p + 1 + j] = -rho
+        s = 0.0
+        for l in range(k):
+            s += Q.gy[i * KMAX + l] * dyp[l]
+        xr[p + 1 + j] = rhs[slot[i]] - s
+    if lu_solve(nr, Jr, NMAX, xr):
+        return 1
+    # dy = dy_p + Z dw, then the y rows' remainder t = H dy + hy dμ + G dλ − r_y = Fᵀ dζ
+    for l in range(k):
+        s = dyp[l]
+        for t in range(p):
+            s += B.Z[l * KMAX + t] * xr[t]
+        dy[l] = s
+    for l in range(k):
+        tt[l] = rho * dy[l] + hy[l] * xr[p] - rhs[l]
+    for j in range(na):
+        i = ia[j]
+        s = 0.0
+        for l in range(k):
+            s += wl[j * KMAX + l] * dy[l]
+        s *= mult[3 * i]
+        for l in range(k):
+            tt[l] += s * wl[j * KMAX + l] + xr[p + 1 + j] * Q.gy[i * KMAX + l]
+    # the step, in the whole system's layout
+    for l in range(k):
+        rhs[l] = dy[l]
+    rhs[k] = xr[p]
+    for j in range(na):
+        rhs[slot[ia[j]]] = xr[p + 1 + j]
+    j = 0
+    for i in range(c):
+        if apex[i]:
+            for r in range(3):
+                s = 0.0
+                for l in range(k):
+                    s += B.P1[l * 3 * CMAX + j] * tt[l]
+                rhs[slot[i] + r] = s
+                j += 1
+    return 0
+
+
+cdef inline int na_cone(int c, const char* act) noexcept nogil:
+    cdef int i, n = 0
+    for i in range(c):
+        n += act[i]
+    return n
+
+
+cdef inline bint reduced_ok(const Prob* P, const char* apex) noexcept nogil:
+    """Whether :func:`kkt_reduced` applies: the geometry's ApexBasis for these unloaded feet
+    (computed once per geometry and set of unloaded feet, kept in P)."""
+    cdef int i, mask = 0
+    cdef Prob* Pm = <Prob*>P
+    for i in range(P.c):
+        if apex[i]:
+            mask |= 1 << i
+    if mask != P.ab_mask:
+        Pm.ab_ok = apex_basis(P, apex, &Pm.ab) == 0
+        Pm.ab_mask = mask
+    return P.ab_ok
+
+
 cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, char* apex,
                 bint carried, double near, int iters, double* y, double* mu_out) noexcept nogil:
     """:func:`octopod.feasibility._mu_newton` on one problem from the forces ``fst`` (c × 3,
@@ -581,7 +911,11 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     cdef bint done = False, bad = False, change, out_any, first
     cdef int small = 0
     cdef bint fresh
+    cdef int piv[NMAX]
+    cdef int lu_n = 0                   # the size of J's factorization, 0 if none to reuse
+    cdef double res_prev = INFINITY
     cdef Parts Q
+    alpha = 0.0
     # start: the neighbour's forces projected on this problem's balanced set (least squares in y)
     if project(P, fst, y):
         return -1
@@ -702,6 +1036,8 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
             if not change:
                 done = True
                 break
+            lu_n = 0
+            res_prev = INFINITY
             continue
         # the Newton step: unknowns y (k), μ, λ of the cone feet, ζ of the unloaded feet
         n = k + 1
@@ -714,48 +1050,61 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 for r in range(3):
                     rhs[n + r] = Q.fa[3 * i + r]
                 n += 3
-        for i in range(n * NMAX):
-            J[i] = 0.0
-        for i in range(c):
-            if act[i]:
-                s = 1.0 / sqrt(Q.nv[i])
-                for l in range(k):
-                    w[i * KMAX + l] = (-P.Dm[(2 * i) * KMAX + l] * Q.u[2 * i + 1]
-                                       + P.Dm[(2 * i + 1) * KMAX + l] * Q.u[2 * i]) * s
-        for l in range(k):
-            for j in range(l, k):
+        if lu_n == n and alpha == 1.0 and res <= CHORD * res_prev:
+            # a chord step: the last step was full, the kinds of feet are those of J's
+            # factorization and the residual fell by CHORD or more (Newton's region): the same
+            # factors, a new right-hand side (the residual decides convergence, not the step)
+            lu_apply(n, J, NMAX, piv, rhs)
+        elif n > k + 1 + na_cone(c, act) and reduced_ok(P, apex) and \
+                kkt_reduced(P, &Q, &P.ab, act, apex, slot, mult, rho, rhs) == 0:
+            # unloaded feet: their linear constraints eliminated (a much smaller system)
+            lu_n = 0
+        else:
+            for i in range(n * NMAX):
+                J[i] = 0.0
+            for i in range(c):
+                if act[i]:
+                    s = 1.0 / sqrt(Q.nv[i])
+                    for l in range(k):
+                        w[i * KMAX + l] = (-P.Dm[(2 * i) * KMAX + l] * Q.u[2 * i + 1]
+                                           + P.Dm[(2 * i + 1) * KMAX + l] * Q.u[2 * i]) * s
+            for l in range(k):
+                for j in range(l, k):
+                    s = 0.0
+                    for i in range(c):
+                        if act[i]:
+                            s += mult[3 * i] * w[i * KMAX + l] * w[i * KMAX + j]
+                    J[l * NMAX + j] = s
+                    J[j * NMAX + l] = s
+                J[l * NMAX + l] += rho
                 s = 0.0
                 for i in range(c):
                     if act[i]:
-                        s += mult[3 * i] * w[i * KMAX + l] * w[i * KMAX + j]
-                J[l * NMAX + j] = s
-                J[j * NMAX + l] = s
-            J[l * NMAX + l] += rho
-            s = 0.0
+                        s += mult[3 * i] * P.b[i * KMAX + l]
+                J[l * NMAX + k] = -s
+                J[k * NMAX + l] = -s
+            J[k * NMAX + k] = rho
             for i in range(c):
+                col = slot[i]
                 if act[i]:
-                    s += mult[3 * i] * P.b[i * KMAX + l]
-            J[l * NMAX + k] = -s
-            J[k * NMAX + l] = -s
-        J[k * NMAX + k] = rho
-        for i in range(c):
-            col = slot[i]
-            if act[i]:
-                for l in range(k):
-                    J[l * NMAX + col] = Q.gy[i * KMAX + l]
-                    J[col * NMAX + l] = Q.gy[i * KMAX + l]
-                J[k * NMAX + col] = -Q.fn[i]
-                J[col * NMAX + k] = -Q.fn[i]
-                J[col * NMAX + col] = -rho
-            elif apex[i]:
-                for r in range(3):
                     for l in range(k):
-                        J[l * NMAX + col + r] = -P.Fy[(3 * i + r) * KMAX + l]
-                        J[(col + r) * NMAX + l] = -P.Fy[(3 * i + r) * KMAX + l]
-                    J[(col + r) * NMAX + col + r] = -rho
-        if lu_solve(n, J, NMAX, rhs):
-            bad = True
-            break
+                        J[l * NMAX + col] = Q.gy[i * KMAX + l]
+                        J[col * NMAX + l] = Q.gy[i * KMAX + l]
+                    J[k * NMAX + col] = -Q.fn[i]
+                    J[col * NMAX + k] = -Q.fn[i]
+                    J[col * NMAX + col] = -rho
+                elif apex[i]:
+                    for r in range(3):
+                        for l in range(k):
+                            J[l * NMAX + col + r] = -P.Fy[(3 * i + r) * KMAX + l]
+                            J[(col + r) * NMAX + l] = -P.Fy[(3 * i + r) * KMAX + l]
+                        J[(col + r) * NMAX + col + r] = -rho
+            if lu_factor(n, J, NMAX, piv):
+                bad = True
+                break
+            lu_apply(n, J, NMAX, piv, rhs)
+            lu_n = n
+        res_prev = res
         alpha = 1.0
         # damped: the normal forces of the loaded feet stay positive
         for i in range(c):
@@ -811,6 +1160,7 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
             if ins[i] and block[i]:
                 act[i] = 1
                 mult[3 * i] = mult[3 * i + 1] = mult[3 * i + 2] = 0.0
+                lu_n = 0
         # a foot whose load the damped steps only shrink: to the apex
         forces(P, y, fnew)
         for i in range(c):
@@ -822,6 +1172,7 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                     apex[i] = 1
                     act[i] = 0
                     mult[3 * i] = mult[3 * i + 1] = mult[3 * i + 2] = 0.0
+                    lu_n = 0
     # the certificate, at the final point
     if not fresh:
         parts(P, y, mu, &Q)
@@ -878,11 +1229,17 @@ cdef double barrier(const Prob* P, const double* x, double mu, const double* d, 
     """The inner problem of one Dinkelbach step at μ (the reference's, ``mu_required_affine``):
     min t s.t. ‖f_t,i(y)‖ ≤ μ f_n,i(y) + t d_i, |y_j| ≤ R, on its barrier path:
     F(x) = τ t − Σ log(s_i² − ‖v_i‖²) − Σ log(R² − y_j²), x = (y, t), s_i = μ f_n,i + t d_i
-    (inf outside) and, with g, H not NULL, its gradient and Hessian (row-major, KMAX + 1)."""
+    (inf outside) and, with g, H not NULL, its gradient and Hessian (row-major, KMAX + 1).
+    Each foot adds ∇q ∇qᵀ / q² − 2 e eᵀ / q + 2 (D₀ D₀ᵀ + D₁ D₁ᵀ) / q to the Hessian
+    (q = s² − ‖v‖², e = ∂s/∂x, D_r = ∂v_r/∂x): four symmetric rank-one updates of its upper
+    triangle, mirrored at the end."""
     cdef int i, l, j, k = P.k, n = P.k + 1
-    cdef double fn, v0, v1, q, sn, val, val_lj
+    cdef double fn, v0, v1, q, sn, val, iq, c1, c2, c3, c4
     cdef double dq[KMAX + 1]
     cdef double e[KMAX + 1]
+    cdef double D0[KMAX + 1]
+    cdef double D1[KMAX + 1]
+    cdef double* Hl
     val = tau * x[k]
     if g != NULL:
         for l in range(n):
@@ -912,23 +1269,30 @@ cdef double barrier(const Prob* P, const double* x, double mu, const double* d, 
             return INFINITY
         val -= log(q)
         if g != NULL:
-            # q = s² − ‖v‖²: ∇q = 2 s e − 2 Dmᵀ v, ∇²q = 2 e eᵀ − 2 Dmᵀ Dm (e = ∂s/∂x)
+            # q = s² − ‖v‖²: ∇q = 2 s e − 2 (D₀ v₀ + D₁ v₁), ∇²q = 2 e eᵀ − 2 (D₀ D₀ᵀ + D₁ D₁ᵀ)
+            iq = 1.0 / q
             for l in range(k):
                 e[l] = mu * P.b[i * KMAX + l]
-                dq[l] = 2.0 * sn * e[l] - 2.0 * (P.Dm[(2 * i) * KMAX + l] * v0
-                                                 + P.Dm[(2 * i + 1) * KMAX + l] * v1)
+                D0[l] = P.Dm[(2 * i) * KMAX + l]
+                D1[l] = P.Dm[(2 * i + 1) * KMAX + l]
+                dq[l] = 2.0 * sn * e[l] - 2.0 * (D0[l] * v0 + D1[l] * v1)
             e[k] = d[i]
+            D0[k] = D1[k] = 0.0
             dq[k] = 2.0 * sn * d[i]
             for l in range(n):
-                g[l] -= dq[l] / q
+                g[l] -= dq[l] * iq
             for l in range(n):
-                for j in range(n):
-                    val_lj = dq[l] * dq[j] / (q * q) - 2.0 * e[l] * e[j] / q
-                    if l < k and j < k:
-                        val_lj += 2.0 * (P.Dm[(2 * i) * KMAX + l] * P.Dm[(2 * i) * KMAX + j]
-                                         + P.Dm[(2 * i + 1) * KMAX + l]
-                                         * P.Dm[(2 * i + 1) * KMAX + j]) / q
-                    H[l * (KMAX + 1) + j] += val_lj
+                c1 = dq[l] * iq * iq
+                c2 = -2.0 * e[l] * iq
+                c3 = 2.0 * D0[l] * iq
+                c4 = 2.0 * D1[l] * iq
+                Hl = &H[l * (KMAX + 1)]
+                for j in range(l, n):
+                    Hl[j] += c1 * dq[j] + c2 * e[j] + c3 * D0[j] + c4 * D1[j]
+    if g != NULL:
+        for l in range(n):
+            for j in range(l):
+                H[l * (KMAX + 1) + j] = H[j * (KMAX + 1) + l]
     return val
 
 
@@ -938,7 +1302,9 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
     pushing), each convex step solved on its log-barrier path (damped Newton, τ × 30 per round,
     to a gap of a hundredth of the previous step's change of μ — ``last0`` μ for the first
     — at least of ``rel`` μ).  Stops at a relative change ``rel`` of μ: an attained upper bound near
-    the optimum, for Newton to finish.  Returns 1 if it got there."""
+    the optimum, for Newton to finish, or where a barrier Hessian is singular (μ tiny: the
+    cones thin; y is then the last step's point, an attained upper bound all the same).
+    Returns 1 if it got there, 0 if y does not push or the barrier is infinite."""
     cdef int k = P.k, n = P.k + 1, it, rnd, nt, l, ls, i
     cdef double g[KMAX + 1]
     cdef double H[(KMAX + 1) * (KMAX + 1)]
@@ -948,6 +1314,7 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
     cdef double d[CMAX]
     cdef double mu, r, val, vt, dec, step, tau, R = 1e4, gap, last
     cdef double theta = 2.0 * P.c + 2.0 * P.k           # the barrier parameter
+    cdef bint stuck = False
     global N_BARRIER, N_OUT
     mu = ratio_max(P, y)
     if not isfinite(mu):
@@ -974,7 +1341,10 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
                 for l in range(n):
                     dx[l] = -g[l]
                 if lu_solve(n, H, KMAX + 1, dx):
-                    return 0
+                    # a singular Hessian (μ tiny, the cones thin): this step's point is as far
+                    # as the path gets; x is strictly feasible, y the last step's attained point
+                    stuck = True
+                    break
                 dec = 0.0
                 for l in range(n):
                     dec -= g[l] * dx[l]
@@ -990,7 +1360,7 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
                     step *= 0.5
                 for l in range(n):
                     x[l] = xt[l]
-            if theta / tau < gap:
+            if stuck or theta / tau < gap:
                 break
             tau *= 30.0
         r = ratio_max(P, x)
@@ -998,7 +1368,7 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
             return 1
         for l in range(k):
             y[l] = x[l]
-        if mu - r <= rel * mu:
+        if stuck or mu - r <= rel * mu:
             return 1
         last = mu - r
         mu = r
@@ -1221,7 +1591,7 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
     """One problem (sample bi, mode ``lane``) of :func:`mu_sequence` from its mode's sequence S
     and, for a mode after the first, the first mode's state S0 at this sample.  Returns the
     status (1, 2 or 0) with μ in m, the point in y, its kinds of feet in act, apex."""
-    cdef int c = P.c, i, j, r, l, ok = 0, tries, rnd, tried, hw = 0
+    cdef int c = P.c, i, j, r, l, ok = 0, tries, tried, hw = 0
     cdef double fst[CMAX * 3]
     cdef double fw[CMAX * 3]
     cdef double yd[KMAX]
@@ -1331,11 +1701,10 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
             for l in range(P.k):
                 y[l] = 0.0
             last = 1.0
-        # two of its steps, then Newton; if that fails, Dinkelbach to the end
-        for rnd in range(2):
-            if not dinkelbach(P, y, 1e-3, 2 if rnd == 0 else 30, last):
-                break
-            last = 1e-2
+        # two of its steps, then (the inner accuracy back at a hundredth of μ) to its end, then
+        # Newton (measured: Newton after the first two steps certified 13 of 559 problems at
+        # 1 kHz, for 7 % of the kernel's time)
+        if dinkelbach(P, y, 1e-3, 2, last) and dinkelbach(P, y, 1e-3, 30, 1e-2):
             md = ratio_max(P, y)
             forces(P, y, fw)
             for l in range(P.k):
@@ -1351,15 +1720,14 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
                     ok = 1
                     hw = 5
                     break
-            if ok:
-                break
-            for l in range(P.k):
-                y[l] = yd[l]
-            if rnd == 1 and isfinite(md):
-                # no certificate: Dinkelbach's attained upper bound
-                ok = 2
-                hw = 6
-                m[0] = md
+            if not ok:
+                for l in range(P.k):
+                    y[l] = yd[l]
+                if isfinite(md):
+                    # no certificate: Dinkelbach's attained upper bound
+                    ok = 2
+                    hw = 6
+                    m[0] = md
     how[0] = hw if ok else 0                   # (0: not solved, whatever was tried)
     return ok
 
@@ -1389,7 +1757,7 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
     certified neighbour in its phase (a new phase), and goes along the way from it (only the
     forces move) where the rest fails.  Else the zero test; else :func:`dinkelbach` from the
     neighbour's forces projected on this problem (or, without one or if they do not push, the
-    solver's forces): two of its steps, then Newton; if that fails, Dinkelbach to its end, then
+    solver's forces): two of its steps, then to its end, then
     Newton.  Newton gives up when two steps in a row are damped below ``STALL`` (measured: no
     converging call did that).
     Returns (μ, witness forces (…, c, 3), status, how), each (B,) or (B, M) like z0: status 1
