@@ -105,10 +105,15 @@ def external_cluster(tmp_path_factory):
             c.wait_for_workers(2, timeout=60)
         yield addr
     finally:
-        # each in its own process group: the worker's nanny and its worker process go together
+        # each in its own process group: the worker's nanny and its worker process go together,
+        # asked to end first (SIGKILL would leave their multiprocessing semaphores in /dev/shm)
         for p in reversed(procs):
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
+            os.killpg(p.pid, signal.SIGTERM)
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
 
 
 @pytest.fixture(scope="module")
