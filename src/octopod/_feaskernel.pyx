@@ -402,10 +402,10 @@ cdef void setup_geometry(Prob* P, int c, const double* p, const long* mod,
     from the joint point, mod (c) their module (0, 1), nrm (c × 3) unit normals — the null
     space of the module balances and the feet's rows of it (:func:`setup_forces` adds a mode's
     forces)."""
-    P.ab_mask = -1
     cdef double A[ZMAX * NEQ]
     cdef double N[ZMAX * KMAX]
     cdef int m = 3 * c + 3, k = m - NEQ, i, r, o
+    P.ab_mask = -1                      # no ApexBasis of this geometry yet
     P.c = c
     P.k = k
     if BLOCKS and block_nullspace(c, p, mod, N):
