@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import math
 import multiprocessing as mp
 import os
 import time
@@ -19,8 +20,10 @@ import matplotlib
 import numpy as np
 import PIL.Image
 import PIL.PngImagePlugin
-from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.ft2font import RenderMode
 
 from .columns import layout_of
 from .kinematics import ANGLES
@@ -59,7 +62,14 @@ def _legs_axes(ax, t, series, ylabel, title, module_of_leg):
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
+    _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
+
+
+def _legend(ax, **kw):
+    """``ax.legend(**kw)``; while :func:`paint_figures` draws into a kept figure, the legend
+    of the lines there now is made when the figure is drawn, or pasted (:meth:`_FigurePool.draw`)."""
+    if _POOL is None or not _POOL.defer_legend(ax, kw):
+        ax.legend(**kw)
 
 
 def _fig(size=(10, 4.8), reuse=True):
@@ -273,7 +283,7 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         ax.set_ylabel("μ")
         ax.set_title("smallest friction coefficient that allows the motion")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
+        _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
         figs["mu_required.png"] = fig
     if "stability_margins.png" in want and "stability_margin" in data:
         fig, ax = _fig()
@@ -289,7 +299,7 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         ax.set_title("stability margins (static; ZMP dynamic): distance to the support "
                      "polygon's edge, > 0 inside")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
+        _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
         figs["stability_margins.png"] = fig
     return figs
 
@@ -314,12 +324,13 @@ class _FigurePool:
     def __init__(self):
         self.figures = {}
         self.legends = {}               # (figure, axes, legend's look) -> its pixels
+        self.pending = {}               # axes -> (handles, labels, legend() keywords)
 
     def get(self, size, adjust, nrows, sharex):
         key = (tuple(size), tuple(sorted(adjust.items())), nrows, sharex)
         if key not in self.figures:
             fig = Figure(figsize=size)
-            FigureCanvasAgg(fig)
+            _Canvas(fig)
             fig.subplots_adjust(**adjust)
             self.figures[key] = fig, list(fig.subplots(nrows, 1, sharex=sharex,
                                                        squeeze=False)[:, 0])
@@ -331,6 +342,7 @@ class _FigurePool:
                 artist.remove()
             if ax.get_legend() is not None:
                 ax.get_legend().remove()
+            self.pending.pop(ax, None)
             ax.set_title("")
             ax.set_xlabel("")
             ax.set_ylabel("")
@@ -339,40 +351,48 @@ class _FigurePool:
             ax.set_prop_cycle(None)     # the lines' colours from C0 again
         return fig, axes
 
-    def _legend_key(self, fig, ax, leg):
-        look = tuple((type(h).__name__, h.get_label(), str(h.get_alpha()),
-                      *(str(getattr(h, f"get_{p}", str)())
-                        for p in ("color", "linestyle", "linewidth", "marker", "markersize")))
-                     for h in leg.legend_handles)
-        return (id(fig), id(ax), fig.dpi, look, tuple(t.get_text() for t in leg.get_texts()),
-                leg.get_title().get_text(), leg._loc, tuple(leg.get_bbox_to_anchor().bounds),
-                leg.get_texts()[0].get_fontsize() if leg.get_texts() else None,
-                tuple(ax.get_position().bounds))
+    def defer_legend(self, ax, kw):
+        """Note the legend ``ax.legend(**kw)`` would make now (its handles and labels), to be
+        made or pasted when the figure is drawn; False if ``ax`` is not in a kept figure or a
+        handle is not a line."""
+        if not any(ax in axes for _, axes in self.figures.values()):
+            return False
+        handles, labels = ax.get_legend_handles_labels()
+        if not all(isinstance(h, Line2D) for h in handles):
+            return False
+        self.pending[ax] = (handles, labels, dict(kw))
+        return True
+
+    @staticmethod
+    def _legend_key(fig, ax, handles, labels, kw):
+        # everything a legend's pixels follow from: its lines' look, labels, keywords (the
+        # rc parameters are those of one paint_figures call), the figure, the axes' place
+        look = tuple((type(h).__name__, str(h.get_alpha()),
+                      *(str(getattr(h, f"get_{p}")())
+                        for p in ("color", "linestyle", "linewidth", "marker", "markersize",
+                                  "drawstyle", "markerfacecolor", "markeredgecolor")))
+                     for h in handles)
+        return (id(fig), id(ax), fig.dpi, tuple(fig.bbox.size), look, tuple(labels),
+                repr(sorted(kw.items())), tuple(ax.get_position().bounds))
 
     def draw(self, fig):
         """Draw ``fig`` on its canvas; in a kept figure, a legend drawn before in the same place
         and looking the same (labels, line styles, font, position) is pasted from the pixels
-        kept then instead of being laid out and drawn again — only legends outside every axes,
-        whose pixels nothing else touches."""
+        kept then instead of being made, laid out and drawn again — only legends outside every
+        axes, whose pixels nothing else touches."""
         canvas = fig.canvas
         pasted, new = [], []
-        kept = any(fig is f for f, _ in self.figures.values())
-        for ax in fig.axes if kept else ():
-            leg = ax.get_legend()
-            if leg is None or not leg.get_visible():
+        for ax in fig.axes:
+            if ax not in self.pending:
                 continue
-            key = self._legend_key(fig, ax, leg)
+            handles, labels, kw = self.pending.pop(ax)
+            key = self._legend_key(fig, ax, handles, labels, kw)
             if key in self.legends:
-                pasted.append((leg, self.legends[key]))
-                leg.set_visible(False)
+                pasted.append(self.legends[key])
             else:
-                new.append((leg, key))
-        try:
-            canvas.draw()
-        finally:
-            for leg, _ in pasted:
-                leg.set_visible(True)
-        for _, region in pasted:
+                new.append((ax.legend(handles, labels, **kw), key))
+        canvas.draw()
+        for region in pasted:
             canvas.restore_region(region)
         renderer = canvas.get_renderer()
         for leg, key in new:
@@ -381,6 +401,76 @@ class _FigurePool:
                 fig.bbox.y0 <= box.y0 and box.y1 <= fig.bbox.y1
             if inside and not any(box.overlaps(a.bbox) for a in fig.axes):
                 self.legends[key] = canvas.copy_from_bbox(box)
+
+
+#: what :class:`_TextRenderer` keeps between figures (one drawing process): the glyphs of a
+#: string laid out, by (string, font, dpi, features, language), and each glyph's bitmap, by
+#: (font, size, dpi, glyph, transform, position within its pixel) with its offset from that pixel
+_LAYOUTS, _GLYPHS = {}, {}
+# they hold fonts, which read their files through a descriptor a forked process shares with its
+# parent: a child starts with none, as matplotlib's font cache does
+os.register_at_fork(after_in_child=lambda: (_LAYOUTS.clear(), _GLYPHS.clear()))
+
+
+class _TextRenderer(RendererAgg):
+    """Matplotlib's Agg renderer, text drawn from kept glyph bitmaps (issue 12).
+
+    ``RendererAgg.draw_text`` lays a string out with FreeType and renders each glyph at its
+    position in 1/64 pixel; here the layout of a string and the bitmap of a glyph at a position
+    within its pixel are made once and kept (:data:`_LAYOUTS`, :data:`_GLYPHS`), the bitmap moved
+    by whole pixels: a glyph translated by whole pixels rasterizes to the same bitmap, moved.
+    The pixels are blended by the same ``draw_text_image`` as matplotlib's; the tests compare
+    every figure's pixels with those of :func:`make_figures`."""
+
+    def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        if ismath:
+            return super().draw_text(gc, x, y, s, prop, angle, ismath, mtext)
+        flags = get_hinting_flag()
+        features = mtext.get_fontfeatures() if mtext is not None else None
+        language = mtext.get_language() if mtext is not None else None
+        size = prop.get_size_in_points()
+        key = (s, prop, self.dpi, flags, features, language)
+        items = _LAYOUTS.get(key)
+        if items is None:
+            font = self._prepare_font(prop)
+            items = _LAYOUTS[key] = [(i.ft_object, i.glyph_index, i.x, i.y) for i in
+                                     font._layout(s, flags=flags, features=features,
+                                                  language=language)]
+        cos, sin = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+        matrix = (0x10000 * np.array([[cos, -sin], [sin, cos]])).round().astype(int)
+        mkey = tuple(matrix.ravel())
+        mode = RenderMode.NORMAL if gc.get_antialiased() else RenderMode.MONO
+        height = self.height
+        for font, glyph, dx, dy in items:
+            ox = round(0x40 * (x + dx * cos - dy * sin))
+            oy = round(0x40 * (height - y + dx * sin + dy * cos))
+            gkey = (font, size, self.dpi, glyph, flags, mkey, ox & 63, oy & 63, mode)
+            kept = _GLYPHS.get(gkey)
+            if kept is None:
+                font.set_size(size, self.dpi)
+                font._set_transform(matrix, [ox & 63, oy & 63])
+                bitmap = font._render_glyph(glyph, flags, mode)
+                buffer = bitmap.buffer
+                if mode is RenderMode.MONO:
+                    buffer *= 0xff
+                kept = _GLYPHS[gkey] = (buffer, bitmap.left, bitmap.top)
+            buffer, left, top = kept
+            # draw_text_image's y is downwards and the bitmap's bottom side
+            self._renderer.draw_text_image(buffer, left + (ox >> 6),
+                                           int(height) - (top + (oy >> 6)) + buffer.shape[0],
+                                           0, gc)
+
+
+class _Canvas(FigureCanvasAgg):
+    """An Agg canvas drawing with :class:`_TextRenderer`."""
+
+    def get_renderer(self):
+        w, h = self.get_width_height(physical=True)
+        key = w, h, self.figure.dpi
+        if self._lastKey != key:
+            self.renderer = _TextRenderer(w, h, self.figure.dpi)
+            self._lastKey = key
+        return self.renderer
 
 
 def _write_png(canvas, path, dpi):
@@ -416,8 +506,8 @@ def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=No
             for name in names:
                 (fig,) = make_figures(data, gait, modes, only=[name], cycle=cycle,
                                       window=window, title=title).values()
-                if not isinstance(fig.canvas, FigureCanvasAgg):
-                    FigureCanvasAgg(fig)
+                if not isinstance(fig.canvas, _Canvas):
+                    _Canvas(fig)
                 fig.set_dpi(dpi)
                 pool.draw(fig)
                 _write_png(fig.canvas, folder / name, dpi)
