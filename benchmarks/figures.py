@@ -5,7 +5,9 @@ the pixels of every figure compared.  The data: the decimated and the one-cycle 
 gives them to the figures (``results.PlotBuffer``, ``results.WindowBuffer``), from an earlier
 run's ``results.parquet``/``results.csv`` (``--run FOLDER``, its rate read from its
 ``scenario.toml``) or from a run of the default scenario at ``--rate`` made here without figures.
-The torque–speed figures (``actuators.py``) are not part of it.  Prints JSON."""
+The torque–speed figures (``actuators.py``) are not part of it.  ``--against FILE``: another
+version of ``src/octopod/figures.py`` (e.g. ``git show main:src/octopod/figures.py``) whose
+``paint_figures`` is timed too, in the same rounds ("against").  Prints JSON."""
 
 from __future__ import annotations
 
@@ -49,6 +51,7 @@ def main():
     ap.add_argument("--run", type=Path, help="an earlier run's folder (default: run one here)")
     ap.add_argument("--rate", type=float, default=1000.0, help="without --run: its rate [Hz]")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--against", type=Path, help="another figures.py whose paint_figures is timed")
     a = ap.parse_args()
     import matplotlib.image as mpimg
     import octopod
@@ -63,6 +66,13 @@ def main():
     names = figure_names(data, cycle=True)
     kw = {"cycle": cycle, "window": window, "title": title}
     times = {"before": [], "after": []}
+    against = None
+    if a.against:
+        import importlib.util
+        spec = importlib.util.spec_from_file_location("octopod._figures_against", a.against)
+        against = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(against)
+        times["against"] = []
     for r in range(a.repeat):
         t0 = time.perf_counter()
         save_figures(make_figures(data, gait, **kw), tmp / "before")
@@ -71,9 +81,13 @@ def main():
         t2 = time.perf_counter()
         times["before"].append(1000 * (t1 - t0) / len(names))
         times["after"].append(1000 * (t2 - t1) / len(names))
-    differ = [n for n in names
+        if against is not None:
+            t0 = time.perf_counter()
+            against.paint_figures(data, gait, ("", "_static"), tmp / "against", names, **kw)
+            times["against"].append(1000 * (time.perf_counter() - t0) / len(names))
+    differ = [n for n in names for k in times if k != "before"
               if not np.array_equal(mpimg.imread(tmp / "before" / n)[..., :3],
-                                    mpimg.imread(tmp / "after" / n)[..., :3])]
+                                    mpimg.imread(tmp / k / n)[..., :3])]
     size = {k: sum((tmp / k / n).stat().st_size for n in names) for k in times}
     ratio = [b / f for b, f in zip(times["before"], times["after"])]
     print(json.dumps({
@@ -85,6 +99,11 @@ def main():
         "ms_per_figure_after": [round(x, 1) for x in times["after"]],
         "total_s_before": round(min(times["before"]) * len(names) / 1000, 2),
         "total_s_after": round(min(times["after"]) * len(names) / 1000, 2),
+        **({"against": str(a.against),
+            "ms_per_figure_against": [round(x, 1) for x in times["against"]],
+            "against_over_after": [round(x / y, 2) for x, y in zip(times["against"],
+                                                                    times["after"])]}
+           if against is not None else {}),
         "speed_up": [round(min(ratio), 2), round(max(ratio), 2)],
         "png_bytes_before": size["before"], "png_bytes_after": size["after"],
         "figures_with_other_pixels": differ,

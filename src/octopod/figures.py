@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import copy
+import functools
 import math
 import multiprocessing as mp
 import os
@@ -20,9 +22,12 @@ import matplotlib
 import numpy as np
 import PIL.Image
 import PIL.PngImagePlugin
+from matplotlib.backend_bases import GraphicsContextBase
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
 from matplotlib.figure import Figure
+from matplotlib.font_manager import fontManager, get_font
 from matplotlib.lines import Line2D
+from matplotlib.transforms import TransformedPath
 from matplotlib.ft2font import RenderMode
 
 from .columns import layout_of
@@ -325,6 +330,7 @@ class _FigurePool:
         self.figures = {}
         self.legends = {}               # (figure, axes, legend's look) -> its pixels
         self.pending = {}               # axes -> (handles, labels, legend() keywords)
+        self.axes_drawn = {}            # id(axis) -> {its state: the renderer's calls}
 
     def get(self, size, adjust, nrows, sharex):
         key = (tuple(size), tuple(sorted(adjust.items())), nrows, sharex)
@@ -334,6 +340,9 @@ class _FigurePool:
             fig.subplots_adjust(**adjust)
             self.figures[key] = fig, list(fig.subplots(nrows, 1, sharex=sharex,
                                                        squeeze=False)[:, 0])
+            for ax in self.figures[key][1]:
+                for axis in (ax.xaxis, ax.yaxis):
+                    axis.draw = functools.partial(self.draw_axis, axis)
             return self.figures[key]
         fig, axes = self.figures[key]
         fig.subplots_adjust(**adjust)
@@ -350,6 +359,31 @@ class _FigurePool:
             ax.set_autoscale_on(True)   # after a zoomed figure's set_xlim
             ax.set_prop_cycle(None)     # the lines' colours from C0 again
         return fig, axes
+
+    def draw_axis(self, axis, renderer):
+        """Draw ``axis`` (its ticks, tick labels, grid lines, label): as matplotlib does the
+        first time the axis is in a state (its limits, its axes' place, its label, its ticks'
+        settings), the renderer's calls recorded; played back when it is in that state again —
+        the time axis is the same in most figures.  An axis whose drawing called anything but
+        lines, markers and plain text is not kept."""
+        key = (axis.axis_name, tuple(axis.get_view_interval()), tuple(axis.axes.bbox.bounds),
+               renderer.dpi, axis.get_visible(), axis.label.get_text(), axis.label.get_visible(),
+               hash(axis.label.get_fontproperties()), axis.get_label_position(),
+               repr(sorted(axis._major_tick_kw.items())),
+               repr(sorted(axis._minor_tick_kw.items())))
+        calls = self.axes_drawn.setdefault(id(axis), {}).get(key)
+        if calls is not None:
+            for method, args in calls:
+                getattr(renderer, method)(*args)
+            axis.stale = False
+            return
+        calls, recorder = [], _Recorder(renderer)
+        try:
+            type(axis).draw(axis, renderer)
+        finally:
+            calls, complete = recorder.stop()
+        if complete:
+            self.axes_drawn[id(axis)][key] = calls
 
     def defer_legend(self, ax, kw):
         """Note the legend ``ax.legend(**kw)`` would make now (its handles and labels), to be
@@ -403,13 +437,70 @@ class _FigurePool:
                 self.legends[key] = canvas.copy_from_bbox(box)
 
 
+class _Recorder:
+    """The drawing calls made on a :class:`_TextRenderer` until :meth:`stop`, with copies of
+    their graphics context, paths and transforms, to be made again (:meth:`_FigurePool.draw_axis`):
+    lines, markers and plain text; any other drawing call makes the record incomplete."""
+
+    KEPT = ("draw_path", "draw_markers", "draw_text")
+    OTHERS = ("draw_image", "draw_path_collection", "draw_quad_mesh", "draw_gouraud_triangles",
+              "draw_tex", "draw_mathtext")
+
+    def __init__(self, renderer):
+        self.renderer, self.calls, self.complete = renderer, [], True
+        for name in self.KEPT + self.OTHERS:
+            setattr(renderer, name, functools.partial(self._call, name,
+                                                      getattr(renderer, name)))
+
+    @staticmethod
+    def _gc(gc):
+        kept = GraphicsContextBase()
+        kept.copy_properties(gc)
+        if kept._cliprect is not None:
+            kept._cliprect = kept._cliprect.frozen()
+        if kept._clippath is not None:
+            path, affine = kept._clippath.get_transformed_path_and_affine()
+            kept._clippath = TransformedPath(copy.deepcopy(path), affine.frozen())
+        return kept
+
+    def _call(self, name, method, *args, **kw):
+        if name == "draw_path" and not kw:
+            gc, path, transform, *face = args
+            self.calls.append(("draw_path", (self._gc(gc), copy.deepcopy(path),
+                                             transform.frozen(), *copy.deepcopy(face))))
+        elif name == "draw_markers" and not kw:
+            gc, marker, marker_trans, path, trans, *face = args
+            self.calls.append(("draw_markers", (self._gc(gc), copy.deepcopy(marker),
+                                                marker_trans.frozen(), copy.deepcopy(path),
+                                                trans.frozen(), *copy.deepcopy(face))))
+        elif name == "draw_text" and not args[6:7] and not kw.get("ismath"):
+            gc, x, y, s, prop, angle, *_ = args
+            mtext = kw.get("mtext")
+            self.calls.append(("draw_plain_text", (
+                self._gc(gc), x, y, s, prop.copy(), angle,
+                mtext.get_fontfeatures() if mtext is not None else None,
+                mtext.get_language() if mtext is not None else None)))
+        else:
+            self.complete = False
+        return method(*args, **kw)
+
+    def stop(self):
+        for name in self.KEPT + self.OTHERS:
+            delattr(self.renderer, name)
+        self.renderer._update_methods()         # RendererAgg's own methods per instance
+        return self.calls, self.complete
+
+
 #: what :class:`_TextRenderer` keeps between figures (one drawing process): the glyphs of a
 #: string laid out, by (string, font, dpi, features, language), and each glyph's bitmap, by
 #: (font, size, dpi, glyph, transform, position within its pixel) with its offset from that pixel
 _LAYOUTS, _GLYPHS = {}, {}
+#: font height metrics (``_TextRenderer._get_font_height_metrics``) by (font, dpi)
+_METRICS = {}
 # they hold fonts, which read their files through a descriptor a forked process shares with its
 # parent: a child starts with none, as matplotlib's font cache does
-os.register_at_fork(after_in_child=lambda: (_LAYOUTS.clear(), _GLYPHS.clear()))
+os.register_at_fork(after_in_child=lambda: (_LAYOUTS.clear(), _GLYPHS.clear(),
+                                             _METRICS.clear()))
 
 
 class _TextRenderer(RendererAgg):
@@ -425,17 +516,21 @@ class _TextRenderer(RendererAgg):
     def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
         if ismath:
             return super().draw_text(gc, x, y, s, prop, angle, ismath, mtext)
+        self.draw_plain_text(gc, x, y, s, prop, angle,
+                             mtext.get_fontfeatures() if mtext is not None else None,
+                             mtext.get_language() if mtext is not None else None)
+
+    def draw_plain_text(self, gc, x, y, s, prop, angle, features, language):
+        """``draw_text`` of a string without mathtext, its font features and language given."""
         flags = get_hinting_flag()
-        features = mtext.get_fontfeatures() if mtext is not None else None
-        language = mtext.get_language() if mtext is not None else None
         size = prop.get_size_in_points()
         key = (s, prop, self.dpi, flags, features, language)
         items = _LAYOUTS.get(key)
         if items is None:
             font = self._prepare_font(prop)
-            items = _LAYOUTS[key] = [(i.ft_object, i.glyph_index, i.x, i.y) for i in
-                                     font._layout(s, flags=flags, features=features,
-                                                  language=language)]
+            items = [(i.ft_object, i.glyph_index, i.x, i.y) for i in
+                     font._layout(s, flags=flags, features=features, language=language)]
+            _LAYOUTS[(s, prop.copy(), *key[2:])] = items   # a copy: a Text's may change
         cos, sin = math.cos(math.radians(angle)), math.sin(math.radians(angle))
         matrix = (0x10000 * np.array([[cos, -sin], [sin, cos]])).round().astype(int)
         mkey = tuple(matrix.ravel())
@@ -459,6 +554,28 @@ class _TextRenderer(RendererAgg):
             self._renderer.draw_text_image(buffer, left + (ox >> 6),
                                            int(height) - (top + (oy >> 6)) + buffer.shape[0],
                                            0, gc)
+
+    def _get_font_height_metrics(self, prop):
+        """The font's ascent, descent and line gap at this dpi, as ``Text._get_layout``
+        computes them without this method (the same expressions), kept per font and size."""
+        key = (prop, self.dpi)
+        if key not in _METRICS:
+            font = get_font(fontManager._find_fonts_by_props(prop))
+            metrics = (None, None, None)
+            for table_name, linegap_key, ascent_key, descent_key in (
+                    ('OS/2', 'sTypoLineGap', 'sTypoAscender', 'sTypoDescender'),
+                    ('hhea', 'lineGap', 'ascent', 'descent')):
+                table = font.get_sfnt_table(table_name)
+                if table is None:
+                    continue
+                fontsize = prop.get_size_in_points()
+                units_per_em = font.get_sfnt_table('head')['unitsPerEm']
+                scale = 1 / units_per_em * fontsize * self.dpi / 72
+                metrics = (table[ascent_key] * scale, -table[descent_key] * scale,
+                           table[linegap_key] * scale)
+                break
+            _METRICS[(prop.copy(), self.dpi)] = metrics
+        return _METRICS[key]
 
 
 class _Canvas(FigureCanvasAgg):
