@@ -78,6 +78,22 @@ def test_reused_figures_draw_the_same_pixels(inputs, tmp_path, monkeypatch):
     assert_same_pictures(tmp_path / "b", ref, some)
 
 
+def test_the_written_pngs_carry_the_metadata_of_savefig(inputs, tmp_path):
+    """Our PNG writer (unfiltered rows, zlib level 1): a valid PNG read by Pillow, the same
+    resolution and software text as matplotlib's ``savefig``; RGB when opaque."""
+    import PIL.Image
+    data, gait, kw, ref = inputs
+    paint_figures(data, gait, ("", "_static"), tmp_path, ["q6.png", "gait.png"], **kw)
+    for name in ("q6.png", "gait.png"):
+        with PIL.Image.open(ref / name) as a, PIL.Image.open(tmp_path / name) as b:
+            b.verify()
+        with PIL.Image.open(ref / name) as a, PIL.Image.open(tmp_path / name) as b:
+            assert b.mode == "RGB" and b.size == a.size
+            assert b.info["Software"] == a.info["Software"] and "Matplotlib" in b.info["Software"]
+            assert np.allclose(b.info["dpi"], a.info["dpi"]) and round(b.info["dpi"][0]) == 80
+            assert np.array_equal(np.asarray(b), np.asarray(a.convert("RGB")))
+
+
 def test_the_comparison_sees_a_changed_picture(inputs, tmp_path):
     """The pixel comparison above is not blind: another title, other pixels."""
     data, gait, kw, ref = inputs

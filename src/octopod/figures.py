@@ -15,13 +15,13 @@ import functools
 import math
 import multiprocessing as mp
 import os
+import struct
 import time
+import zlib
 from concurrent.futures import ProcessPoolExecutor
 
 import matplotlib
 import numpy as np
-import PIL.Image
-import PIL.PngImagePlugin
 from matplotlib.backend_bases import GraphicsContextBase
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
 from matplotlib.figure import Figure
@@ -590,18 +590,32 @@ class _Canvas(FigureCanvasAgg):
         return self.renderer
 
 
+def _png_chunk(kind: bytes, body: bytes) -> bytes:
+    return struct.pack(">I", len(body)) + kind + body + \
+        struct.pack(">I", zlib.crc32(body, zlib.crc32(kind)))
+
+
 def _write_png(canvas, path, dpi):
-    """The canvas's pixels as PNG, as ``savefig`` writes them (same metadata and resolution),
-    in RGB when every pixel is opaque (a quarter less to compress) and at zlib level 1 (a third
-    of the default's time for ≈ 7 % larger files)."""
+    """The canvas's pixels as PNG with the metadata and resolution ``savefig`` writes, in RGB
+    when every pixel is opaque (a quarter less to compress), the rows unfiltered and deflated
+    at zlib level 1.  Not Pillow's writer: it tries every PNG filter on every row, half of its
+    time (measured 13 ms per figure against 6, for the same file size), and has no option to
+    choose one."""
     rgba = np.asarray(canvas.buffer_rgba())
-    img = PIL.Image.frombuffer("RGBA", (rgba.shape[1], rgba.shape[0]), rgba, "raw", "RGBA", 0, 1)
-    if rgba[..., 3].min() == 255:
-        img = img.convert("RGB")
-    info = PIL.PngImagePlugin.PngInfo()
-    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, "
-                              "https://matplotlib.org/")
-    img.save(path, format="png", pnginfo=info, dpi=(dpi, dpi), compress_level=1)
+    h, w = rgba.shape[:2]
+    opaque = rgba[..., 3].min() == 255
+    pixels = rgba[..., :3] if opaque else rgba
+    rows = np.zeros((h, 1 + w * pixels.shape[2]), np.uint8)     # filter byte 0: none
+    rows[:, 1:] = pixels.reshape(h, -1)
+    ppm = int(dpi / 0.0254 + 0.5)                               # pixels per metre, as Pillow
+    software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
+    Path(path).write_bytes(b"".join([
+        b"\x89PNG\r\n\x1a\n",
+        _png_chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2 if opaque else 6, 0, 0, 0)),
+        _png_chunk(b"tEXt", b"Software\0" + software.encode("latin-1")),
+        _png_chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)),
+        _png_chunk(b"IDAT", zlib.compress(rows, 1)),
+        _png_chunk(b"IEND", b"")]))
 
 
 def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=None, window=None,
