@@ -619,14 +619,15 @@ def _write_png(canvas, path, dpi):
 
 
 def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=None, window=None,
-                  title=None):
+                  title=None, _pool=None):
     """Draw and save the figures ``names`` one after the other, reusing one Figure per layout
-    (:class:`_FigurePool`): the same pictures as ``save_figures(make_figures(...))``, faster
-    (``benchmarks/figures.py``).  Returns the file names."""
+    (:class:`_FigurePool`; ``_pool``: one kept from an earlier call, same ``dpi``): the same
+    pictures as ``save_figures(make_figures(...))``, faster (``benchmarks/figures.py``).
+    Returns the file names."""
     global _POOL
     folder = Path(folder)
     folder.mkdir(exist_ok=True)
-    pool, kept = _FigurePool(), _POOL
+    pool, kept = _pool or _FigurePool(), _POOL
     rc = {"agg.path.chunksize": 1000,
           # titles at their place above the axes without the automatic search for x-axis
           # decorations above it (none here): a tight bounding box less per figure
@@ -648,12 +649,37 @@ def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=No
 
 
 _JOB = None
+#: the figures a drawing process keeps between its batches (:func:`_draw`)
+_PROCESS_POOL = None
+
+
+def _forget_process_pool():
+    global _PROCESS_POOL
+    _PROCESS_POOL = None
+
+
+os.register_at_fork(after_in_child=_forget_process_pool)
 
 
 def _draw(names):
+    global _PROCESS_POOL
     data, gait, modes, folder, kw = _JOB
     t0 = time.time()
-    return paint_figures(data, gait, modes, folder, names, **kw), t0, time.time()
+    _PROCESS_POOL = _PROCESS_POOL or _FigurePool()
+    return paint_figures(data, gait, modes, folder, names, **kw, _pool=_PROCESS_POOL), t0, \
+        time.time()
+
+
+#: figures drawn in a batch by one process (:func:`start_figures`): small batches even out the
+#: processes' work, each keeping its figures (:data:`_PROCESS_POOL`) from batch to batch
+BATCH = 2
+
+
+def _costly_first(names):
+    """``names``, the figures that take longest first (new Figures: path and gait; the three
+    axes of the ground forces), so that the last batches are short ones."""
+    first = [n for n in names if n.startswith(("path", "gait", "grf_"))]
+    return first + [n for n in names if n not in first]
 
 
 class FigureJob:
@@ -685,7 +711,8 @@ class FigureJob:
 def start_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, window=None,
                   title=None) -> FigureJob:
     """Start drawing every figure in ``jobs`` forked processes (each reusing its figures,
-    :func:`paint_figures`) and return at once; :meth:`FigureJob.wait` for them.
+    :func:`paint_figures`, in batches of :data:`BATCH`) and return at once;
+    :meth:`FigureJob.wait` for them.
     ``cycle``, ``window``, ``title``: as :func:`make_figures`."""
     global _JOB
     t0 = time.time()
@@ -698,8 +725,10 @@ def start_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, win
     pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"),
                                initializer=_worker_signals, initargs=(os.getpid(),))
     try:
-        # the processes are forked at the first submit, with _JOB set
-        futures = [pool.submit(_draw, names[i::jobs]) for i in range(jobs)]
+        # the processes are all forked at the first submit, with _JOB set; each takes the
+        # next batch when done with one
+        order = _costly_first(names)
+        futures = [pool.submit(_draw, order[i:i + BATCH]) for i in range(0, len(order), BATCH)]
     except BaseException:
         _end_pool(pool)
         raise
