@@ -378,9 +378,21 @@ class _FigurePool:
             axis.stale = False
             return
         calls, recorder = [], _Recorder(renderer)
+        # matplotlib updates the ticks and measures their labels twice per draw (again to place
+        # the axis label): the second time is the first's result, nothing moved in between
+        cls, done = type(axis), {}
+
+        def once(key, make):
+            if key not in done:
+                done[key] = make()
+            return done[key]
+        axis._update_ticks = lambda: once("ticks", lambda: cls._update_ticks(axis))
+        axis._get_ticklabel_bboxes = lambda ticks, r: once(
+            (tuple(map(id, ticks)), id(r)), lambda: cls._get_ticklabel_bboxes(axis, ticks, r))
         try:
-            type(axis).draw(axis, renderer)
+            cls.draw(axis, renderer)
         finally:
+            del axis._update_ticks, axis._get_ticklabel_bboxes
             calls, complete = recorder.stop()
         if complete:
             self.axes_drawn[id(axis)][key] = calls
