@@ -70,6 +70,10 @@ def test_reused_figures_draw_the_same_pixels(inputs, tmp_path, monkeypatch):
     # the reuse happened: a handful of figures for the 77, legends kept and pasted
     assert len(pool.figures) == 2                    # the one-axes and the force layouts
     assert 1 <= len(pool.legends) <= 12
+    # the time axes of most figures played back (each layout's plain and zoomed time axes
+    # recorded once), not the value axes
+    assert 50 <= pool.played <= 77
+    assert len(pool.axes_drawn) == 2 * (1 + 3)
     # zoomed before plain, each layout: the limits, the title size, the colours start anew
     some = [n for n in names[::-1] if n.startswith(("q6", "grf_static", "tau2_static",
                                                       "mu_required", "friction_use_dynamic"))]
@@ -113,8 +117,7 @@ def test_background_drawing_writes_every_figure_and_can_be_ended(inputs, tmp_pat
     names, seconds = job.wait()
     assert names == sorted(figure_names(data)) and len(names) == 41 and seconds > 0
     assert sorted(p.name for p in (tmp_path / "f").iterdir()) == names
-    assert_same_pictures(tmp_path / "f", ref, ["q9_dd.png", "grf_dynamic.png", "gait.png",
-                                               "path.png", "stability_margins.png"])
+    assert_same_pictures(tmp_path / "f", ref, names)      # drawn in batches, figures kept
     job = start_figures(data, gait, ("", "_static"), tmp_path / "g", jobs=2, **kw)
     procs = list(job.pool._processes.values())
     assert len(procs) == 2

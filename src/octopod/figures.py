@@ -331,6 +331,7 @@ class _FigurePool:
         self.legends = {}               # (figure, axes, legend's look) -> its pixels
         self.pending = {}               # axes -> (handles, labels, legend() keywords)
         self.axes_drawn = {}            # id(axis) -> {its state: the renderer's calls}
+        self.played = 0                 # axes drawn by playing their calls back
 
     def get(self, size, adjust, nrows, sharex):
         key = (tuple(size), tuple(sorted(adjust.items())), nrows, sharex)
@@ -371,13 +372,17 @@ class _FigurePool:
                hash(axis.label.get_fontproperties()), axis.get_label_position(),
                repr(sorted(axis._major_tick_kw.items())),
                repr(sorted(axis._minor_tick_kw.items())))
-        calls = self.axes_drawn.setdefault(id(axis), {}).get(key)
+        kept = self.axes_drawn.setdefault(id(axis), {})
+        calls = kept.get(key)
         if calls is not None:
             for method, args in calls:
                 getattr(renderer, method)(*args)
             axis.stale = False
+            self.played += 1
+            kept["played"] = True
             return
-        calls, recorder = [], _Recorder(renderer)
+        # an axis whose states do not come back (the value axes): no longer recorded
+        recorder = _Recorder(renderer) if kept.get("played") or len(kept) < 8 else None
         # matplotlib updates the ticks and measures their labels twice per draw (again to place
         # the axis label): the second time is the first's result, nothing moved in between
         cls, done = type(axis), {}
@@ -393,9 +398,9 @@ class _FigurePool:
             cls.draw(axis, renderer)
         finally:
             del axis._update_ticks, axis._get_ticklabel_bboxes
-            calls, complete = recorder.stop()
+            calls, complete = recorder.stop() if recorder else (None, False)
         if complete:
-            self.axes_drawn[id(axis)][key] = calls
+            kept[key] = calls
 
     def defer_legend(self, ax, kw):
         """Note the legend ``ax.legend(**kw)`` would make now (its handles and labels), to be
