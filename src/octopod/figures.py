@@ -72,7 +72,8 @@ def _legs_axes(ax, t, series, ylabel, title, module_of_leg):
 
 def _legend(ax, **kw):
     """``ax.legend(**kw)``; while :func:`paint_figures` draws into a kept figure, the legend
-    of the lines there now is made when the figure is drawn, or pasted (:meth:`_FigurePool.draw`)."""
+    of the lines there now is made when the figure is drawn, or pasted
+    (:meth:`_FigurePool.draw`)."""
     if _POOL is None or not _POOL.defer_legend(ax, kw):
         ax.legend(**kw)
 
@@ -417,7 +418,8 @@ class _FigurePool:
     @staticmethod
     def _legend_key(fig, ax, handles, labels, kw):
         # everything a legend's pixels follow from: its lines' look, labels, keywords (the
-        # rc parameters are those of one paint_figures call), the figure, the axes' place
+        # rc parameters are paint_figures' own, the same in every call), the figure, the
+        # axes' place
         look = tuple((type(h).__name__, str(h.get_alpha()),
                       *(str(getattr(h, f"get_{p}")())
                         for p in ("color", "linestyle", "linewidth", "marker", "markersize",
