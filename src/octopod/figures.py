@@ -10,17 +10,25 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import copy
+import functools
+import math
 import multiprocessing as mp
 import os
+import struct
 import time
+import zlib
 from concurrent.futures import ProcessPoolExecutor
 
 import matplotlib
 import numpy as np
-import PIL.Image
-import PIL.PngImagePlugin
-from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.backend_bases import GraphicsContextBase
+from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
 from matplotlib.figure import Figure
+from matplotlib.font_manager import fontManager, get_font
+from matplotlib.lines import Line2D
+from matplotlib.transforms import TransformedPath
+from matplotlib.ft2font import RenderMode
 
 from .columns import layout_of
 from .kinematics import ANGLES
@@ -59,7 +67,15 @@ def _legs_axes(ax, t, series, ylabel, title, module_of_leg):
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
+    _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
+
+
+def _legend(ax, **kw):
+    """``ax.legend(**kw)``; while :func:`paint_figures` draws into a kept figure, the legend
+    of the lines there now is made when the figure is drawn, or pasted
+    (:meth:`_FigurePool.draw`)."""
+    if _POOL is None or not _POOL.defer_legend(ax, kw):
+        ax.legend(**kw)
 
 
 def _fig(size=(10, 4.8), reuse=True):
@@ -273,7 +289,7 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         ax.set_ylabel("μ")
         ax.set_title("smallest friction coefficient that allows the motion")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
+        _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
         figs["mu_required.png"] = fig
     if "stability_margins.png" in want and "stability_margin" in data:
         fig, ax = _fig()
@@ -289,7 +305,7 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         ax.set_title("stability margins (static; ZMP dynamic): distance to the support "
                      "polygon's edge, > 0 inside")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
+        _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
         figs["stability_margins.png"] = fig
     return figs
 
@@ -314,15 +330,21 @@ class _FigurePool:
     def __init__(self):
         self.figures = {}
         self.legends = {}               # (figure, axes, legend's look) -> its pixels
+        self.pending = {}               # axes -> (handles, labels, legend() keywords)
+        self.axes_drawn = {}            # id(axis) -> {its state: the renderer's calls}
+        self.played = 0                 # axes drawn by playing their calls back
 
     def get(self, size, adjust, nrows, sharex):
         key = (tuple(size), tuple(sorted(adjust.items())), nrows, sharex)
         if key not in self.figures:
             fig = Figure(figsize=size)
-            FigureCanvasAgg(fig)
+            _Canvas(fig)
             fig.subplots_adjust(**adjust)
             self.figures[key] = fig, list(fig.subplots(nrows, 1, sharex=sharex,
                                                        squeeze=False)[:, 0])
+            for ax in self.figures[key][1]:
+                for axis in (ax.xaxis, ax.yaxis):
+                    axis.draw = functools.partial(self.draw_axis, axis)
             return self.figures[key]
         fig, axes = self.figures[key]
         fig.subplots_adjust(**adjust)
@@ -331,6 +353,7 @@ class _FigurePool:
                 artist.remove()
             if ax.get_legend() is not None:
                 ax.get_legend().remove()
+            self.pending.pop(ax, None)
             ax.set_title("")
             ax.set_xlabel("")
             ax.set_ylabel("")
@@ -339,40 +362,90 @@ class _FigurePool:
             ax.set_prop_cycle(None)     # the lines' colours from C0 again
         return fig, axes
 
-    def _legend_key(self, fig, ax, leg):
-        look = tuple((type(h).__name__, h.get_label(), str(h.get_alpha()),
-                      *(str(getattr(h, f"get_{p}", str)())
-                        for p in ("color", "linestyle", "linewidth", "marker", "markersize")))
-                     for h in leg.legend_handles)
-        return (id(fig), id(ax), fig.dpi, look, tuple(t.get_text() for t in leg.get_texts()),
-                leg.get_title().get_text(), leg._loc, tuple(leg.get_bbox_to_anchor().bounds),
-                leg.get_texts()[0].get_fontsize() if leg.get_texts() else None,
-                tuple(ax.get_position().bounds))
+    def draw_axis(self, axis, renderer):
+        """Draw ``axis`` (its ticks, tick labels, grid lines, label): as matplotlib does the
+        first time the axis is in a state (its limits, its axes' place, its label, its ticks'
+        settings), the renderer's calls recorded; played back when it is in that state again —
+        the time axis is the same in most figures.  An axis whose drawing called anything but
+        lines, markers and plain text is not kept."""
+        key = (axis.axis_name, tuple(axis.get_view_interval()), tuple(axis.axes.bbox.bounds),
+               renderer.dpi, axis.get_visible(), axis.label.get_text(), axis.label.get_visible(),
+               hash(axis.label.get_fontproperties()), axis.get_label_position(),
+               repr(sorted(axis._major_tick_kw.items())),
+               repr(sorted(axis._minor_tick_kw.items())))
+        kept = self.axes_drawn.setdefault(id(axis), {})
+        calls = kept.get(key)
+        if calls is not None:
+            for method, args in calls:
+                getattr(renderer, method)(*args)
+            axis.stale = False
+            self.played += 1
+            kept["played"] = True
+            return
+        # an axis whose states do not come back (the value axes): no longer recorded
+        recorder = _Recorder(renderer) if kept.get("played") or len(kept) < 8 else None
+        # matplotlib updates the ticks and measures their labels twice per draw (again to place
+        # the axis label): the second time is the first's result, nothing moved in between
+        cls, done = type(axis), {}
+
+        def once(key, make):
+            if key not in done:
+                done[key] = make()
+            return done[key]
+        axis._update_ticks = lambda: once("ticks", lambda: cls._update_ticks(axis))
+        axis._get_ticklabel_bboxes = lambda ticks, r: once(
+            (tuple(map(id, ticks)), id(r)), lambda: cls._get_ticklabel_bboxes(axis, ticks, r))
+        try:
+            cls.draw(axis, renderer)
+        finally:
+            del axis._update_ticks, axis._get_ticklabel_bboxes
+            calls, complete = recorder.stop() if recorder else (None, False)
+        if complete:
+            kept[key] = calls
+
+    def defer_legend(self, ax, kw):
+        """Note the legend ``ax.legend(**kw)`` would make now (its handles and labels), to be
+        made or pasted when the figure is drawn; False if ``ax`` is not in a kept figure or a
+        handle is not a line."""
+        if not any(ax in axes for _, axes in self.figures.values()):
+            return False
+        handles, labels = ax.get_legend_handles_labels()
+        if not all(isinstance(h, Line2D) for h in handles):
+            return False
+        self.pending[ax] = (handles, labels, dict(kw))
+        return True
+
+    @staticmethod
+    def _legend_key(fig, ax, handles, labels, kw):
+        # everything a legend's pixels follow from: its lines' look, labels, keywords (the
+        # rc parameters are paint_figures' own, the same in every call), the figure, the
+        # axes' place
+        look = tuple((type(h).__name__, str(h.get_alpha()),
+                      *(str(getattr(h, f"get_{p}")())
+                        for p in ("color", "linestyle", "linewidth", "marker", "markersize",
+                                  "drawstyle", "markerfacecolor", "markeredgecolor")))
+                     for h in handles)
+        return (id(fig), id(ax), fig.dpi, tuple(fig.bbox.size), look, tuple(labels),
+                repr(sorted(kw.items())), tuple(ax.get_position().bounds))
 
     def draw(self, fig):
         """Draw ``fig`` on its canvas; in a kept figure, a legend drawn before in the same place
         and looking the same (labels, line styles, font, position) is pasted from the pixels
-        kept then instead of being laid out and drawn again — only legends outside every axes,
-        whose pixels nothing else touches."""
+        kept then instead of being made, laid out and drawn again — only legends outside every
+        axes, whose pixels nothing else touches."""
         canvas = fig.canvas
         pasted, new = [], []
-        kept = any(fig is f for f, _ in self.figures.values())
-        for ax in fig.axes if kept else ():
-            leg = ax.get_legend()
-            if leg is None or not leg.get_visible():
+        for ax in fig.axes:
+            if ax not in self.pending:
                 continue
-            key = self._legend_key(fig, ax, leg)
+            handles, labels, kw = self.pending.pop(ax)
+            key = self._legend_key(fig, ax, handles, labels, kw)
             if key in self.legends:
-                pasted.append((leg, self.legends[key]))
-                leg.set_visible(False)
+                pasted.append(self.legends[key])
             else:
-                new.append((leg, key))
-        try:
-            canvas.draw()
-        finally:
-            for leg, _ in pasted:
-                leg.set_visible(True)
-        for _, region in pasted:
+                new.append((ax.legend(handles, labels, **kw), key))
+        canvas.draw()
+        for region in pasted:
             canvas.restore_region(region)
         renderer = canvas.get_renderer()
         for leg, key in new:
@@ -383,29 +456,197 @@ class _FigurePool:
                 self.legends[key] = canvas.copy_from_bbox(box)
 
 
+class _Recorder:
+    """The drawing calls made on a :class:`_TextRenderer` until :meth:`stop`, with copies of
+    their graphics context, paths and transforms, to be made again (:meth:`_FigurePool.draw_axis`):
+    lines, markers and plain text; any other drawing call makes the record incomplete."""
+
+    KEPT = ("draw_path", "draw_markers", "draw_text")
+    OTHERS = ("draw_image", "draw_path_collection", "draw_quad_mesh", "draw_gouraud_triangles",
+              "draw_tex", "draw_mathtext")
+
+    def __init__(self, renderer):
+        self.renderer, self.calls, self.complete = renderer, [], True
+        for name in self.KEPT + self.OTHERS:
+            setattr(renderer, name, functools.partial(self._call, name,
+                                                      getattr(renderer, name)))
+
+    @staticmethod
+    def _gc(gc):
+        kept = GraphicsContextBase()
+        kept.copy_properties(gc)
+        if kept._cliprect is not None:
+            kept._cliprect = kept._cliprect.frozen()
+        if kept._clippath is not None:
+            path, affine = kept._clippath.get_transformed_path_and_affine()
+            kept._clippath = TransformedPath(copy.deepcopy(path), affine.frozen())
+        return kept
+
+    def _call(self, name, method, *args, **kw):
+        if name == "draw_path" and not kw:
+            gc, path, transform, *face = args
+            self.calls.append(("draw_path", (self._gc(gc), copy.deepcopy(path),
+                                             transform.frozen(), *copy.deepcopy(face))))
+        elif name == "draw_markers" and not kw:
+            gc, marker, marker_trans, path, trans, *face = args
+            self.calls.append(("draw_markers", (self._gc(gc), copy.deepcopy(marker),
+                                                marker_trans.frozen(), copy.deepcopy(path),
+                                                trans.frozen(), *copy.deepcopy(face))))
+        elif name == "draw_text" and not args[6:7] and not kw.get("ismath"):
+            gc, x, y, s, prop, angle, *_ = args
+            mtext = kw.get("mtext")
+            self.calls.append(("draw_plain_text", (
+                self._gc(gc), x, y, s, prop.copy(), angle,
+                mtext.get_fontfeatures() if mtext is not None else None,
+                mtext.get_language() if mtext is not None else None)))
+        else:
+            self.complete = False
+        return method(*args, **kw)
+
+    def stop(self):
+        for name in self.KEPT + self.OTHERS:
+            delattr(self.renderer, name)
+        self.renderer._update_methods()         # RendererAgg's own methods per instance
+        return self.calls, self.complete
+
+
+#: what :class:`_TextRenderer` keeps between figures (one drawing process): the glyphs of a
+#: string laid out, by (string, font, dpi, features, language), and each glyph's bitmap, by
+#: (font, size, dpi, glyph, transform, position within its pixel) with its offset from that pixel
+_LAYOUTS, _GLYPHS = {}, {}
+#: font height metrics (``_TextRenderer._get_font_height_metrics``) by (font, dpi)
+_METRICS = {}
+# they hold fonts, which read their files through a descriptor a forked process shares with its
+# parent: a child starts with none, as matplotlib's font cache does
+os.register_at_fork(after_in_child=lambda: (_LAYOUTS.clear(), _GLYPHS.clear(),
+                                             _METRICS.clear()))
+
+
+class _TextRenderer(RendererAgg):
+    """Matplotlib's Agg renderer, text drawn from kept glyph bitmaps (issue 12).
+
+    ``RendererAgg.draw_text`` lays a string out with FreeType and renders each glyph at its
+    position in 1/64 pixel; here the layout of a string and the bitmap of a glyph at a position
+    within its pixel are made once and kept (:data:`_LAYOUTS`, :data:`_GLYPHS`), the bitmap moved
+    by whole pixels: a glyph translated by whole pixels rasterizes to the same bitmap, moved.
+    The pixels are blended by the same ``draw_text_image`` as matplotlib's; the tests compare
+    every figure's pixels with those of :func:`make_figures`."""
+
+    def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        if ismath:
+            return super().draw_text(gc, x, y, s, prop, angle, ismath, mtext)
+        self.draw_plain_text(gc, x, y, s, prop, angle,
+                             mtext.get_fontfeatures() if mtext is not None else None,
+                             mtext.get_language() if mtext is not None else None)
+
+    def draw_plain_text(self, gc, x, y, s, prop, angle, features, language):
+        """``draw_text`` of a string without mathtext, its font features and language given."""
+        flags = get_hinting_flag()
+        size = prop.get_size_in_points()
+        key = (s, prop, self.dpi, flags, features, language)
+        items = _LAYOUTS.get(key)
+        if items is None:
+            font = self._prepare_font(prop)
+            items = [(i.ft_object, i.glyph_index, i.x, i.y) for i in
+                     font._layout(s, flags=flags, features=features, language=language)]
+            _LAYOUTS[(s, prop.copy(), *key[2:])] = items   # a copy: a Text's may change
+        cos, sin = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+        matrix = (0x10000 * np.array([[cos, -sin], [sin, cos]])).round().astype(int)
+        mkey = tuple(matrix.ravel())
+        mode = RenderMode.NORMAL if gc.get_antialiased() else RenderMode.MONO
+        height = self.height
+        for font, glyph, dx, dy in items:
+            ox = round(0x40 * (x + dx * cos - dy * sin))
+            oy = round(0x40 * (height - y + dx * sin + dy * cos))
+            gkey = (font, size, self.dpi, glyph, flags, mkey, ox & 63, oy & 63, mode)
+            kept = _GLYPHS.get(gkey)
+            if kept is None:
+                font.set_size(size, self.dpi)
+                font._set_transform(matrix, [ox & 63, oy & 63])
+                bitmap = font._render_glyph(glyph, flags, mode)
+                buffer = bitmap.buffer
+                if mode is RenderMode.MONO:
+                    buffer *= 0xff
+                kept = _GLYPHS[gkey] = (buffer, bitmap.left, bitmap.top)
+            buffer, left, top = kept
+            # draw_text_image's y is downwards and the bitmap's bottom side
+            self._renderer.draw_text_image(buffer, left + (ox >> 6),
+                                           int(height) - (top + (oy >> 6)) + buffer.shape[0],
+                                           0, gc)
+
+    def _get_font_height_metrics(self, prop):
+        """The font's ascent, descent and line gap at this dpi, as ``Text._get_layout``
+        computes them without this method (the same expressions), kept per font and size."""
+        key = (prop, self.dpi)
+        if key not in _METRICS:
+            font = get_font(fontManager._find_fonts_by_props(prop))
+            metrics = (None, None, None)
+            for table_name, linegap_key, ascent_key, descent_key in (
+                    ('OS/2', 'sTypoLineGap', 'sTypoAscender', 'sTypoDescender'),
+                    ('hhea', 'lineGap', 'ascent', 'descent')):
+                table = font.get_sfnt_table(table_name)
+                if table is None:
+                    continue
+                fontsize = prop.get_size_in_points()
+                units_per_em = font.get_sfnt_table('head')['unitsPerEm']
+                scale = 1 / units_per_em * fontsize * self.dpi / 72
+                metrics = (table[ascent_key] * scale, -table[descent_key] * scale,
+                           table[linegap_key] * scale)
+                break
+            _METRICS[(prop.copy(), self.dpi)] = metrics
+        return _METRICS[key]
+
+
+class _Canvas(FigureCanvasAgg):
+    """An Agg canvas drawing with :class:`_TextRenderer`."""
+
+    def get_renderer(self):
+        w, h = self.get_width_height(physical=True)
+        key = w, h, self.figure.dpi
+        if self._lastKey != key:
+            self.renderer = _TextRenderer(w, h, self.figure.dpi)
+            self._lastKey = key
+        return self.renderer
+
+
+def _png_chunk(kind: bytes, body: bytes) -> bytes:
+    return struct.pack(">I", len(body)) + kind + body + \
+        struct.pack(">I", zlib.crc32(body, zlib.crc32(kind)))
+
+
 def _write_png(canvas, path, dpi):
-    """The canvas's pixels as PNG, as ``savefig`` writes them (same metadata and resolution),
-    in RGB when every pixel is opaque (a quarter less to compress) and at zlib level 1 (a third
-    of the default's time for ≈ 7 % larger files)."""
+    """The canvas's pixels as PNG with the metadata and resolution ``savefig`` writes, in RGB
+    when every pixel is opaque (a quarter less to compress), the rows unfiltered and deflated
+    at zlib level 1.  Not Pillow's writer: it tries every PNG filter on every row, half of its
+    time (measured 13 ms per figure against 6, for the same file size), and has no option to
+    choose one."""
     rgba = np.asarray(canvas.buffer_rgba())
-    img = PIL.Image.frombuffer("RGBA", (rgba.shape[1], rgba.shape[0]), rgba, "raw", "RGBA", 0, 1)
-    if rgba[..., 3].min() == 255:
-        img = img.convert("RGB")
-    info = PIL.PngImagePlugin.PngInfo()
-    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, "
-                              "https://matplotlib.org/")
-    img.save(path, format="png", pnginfo=info, dpi=(dpi, dpi), compress_level=1)
+    h, w = rgba.shape[:2]
+    opaque = rgba[..., 3].min() == 255
+    pixels = rgba[..., :3] if opaque else rgba
+    rows = np.zeros((h, 1 + w * pixels.shape[2]), np.uint8)     # filter byte 0: none
+    rows[:, 1:] = pixels.reshape(h, -1)
+    ppm = int(dpi / 0.0254 + 0.5)                               # pixels per metre, as Pillow
+    software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
+    Path(path).write_bytes(b"".join([
+        b"\x89PNG\r\n\x1a\n",
+        _png_chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2 if opaque else 6, 0, 0, 0)),
+        _png_chunk(b"tEXt", b"Software\0" + software.encode("latin-1")),
+        _png_chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)),
+        _png_chunk(b"IDAT", zlib.compress(rows, 1)),
+        _png_chunk(b"IEND", b"")]))
 
 
 def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=None, window=None,
-                  title=None):
+                  title=None, _pool=None):
     """Draw and save the figures ``names`` one after the other, reusing one Figure per layout
-    (:class:`_FigurePool`): the same pictures as ``save_figures(make_figures(...))``, faster
-    (``benchmarks/figures.py``).  Returns the file names."""
+    (:class:`_FigurePool`; ``_pool``: one kept from an earlier call, same ``dpi``): the same
+    pictures as ``save_figures(make_figures(...))``, faster (``benchmarks/figures.py``).
+    Returns the file names."""
     global _POOL
     folder = Path(folder)
     folder.mkdir(exist_ok=True)
-    pool, kept = _FigurePool(), _POOL
+    pool, kept = _pool or _FigurePool(), _POOL
     rc = {"agg.path.chunksize": 1000,
           # titles at their place above the axes without the automatic search for x-axis
           # decorations above it (none here): a tight bounding box less per figure
@@ -416,8 +657,8 @@ def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=No
             for name in names:
                 (fig,) = make_figures(data, gait, modes, only=[name], cycle=cycle,
                                       window=window, title=title).values()
-                if not isinstance(fig.canvas, FigureCanvasAgg):
-                    FigureCanvasAgg(fig)
+                if not isinstance(fig.canvas, _Canvas):
+                    _Canvas(fig)
                 fig.set_dpi(dpi)
                 pool.draw(fig)
                 _write_png(fig.canvas, folder / name, dpi)
@@ -427,12 +668,37 @@ def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=No
 
 
 _JOB = None
+#: the figures a drawing process keeps between its batches (:func:`_draw`)
+_PROCESS_POOL = None
+
+
+def _forget_process_pool():
+    global _PROCESS_POOL
+    _PROCESS_POOL = None
+
+
+os.register_at_fork(after_in_child=_forget_process_pool)
 
 
 def _draw(names):
+    global _PROCESS_POOL
     data, gait, modes, folder, kw = _JOB
     t0 = time.time()
-    return paint_figures(data, gait, modes, folder, names, **kw), t0, time.time()
+    _PROCESS_POOL = _PROCESS_POOL or _FigurePool()
+    return paint_figures(data, gait, modes, folder, names, **kw, _pool=_PROCESS_POOL), t0, \
+        time.time()
+
+
+#: figures drawn in a batch by one process (:func:`start_figures`): small batches even out the
+#: processes' work, each keeping its figures (:data:`_PROCESS_POOL`) from batch to batch
+BATCH = 2
+
+
+def _costly_first(names):
+    """``names``, the figures that take longest first (new Figures: path and gait; the three
+    axes of the ground forces), so that the last batches are short ones."""
+    first = [n for n in names if n.startswith(("path", "gait", "grf_"))]
+    return first + [n for n in names if n not in first]
 
 
 class FigureJob:
@@ -464,7 +730,8 @@ class FigureJob:
 def start_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, window=None,
                   title=None) -> FigureJob:
     """Start drawing every figure in ``jobs`` forked processes (each reusing its figures,
-    :func:`paint_figures`) and return at once; :meth:`FigureJob.wait` for them.
+    :func:`paint_figures`, in batches of :data:`BATCH`) and return at once;
+    :meth:`FigureJob.wait` for them.
     ``cycle``, ``window``, ``title``: as :func:`make_figures`."""
     global _JOB
     t0 = time.time()
@@ -477,8 +744,10 @@ def start_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, win
     pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"),
                                initializer=_worker_signals, initargs=(os.getpid(),))
     try:
-        # the processes are forked at the first submit, with _JOB set
-        futures = [pool.submit(_draw, names[i::jobs]) for i in range(jobs)]
+        # the processes are all forked at the first submit, with _JOB set; each takes the
+        # next batch when done with one
+        order = _costly_first(names)
+        futures = [pool.submit(_draw, order[i:i + BATCH]) for i in range(0, len(order), BATCH)]
     except BaseException:
         _end_pool(pool)
         raise
