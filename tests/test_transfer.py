@@ -5,6 +5,7 @@ and the same files as the column-by-column reference, and leaves nothing in /dev
 from __future__ import annotations
 
 import os
+import pickle
 import signal
 import subprocess
 import sys
@@ -156,6 +157,33 @@ def test_the_writer_writes_the_same_file_from_blocks(tmp_path, fmt):
         t = pq.read_table(tmp_path / f"blocks.{fmt}")
         assert t.column_names == names and t.num_rows == 120
         assert np.array_equal(t["c5"].to_numpy(), np.concatenate([c["c5"] for c in chunks]))
+
+
+def test_a_column_set_after_unpacking_is_what_is_written_and_checked(tmp_path):
+    """A Columns whose column is set, added or removed drops its blocks: the writer, the figure
+    buffers' selection and the finiteness check then take the columns themselves."""
+    rng = np.random.default_rng(5)
+    c = P._unpack(P._pack(_table(rng, n=6)))
+    assert c.blocks is not None
+    c["c1"] = np.array([5.0, np.nan, 7.0, 8.0, 9.0, 10.0])
+    assert c.blocks is None
+    w = TableWriter(tmp_path / "r.parquet", list(c), "parquet")
+    w.write(c)
+    w.close()
+    assert np.array_equal(pq.read_table(tmp_path / "r.parquet")["c1"].to_numpy(), c["c1"],
+                          equal_nan=True)
+    plan = P.make_plan(load_scenario(), robot_for(load_scenario()))
+    with pytest.raises(Exception, match="column c1 is nan"):
+        P._check_finite(plan, 0, c, P._unpack(P._pack({"t": c["t"]})))
+    for change in (lambda d: d.update(extra=np.zeros(6)), lambda d: d.pop("c2"),
+                   lambda d: d.__delitem__("c2"), lambda d: d.setdefault("new", np.zeros(6))):
+        d = P._unpack(P._pack(_table(rng, n=6)))
+        change(d)
+        assert d.blocks is None
+    d = P._unpack(P._pack(_table(rng, n=6)))
+    d.setdefault("t", None)                       # an existing key: nothing changes
+    assert d.blocks is not None
+    assert type(pickle.loads(pickle.dumps(d))) is dict
 
 
 # --- nothing left in /dev/shm -----------------------------------------------------------------

@@ -11,15 +11,20 @@ null space, shared by the sample's modes — module by module where it applies
 ``qr(mode="complete")``).  For each mode, the active-set Newton method with its optimality
 certificate of :func:`octopod.feasibility._mu_newton` — the NumPy twin, which stays the tested
 reference: the same start rule (forces projected on this problem's balanced set by least squares,
-the start's active and unloaded feet), the same steps, damping, stall rule, foot updates and
+the start's active and unloaded feet), the same damping, stall rule, foot updates and
 certificate, so that a certified μ is exact (see :func:`octopod.feasibility.mu_required_warm`
-for the argument); the zero test; Dinkelbach's iteration on a log-barrier path for cold starts.
-A problem without a certificate is returned flagged (an attained upper bound) or unsolved;
-:func:`octopod.feasibility.mu_required` solves the unsolved ones with the NumPy path.
+for the argument); its steps solve the same optimality system, but with the unloaded feet's
+linear constraints eliminated (:func:`kkt_reduced`, which drops the system's 1e-10
+regularization on those rows) and, where the last step was full and cut the residual by
+``CHORD``, with the last factorization again (a chord step) — the residual, not the step,
+decides convergence; the zero test; Dinkelbach's iteration on a log-barrier path for cold
+starts.  A problem without a certificate is returned flagged (an attained upper bound) or
+unsolved; :func:`octopod.feasibility.mu_required` solves the unsolved ones with the NumPy path.
 
-The factorizations (LU with partial pivoting of ≤ 40 × 40, Householder QR of ≤ 27 × 12) are
-written here rather than called from LAPACK for the reason given in :mod:`octopod._nekernel`: at
-these sizes a library call costs more than the arithmetic.
+The factorizations (LU with partial pivoting of ≤ 40 × 40, Householder QR of ≤ 27 × 12 and of
+the unloaded feet's ≤ 15 × 12 rows) are written here rather than called from LAPACK for the
+reason given in :mod:`octopod._nekernel`: at these sizes a library call costs more than the
+arithmetic.
 """
 
 from libc.math cimport sqrt, fabs, log, INFINITY, NAN, isfinite
@@ -631,8 +636,9 @@ cdef bint same_kinds(int c, const char* act, const char* apex, const char* act2,
 
 cdef int apex_basis(const Prob* P, const char* apex, ApexBasis* B) noexcept nogil:
     """B := the null-space basis and pseudo-inverse of the unloaded feet's rows (ApexBasis);
-    returns 0, or 1 if there are as many of them as unknowns or they are nearly dependent
-    (R's diagonal within 1e-4 of its largest: the caller then solves the whole system)."""
+    returns 0, or 1 if there are at least as many of them as unknowns or they are nearly
+    dependent (R's smallest diagonal below 1e-4 of its largest): the caller then solves the
+    whole system."""
     cdef int k = P.k, q = 0, i, r, j, l, t
     cdef double A[KMAX * 3 * CMAX]            # Fᵀ (k × q), then R on and above the diagonal
     cdef double V[KMAX * 3 * CMAX]            # the Householder vectors
@@ -875,7 +881,7 @@ cdef inline int na_cone(int c, const char* act) noexcept nogil:
 
 cdef inline bint reduced_ok(const Prob* P, const char* apex) noexcept nogil:
     """Whether :func:`kkt_reduced` applies: the geometry's ApexBasis for these unloaded feet
-    (computed once per geometry and set of unloaded feet, kept in P)."""
+    (a one-entry cache in P: the last set's basis is kept, another set's computed anew)."""
     cdef int i, mask = 0
     cdef Prob* Pm = <Prob*>P
     for i in range(P.c):
@@ -893,7 +899,11 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     scaled) and ``mu_start``; with ``carried``, ``act`` and ``apex`` are the start's kinds of
     feet (else they are found by the rule ``near``).  Returns 1 with a certificate (else ≤ 0:
     why not, for the tests); y (k,
-    scaled units), mu_out (the largest ratio of the point), act, apex: the final point."""
+    scaled units), mu_out (the largest ratio of the point), act, apex: the final point.
+    The steps: :func:`kkt_reduced` where there are unloaded feet (and their rows are
+    independent), a chord step with the last LU where the kinds of feet are those of its
+    factorization, the last step was full and the residual fell by ``CHORD``, else the whole
+    system by LU."""
     cdef int c = P.c, k = P.k, i, j, l, r, n, it, hh, col
     cdef double rhs[NMAX]
     cdef double fnew[CMAX * 3]
@@ -1302,9 +1312,11 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
     pushing), each convex step solved on its log-barrier path (damped Newton, τ × 30 per round,
     to a gap of a hundredth of the previous step's change of μ — ``last0`` μ for the first
     — at least of ``rel`` μ).  Stops at a relative change ``rel`` of μ: an attained upper bound near
-    the optimum, for Newton to finish, or where a barrier Hessian is singular (μ tiny: the
-    cones thin; y is then the last step's point, an attained upper bound all the same).
-    Returns 1 if it got there, 0 if y does not push or the barrier is infinite."""
+    the optimum, for Newton to finish; or where a step does not lower μ, or after ``outer``
+    steps; or where a barrier Hessian is singular (μ tiny: the cones thin) after some step lowered
+    μ: y is then the last such step's point, an attained upper bound all the same.  Returns 1 in
+    those cases, 0 if y does not push, the barrier is infinite or the Hessian singular before
+    any step lowered μ (y unchanged)."""
     cdef int k = P.k, n = P.k + 1, it, rnd, nt, l, ls, i
     cdef double g[KMAX + 1]
     cdef double H[(KMAX + 1) * (KMAX + 1)]
@@ -1314,7 +1326,7 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
     cdef double d[CMAX]
     cdef double mu, r, val, vt, dec, step, tau, R = 1e4, gap, last
     cdef double theta = 2.0 * P.c + 2.0 * P.k           # the barrier parameter
-    cdef bint stuck = False
+    cdef bint stuck = False, progressed = False
     global N_BARRIER, N_OUT
     mu = ratio_max(P, y)
     if not isfinite(mu):
@@ -1365,9 +1377,11 @@ cdef int dinkelbach(const Prob* P, double* y, double rel, int outer, double last
             tau *= 30.0
         r = ratio_max(P, x)
         if not (r < mu):
-            return 1
+            # (stuck before any step lowered μ: y is only the start, not a bound worth keeping)
+            return 0 if stuck and not progressed else 1
         for l in range(k):
             y[l] = x[l]
+        progressed = True
         if stuck or mu - r <= rel * mu:
             return 1
         last = mu - r
@@ -1704,7 +1718,9 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
         # two of its steps, then (the inner accuracy back at a hundredth of μ) to its end, then
         # Newton (measured: Newton after the first two steps certified 13 of 559 problems at
         # 1 kHz, for 7 % of the kernel's time)
-        if dinkelbach(P, y, 1e-3, 2, last) and dinkelbach(P, y, 1e-3, 30, 1e-2):
+        if dinkelbach(P, y, 1e-3, 2, last):
+            # (y stays an attained point whatever the rest of the iteration returns)
+            dinkelbach(P, y, 1e-3, 30, 1e-2)
             md = ratio_max(P, y)
             forces(P, y, fw)
             for l in range(P.k):

@@ -399,8 +399,46 @@ class Columns(dict):
     """A chunk's table: a dict column name → column, every column a row of one of a few 2-D
     blocks (one per dtype), the blocks in :attr:`blocks` as [(names, block)]; the finiteness
     check and the writer take the blocks whole instead of ≈ 1100 columns one by one (issue 12).
-    The columns are views: change them in place, never replace one."""
+    The columns are views of the blocks: a column changed in place is seen by both; a column
+    set, added or removed drops :attr:`blocks` (None), and the consumers then take the columns
+    one by one, as from a plain dict.  Pickled, it is a plain dict."""
     __slots__ = ("blocks",)
+
+    def __setitem__(self, key, value):
+        self.blocks = None
+        super().__setitem__(key, value)
+
+    def __delitem__(self, key):
+        self.blocks = None
+        super().__delitem__(key)
+
+    def __ior__(self, other):
+        self.blocks = None
+        return super().__ior__(other)
+
+    def update(self, *args, **kwargs):
+        self.blocks = None
+        super().update(*args, **kwargs)
+
+    def setdefault(self, key, default=None):
+        if key not in self:
+            self.blocks = None
+        return super().setdefault(key, default)
+
+    def pop(self, *args):
+        self.blocks = None
+        return super().pop(*args)
+
+    def popitem(self):
+        self.blocks = None
+        return super().popitem()
+
+    def clear(self):
+        self.blocks = None
+        super().clear()
+
+    def __reduce__(self):
+        return dict, (dict(self),)
 
 
 def _groups(columns):
@@ -425,7 +463,7 @@ def _unpack(packed):
     cols = {}
     for names, block in groups:
         cols.update(zip(names, block))
-    out = Columns((k, cols[k]) for k in order)
+    out = Columns((k, cols[k]) for k in order)     # (dict's __init__: blocks not dropped)
     out.blocks = list(groups)
     return out
 
@@ -557,7 +595,8 @@ def _check_finite(plan, start, res, reac):
     anything is written (issue 9): the scenario's numbers are too extreme for the model."""
     # the feasibility columns (issue 15) are NaN in swing and ±inf where no distribution or
     # support exists, by definition; the motion and the forces they derive from are checked
-    if hasattr(res, "blocks") and hasattr(reac, "blocks"):     # Columns: a block at a time
+    if getattr(res, "blocks", None) is not None and \
+            getattr(reac, "blocks", None) is not None:          # Columns: a block at a time
         skip = _feasibility_names(tuple(res))
         bad = first_nonfinite_blocks(res, res.blocks, skip) or \
             first_nonfinite_blocks(reac, reac.blocks)
