@@ -94,25 +94,35 @@ cdef struct Prob:
     ApexBasis ab
 
 
+cdef inline int pivot(int n, double* A, int lda, int j) noexcept nogil:
+    """Partial pivoting at column j of A (row-major n × n): the row of the largest |A[i, j]|,
+    i ≥ j, exchanged with row j; returns it, or −1 if that entry is zero or not finite."""
+    cdef int i, r, p = j
+    cdef double m = fabs(A[j * lda + j]), tmp
+    for i in range(j + 1, n):
+        if fabs(A[i * lda + j]) > m:
+            m = fabs(A[i * lda + j])
+            p = i
+    if not (m > 0.0 and isfinite(m)):
+        return -1
+    if p != j:
+        for r in range(n):
+            tmp = A[j * lda + r]
+            A[j * lda + r] = A[p * lda + r]
+            A[p * lda + r] = tmp
+    return p
+
+
 cdef int lu_solve(int n, double* A, int lda, double* rhs) noexcept nogil:
     """Solve A x = rhs in place (A row-major n × n, destroyed; rhs := x) by Gaussian elimination
     with partial pivoting; returns 0, or 1 if a pivot is zero or not finite."""
     cdef int i, j, r, p
     cdef double m, piv, tmp
     for j in range(n):
-        p = j
-        m = fabs(A[j * lda + j])
-        for i in range(j + 1, n):
-            if fabs(A[i * lda + j]) > m:
-                m = fabs(A[i * lda + j])
-                p = i
-        if not (m > 0.0 and isfinite(m)):
+        p = pivot(n, A, lda, j)
+        if p < 0:
             return 1
         if p != j:
-            for r in range(n):
-                tmp = A[j * lda + r]
-                A[j * lda + r] = A[p * lda + r]
-                A[p * lda + r] = tmp
             tmp = rhs[j]
             rhs[j] = rhs[p]
             rhs[p] = tmp
@@ -136,22 +146,12 @@ cdef int lu_factor(int n, double* A, int lda, int* piv) noexcept nogil:
     the elimination of :func:`lu_solve`, the row exchanges in piv, for :func:`lu_apply`;
     returns 0, or 1 if a pivot is zero or not finite."""
     cdef int i, j, r, p
-    cdef double m, pv, tmp
+    cdef double m, pv
     for j in range(n):
-        p = j
-        m = fabs(A[j * lda + j])
-        for i in range(j + 1, n):
-            if fabs(A[i * lda + j]) > m:
-                m = fabs(A[i * lda + j])
-                p = i
-        if not (m > 0.0 and isfinite(m)):
+        p = pivot(n, A, lda, j)
+        if p < 0:
             return 1
         piv[j] = p
-        if p != j:
-            for r in range(n):
-                tmp = A[j * lda + r]
-                A[j * lda + r] = A[p * lda + r]
-                A[p * lda + r] = tmp
         pv = A[j * lda + j]
         for i in range(j + 1, n):
             m = A[i * lda + j] / pv
