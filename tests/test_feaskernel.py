@@ -162,8 +162,8 @@ def test_a_singular_barrier_hessian_is_not_a_failure():
     """At 1 kHz, samples 10551–10561 of the default run, static mode: μ_required falls to 1e-5;
     from the fifth sample's cold start, Dinkelbach's barrier Hessian turns singular on the last
     one (the cones are thin), which left it unsolved (for the slow NumPy path, whose value there
-    is 11× too high). Now the kernel solves it: certified, no higher than the attained bound of a
-    longer history, and feasible on the full problem (Clarabel) at μ (1 + 1e-6)."""
+    is 11× too high). Now the kernel solves it: certified, no higher than the value of a longer
+    history, and feasible on the full problem (Clarabel) at μ (1 + 1e-6)."""
     def last(start):
         robot, system, st, contact, joint, normals, grf, f12 = _chunk_forces(start, 10562, 1000)
         mu, _, status, _ = mu_sequence(*_inputs(robot, st, contact, joint, normals, grf, f12, 0))
@@ -171,7 +171,8 @@ def test_a_singular_barrier_hessian_is_not_a_failure():
     mu, status, system, contact, normals = last(10551)
     assert (status > 0).all() and status[-1] == 1
     bound, status_long, *_ = last(10500)
-    assert status_long[-1] > 0 and mu[-1] <= bound[-1] * (1 + 1e-12)
+    # (an attained bound or certified: to the certificate's tolerance on μ, 1e-10 (1 + μ))
+    assert status_long[-1] > 0 and mu[-1] <= bound[-1] + 1e-10 * (1 + bound[-1])
     assert 5e-6 < mu[-1] < 2e-5
     A, b = D.dense(system)
     ok, _ = clarabel_feasible(A[-1], b[-1, :, 0], normals[-1], np.flatnonzero(contact[-1]),

@@ -1605,7 +1605,7 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
     """One problem (sample bi, mode ``lane``) of :func:`mu_sequence` from its mode's sequence S
     and, for a mode after the first, the first mode's state S0 at this sample.  Returns the
     status (1, 2 or 0) with μ in m, the point in y, its kinds of feet in act, apex."""
-    cdef int c = P.c, i, j, r, l, ok = 0, tries, tried, hw = 0
+    cdef int c = P.c, i, j, r, l, ok = 0, tries, rnd, tried, hw = 0
     cdef double fst[CMAX * 3]
     cdef double fw[CMAX * 3]
     cdef double yd[KMAX]
@@ -1715,31 +1715,35 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
             for l in range(P.k):
                 y[l] = 0.0
             last = 1.0
-        # two of its steps, then (the inner accuracy back at a hundredth of μ) to its end, then
-        # Newton (measured: Newton after the first two steps certified 13 of 559 problems at
-        # 1 kHz, for 7 % of the kernel's time)
+        # two of its steps, then (the inner accuracy back at a hundredth of μ) on to a relative
+        # change of 3e-2, Newton, and if that fails on to 1e-3, Newton (measured: Newton after
+        # the first two steps certified 13 of 559 problems at 1 kHz, for 7 % of the kernel's
+        # time; from the 3e-2 point it certifies problems it does not from the 1e-3 one: 254 →
+        # 198 uncertified at 1 kHz, 36 → 21 at 100 Hz, for 1–4 % less time)
         if dinkelbach(P, y, 1e-3, 2, last):
             # (y stays an attained point whatever the rest of the iteration returns)
-            dinkelbach(P, y, 1e-3, 30, 1e-2)
-            md = ratio_max(P, y)
-            forces(P, y, fw)
-            for l in range(P.k):
-                yd[l] = y[l]
-            for tries in range(3):
-                classify(P, fw, md, near_c[tries], act, apex)
-                if tries and same_kinds(c, act, apex, sact, sapex):
-                    continue
-                for i in range(c):
-                    sact[i] = act[i]
-                    sapex[i] = apex[i]
-                if newton(P, fw, md, act, apex, True, 0.0, iters, y, m) == 1:
-                    ok = 1
-                    hw = 5
+            for rnd in range(2):
+                dinkelbach(P, y, 3e-2 if rnd == 0 else 1e-3, 30, 1e-2)
+                md = ratio_max(P, y)
+                forces(P, y, fw)
+                for l in range(P.k):
+                    yd[l] = y[l]
+                for tries in range(3):
+                    classify(P, fw, md, near_c[tries], act, apex)
+                    if tries and same_kinds(c, act, apex, sact, sapex):
+                        continue
+                    for i in range(c):
+                        sact[i] = act[i]
+                        sapex[i] = apex[i]
+                    if newton(P, fw, md, act, apex, True, 0.0, iters, y, m) == 1:
+                        ok = 1
+                        hw = 5
+                        break
+                if ok:
                     break
-            if not ok:
                 for l in range(P.k):
                     y[l] = yd[l]
-                if isfinite(md):
+                if rnd == 1 and isfinite(md):
                     # no certificate: Dinkelbach's attained upper bound
                     ok = 2
                     hw = 6
@@ -1773,8 +1777,8 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
     certified neighbour in its phase (a new phase), and goes along the way from it (only the
     forces move) where the rest fails.  Else the zero test; else :func:`dinkelbach` from the
     neighbour's forces projected on this problem (or, without one or if they do not push, the
-    solver's forces): two of its steps, then to its end, then
-    Newton.  Newton gives up when two steps in a row are damped below ``STALL`` (measured: no
+    solver's forces): two of its steps, then on to a relative change of 3e-2, Newton, then on to
+    1e-3, Newton.  Newton gives up when two steps in a row are damped below ``STALL`` (measured: no
     converging call did that).
     Returns (μ, witness forces (…, c, 3), status, how), each (B,) or (B, M) like z0: status 1
     certified (exact), 2 Dinkelbach's attained upper bound without a Newton certificate (where
