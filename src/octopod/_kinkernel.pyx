@@ -229,6 +229,26 @@ cdef inline Jt rget(const double* R, Py_ssize_t sc, Py_ssize_t o) noexcept nogil
     return mk(R[o], R[o + sc], R[o + 2 * sc])
 
 
+cdef inline Jt elbow_cos(Jt a, Jt b, double l1, double l2, double* margin) noexcept nogil:
+    """A two-link arm (lengths l1 then l2) reaching (a, b): the cosine of its elbow angle by the
+    law of cosines, (a² + b² − l1² − l2²) / (2 l1 l2), and in ``margin`` its reach margin (the
+    distance of |(a, b)| inside [|l1 − l2|, l1 + l2])."""
+    cdef double r = sqrt(a.v * a.v + b.v * b.v)
+    margin[0] = nmin(l1 + l2 - r, r - fabs(l1 - l2))
+    return divc(addc(addc(add(mul(a, a), mul(b, b)), -(l1 * l1)), -(l2 * l2)), 2.0 * l1 * l2)
+
+
+cdef inline Jt elbow(Jt c, double acos_c, double knee, double l1, double l2, Jt* s, Jt* x,
+                     Jt* y) noexcept nogil:
+    """The elbow angle θ = knee · acos c of :func:`elbow_cos` (``acos_c``: acos of c.v, by the
+    caller's batched libm call); its sine in ``s`` (knee √(1 − c²)) and the far link's end in
+    the near link's axes, x = l1 + l2 cos θ, y = l2 sin θ."""
+    s[0] = scale(jsqrt(addc(neg(mul(c, c)), 1.0)), knee)
+    y[0] = scale(s[0], l2)
+    x[0] = addc(scale(c, l2), l1)
+    return scale(jacos(c, acos_c), knee)
+
+
 cdef inline Jt ld(const double* w, int k, int j) noexcept nogil:
     return mk(w[3 * k * B + j], w[(3 * k + 1) * B + j], w[(3 * k + 2) * B + j])
 
@@ -265,11 +285,11 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
     cdef double W[NJET * 3 * B]
     cdef double T[NVAL * B]
     cdef Jt ux, uy, uz, w0, w1, w2, rho, x2, a, b, c21, s21, q19, s19, c19, sb, cb
-    cdef Jt a2, b2, c9, s9, q6, m00, m01, m02, m12, m22, A00, A01, A02, A20, A21
+    cdef Jt a2, b2, s9, xa, ya, q6, m00, m01, m02, m12, m22, A00, A01, A02, A20, A21
     cdef Jt zero, s2, c2, r6, r7, r8, r2j
     cdef Py_ssize_t o, sc = n * M * 9
     cdef double* R0 = &R[0, 0, 0, 0, 0] if n > 0 else NULL
-    cdef double e, r, r2, d3, d4, d7, d10, d13, d14, d18, d20, sg, ratio
+    cdef double e, d3, d4, d7, d10, d13, d14, d18, d20, sg, ratio
     if (Pd.shape[0] != n or Pdd.shape[0] != n or F.shape[0] != n or Fd.shape[0] != n
             or Fdd.shape[0] != n or A.shape[2] != n or R.shape[1] != n
             or margins.shape[1] != n or extras.shape[1] != n):
@@ -355,23 +375,18 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
                     b = addc(addc(neg(ld(W, UZ, j)), d3), -d18)
                     st(W, AA, j, a)
                     st(W, BB, j, b)
-                    r = sqrt(a.v * a.v + b.v * b.v)
-                    margins[1, s, l] = nmin(d20 + d14 - r, r - fabs(d20 - d14))
-                    st(W, C21, j, divc(addc(addc(add(mul(a, a), mul(b, b)), -(d20 * d20)),
-                                            -(d14 * d14)), 2.0 * d20 * d14))
+                    st(W, C21, j, elbow_cos(a, b, d20, d14, &margins[1, s, l]))
                 for j in range(nb):
                     T[j] = acos(W[3 * C21 * B + j])
                     T[2 * B + j] = atan2(W[3 * BB * B + j], W[3 * AA * B + j])
                 # θ21 = k acos c21: cos θ21 = c21, sin θ21 = k √(1 − c21²)
                 for j in range(nb):
                     s = s0 + j
-                    c21 = ld(W, C21, j)
-                    st(W, Q21, j, scale(jacos(c21, T[j]), knee21))
-                    s21 = scale(jsqrt(addc(neg(mul(c21, c21)), 1.0)), knee21)
+                    st(W, Q21, j, elbow(ld(W, C21, j), T[j], knee21, d20, d14, &s21, &xa, &ya))
                     st(W, S21, j, s21)
                     extras[0, s, l] = s21.v
-                    st(W, YA, j, scale(s21, d14))
-                    st(W, XA, j, addc(scale(c21, d14), d20))
+                    st(W, YA, j, ya)
+                    st(W, XA, j, xa)
                 for j in range(nb):
                     T[3 * B + j] = atan2(W[3 * YA * B + j], W[3 * XA * B + j])
                 # step 4: θ19 = atan2(b, a) − atan2(Y, X), with X² + Y² = a² + b²: its cosine
@@ -395,22 +410,17 @@ def leg_jets(const double[:, :, ::1] P, const double[:, :, ::1] Pd,
                     b2 = sub(addc(scale(s19, d20), d18), scale(sb, d13))
                     st(W, A2, j, a2)
                     st(W, B2, j, b2)
-                    r2 = sqrt(a2.v * a2.v + b2.v * b2.v)
-                    margins[2, s, l] = nmin(d7 + d10 - r2, r2 - fabs(d7 - d10))
-                    st(W, C9, j, divc(addc(addc(add(mul(a2, a2), mul(b2, b2)), -(d7 * d7)),
-                                           -(d10 * d10)), 2.0 * d7 * d10))
+                    st(W, C9, j, elbow_cos(a2, b2, d7, d10, &margins[2, s, l]))
                 for j in range(nb):
                     T[j] = acos(W[3 * C9 * B + j])
                     T[4 * B + j] = atan2(W[3 * B2 * B + j], W[3 * A2 * B + j])
                 # θ9 = k acos c9: cos θ9 = c9, sin θ9 = k √(1 − c9²)
                 for j in range(nb):
                     s = s0 + j
-                    c9 = ld(W, C9, j)
-                    st(W, Q9, j, scale(jacos(c9, T[j]), knee9))
-                    s9 = scale(jsqrt(addc(neg(mul(c9, c9)), 1.0)), knee9)
+                    st(W, Q9, j, elbow(ld(W, C9, j), T[j], knee9, d7, d10, &s9, &xa, &ya))
                     extras[1, s, l] = s9.v
-                    st(W, Y2, j, scale(s9, d10))
-                    st(W, X2, j, addc(scale(c9, d10), d7))
+                    st(W, Y2, j, ya)
+                    st(W, X2, j, xa)
                 for j in range(nb):
                     T[5 * B + j] = atan2(W[3 * Y2 * B + j], W[3 * X2 * B + j])
                 # step 5: Rx(θ15) Ry(θ16) Rz(θ17) = (Rc Rz(θ2) Ry(β))ᵀ, branch |θ15| < π/2;
