@@ -634,6 +634,33 @@ cdef bint same_kinds(int c, const char* act, const char* apex, const char* act2,
     return True
 
 
+cdef inline void curvature(const Prob* P, const Parts* Q, int i, double* w) noexcept nogil:
+    """w (k) := the curvature direction of ‖v_i‖ at the point of Q: its Hessian in y is
+    w wᵀ (the tangent perpendicular to v_i, over √‖v_i‖): Newton's Σ λ_i w_i w_iᵀ."""
+    cdef int l
+    cdef double s = 1.0 / sqrt(Q.nv[i])
+    for l in range(P.k):
+        w[l] = (-P.Dm[(2 * i) * KMAX + l] * Q.u[2 * i + 1]
+                + P.Dm[(2 * i + 1) * KMAX + l] * Q.u[2 * i]) * s
+
+
+cdef inline void hyy_times(int k, int na, const int* ia, const double* wl, const double* mult,
+                           double rho, const double* v, double* out) noexcept nogil:
+    """out := (Σ λ_i w_i w_iᵀ + ρ I) v over the cone feet ia (their w in the rows of wl):
+    stationarity's y block times v (:func:`kkt_reduced`)."""
+    cdef int j, l
+    cdef double s
+    for l in range(k):
+        out[l] = rho * v[l]
+    for j in range(na):
+        s = 0.0
+        for l in range(k):
+            s += wl[j * KMAX + l] * v[l]
+        s *= mult[3 * ia[j]]
+        for l in range(k):
+            out[l] += s * wl[j * KMAX + l]
+
+
 cdef int apex_basis(const Prob* P, const char* apex, ApexBasis* B) noexcept nogil:
     """B := the null-space basis and pseudo-inverse of the unloaded feet's rows (ApexBasis);
     returns 0, or 1 if there are at least as many of them as unknowns or they are nearly
@@ -772,10 +799,8 @@ cdef int kkt_reduced(const Prob* P, const Parts* Q, const ApexBasis* B, const ch
     for j in range(na):
         i = ia[j]
         lam = mult[3 * i]
-        sw = 1.0 / sqrt(Q.nv[i])
+        curvature(P, Q, i, &wl[j * KMAX])
         for l in range(k):
-            wl[j * KMAX + l] = (-P.Dm[(2 * i) * KMAX + l] * Q.u[2 * i + 1]
-                                + P.Dm[(2 * i + 1) * KMAX + l] * Q.u[2 * i]) * sw
             hy[l] -= lam * P.b[i * KMAX + l]
         for t in range(p):
             s = 0.0
@@ -790,17 +815,7 @@ cdef int kkt_reduced(const Prob* P, const Parts* Q, const ApexBasis* B, const ch
         for l in range(k):
             s += B.Z[l * KMAX + t] * hy[l]
         hz[t] = s
-    # H dy_p = Σ λ w (wᵀ dy_p) + ρ dy_p
-    for l in range(k):
-        tt[l] = rho * dyp[l]
-    for j in range(na):
-        i = ia[j]
-        s = 0.0
-        for l in range(k):
-            s += wl[j * KMAX + l] * dyp[l]
-        s *= mult[3 * i]
-        for l in range(k):
-            tt[l] += s * wl[j * KMAX + l]
+    hyy_times(k, na, ia, wl, mult, rho, dyp, tt)          # H dy_p
     # the reduced system: unknowns dw (p), dμ, dλ (na)
     nr = p + 1 + na
     for i in range(nr * NMAX):
@@ -844,6 +859,7 @@ cdef int kkt_reduced(const Prob* P, const Parts* Q, const ApexBasis* B, const ch
         for t in range(p):
             s += B.Z[l * KMAX + t] * xr[t]
         dy[l] = s
+    # H dy (the product of hyy_times) with the other blocks' terms, summed foot by foot
     for l in range(k):
         tt[l] = rho * dy[l] + hy[l] * xr[p] - rhs[l]
     for j in range(na):
@@ -1074,10 +1090,7 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 J[i] = 0.0
             for i in range(c):
                 if act[i]:
-                    s = 1.0 / sqrt(Q.nv[i])
-                    for l in range(k):
-                        w[i * KMAX + l] = (-P.Dm[(2 * i) * KMAX + l] * Q.u[2 * i + 1]
-                                           + P.Dm[(2 * i + 1) * KMAX + l] * Q.u[2 * i]) * s
+                    curvature(P, &Q, i, &w[i * KMAX])
             for l in range(k):
                 for j in range(l, k):
                     s = 0.0
