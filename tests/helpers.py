@@ -157,3 +157,21 @@ def assert_mu_tight(A, b, normals, contact, mu, label=None):
     ok = clarabel_feasible(A, b, normals, stance, mu * (1 + 1e-6))
     no = clarabel_feasible(A, b, normals, stance, mu * (1 - 1e-3))
     assert ok[0] in ("Solved", "AlmostSolved") and no[0] == "PrimalInfeasible", (label, mu)
+
+
+def alive(pid):
+    """Whether process ``pid`` exists and is not a zombie (Linux /proc)."""
+    from pathlib import Path
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def wait_gone(pids, seconds=10):
+    """Wait up to ``seconds`` for the processes ``pids`` to end; whether none is alive."""
+    import time
+    deadline = time.monotonic() + seconds
+    while any(alive(k) for k in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return not any(alive(k) for k in pids)

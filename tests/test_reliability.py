@@ -26,6 +26,8 @@ from octopod.errors import ReachError, ScenarioError
 from octopod.results import RUN_MARKER
 from octopod.scenario import load_scenario
 
+from helpers import alive, wait_gone
+
 FAST = ["--set", "sampling.rate=2"]
 
 
@@ -233,14 +235,6 @@ def _children(pid):
     return out
 
 
-def _alive(pid):
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return False
-    return fields[0] != "Z"
-
-
 def _long_run(tmp_path, **kw):
     cmd = [sys.executable, "-m", "octopod", "run", "--out", str(tmp_path / "o"), "--no-plots",
            "--jobs", "2", "--set", "sampling.rate=2000"]
@@ -273,7 +267,7 @@ def test_signals_end_the_workers_and_remove_the_partial_folder(tmp_path, sig):
     assert err.strip().splitlines()[-1] == "octopod: interrupted", err
     assert "Traceback" not in err and len(err.strip().splitlines()) <= 2, err
     time.sleep(0.2)
-    assert not any(_alive(k) for k in kids)
+    assert not any(alive(k) for k in kids)
     assert sorted(x.name for x in tmp_path.iterdir()) == []
 
 
@@ -281,10 +275,7 @@ def test_workers_exit_when_the_main_process_is_killed_and_the_next_run_cleans_up
     p, kids = _long_run(tmp_path)
     p.kill()
     p.communicate(timeout=20)
-    deadline = time.monotonic() + 10
-    while any(_alive(k) for k in kids) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert not any(_alive(k) for k in kids)
+    assert wait_gone(kids, 10)
     assert len(list(tmp_path.glob(".octopod-*.partial"))) == 1
     assert cli(["run", "--out", tmp_path / "o", "--no-plots", *FAST])[0] == 0
     assert sorted(x.name for x in tmp_path.iterdir()) == ["o"]

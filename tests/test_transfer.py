@@ -23,6 +23,8 @@ from octopod.limits import first_nonfinite, first_nonfinite_blocks
 from octopod.results import TableWriter
 from octopod.scenario import load_scenario, robot_for
 
+from helpers import wait_gone
+
 
 def _table(rng, n_float=7, n_int=2, n=33):
     cols = {"t": np.arange(n) * 0.01}
@@ -202,13 +204,6 @@ def _tree(pid):
     return out
 
 
-def _alive(pid):
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
 def _shm_use(pids):
     """What the processes have open or mapped under /dev/shm with a name, and whether they map
     the slots (shared anonymous memory, "/dev/zero (deleted)" in /proc/<pid>/maps)."""
@@ -256,10 +251,7 @@ def test_an_interrupted_run_leaves_nothing_in_dev_shm(tmp_path, how):
     else:
         p.kill()
     p.communicate(timeout=20)
-    deadline = time.monotonic() + 10
-    while any(_alive(k) for k in seen) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert not any(_alive(k) for k in seen)
+    assert wait_gone(seen, 10)
     ours = {x for x in set(os.listdir("/dev/shm")) - before
             if not x.startswith("sem.mp-")}          # other processes' semaphores may appear
     assert ours == set()
