@@ -667,7 +667,8 @@ cdef int apex_basis(const Prob* P, const char* apex, ApexBasis* B) noexcept nogi
     dependent (R's smallest diagonal below 1e-4 of its largest): the caller then solves the
     whole system."""
     cdef int k = P.k, q = 0, i, r, j, l, t
-    cdef double A[KMAX * 3 * CMAX]            # Fᵀ (k × q), then R on and above the diagonal
+    cdef double Ft[KMAX * 3 * CMAX]           # Fᵀ (k × q)
+    cdef double A[KMAX * 3 * CMAX]            # Fᵀ, then R on and above the diagonal
     cdef double V[KMAX * 3 * CMAX]            # the Householder vectors
     cdef double Ri[3 * CMAX * 3 * CMAX]       # R⁻¹
     cdef double M[3 * CMAX * 3 * CMAX]        # (F Fᵀ)⁻¹ = R⁻¹ R⁻ᵀ
@@ -676,7 +677,7 @@ cdef int apex_basis(const Prob* P, const char* apex, ApexBasis* B) noexcept nogi
         if apex[i]:
             for r in range(3):
                 for l in range(k):
-                    A[l * 3 * CMAX + q] = P.Fy[(3 * i + r) * KMAX + l]
+                    Ft[l * 3 * CMAX + q] = A[l * 3 * CMAX + q] = P.Fy[(3 * i + r) * KMAX + l]
                 q += 1
     if q == 0 or q >= k:
         return 1
@@ -738,18 +739,11 @@ cdef int apex_basis(const Prob* P, const char* apex, ApexBasis* B) noexcept nogi
                 nx += Ri[j * 3 * CMAX + l] * Ri[t * 3 * CMAX + l]
             M[j * 3 * CMAX + t] = nx
             M[t * 3 * CMAX + j] = nx
-    j = 0
-    for i in range(P.c):
-        if apex[i]:
-            for r in range(3):
-                for l in range(k):
-                    A[l * 3 * CMAX + j] = P.Fy[(3 * i + r) * KMAX + l]
-                j += 1
     for l in range(k):
         for t in range(q):
             nx = 0.0
             for j in range(q):
-                nx += A[l * 3 * CMAX + j] * M[j * 3 * CMAX + t]
+                nx += Ft[l * 3 * CMAX + j] * M[j * 3 * CMAX + t]
             B.P1[l * 3 * CMAX + t] = nx
     return 0
 
