@@ -115,3 +115,36 @@ def test_allowed_arithmetic_evaluates_with_exact_derivatives():
     c = parse_expression("0", "path.y", ("gamma",))
     assert c(np.zeros(5)).shape == (5,)
     assert c(Jet(np.zeros(5))).d.shape == (5,)
+
+
+def test_compiled_expressions_equal_sympys_numpy_lambdify_and_load_no_numpy_submodules():
+    """The expressions are compiled with NumPy's printer and only ``numpy`` in their namespace
+    (not ``modules="numpy"``, whose ``from numpy import *`` imports f2py, testing...): the same
+    values as SymPy's own NumPy lambdify, on arrays and on jets, every whitelisted function."""
+    import subprocess
+    import sys
+
+    import sympy
+    text = ("sin(x)**2 + cos(y) + tan(x/3) + asin(x/4) + acos(x/5) + atan(y) + atan2(y, x) "
+            "+ sinh(x) + cosh(y) + tanh(x) + exp(-x) + log(x + 2) + sqrt(x) + abs(y - 1) "
+            "+ pi*e + x**y")
+    ex = parse_expression(text, "path.x", ("x", "y"))
+    ref = sympy.lambdify([sympy.Symbol("x", real=True), sympy.Symbol("y", real=True)], ex.sym,
+                         modules="numpy")
+    x = np.linspace(0.1, 2.0, 9)
+    y = np.linspace(-1.0, 3.0, 9)
+    assert np.array_equal(ex(x, y), ref(x, y))
+    jx, jy = Jet(x, np.ones_like(x), np.zeros_like(x)), Jet(y, 2 * np.ones_like(y), y)
+    a, b = ex(jx, jy), ref(jx, jy)
+    for u, v in zip((a.v, a.d, a.dd), (b.v, b.d, b.dd)):
+        assert np.array_equal(u, v)
+    dx = ex.diff("x")
+    assert np.array_equal(dx(x, y), sympy.lambdify(
+        [sympy.Symbol("x", real=True), sympy.Symbol("y", real=True)], dx.sym, modules="numpy")(x, y))
+    # parsing an expression does not import NumPy's lazily loaded submodules
+    code = ("import sys; from octopod.expressions import parse_expression; "
+            "parse_expression('sin(gamma) + 2*gamma', 'path.x', ('gamma',))(1.0); "
+            "print(int(any(m in sys.modules for m in ('numpy.f2py', 'numpy.testing'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "0"

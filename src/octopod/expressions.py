@@ -53,6 +53,11 @@ _BINOPS = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
 _SYMBOL_CACHE = {}
 
 
+def _numpy_printer():
+    from sympy.printing.numpy import NumPyPrinter
+    return NumPyPrinter
+
+
 def _symbol(name):
     if name not in _SYMBOL_CACHE:
         _SYMBOL_CACHE[name] = sp.Symbol(name, real=True)
@@ -68,7 +73,12 @@ class Expression:
 
     def __init__(self, field: str, text: str, sym, variables: tuple):
         self.field, self.text, self.sym, self.variables = field, text, sym, variables
-        self._fn = sp.lambdify([_symbol(v) for v in variables], sym, modules="numpy")
+        # NumPy's printer, with only the module itself in the namespace: modules="numpy" would
+        # run ``from numpy import *``, which imports NumPy's lazily loaded submodules (f2py,
+        # testing...: 0.12 s of every run's start, measured; issue 12); the code printed is the
+        # same functions (numpy.sin for sin), so the values are the same
+        self._fn = sp.lambdify([_symbol(v) for v in variables], sym, modules=[{"numpy": np}],
+                               printer=_numpy_printer())
         self._diff = {}
 
     def __call__(self, *args):
