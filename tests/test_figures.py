@@ -82,6 +82,28 @@ def test_reused_figures_draw_the_same_pixels(inputs, tmp_path, monkeypatch):
     assert_same_pictures(tmp_path / "b", ref, some)
 
 
+def test_another_matplotlib_draws_the_plain_way_the_same_pictures(inputs, tmp_path,
+                                                                   monkeypatch):
+    """The fast way uses matplotlib internals: only on the minor release it was written for
+    (this environment's: it is what the tests above check), else ``make_figures`` and
+    ``savefig`` — the same pictures, no Figure reused (matplotlib 3.8 and 3.10 have no
+    ``ft2font.RenderMode``: ``import octopod.figures`` failed there)."""
+    import matplotlib
+    data, gait, kw, ref = inputs
+    assert figures.FAST_FIGURES and figures._fast_figures_available()
+    for version in ("3.10.9", "3.12.0", "4.0"):
+        monkeypatch.setattr(matplotlib, "__version__", version)
+        assert not figures._fast_figures_available()
+    monkeypatch.undo()
+    monkeypatch.setattr(figures, "RenderMode", None)
+    assert not figures._fast_figures_available()
+    monkeypatch.setattr(figures, "FAST_FIGURES", False)
+    monkeypatch.setattr(figures, "_FigurePool", None)     # not used: it would fail
+    some = ["q6.png", "gait.png", "grf_static.png", "q6" + CYCLE_SUFFIX]
+    assert paint_figures(data, gait, ("", "_static"), tmp_path, some, **kw) == sorted(some)
+    assert_same_pictures(tmp_path, ref, some)
+
+
 def test_the_written_pngs_carry_the_metadata_of_savefig(inputs, tmp_path):
     """Our PNG writer (unfiltered rows, zlib level 1): a valid PNG read by Pillow, the same
     resolution and software text as matplotlib's ``savefig``; RGB when opaque."""

@@ -28,7 +28,10 @@ from matplotlib.figure import Figure
 from matplotlib.font_manager import fontManager, get_font
 from matplotlib.lines import Line2D
 from matplotlib.transforms import TransformedPath
-from matplotlib.ft2font import RenderMode
+try:                        # matplotlib 3.11's FreeType wrapper (the glyph renderer's)
+    from matplotlib.ft2font import FT2Font, RenderMode
+except ImportError:         # older: the figures are drawn the plain way (FAST_FIGURES)
+    FT2Font = RenderMode = None
 
 from .columns import layout_of
 from .kinematics import ANGLES
@@ -40,6 +43,25 @@ __all__ = ["make_figures", "save_figures", "write_figures", "paint_figures", "st
 
 #: file-name ending of the zoomed version of a time-series figure (one gait cycle, full rate)
 CYCLE_SUFFIX = "_cycle.png"
+
+
+def _fast_figures_available() -> bool:
+    """Whether :func:`paint_figures` may draw the fast way (:class:`_TextRenderer`,
+    :class:`_FigurePool`): they use matplotlib internals (FT2Font's glyph layout and rendering,
+    the Agg renderer's font preparation, the axis' tick updates), which matplotlib may change in
+    any release, so only on the minor release they were written and tested for (3.11) and only
+    if every one of them is there.  Elsewhere the figures are drawn by :func:`make_figures` and
+    ``savefig``: the same pictures (the tests compare the pixels), about twice the time."""
+    from matplotlib.axis import Axis
+    version = tuple(int(v) for v in matplotlib.__version__.split(".")[:2] if v.isdigit())
+    return (version == (3, 11) and RenderMode is not None
+            and all(hasattr(FT2Font, a) for a in ("_layout", "_set_transform", "_render_glyph"))
+            and all(hasattr(RendererAgg, a) for a in ("_prepare_font", "_update_methods"))
+            and all(hasattr(Axis, a) for a in ("_update_ticks", "_get_ticklabel_bboxes")))
+
+
+#: :func:`paint_figures` draws the fast way (:func:`_fast_figures_available`)
+FAST_FIGURES = _fast_figures_available()
 
 KINEMATIC_UNITS = {"": ("angle", "θ{k}", "rad"), "_d": ("rate", "dθ{k}/dt", "rad/s"),
                    "_dd": ("acceleration", "d²θ{k}/dt²", "rad/s²")}
@@ -646,11 +668,19 @@ def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=No
     global _POOL
     folder = Path(folder)
     folder.mkdir(exist_ok=True)
-    pool, kept = _pool or _FigurePool(), _POOL
     rc = {"agg.path.chunksize": 1000,
           # titles at their place above the axes without the automatic search for x-axis
           # decorations above it (none here): a tight bounding box less per figure
           "axes.titley": 1.0}
+    if not FAST_FIGURES:
+        # another matplotlib than the fast way's (:func:`_fast_figures_available`): the plain
+        # way, one figure at a time
+        with matplotlib.rc_context(rc):
+            for name in names:
+                save_figures(make_figures(data, gait, modes, only=[name], cycle=cycle,
+                                          window=window, title=title), folder, dpi)
+        return sorted(names)
+    pool, kept = _pool or _FigurePool(), _POOL
     try:
         _POOL = pool
         with matplotlib.rc_context(rc):
