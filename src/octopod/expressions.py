@@ -70,16 +70,37 @@ class Expression:
         self.field, self.text, self.sym, self.variables = field, text, sym, variables
         self._fn = sp.lambdify([_symbol(v) for v in variables], sym, modules="numpy")
         self._diff = {}
+        #: the value of an expression without variables (a float), else None: evaluated as
+        #: np.full, without calling the lambdified function (issue 12)
+        #: (the lambdified function's own value, so the same float as before to the last bit)
+        self.constant = (float(np.asarray(self._fn(*[0.0] * len(variables)), float))
+                         if not sym.free_symbols else None)
 
     def __call__(self, *args):
+        shapes = [(a.v if isinstance(a, Jet) else a) for a in args]
+        shape = (np.shape(shapes[0]) if len(shapes) == 1
+                 else np.broadcast_shapes(*(np.shape(a) for a in shapes)))
+        jets = any(isinstance(a, Jet) for a in args)
+        if self.constant is not None:
+            out = np.full(shape, self.constant)
+            return Jet(out) if jets else out
         out = self._fn(*args)
-        shape = np.broadcast_shapes(*(np.shape(a.v if isinstance(a, Jet) else a) for a in args))
         if isinstance(out, Jet):
             return out if out.shape == shape else Jet(*(np.broadcast_to(a, shape).copy()
                                                        for a in (out.v, out.d, out.dd)))
-        if any(isinstance(a, Jet) for a in args):
+        if jets:
             return Jet(np.broadcast_to(np.asarray(out, float), shape).copy())
+        if (isinstance(out, np.ndarray) and out.dtype == float and out.shape == shape
+                and not any(out is a for a in args)):
+            return out          # a new array of the arguments' shape: no broadcast, no copy
         return np.broadcast_to(np.asarray(out, float), shape).copy()
+
+    def value_at(self, *args):
+        """Like calling the expression, but a constant expression gives a float instead of an
+        array of the arguments' shape (for arithmetic that broadcasts; issue 12)."""
+        if self.constant is not None:
+            return self.constant
+        return self(*args)
 
     def diff(self, var: str) -> "Expression":
         if var not in self._diff:

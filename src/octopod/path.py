@@ -101,6 +101,11 @@ class Curve:
         self.surface, self.x, self.y, self.z = surface, x, y, z
         self.xd, self.yd = x.diff("gamma"), y.diff("gamma")
         self.zd = None if z is None else z.diff("gamma")
+        #: ‖r′‖ when it does not depend on γ (z given, x′ y′ z′ constant), else None
+        self.constant_speed = None
+        if self.zd is not None and all(e.constant is not None for e in (self.xd, self.yd,
+                                                                          self.zd)):
+            self.constant_speed = float(self.speed(np.zeros(1))[0])
 
     def _z_on_surface(self, X, Y, key="path.z"):
         """z with f(X, Y, z) = 0 by Newton from z = 0, values only."""
@@ -150,6 +155,16 @@ class Curve:
     def speed(self, G):
         T = self.tangent(G)
         return J.norm(T) if isinstance(T, Jet) else np.linalg.norm(T, axis=-1)
+
+    def speed_values(self, G):
+        """‖r′(γ)‖ at γ values (an array of G's shape), as :meth:`speed` but without stacking
+        r′ when z is given (issue 12)."""
+        if self.zd is None:
+            return self.speed(G)
+        if self.constant_speed is not None:
+            return np.full(np.shape(G), self.constant_speed)
+        xd, yd, zd = (e.value_at(G) for e in (self.xd, self.yd, self.zd))
+        return np.broadcast_to(np.sqrt(xd * xd + yd * yd + zd * zd), np.shape(G))
 
     def offset(self, G, h):
         """q(γ) = r(γ) + h n̂(r(γ)), the curve module 1's centre of mass follows."""
@@ -218,6 +233,18 @@ class Timing:
         nodes = a[..., None] + 0.5 * (gamma - a)[..., None] * (_GL_X + 1)
         return self.cum[k] + 0.5 * (gamma - a) * (self.curve.speed(nodes) * _GL_W).sum(-1)
 
+    def arc_fast(self, gamma):
+        """:meth:`arc` by :meth:`Curve.speed_values`, and without the quadrature nodes when the
+        speed is constant (issue 12; the same to round-off, tests/test_path_fast.py)."""
+        gamma = np.asarray(gamma, float)
+        k = np.clip(np.searchsorted(self.edges, gamma, side="right") - 1, 0, len(self.edges) - 2)
+        a = self.edges[k]
+        if self.curve.constant_speed is not None:
+            return self.cum[k] + 0.5 * (gamma - a) * float((self.curve.constant_speed
+                                                            * _GL_W).sum())
+        nodes = a[..., None] + 0.5 * (gamma - a)[..., None] * (_GL_X + 1)
+        return self.cum[k] + 0.5 * (gamma - a) * (self.curve.speed_values(nodes) * _GL_W).sum(-1)
+
     def profile(self, t):
         """s, ṡ, s̈ of the quintic rest-to-rest profile over [0, t_f]."""
         tau = np.clip(np.asarray(t, float) / self.tf, 0.0, 1.0)
@@ -263,6 +290,26 @@ class Timing:
         gdd = (sdd - sig.d * gd) / speed
         return Jet(g, gd, gdd)
 
+    def gamma_values(self, t):
+        """γ(t) as :meth:`gamma` finds it (the same Newton iteration and checks, by
+        :meth:`arc_fast`), without its derivatives: (γ, s, ṡ, s̈).  :func:`module_poses` takes γ̇
+        and γ̈ from the curve's speed and its γ-derivative at γ, which it computes anyway."""
+        s, sd, sdd = self.profile(t)
+        g = np.interp(s, self.cum, self.edges)
+        for _ in range(50):
+            speed = self.curve.speed_values(g)
+            err = self.arc_fast(g) - s
+            g = np.clip(g - err / speed, self.g0, self.g1)
+            if np.abs(err).max(initial=0) <= ARC_RTOL * self.length:
+                break
+        err = np.abs(self.arc_fast(g) - s)
+        if not np.all(err <= GAMMA_TOL * self.length):
+            k = int(np.argmax(np.where(np.isfinite(err), err, np.inf)))
+            raise PathError(f"cannot find γ(t) at t = {np.asarray(t).ravel()[k]:.4f} s (Newton on "
+                            f"the arc length did not converge: error {float(err.ravel()[k]):.3g} m)",
+                            key="path")
+        return g, s, sd, sdd
+
 
 @dataclass
 class ModulePoses:
@@ -304,12 +351,13 @@ def _where(gam, t, timing=None):
     return f"at γ = {gam:.6g} (t = {t:.4f} s, module 2's point behind the joint{out})"
 
 
-def _check_on_surface(curve: Curve, P, gam, t, timing=None):
-    """A given z must keep the path on the surface to 1e-6 m (trajectory.md)."""
+def _check_on_surface(curve: Curve, P, gam, t, timing=None, gnorm=None):
+    """A given z must keep the path on the surface to 1e-6 m (trajectory.md).  ``gnorm``: the
+    gradient's norm at P, if known."""
     if curve.z is None:
         return
     f = curve.surface.value(P)
-    g = np.linalg.norm(curve.surface.gradient(P), axis=-1)
+    g = np.linalg.norm(curve.surface.gradient(P), axis=-1) if gnorm is None else gnorm
     dist = np.abs(f) / g
     if dist.max(initial=0) > ON_SURFACE_TOL:
         k = int(np.argmax(dist))
@@ -318,8 +366,8 @@ def _check_on_surface(curve: Curve, P, gam, t, timing=None):
                         key="path.z", value=curve.z.text)
 
 
-def _check_gradient(curve: Curve, P, gam, t, timing=None):
-    g = np.linalg.norm(curve.surface.gradient(P), axis=-1)
+def _check_gradient(curve: Curve, P, gam, t, timing=None, gnorm=None):
+    g = np.linalg.norm(curve.surface.gradient(P), axis=-1) if gnorm is None else gnorm
     if not np.all(np.isfinite(g)) or g.min(initial=np.inf) < DEGENERATE:
         k = int(np.nanargmin(np.where(np.isfinite(g), g, -1)))
         raise PathError(f"the surface gradient vanishes on the path "
@@ -327,9 +375,11 @@ def _check_gradient(curve: Curve, P, gam, t, timing=None):
                         value=curve.surface.f.text)
 
 
-def module_poses(curve: Curve, timing: Timing, t, height: float, s1, s2) -> ModulePoses:
+def module_poses_reference(curve: Curve, timing: Timing, t, height: float, s1,
+                           s2) -> ModulePoses:
     """Poses of module 1 (on the offset path, frame from tangent and normal) and module 2 (on the
-    sphere–curve intersection behind the spherical joint), with exact derivatives."""
+    sphere–curve intersection behind the spherical joint), with exact derivatives: the obvious
+    version, every quantity a time jet (the reference of :func:`module_poses`)."""
     t = np.asarray(t, float)
     G = timing.gamma(t)
     C = curve.point(G)
@@ -393,3 +443,176 @@ def module_poses(curve: Curve, timing: Timing, t, height: float, s1, s2) -> Modu
     P = J.stack([J.stack(c, -1) for c in comps], 1)
     return ModulePoses(poses=P.v, poses_d=P.d, poses_dd=P.dd, gamma=np.stack([G.v, g2], 1),
                        joint=Jv, R=np.stack([R1.v, R2.v], 1))
+
+
+# --- the fast path (issue 12) -------------------------------------------------------------------
+# The same quantities as module_poses_reference, computed once each: the curve's point, normal and
+# tangent are evaluated as jets in γ (seed dγ/dγ = 1, d²γ/dγ² = 0) at γ values, and turned into
+# time jets by the chain rule φ(γ(t))˙ = φ′ γ̇, φ(γ(t))¨ = φ′ γ̈ + φ″ γ̇² — exact, like the time jets
+# of the reference.  Vectors are jets of shape (3, n) (one contiguous row per component) so that
+# dot and cross products are a few operations on rows; module 2's Newton iteration takes the
+# curve's speed from the point's γ-jet instead of evaluating the tangent again; the gradient found
+# for the normal also serves the checks.  tests/test_path_fast.py: the same to round-off.
+
+def _vec(a, b, c) -> Jet:
+    """A vector jet (3, n) from three scalar jets (n,)."""
+    return Jet(np.array([a.v, b.v, c.v]), np.array([a.d, b.d, c.d]),
+               np.array([a.dd, b.dd, c.dd]))
+
+
+def _rows_dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _rows_cross(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+def _vdot(a: Jet, b: Jet) -> Jet:
+    """Dot product of vector jets (3, n)."""
+    return Jet(_rows_dot(a.v, b.v), _rows_dot(a.d, b.v) + _rows_dot(a.v, b.d),
+               _rows_dot(a.dd, b.v) + 2.0 * _rows_dot(a.d, b.d) + _rows_dot(a.v, b.dd))
+
+
+def _vcross(a: Jet, b: Jet) -> Jet:
+    """Cross product of vector jets (3, n)."""
+    c = _rows_cross
+    return Jet(c(a.v, b.v), c(a.d, b.v) + c(a.v, b.d),
+               c(a.dd, b.v) + 2.0 * c(a.d, b.d) + c(a.v, b.dd))
+
+
+def _vunit(v: Jet) -> Jet:
+    return v * (1.0 / J.sqrt(_vdot(v, v)))
+
+
+def _in_time(phi: Jet, gd, gdd) -> Jet:
+    """The time jet of φ(γ(t)) from φ's γ-jet (φ, φ′, φ″) and γ̇, γ̈."""
+    return Jet(phi.v, phi.d * gd, phi.d * gdd + phi.dd * (gd * gd))
+
+
+def _gamma_jets(curve: Curve, g, tangent: bool):
+    """γ-jets at γ values g (n,): the point r (3, n), the surface gradient ∇f(r) (3, n) and, if
+    ``tangent``, r′ (3, n) — as :meth:`Curve.point`, :meth:`Surface.gradient` and
+    :meth:`Curve.tangent` compute them, on jets in γ."""
+    Jg = Jet(g, np.ones_like(g))
+    f = curve.surface.f
+    X, Y = curve.x(Jg), curve.y(Jg)
+    if curve.z is not None:
+        Z = curve.z(Jg)
+    else:
+        zv = curve._z_on_surface(X.v, Y.v)
+        # implicit differentiation of f(x, y, z) = 0, one order at a time (Curve.point)
+        fz = f.diff("z")(X.v, Y.v, zv)
+        zd = -f(X, Y, Jet(zv)).d / fz
+        Z = Jet(zv, zd, -f(X, Y, Jet(zv, zd)).dd / fz)
+    grad = [f.diff(v)(X, Y, Z) for v in "xyz"]
+    T = None
+    if tangent:
+        Xd, Yd = curve.xd(Jg), curve.yd(Jg)
+        Zd = (curve.zd(Jg) if curve.zd is not None
+              else -(grad[0] * Xd + grad[1] * Yd) / grad[2])
+        T = _vec(Xd, Yd, Zd)
+    return _vec(X, Y, Z), _vec(*grad), T
+
+
+def _normal(surface: Surface, grad: Jet) -> Jet:
+    """n̂ = side ∇f/‖∇f‖ from the gradient's jet (Surface.normal)."""
+    return grad * (surface.side / J.sqrt(_vdot(grad, grad)))
+
+
+def _angles(x, y, z):
+    """Euler XYZ angle jets of the frame with columns x, y, z (rotations.euler_xyz_angles on
+    R = [x y z]: R02 = z0, R12 = z1, R22 = z2, R01 = y0, R00 = x0), unwrapped as _euler_jet."""
+    out = []
+    for a in (J.arctan2(-z[1], z[2]), J.arcsin(z[0]), J.arctan2(-y[0], x[0])):
+        v = np.unwrap(a.v) if a.v.size > 1 else a.v
+        out.append(Jet(v, a.d, a.dd))
+    return out
+
+
+def module_poses(curve: Curve, timing: Timing, t, height: float, s1, s2) -> ModulePoses:
+    """Poses of module 1 (on the offset path, frame from tangent and normal) and module 2 (on the
+    sphere–curve intersection behind the spherical joint), with exact derivatives.
+
+    The same computation as :func:`module_poses_reference`, each quantity evaluated once (see the
+    comment above :func:`_vec`)."""
+    t = np.asarray(t, float)
+    n = len(t)
+    s1, s2 = np.asarray(s1, float), np.asarray(s2, float)
+    g, _, sd, sdd = timing.gamma_values(t)
+    P, Gr, T = _gamma_jets(curve, g, tangent=True)
+    speed = np.sqrt(_rows_dot(T.v, T.v))
+    if speed.min(initial=np.inf) <= DEGENERATE:
+        k = int(np.argmin(speed))
+        raise PathError(f"the curve's speed ‖r′(γ)‖ vanishes at γ = {g[k]:.6g} "
+                        f"(t = {t[k]:.4f} s)", key="path")
+    gd = sd / speed
+    gdd = (sdd - _rows_dot(T.v, T.d) / speed * gd * gd) / speed     # σ′ = r′·r″/σ
+    gnorm = np.sqrt(_rows_dot(Gr.v, Gr.v))
+    _check_on_surface(curve, P.v.T, g, t, gnorm=gnorm)
+    _check_gradient(curve, P.v.T, g, t, gnorm=gnorm)
+    C = _in_time(P, gd, gdd)
+    N = _in_time(_normal(curve.surface, Gr), gd, gdd)
+    T = _in_time(T, gd, gdd)
+    p1 = C + N * height
+    x1 = _vunit(T - N * _vdot(T, N))
+    y1 = _vcross(N, x1)
+    joint = p1 + x1 * s1[0] + y1 * s1[1] + N * s1[2]
+
+    # module 2: |q(γ2) − J| = ‖s2‖ behind the joint (Newton, as the reference)
+    L2 = float(np.linalg.norm(s2))
+    g2 = g - (np.linalg.norm(s1) + L2) / speed
+    Jv = joint.v
+    for _ in range(100):
+        P2, Gr2, _ = _gamma_jets(curve, g2, tangent=False)
+        Q = P2 + _normal(curve.surface, Gr2) * height
+        dq = Q.v - Jv
+        res = _rows_dot(dq, dq) - L2 * L2
+        slope = 2.0 * _rows_dot(dq, Q.d)
+        step = res / np.where(slope == 0, np.nan, slope)
+        bound = 0.5 * L2 / np.sqrt(_rows_dot(P2.d, P2.d))        # ½ ‖s2‖ / ‖r′(γ2)‖
+        step = np.clip(step, -bound, bound)
+        g2 = g2 - step
+        if np.all(np.abs(res) < JOINT_RTOL * L2 * L2):
+            break
+    P2, Gr2, _ = _gamma_jets(curve, g2, tangent=False)
+    N2 = _normal(curve.surface, Gr2)
+    Q = P2 + N2 * height                    # q(γ2) and its γ-derivatives q′, q″
+    dq = Q.v - Jv
+    res = np.abs(np.sqrt(_rows_dot(dq, dq)) - L2)
+    behind = _rows_dot(dq, x1.v) < 0
+    bad = ~np.isfinite(g2) | (res > JOINT_TOL) | ~behind
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise PathError(f"no point of the offset path lies at {L2} m behind the spherical joint "
+                        f"at t = {t[k]:.4f} s (γ = {g[k]:.6g}): module 2 cannot be placed",
+                        key="path")
+    gnorm2 = np.sqrt(_rows_dot(Gr2.v, Gr2.v))
+    _check_on_surface(curve, P2.v.T, g2, t, timing, gnorm=gnorm2)
+    _check_gradient(curve, P2.v.T, g2, t, timing, gnorm=gnorm2)
+    # implicit differentiation of |q(γ2) − J(t)|² = L2², order by order
+    gg = 2.0 * _rows_dot(dq, Q.d)
+    g2d = 2.0 * _rows_dot(dq, joint.d) / gg
+    e1 = Q.d * g2d - joint.d                # d/dt (q − J) with γ̈2 = 0
+    e2 = Q.dd * (g2d * g2d) - joint.dd
+    g2dd = -2.0 * (_rows_dot(e1, e1) + _rows_dot(dq, e2)) / gg
+    p2 = _in_time(Q, g2d, g2dd)
+    N2 = _in_time(N2, g2d, g2dd)
+    x2 = _vunit(joint - p2)
+    y2 = _vunit(_vcross(N2, x2))
+    z2 = _vcross(x2, y2)
+
+    ang = (_angles(x1, y1, N), _angles(x2, y2, z2))
+    out = [np.empty((n, 2, 6)) for _ in range(3)]
+    for m, p in enumerate((p1, p2)):
+        for o, a in zip(out, ("v", "d", "dd")):
+            o[:, m, :3] = getattr(p, a).T
+            for k in range(3):
+                o[:, m, 3 + k] = getattr(ang[m][k], a)
+    R = np.empty((n, 2, 3, 3))
+    for m, cols in enumerate(((x1, y1, N), (x2, y2, z2))):
+        for j, c in enumerate(cols):
+            R[:, m, :, j] = c.v.T
+    return ModulePoses(poses=out[0], poses_d=out[1], poses_dd=out[2], gamma=np.stack([g, g2], 1),
+                       joint=np.ascontiguousarray(Jv.T), R=R)
