@@ -52,6 +52,9 @@ class Gait:
     warnings: list = field(default_factory=list)
     n_groups: int = None                # phases per cycle (groups of gait.order; default: from
                                         # swing_phase, the last group's index + 1)
+    #: what feet_motion derives from the footholds and swings, the same for every chunk of a run
+    #: (issue 12): built on first use, per surface and swing inclination
+    _tables: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if self.n_groups is None:
@@ -181,8 +184,11 @@ def _lift_direction(surface: Surface, P0, P1, inclination):
     return np.cos(inclination) * e + np.sin(inclination) * np.cross(c, e)
 
 
-def feet_motion(gait: Gait, settings: GaitSettings, surface: Surface, t, warnings=None):
-    """Feet positions, velocities, accelerations (N, 8, 3) and contact flags (N, 8) at times t.
+def feet_motion_reference(gait: Gait, settings: GaitSettings, surface: Surface, t,
+                          warnings=None):
+    """Feet positions, velocities, accelerations (N, 8, 3) and contact flags (N, 8) at times t:
+    the obvious version, leg by leg, everything derived from the footholds anew (the reference
+    of :func:`feet_motion`).
 
     Stance feet stand still; a swing foot follows P(u) = P0 + u (P1 − P0) + 4 h_s u (1 − u) ê with
     u(t) the quintic rest-to-rest scaling over its phase.  A swing foot below the surface is a
@@ -232,4 +238,100 @@ def feet_motion(gait: Gait, settings: GaitSettings, surface: Surface, t, warning
                     warnings.append(
                         f"leg {leg + 1}: swing foot {depth[m] * 1e3:.2f} mm below the surface "
                         f"at t = {t[s][m]:.3f} s (raise gait.swing_height)")
+    return feet, feet_d, feet_dd, contact
+
+
+@dataclass(frozen=True)
+class _FeetTables:
+    """Per phase and leg, what :func:`feet_motion` needs from the gait (the same for a whole run):
+    the foothold a stance foot stands on and, for a swing, its index into the swings' arrays."""
+    footholds: np.ndarray       # (M, 3) every leg's footholds, leg after leg
+    stand: np.ndarray           # (n_phases, L) row of ``footholds`` a foot not swinging is on
+    swinging: np.ndarray        # (n_phases, L) bool: the leg swings in that phase
+    swing: np.ndarray           # (n_phases, L) index into start/chord/lift (where swinging)
+    start: np.ndarray           # (S, 3) P0 of every swing
+    chord: np.ndarray           # (S, 3) P1 − P0
+    lift: np.ndarray            # (S, 3) ê (_lift_direction)
+
+
+def _feet_tables(gait: Gait, surface: Surface, inclination: float) -> _FeetTables:
+    key = (surface, float(inclination))
+    got = gait._tables.get(key)
+    if got is not None and got[0] is gait.footholds and got[1] is gait.swings:
+        return got[2]
+    n, L = gait.n_phases, gait.n_legs
+    k = np.arange(n)
+    stand, swinging, swing = np.zeros((n, L), int), np.zeros((n, L), bool), np.zeros((n, L), int)
+    start, chord, lift = [], [], []
+    base = nswing = 0
+    for leg in range(L):                # as feet_motion_reference, for every phase at once
+        F, ks = gait.footholds[leg], gait.swings[leg]
+        j = np.searchsorted(ks, k, side="right") - 1
+        in_swing = (j >= 0) & (ks[np.maximum(j, 0)] == k) if len(ks) else np.zeros(n, bool)
+        stand[:, leg] = base + np.where(in_swing, j, j + 1)
+        swinging[:, leg] = in_swing
+        swing[:, leg] = nswing + np.maximum(j, 0)
+        if len(ks):
+            P0, P1 = F[:-1], F[1:]
+            start.append(P0)
+            chord.append(P1 - P0)
+            lift.append(_lift_direction(surface, P0, P1, inclination))
+        base += len(F)
+        nswing += len(ks)
+    cat = lambda a: np.concatenate(a) if a else np.zeros((0, 3))  # noqa: E731
+    tables = _FeetTables(np.concatenate(gait.footholds), stand, swinging, swing, cat(start),
+                         cat(chord), cat(lift))
+    gait._tables[key] = (gait.footholds, gait.swings, tables)
+    return tables
+
+
+def feet_motion(gait: Gait, settings: GaitSettings, surface: Surface, t, warnings=None):
+    """Feet positions, velocities, accelerations (N, 8, 3) and contact flags (N, 8) at times t.
+
+    Stance feet stand still; a swing foot follows P(u) = P0 + u (P1 − P0) + 4 h_s u (1 − u) ê with
+    u(t) the quintic rest-to-rest scaling over its phase.  A swing foot below the surface is a
+    warning appended to the list ``warnings`` (if given; the gait itself is not changed).
+
+    The same arithmetic as :func:`feet_motion_reference`, for all legs at once, from tables of
+    the gait built once per run (:func:`_feet_tables`; tests/test_path_fast.py).
+    """
+    t = np.asarray(t, float)
+    T = gait.phase_times
+    n = gait.n_phases
+    k = np.clip(np.searchsorted(T, t, side="right") - 1, 0, n - 1)
+    dt = T[k + 1] - T[k]
+    tau = np.clip((t - T[k]) / dt, 0.0, 1.0)
+    u, ud, udd = quintic(tau)
+    ud, udd = ud / dt, udd / dt ** 2
+    w, wd, wdd = 4 * u * (1 - u), 4 * ud * (1 - 2 * u), 4 * (udd * (1 - 2 * u) - 2 * ud * ud)
+    tab = _feet_tables(gait, surface, settings.swing_inclination)
+    N, L = len(t), gait.n_legs
+    feet = tab.footholds[tab.stand[k]]
+    feet_d, feet_dd = np.zeros((N, L, 3)), np.zeros((N, L, 3))
+    in_swing = tab.swinging[k]
+    contact = ~in_swing
+    s, leg = np.nonzero(in_swing)            # sample by sample, legs in order within a sample
+    if not len(s):
+        return feet, feet_d, feet_dd, contact
+    h = settings.swing_height
+    js = tab.swing[k[s], leg]
+    chord, E = tab.chord[js], tab.lift[js]
+    P = tab.start[js] + u[s, None] * chord + h * w[s, None] * E
+    feet[s, leg] = P
+    feet_d[s, leg] = ud[s, None] * chord + h * wd[s, None] * E
+    feet_dd[s, leg] = udd[s, None] * chord + h * wdd[s, None] * E
+    # clearance: the swing foot stays on the robot's side of the surface
+    f = surface.value(P) * surface.side
+    grad = [surface.f.diff(v).value_at(P[:, 0], P[:, 1], P[:, 2]) for v in "xyz"]
+    g = np.sqrt(grad[0] * grad[0] + grad[1] * grad[1] + grad[2] * grad[2])
+    depth = -f / g
+    us = u[s]
+    inside = (depth > CLEARANCE_TOL) & (us > SWING_END_TOL) & (us < 1 - SWING_END_TOL)
+    if inside.any() and warnings is not None:
+        ts = t[s]
+        for one in np.unique(leg[inside]):   # the legs in order, as the reference warns
+            mine = leg == one
+            m = int(np.argmax(np.where(inside[mine], depth[mine], -np.inf)))
+            warnings.append(f"leg {one + 1}: swing foot {depth[mine][m] * 1e3:.2f} mm below the "
+                            f"surface at t = {ts[mine][m]:.3f} s (raise gait.swing_height)")
     return feet, feet_d, feet_dd, contact
