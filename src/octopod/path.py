@@ -106,6 +106,10 @@ class Curve:
         if self.zd is not None and all(e.constant is not None for e in (self.xd, self.yd,
                                                                           self.zd)):
             self.constant_speed = float(self.speed(np.zeros(1))[0])
+        #: z solved on the surface, whose gradient does not depend on z (f = c z + a(x, y), a
+        #: height field): r′ and so ‖r′‖ need no z
+        self._speed_without_z = self.zd is None and all(
+            "z" not in {v.name for v in surface.f.diff(c).sym.free_symbols} for c in "xyz")
 
     def _z_on_surface(self, X, Y, key="path.z"):
         """z with f(X, Y, z) = 0 by Newton from z = 0, values only."""
@@ -159,6 +163,13 @@ class Curve:
     def speed_values(self, G):
         """‖r′(γ)‖ at γ values (an array of G's shape), as :meth:`speed` but without stacking
         r′ when z is given (issue 12)."""
+        if self.zd is None and self._speed_without_z:
+            # tangent(G) without solving for z: z′ = −(f_x x′ + f_y y′)/f_z, f's gradient free of z
+            X, Y = self.x(G), self.y(G)
+            gx, gy, gz = (self.surface.f.diff(c).value_at(X, Y, 0.0) for c in "xyz")
+            xd, yd = self.xd.value_at(G), self.yd.value_at(G)
+            zd = -(gx * xd + gy * yd) / gz
+            return np.broadcast_to(np.sqrt(xd * xd + yd * yd + zd * zd), np.shape(G))
         if self.zd is None:
             return self.speed(G)
         if self.constant_speed is not None:
