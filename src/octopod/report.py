@@ -298,8 +298,11 @@ def footholds(run: RunData) -> np.ndarray:
 def _rounded(a, decimals):
     """A JSON-ready nested list, NaN as null."""
     a = np.round(np.asarray(a, float), decimals)
-    return [None if not math.isfinite(v) else v for v in a.ravel().tolist()] if a.ndim == 1 \
-        else [_rounded(r, decimals) for r in a]
+    if a.ndim != 1:
+        return [_rounded(r, decimals) for r in a]
+    if np.isfinite(a).all():                    # (most series: no element to replace)
+        return a.tolist()
+    return [None if not math.isfinite(v) else v for v in a.tolist()]
 
 
 def _series(columns, names, idx):
