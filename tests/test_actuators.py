@@ -367,6 +367,30 @@ def test_torque_speed_figure_counts_every_sample_and_draws_the_envelope(base, tm
     assert not ax.get_lines() and int(ax.get_images()[0].get_array().sum()) > 0
 
 
+def test_the_written_torque_speed_figures_are_those_of_new_figures(base, tmp_path):
+    """``finish`` draws the three figures into one Figure (its axes and colorbars kept): the
+    same pixels as each drawn into a new Figure (``figures()``), with an envelope and a legend
+    (a limit set) and without, tau19 first and its envelope gone in the next."""
+    import matplotlib.image as mpimg
+    from octopod.figures import save_figures
+    r, res = base
+    limits = ("[limits.tau19]\npeak_torque = 15.0\nstall_torque = 20.0\nno_load_speed = 9.0\n"
+              "rms_torque = 6.0\n[limits.tau2]\nmax_speed = 3.0\n")
+    for sub, lim in (("lim", limits), ("none", None)):
+        (tmp_path / sub).mkdir()
+        *_, c = _collector(tmp_path / sub, lim) if lim else _collector(tmp_path / sub)
+        c.add(0, res, {})
+        (tmp_path / sub / "run").mkdir()
+        names = c.finish(tmp_path / sub / "run", plots=True)
+        assert names == sorted(f"torque_speed_tau{k}.png" for k in (19, 2, 6))
+        ref = save_figures(c.figures(), tmp_path / sub / "ref")
+        assert ref == names
+        for name in names:
+            a = mpimg.imread(tmp_path / sub / "ref" / name)
+            b = mpimg.imread(tmp_path / sub / "run" / "figures" / name)
+            assert a.shape == b.shape and np.array_equal(a, b), (sub, name)
+
+
 # -- zoomed figures, titles, zero line -----------------------------------------------------------
 
 def test_zoomed_figures_show_one_gait_cycle_at_full_rate(base):

@@ -462,10 +462,18 @@ class ActuatorRequirements:
         if not plots:
             return []
         from .figures import save_figures
-        return save_figures(self.figures(), Path(folder) / "figures")
+        # one Figure for the three: each drawn into the last one's axes and colorbars, which
+        # keep their ticks (issue 12: making the ticks was about half of these figures' time);
+        # the same pixels as the figures of figures() (tests/test_actuators.py)
+        title = f"{self.scenario_name}, solver {self.solver}, {_MODE_NAME[self.design]}"
+        names, fig = [], None
+        for a in ACTUATORS:
+            fig = torque_speed_figure(a, self.hist[a], self.robot, title, into=fig)
+            names += save_figures({f"torque_speed_{a}.png": fig}, Path(folder) / "figures")
+        return sorted(names)
 
 
-def torque_speed_figure(actuator: str, hists, robot: Robot, title: str = ""):
+def torque_speed_figure(actuator: str, hists, robot: Robot, title: str = "", into=None):
     """Operating points of one actuator type in the (|θ̇|, |τ|) plane: a 2×2 grid, rows the long
     and short legs, columns stance (blue) and swing (orange); colour: the number of samples in
     each bin (log scale) over every sample of every leg of the set; the envelope of the robot
@@ -475,14 +483,28 @@ def torque_speed_figure(actuator: str, hists, robot: Robot, title: str = ""):
     :class:`GrowingHistogram` (series long, short).  The torque axis is shared and covers the
     envelope; each column has its own speed axis (stance rates are an order of magnitude below
     swing rates): the swing column's covers the envelope, the stance column's only its data
-    (the envelope's speed limits may lie beyond it)."""
+    (the envelope's speed limits may lie beyond it).
+    ``into``: a figure this function made before, emptied and drawn into instead of a new one
+    (its axes and colorbars kept)."""
     from matplotlib.colors import LogNorm
     from matplotlib.figure import Figure
 
     k = actuator[3:]
-    fig = Figure(figsize=(11, 8))
-    fig.subplots_adjust(left=0.08, right=0.88, bottom=0.08, top=0.87, hspace=0.3, wspace=0.2)
-    axes = fig.subplots(2, 2, sharex="col", sharey=True)
+    if into is None:
+        fig = Figure(figsize=(11, 8))
+        fig.subplots_adjust(left=0.08, right=0.88, bottom=0.08, top=0.87, hspace=0.3,
+                            wspace=0.2)
+        axes = fig.subplots(2, 2, sharex="col", sharey=True)
+        fig._octopod_colorbars = [None, None]
+    else:
+        fig = into
+        axes = np.array(fig.axes[:4]).reshape(2, 2)
+        for ax in axes.ravel():
+            for artist in [*ax.lines, *ax.images]:
+                artist.remove()
+            if ax.get_legend() is not None:
+                ax.get_legend().remove()
+    colorbars = fig._octopod_colorbars
     fig.suptitle(f"τ{k}: torque–speed operating points (samples per bin)\n{title}")
     vmax = max(max(int(h.counts.max()) for h in hists), 1)
     norm = LogNorm(0.3, vmax)            # a single sample still shows in colour
@@ -526,9 +548,12 @@ def torque_speed_figure(actuator: str, hists, robot: Robot, title: str = ""):
                 ax.set_xlabel(f"|dθ{k}/dt| [rad/s]")
             if p == 0:
                 ax.set_ylabel(f"|τ{k}| [N·m]")
-        if image is not None:
-            fig.colorbar(image, ax=list(axes[:, p]), label=f"samples per bin ({phase})",
-                         fraction=0.05, pad=0.02)
+        if image is not None and colorbars[p] is None:
+            colorbars[p] = fig.colorbar(image, ax=list(axes[:, p]),
+                                        label=f"samples per bin ({phase})", fraction=0.05,
+                                        pad=0.02)
+        elif image is not None:
+            colorbars[p].update_normal(image)
         axes[0, p].set_xlim(0, xmax[p] or 1.0)
     axes[0, 0].set_ylim(0, ymax or 1.0)
     return fig
