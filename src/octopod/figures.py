@@ -57,7 +57,8 @@ def _fast_figures_available() -> bool:
     return (version == (3, 11) and RenderMode is not None
             and all(hasattr(FT2Font, a) for a in ("_layout", "_set_transform", "_render_glyph"))
             and all(hasattr(RendererAgg, a) for a in ("_prepare_font", "_update_methods"))
-            and all(hasattr(Axis, a) for a in ("_update_ticks", "_get_ticklabel_bboxes")))
+            and all(hasattr(Axis, a) for a in ("_update_ticks", "_get_ticklabel_bboxes"))
+            and hasattr(fontManager, "_find_fonts_by_props"))
 
 
 #: :func:`paint_figures` draws the fast way (:func:`_fast_figures_available`)
