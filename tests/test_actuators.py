@@ -391,6 +391,31 @@ def test_the_written_torque_speed_figures_are_those_of_new_figures(base, tmp_pat
             assert a.shape == b.shape and np.array_equal(a, b), (sub, name)
 
 
+def test_a_figure_drawn_into_another_with_a_colorbar_less_is_a_new_one(tmp_path):
+    """``torque_speed_figure(into=...)`` where the last figure had a colorbar this one has not
+    (no swing samples): a new Figure, the same pixels as drawn into none (review)."""
+    import matplotlib.image as mpimg
+    from octopod.actuators import torque_speed_figure
+    from octopod.figures import save_figures
+    robot = robot_for(load_scenario())
+    rng = np.random.default_rng(0)
+
+    def hists(swing):
+        a, b = GrowingHistogram(2), GrowingHistogram(2)
+        a.add(rng.integers(0, 2, 500), rng.random(500), rng.random(500) * 5)
+        if swing:
+            b.add(rng.integers(0, 2, 500), rng.random(500) * 3, rng.random(500) * 5)
+        return a, b
+    first = torque_speed_figure("tau2", hists(True), robot, "x")
+    h = hists(False)
+    fig = torque_speed_figure("tau6", h, robot, "x", into=first)
+    assert fig is not first and len(fig.axes) == 5        # four axes, one colorbar
+    save_figures({"a.png": fig}, tmp_path / "into")
+    save_figures({"a.png": torque_speed_figure("tau6", h, robot, "x")}, tmp_path / "new")
+    assert np.array_equal(mpimg.imread(tmp_path / "into" / "a.png"),
+                          mpimg.imread(tmp_path / "new" / "a.png"))
+
+
 # -- zoomed figures, titles, zero line -----------------------------------------------------------
 
 def test_zoomed_figures_show_one_gait_cycle_at_full_rate(base):

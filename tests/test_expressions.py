@@ -148,3 +148,14 @@ def test_compiled_expressions_equal_sympys_numpy_lambdify_and_load_no_numpy_subm
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == "0"
+
+
+def test_a_derivative_of_a_derivative_of_abs_is_made_as_before():
+    """The printer has lambdify's own settings (unknown functions allowed): the second
+    derivative of abs (a DiracDelta) is made, as with modules="numpy", and the first evaluates
+    (review)."""
+    ex = parse_expression("abs(x - 1) + x", "path.x", ("x",))
+    d1 = ex.diff("x")
+    d2 = d1.diff("x")                                    # made, not an error
+    assert "DiracDelta" in str(d2.sym)
+    assert np.array_equal(d1(np.array([0.0, 2.0])), [0.0, 2.0])

@@ -102,6 +102,8 @@ def test_another_matplotlib_draws_the_plain_way_the_same_pictures(inputs, tmp_pa
     some = ["q6.png", "gait.png", "grf_static.png", "q6" + CYCLE_SUFFIX]
     assert paint_figures(data, gait, ("", "_static"), tmp_path, some, **kw) == sorted(some)
     assert_same_pictures(tmp_path, ref, some)
+    with pytest.raises(ValueError):                      # as the fast way: not a figure's name
+        paint_figures(data, gait, ("", "_static"), tmp_path, ["nonexistent.png"], **kw)
 
 
 def test_the_written_pngs_carry_the_metadata_of_savefig(inputs, tmp_path):

@@ -150,3 +150,21 @@ def test_expression_shortcuts_give_the_lambdified_values():
     fz = f.diff("z")
     assert fz.constant == 1.0 and fz(g, g[:, None], 0.0).shape == (7, 7)
     assert f.diff("x").value_at(g, g, g) == 0.0
+
+
+def test_the_gaits_cached_tables_follow_a_gait_changed_in_place():
+    """feet_motion's tables, cached on the Gait, are those of its footholds and swings now: a
+    foothold moved in place, a swing taken away — the same feet as the reference (review)."""
+    from octopod.scenario import load_scenario, plan_motion, robot_for, sample_times
+    sc = load_scenario()
+    surface, curve, timing, gait = plan_motion(sc, robot_for(sc))
+    t = sample_times(sc)[::7]
+    feet_motion(gait, sc.gait, surface, t)               # the tables made and kept
+    gait.footholds[0][1:] += [0.0, 0.05, 0.0]
+    for a, b in zip(feet_motion_reference(gait, sc.gait, surface, t),
+                    feet_motion(gait, sc.gait, surface, t)):
+        assert np.array_equal(a, b)
+    gait.swings[0], gait.footholds[0] = gait.swings[0][:-1], gait.footholds[0][:-1]
+    for a, b in zip(feet_motion_reference(gait, sc.gait, surface, t),
+                    feet_motion(gait, sc.gait, surface, t)):
+        assert np.array_equal(a, b)

@@ -490,6 +490,9 @@ def torque_speed_figure(actuator: str, hists, robot: Robot, title: str = "", int
     from matplotlib.figure import Figure
 
     k = actuator[3:]
+    if into is not None and [h.edges() is None for h in hists] != \
+            [cb is None for cb in into._octopod_colorbars]:
+        into = None         # a colorbar to add or to take away: a new figure
     if into is None:
         fig = Figure(figsize=(11, 8))
         fig.subplots_adjust(left=0.08, right=0.88, bottom=0.08, top=0.87, hspace=0.3,

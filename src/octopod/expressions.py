@@ -54,8 +54,11 @@ _SYMBOL_CACHE = {}
 
 
 def _numpy_printer():
+    """NumPy's printer with the settings ``lambdify`` gives it for ``modules="numpy"``, but the
+    functions named by their module (numpy.sin), the only name in the namespace."""
     from sympy.printing.numpy import NumPyPrinter
-    return NumPyPrinter
+    return NumPyPrinter({"fully_qualified_modules": True, "inline": True,
+                         "allow_unknown_functions": True})
 
 
 def _symbol(name):
@@ -77,8 +80,9 @@ class Expression:
         # run ``from numpy import *``, which imports NumPy's lazily loaded submodules (f2py,
         # testing...: 0.12 s of every run's start, measured; issue 12); the code printed is the
         # same functions (numpy.sin for sin), so the values are the same
-        self._fn = sp.lambdify([_symbol(v) for v in variables], sym, modules=[{"numpy": np}],
-                               printer=_numpy_printer())
+        # (the printer writes Abs as abs: NumPy's, as ``from numpy import *`` made it)
+        self._fn = sp.lambdify([_symbol(v) for v in variables], sym,
+                               modules=[{"numpy": np, "abs": np.abs}], printer=_numpy_printer())
         self._diff = {}
         #: the value of an expression without variables (a float), else None: evaluated as
         #: np.full, without calling the lambdified function (issue 12)

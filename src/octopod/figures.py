@@ -676,11 +676,13 @@ def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=No
     if not FAST_FIGURES:
         # another matplotlib than the fast way's (:func:`_fast_figures_available`): the plain
         # way, one figure at a time
+        written = []
         with matplotlib.rc_context(rc):
             for name in names:
-                save_figures(make_figures(data, gait, modes, only=[name], cycle=cycle,
-                                          window=window, title=title), folder, dpi)
-        return sorted(names)
+                (fig,) = make_figures(data, gait, modes, only=[name], cycle=cycle,
+                                      window=window, title=title).values()
+                written += save_figures({name: fig}, folder, dpi)
+        return sorted(written)
     pool, kept = _pool or _FigurePool(), _POOL
     try:
         _POOL = pool

@@ -255,9 +255,10 @@ class _FeetTables:
 
 
 def _feet_tables(gait: Gait, surface: Surface, inclination: float) -> _FeetTables:
-    key = (surface, float(inclination))
+    key = (surface, float(inclination), gait.n_phases, gait.n_legs)
     got = gait._tables.get(key)
-    if got is not None and got[0] is gait.footholds and got[1] is gait.swings:
+    if got is not None and _same_arrays(got[0], gait.footholds) and \
+            _same_arrays(got[1], gait.swings):
         return got[2]
     n, L = gait.n_phases, gait.n_legs
     k = np.arange(n)
@@ -281,8 +282,14 @@ def _feet_tables(gait: Gait, surface: Surface, inclination: float) -> _FeetTable
     cat = lambda a: np.concatenate(a) if a else np.zeros((0, 3))  # noqa: E731
     tables = _FeetTables(np.concatenate(gait.footholds), stand, swinging, swing, cat(start),
                          cat(chord), cat(lift))
-    gait._tables[key] = (gait.footholds, gait.swings, tables)
+    # copies: a gait changed in place (its lists or their arrays) does not match them
+    gait._tables[key] = ([np.array(F) for F in gait.footholds],
+                         [np.array(k) for k in gait.swings], tables)
     return tables
+
+
+def _same_arrays(kept, now) -> bool:
+    return len(kept) == len(now) and all(np.array_equal(a, b) for a, b in zip(kept, now))
 
 
 def feet_motion(gait: Gait, settings: GaitSettings, surface: Surface, t, warnings=None):

@@ -278,19 +278,7 @@ class Timing:
     def gamma(self, t) -> Jet:
         """γ(t) as a jet: s_arc(γ(t)) = s(t) to 1e-9 L, with γ̇ and γ̈ exact from the relation."""
         s, sd, sdd = self.profile(t)
-        g = np.interp(s, self.cum, self.edges)
-        for _ in range(50):
-            speed = self.curve.speed(g)
-            err = self.arc(g) - s
-            g = np.clip(g - err / speed, self.g0, self.g1)
-            if np.abs(err).max(initial=0) <= ARC_RTOL * self.length:
-                break
-        err = np.abs(self.arc(g) - s)
-        if not np.all(err <= GAMMA_TOL * self.length):
-            k = int(np.argmax(np.where(np.isfinite(err), err, np.inf)))
-            raise PathError(f"cannot find γ(t) at t = {np.asarray(t).ravel()[k]:.4f} s (Newton on "
-                            f"the arc length did not converge: error {float(err.ravel()[k]):.3g} m)",
-                            key="path")
+        g = self._solve_arc(t, s, self.curve.speed, self.arc)
         speed = self.curve.speed(g)
         if speed.min(initial=np.inf) <= DEGENERATE:
             k = int(np.argmin(speed))
@@ -306,20 +294,25 @@ class Timing:
         :meth:`arc_fast`), without its derivatives: (γ, s, ṡ, s̈).  :func:`module_poses` takes γ̇
         and γ̈ from the curve's speed and its γ-derivative at γ, which it computes anyway."""
         s, sd, sdd = self.profile(t)
+        return self._solve_arc(t, s, self.curve.speed_values, self.arc_fast), s, sd, sdd
+
+    def _solve_arc(self, t, s, speed_of, arc_of):
+        """γ with arc_of(γ) = s by Newton from the tabulated arc length (slope speed_of(γ)), to
+        ARC_RTOL; a PathError naming the time where it is not within GAMMA_TOL."""
         g = np.interp(s, self.cum, self.edges)
         for _ in range(50):
-            speed = self.curve.speed_values(g)
-            err = self.arc_fast(g) - s
+            speed = speed_of(g)
+            err = arc_of(g) - s
             g = np.clip(g - err / speed, self.g0, self.g1)
             if np.abs(err).max(initial=0) <= ARC_RTOL * self.length:
                 break
-        err = np.abs(self.arc_fast(g) - s)
+        err = np.abs(arc_of(g) - s)
         if not np.all(err <= GAMMA_TOL * self.length):
             k = int(np.argmax(np.where(np.isfinite(err), err, np.inf)))
             raise PathError(f"cannot find γ(t) at t = {np.asarray(t).ravel()[k]:.4f} s (Newton on "
                             f"the arc length did not converge: error {float(err.ravel()[k]):.3g} m)",
                             key="path")
-        return g, s, sd, sdd
+        return g
 
 
 @dataclass
