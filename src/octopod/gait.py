@@ -184,6 +184,19 @@ def _lift_direction(surface: Surface, P0, P1, inclination):
     return np.cos(inclination) * e + np.sin(inclination) * np.cross(c, e)
 
 
+def _phase_scaling(gait: Gait, t):
+    """Per sample: its phase k, the quintic scaling u(t) over the phase with u̇, ü, and the
+    swing height's profile w = 4 u (1 − u) with ẇ, ẅ."""
+    T = gait.phase_times
+    k = np.clip(np.searchsorted(T, t, side="right") - 1, 0, gait.n_phases - 1)
+    dt = T[k + 1] - T[k]
+    tau = np.clip((t - T[k]) / dt, 0.0, 1.0)
+    u, ud, udd = quintic(tau)
+    ud, udd = ud / dt, udd / dt ** 2
+    w, wd, wdd = 4 * u * (1 - u), 4 * ud * (1 - 2 * u), 4 * (udd * (1 - 2 * u) - 2 * ud * ud)
+    return k, (u, ud, udd), (w, wd, wdd)
+
+
 def feet_motion_reference(gait: Gait, settings: GaitSettings, surface: Surface, t,
                           warnings=None):
     """Feet positions, velocities, accelerations (N, 8, 3) and contact flags (N, 8) at times t:
@@ -195,14 +208,7 @@ def feet_motion_reference(gait: Gait, settings: GaitSettings, surface: Surface, 
     warning appended to the list ``warnings`` (if given; the gait itself is not changed).
     """
     t = np.asarray(t, float)
-    T = gait.phase_times
-    n = gait.n_phases
-    k = np.clip(np.searchsorted(T, t, side="right") - 1, 0, n - 1)
-    dt = T[k + 1] - T[k]
-    tau = np.clip((t - T[k]) / dt, 0.0, 1.0)
-    u, ud, udd = quintic(tau)
-    ud, udd = ud / dt, udd / dt ** 2
-    w, wd, wdd = 4 * u * (1 - u), 4 * ud * (1 - 2 * u), 4 * (udd * (1 - 2 * u) - 2 * ud * ud)
+    k, (u, ud, udd), (w, wd, wdd) = _phase_scaling(gait, t)
     N, L = len(t), gait.n_legs
     feet, feet_d, feet_dd = np.zeros((N, L, 3)), np.zeros((N, L, 3)), np.zeros((N, L, 3))
     contact = np.ones((N, L), bool)
@@ -303,14 +309,7 @@ def feet_motion(gait: Gait, settings: GaitSettings, surface: Surface, t, warning
     the gait built once per run (:func:`_feet_tables`; tests/test_path_fast.py).
     """
     t = np.asarray(t, float)
-    T = gait.phase_times
-    n = gait.n_phases
-    k = np.clip(np.searchsorted(T, t, side="right") - 1, 0, n - 1)
-    dt = T[k + 1] - T[k]
-    tau = np.clip((t - T[k]) / dt, 0.0, 1.0)
-    u, ud, udd = quintic(tau)
-    ud, udd = ud / dt, udd / dt ** 2
-    w, wd, wdd = 4 * u * (1 - u), 4 * ud * (1 - 2 * u), 4 * (udd * (1 - 2 * u) - 2 * ud * ud)
+    k, (u, ud, udd), (w, wd, wdd) = _phase_scaling(gait, t)
     tab = _feet_tables(gait, surface, settings.swing_inclination)
     N, L = len(t), gait.n_legs
     feet = tab.footholds[tab.stand[k]]
