@@ -162,22 +162,29 @@ def test_a_singular_barrier_hessian_is_not_a_failure():
     """At 1 kHz, samples 10551–10561 of the default run, static mode: μ_required falls to 1e-5;
     from the fifth sample's cold start, Dinkelbach's barrier Hessian turns singular on the last
     one (the cones are thin), which left it unsolved (for the slow NumPy path, whose value there
-    is 11× too high). Now the kernel solves it: certified, no higher than the value of a longer
-    history, and feasible on the full problem (Clarabel) at μ (1 + 1e-6)."""
+    is 11× too high). Now the kernel solves it: no higher than the value of a longer history
+    (and within 1e-6 of it where that one is certified), feasible on the full problem (Clarabel)
+    at μ (1 + 1e-6) and infeasible at μ (1 − 1e-2) (at this μ Clarabel cannot tell 1e-3 apart:
+    "AlmostSolved" there).  Certified or an attained bound: which of the two is decided by
+    round-off there (inputs moved by ±1 ulp at random left it certified in 21 of 200 trials;
+    NumPy 1.26's give the bound, 5e-7 above the certified value), so the test takes either."""
     def last(start):
         robot, system, st, contact, joint, normals, grf, f12 = _chunk_forces(start, 10562, 1000)
         mu, _, status, _ = mu_sequence(*_inputs(robot, st, contact, joint, normals, grf, f12, 0))
         return mu, status, system, contact, normals
     mu, status, system, contact, normals = last(10551)
-    assert (status > 0).all() and status[-1] == 1
+    assert (status > 0).all()
     bound, status_long, *_ = last(10500)
     # (an attained bound or certified: to the certificate's tolerance on μ, 1e-10 (1 + μ))
     assert status_long[-1] > 0 and mu[-1] <= bound[-1] + 1e-10 * (1 + bound[-1])
+    if status_long[-1] == 1:
+        assert mu[-1] <= bound[-1] * (1 + 1e-6)
     assert 5e-6 < mu[-1] < 2e-5
     A, b = D.dense(system)
-    ok, _ = clarabel_feasible(A[-1], b[-1, :, 0], normals[-1], np.flatnonzero(contact[-1]),
-                              mu[-1] * (1 + 1e-6))
-    assert ok in ("Solved", "AlmostSolved")
+    stance = np.flatnonzero(contact[-1])
+    ok, _ = clarabel_feasible(A[-1], b[-1, :, 0], normals[-1], stance, mu[-1] * (1 + 1e-6))
+    no, _ = clarabel_feasible(A[-1], b[-1, :, 0], normals[-1], stance, mu[-1] * (1 - 1e-2))
+    assert ok in ("Solved", "AlmostSolved") and no == "PrimalInfeasible"
 
 
 def test_modes_solved_together_equal_modes_solved_apart(chunk):
