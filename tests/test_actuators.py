@@ -11,6 +11,7 @@ import numpy as np
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 import pytest
+from scipy.integrate import trapezoid
 
 import octopod
 from octopod.actuators import ActuatorRequirements, GrowingHistogram, format_table
@@ -75,8 +76,8 @@ def test_rollup_per_type_set_and_leg_equals_the_results_table(base):
                 assert e["peak_abs_rate_rad_s"] == np.abs(rate[:, legs]).max()
                 assert e["peak_mechanical_power_W"] == np.abs(p[:, legs]).max()
                 # work: the trapezoid of the clipped power over the samples, summed over legs
-                wpos = sum(np.trapezoid(np.maximum(p[:, i], 0), t) for i in legs)
-                wneg = sum(np.trapezoid(np.minimum(p[:, i], 0), t) for i in legs)
+                wpos = sum(trapezoid(np.maximum(p[:, i], 0), t) for i in legs)
+                wneg = sum(trapezoid(np.minimum(p[:, i], 0), t) for i in legs)
                 assert e["positive_work_J"] == pytest.approx(wpos, rel=1e-12)
                 assert e["negative_work_J"] == pytest.approx(wneg, rel=1e-12)
                 assert e["positive_work_J"] > 0 > e["negative_work_J"]
@@ -86,7 +87,7 @@ def test_rollup_per_type_set_and_leg_equals_the_results_table(base):
                 assert e["peak_abs_torque_Nm"] == np.abs(tau[:, i]).max()
                 assert e["peak_torque_time_s"] == t[np.argmax(np.abs(tau[:, i]))]
                 assert e["positive_work_J"] == pytest.approx(
-                    np.trapezoid(np.maximum(p[:, i], 0), t), rel=1e-12)
+                    trapezoid(np.maximum(p[:, i], 0), t), rel=1e-12)
     # and the old per-actuator table still agrees
     assert r.summary["actuators"]["leg3_tau19"]["dynamic"]["peak_abs_torque_Nm"] == \
         by["tau19"]["legs"]["leg3"]["dynamic"]["peak_abs_torque_Nm"]
@@ -105,7 +106,7 @@ def test_work_by_an_independent_computation_on_a_known_motion():
     np.testing.assert_allclose(m.w_pos, np.arange(1, 9), rtol=1e-5)
     np.testing.assert_allclose(m.w_neg, -np.arange(1, 9), rtol=1e-5)
     p = tau * rate
-    np.testing.assert_allclose(m.w_pos, np.trapezoid(np.maximum(p, 0), t, axis=0), rtol=1e-13)
+    np.testing.assert_allclose(m.w_pos, trapezoid(np.maximum(p, 0), t, axis=0), rtol=1e-13)
     np.testing.assert_allclose(m.power.value, np.abs(p).max(0))
     np.testing.assert_allclose(m.rms, np.sqrt(np.mean(tau ** 2, 0)), rtol=1e-13)
 
@@ -117,7 +118,7 @@ def test_energy_and_cost_of_transport(base):
     total = 0.0
     for a, q in ANGLE.items():
         p = _legs(res, f"leg{{i}}_{a}") * _legs(res, f"leg{{i}}_{q}_d")
-        total += np.trapezoid(np.maximum(p, 0), t, axis=0).sum()
+        total += trapezoid(np.maximum(p, 0), t, axis=0).sum()
     robot = load_robot()
     assert e["dynamic"]["positive_work_J"] == pytest.approx(total, rel=1e-12)
     assert e["distance_m"] == pytest.approx(3.0, rel=1e-9)        # the straight 3 m path

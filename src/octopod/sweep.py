@@ -48,6 +48,10 @@ import numpy as np
 
 from .errors import InputError
 
+#: NumPy's trapezoid rule: np.trapezoid since NumPy 2.0, np.trapz (the same function) before;
+#: pyproject allows NumPy 1.26 (scipy.integrate.trapezoid would cost each worker 0.3-0.45 s of import)
+_trapezoid = getattr(np, "trapezoid", None) or np.trapz
+
 __all__ = ["Sweep", "load_sweep", "run_sweep", "run_design", "design_metrics", "SweepResult",
            "default_sweep_path", "design_hash", "HEADLINE"]
 
@@ -385,7 +389,7 @@ def positive_work(table: dict, modes=("", "_static")) -> dict:
                 col = f"leg{i}_{a}{s}"
                 if col in table:
                     p = np.maximum(np.asarray(table[col], float) * rate, 0.0)
-                    out[col] = float(np.trapezoid(p, t))
+                    out[col] = float(_trapezoid(p, t))
     return out
 
 
