@@ -379,6 +379,17 @@ def _check_gradient(curve: Curve, P, gam, t, timing=None, gnorm=None):
                         value=curve.surface.f.text)
 
 
+def _check_module2(g2, res, behind, t, gamma, L2):
+    """Module 2's point γ2 found: finite, ‖s2‖ from the joint to JOINT_TOL (``res``) and behind
+    it; else a PathError at the first sample where not (γ: module 1's)."""
+    bad = ~np.isfinite(g2) | (res > JOINT_TOL) | ~behind
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise PathError(f"no point of the offset path lies at {L2} m behind the spherical joint "
+                        f"at t = {t[k]:.4f} s (γ = {gamma[k]:.6g}): module 2 cannot be placed",
+                        key="path")
+
+
 def module_poses_reference(curve: Curve, timing: Timing, t, height: float, s1,
                            s2) -> ModulePoses:
     """Poses of module 1 (on the offset path, frame from tangent and normal) and module 2 (on the
@@ -415,12 +426,7 @@ def module_poses_reference(curve: Curve, timing: Timing, t, height: float, s1,
     Q = curve.offset(g2, height)
     res = np.abs(np.linalg.norm(Q - Jv, axis=-1) - L2)
     behind = np.einsum("ni,ni->n", Q - Jv, x1.v) < 0
-    bad = ~np.isfinite(g2) | (res > JOINT_TOL) | ~behind
-    if bad.any():
-        k = int(np.argmax(bad))
-        raise PathError(f"no point of the offset path lies at {L2} m behind the spherical joint "
-                        f"at t = {t[k]:.4f} s (γ = {G.v[k]:.6g}): module 2 cannot be placed",
-                        key="path")
+    _check_module2(g2, res, behind, t, G.v, L2)
     Ppath2 = curve.point(g2)
     _check_on_surface(curve, Ppath2, g2, t, timing)
     _check_gradient(curve, Ppath2, g2, t, timing)
@@ -586,12 +592,7 @@ def module_poses(curve: Curve, timing: Timing, t, height: float, s1, s2) -> Modu
     dq = Q.v - Jv
     res = np.abs(np.sqrt(_rows_dot(dq, dq)) - L2)
     behind = _rows_dot(dq, x1.v) < 0
-    bad = ~np.isfinite(g2) | (res > JOINT_TOL) | ~behind
-    if bad.any():
-        k = int(np.argmax(bad))
-        raise PathError(f"no point of the offset path lies at {L2} m behind the spherical joint "
-                        f"at t = {t[k]:.4f} s (γ = {g[k]:.6g}): module 2 cannot be placed",
-                        key="path")
+    _check_module2(g2, res, behind, t, g, L2)
     gnorm2 = np.sqrt(_rows_dot(Gr2.v, Gr2.v))
     _check_on_surface(curve, P2.v.T, g2, t, timing, gnorm=gnorm2)
     _check_gradient(curve, P2.v.T, g2, t, timing, gnorm=gnorm2)
