@@ -452,6 +452,23 @@ def test_resume_after_a_killed_sweep_runs_only_the_missing_designs(client, exter
     _same(again.rows, res.rows)
 
 
+def test_a_sweep_whose_every_design_fails_says_so(external_cluster, tmp_path, capsys):
+    """Every design failed (here each out of reach): the sweep still ends with 0 and its table,
+    and stderr says that all failed, with the first design's error."""
+    path = write(tmp_path, """name = "all-fail"
+scenario = "base.toml"
+[[parameter]]
+key = "body.height"
+values = [0.30, 0.32]
+""")
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--scheduler",
+                 external_cluster, "--no-plots"]) == 0
+    out, err = capsys.readouterr()
+    assert "2 designs (2 run, 0 from the journal, 2 failed)" in out
+    assert "octopod: warning: every design of the sweep failed; the first: " in err
+    assert "out of reach" in err
+
+
 def test_same_table_through_an_external_scheduler(grid_sweep, external_cluster, tmp_path,
                                                   capsys):
     path, local = grid_sweep

@@ -230,6 +230,12 @@ def cmd_sweep(args, progress):
           f"{len(result.figures)} figures")
     for line in summary_lines(result):
         print(line)
+    if n and result.failed == n:
+        # a sweep's designs may fail (out of reach...) and it still ends well; all of them
+        # failing is worth a word (often one mistake shared by every design)
+        first = next(r["error"] for r in result.rows if r["error"])
+        print(f"octopod: warning: every design of the sweep failed; the first: {first}",
+              file=sys.stderr)
     return 0
 
 
