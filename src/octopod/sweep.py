@@ -49,7 +49,8 @@ import numpy as np
 from .errors import InputError
 
 #: NumPy's trapezoid rule: np.trapezoid since NumPy 2.0, np.trapz (the same function) before;
-#: pyproject allows NumPy 1.26 (scipy.integrate.trapezoid would cost each worker 0.3-0.45 s of import)
+#: pyproject allows NumPy 1.26 (scipy.integrate.trapezoid would cost each worker 0.3-0.45 s of
+#: import)
 _trapezoid = getattr(np, "trapezoid", None) or np.trapz
 
 __all__ = ["Sweep", "load_sweep", "run_sweep", "run_design", "design_metrics", "SweepResult",
