@@ -673,31 +673,28 @@ def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=No
           # titles at their place above the axes without the automatic search for x-axis
           # decorations above it (none here): a tight bounding box less per figure
           "axes.titley": 1.0}
-    if not FAST_FIGURES:
-        # another matplotlib than the fast way's (:func:`_fast_figures_available`): the plain
-        # way, one figure at a time
-        written = []
-        with matplotlib.rc_context(rc):
-            for name in names:
-                (fig,) = make_figures(data, gait, modes, only=[name], cycle=cycle,
-                                      window=window, title=title).values()
-                written += save_figures({name: fig}, folder, dpi)
-        return sorted(written)
-    pool, kept = _pool or _FigurePool(), _POOL
+    # with another matplotlib than the fast way's (:func:`_fast_figures_available`), the plain
+    # way: a new Figure each, saved by savefig
+    pool = (_pool or _FigurePool()) if FAST_FIGURES else None
+    kept, written = _POOL, []
     try:
         _POOL = pool
         with matplotlib.rc_context(rc):
             for name in names:
                 (fig,) = make_figures(data, gait, modes, only=[name], cycle=cycle,
                                       window=window, title=title).values()
+                if pool is None:
+                    written += save_figures({name: fig}, folder, dpi)
+                    continue
                 if not isinstance(fig.canvas, _Canvas):
                     _Canvas(fig)
                 fig.set_dpi(dpi)
                 pool.draw(fig)
                 _write_png(fig.canvas, folder / name, dpi)
+                written.append(name)
     finally:
         _POOL = kept
-    return sorted(names)
+    return sorted(written)
 
 
 _JOB = None
