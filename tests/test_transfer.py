@@ -101,6 +101,59 @@ def test_slots_give_back_the_columns_and_refuse_what_does_not_fit():
     slots.close()
 
 
+def test_a_lent_slot_is_free_again_only_when_nothing_refers_to_its_columns():
+    """take(copy=False): the columns are the slot's memory itself, and the slot goes back to the
+    free list only when the last view of it — a NumPy column, an Arrow array or slice made from
+    one — is gone, never before."""
+    import pyarrow as pa
+    rng = np.random.default_rng(2)
+    a, b = _table(rng, n=50), _table(rng, 3, 1, n=50)
+    slots = P._Slots(2, 12 * 50 * 8 + 16 * P._ALIGN)
+    layout = slots.put(1, (a, b))
+    slots.free.remove(1)
+    ta, tb = slots.take(1, layout, copy=False)
+    assert 1 not in slots.free
+    whole = np.frombuffer(slots.mem, np.uint8, slots.nbytes, slots.nbytes)
+    for x, y in ((a, ta), (b, tb)):
+        assert list(x) == list(y) and len(y.blocks) == 2
+        for k in x:
+            assert np.array_equal(x[k], y[k]) and np.shares_memory(y[k], whole)
+    del whole
+    arrow = pa.array(ta["c0"]).slice(3, 10)
+    expect = a["c0"][3:13].copy()
+    del ta, tb, y
+    assert 1 not in slots.free                  # the Arrow slice still refers to the slot
+    assert np.array_equal(arrow.to_numpy(), expect)
+    del arrow
+    assert slots.free == [0, 1]
+    slots.close()
+
+
+def test_a_run_with_workers_lends_every_chunk_and_writes_what_one_process_does(tmp_path,
+                                                                           monkeypatch):
+    """octopod.run with two workers takes every chunk's columns from its slot without a copy
+    (none comes back pickled: the writers and collectors let go of them in time), and writes
+    the same tables as one process, value for value."""
+    import octopod
+    lent = []
+    take = P._Slots.take
+
+    def spy(self, slot, layout, copy=True):
+        lent.append(not copy)
+        return take(self, slot, layout, copy)
+    monkeypatch.setattr(P._Slots, "take", spy)
+    kw = dict(fmt="parquet", plots=False, report=False, overrides={"sampling.rate": 200.0})
+    two = octopod.run(None, out=tmp_path / "two", jobs=2, **kw)
+    chunks = -(-two.samples // P.chunk_size(two.samples))
+    assert chunks >= 8 and lent == [True] * chunks
+    octopod.run(None, out=tmp_path / "one", jobs=1, **kw)
+    for name in ("results.parquet", "reactions.parquet"):
+        t1, t2 = (pq.read_table(tmp_path / d / name) for d in ("one", "two"))
+        assert t1.column_names == t2.column_names and t1.num_rows == two.samples
+        for k in t1.column_names:
+            assert np.array_equal(t1[k].to_numpy(), t2[k].to_numpy(), equal_nan=True), k
+
+
 def test_workers_send_every_chunk_through_the_slots(monkeypatch):
     """In a run with workers each chunk comes back through a shared slot (none pickled), with
     the same columns as computed in one process (test_kernels compares them value by value)."""
@@ -109,9 +162,10 @@ def test_workers_send_every_chunk_through_the_slots(monkeypatch):
     taken = []
     take = P._Slots.take
 
-    def spy(self, slot, layout):
+    def spy(self, slot, layout, copy=True):
+        assert copy                         # a consumer that keeps them all: copies
         taken.append(slot)
-        return take(self, slot, layout)
+        return take(self, slot, layout, copy)
     monkeypatch.setattr(P._Slots, "take", spy)
     chunks = list(P.run_chunks(plan, jobs=2, chunk=512))
     assert len(taken) == len(chunks) == -(-len(plan.t) // 512) and set(taken) == {0, 1, 2, 3}

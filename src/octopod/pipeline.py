@@ -7,6 +7,7 @@ the run's length.  Chunks come back in order and are written as they arrive.
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import math
 import mmap
@@ -14,6 +15,7 @@ import multiprocessing as mp
 import os
 import re
 import time
+import weakref
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
@@ -475,9 +477,10 @@ _ALIGN = 64
 class _Slots:
     """Buffers shared with the forked workers, one per chunk in flight: a worker writes its
     chunk's blocks (:func:`_pack`) into the slot the parent gave it and sends back only their
-    layout; the parent copies them out and frees the slot.  ≈ 18 MB per chunk no longer pickled
-    through a pipe: two copies (into the slot, out of it) instead of the pickling, the pipe's two
-    and the unpickling, and no system time in the pipe (issue 12).
+    layout; the parent copies them out and frees the slot, or borrows them until it no longer
+    needs them (:meth:`take`).  ≈ 18 MB per chunk no longer pickled through a pipe: one copy
+    (into the slot) or two instead of the pickling, the pipe's two and the unpickling, and no
+    system time in the pipe (issue 12).
 
     One anonymous shared mapping (``mmap(-1)``: MAP_SHARED | MAP_ANONYMOUS) made before the
     workers are forked: it has no name (nothing in /dev/shm), so nothing can leak — the kernel
@@ -512,15 +515,26 @@ class _Slots:
                 np.stack([columns[k] for k in names], out=self._view(slot, dtype, shape, off))
         return layout
 
-    def take(self, slot: int, layout):
-        """In the parent: the tables of a worker's :meth:`put` (:class:`Columns`, copied out);
-        the slot is free again."""
-        try:
-            return [_unpack((order, [(names, self._view(slot, dtype, shape, off).copy())
-                                     for names, dtype, shape, off in blocks]))
-                    for order, blocks in layout]
-        finally:
-            self.free.append(slot)
+    def take(self, slot: int, layout, copy=True):
+        """In the parent: the tables of a worker's :meth:`put` (:class:`Columns`).  ``copy``:
+        copied out, and the slot is free again at once.  Else *lent*: the columns are views of
+        the slot, which is free again only once nothing refers to them any more — a ctypes
+        array over the slot (its *lease*) owns their buffer, and its finalizer gives the slot
+        back (NumPy views, and Arrow arrays made from them, keep the lease alive; issue 12: no
+        copy of the ≈ 18 MB of a chunk in the parent)."""
+        if copy:
+            try:
+                return [_unpack((order, [(names, self._view(slot, dtype, shape, off).copy())
+                                         for names, dtype, shape, off in blocks]))
+                        for order, blocks in layout]
+            finally:
+                self.free.append(slot)
+        lease = (ctypes.c_char * self.nbytes).from_buffer(self.mem, slot * self.nbytes)
+        weakref.finalize(lease, self.free.append, slot).atexit = False
+        return [_unpack((order, [(names, np.frombuffer(lease, np.dtype(dtype), math.prod(shape),
+                                                       off).reshape(shape))
+                                 for names, dtype, shape, off in blocks]))
+                for order, blocks in layout]
 
     def close(self):
         try:
@@ -562,15 +576,19 @@ def chunk_size(n: int) -> int:
     return int(np.clip(-(-n // MIN_CHUNKS), CHUNK, MAX_CHUNK))
 
 
-def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=None):
+def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=None, hold=0):
     """Yield (start, stop, chunk results) in order, computed by ``jobs`` worker processes, with
     every angle column continuous across chunk boundaries (no 2π jumps between chunks).
-    ``chunk``: samples per chunk (default :func:`chunk_size`)."""
+    ``chunk``: samples per chunk (default :func:`chunk_size`).  ``hold``: how many chunks the
+    consumer keeps at once after the one it is given (a writer's pending rows); with workers
+    and ``hold`` > 0 the chunks' columns are views of the shared slots the workers wrote them
+    into (:meth:`_Slots.take`, lent), with that many slots more — a chunk kept longer only
+    makes a later one come back pickled."""
     jobs = default_jobs() if jobs is None else jobs
     chunk = chunk_size(len(plan.t)) if chunk is None else chunk
     last = {}
     angles = angle_columns(plan.robot.n_legs, plan.robot.n_modules)
-    for start, stop, out in _chunks_in_order(plan, jobs, dynamics, chunk):
+    for start, stop, out in _chunks_in_order(plan, jobs, dynamics, chunk, hold):
         res = out[0]
         _check_finite(plan, start, res, out[1])
         for key in angles:
@@ -619,7 +637,7 @@ def _check_finite(plan, start, res, reac):
                      f"for the model: check {hint}", file=plan.scenario.source, key=key)
 
 
-def _chunks_in_order(plan: Plan, jobs, dynamics, chunk):
+def _chunks_in_order(plan: Plan, jobs, dynamics, chunk, hold=0):
     n = len(plan.t)
     spans = [(s, min(s + chunk, n), dynamics) for s in range(0, n, chunk)]
     jobs = default_jobs() if jobs is None else jobs
@@ -631,7 +649,10 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk):
     ctx = mp.get_context("fork")
     # a bounded window of chunks in flight keeps memory flat; one shared slot each
     depth = 2 * jobs
-    slots = _Slots(depth, _slot_bytes(plan, chunk))
+    # lent: one slot more for the chunk before the one being taken (the consumer's loop, and
+    # run_chunks', still refer to it while the next one is fetched); a lent slot's pages are
+    # touched only when used (the free list is last in, first out)
+    slots = _Slots(depth + (int(hold) + 1 if hold > 0 else 0), _slot_bytes(plan, chunk))
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init,
                                initargs=(plan, os.getpid(), slots))
     try:
@@ -639,7 +660,8 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk):
         todo = iter(spans)
 
         def submit(s):
-            slot = slots.free.pop()
+            # (no free slot: every one lent out still in use: this chunk comes back pickled)
+            slot = slots.free.pop() if slots.free else None
             window.append((s, slot, pool.submit(_worker, s, slot)))
         for s in todo:
             submit(s)
@@ -649,9 +671,10 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk):
             s, slot, fut = window.pop(0)
             how, tables, stats, secs = fut.result()
             if how == "slot":
-                res, reac = slots.take(slot, tables)
+                res, reac = slots.take(slot, tables, copy=hold <= 0)
             else:
-                slots.free.append(slot)
+                if slot is not None:
+                    slots.free.append(slot)
                 res, reac = (_unpack(t) for t in tables)
             out = (res, reac, stats, secs)
             nxt = next(todo, None)

@@ -73,6 +73,12 @@ class TableWriter:
     #: rows per Parquet row group
     ROW_GROUP = 8192
 
+    def chunks_held(self, chunk: int) -> int:
+        """How many chunks of ``chunk`` rows this writer keeps referring to at most besides the
+        one just given to :meth:`write`: a row group pending and the one being written
+        (Parquet), the batch being written (CSV)."""
+        return 2 * (self.ROW_GROUP // max(int(chunk), 1) + 1) if self.fmt == "parquet" else 1
+
     def _from_blocks(self, blocks, n):
         """The schema's arrays from the 2-D blocks [(names, block)] of a ``pipeline.Columns``:
         one Arrow array per block (no copy) and a slice of it per column, the columns whose

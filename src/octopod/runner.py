@@ -31,8 +31,8 @@ from .actuators import ActuatorRequirements
 from .columns import write_columns_csv
 from .errors import InputError
 from .model import Robot
-from .pipeline import (default_jobs, make_plan, reaction_columns, result_columns, run_chunks,
-                       sampling_warnings)
+from .pipeline import (chunk_size, default_jobs, make_plan, reaction_columns, result_columns,
+                       run_chunks, sampling_warnings)
 from .results import (OutputFolder, PlotBuffer, Stats, TableWriter, WindowBuffer,
                       cycle_window, write_json)
 from .scenario import Scenario, load_scenario, robot_for, scenario_toml
@@ -157,7 +157,10 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         cycle_buf = WindowBuffer(plan.t, *window)
         stage = dict(plan.stage_seconds)
         warnings = sampling_warnings(plan)
-        for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=jobs):
+        # the chunks' columns lent from the workers' slots for as long as the writers keep them
+        # (the collectors and figure buffers keep copies of what they need; issue 12)
+        hold = results.chunks_held(chunk_size(n))
+        for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=jobs, hold=hold):
             w0 = time.perf_counter()
             results.write(res)
             reactions.write(reac)
