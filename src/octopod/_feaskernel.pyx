@@ -185,48 +185,67 @@ cdef void lu_apply(int n, const double* A, int lda, const int* piv, double* rhs)
         rhs[j] = tmp / A[j * lda + j]
 
 
+cdef inline int householder(int m, int n, double* A, int lda, double* V, int ldv) noexcept nogil:
+    """A = QR of A (m × n, m ≥ n, row-major, leading dimension lda) by Householder reflectors:
+    A := R on and above its diagonal (below it, round-off), Q = H_0 … H_{n−1} with
+    H_j = I − 2 v_j v_jᵀ, the unit vectors v_j the columns of V (m × n, leading dimension ldv;
+    zero above row j).  Returns how many columns had nothing left to reflect (v_j = 0, H_j = I:
+    the column already zero on and below the diagonal)."""
+    cdef int i, j, l, zero = 0
+    cdef double s, nx, alpha
+    for j in range(n):
+        nx = 0.0
+        for i in range(j, m):
+            nx += A[i * lda + j] * A[i * lda + j]
+        nx = sqrt(nx)
+        alpha = -nx if A[j * lda + j] >= 0.0 else nx
+        for i in range(m):
+            V[i * ldv + j] = A[i * lda + j] if i >= j else 0.0
+        V[j * ldv + j] -= alpha
+        s = 0.0
+        for i in range(j, m):
+            s += V[i * ldv + j] * V[i * ldv + j]
+        s = sqrt(s)
+        if s > 0.0:
+            for i in range(j, m):
+                V[i * ldv + j] /= s
+        else:
+            zero += 1
+        # A[j:, j:] := (I − 2 v vᵀ) A[j:, j:]
+        for l in range(j, n):
+            s = 0.0
+            for i in range(j, m):
+                s += V[i * ldv + j] * A[i * lda + l]
+            for i in range(j, m):
+                A[i * lda + l] -= 2.0 * s * V[i * ldv + j]
+    return zero
+
+
+cdef inline void apply_q(const double* V, int ldv, int n, int m, double* x,
+                         int incx) noexcept nogil:
+    """x := Q x (x of m entries, stride incx), Q = H_0 … H_{n−1} of :func:`householder`."""
+    cdef int a, i
+    cdef double sv
+    for a in range(n - 1, -1, -1):
+        sv = 0.0
+        for i in range(a, m):
+            sv += V[i * ldv + a] * x[i * incx]
+        for i in range(a, m):
+            x[i * incx] -= 2.0 * sv * V[i * ldv + a]
+
+
 cdef void nullspace(int m, double* A, double* N) noexcept nogil:
     """N (m × (m − 12), row-major, leading dimension KMAX) := an orthonormal basis of the null
     space of Aᵀ, A (m × 12, row-major, destroyed): the last columns of Q of A = QR (Householder)."""
     cdef double V[ZMAX * NEQ]
-    cdef int i, j, l, kk = m - NEQ
-    cdef double s, nx, alpha
-    for j in range(NEQ):
-        nx = 0.0
-        for i in range(j, m):
-            nx += A[i * NEQ + j] * A[i * NEQ + j]
-        nx = sqrt(nx)
-        alpha = -nx if A[j * NEQ + j] >= 0.0 else nx
-        for i in range(m):
-            V[i * NEQ + j] = 0.0
-        for i in range(j, m):
-            V[i * NEQ + j] = A[i * NEQ + j]
-        V[j * NEQ + j] -= alpha
-        s = 0.0
-        for i in range(j, m):
-            s += V[i * NEQ + j] * V[i * NEQ + j]
-        s = sqrt(s)
-        if s > 0.0:
-            for i in range(j, m):
-                V[i * NEQ + j] /= s
-        # A[j:, j:] := (I − 2 v vᵀ) A[j:, j:]
-        for l in range(j, NEQ):
-            s = 0.0
-            for i in range(j, m):
-                s += V[i * NEQ + j] * A[i * NEQ + l]
-            for i in range(j, m):
-                A[i * NEQ + l] -= 2.0 * s * V[i * NEQ + j]
+    cdef int i, l, kk = m - NEQ
+    householder(m, NEQ, A, NEQ, V, NEQ)
     # N = H_0 H_1 … H_11 [0; I]
     for i in range(m):
         for l in range(kk):
             N[i * KMAX + l] = 1.0 if i == NEQ + l else 0.0
-    for j in range(NEQ - 1, -1, -1):
-        for l in range(kk):
-            s = 0.0
-            for i in range(j, m):
-                s += V[i * NEQ + j] * N[i * KMAX + l]
-            for i in range(j, m):
-                N[i * KMAX + l] -= 2.0 * s * V[i * NEQ + j]
+    for l in range(kk):
+        apply_q(V, NEQ, NEQ, m, &N[l], KMAX)
 
 
 cdef inline void tangents(const double* n, double* t1, double* t2) noexcept nogil:
@@ -248,9 +267,12 @@ cdef inline void tangents(const double* n, double* t1, double* t2) noexcept nogi
     t2[2] = n[0] * t1[1] - n[1] * t1[0]
 
 
-cdef inline void apply_q(const double* V, int mj, double* x) noexcept nogil:
+cdef inline void apply_q6(const double* V, int mj, double* x) noexcept nogil:
     """x := Q x, Q = H_0 … H_5 the Householder reflectors of a QR of an mj × 6 matrix (their
-    unit vectors the columns of V, leading dimension 6)."""
+    unit vectors the columns of V, leading dimension 6): :func:`apply_q` written out for six
+    reflectors and a constant stride, like the QR of :func:`block_nullspace`, which is
+    :func:`householder`'s for six columns (once per sample: the general functions there
+    measured the whole kernel 3 % slower on the default run's problems)."""
     cdef int a, i
     cdef double sv
     for a in range(5, -1, -1):
@@ -343,7 +365,7 @@ cdef int block_nullspace(int c, const double* p, const long* mod, double* N) noe
         for t in range(6, mj):
             for i in range(mj):
                 x[i] = 1.0 if i == t else 0.0
-            apply_q(V, mj, x)
+            apply_q6(V, mj, x)
             for q in range(m):
                 N[q * KMAX + col] = 0.0
             for q in range(cnt[j]):
@@ -360,7 +382,7 @@ cdef int block_nullspace(int c, const double* p, const long* mod, double* N) noe
                 u[a] = sv / R[a * 6 + a]
             for i in range(mj):
                 x[i] = u[i] if i < 6 else 0.0
-            apply_q(V, mj, x)
+            apply_q6(V, mj, x)
             for q in range(cnt[j]):
                 for l in range(3):
                     W[(3 * idx[j][q] + l) * 3 + r] = x[3 * q + l]
@@ -672,7 +694,7 @@ cdef int apex_basis(const Prob* P, const char* apex, ApexBasis* B) noexcept nogi
     cdef double V[KMAX * 3 * CMAX]            # the Householder vectors
     cdef double Ri[3 * CMAX * 3 * CMAX]       # R⁻¹
     cdef double M[3 * CMAX * 3 * CMAX]        # (F Fᵀ)⁻¹ = R⁻¹ R⁻ᵀ
-    cdef double nx, alpha, sv, rmax = 0.0, rmin = INFINITY
+    cdef double nx, rmax = 0.0, rmin = INFINITY
     for i in range(P.c):
         if apex[i]:
             for r in range(3):
@@ -681,29 +703,9 @@ cdef int apex_basis(const Prob* P, const char* apex, ApexBasis* B) noexcept nogi
                 q += 1
     if q == 0 or q >= k:
         return 1
+    if householder(k, q, A, 3 * CMAX, V, 3 * CMAX):
+        return 1
     for j in range(q):
-        nx = 0.0
-        for l in range(j, k):
-            nx += A[l * 3 * CMAX + j] * A[l * 3 * CMAX + j]
-        nx = sqrt(nx)
-        alpha = -nx if A[j * 3 * CMAX + j] >= 0.0 else nx
-        for l in range(k):
-            V[l * 3 * CMAX + j] = A[l * 3 * CMAX + j] if l >= j else 0.0
-        V[j * 3 * CMAX + j] -= alpha
-        sv = 0.0
-        for l in range(j, k):
-            sv += V[l * 3 * CMAX + j] * V[l * 3 * CMAX + j]
-        sv = sqrt(sv)
-        if not sv > 0.0:
-            return 1
-        for l in range(j, k):
-            V[l * 3 * CMAX + j] /= sv
-        for t in range(j, q):                       # A[j:, j:] := (I − 2 v vᵀ) A[j:, j:]
-            nx = 0.0
-            for l in range(j, k):
-                nx += V[l * 3 * CMAX + j] * A[l * 3 * CMAX + t]
-            for l in range(j, k):
-                A[l * 3 * CMAX + t] -= 2.0 * V[l * 3 * CMAX + j] * nx
         if fabs(A[j * 3 * CMAX + j]) > rmax:
             rmax = fabs(A[j * 3 * CMAX + j])
         if fabs(A[j * 3 * CMAX + j]) < rmin:
@@ -716,12 +718,7 @@ cdef int apex_basis(const Prob* P, const char* apex, ApexBasis* B) noexcept nogi
     for t in range(k - q):
         for l in range(k):
             B.Z[l * KMAX + t] = 1.0 if l == q + t else 0.0
-        for j in range(q - 1, -1, -1):
-            nx = 0.0
-            for l in range(j, k):
-                nx += V[l * 3 * CMAX + j] * B.Z[l * KMAX + t]
-            for l in range(j, k):
-                B.Z[l * KMAX + t] -= 2.0 * V[l * 3 * CMAX + j] * nx
+        apply_q(V, 3 * CMAX, q, k, &B.Z[t], KMAX)
     # P1 = Fᵀ (Rᵀ R)⁻¹: R⁻¹ by back substitution, M = R⁻¹ R⁻ᵀ
     for t in range(q - 1, -1, -1):
         for j in range(q):
