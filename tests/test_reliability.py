@@ -116,6 +116,53 @@ def test_a_run_folder_is_replaced_only_with_force_and_only_if_it_holds_only_the_
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
 
 
+def test_force_never_deletes_what_the_user_put_inside_a_run_folders_folders(tmp_path,
+                                                                          monkeypatch):
+    """--force checks the earlier run folder's whole tree against what that run recorded in its
+    marker (every file and folder, figures/ included): a file or folder added in figures/ is
+    refused and kept; so is an older octopod's run, whose marker lists only the top level; and a
+    run that could not be removed whole (a folder not writable) is refused before any
+    computation, instead of being left behind as a hidden .partial folder."""
+    import octopod.results as R
+    out = tmp_path / "o"
+    assert cli(["run", "--out", out, "--no-report", *FAST], timeout=60)[0] == 0
+    marker = json.loads((out / RUN_MARKER).read_text())
+    pngs = sorted(p.name for p in (out / "figures").iterdir())
+    assert pngs and {f"figures/{n}" for n in pngs} | {"figures/"} <= set(marker["files"])
+    first = (out / "summary.json").read_text()
+
+    def refused(*needles):
+        rc, _, err, _ = cli(["run", "--out", out, "--no-plots", *FAST, "--force"])
+        assert rc == 2
+        one_error_line(err, str(out), *needles)
+        assert (out / "summary.json").read_text() == first
+        assert set(pngs) <= {p.name for p in (out / "figures").iterdir()}  # figures kept
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]   # no .partial left
+    (out / "figures" / "mine.txt").write_text("mine")
+    (out / "figures" / "edits").mkdir()
+    (out / "figures" / "edits" / "a.svg").write_text("<svg/>")
+    refused("figures/mine.txt", "figures/edits/")
+    assert (out / "figures" / "mine.txt").read_text() == "mine"
+    assert (out / "figures" / "edits" / "a.svg").read_text() == "<svg/>"
+    (out / "figures" / "mine.txt").unlink()
+    (out / "figures" / "edits" / "a.svg").unlink()
+    (out / "figures" / "edits").rmdir()
+    # an older octopod's marker: only the top-level entries
+    (out / RUN_MARKER).write_text(json.dumps({"octopod": "run folder",
+                                              "entries": marker["entries"]}))
+    refused("older octopod")
+    (out / RUN_MARKER).write_text(json.dumps(marker))
+    # a folder of it not writable (root bypasses modes: os.access as a user without the right)
+    access = os.access
+    monkeypatch.setattr(R.os, "access", lambda p, mode: (Path(p).name != "figures"
+                                                         and access(p, mode)))
+    refused("'figures' is not writable")
+    monkeypatch.setattr(R.os, "access", access)
+    rc, _, err, _ = cli(["run", "--out", out, "--no-plots", *FAST, "--force"])
+    assert rc == 0, err
+    assert not (out / "figures").exists()      # the earlier run's figures went with it
+
+
 def test_new_folders_get_umask_permissions(tmp_path):
     old = os.umask(0o022)
     try:

@@ -162,12 +162,30 @@ def is_run_folder(path: Path) -> bool:
             and (path / RUN_MARKER).is_file() and not (path / RUN_MARKER).is_symlink())
 
 
-def _run_entries(path: Path):
+def _tree(root: Path) -> set:
+    """Everything under ``root`` as relative POSIX paths, folders with a trailing ``/``
+    (symbolic links listed, never followed)."""
+    out = set()
+    for dirpath, dirnames, filenames in os.walk(root):
+        rel = os.path.relpath(dirpath, root)
+        pre = "" if rel == "." else rel.replace(os.sep, "/") + "/"
+        out.update(pre + d + "/" for d in dirnames)
+        out.update(pre + f for f in filenames)
+    return out
+
+
+def _run_files(path: Path):
+    """What the run in ``path`` wrote, by its :data:`RUN_MARKER`: the relative paths of every file
+    and folder in it (``"files"``), with what later commands add and the marker itself; None
+    where the marker does not list them (an older octopod's lists only the top-level entries,
+    not what is inside its folders)."""
     try:
-        entries = set(json.loads((path / RUN_MARKER).read_text())["entries"])
+        files = json.loads((path / RUN_MARKER).read_text())["files"]
+        if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+            return None
     except (OSError, ValueError, KeyError, TypeError):
-        entries = set()
-    return entries | {RUN_MARKER} | LATER_ENTRIES
+        return None
+    return set(files) | {RUN_MARKER} | LATER_ENTRIES
 
 
 def _pid_alive(pid: int) -> bool:
@@ -258,18 +276,32 @@ class OutputFolder:
         if not self.force:
             raise self._err("holds an earlier octopod run: use --force to replace it, or "
                             "choose another --out")
-        extra = sorted(set(os.listdir(t)) - _run_entries(t))
+        # everything inside it, folders too: a file added to figures/ is the user's (issue 9)
+        wrote, present = _run_files(t), _tree(t)
+        if wrote is None:
+            raise self._err("holds an earlier run of an older octopod, which did not record what "
+                            "it wrote inside its folders: remove that folder yourself, or choose "
+                            "another --out")
+        extra = sorted(present - wrote)
         if extra:
             raise self._err(f"holds files the earlier run did not write ({', '.join(extra[:5])}"
                             f"{', ...' if len(extra) > 5 else ''}): move them away first")
+        # it must be removable whole, else it would be left behind as a hidden .partial folder
+        for d in [""] + sorted(f for f in present if f.endswith("/")):
+            if not os.access(t / d, os.W_OK | os.X_OK):
+                raise self._err(f"holds an earlier run that cannot be removed: its folder "
+                                f"{(d or '.').rstrip('/')!r} is not writable; make it writable "
+                                "or choose another --out")
 
     def path(self, name) -> Path:
         return self.tmp / name
 
     def commit(self):
         entries = sorted(set(os.listdir(self.tmp)) - {PARTIAL_MARKER})
+        files = sorted(_tree(self.tmp) - {PARTIAL_MARKER})
         (self.tmp / RUN_MARKER).write_text(json.dumps({"octopod": "run folder",
-                                                       "entries": entries}) + "\n")
+                                                       "entries": entries,
+                                                       "files": files}) + "\n")
         (self.tmp / PARTIAL_MARKER).unlink()
         self._check_target()                # again: it may have appeared meanwhile
         old = None
