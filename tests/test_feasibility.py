@@ -191,6 +191,34 @@ def test_report_mode_completes_and_flags_the_infeasible_samples(tmp_path):
     assert any("infeasible" in w for w in summ["warnings"])
 
 
+def test_mu_required_does_not_depend_on_the_solver_that_gave_the_forces(tmp_path):
+    """μ_required is a property of the motion: the same with the friction solver's
+    least-violation forces (report mode, μ far too small: feet unloaded to round-off) as with
+    min-norm's.  From those forces the kernel's barrier path once stalled at μ = 2.26 for an
+    optimum of 0.118 (t = 5.6 s of this case, found by a new user's trial), and the run's
+    headline said "the motion needs μ ≥ 2.26"."""
+    import octopod
+    import pyarrow.csv as pacsv
+    (tmp_path / "s.toml").write_text('name = "short"\n[path]\nx = "gamma"\n'
+                                     'gamma = [0.0, 0.5]\nduration = 8.0\n')
+    base = {"sampling.rate": 20.0, "dynamics.friction": 0.1}
+    runs = {}
+    for name, extra in (("min-norm", {}), ("friction", {"dynamics.solver": "friction",
+                                                        "dynamics.on_infeasible": "report"})):
+        r = octopod.run(tmp_path / "s.toml", out=tmp_path / name, plots=False, report=False,
+                        jobs=1, overrides={**base, **extra})
+        runs[name] = (r.summary["friction_needed"],
+                      pacsv.read_csv(tmp_path / name / "results.csv").to_pydict())
+    (need_a, res_a), (need_b, res_b) = runs["min-norm"], runs["friction"]
+    assert (np.asarray(res_b["infeasible"]) == 1).any()          # the forces were infeasible
+    for mode in ("dynamic", "static"):
+        assert abs(need_b[mode] - need_a[mode]) <= 1e-6 * need_a[mode], (mode, need_a, need_b)
+    for c in ("mu_required", "mu_required_static"):
+        a, b = np.asarray(res_a[c], float), np.asarray(res_b[c], float)
+        assert np.isfinite(a).all() and np.isfinite(b).all()
+        assert np.abs(b - a).max() <= 1e-6 * (1 + a.max()), c
+
+
 def test_min_norm_run_reports_the_friction_it_needs(tmp_path, capsys):
     """A 10 % slope with the thesis' solver: exit 0, a warning, the needed μ in summary.json;
     the friction solver then holds at 1.001 × that μ."""

@@ -177,14 +177,36 @@ def _mu_required_modes(feet, joint, contact, normals, forces, f12, module_of_leg
         for k, v in zip(*np.unique(how, return_counts=True)):
             h = _mu_sequence_stats.setdefault("how", {})
             h[int(k)] = h.get(int(k), 0) + int(v)
-    if bound is not None:
-        bound.append(cert == 2)
     for j in range(M):
         rest = np.flatnonzero(cert[:, j] == 0)
         if len(rest):
             mu[rest, j], f[rest, j] = _mu_required_numpy(
                 feet[rest], joint[rest], contact[rest], normals[rest], forces[rest, ..., j],
                 f12[rest, :, j], module_of_leg, tol, run[rest])
+        # an uncertified bound (status 2) where the solver's forces leave a stance foot
+        # unloaded (to round-off), solved again from the least-norm distribution of the same
+        # equations, with no neighbour: from such a start the kernel's barrier path can stall
+        # far above the optimum (measured: 2.26 for an optimum of 0.118, the friction solver's
+        # least-violation forces, two feet at 1e-17 of the others); the smaller attained value
+        # is kept, certified if that solve is.  (Every status-2 problem solved again: +8.5 % of
+        # the feasibility columns' time at 1 kHz for 1.5e-5 at most on the default run.)
+        fn = np.einsum("bci,bci->bc", z0[:, j, :-3].reshape(n, n_st, 3), nrm)
+        unloaded = (fn <= 1e-9 * np.abs(fn).max(-1, keepdims=True)).any(-1)
+        two = np.flatnonzero((cert[:, j] == 2) & unloaded)
+        if len(two):
+            Mb, _ = module_balance(feet[two], joint[two], contact[two], module_of_leg)
+            z = z0[two, j]
+            # Mᵀ (M Mᵀ)⁻¹ M z: the same wrenches, the least-norm forces
+            zl = np.einsum("bji,bj->bi", Mb, np.linalg.solve(
+                Mb @ np.swapaxes(Mb, -1, -2), np.einsum("bji,bi->bj", Mb, z)[..., None])[..., 0])
+            m2, f2, c2, _ = mu_sequence(p[two], mod[two], np.ascontiguousarray(zl), nrm[two],
+                                        np.arange(len(two), dtype=np.int64),
+                                        np.ascontiguousarray(legs[two], dtype=np.int64))
+            better = ((c2 == 1) | (c2 == 2)) & (m2 < mu[two, j])
+            mu[two[better], j], f[two[better], j] = m2[better], f2[better]
+            cert[two[better & (c2 == 1)], j] = 1
+    if bound is not None:
+        bound.append(cert == 2)
     return mu, f, legs
 
 
