@@ -517,6 +517,29 @@ def test_reach_errors_name_the_keys_and_are_the_same_for_any_job_count(tmp_path)
     assert a.file == str(p)
 
 
+def test_reach_errors_advise_the_keys_of_this_gait_and_this_foot():
+    """The advice names what changes the failing foot's reach in this scenario: gait.period where
+    gait.timing = "time" (gait.stride is not used there: a shorter stride changed nothing),
+    gait.swing_height where the foot is in its swing."""
+    from octopod.scenario import default_scenario_path
+    DEFAULT_SCENARIO = default_scenario_path()
+    rc, _, err, _ = cli(["check", DEFAULT_SCENARIO, "--set", 'gait.timing="time"',
+                         "--set", "gait.period=12.0"])
+    assert rc == 2
+    line = one_error_line(err, "gait.period", "body.height")
+    assert "shorten gait.stride" not in line
+    rc, _, err2, _ = cli(["check", DEFAULT_SCENARIO, "--set", 'gait.timing="time"',
+                          "--set", "gait.period=12.0", "--set", "gait.stride=0.016"])
+    assert rc == 2 and err2 == err                   # the stride is indeed not the cause
+    rc, _, err, _ = cli(["check", DEFAULT_SCENARIO, "--set", "gait.swing_height=0.3"])
+    assert rc == 2
+    one_error_line(err, "lower gait.swing_height (the foot is in its swing there)",
+                   "gait.stride")
+    rc, _, err, _ = cli(["check", DEFAULT_SCENARIO, "--set", "gait.swing_height=0.3",
+                         "--set", "gait.swing_height=0.05"])
+    assert rc == 0, err                              # following the advice helps
+
+
 def test_sample_numbers_count_over_the_whole_run(tmp_path):
     from octopod.pipeline import CHUNK, make_plan
     from octopod.scenario import robot_for

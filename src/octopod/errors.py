@@ -7,7 +7,7 @@ exits with status 2.  Anything else is a bug and exits 1.
 from __future__ import annotations
 
 __all__ = ["one_line", "InputError", "ModelError", "ScenarioError", "ExpressionError", "ReachError",
-           "SingularityError", "PathError"]
+           "SingularityError", "PathError", "reach_hint"]
 
 
 class InputError(Exception):
@@ -80,19 +80,38 @@ class ReachError(InputError):
     """A foot target that a leg cannot reach: names the leg, the sample and time, the sub-chain and
     the distance by which it is out of reach (kinematics.md)."""
 
-    def __init__(self, reason, *, leg, sample, subchain, distance, time=None, file=None, key=None):
+    def __init__(self, reason, *, leg, sample, subchain, distance, time=None, file=None, key=None,
+                 hint=None):
         self.leg, self.sample, self.subchain, self.distance, self.time = (
             leg, sample, subchain, distance, time)
+        self.why = reason
         when = f"sample {sample}" + (f" (t = {time:.4f} s)" if time is not None else "")
         super().__init__(f"leg {leg}, {when}: {subchain}: {reason} by {distance * 1e3:.3f} mm"
-                         f"{REACH_HINT}", file=file, key=key)
+                         f"{REACH_HINT if hint is None else hint}", file=file, key=key)
+
+    def advising(self, hint):
+        """The same error (fields, file, key) with ``hint`` (:func:`reach_hint`) as its advice."""
+        return ReachError(self.why, leg=self.leg, sample=self.sample, subchain=self.subchain,
+                          distance=self.distance, time=self.time, file=self.file, key=self.key,
+                          hint=hint)
 
 
-#: what a user can change when a foot is out of reach (scenario keys, interfaces.md)
-REACH_HINT = ("; to bring the foot within reach, shorten gait.stride (the feet travel less "
-              "between footholds), or move body.height, stance.long_reach and "
-              "stance.short_reach toward the robot's own neutral stance (a lower body and a "
-              "shorter reach for a stretched leg)")
+def reach_hint(timing="distance", swing=False):
+    """What a user can change when a foot is out of reach (scenario keys, interfaces.md): the
+    key that sets how far the feet travel — ``gait.stride`` with distance timing,
+    ``gait.period`` with time timing (where the stride is not used) —, ``gait.swing_height``
+    first where the foot is in its swing, and the stance keys."""
+    travel = ("shorten gait.period (each step then covers less ground; with gait.timing = "
+              "\"time\" gait.stride is not used)" if timing == "time" else
+              "shorten gait.stride (the feet travel less between footholds)")
+    swing = ("lower gait.swing_height (the foot is in its swing there), " if swing else "")
+    return (f"; to bring the foot within reach, {swing}{travel}, or move body.height, "
+            "stance.long_reach and stance.short_reach toward the robot's own neutral stance (a "
+            "lower body and a shorter reach for a stretched leg)")
+
+
+#: the advice without knowing the gait (a foot in stance, distance timing)
+REACH_HINT = reach_hint()
 
 
 class SingularityError(InputError):

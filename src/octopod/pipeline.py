@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dynamics as D
-from .errors import InputError
+from .errors import InputError, ReachError, reach_hint
 from .kinematics import ANGLES, FOOT_SINGULAR_COS, MotionState, leg_kinematics
 from .limits import first_nonfinite, first_nonfinite_blocks
 from .model import LEG_COUNT, MODULE_COUNT, Robot
@@ -152,7 +152,14 @@ def chunk_kinematics(plan: Plan, start: int, stop: int):
         sc, robot, (plan.surface, plan.curve, plan.timing, plan.gait), t, secs)
     c2 = time.perf_counter()
     args = MotionState(mp_.poses, mp_.poses_d, mp_.poses_dd, feet, feet_d, feet_dd)
-    kin = leg_kinematics(robot, args, t=t, offset=start)
+    try:
+        kin = leg_kinematics(robot, args, t=t, offset=start)
+    except ReachError as e:
+        # the advice for this gait and this foot: the key that sets how far the feet travel,
+        # and the swing height where the foot is in its swing
+        k = e.sample - start
+        swing = 0 <= k < len(contact) and not contact[k, e.leg - 1]
+        raise e.advising(reach_hint(sc.gait.timing, bool(swing))) from None
     secs["joint kinematics"] = time.perf_counter() - c2
     return t, args, contact, kin, warnings, secs
 
