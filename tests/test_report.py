@@ -399,3 +399,27 @@ def test_report_on_a_folder_that_is_not_a_run_exits_2_naming_it(run_dir, tmp_pat
         assert (target / "report.html").read_bytes() == old    # an old report is left as it was
     assert not any(p.name.endswith(".partial") for p in tmp_path.rglob("*"))
     assert os.path.exists(target) == (make != "missing")
+
+
+@pytest.mark.parametrize("summary", [
+    [], 3, None, "x", {"feasibility": 3}, {"warnings": 5}, {"inputs": []},
+    {"inputs": {"dynamics": [1]}}, {"actuators_by_type": "x"}, {"robot": 1},
+    {"smallest_reach_margin": {"margin_m": "x"}},
+    {"actuators_by_type": {}, "actuators": {"leg1_tau2": 3}},
+    {"actuators_by_type": {"tau2": {"sets": {"long": 3}}}}])
+def test_report_on_a_summary_of_the_wrong_shape_exits_2_naming_it(run_dir, tmp_path, summary,
+                                                                   capsys):
+    """A summary.json edited into the wrong shape (valid JSON) is one line naming it, exit 2,
+    and the old report stays (it was an internal error: 'list' object has no attribute 'get')."""
+    target = tmp_path / "run"
+    shutil.copytree(run_dir, target)
+    good = json.loads((target / "summary.json").read_text())
+    old = (target / "report.html").read_bytes()
+    data = {**good, **summary} if isinstance(summary, dict) else summary
+    (target / "summary.json").write_text(json.dumps(data))
+    assert main(["report", str(target)]) == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert str(target / "summary.json") in lines[0] and "not a run's summary.json" in lines[0]
+    assert (target / "report.html").read_bytes() == old

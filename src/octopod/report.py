@@ -190,6 +190,7 @@ def load_run(folder) -> RunData:
     except (OSError, ValueError) as e:
         raise InputError(f"cannot read summary.json ({e})", file=str(folder / "summary.json")) \
             from None
+    _check_summary(summary, folder / "summary.json")
     scenario_text = (folder / "scenario.toml").read_text(encoding="utf-8")
     try:
         scenario = tomllib.loads(scenario_text)
@@ -213,6 +214,44 @@ def load_run(folder) -> RunData:
     return RunData(folder=folder, t=t, contact=contact, rows=rows, columns=columns,
                    summary=summary, scenario_text=scenario_text, scenario=scenario,
                    robot_text=(folder / "robot.toml").read_text("utf-8"), robot=robot)
+
+
+#: the types of the summary.json keys the report reads (a run writes them so)
+_SUMMARY_TYPES = {"scenario": str, "warnings": list, "inputs": dict, "robot": dict,
+                  "smallest_reach_margin": dict, "feasibility": dict, "actuators": dict,
+                  "actuators_by_type": dict}
+
+
+def _check_summary(summary, path):
+    """A summary.json of the wrong shape (edited, or not a run's) is an input error naming it,
+    not a crash of the report: its top level and the keys the report reads are checked by type,
+    and the tables built from it once (their nesting)."""
+    def bad(why):
+        return InputError(f"not a run's summary.json ({why}); run the scenario again to rebuild "
+                          "the folder", file=str(path))
+
+    def json_type(v):
+        return {dict: "an object", list: "an array", str: "a string", bool: "true or false",
+                type(None): "null"}.get(type(v), "a number")
+
+    def check(v, kind, where):
+        if not isinstance(v, kind) or (kind is not dict and isinstance(v, bool)):
+            raise bad(f"{where} is {json_type(v)}, not "
+                      f"{json_type(kind()) if kind in (dict, list, str) else 'a number'}")
+    check(summary, dict, "it")
+    for key, kind in _SUMMARY_TYPES.items():
+        if key in summary:
+            check(summary[key], kind, f"key {key!r}")
+    if "dynamics" in summary.get("inputs", {}):
+        check(summary["inputs"]["dynamics"], dict, "key 'inputs.dynamics'")
+    if "margin_m" in summary.get("smallest_reach_margin", {}):
+        check(summary["smallest_reach_margin"]["margin_m"], (int, float),
+              "key 'smallest_reach_margin.margin_m'")
+    try:
+        actuator_rows(summary)
+        feasibility_html(summary)
+    except (TypeError, AttributeError, KeyError, ValueError, IndexError) as e:
+        raise bad(f"{type(e).__name__}: {e}") from None
 
 
 # --- the 3D scene ------------------------------------------------------------------------------
