@@ -516,3 +516,53 @@ def test_a_journal_line_cut_by_a_crash_does_not_swallow_the_next(tmp_path):
     j.append({"design_hash": "c"})
     assert set(j.read()) == {"a", "c"}
     assert j.path.read_text().splitlines()[-1] == '{"design_hash": "c"}'
+
+
+def test_a_scheduler_address_that_is_not_a_dask_scheduler_is_one_line(tmp_path, capsys):
+    """--scheduler: a malformed address, a server that answers but not as Dask (its bytes read
+    as a message of exabytes: it was an internal error, exit 1) and one that accepts and says
+    nothing (it hung for good: Dask's timeout does not bound its handshake) are each one
+    InputError naming --scheduler; the sweep folder is not made."""
+    import threading
+    from octopod.sweep import connect
+    path = write(tmp_path, 'scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\n'
+                 'values = [0.14, 0.16]\n')
+    for bad in ("notaurl", "tcp://[::1", "tcp://127.0.0.1"):
+        out = tmp_path / "never"
+        t0 = time.perf_counter()
+        assert main(["sweep", str(path), "--out", str(out), "--scheduler", bad]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--scheduler" in err[0] and "not a scheduler address" in err[0]
+        assert time.perf_counter() - t0 < 10 and not out.exists()
+    servers = []
+    for mode in ("talk", "silent"):
+        s = socket.socket()
+        s.bind(("127.0.0.1", 0))
+        s.listen(8)
+        servers.append(s)
+
+        def serve(s=s, mode=mode):
+            while True:
+                try:
+                    c, _ = s.accept()
+                except OSError:
+                    return
+                if mode == "talk":
+                    c.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+                servers.append(c)           # kept open (silent: never answered)
+        threading.Thread(target=serve, daemon=True).start()
+    talk, silent = (f"tcp://127.0.0.1:{s.getsockname()[1]}" for s in servers[:2])
+    try:
+        out = tmp_path / "talk"
+        assert main(["sweep", str(path), "--out", str(out), "--scheduler", talk]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--scheduler" in err[0] and "not as a Dask scheduler" in err[0]
+        assert not out.exists()
+        t0 = time.perf_counter()
+        with pytest.raises(InputError) as e:
+            connect(silent, timeout=1.0)
+        assert e.value.key == "--scheduler" and "no answer" in str(e.value)
+        assert time.perf_counter() - t0 < 15
+    finally:
+        for s in servers:
+            s.close()

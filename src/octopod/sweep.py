@@ -745,12 +745,7 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                 from dask.distributed import Client, LocalCluster
                 if scheduler:
                     progress(f"connecting to {scheduler} ...")
-                    try:
-                        client = own_client = Client(scheduler, timeout="20s")
-                    except (OSError, TimeoutError) as e:
-                        raise InputError(f"cannot reach the Dask scheduler ({e})",
-                                         file="command line", key="--scheduler",
-                                         value=scheduler) from None
+                    client = own_client = connect(scheduler)
                 else:
                     import logging
                     n = workers or os.cpu_count() or 1
@@ -775,6 +770,56 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
     return SweepResult(folder=folder, rows=rows, ran=ran, skipped=skipped, failed=failed,
                        wall_s=time.perf_counter() - wall0, figures=figures,
                        parameters=[par.column for par in sweep.parameters])
+
+
+#: seconds a Dask scheduler has to answer (Dask's own connection timeout, then a margin for its
+#: handshake, which that timeout does not bound)
+CONNECT_TIMEOUT = 20.0
+
+
+def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT):
+    """A ``dask.distributed.Client`` of the scheduler at ``scheduler`` (``tcp://HOST:PORT``), or
+    one :class:`InputError` naming ``--scheduler``: an address that is not one, nothing that
+    answers, something that answers but not as a Dask scheduler (its bytes read as a message
+    length: a MemoryError), or no answer within ``timeout`` + 5 s (a server that accepts the
+    connection and says nothing: Dask's own timeout does not bound its handshake)."""
+    import threading
+    from dask.distributed import Client
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    def bad(why):
+        return InputError(why, file="command line", key="--scheduler", value=scheduler)
+    try:
+        kind, where = parse_address(scheduler)
+        if kind in ("tcp", "tls"):
+            parse_host_port(where)
+    except (ValueError, TypeError) as e:
+        raise bad(f"not a scheduler address ({e}); give tcp://HOST:PORT") from None
+    box = {}
+
+    def attempt():
+        try:
+            box["client"] = Client(scheduler, timeout=f"{timeout}s")
+        except BaseException as e:          # (reported in the caller's thread)
+            box["error"] = e
+    th = threading.Thread(target=attempt, name="octopod-connect", daemon=True)
+    th.start()
+    th.join(timeout + 5.0)
+    if th.is_alive():
+        raise bad(f"no answer from a Dask scheduler within {timeout + 5:.0f} s (something "
+                  "accepted the connection and said nothing): check the address and port")
+    e = box.get("error")
+    if e is None:
+        return box["client"]
+    if isinstance(e, (OSError, TimeoutError)):
+        raise bad(f"cannot reach the Dask scheduler ({e})")
+    if isinstance(e, (MemoryError, ValueError, TypeError, EOFError)) or \
+            type(e).__module__.startswith("distributed"):
+        # (a MemoryError: its first bytes read as the length of a message of exabytes)
+        detail = "" if isinstance(e, MemoryError) else f" ({type(e).__name__}: {str(e)[:80]})"
+        raise bad(f"something answered there, but not as a Dask scheduler{detail}: check the "
+                  "address and port")
+    raise e
 
 
 def _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of, progress,
