@@ -368,6 +368,22 @@ def test_positive_work_against_a_loop():
      "parameter[0].legs", "per-leg robot keys only"),
     ('scenario = "base.toml"\n[fixed]\n"sampling.rat" = 3\n[[parameter]]\nkey = "gait.stride"\n'
      'values = [0.1]\n', "fixed.sampling.rat", "not a scenario key"),
+    # found by the audit: counts bounded before the values are made (was a MemoryError of
+    # terabytes), a zip as long as the design limit, a name with a control character (made the
+    # folder runs/a\ab), a nan value (the sweep then drew no figures)
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\nrange = [0.1, 0.2, 1e12]\n',
+     "parameter[0].range", "expected a whole number"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\n'
+     'range = [0.1, 0.2, 1000000000000]\n', "parameter[0].range", "more than 100000 values"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\nrandom = [0.1, 0.2]\n'
+     'count = 1000000000000\n', "parameter[0].count", "more than 100000 values"),
+    ('scenario = "base.toml"\ncombine = "zip"\n[[parameter]]\nkey = "gait.stride"\n'
+     'range = [0.1, 0.2, 300000]\n[[parameter]]\nkey = "gait.swing_height"\n'
+     'range = [0.03, 0.05, 300000]\n', "parameter[0].range", "more than 100000 values"),
+    ('name = "a\\u0007b"\nscenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\n'
+     'values = [0.1]\n', "name", "control characters"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\nvalues = [0.14, nan]\n',
+     "parameter[0].values[1]", "not a finite number"),
 ])
 def test_bad_sweep_files_exit_2_naming_the_key(tmp_path, capsys, text, key, reason):
     path = write(tmp_path, text)
@@ -566,3 +582,22 @@ def test_a_scheduler_address_that_is_not_a_dask_scheduler_is_one_line(tmp_path, 
     finally:
         for s in servers:
             s.close()
+
+
+def test_scenario_robot_and_sweep_files_may_start_with_a_byte_order_mark(tmp_path):
+    """UTF-8 with a byte-order mark (as some editors save it) reads as the same file (it was
+    "not valid TOML (Invalid statement (at line 1, column 1))")."""
+    from octopod.model import builtin_robot_path
+    from octopod.scenario import load_scenario, scenario_toml
+    path = write(tmp_path, 'scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\n'
+                 'values = [0.14, 0.16]\n')
+    before = (load_sweep(path).designs, scenario_toml(load_scenario(tmp_path / "base.toml")))
+    bom = b"\xef\xbb\xbf"
+    for p in (path, tmp_path / "base.toml"):
+        p.write_bytes(bom + p.read_bytes())
+    assert (load_sweep(path).designs,
+            scenario_toml(load_scenario(tmp_path / "base.toml"))) == before
+    robot = tmp_path / "robot.toml"
+    robot.write_bytes(bom + Path(builtin_robot_path()).read_bytes())
+    a, b = load_robot(robot), load_robot()
+    assert (a.n_legs, a.total_mass, a.name) == (b.n_legs, b.total_mass, b.name)

@@ -62,7 +62,8 @@ def read_toml_file(path, what, error):
     if len(raw) > MAX_FILE_BYTES:
         raise error(f"{what} file is more than {MAX_FILE_BYTES} bytes", file=file)
     try:
-        text = raw.decode("utf-8")
+        # a byte-order mark (what some editors put at the start of UTF-8) is not TOML: skipped
+        text = raw.decode("utf-8").removeprefix("\ufeff")
     except UnicodeDecodeError as e:
         raise error(f"not UTF-8 text (byte {e.start}); save the file as UTF-8", file=file) from None
     try:

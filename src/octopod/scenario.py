@@ -292,18 +292,24 @@ def _figure_window(k: _Keys, w, duration: float) -> tuple:
     return (w[0], w[1])
 
 
-def _check_name(k, name, given):
-    """A run's name is one safe path component (runs/<name>/): no separators, no control
-    characters, not '.' or '..', at most 200 bytes of UTF-8."""
-    why = None
+def name_problem(name: str):
+    """What is wrong with ``name`` as one safe path component (runs/<name>/, of a run or a
+    sweep): separators, control characters, '.' or '..', more than 200 bytes of UTF-8, empty;
+    None if nothing."""
     if not name.strip():
-        why = "must not be empty"
-    elif any(c in name for c in "/\\") or name in (".", ".."):
-        why = "must be a single folder name, without path separators"
-    elif any(ord(c) < 32 or ord(c) == 127 for c in name):
-        why = "must not contain control characters"
-    elif len(name.encode("utf-8", "surrogatepass")) > 200:
-        why = "is longer than 200 bytes"
+        return "must not be empty"
+    if any(c in name for c in "/\\") or name in (".", ".."):
+        return "must be a single folder name, without path separators"
+    if any(ord(c) < 32 or ord(c) == 127 for c in name):
+        return "must not contain control characters"
+    if len(name.encode("utf-8", "surrogatepass")) > 200:
+        return "is longer than 200 bytes"
+    return None
+
+
+def _check_name(k, name, given):
+    """A run's name is one safe path component (:func:`name_problem`)."""
+    why = name_problem(name)
     if why is not None:
         if not given:
             why += " (it comes from the file's name: give the scenario a 'name')"

@@ -39,7 +39,6 @@ import re
 import shutil
 import tempfile
 import time
-import tomllib
 from dataclasses import dataclass, field
 from itertools import product
 from pathlib import Path
@@ -119,34 +118,34 @@ def _number(v):
 
 
 def _count(file, key, v):
+    """A parameter's number of values: a whole number 1 .. :data:`MAX_DESIGNS`, checked before
+    any is made (a range or random count of 1e12 was an allocation of terabytes)."""
     if isinstance(v, bool) or not isinstance(v, int) or v < 1:
         raise _err(file, key, v, "expected a whole number >= 1")
+    if v > MAX_DESIGNS:
+        raise _err(file, key, v, f"more than {MAX_DESIGNS} values (a sweep has at most "
+                   f"{MAX_DESIGNS} designs)")
     return v
 
 
 def load_sweep(path=None) -> Sweep:
     """Parse and validate a sweep file (the packaged example when ``path`` is None) and expand
     its designs.  Raises :class:`~octopod.errors.InputError` naming the file and the key."""
+    from .limits import read_toml_file
     from .model import load_robot
-    from .scenario import _SCHEMA, load_scenario
+    from .scenario import _SCHEMA, load_scenario, name_problem
     p = default_sweep_path() if path is None else Path(path)
     file = str(p)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError("sweep file not found", file=file) from None
-    except OSError as e:
-        raise InputError(f"cannot read sweep file ({e.strerror})", file=file) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise InputError(f"not valid TOML ({e})", file=file) from None
+    # a regular UTF-8 TOML file of bounded size, its numbers finite (as scenario files)
+    data = read_toml_file(p, "sweep", InputError)
     for k in data:
         if k not in TOP_KEYS:
             raise _err(file, k, None, f"unknown key (expected one of: {', '.join(TOP_KEYS)})")
     base = p.parent
     name = data.get("name", p.stem)
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\\0") \
-            or name in (".", ".."):
-        raise _err(file, "name", name, "must be a non-empty name without path separators")
+    why = name_problem(name) if isinstance(name, str) else "must be a string"
+    if why is not None:
+        raise _err(file, "name", name, f"{why} (the sweep's folder is runs/<name>)")
 
     def rel(key):
         v = data.get(key, "")
@@ -171,7 +170,7 @@ def load_sweep(path=None) -> Sweep:
     if scenario is None:
         scenario_data = {}
     else:
-        scenario_data = tomllib.loads(Path(scenario).read_text(encoding="utf-8"))
+        scenario_data = read_toml_file(scenario, "scenario", InputError)
     if not robot:
         rf = scenario_data.get("robot", {}).get("file", "")
         robot_path = (str((Path(scenario).parent / rf).resolve()) if rf else None)
@@ -182,7 +181,7 @@ def load_sweep(path=None) -> Sweep:
     except InputError as e:
         raise _err(file, "robot", data.get("robot"), f"the robot is not valid: {e}") from None
     from .model import builtin_robot_path
-    robot_data = tomllib.loads(Path(robot_path or builtin_robot_path()).read_text("utf-8"))
+    robot_data = read_toml_file(robot_path or builtin_robot_path(), "robot", InputError)
 
     def check_key(where, key, legs=None, sample=None):
         """An unknown key is the sweep file's error; a value is checked by the design."""
