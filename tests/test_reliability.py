@@ -540,6 +540,25 @@ def test_reach_errors_advise_the_keys_of_this_gait_and_this_foot():
     assert rc == 0, err                              # following the advice helps
 
 
+def test_a_summary_beyond_a_float_is_an_input_error_naming_it(tmp_path):
+    """Results finite but their sums not (two bodies of 1e300 kg: RMS torques of inf): one line,
+    exit 2, naming the summary entry and the keys to check, and no folder (it was an internal
+    error, exit 1: "Out of range float values are not JSON compliant"; found by the audit)."""
+    from octopod.model import builtin_robot_path
+    text = Path(builtin_robot_path()).read_text()
+    assert "mass = 13.441031938177" in text
+    (tmp_path / "heavy.toml").write_text(text.replace("mass = 13.441031938177", "mass = 1e300"))
+    p = scenario(tmp_path, '[path]\nx = "gamma"\ngamma = [0.0, 0.5]\nduration = 8.0\n'
+                 '[robot]\nfile = "heavy.toml"\n')
+    out = tmp_path / "out"
+    rc, _, err, _ = cli(["run", p, "--out", out, "--no-plots", "--jobs", "1", "--set",
+                         "sampling.rate=10"])
+    assert rc == 2
+    one_error_line(err, str(p), "summary is not finite", "rms_torque_Nm", "masses")
+    assert not out.exists() and sorted(x.name for x in tmp_path.iterdir()) == [
+        "heavy.toml", "s.toml"]
+
+
 def test_sample_numbers_count_over_the_whole_run(tmp_path):
     from octopod.pipeline import CHUNK, make_plan
     from octopod.scenario import robot_for

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -79,3 +81,15 @@ def test_an_off_surface_message_says_module_2_trails_beyond_path_gamma():
     msg = str(e.value)
     assert "leaves the surface" in msg and "module 2's point behind the joint" in msg
     assert "outside path.gamma = [0, 3]" in msg and "path.z" in msg
+
+
+@pytest.mark.parametrize("jobs", [0, -1, True, 2.0, "2", (os.cpu_count() or 1) + 1, 10**6])
+def test_the_library_bounds_jobs_by_the_cores_like_the_command(tmp_path, jobs):
+    """octopod.run(jobs=N) takes what the command's --jobs does, 1 ... the cores: jobs=8 forked
+    eight workers on two cores (found by the audit); nothing is made."""
+    import octopod
+    from octopod.errors import InputError
+    with pytest.raises(InputError) as e:
+        octopod.run(None, out=tmp_path / "out", jobs=jobs, plots=False, report=False)
+    assert e.value.key == "jobs" and "within 1 ..." in str(e.value)
+    assert not (tmp_path / "out").exists()

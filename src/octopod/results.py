@@ -443,6 +443,26 @@ def cycle_window(sc, gait):
     return float(T[start]), float(T[start + g])
 
 
+def first_nonfinite_entry(obj, where=""):
+    """The first number in a JSON-like ``obj`` (dicts, lists, floats, NumPy scalars and arrays)
+    that is not finite, as (its dotted path, the value), or None."""
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            bad = first_nonfinite_entry(v, f"{where}.{k}" if where else str(k))
+            if bad:
+                return bad
+    elif isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            bad = first_nonfinite_entry(v, f"{where}[{i}]")
+            if bad:
+                return bad
+    elif isinstance(obj, np.ndarray):
+        return first_nonfinite_entry(obj.tolist(), where)
+    elif isinstance(obj, (float, np.floating)) and not math.isfinite(obj):
+        return where, float(obj)
+    return None
+
+
 def write_json(path: Path, obj):
     def default(o):
         if isinstance(o, np.generic):

@@ -34,7 +34,7 @@ from .model import Robot
 from .pipeline import (chunk_size, default_jobs, make_plan, reaction_columns, result_columns,
                        run_chunks, sampling_warnings)
 from .results import (OutputFolder, PlotBuffer, Stats, TableWriter, WindowBuffer,
-                      cycle_window, write_json)
+                      cycle_window, first_nonfinite_entry, write_json)
 from .scenario import Scenario, load_scenario, robot_for, scenario_toml
 
 __all__ = ["run", "RunResult", "MODE_SUFFIXES", "collectors", "merge_summary"]
@@ -128,9 +128,13 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
     wall0 = time.perf_counter()
     if fmt not in ("csv", "parquet"):
         raise InputError('must be "csv" or "parquet"', file="octopod.run", key="fmt", value=fmt)
-    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
-        raise InputError("must be a whole number >= 1", file="octopod.run", key="jobs",
-                         value=jobs)
+    cores = os.cpu_count() or 1
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int)
+                             or not 1 <= jobs <= cores):
+        # as the command's --jobs: at most a worker per core (work bounded; found by the audit:
+        # jobs=8 forked eight workers on two cores)
+        raise InputError(f"must be a whole number within 1 ... {cores} (the cores of this "
+                         "machine)", file="octopod.run", key="jobs", value=jobs)
     progress = progress or (lambda text, done=False: None)
     sc = _scenario(scenario, overrides, override_names)
     robot = robot_for(sc)
@@ -234,6 +238,14 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
                        f"{platform.python_version()}",
             "figures": figures,
         })
+        bad = first_nonfinite_entry(summary)
+        if bad is not None:
+            # results finite, but a sum or product of them beyond a float (a robot of 1e300 kg:
+            # its RMS torques), as the results' own check (pipeline._check_finite)
+            raise InputError(f"the run's summary is not finite: {bad[0]} is {bad[1]}; the "
+                             "numbers are too extreme for the model: check dynamics.gravity "
+                             "and the robot's masses and inertias", file=sc.source,
+                             key="dynamics.gravity")
         write_json(folder.path("summary.json"), summary)
         if report:
             progress("report ...")
