@@ -266,10 +266,20 @@ def test_feasibility_figures(tmp_path):
     (tmp_path / "s.toml").write_text(SLOPE.format(s=0.1, rate=2.0, solver="min-norm", mu=0.3,
                                                   oi="error"))
     out = tmp_path / "out"
-    assert main(["run", str(tmp_path / "s.toml"), "--out", str(out)]) == 0
+    # (a long name: every title carries it)
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(out), "--set",
+                 f'name="{"a-long-scenario-name-" * 6}"']) == 0
     for name in ("friction_use_dynamic.png", "friction_use_static.png", "mu_required.png",
                  "stability_margins.png"):
         assert (out / "figures" / name).stat().st_size > 1000
+    # no text runs off any figure (found by the audit: the stability margins' title at the
+    # left edge, the needed μ's legend at the right): no ink in the outermost two columns
+    import matplotlib.image as mpimg
+    pngs = sorted((out / "figures").glob("*.png"))
+    assert len(pngs) > 30
+    for png in pngs:
+        grey = mpimg.imread(png)[..., :3].mean(-1)
+        assert grey[:, :2].min() > 0.63 and grey[:, -2:].min() > 0.63, png.name
     data = {k: np.asarray(v, float) for k, v in
             pacsv.read_csv(out / "results.csv").to_pydict().items()}
     data["mu"] = np.array([0.3])
@@ -282,7 +292,7 @@ def test_feasibility_figures(tmp_path):
     ax = figs["mu_required.png"].axes[0]
     lines = {ln.get_label(): ln for ln in ax.get_lines()}
     assert list(lines["scenario's μ"].get_ydata()) == [0.3, 0.3]
-    assert np.allclose(lines["μ needed, dynamic"].get_ydata(), data["mu_required"])
+    assert np.allclose(lines["dynamic"].get_ydata(), data["mu_required"])
     ax = figs["stability_margins.png"].axes[0]
     labels = [ln.get_label() for ln in ax.get_lines()]
     assert labels[:4] == ["robot", "module 1", "module 2", "ZMP"]

@@ -489,6 +489,7 @@ def torque_speed_figure(actuator: str, hists, robot: Robot, title: str = "", int
     from matplotlib.colors import LogNorm
     from matplotlib.figure import Figure
 
+    from .figures import title_size
     k = actuator[3:]
     if into is not None and [h.edges() is None for h in hists] != \
             [cb is None for cb in into._octopod_colorbars]:
@@ -508,7 +509,8 @@ def torque_speed_figure(actuator: str, hists, robot: Robot, title: str = "", int
             if ax.get_legend() is not None:
                 ax.get_legend().remove()
     colorbars = fig._octopod_colorbars
-    fig.suptitle(f"τ{k}: torque–speed operating points (samples per bin)\n{title}")
+    text = f"τ{k}: torque–speed operating points (samples per bin)\n{title}"
+    fig.suptitle(text, fontsize=title_size(text, fig, "large"))
     vmax = max(max(int(h.counts.max()) for h in hists), 1)
     norm = LogNorm(0.3, vmax)            # a single sample still shows in colour
     al = robot.limits.actuators.get(actuator)

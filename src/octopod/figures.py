@@ -152,8 +152,8 @@ def _zoom(figs, window, title):
         for ax in fig.axes:
             ax.set_xlim(*window)
         top = fig.axes[0]
-        top.set_title(f"{top.get_title()}\none gait cycle, t = {window[0]:.3f}–{window[1]:.3f} s"
-                      " (full rate)", fontsize="medium")
+        _fit_title(top, f"{top.get_title()}\none gait cycle, t = {window[0]:.3f}–"
+                   f"{window[1]:.3f} s (full rate)", matplotlib.rcParams["font.size"])
         # room for the two-line title (≈ 0.55 in)
         fig.subplots_adjust(top=min(fig.subplotpars.top, 1 - 0.55 / fig.get_figheight()))
         out[name[:-4] + CYCLE_SUFFIX] = fig
@@ -183,9 +183,30 @@ def make_figures(data: dict, gait=None, modes=("", "_static"), only=None, title=
             for ax in fig.axes[:1]:
                 head, *rest = ax.get_title().split("\n", 1)
                 if title not in head:
-                    ax.set_title("\n".join([f"{head} — {title}", *rest]),
-                                 fontsize=ax.title.get_fontsize())
+                    _fit_title(ax, "\n".join([f"{head} — {title}", *rest]),
+                               ax.title.get_fontsize())
     return figs
+
+
+#: characters of a 12-point title that fit across a 10-inch figure (measured: the 95 of the
+#: stability margins' title with the default scenario's name span 680 of 800 pixels)
+TITLE_CHARS = 100
+
+
+def title_size(text, fig, fontsize):
+    """The size (points) for a title ``text`` of ``fig``: ``fontsize`` (points or a name such as
+    "large"), smaller where its longest line would not fit across the figure (a long scenario
+    name: a smaller title rather than one cut at the edges)."""
+    from matplotlib.font_manager import FontProperties
+    points = FontProperties(size=fontsize).get_size_in_points()
+    fit = TITLE_CHARS * fig.get_figwidth() / 10.0 * 12.0 / points
+    longest = max(len(line) for line in text.split("\n"))
+    return points * min(1.0, fit / longest)
+
+
+def _fit_title(ax, text, fontsize):
+    """``ax``'s title ``text`` at :func:`title_size`."""
+    ax.set_title(text, fontsize=title_size(text, ax.figure, fontsize))
 
 
 def _plain(t, data, gait, modes, want):
@@ -304,12 +325,12 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         for suffix, style in (("", "-"), ("_static", "--")):
             if f"mu_required{suffix}" in data and suffix in modes:
                 ax.plot(t, data[f"mu_required{suffix}"], style, linewidth=1.0,
-                        label=f"μ needed, {'dynamic' if suffix == '' else 'static'}")
+                        label="dynamic" if suffix == "" else "static")
         if "mu" in data:
             ax.axhline(float(np.asarray(data["mu"]).ravel()[0]), color="r", linewidth=1.2,
                        label="scenario's μ")
         ax.set_xlabel("t [s]")
-        ax.set_ylabel("μ")
+        ax.set_ylabel("μ needed")
         ax.set_title("smallest friction coefficient that allows the motion")
         ax.grid(True, alpha=0.3)
         _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
@@ -325,8 +346,7 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         ax.axhline(0.0, color="k", linewidth=1.0)
         ax.set_xlabel("t [s]")
         ax.set_ylabel("margin [m]")
-        ax.set_title("stability margins (static; ZMP dynamic): distance to the support "
-                     "polygon's edge, > 0 inside")
+        ax.set_title("stability margins (static; ZMP: dynamic), > 0 inside the support polygon")
         ax.grid(True, alpha=0.3)
         _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
         figs["stability_margins.png"] = fig
