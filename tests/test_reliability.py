@@ -603,6 +603,15 @@ def test_set_overrides_any_key_and_is_recorded(tmp_path):
     rc, _, err, _ = cli(["check", p, "--set", "novalue"])
     assert rc == 2
     one_error_line(err, "--set")
+    # a table or key only the --set key made is the command line's too (found by the audit:
+    # these named the scenario file and a key the user never wrote)
+    for given, shown in (("foo.bar=1", "key '--set foo.bar'"),
+                         ("robot.geometry.d14=0.3", "key '--set robot.geometry.d14'"),
+                         ("path.x.y=3", "key '--set path.x.y'")):
+        rc, _, err, _ = cli(["check", p, "--set", given])
+        assert rc == 2
+        line = one_error_line(err, "command line", shown)
+        assert str(p) not in line
     rc, _, err, _ = cli(["system", p, "--time", "1", "--out", tmp_path / "s.npz",
                          "--set", "dynamics.gravity=5e3"])
     assert rc == 2

@@ -97,18 +97,29 @@ class _Keys:
         self.data, self.file = data, file
         self.given = given or {}            # dotted key -> where it was given instead of the file
 
+    def _given(self, key):
+        """How the command line named the ``--set`` key that set ``key`` (or an element of it,
+        ``key[2]``), or that made it: a table or key under it (``--set foo.bar=1``: the unknown
+        table 'foo'; ``--set path.x.y=3``: 'path.x' made a table); None for the file's own."""
+        base = key.split("[")[0]
+        if base in self.given:
+            return self.given[base]
+        for g, name in self.given.items():
+            if g.startswith(base + ".") or base.startswith(g + "."):
+                return name
+        return None
+
     def expression(self, text, key, variables):
         """The expression at ``key``, its errors naming the command line for a ``--set`` key."""
-        if key in self.given:
-            return parse_expression(text, self.given[key], variables, file="command line")
+        name = self._given(key)
+        if name is not None:
+            return parse_expression(text, name, variables, file="command line")
         return parse_expression(text, key, variables, file=self.file)
 
     def err(self, key, value, reason):
-        if key.split("[")[0] in self.given:
-            return ScenarioError(reason, file="command line", key=self.given[key.split("[")[0]],
-                                 value=value)
-        if key in self.given:
-            return ScenarioError(reason, file="command line", key=self.given[key], value=value)
+        name = self._given(key)
+        if name is not None:
+            return ScenarioError(reason, file="command line", key=name, value=value)
         return ScenarioError(reason, file=self.file, key=key, value=value)
 
     def check_structure(self):
