@@ -318,6 +318,23 @@ def test_signals_end_the_workers_and_remove_the_partial_folder(tmp_path, sig):
     assert sorted(x.name for x in tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("delay", [0.05, 0.2])
+def test_ctrl_c_while_the_command_starts_is_one_line_and_status_130(tmp_path, delay):
+    """Ctrl-C while the command's modules are still being imported (found by the audit: a
+    KeyboardInterrupt traceback and a death by SIGINT): `octopod: interrupted`, status 130,
+    nothing made."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    p = subprocess.Popen([sys.executable, "-m", "octopod", "run", "--out", str(tmp_path / "o"),
+                          "--no-plots"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                         text=True, start_new_session=True, env=env, cwd=tmp_path)
+    time.sleep(delay)
+    os.killpg(p.pid, signal.SIGINT)
+    err = p.communicate(timeout=30)[1]
+    assert p.returncode == 130, err
+    assert err.strip().splitlines() == ["octopod: interrupted"], err
+    assert sorted(x.name for x in tmp_path.iterdir()) == []
+
+
 def test_workers_exit_when_the_main_process_is_killed_and_the_next_run_cleans_up(tmp_path):
     p, kids = _long_run(tmp_path)
     p.kill()

@@ -338,7 +338,11 @@ def _signals_and_warnings():
 
 
 def main(argv=None) -> int:
-    args = parser().parse_args(argv)
+    try:
+        args = parser().parse_args(argv)
+    except KeyboardInterrupt:
+        print("octopod: interrupted", file=sys.stderr)
+        return 128 + signal.SIGINT
     progress = Progress(sys.stderr.isatty())
     commands = {"run": cmd_run, "check": cmd_check, "init": cmd_init, "system": cmd_system,
                 "report": cmd_report, "sweep": cmd_sweep}
