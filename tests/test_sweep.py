@@ -601,3 +601,35 @@ def test_scenario_robot_and_sweep_files_may_start_with_a_byte_order_mark(tmp_pat
     robot.write_bytes(bom + Path(builtin_robot_path()).read_bytes())
     a, b = load_robot(robot), load_robot()
     assert (a.n_legs, a.total_mass, a.name) == (b.n_legs, b.total_mass, b.name)
+
+
+def test_ctrl_c_during_a_sweep_on_its_own_cluster_is_one_line(tmp_path):
+    """Ctrl-C reaches the whole process group: the local cluster's workers ignore it (found by
+    the audit: 34-68 lines of their tracebacks came before "octopod: interrupted"); the command
+    closes the cluster itself, leaves no process, and keeps the journal for --resume."""
+    path = write(tmp_path, GRID.replace("values = [-0.3, 0.0, 0.3]",
+                                        "values = [-0.3, -0.1, 0.1, 0.3]"))
+    out = tmp_path / "out"
+    journal = out / "journal.jsonl"
+    proc = subprocess.Popen([sys.executable, "-m", "octopod", "sweep", str(path), "--out",
+                             str(out), "--workers", "1"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, env=ENV, start_new_session=True)
+    deadline = time.monotonic() + 90
+    while not (journal.exists() and journal.read_text().count("\n") >= 1):
+        assert proc.poll() is None, proc.stderr.read()
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGINT)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == ["octopod: interrupted"], err
+    left = []
+    for _ in range(100):                       # the workers end within seconds
+        left = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True,
+                              text=True).stdout.split()
+        if not left:
+            break
+        time.sleep(0.1)
+    assert left == [], subprocess.run(["ps", "-o", "pid,ppid,stat,cmd", "-g", str(proc.pid)],
+                                      capture_output=True, text=True).stdout
+    assert journal.read_text().count("\n") >= 1

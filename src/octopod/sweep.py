@@ -746,13 +746,9 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                     progress(f"connecting to {scheduler} ...")
                     client = own_client = connect(scheduler)
                 else:
-                    import logging
                     n = workers or os.cpu_count() or 1
                     progress(f"starting a local Dask cluster of {n} workers ...")
-                    # no dashboard wanted; ":0" (any free port): a busy 8787 gives no warning
-                    own_cluster = LocalCluster(n_workers=n, threads_per_worker=1,
-                                               processes=True, dashboard_address=":0",
-                                               silence_logs=logging.ERROR)
+                    own_cluster = _local_cluster(LocalCluster, n)
                     client = own_client = Client(own_cluster)
             open_folder()
             ran = _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of,
@@ -769,6 +765,26 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
     return SweepResult(folder=folder, rows=rows, ran=ran, skipped=skipped, failed=failed,
                        wall_s=time.perf_counter() - wall0, figures=figures,
                        parameters=[par.column for par in sweep.parameters])
+
+
+def _local_cluster(LocalCluster, n):
+    """A LocalCluster of ``n`` single-threaded worker processes whose processes ignore Ctrl-C:
+    the terminal's SIGINT reaches the whole process group, and a worker interrupted there
+    printed its traceback (34–68 lines, found by the audit) before the command's own
+    "octopod: interrupted"; the command closes the cluster itself.  (SIGINT ignored while the
+    processes start: they inherit it, through exec too; the caller's handler is put back.)"""
+    import logging
+    import signal
+    import threading
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        # no dashboard wanted; ":0" (any free port): a busy 8787 gives no warning
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                            dashboard_address=":0", silence_logs=logging.ERROR)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
 
 
 #: seconds a Dask scheduler has to answer (Dask's own connection timeout, then a margin for its
