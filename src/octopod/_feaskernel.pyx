@@ -1520,6 +1520,630 @@ cdef int zero_friction(const Prob* P, double* y, double* mu_out) noexcept nogil:
     return 1
 
 
+# ---------------------------------------------------------------------------------------------
+# The interior-point method for the hard problems (issue 15): :func:`octopod.feasibility._mu_ipm`
+# compiled (its NumPy twin and the reference of tests/test_mu_ipm.py; the method and its
+# measurements: /work/wt/ipm/README.md of the session that prototyped it)
+
+#: the IPM's options (the prototype's kept ones): the start's margin on the largest ratio, the
+#: lift of the (nearly) unloaded feet (a fraction of the largest load), the wide neighbourhood,
+#: the hand-over tolerances (relative gap and dual residual) and the iteration limit
+cdef double IPM_REL = 0.1
+cdef double IPM_LIFT = 1e-2
+cdef double IPM_GAMMA = 0.1
+cdef double IPM_SWITCH = 1e-5
+cdef double IPM_SWITCH2 = 1e-7
+cdef int IPM_MAXIT = 60
+#: whether :func:`solve_one` tries the IPM before Dinkelbach (:func:`set_ipm`, for the tests)
+cdef bint IPM_ON = True
+cdef long N_IPM = 0       # IPM iterations (statistics, for the benchmark)
+
+cdef enum:
+    XMAX = KMAX + 1     # the IPM's unknowns x = (y, μ)
+
+
+cdef struct Ipm:
+    # one IPM iteration's data: the point's u_i = (μ f_n,i, f_t,i) and f_n, the NT scalings,
+    # the Cholesky factor of the reduced matrix (row-major, lower), the dual residual
+    double u[CMAX * 3]
+    double fn[CMAX]
+    double W[CMAX * 9]
+    double Wi[CMAX * 9]
+    double W2i[CMAX * 9]
+    double lam[CMAX * 3]
+    double L[XMAX * XMAX]
+    double rd[XMAX]
+
+
+cdef inline double jdet3(const double* v) noexcept nogil:
+    """det of a 3-vector in the second-order cone's Jordan algebra, (v₀ − ‖v₁‖)(v₀ + ‖v₁‖)."""
+    cdef double n1 = sqrt(v[1] * v[1] + v[2] * v[2])
+    return (v[0] - n1) * (v[0] + n1)
+
+
+cdef void ipm_u(const Prob* P, const double* x, double* u, double* fn) noexcept nogil:
+    """u_i(x) = (μ f_n,i(y), f_t,i(y)) (c × 3) and f_n (c) at x = (y, μ)."""
+    cdef int i, l, k = P.k
+    cdef double s, v0, v1
+    for i in range(P.c):
+        s = P.a[i]
+        v0 = P.cc[2 * i]
+        v1 = P.cc[2 * i + 1]
+        for l in range(k):
+            s += P.b[i * KMAX + l] * x[l]
+            v0 += P.Dm[(2 * i) * KMAX + l] * x[l]
+            v1 += P.Dm[(2 * i + 1) * KMAX + l] * x[l]
+        fn[i] = s
+        u[3 * i] = x[k] * s
+        u[3 * i + 1] = v0
+        u[3 * i + 2] = v1
+
+
+cdef inline void jt_times(const Prob* P, int i, double mu, double fni, const double* v,
+                          double* out) noexcept nogil:
+    """out (k + 1) += J_iᵀ v, J_i = ∂u_i/∂x: rows (μ b_i, f_n,i), (Dm_i,0, 0), (Dm_i,1, 0)."""
+    cdef int l, k = P.k
+    for l in range(k):
+        out[l] += (mu * P.b[i * KMAX + l] * v[0] + P.Dm[(2 * i) * KMAX + l] * v[1]
+                   + P.Dm[(2 * i + 1) * KMAX + l] * v[2])
+    out[k] += fni * v[0]
+
+
+cdef inline void j_times(const Prob* P, int i, double mu, double fni, const double* dx,
+                         double* out) noexcept nogil:
+    """out (3) := J_i dx."""
+    cdef int l, k = P.k
+    cdef double s0 = 0.0, s1 = 0.0, s2 = 0.0
+    for l in range(k):
+        s0 += P.b[i * KMAX + l] * dx[l]
+        s1 += P.Dm[(2 * i) * KMAX + l] * dx[l]
+        s2 += P.Dm[(2 * i + 1) * KMAX + l] * dx[l]
+    out[0] = mu * s0 + fni * dx[k]
+    out[1] = s1
+    out[2] = s2
+
+
+cdef inline void mat3_vec(const double* A, const double* v, double* out) noexcept nogil:
+    out[0] = A[0] * v[0] + A[1] * v[1] + A[2] * v[2]
+    out[1] = A[3] * v[0] + A[4] * v[1] + A[5] * v[2]
+    out[2] = A[6] * v[0] + A[7] * v[1] + A[8] * v[2]
+
+
+cdef inline void jprod3(const double* a, const double* b, double* out) noexcept nogil:
+    """The Jordan product a ∘ b = (aᵀb, a₀ b₁ + b₀ a₁)."""
+    out[0] = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    out[1] = a[0] * b[1] + b[0] * a[1]
+    out[2] = a[0] * b[2] + b[0] * a[2]
+
+
+cdef inline void jdiv3(const double* lam, const double* v, double* out) noexcept nogil:
+    """out with lam ∘ out = v (the arrow matrix solved in closed form)."""
+    cdef double d = lam[0] * lam[0] - lam[1] * lam[1] - lam[2] * lam[2]
+    cdef double x0 = (lam[0] * v[0] - lam[1] * v[1] - lam[2] * v[2]) / d
+    out[0] = x0
+    out[1] = (v[1] - x0 * lam[1]) / lam[0]
+    out[2] = (v[2] - x0 * lam[2]) / lam[0]
+
+
+cdef double max_step3(const double* x, const double* d) noexcept nogil:
+    """The largest α ≥ 0 with x + α d in the cone (x interior); inf if none."""
+    cdef double A = d[0] * d[0] - d[1] * d[1] - d[2] * d[2]
+    cdef double B = 2.0 * (x[0] * d[0] - x[1] * d[1] - x[2] * d[2])
+    cdef double n1 = sqrt(x[1] * x[1] + x[2] * x[2])
+    cdef double C = (x[0] - n1) * (x[0] + n1)
+    cdef double best = INFINITY, D, sq, q, r
+    if fabs(A) < 1e-300:
+        if B < 0.0:
+            best = -C / B
+    else:
+        D = B * B - 4.0 * A * C
+        if D >= 0.0:
+            sq = sqrt(D)
+            q = -0.5 * (B + (sq if B >= 0.0 else -sq))
+            r = q / A
+            if r > 0.0 and r < best:
+                best = r
+            if q != 0.0:
+                r = C / q
+                if r > 0.0 and r < best:
+                    best = r
+    if d[0] < 0.0:
+        r = -x[0] / d[0]
+        if r < best:
+            best = r
+    return best
+
+
+cdef double ipm_merit(const Prob* P, const double* x, double tau, double* u,
+                      double* fn) noexcept nogil:
+    """The barrier merit μ − τ/2 Σ log det u_i(x) (inf outside the cones); u, fn at x."""
+    cdef int i
+    cdef double val = x[P.k], n1
+    ipm_u(P, x, u, fn)
+    for i in range(P.c):
+        n1 = sqrt(u[3 * i + 1] ** 2 + u[3 * i + 2] ** 2)
+        if not u[3 * i] - n1 > 0.0:
+            return INFINITY
+        val -= 0.5 * tau * log((u[3 * i] - n1) * (u[3 * i] + n1))
+    return val
+
+
+cdef int ipm_start(const Prob* P, const double* y0, double* x, double* z) noexcept nogil:
+    """:func:`octopod.feasibility._ipm_start`: a strictly feasible x = (y, μ) near y0 — the feet
+    with f_n ≤ IPM_LIFT max f_n lifted along the least-norm (least-squares if overdetermined)
+    direction d with b_i·d = IPM_LIFT max f_n − f_n,i, Dm_i d = −f_t,i for them; μ = (1 +
+    IPM_REL) × the largest ratio + 1e-12 — and the central dual z_i = u_i⁻¹ scaled to
+    Σ z_i0 f_n,i = 1.  Returns 0, or 1 if a foot does not push."""
+    cdef int c = P.c, k = P.k, i, j, l, r, q = 0, m
+    cdef double fn[CMAX]
+    cdef double ft[CMAX * 2]
+    cdef double A[3 * CMAX * KMAX]
+    cdef double rhs[3 * CMAX]
+    cdef double G[3 * CMAX * 3 * CMAX]
+    cdef double w[3 * CMAX]
+    cdef int low[CMAX]
+    cdef double fmax = 1e-6, s, mu, u0, u1, u2, dt, psi
+    for l in range(k):
+        x[l] = y0[l]
+    x[k] = 0.0
+    ipm_u(P, x, z, fn)          # (z as scratch for u)
+    for i in range(c):
+        ft[2 * i] = z[3 * i + 1]
+        ft[2 * i + 1] = z[3 * i + 2]
+        if fn[i] > fmax:
+            fmax = fn[i]
+    for i in range(c):
+        if fn[i] <= IPM_LIFT * fmax:
+            low[q] = i
+            q += 1
+    if q:
+        m = 3 * q
+        for j in range(q):
+            i = low[j]
+            for l in range(k):
+                A[(3 * j) * KMAX + l] = P.b[i * KMAX + l]
+                A[(3 * j + 1) * KMAX + l] = P.Dm[(2 * i) * KMAX + l]
+                A[(3 * j + 2) * KMAX + l] = P.Dm[(2 * i + 1) * KMAX + l]
+            rhs[3 * j] = IPM_LIFT * fmax - fn[i]
+            rhs[3 * j + 1] = -ft[2 * i]
+            rhs[3 * j + 2] = -ft[2 * i + 1]
+        if m <= k:
+            # least norm: d = Aᵀ (A Aᵀ)⁻¹ rhs
+            for j in range(m):
+                for r in range(m):
+                    s = 0.0
+                    for l in range(k):
+                        s += A[j * KMAX + l] * A[r * KMAX + l]
+                    G[j * 3 * CMAX + r] = s
+                w[j] = rhs[j]
+            if lu_solve(m, G, 3 * CMAX, w):
+                return 1
+            for l in range(k):
+                s = 0.0
+                for j in range(m):
+                    s += A[j * KMAX + l] * w[j]
+                x[l] += s
+        else:
+            # least squares: d = (Aᵀ A)⁻¹ Aᵀ rhs
+            for l in range(k):
+                for r in range(k):
+                    s = 0.0
+                    for j in range(m):
+                        s += A[j * KMAX + l] * A[j * KMAX + r]
+                    G[l * 3 * CMAX + r] = s
+                s = 0.0
+                for j in range(m):
+                    s += A[j * KMAX + l] * rhs[j]
+                w[l] = s
+            if lu_solve(k, G, 3 * CMAX, w):
+                return 1
+            for l in range(k):
+                x[l] += w[l]
+        ipm_u(P, x, z, fn)
+    mu = 0.0
+    for i in range(c):
+        if not fn[i] > 0.0:
+            return 1
+        s = sqrt(z[3 * i + 1] ** 2 + z[3 * i + 2] ** 2) / fn[i]
+        if s > mu:
+            mu = s
+    mu = (1.0 + IPM_REL) * mu + 1e-12
+    if not isfinite(mu):
+        return 1
+    x[k] = mu
+    # the central dual: z_i = u_i⁻¹ = J u_i / det u_i, scaled
+    psi = 0.0
+    for i in range(c):
+        u0 = mu * fn[i]
+        u1 = z[3 * i + 1]
+        u2 = z[3 * i + 2]
+        dt = u0 * u0 - u1 * u1 - u2 * u2
+        z[3 * i] = u0 / dt
+        z[3 * i + 1] = -u1 / dt
+        z[3 * i + 2] = -u2 / dt
+        psi += z[3 * i] * fn[i]
+    for i in range(3 * c):
+        z[i] /= psi
+    return 0
+
+
+cdef int chol(int n, double* A, int lda) noexcept nogil:
+    """A := its Cholesky factor L (lower triangle, row-major); returns 0, or 1 if A is not
+    positive definite (a pivot ≤ 0 or not finite)."""
+    cdef int i, j, l
+    cdef double s
+    for j in range(n):
+        s = A[j * lda + j]
+        for l in range(j):
+            s -= A[j * lda + l] * A[j * lda + l]
+        if not s > 0.0:
+            return 1
+        s = sqrt(s)
+        A[j * lda + j] = s
+        for i in range(j + 1, n):
+            A[i * lda + j] = A[i * lda + j]
+            for l in range(j):
+                A[i * lda + j] -= A[i * lda + l] * A[j * lda + l]
+            A[i * lda + j] /= s
+    return 0
+
+
+cdef void chol_solve(int n, const double* L, int lda, double* b) noexcept nogil:
+    """b := (L Lᵀ)⁻¹ b."""
+    cdef int i, l
+    cdef double s
+    for i in range(n):
+        s = b[i]
+        for l in range(i):
+            s -= L[i * lda + l] * b[l]
+        b[i] = s / L[i * lda + i]
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for l in range(i + 1, n):
+            s -= L[l * lda + i] * b[l]
+        b[i] = s / L[i * lda + i]
+
+
+cdef void ipm_solve(const Prob* P, const Ipm* I, const double* x, const double* rc, double* dx,
+                    double* ds, double* dz) noexcept nogil:
+    """The NT-scaled Newton direction with z eliminated for the complementarity right-hand sides
+    rc (c × 3): t_i = W_i⁻² W_i (λ_i \\ rc_i), M dx = −r_d + Σ J_iᵀ t_i, dz_i = t_i − W_i⁻² J_i dx,
+    ds_i = J_i dx."""
+    cdef int c = P.c, k = P.k, n = P.k + 1, i, l
+    cdef double mu = x[P.k]
+    cdef double t[CMAX * 3]
+    cdef double a[3]
+    cdef double b[3]
+    for l in range(n):
+        dx[l] = -I.rd[l]
+    for i in range(c):
+        jdiv3(&I.lam[3 * i], &rc[3 * i], a)
+        mat3_vec(&I.W[9 * i], a, b)
+        mat3_vec(&I.W2i[9 * i], b, &t[3 * i])
+        jt_times(P, i, mu, I.fn[i], &t[3 * i], dx)
+    chol_solve(n, I.L, XMAX, dx)
+    for i in range(c):
+        j_times(P, i, mu, I.fn[i], dx, &ds[3 * i])
+        mat3_vec(&I.W2i[9 * i], &ds[3 * i], a)
+        for l in range(3):
+            dz[3 * i + l] = t[3 * i + l] - a[l]
+
+
+cdef double ipm_step_len(int c, const double* s, const double* z, const double* ds,
+                         const double* dz) noexcept nogil:
+    cdef int i
+    cdef double a = INFINITY, r
+    for i in range(c):
+        r = max_step3(&s[3 * i], &ds[3 * i])
+        if r < a:
+            a = r
+        r = max_step3(&z[3 * i], &dz[3 * i])
+        if r < a:
+            a = r
+    return a
+
+
+cdef double ipm_slope(const Prob* P, const Ipm* I, const double* x, double tau, const double* dx,
+                      double* g) noexcept nogil:
+    """g := the merit's gradient e_μ − τ Σ J_iᵀ u_i⁻¹ (u_i⁻¹ = J u_i / det u_i); returns g·dx."""
+    cdef int i, l, n = P.k + 1
+    cdef double v[3]
+    cdef double dt, s = 0.0
+    for l in range(n):
+        g[l] = 0.0
+    for i in range(P.c):
+        dt = jdet3(&I.u[3 * i])
+        v[0] = -tau * I.u[3 * i] / dt
+        v[1] = tau * I.u[3 * i + 1] / dt
+        v[2] = tau * I.u[3 * i + 2] / dt
+        jt_times(P, i, x[P.k], I.fn[i], v, g)
+    g[P.k] += 1.0
+    for l in range(n):
+        s += g[l] * dx[l]
+    return s
+
+
+cdef double ipm_search(const Prob* P, const double* x, const double* z, const double* dx,
+                       const double* ds, const double* dz, const double* s, double slope,
+                       double phi0, double tau, int nls, double* xt, double* zt) noexcept nogil:
+    """The backtracking line search from the fraction 0.99 of the step to the cones' boundary:
+    the barrier merit's Armijo test and the wide neighbourhood √(det u_i det z_i) ≥ γ mean u·z;
+    returns the step (xt, zt the point) or 0 if none of ``nls`` halvings passes."""
+    cdef int c = P.c, n = P.k + 1, i, l, ls
+    cdef double ut[CMAX * 3]
+    cdef double fnt[CMAX]
+    cdef double al = 0.99 * ipm_step_len(c, s, z, ds, dz), ph, tot, du, dzz
+    cdef bint ok
+    if al > 1.0:
+        al = 1.0
+    for ls in range(nls):
+        for l in range(n):
+            xt[l] = x[l] + al * dx[l]
+        ph = ipm_merit(P, xt, tau, ut, fnt)
+        ok = ph <= phi0 + 1e-4 * al * (slope if slope < 0.0 else 0.0)
+        if ok:
+            tot = 0.0
+            for i in range(3 * c):
+                zt[i] = z[i] + al * dz[i]
+                tot += ut[i] * zt[i]
+            for i in range(c):
+                du = jdet3(&ut[3 * i])
+                dzz = jdet3(&zt[3 * i])
+                if not dzz > 0.0:
+                    ok = False
+                    break
+                if not sqrt((du if du > 0.0 else 0.0) * dzz) >= IPM_GAMMA * tot / c:
+                    ok = False
+                    break
+        if ok:
+            return al
+        al *= 0.5
+    return 0.0
+
+
+cdef int ipm(const Prob* P, double* x, double* z, int* it, double tol) noexcept nogil:
+    """:func:`octopod.feasibility._mu_ipm` compiled: the primal-feasible primal–dual method on
+    min μ s.t. u_i(y, μ) ∈ SOC from x, z (strictly feasible, :func:`ipm_start`), on until the
+    relative gap Σ z·u / max(μ, 1e-6) and max |r_d| are below ``tol`` (tested at the top of an
+    iteration; ``it`` counts the iterations, to IPM_MAXIT, so that a call may go on from where
+    the last one stopped).  Returns 1 there; 0 at the iteration limit, −1 where the line search
+    fails, −2 where z leaves its cone by rounding."""
+    global N_IPM
+    cdef int c = P.c, k = P.k, n = P.k + 1, i, j, l, r
+    cdef Ipm I
+    cdef double M[XMAX * XMAX]
+    cdef double G[3 * XMAX]
+    cdef double rc[CMAX * 3]
+    cdef double dxa[XMAX]
+    cdef double dsa[CMAX * 3]
+    cdef double dza[CMAX * 3]
+    cdef double dx[XMAX]
+    cdef double ds[CMAX * 3]
+    cdef double dz[CMAX * 3]
+    cdef double g[XMAX]
+    cdef double xt[XMAX]
+    cdef double zt[CMAX * 3]
+    cdef double x2[XMAX]
+    cdef double z2[CMAX * 3]
+    cdef double ut[CMAX * 3]
+    cdef double fnt[CMAX]
+    cdef double tmp[3]
+    cdef double tmp2[3]
+    cdef double tmp3[3]
+    cdef double gap, m, mu, nrd, delta, dmax, sigma, aa, gap_a, tau, slope, phi0, al, a2
+    cdef double ns, nz, gam, beta, vv, hb
+    cdef double sb[3]
+    cdef double zb[3]
+    cdef double wb[3]
+    cdef double v[3]
+    while True:
+        mu = x[k]
+        ipm_u(P, x, I.u, I.fn)
+        for l in range(n):
+            I.rd[l] = 0.0
+        for i in range(c):
+            jt_times(P, i, mu, I.fn[i], &z[3 * i], I.rd)
+        gap = 0.0
+        for l in range(n):
+            I.rd[l] = -I.rd[l]
+        I.rd[k] += 1.0
+        nrd = 0.0
+        for l in range(n):
+            if fabs(I.rd[l]) > nrd:
+                nrd = fabs(I.rd[l])
+        for i in range(3 * c):
+            gap += I.u[i] * z[i]
+        m = gap / c
+        if nrd < tol and gap < tol * (fabs(mu) if fabs(mu) > 1e-6 else 1e-6):
+            return 1
+        if it[0] >= IPM_MAXIT:
+            return 0
+        it[0] += 1
+        N_IPM += 1
+        # NT scaling of each pair (s = u_i, z_i) and M = Σ J_iᵀ W_i⁻² J_i + H
+        for l in range(n * XMAX):
+            M[l] = 0.0
+        for i in range(c):
+            ns = sqrt(jdet3(&I.u[3 * i]))
+            nz = sqrt(jdet3(&z[3 * i]))
+            for l in range(3):
+                sb[l] = I.u[3 * i + l] / ns
+                zb[l] = z[3 * i + l] / nz
+            gam = sqrt((1.0 + sb[0] * zb[0] + sb[1] * zb[1] + sb[2] * zb[2]) / 2.0)
+            wb[0] = (sb[0] + zb[0]) / (2.0 * gam)
+            wb[1] = (sb[1] - zb[1]) / (2.0 * gam)
+            wb[2] = (sb[2] - zb[2]) / (2.0 * gam)
+            beta = sqrt(ns / nz)
+            vv = sqrt(2.0 * (wb[0] + 1.0))
+            v[0] = (wb[0] + 1.0) / vv
+            v[1] = wb[1] / vv
+            v[2] = wb[2] / vv
+            for l in range(3):
+                for r in range(3):
+                    # W = β (2 v vᵀ − JM), W⁻¹ = (2 JM v vᵀ JM − JM) / β, JM = diag(1, −1, −1)
+                    I.W[9 * i + 3 * l + r] = beta * (2.0 * v[l] * v[r]
+                                                     - ((1.0 if l == 0 else -1.0) if l == r else 0.0))
+                    I.Wi[9 * i + 3 * l + r] = (2.0 * v[l] * v[r] * (1.0 if l == 0 else -1.0)
+                                               * (1.0 if r == 0 else -1.0)
+                                               - ((1.0 if l == 0 else -1.0) if l == r else 0.0)) / beta
+            for l in range(3):
+                for r in range(3):
+                    I.W2i[9 * i + 3 * l + r] = (I.Wi[9 * i + 3 * l] * I.Wi[9 * i + r]
+                                                + I.Wi[9 * i + 3 * l + 1] * I.Wi[9 * i + 3 + r]
+                                                + I.Wi[9 * i + 3 * l + 2] * I.Wi[9 * i + 6 + r])
+            mat3_vec(&I.W[9 * i], &z[3 * i], &I.lam[3 * i])
+            # G = W⁻² J_i (3 × n), M += J_iᵀ G
+            for r in range(3):
+                for l in range(k):
+                    G[r * XMAX + l] = (I.W2i[9 * i + 3 * r] * mu * P.b[i * KMAX + l]
+                                       + I.W2i[9 * i + 3 * r + 1] * P.Dm[(2 * i) * KMAX + l]
+                                       + I.W2i[9 * i + 3 * r + 2] * P.Dm[(2 * i + 1) * KMAX + l])
+                G[r * XMAX + k] = I.W2i[9 * i + 3 * r] * I.fn[i]
+            for l in range(k):
+                for j in range(n):
+                    M[l * XMAX + j] += (mu * P.b[i * KMAX + l] * G[j]
+                                        + P.Dm[(2 * i) * KMAX + l] * G[XMAX + j]
+                                        + P.Dm[(2 * i + 1) * KMAX + l] * G[2 * XMAX + j])
+            for j in range(n):
+                M[k * XMAX + j] += I.fn[i] * G[j]
+        # the Lagrangian's Hessian: −Σ z_i0 b_i in the (y, μ) cross terms
+        for l in range(k):
+            hb = 0.0
+            for i in range(c):
+                hb -= z[3 * i] * P.b[i * KMAX + l]
+            M[l * XMAX + k] += hb
+            M[k * XMAX + l] += hb
+        # Cholesky, a multiple of I added where M is not positive definite
+        dmax = M[0]
+        for l in range(n):
+            if M[l * XMAX + l] > dmax:
+                dmax = M[l * XMAX + l]
+        delta = 0.0
+        while True:
+            for l in range(n):
+                for j in range(n):
+                    I.L[l * XMAX + j] = M[l * XMAX + j]
+                I.L[l * XMAX + l] += delta
+            if not chol(n, I.L, XMAX):
+                break
+            delta = 1e-10 * dmax if 1e-10 * dmax > 10.0 * delta else 10.0 * delta
+            if not isfinite(delta) or delta == 0.0:
+                return -2
+        # Mehrotra's predictor-corrector
+        for i in range(c):
+            jprod3(&I.lam[3 * i], &I.lam[3 * i], &rc[3 * i])
+            for l in range(3):
+                rc[3 * i + l] = -rc[3 * i + l]
+        ipm_solve(P, &I, x, rc, dxa, dsa, dza)
+        aa = ipm_step_len(c, I.u, z, dsa, dza)
+        if aa > 1.0:
+            aa = 1.0
+        gap_a = 0.0
+        for i in range(3 * c):
+            gap_a += (I.u[i] + aa * dsa[i]) * (z[i] + aa * dza[i])
+        sigma = gap_a / gap
+        sigma = 0.0 if sigma < 0.0 else (1.0 if sigma > 1.0 else sigma)
+        sigma = sigma * sigma * sigma
+        for i in range(c):
+            # rc = −λ∘λ + σ m e − (W⁻¹ ds_a) ∘ (W dz_a)
+            mat3_vec(&I.Wi[9 * i], &dsa[3 * i], tmp)
+            mat3_vec(&I.W[9 * i], &dza[3 * i], tmp2)
+            jprod3(tmp, tmp2, tmp3)
+            jprod3(&I.lam[3 * i], &I.lam[3 * i], &rc[3 * i])
+            for l in range(3):
+                rc[3 * i + l] = -rc[3 * i + l] - tmp3[l]
+            rc[3 * i] += sigma * m
+        ipm_solve(P, &I, x, rc, dx, ds, dz)
+        tau = sigma * m
+        slope = ipm_slope(P, &I, x, tau, dx, g)
+        if not slope < 0.0:
+            # the corrector broke descent: without it
+            for i in range(c):
+                jprod3(&I.lam[3 * i], &I.lam[3 * i], &rc[3 * i])
+                for l in range(3):
+                    rc[3 * i + l] = -rc[3 * i + l]
+                rc[3 * i] += sigma * m
+            ipm_solve(P, &I, x, rc, dx, ds, dz)
+            slope = 0.0
+            for l in range(n):
+                slope += g[l] * dx[l]
+        phi0 = ipm_merit(P, x, tau, ut, fnt)
+        al = ipm_search(P, x, z, dx, ds, dz, I.u, slope, phi0, tau, 8, xt, zt)
+        if al < 1e-2:
+            # the step cut to nothing (or nearly): a centring step (σ = 1, the same factors)
+            tau = m
+            phi0 = ipm_merit(P, x, tau, ut, fnt)
+            for i in range(c):
+                jprod3(&I.lam[3 * i], &I.lam[3 * i], &rc[3 * i])
+                for l in range(3):
+                    rc[3 * i + l] = -rc[3 * i + l]
+                rc[3 * i] += m
+            ipm_solve(P, &I, x, rc, dx, ds, dz)
+            slope = ipm_slope(P, &I, x, tau, dx, g)
+            a2 = ipm_search(P, x, z, dx, ds, dz, I.u, slope, phi0, tau, 40, x2, z2)
+            if a2 > al:
+                al = a2
+                for l in range(n):
+                    xt[l] = x2[l]
+                for i in range(3 * c):
+                    zt[i] = z2[i]
+        if al == 0.0:
+            return -1
+        for i in range(c):
+            if not (jdet3(&zt[3 * i]) > 0.0 and zt[3 * i] > 0.0):
+                return -2
+        for l in range(n):
+            x[l] = xt[l]
+        for i in range(3 * c):
+            z[i] = zt[i]
+
+
+cdef int ipm_newton(const Prob* P, const double* fst, int iters, double* y, double* m, char* act,
+                    char* apex) noexcept nogil:
+    """Route 10 of :data:`HOW`: :func:`ipm` from the forces ``fst`` (scaled; NULL: none)
+    projected on the problem, else (no start there) from the solver's; at a relative gap and
+    dual residual IPM_SWITCH its point goes to :func:`newton` (the kinds of feet by
+    :func:`classify`, as the Dinkelbach branch: ``near`` 1e-3, 1e-2, 1e-1), and if that does not
+    certify on to IPM_SWITCH2 and Newton again.  Returns 1 with a certificate (y, m, act, apex
+    Newton's point), else 0."""
+    cdef double x[XMAX]
+    cdef double z[CMAX * 3]
+    cdef double y0[KMAX]
+    cdef double fw[CMAX * 3]
+    cdef char sact[CMAX]
+    cdef char sapex[CMAX]
+    cdef double near_c[3]
+    cdef int it = 0, it1 = -1, rnd, tries, i, l, k = P.k
+    cdef bint started = False
+    near_c[0] = 1e-3
+    near_c[1] = 1e-2
+    near_c[2] = 1e-1
+    if fst != NULL and not project(P, fst, y0):
+        started = ipm_start(P, y0, x, z) == 0
+    if not started:
+        for l in range(k):
+            y0[l] = 0.0
+        if ipm_start(P, y0, x, z):
+            return 0
+    for rnd in range(2):
+        if ipm(P, x, z, &it, IPM_SWITCH if rnd == 0 else IPM_SWITCH2) != 1:
+            return 0
+        if it == it1:
+            return 0                     # (already there: Newton failed from this point)
+        it1 = it
+        forces(P, x, fw)
+        for tries in range(3):
+            classify(P, fw, x[k], near_c[tries], act, apex)
+            if tries and same_kinds(P.c, act, apex, sact, sapex):
+                continue
+            for i in range(P.c):
+                sact[i] = act[i]
+                sapex[i] = apex[i]
+            if newton(P, fw, x[k], act, apex, True, 0.0, iters, y, m) == 1:
+                return 1
+    return 0
+
+
 #: the most stance feet a problem may have
 MAX_STANCE = CMAX
 
@@ -1527,7 +2151,8 @@ MAX_STANCE = CMAX
 HOW = {0: "not solved", 1: "zero, as its neighbour", 2: "Newton from the neighbour, its feet",
        3: "Newton from the neighbour, the rule", 4: "zero test", 5: "Dinkelbach then Newton",
        6: "Dinkelbach's bound", 7: "Newton along the way from the neighbour",
-       8: "Newton from the other mode's optimum", 9: "Newton along the way from the other mode"}
+       8: "Newton from the other mode's optimum", 9: "Newton along the way from the other mode",
+       10: "interior point then Newton"}
 
 #: the most dynamics modes :func:`mu_sequence` solves together (static and dynamic)
 MAX_MODES = MMODES
@@ -1708,8 +2333,15 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
     if not ok and not (S.have and S.prev_zero) and (not same or S.prev_mu < 1e-2):
         ok = zero[0] = zero_friction(P, y, m)
         hw = 4
+    if not ok and IPM_ON:
+        # the interior-point method from the neighbour's forces on the legs still in stance
+        # (fst, from the tries above), else from the solver's, then Newton (issue 15)
+        if ipm_newton(P, fst if S.have else NULL, iters, y, m, act, apex):
+            ok = 1
+            hw = 10
     if not ok:
         # Dinkelbach from the neighbour's forces, else from the solver's, then Newton
+        # (where the interior-point method does not certify)
         md = INFINITY
         # (fst: the neighbour's forces on the legs still in stance, from the tries above)
         if S.have and not project(P, fst, y):
@@ -1898,6 +2530,59 @@ def problem(const double[:, ::1] p, const long[::1] mod, const double[::1] z0,
     return (P.scale, np.array([P.f0s[i] for i in range(3 * c)]).reshape(c, 3), Fy,
             np.array([P.a[i] for i in range(c)]), b,
             np.array([P.cc[i] for i in range(2 * c)]).reshape(c, 2), Dm, Nf, used)
+
+
+def interior_point(const double[:, ::1] p, const long[::1] mod, const double[::1] z0,
+                   const double[:, ::1] nrm, f_start=None, double tol=1e-5):
+    """The compiled interior-point method (:func:`ipm`, for the tests) on one problem as
+    :func:`solve_one` starts it: from ``f_start`` (c × 3, unscaled forces; None: none) projected
+    on the problem, else from the solver's forces (:func:`ipm_start`), to the tolerance ``tol``.
+    Returns (status of :func:`ipm`, or −3 without a strictly feasible start; iterations; whether
+    from the solver's forces; the start's x (k + 1) and z (c, 3); the end's x and z), x = (y, μ)
+    in the scaled units of :func:`problem`."""
+    cdef Prob P
+    cdef int c = p.shape[0], i, l, it = 0, st
+    cdef double fst[CMAX * 3]
+    cdef double y0[KMAX]
+    cdef double x[XMAX]
+    cdef double z[CMAX * 3]
+    cdef bint started = False
+    if (c > CMAX or 3 * c + 3 - NEQ < 1 or p.shape[1] != 3 or mod.shape[0] != c
+            or z0.shape[0] != 3 * c + 3 or nrm.shape[0] != c or nrm.shape[1] != 3):
+        raise ValueError("interior_point: 1..8 stance feet (c, 3), a module each, z0 (3c + 3)")
+    setup(&P, c, &p[0, 0], &mod[0], &z0[0], &nrm[0, 0])
+    k = P.k
+    if f_start is not None:
+        fs = np.ascontiguousarray(f_start, dtype=float).reshape(3 * c)
+        for i in range(3 * c):
+            fst[i] = fs[i] / P.scale
+        if not project(&P, fst, y0):
+            started = ipm_start(&P, y0, x, z) == 0
+    cold = not started
+    if not started:
+        for l in range(k):
+            y0[l] = 0.0
+        if ipm_start(&P, y0, x, z):
+            return -3, 0, True, None, None, None, None
+    xs = np.array([x[l] for l in range(k + 1)])
+    zs = np.array([z[i] for i in range(3 * c)]).reshape(c, 3)
+    st = ipm(&P, x, z, &it, tol)
+    return (st, it, cold, xs, zs, np.array([x[l] for l in range(k + 1)]),
+            np.array([z[i] for i in range(3 * c)]).reshape(c, 3))
+
+
+def set_ipm(bint on):
+    """Whether :func:`mu_sequence` tries the interior-point method before Dinkelbach (route 10 of
+    :data:`HOW`; default on); returns the previous setting (for the tests and the benchmark)."""
+    global IPM_ON
+    old = IPM_ON
+    IPM_ON = on
+    return old
+
+
+def ipm_iterations():
+    """IPM iterations done so far by this process (statistics, for the benchmark)."""
+    return N_IPM
 
 
 def iterations():

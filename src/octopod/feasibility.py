@@ -634,6 +634,243 @@ def _mu_newton(f0, Fy, normals, f_start, mu_start, iters=30, rho=1e-10, near=1e-
 
 
 # ---------------------------------------------------------------------------------------------
+# the interior-point method for the hard problems (issue 15, its last point)
+# ---------------------------------------------------------------------------------------------
+
+#: the interior-point method's options (:func:`_mu_ipm`): the start's margin on the largest
+#: ratio, the lift of (nearly) unloaded feet, the wide neighbourhood, the hand-over tolerances to
+#: Newton (relative gap and dual residual, the second where Newton does not certify from the
+#: first) and the iteration limit — those of the prototype that were measured and kept
+IPM_REL = 0.1
+IPM_LIFT = 1e-2
+IPM_GAMMA = 0.1
+IPM_SWITCH = 1e-5
+IPM_SWITCH2 = 1e-7
+IPM_MAXIT = 60
+
+_JM = np.array([1.0, -1.0, -1.0])
+
+
+def _jdet(v):
+    """det of vectors (…, 3) in the second-order cone's Jordan algebra: (v₀ − ‖v₁‖)(v₀ + ‖v₁‖)."""
+    n1 = np.sqrt(v[..., 1] ** 2 + v[..., 2] ** 2)
+    return (v[..., 0] - n1) * (v[..., 0] + n1)
+
+
+def _jprod(a, b):
+    """The Jordan product a ∘ b = (aᵀb, a₀ b₁ + b₀ a₁) of (…, 3) vectors."""
+    return np.concatenate([(a * b).sum(-1, keepdims=True),
+                           a[..., :1] * b[..., 1:] + b[..., :1] * a[..., 1:]], -1)
+
+
+def _jdiv(lam, v):
+    """x with lam ∘ x = v (the arrow matrix solved in closed form), (…, 3)."""
+    d = _jdet(lam)
+    x0 = (lam[..., 0] * v[..., 0] - (lam[..., 1:] * v[..., 1:]).sum(-1)) / d
+    return np.concatenate([x0[..., None], (v[..., 1:] - x0[..., None] * lam[..., 1:])
+                           / lam[..., :1]], -1)
+
+
+def _max_step(x, d):
+    """The largest α ≥ 0 with x + α d in the cone (x interior, both 3-vectors); inf if none."""
+    A = d[0] ** 2 - d[1] ** 2 - d[2] ** 2
+    B = 2.0 * (x[0] * d[0] - x[1] * d[1] - x[2] * d[2])
+    n1 = math.sqrt(x[1] ** 2 + x[2] ** 2)
+    C = (x[0] - n1) * (x[0] + n1)                  # factored: no cancellation near the boundary
+    roots = [math.inf]
+    if abs(A) < 1e-300:
+        if B < 0:
+            roots.append(-C / B)
+    else:
+        D2 = B * B - 4.0 * A * C
+        if D2 >= 0:
+            q = -0.5 * (B + math.copysign(math.sqrt(D2), B))
+            roots += [r for r in (q / A, C / q if q != 0 else math.inf) if r > 0]
+    if d[0] < 0:
+        roots.append(-x[0] / d[0])
+    return min(roots)
+
+
+class _IpmData:
+    """One problem of the interior-point method in the kernel's units (forces / scale):
+    f_n,i = a_i + b_i·y, f_t,i = cc_i + Dm_i y (:func:`octopod._feaskernel.problem`)."""
+
+    def __init__(self, a, b, cc, Dm):
+        self.a, self.b, self.cc, self.Dm = (np.asarray(v, float) for v in (a, b, cc, Dm))
+        self.c, self.k = self.b.shape
+
+    def u(self, x):
+        """u_i(x) = (μ f_n,i(y), f_t,i(y)) (c × 3) and f_n (c)."""
+        y, mu = x[:-1], x[-1]
+        fn = self.a + self.b @ y
+        return np.concatenate([(mu * fn)[:, None], self.cc + self.Dm @ y], 1), fn
+
+    def jac(self, x):
+        """J_i = ∂u_i/∂x (c, 3, k + 1)."""
+        y, mu = x[:-1], x[-1]
+        J = np.zeros((self.c, 3, self.k + 1))
+        J[:, 0, :-1] = mu * self.b
+        J[:, 0, -1] = self.a + self.b @ y
+        J[:, 1:, :-1] = self.Dm
+        return J
+
+    def merit(self, x, tau):
+        """The barrier merit μ − τ/2 Σ log det u_i(x) (inf outside the cones)."""
+        u, _ = self.u(x)
+        if not np.all(u[:, 0] - np.linalg.norm(u[:, 1:], axis=1) > 0):
+            return math.inf
+        return x[-1] - 0.5 * tau * float(np.sum(np.log(_jdet(u))))
+
+
+def _ipm_start(D, y0, rel=IPM_REL, lift=IPM_LIFT):
+    """A strictly feasible start (x, z) near y0 for :func:`_mu_ipm`, or None if a foot does not
+    push: the feet with f_n ≤ ``lift`` × the largest f_n lifted along the least-norm (least-squares
+    where overdetermined) direction d with b_i·d = lift max f_n − f_n,i, Dm_i d = −f_t,i for them
+    (normal force added to them only), μ = (1 + ``rel``) × the largest ratio + 1e-12, and the
+    central dual z_i = u_i⁻¹ scaled to Σ z_i0 f_n,i = 1."""
+    y = np.array(y0, float)
+    u, fn = D.u(np.append(y, 0.0))
+    fmax = max(fn.max(), 1e-6)
+    low = np.flatnonzero(fn <= lift * fmax)
+    if len(low):
+        A = np.concatenate([np.concatenate([D.b[i][None], D.Dm[i]]) for i in low])
+        rhs = np.concatenate([[lift * fmax - fn[i], -u[i, 1], -u[i, 2]] for i in low])
+        y = y + np.linalg.lstsq(A, rhs, rcond=None)[0]
+        u, fn = D.u(np.append(y, 0.0))
+    if np.any(fn <= 0):
+        return None
+    mu = (1.0 + rel) * float(np.max(np.linalg.norm(u[:, 1:], axis=1) / fn)) + 1e-12
+    x = np.append(y, mu)
+    u, fn = D.u(x)
+    z = _JM * u / _jdet(u)[:, None]
+    return x, z / np.sum(z[:, 0] * fn)
+
+
+def _nt_scaling(s, z):
+    """The Nesterov–Todd scaling of each cone pair (c, 3): W, W⁻¹ (c, 3, 3), W z = W⁻¹ s = λ
+    (CVXOPT's formulas)."""
+    ns, nz = np.sqrt(_jdet(s)), np.sqrt(_jdet(z))
+    sb, zb = s / ns[:, None], z / nz[:, None]
+    gam = np.sqrt((1.0 + (sb * zb).sum(1)) / 2.0)
+    wb = (sb + _JM * zb) / (2.0 * gam[:, None])
+    beta = np.sqrt(ns / nz)[:, None, None]
+    v = (wb + [1.0, 0.0, 0.0]) / np.sqrt(2.0 * (wb[:, :1] + 1.0))
+    vv = v[:, :, None] * v[:, None, :]
+    W = beta * (2.0 * vv - np.diag(_JM))
+    Wi = (2.0 * _JM[:, None] * vv * _JM - np.diag(_JM)) / beta
+    return W, Wi
+
+
+def _mu_ipm(D, x, z, tol=IPM_SWITCH, it=0, maxit=IPM_MAXIT, gamma=IPM_GAMMA):
+    """The interior-point method for the hard μ_required problems (issue 15; ``dynamics.md``,
+    "Solution"): min μ over x = (y, μ) s.t. u_i(x) = (μ f_n,i, f_t,i) ∈ SOC, a bilinear (not
+    convex) problem, from a strictly feasible (x, z) (:func:`_ipm_start`), until the relative
+    duality gap Σ z·u / max(μ, 1e-6) and max |r_d| (r_d = e_μ − Σ J_iᵀ z_i) are below ``tol``.
+    The NumPy twin of :func:`octopod._feaskernel.ipm` (the tested reference); the kernel hands the
+    point to its Newton (:func:`_mu_newton`), whose certificate decides.
+
+    Primal-feasible: s_i = u_i(x) strictly inside every cone throughout; Nesterov–Todd scaling
+    per foot, z eliminated: M dx = −r_d + Σ J_iᵀ W_i⁻² W_i (λ_i \\ r_c,i), M = Σ J_iᵀ W_i⁻² J_i + H,
+    H = −Σ z_i0 ∂²(μ f_n,i) (the cross block −Σ z_i0 b_i), factored by Cholesky with a multiple
+    of I added where M is not positive definite; Mehrotra's predictor–corrector (without the
+    corrector where it breaks descent); a backtracking line search on the barrier merit
+    μ − τ/2 Σ log det u_i (τ = σ gap / c) inside the wide neighbourhood √(det u_i det z_i) ≥
+    ``gamma`` mean u·z, and where the step is cut below 1e-2 a centring step (σ = 1, the same
+    factors).  Returns (status, x, z, iterations): status 1 at the tolerance, 0 at ``maxit``
+    iterations (counted from ``it``, so that a call goes on from where the last one stopped), −1
+    where the line search fails, −2 where z leaves its cone by rounding."""
+    c, k = D.c, D.k
+    n = k + 1
+    x, z = np.array(x, float), np.array(z, float)
+    while True:
+        J = D.jac(x)
+        u, fn = D.u(x)
+        rd = -np.einsum("cij,ci->j", J, z)
+        rd[k] += 1.0
+        gap = float(np.sum(u * z))
+        m = gap / c
+        if np.max(np.abs(rd)) < tol and gap < tol * max(abs(x[k]), 1e-6):
+            return 1, x, z, it
+        if it >= maxit:
+            return 0, x, z, it
+        it += 1
+        W, Wi = _nt_scaling(u, z)
+        W2i = Wi @ Wi
+        lam = np.einsum("cij,cj->ci", W, z)
+        M = np.einsum("cik,cij,cjl->kl", J, W2i, J)
+        hb = -z[:, 0] @ D.b
+        M[:k, k] += hb
+        M[k, :k] += hb
+        dmax, delta = np.max(np.diag(M)), 0.0
+        while True:
+            try:
+                L = np.linalg.cholesky(M + delta * np.eye(n))
+                break
+            except np.linalg.LinAlgError:
+                delta = max(1e-10 * dmax, 10.0 * delta)
+                if not np.isfinite(delta) or delta == 0.0:
+                    return -2, x, z, it
+
+        def solve(rc):
+            t = np.einsum("cij,cj->ci", W2i, np.einsum("cij,cj->ci", W, _jdiv(lam, rc)))
+            rhs = -rd + np.einsum("cij,ci->j", J, t)
+            dx = np.linalg.solve(L.T, np.linalg.solve(L, rhs))
+            ds = np.einsum("cij,j->ci", J, dx)
+            return dx, ds, t - np.einsum("cij,cj->ci", W2i, ds)
+
+        def step_len(ds, dz):
+            return min(min(_max_step(u[i], ds[i]), _max_step(z[i], dz[i])) for i in range(c))
+
+        def gradient(tau):
+            g = -tau * np.einsum("cij,ci->j", J, _JM * u / _jdet(u)[:, None])
+            g[k] += 1.0
+            return g
+
+        def search(dx, dz, slope, phi0, tau, nls):
+            al = min(1.0, 0.99 * step_len(np.einsum("cij,j->ci", J, dx), dz))
+            for _ in range(nls):
+                xt, zt = x + al * dx, z + al * dz
+                ok = D.merit(xt, tau) <= phi0 + 1e-4 * al * min(slope, 0.0)
+                if ok:
+                    ut, _ = D.u(xt)
+                    dzt = _jdet(zt)
+                    ok = bool(np.all(dzt > 0)) and bool(np.all(
+                        np.sqrt(np.maximum(_jdet(ut), 0) * dzt) >= gamma * np.sum(ut * zt) / c))
+                if ok:
+                    return al, xt, zt
+                al *= 0.5
+            return 0.0, None, None
+
+        rc = -_jprod(lam, lam)
+        dxa, dsa, dza = solve(rc)
+        aa = min(1.0, step_len(dsa, dza))
+        sigma = min(1.0, max(0.0, float(np.sum((u + aa * dsa) * (z + aa * dza))) / gap)) ** 3
+        e = np.array([sigma * m, 0.0, 0.0])
+        rc = (-_jprod(lam, lam) + e
+              - _jprod(np.einsum("cij,cj->ci", Wi, dsa), np.einsum("cij,cj->ci", W, dza)))
+        dx, ds, dz = solve(rc)
+        tau = sigma * m
+        g = gradient(tau)
+        slope = float(g @ dx)
+        if not slope < 0:
+            # the corrector broke descent: without it
+            dx, ds, dz = solve(-_jprod(lam, lam) + e)
+            slope = float(g @ dx)
+        al, xt, zt = search(dx, dz, slope, D.merit(x, tau), tau, 8)
+        if al < 1e-2:
+            # the step is cut to (nearly) nothing: a centring step (σ = 1, the same factors)
+            dx, ds, dz = solve(-_jprod(lam, lam) + [m, 0.0, 0.0])
+            a2, x2, z2 = search(dx, dz, float(gradient(m) @ dx), D.merit(x, m), m, 40)
+            if a2 > al:
+                al, xt, zt = a2, x2, z2
+        if al == 0.0:
+            return -1, x, z, it
+        if not (np.all(_jdet(zt) > 0) and np.all(zt[:, 0] > 0)):
+            return -2, x, z, it
+        x, z = xt, zt
+
+
+# ---------------------------------------------------------------------------------------------
 # stability margins
 # ---------------------------------------------------------------------------------------------
 
