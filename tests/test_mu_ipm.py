@@ -1,0 +1,182 @@
+"""The interior-point method for the hard needed-friction problems (issue 15, its last point):
+the compiled IPM (octopod._feaskernel.interior_point, route 10 of mu_sequence) against its NumPy
+twin (feasibility._ipm_start, feasibility._mu_ipm) on the hard problems of a stretch of the
+default run at 100 Hz (those the kernel without the IPM solves by Dinkelbach, routes 5 and 6), and
+the kernel's sequence with the IPM against the one without it (the Dinkelbach route alone)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from octopod import _feaskernel as K
+from octopod import feasibility as F
+
+from test_mu_warm import _chunk_forces
+
+HARD = (5, 6)          # the routes of HOW that end in Dinkelbach
+IPM_ROUTE = 10
+
+
+def _sequence_inputs(robot, st, contact, joint, normals, grf, f12):
+    """mu_sequence's inputs for both modes (static, dynamic), as feasibility.mu_required builds
+    them (one stance count: six feet on this stretch)."""
+    n = len(contact)
+    rows = np.arange(n)[:, None]
+    n_st = int(contact[0].sum())
+    assert (contact.sum(1) == n_st).all()
+    legs = np.argsort(~contact, axis=1, kind="stable")[:, :n_st]
+    run = np.cumsum(np.r_[True, (legs[1:] != legs[:-1]).any(-1)]) - 1
+    nrm = normals[rows, legs]
+    nrm = np.ascontiguousarray(nrm / np.linalg.norm(nrm, axis=-1, keepdims=True))
+    fl = np.moveaxis(grf[rows, legs], -1, 1).reshape(n, 2, -1)
+    z0 = np.ascontiguousarray(np.concatenate([fl, np.moveaxis(f12, -1, 1)], -1))
+    p = np.ascontiguousarray(st.feet[rows, legs] - joint[:, None, :])
+    mod = np.ascontiguousarray(np.asarray(robot.module_of_leg, dtype=np.int64)[legs])
+    return p, mod, z0, nrm, run.astype(np.int64), np.ascontiguousarray(legs, dtype=np.int64)
+
+
+def _sequence(args, ipm):
+    old = K.set_ipm(ipm)
+    try:
+        return K.mu_sequence(*args)
+    finally:
+        K.set_ipm(old)
+
+
+@pytest.fixture(scope="module")
+def runs():
+    """A stretch of the default run at 100 Hz (several support phases), its kernel inputs and the
+    kernel's results without and with the IPM."""
+    robot, system, st, contact, joint, normals, grf, f12 = _chunk_forces(1700, 2100, rate=100)
+    args = _sequence_inputs(robot, st, contact, joint, normals, grf, f12)
+    return args, _sequence(args, False), _sequence(args, True)
+
+
+def _hard_problems(args, res):
+    """The problems the kernel without the IPM sends to Dinkelbach, each with the start
+    solve_one gives the IPM: the neighbour's (the mode's last solved problem's) witness forces
+    on the legs still in stance (a landing foot: the solver's force), or none (the solver's
+    forces)."""
+    p, mod, z0, nrm, run, legs = args
+    mu, f, st, how = res
+    out = []
+    for b, lane in zip(*np.nonzero(np.isin(how, HARD))):
+        fs = None
+        prev = np.flatnonzero(np.isfinite(mu[:b, lane]))
+        if len(prev):
+            nb = prev[-1]
+            fs = z0[b, lane, :3 * p.shape[1]].reshape(-1, 3).copy()
+            for i in range(p.shape[1]):
+                j = np.flatnonzero(legs[nb] == legs[b, i])
+                if len(j):
+                    fs[i] = f[nb, lane, j[0]]
+        out.append((b, lane, fs))
+    return out
+
+
+def test_compiled_ipm_agrees_with_its_numpy_twin(runs):
+    args, off, on = runs
+    p, mod, z0, nrm, run, legs = args
+    hard = _hard_problems(args, off)
+    assert len(hard) >= 48                          # (measured: 71 on this stretch)
+    same_it, close, reached = 0, 0, 0
+    for b, lane, fs in hard:
+        st, it, cold, xs, zs, x, z = K.interior_point(p[b], mod[b], z0[b, lane], nrm[b], fs,
+                                                      F.IPM_SWITCH)
+        scale, f0s, Fy, a, bb, cc, Dm, _, _ = K.problem(p[b], mod[b], z0[b, lane], nrm[b])
+        D = F._IpmData(a, bb, cc, Dm)
+        if cold:
+            y0 = np.zeros(D.k)
+        else:
+            y0 = np.linalg.lstsq(Fy.reshape(-1, D.k), (fs / scale - f0s).ravel(), rcond=None)[0]
+        start = F._ipm_start(D, y0)
+        assert (start is None) == (st == -3)
+        if start is None:
+            continue
+        # the same start to round-off: x, z strictly inside the cones, Σ z_i0 f_n,i = 1
+        assert np.abs(start[0] - xs).max() < 1e-9 * (1.0 + np.abs(xs).max())
+        assert np.abs(start[1] - zs).max() < 1e-9 * (1.0 + np.abs(zs).max())
+        u, fn = D.u(xs)
+        assert (F._jdet(u) > 0).all() and (u[:, 0] > 0).all() and (F._jdet(zs) > 0).all()
+        assert np.sum(zs[:, 0] * fn) == pytest.approx(1.0, rel=1e-12)
+        st2, x2, z2, it2 = F._mu_ipm(D, *start, tol=F.IPM_SWITCH)
+        assert st2 == st
+        same_it += it == it2
+        if st == 1:
+            reached += 1
+            # both at the tolerance: relative gap and dual residual below it, z in its cones
+            for xx, zz in ((x, z), (x2, z2)):
+                u, fn = D.u(xx)
+                assert (F._jdet(u) > 0).all() and (F._jdet(zz) > 0).all()
+                assert np.sum(u * zz) < F.IPM_SWITCH * max(xx[-1], 1e-6)
+                rd = -np.einsum("cij,ci->j", D.jac(xx), zz)
+                rd[-1] += 1.0
+                assert np.abs(rd).max() < F.IPM_SWITCH
+            rel = abs(x[-1] - x2[-1]) / x2[-1]
+            assert rel < 1e-6                       # (the tolerance's order: late steps differ)
+            close += rel < 1e-9
+    # measured: the same iteration count on all 71, 64 at the tolerance, μ to 1e-9 on 63 of
+    # them (round-off grows in the last, regularized steps)
+    assert same_it >= 0.9 * len(hard)
+    assert reached >= 0.8 * len(hard)
+    assert close >= 0.9 * reached
+
+
+def test_ipm_then_newton_certifies_the_kernels_values(runs):
+    """From the IPM's point, Newton's NumPy twin (feasibility._mu_newton) certifies the value the
+    kernel certified by Dinkelbach then Newton, exactly."""
+    args, off, on = runs
+    p, mod, z0, nrm, run, legs = args
+    hard = _hard_problems(args, off)
+    certified = 0
+    for b, lane, fs in hard:
+        st, it, cold, xs, zs, x, z = K.interior_point(p[b], mod[b], z0[b, lane], nrm[b], fs,
+                                                      F.IPM_SWITCH)
+        if st != 1:
+            continue
+        scale, f0s, Fy, a, bb, cc, Dm, _, _ = K.problem(p[b], mod[b], z0[b, lane], nrm[b])
+        f_ipm = (f0s + np.einsum("cik,k->ci", Fy, x[:-1])) * scale
+        cert, mu, y = F._mu_newton((f0s * scale)[None], Fy[None], nrm[b][None], f_ipm[None],
+                                   np.array([x[-1]]))
+        if not cert[0]:
+            continue
+        certified += 1
+        # the IPM's point is strictly feasible: its μ is an attained upper bound
+        assert x[-1] >= mu[0] * (1 - 1e-12)
+        if off[2][b, lane] == 1:
+            assert mu[0] == pytest.approx(off[0][b, lane], rel=1e-9)
+        else:                                       # Dinkelbach's bound: never below the optimum
+            assert mu[0] <= off[0][b, lane] * (1 + 1e-12)
+    assert certified >= 0.75 * len(hard)          # (measured: 59 of 71)
+
+
+def test_sequence_with_the_ipm_keeps_the_certified_values(runs):
+    args, off, on = runs
+    p, mod, z0, nrm, run, legs = args
+    mu0, f0, st0, how0 = off
+    mu1, f1, st1, how1 = on
+    assert not np.isin(how0, [IPM_ROUTE]).any()
+    n_ipm = int((how1 == IPM_ROUTE).sum())
+    assert n_ipm >= 0.7 * np.isin(how0, HARD).sum()         # (measured: 59 of 71)
+    # status 1 not fewer, no problem left unsolved that was solved
+    assert (st1 == 1).sum() >= (st0 == 1).sum()
+    assert ((st1 > 0) | (st0 == 0)).all()
+    # certified in both: the same μ (a certified μ is exact)
+    both = (st0 == 1) & (st1 == 1)
+    assert np.abs(mu1[both] - mu0[both]).max() <= 1e-9 * np.abs(mu0[both]).max()
+    pos = both & (mu0 > 0)
+    assert (np.abs(mu1[pos] - mu0[pos]) <= 1e-9 * mu0[pos]).all()
+    # certified now, a bound before: at or below the bound
+    new = (st0 == 2) & (st1 == 1)
+    assert (mu1[new] <= mu0[new] * (1 + 1e-12)).all()
+    # the witnesses: balanced (the module balances' null space) and in the cones of their μ
+    for b, lane in zip(*np.nonzero(st1 > 0)):
+        scale, f0s, Fy, a, bb, cc, Dm, Nf, _ = K.problem(p[b], mod[b], z0[b, lane], nrm[b])
+        f = f1[b, lane] / scale
+        y = np.linalg.lstsq(Fy.reshape(-1, Fy.shape[-1]), (f - f0s).ravel(), rcond=None)[0]
+        assert np.abs(f0s + np.einsum("cik,k->ci", Fy, y) - f).max() < 1e-9
+        fn = (nrm[b] * f).sum(-1)
+        ft = np.linalg.norm(f - fn[:, None] * nrm[b], axis=-1)
+        assert (ft - mu1[b, lane] * fn).max() <= 1e-9
+        assert fn.min() >= -1e-9
