@@ -89,14 +89,14 @@ def main():
     from octopod import feasibility as F
     t_ref, cols_ref = _best(lambda: _feasibility(plan, st, kin, contact, x, "both", "numpy"), 1)
     # how the compiled kernel solved the problems of the chunk
-    from octopod._feaskernel import HOW, iterations
+    from octopod._feaskernel import HOW, ipm_iterations, iterations
     routes = {}
     orig_seq = F._mu_sequence_stats
     F._mu_sequence_stats = routes
     try:
-        i0 = iterations()
+        i0 = iterations() + (ipm_iterations(),)
         _feasibility(plan, st, kin, contact, x, "both")
-        i1 = iterations()
+        i1 = iterations() + (ipm_iterations(),)
     finally:
         F._mu_sequence_stats = orig_seq
     how = {HOW[k]: int(v) for k, v in routes.get("how", {}).items()}
@@ -125,7 +125,7 @@ def main():
         "mu_required_max_numpy_twin": float(np.maximum(cols_ref["mu_required"],
                                                        cols_ref["mu_required_static"]).max()),
         "mu_required_problems_by_route": how,
-        "newton_iterations, barrier_newton_steps, dinkelbach_steps":
+        "newton_iterations, barrier_newton_steps, dinkelbach_steps, ipm_iterations":
             [int(b - a) for a, b in zip(i0, i1)],
         "cone_solver_infeasible_problems": int(bad.sum()),
         "whole_runs": whole,

@@ -170,6 +170,11 @@ def test_sequence_with_the_ipm_keeps_the_certified_values(runs):
     # certified now, a bound before: at or below the bound
     new = (st0 == 2) & (st1 == 1)
     assert (mu1[new] <= mu0[new] * (1 + 1e-12)).all()
+    # a bound in both: the IPM's attained point (route 11) below Dinkelbach's bound (measured:
+    # 5 here, 4.7e-7 … 6.0e-7 lower)
+    bnd = (st0 == 2) & (st1 == 2)
+    assert bnd.any() and (how1[bnd] == 11).all()
+    assert (mu1[bnd] < mu0[bnd]).all()
     # the witnesses: balanced (the module balances' null space) and in the cones of their μ
     for b, lane in zip(*np.nonzero(st1 > 0)):
         scale, f0s, Fy, a, bb, cc, Dm, Nf, _ = K.problem(p[b], mod[b], z0[b, lane], nrm[b])

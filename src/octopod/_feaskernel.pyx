@@ -2099,13 +2099,14 @@ cdef int ipm(const Prob* P, double* x, double* z, int* it, double tol) noexcept 
 
 
 cdef int ipm_newton(const Prob* P, const double* fst, int iters, double* y, double* m, char* act,
-                    char* apex) noexcept nogil:
+                    char* apex, double* yb, double* mb) noexcept nogil:
     """Route 10 of :data:`HOW`: :func:`ipm` from the forces ``fst`` (scaled; NULL: none)
     projected on the problem, else (no start there) from the solver's; at a relative gap and
     dual residual IPM_SWITCH its point goes to :func:`newton` (the kinds of feet by
     :func:`classify`, as the Dinkelbach branch: ``near`` 1e-3, 1e-2, 1e-1), and if that does not
     certify on to IPM_SWITCH2 and Newton again.  Returns 1 with a certificate (y, m, act, apex
-    Newton's point), else 0."""
+    Newton's point), else 0 with the IPM's last point in yb and its largest ratio in mb (an
+    attained upper bound: the IPM's points are strictly feasible; inf without a start)."""
     cdef double x[XMAX]
     cdef double z[CMAX * 3]
     cdef double y0[KMAX]
@@ -2118,6 +2119,7 @@ cdef int ipm_newton(const Prob* P, const double* fst, int iters, double* y, doub
     near_c[0] = 1e-3
     near_c[1] = 1e-2
     near_c[2] = 1e-1
+    mb[0] = INFINITY
     if fst != NULL and not project(P, fst, y0):
         started = ipm_start(P, y0, x, z) == 0
     if not started:
@@ -2126,10 +2128,9 @@ cdef int ipm_newton(const Prob* P, const double* fst, int iters, double* y, doub
         if ipm_start(P, y0, x, z):
             return 0
     for rnd in range(2):
-        if ipm(P, x, z, &it, IPM_SWITCH if rnd == 0 else IPM_SWITCH2) != 1:
-            return 0
-        if it == it1:
-            return 0                     # (already there: Newton failed from this point)
+        if ipm(P, x, z, &it, IPM_SWITCH if rnd == 0 else IPM_SWITCH2) != 1 or it == it1:
+            # (it == it1: already there, Newton failed from this point)
+            break
         it1 = it
         forces(P, x, fw)
         for tries in range(3):
@@ -2141,6 +2142,9 @@ cdef int ipm_newton(const Prob* P, const double* fst, int iters, double* y, doub
                 sapex[i] = apex[i]
             if newton(P, fw, x[k], act, apex, True, 0.0, iters, y, m) == 1:
                 return 1
+    for l in range(k):
+        yb[l] = x[l]
+    mb[0] = ratio_max(P, x)
     return 0
 
 
@@ -2152,7 +2156,7 @@ HOW = {0: "not solved", 1: "zero, as its neighbour", 2: "Newton from the neighbo
        3: "Newton from the neighbour, the rule", 4: "zero test", 5: "Dinkelbach then Newton",
        6: "Dinkelbach's bound", 7: "Newton along the way from the neighbour",
        8: "Newton from the other mode's optimum", 9: "Newton along the way from the other mode",
-       10: "interior point then Newton"}
+       10: "interior point then Newton", 11: "the interior point's bound"}
 
 #: the most dynamics modes :func:`mu_sequence` solves together (static and dynamic)
 MAX_MODES = MMODES
@@ -2240,7 +2244,8 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
     cdef double yd[KMAX]
     cdef char sact[CMAX]
     cdef char sapex[CMAX]
-    cdef double md, last
+    cdef double md, last, mb = INFINITY
+    cdef double yb[KMAX]
     cdef double near_a[3]
     cdef double near_c[3]
     near_a[0] = 0.0
@@ -2336,7 +2341,7 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
     if not ok and IPM_ON:
         # the interior-point method from the neighbour's forces on the legs still in stance
         # (fst, from the tries above), else from the solver's, then Newton (issue 15)
-        if ipm_newton(P, fst if S.have else NULL, iters, y, m, act, apex):
+        if ipm_newton(P, fst if S.have else NULL, iters, y, m, act, apex, yb, &mb):
             ok = 1
             hw = 10
     if not ok:
@@ -2384,6 +2389,13 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
                     ok = 2
                     hw = 6
                     m[0] = md
+    if ok != 1 and mb < (m[0] if ok else INFINITY):
+        # the interior-point method's last point: a lower attained upper bound than Dinkelbach's
+        for l in range(P.k):
+            y[l] = yb[l]
+        m[0] = mb
+        ok = 2
+        hw = 11
     how[0] = hw if ok else 0                   # (0: not solved, whatever was tried)
     return ok
 
