@@ -139,9 +139,13 @@ def test_ipm_then_newton_certifies_the_kernels_values(runs):
         f_ipm = (f0s + np.einsum("cik,k->ci", Fy, x[:-1])) * scale
         cert, mu, y = F._mu_newton((f0s * scale)[None], Fy[None], nrm[b][None], f_ipm[None],
                                    np.array([x[-1]]))
+        # the compiled route (ipm_newton: the same IPM, the kernel's Newton, three rules for the
+        # kinds of feet) certifies where the twin does, the same value
+        ok_k, mu_k, f_k = K.interior_point_newton(p[b], mod[b], z0[b, lane], nrm[b], fs)
         if not cert[0]:
             continue
         certified += 1
+        assert ok_k == 1 and mu_k == pytest.approx(mu[0], rel=1e-9)
         # the IPM's point is strictly feasible: its μ is an attained upper bound
         assert x[-1] >= mu[0] * (1 - 1e-12)
         if off[2][b, lane] == 1:

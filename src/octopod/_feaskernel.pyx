@@ -2583,12 +2583,49 @@ def interior_point(const double[:, ::1] p, const long[::1] mod, const double[::1
             np.array([z[i] for i in range(3 * c)]).reshape(c, 3))
 
 
-def set_ipm(bint on):
+def interior_point_newton(const double[:, ::1] p, const long[::1] mod, const double[::1] z0,
+                          const double[:, ::1] nrm, f_start=None, int iters=30):
+    """Route 10 of :data:`HOW` on one problem (:func:`ipm_newton`, for the tests): the IPM from
+    ``f_start`` (c × 3, unscaled; None: the solver's forces), then Newton.  Returns (1 and the
+    certified μ and witness forces (c, 3, unscaled), or 0 and the IPM's attained bound and its
+    forces (μ inf and None without a start))."""
+    cdef Prob P
+    cdef int c = p.shape[0], i, l, ok
+    cdef double fst[CMAX * 3]
+    cdef double y[KMAX]
+    cdef double yb[KMAX]
+    cdef double fw[CMAX * 3]
+    cdef double m = INFINITY, mb = INFINITY
+    cdef char act[CMAX]
+    cdef char apex[CMAX]
+    if (c > CMAX or 3 * c + 3 - NEQ < 1 or p.shape[1] != 3 or mod.shape[0] != c
+            or z0.shape[0] != 3 * c + 3 or nrm.shape[0] != c or nrm.shape[1] != 3):
+        raise ValueError("interior_point_newton: 1..8 stance feet (c, 3), a module each, z0 (3c + 3)")
+    setup(&P, c, &p[0, 0], &mod[0], &z0[0], &nrm[0, 0])
+    if f_start is not None:
+        fs = np.ascontiguousarray(f_start, dtype=float).reshape(3 * c)
+        for i in range(3 * c):
+            fst[i] = fs[i] / P.scale
+    ok = ipm_newton(&P, fst if f_start is not None else NULL, iters, y, &m, act, apex, yb, &mb)
+    if not ok:
+        if not isfinite(mb):
+            return 0, mb, None
+        m = mb
+        for l in range(P.k):
+            y[l] = yb[l]
+    forces(&P, y, fw)
+    return ok, m, np.array([fw[i] * P.scale for i in range(3 * c)]).reshape(c, 3)
+
+
+def set_ipm(bint on, int maxit=-1):
     """Whether :func:`mu_sequence` tries the interior-point method before Dinkelbach (route 10 of
-    :data:`HOW`; default on); returns the previous setting (for the tests and the benchmark)."""
-    global IPM_ON
+    :data:`HOW`; default on) and, if ``maxit`` ≥ 0, its iteration limit (default 60); returns
+    the previous setting (for the tests and the benchmark)."""
+    global IPM_ON, IPM_MAXIT
     old = IPM_ON
     IPM_ON = on
+    if maxit >= 0:
+        IPM_MAXIT = maxit
     return old
 
 
