@@ -17,8 +17,10 @@ for the argument); its steps solve the same optimality system, but with the unlo
 linear constraints eliminated (:func:`kkt_reduced`, which drops the system's 1e-10
 regularization on those rows) and, where the last step was full and cut the residual by
 ``CHORD``, with the last factorization again (a chord step) — the residual, not the step,
-decides convergence; the zero test; Dinkelbach's iteration on a log-barrier path for cold
-starts.  A problem without a certificate is returned flagged (an attained upper bound) or
+decides convergence; the zero test; for the hard problems (transitions, cold starts) a
+primal–dual interior-point method whose point Newton finishes (:func:`ipm`,
+:func:`ipm_newton`; twin :func:`octopod.feasibility._mu_ipm`), and where that does not certify
+Dinkelbach's iteration on a log-barrier path.  A problem without a certificate is returned flagged (an attained upper bound) or
 unsolved; :func:`octopod.feasibility.mu_required` solves the unsolved ones with the NumPy path.
 
 The factorizations (LU with partial pivoting of ≤ 40 × 40, Householder QR of ≤ 27 × 12 and of
@@ -2423,14 +2425,17 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
     one's optimum: where the kinds of feet change between samples).  A mode after the first
     starts from the first mode's certified optimum of the same sample where it has no
     certified neighbour in its phase (a new phase), and goes along the way from it (only the
-    forces move) where the rest fails.  Else the zero test; else :func:`dinkelbach` from the
+    forces move) where the rest fails.  Else the zero test; else the interior-point method from
+    the neighbour's forces projected on this problem (or the solver's) and Newton from its point
+    (:func:`ipm_newton`, route 10); else :func:`dinkelbach` from the
     neighbour's forces projected on this problem (or, without one or if they do not push, the
     solver's forces): two of its steps, then on to a relative change of 3e-2, Newton, then on to
     1e-3, Newton.  Newton gives up when two steps in a row are damped below ``STALL`` (measured: no
     converging call did that).
     Returns (μ, witness forces (…, c, 3), status, how), each (B,) or (B, M) like z0: status 1
-    certified (exact), 2 Dinkelbach's attained upper bound without a Newton certificate (where
-    a foot unloads at the optimum; see the README), 0 not solved (the solver's distribution
+    certified (exact), 2 an attained upper bound without a Newton certificate (where a foot
+    unloads at the optimum; see the README): Dinkelbach's, or the IPM's last point where that
+    is lower (route 11), 0 not solved (the solver's distribution
     pulls and no neighbour: the caller's NumPy path, with its phase 1); ``how`` the route
     (:data:`HOW`)."""
     z = np.ascontiguousarray(z0, dtype=float)
