@@ -56,15 +56,14 @@ def runs():
 def _hard_problems(args, res):
     """The problems the kernel without the IPM sends to Dinkelbach, each with the start
     solve_one gives the IPM: the neighbour's (the mode's last solved problem's) witness forces
-    on the legs still in stance (a landing foot: the solver's force), or none (the solver's
-    forces)."""
+    where it is of the same phase (the same stance legs), or none (the solver's forces)."""
     p, mod, z0, nrm, run, legs = args
     mu, f, st, how = res
     out = []
     for b, lane in zip(*np.nonzero(np.isin(how, HARD))):
         fs = None
         prev = np.flatnonzero(np.isfinite(mu[:b, lane]))
-        if len(prev):
+        if len(prev) and run[prev[-1]] == run[b]:
             nb = prev[-1]
             fs = z0[b, lane, :3 * p.shape[1]].reshape(-1, 3).copy()
             for i in range(p.shape[1]):
@@ -116,10 +115,10 @@ def test_compiled_ipm_agrees_with_its_numpy_twin(runs):
             rel = abs(x[-1] - x2[-1]) / x2[-1]
             assert rel < 1e-6                       # (the tolerance's order: late steps differ)
             close += rel < 1e-9
-    # measured: the same iteration count on all 71, 64 at the tolerance, μ to 1e-9 on 63 of
-    # them (round-off grows in the last, regularized steps)
+    # measured: the same iteration count on all 71, all 71 at the tolerance, μ to 1e-9 on 68
+    # (round-off grows in the last, regularized steps)
     assert same_it >= 0.9 * len(hard)
-    assert reached >= 0.8 * len(hard)
+    assert reached >= 0.9 * len(hard)
     assert close >= 0.9 * reached
 
 
@@ -152,7 +151,7 @@ def test_ipm_then_newton_certifies_the_kernels_values(runs):
             assert mu[0] == pytest.approx(off[0][b, lane], rel=1e-9)
         else:                                       # Dinkelbach's bound: never below the optimum
             assert mu[0] <= off[0][b, lane] * (1 + 1e-12)
-    assert certified >= 0.75 * len(hard)          # (measured: 59 of 71)
+    assert certified >= 0.85 * len(hard)          # (measured: 66 of 71)
 
 
 def test_sequence_with_the_ipm_keeps_the_certified_values(runs):
@@ -162,7 +161,7 @@ def test_sequence_with_the_ipm_keeps_the_certified_values(runs):
     mu1, f1, st1, how1 = on
     assert not np.isin(how0, [IPM_ROUTE]).any()
     n_ipm = int((how1 == IPM_ROUTE).sum())
-    assert n_ipm >= 0.7 * np.isin(how0, HARD).sum()         # (measured: 59 of 71)
+    assert n_ipm >= 0.85 * np.isin(how0, HARD).sum()        # (measured: 66 of 71)
     # status 1 not fewer, no problem left unsolved that was solved
     assert (st1 == 1).sum() >= (st0 == 1).sum()
     assert ((st1 > 0) | (st0 == 0)).all()

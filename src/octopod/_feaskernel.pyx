@@ -2341,9 +2341,11 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
         ok = zero[0] = zero_friction(P, y, m)
         hw = 4
     if not ok and IPM_ON:
-        # the interior-point method from the neighbour's forces on the legs still in stance
-        # (fst, from the tries above), else from the solver's, then Newton (issue 15)
-        if ipm_newton(P, fst if S.have else NULL, iters, y, m, act, apex, yb, &mb):
+        # the interior-point method from the neighbour's forces (fst, from the tries above)
+        # within a phase, else from the solver's (the prototype's starts: from a neighbour of
+        # another phase, the landing feet's forces the solver's, it jams — measured: 35 of the
+        # 326 hard problems at 100 Hz did not reach the hand-over in 60 iterations), then Newton
+        if ipm_newton(P, fst if same else NULL, iters, y, m, act, apex, yb, &mb):
             ok = 1
             hw = 10
     if not ok:
