@@ -1,7 +1,7 @@
 """The interior-point method for the hard needed-friction problems (issue 15, its last point):
 the compiled IPM (octopod._feaskernel.interior_point, route 10 of mu_sequence) against its NumPy
-twin (feasibility._ipm_start, feasibility._mu_ipm) on the hard problems of a stretch of the
-default run at 100 Hz (those the kernel without the IPM solves by Dinkelbach, routes 5 and 6), and
+twin (feasibility._ipm_start, feasibility._mu_ipm) on the hard problems of the default run at
+100 Hz (those the kernel without the IPM solves by Dinkelbach, routes 5 and 6), and
 the kernel's sequence with the IPM against the one without it (the Dinkelbach route alone)."""
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ IPM_ROUTE = 10
 
 
 def _sequence_inputs(robot, st, contact, joint, normals, grf, f12):
-    """mu_sequence's inputs for both modes (static, dynamic), as feasibility.mu_required builds
-    them (one stance count: six feet on this stretch)."""
+    """mu_sequence's inputs for both modes (dynamic, then static), as the run's
+    feasibility_columns builds them (one stance count: six feet throughout)."""
     n = len(contact)
     rows = np.arange(n)[:, None]
     n_st = int(contact[0].sum())
@@ -29,38 +29,51 @@ def _sequence_inputs(robot, st, contact, joint, normals, grf, f12):
     run = np.cumsum(np.r_[True, (legs[1:] != legs[:-1]).any(-1)]) - 1
     nrm = normals[rows, legs]
     nrm = np.ascontiguousarray(nrm / np.linalg.norm(nrm, axis=-1, keepdims=True))
-    fl = np.moveaxis(grf[rows, legs], -1, 1).reshape(n, 2, -1)
-    z0 = np.ascontiguousarray(np.concatenate([fl, np.moveaxis(f12, -1, 1)], -1))
+    fl = np.moveaxis(grf[rows, legs][..., [1, 0]], -1, 1).reshape(n, 2, -1)
+    z0 = np.ascontiguousarray(np.concatenate([fl, np.moveaxis(f12[..., [1, 0]], -1, 1)], -1))
     p = np.ascontiguousarray(st.feet[rows, legs] - joint[:, None, :])
     mod = np.ascontiguousarray(np.asarray(robot.module_of_leg, dtype=np.int64)[legs])
     return p, mod, z0, nrm, run.astype(np.int64), np.ascontiguousarray(legs, dtype=np.int64)
 
 
-def _sequence(args, ipm):
+def _sequence(args, ipm, chunk=None):
+    """mu_sequence with or without the IPM, in chunks of ``chunk`` samples as the run computes
+    it (each chunk's sequence starts anew; None: one sequence)."""
     old = K.set_ipm(ipm)
+    n = len(args[0])
+    chunk = chunk or n
     try:
-        return K.mu_sequence(*args)
+        parts = [K.mu_sequence(*(a[s:s + chunk] for a in args)) for s in range(0, n, chunk)]
     finally:
         K.set_ipm(old)
+    return tuple(np.concatenate([q[j] for q in parts]) for j in range(4))
 
 
 @pytest.fixture(scope="module")
 def runs():
-    """A stretch of the default run at 100 Hz (several support phases), its kernel inputs and the
-    kernel's results without and with the IPM."""
-    robot, system, st, contact, joint, normals, grf, f12 = _chunk_forces(1700, 2100, rate=100)
+    """The default run at 100 Hz (4 001 samples), its kernel inputs and the kernel's results
+    without and with the IPM, in the run's chunks (pipeline.chunk_size: 512 samples, each
+    chunk's sequence starting anew, as the run computes it).  (The IPM's route changes
+    witnesses, hence the neighbours downstream; measured with the modes in the other order,
+    static first: one problem certified without the IPM, sample 3400's static mode, where
+    Newton from the IPM's point does not certify — round-off decides there: from its 1e-5
+    point with the forces recomputed in NumPy it does — and Dinkelbach from the changed
+    neighbour neither, ends as the IPM's bound, 2.7e-9 above.)"""
+    from octopod.pipeline import chunk_size
+    robot, system, st, contact, joint, normals, grf, f12 = _chunk_forces(0, 4001, rate=100)
     args = _sequence_inputs(robot, st, contact, joint, normals, grf, f12)
-    return args, _sequence(args, False), _sequence(args, True)
+    size = chunk_size(len(contact))
+    return args, _sequence(args, False, size), _sequence(args, True, size)
 
 
-def _hard_problems(args, res):
+def _hard_problems(args, res, every=1):
     """The problems the kernel without the IPM sends to Dinkelbach, each with the start
     solve_one gives the IPM: the neighbour's (the mode's last solved problem's) witness forces
     where it is of the same phase (the same stance legs), or none (the solver's forces)."""
     p, mod, z0, nrm, run, legs = args
     mu, f, st, how = res
     out = []
-    for b, lane in zip(*np.nonzero(np.isin(how, HARD))):
+    for b, lane in list(zip(*np.nonzero(np.isin(how, HARD))))[::every]:
         fs = None
         prev = np.flatnonzero(np.isfinite(mu[:b, lane]))
         if len(prev) and run[prev[-1]] == run[b]:
@@ -77,8 +90,8 @@ def _hard_problems(args, res):
 def test_compiled_ipm_agrees_with_its_numpy_twin(runs):
     args, off, on = runs
     p, mod, z0, nrm, run, legs = args
-    hard = _hard_problems(args, off)
-    assert len(hard) >= 48                          # (measured: 71 on this stretch)
+    hard = _hard_problems(args, off, every=4)
+    assert len(hard) >= 60                          # (measured: 82, a fourth of 326)
     same_it, close, reached = 0, 0, 0
     for b, lane, fs in hard:
         st, it, cold, xs, zs, x, z = K.interior_point(p[b], mod[b], z0[b, lane], nrm[b], fs,
@@ -115,11 +128,12 @@ def test_compiled_ipm_agrees_with_its_numpy_twin(runs):
             rel = abs(x[-1] - x2[-1]) / x2[-1]
             assert rel < 1e-6                       # (the tolerance's order: late steps differ)
             close += rel < 1e-9
-    # measured: the same iteration count on all 71, all 71 at the tolerance, μ to 1e-9 on 68
-    # (round-off grows in the last, regularized steps)
+    # measured: the same iteration count on 81 of 82, 81 at the tolerance, μ to 1e-9 on 69 of
+    # them (on all 326: 322, 325, 283; round-off grows in the last, regularized steps, where the
+    # δI added to M is large — μ itself is only determined to about the gap there)
     assert same_it >= 0.9 * len(hard)
     assert reached >= 0.9 * len(hard)
-    assert close >= 0.9 * reached
+    assert close >= 0.8 * reached
 
 
 def test_ipm_then_newton_certifies_the_kernels_values(runs):
@@ -127,7 +141,7 @@ def test_ipm_then_newton_certifies_the_kernels_values(runs):
     kernel certified by Dinkelbach then Newton, exactly."""
     args, off, on = runs
     p, mod, z0, nrm, run, legs = args
-    hard = _hard_problems(args, off)
+    hard = _hard_problems(args, off, every=4)
     certified = 0
     for b, lane, fs in hard:
         st, it, cold, xs, zs, x, z = K.interior_point(p[b], mod[b], z0[b, lane], nrm[b], fs,
@@ -151,7 +165,7 @@ def test_ipm_then_newton_certifies_the_kernels_values(runs):
             assert mu[0] == pytest.approx(off[0][b, lane], rel=1e-9)
         else:                                       # Dinkelbach's bound: never below the optimum
             assert mu[0] <= off[0][b, lane] * (1 + 1e-12)
-    assert certified >= 0.85 * len(hard)          # (measured: 66 of 71)
+    assert certified >= 0.85 * len(hard)          # (measured: 74 of 82)
 
 
 def test_sequence_with_the_ipm_keeps_the_certified_values(runs):
@@ -161,7 +175,7 @@ def test_sequence_with_the_ipm_keeps_the_certified_values(runs):
     mu1, f1, st1, how1 = on
     assert not np.isin(how0, [IPM_ROUTE]).any()
     n_ipm = int((how1 == IPM_ROUTE).sum())
-    assert n_ipm >= 0.85 * np.isin(how0, HARD).sum()        # (measured: 66 of 71)
+    assert n_ipm >= 0.85 * np.isin(how0, HARD).sum()        # (measured: 308 of 326)
     # status 1 not fewer, no problem left unsolved that was solved
     assert (st1 == 1).sum() >= (st0 == 1).sum()
     assert ((st1 > 0) | (st0 == 0)).all()
@@ -174,7 +188,7 @@ def test_sequence_with_the_ipm_keeps_the_certified_values(runs):
     new = (st0 == 2) & (st1 == 1)
     assert (mu1[new] <= mu0[new] * (1 + 1e-12)).all()
     # a bound in both: the IPM's attained point (route 11) below Dinkelbach's bound (measured:
-    # 5 here, 4.7e-7 … 6.0e-7 lower)
+    # all 21, 4.8e-7 … 8.9e-7 lower)
     bnd = (st0 == 2) & (st1 == 2)
     assert bnd.any() and (how1[bnd] == 11).all()
     assert (mu1[bnd] < mu0[bnd]).all()

@@ -1535,6 +1535,7 @@ cdef double IPM_LIFT = 1e-2
 cdef double IPM_GAMMA = 0.1
 cdef double IPM_SWITCH = 1e-5
 cdef double IPM_SWITCH2 = 1e-7
+cdef double IPM_SWITCH3 = 1e-8
 cdef int IPM_MAXIT = 60
 #: whether :func:`solve_one` tries the IPM before Dinkelbach (:func:`set_ipm`, for the tests)
 cdef bint IPM_ON = True
@@ -2106,7 +2107,9 @@ cdef int ipm_newton(const Prob* P, const double* fst, int iters, double* y, doub
     projected on the problem, else (no start there) from the solver's; at a relative gap and
     dual residual IPM_SWITCH its point goes to :func:`newton` (the kinds of feet by
     :func:`classify`, as the Dinkelbach branch: ``near`` 1e-3, 1e-2, 1e-1), and if that does not
-    certify on to IPM_SWITCH2 and Newton again.  Returns 1 with a certificate (y, m, act, apex
+    certify on to IPM_SWITCH2 and Newton again, then to IPM_SWITCH3 (measured on the 100 Hz run:
+    one more certified, where Newton reached the value without a certificate from the 1e-7
+    point).  Returns 1 with a certificate (y, m, act, apex
     Newton's point), else 0 with the IPM's last point in yb and its largest ratio in mb (an
     attained upper bound: the IPM's points are strictly feasible; inf without a start)."""
     cdef double x[XMAX]
@@ -2129,8 +2132,9 @@ cdef int ipm_newton(const Prob* P, const double* fst, int iters, double* y, doub
             y0[l] = 0.0
         if ipm_start(P, y0, x, z):
             return 0
-    for rnd in range(2):
-        if ipm(P, x, z, &it, IPM_SWITCH if rnd == 0 else IPM_SWITCH2) != 1 or it == it1:
+    for rnd in range(3):
+        if (ipm(P, x, z, &it, IPM_SWITCH if rnd == 0 else (IPM_SWITCH2 if rnd == 1 else IPM_SWITCH3))
+                != 1 or it == it1):
             # (it == it1: already there, Newton failed from this point)
             break
         it1 = it
@@ -2622,6 +2626,32 @@ def interior_point_newton(const double[:, ::1] p, const long[::1] mod, const dou
             y[l] = yb[l]
     forces(&P, y, fw)
     return ok, m, np.array([fw[i] * P.scale for i in range(3 * c)]).reshape(c, 3)
+
+
+def newton_from(const double[:, ::1] p, const long[::1] mod, const double[::1] z0,
+                const double[:, ::1] nrm, f_start, double mu_start, double near=1e-3,
+                int iters=30):
+    """:func:`newton` on one problem from the forces ``f_start`` (c × 3, unscaled) and
+    ``mu_start``, the kinds of feet by the rule ``near`` (for the tests and measurements).
+    Returns (newton's code: 1 certified, else ≤ 0, μ, the point's forces (c, 3, unscaled))."""
+    cdef Prob P
+    cdef int c = p.shape[0], i, r
+    cdef double fst[CMAX * 3]
+    cdef double y[KMAX]
+    cdef double fw[CMAX * 3]
+    cdef double m = INFINITY
+    cdef char act[CMAX]
+    cdef char apex[CMAX]
+    if (c > CMAX or 3 * c + 3 - NEQ < 1 or p.shape[1] != 3 or mod.shape[0] != c
+            or z0.shape[0] != 3 * c + 3 or nrm.shape[0] != c or nrm.shape[1] != 3):
+        raise ValueError("newton_from: 1..8 stance feet (c, 3), a module each, z0 (3c + 3)")
+    setup(&P, c, &p[0, 0], &mod[0], &z0[0], &nrm[0, 0])
+    fs = np.ascontiguousarray(f_start, dtype=float).reshape(3 * c)
+    for i in range(3 * c):
+        fst[i] = fs[i] / P.scale
+    r = newton(&P, fst, mu_start, act, apex, False, near, iters, y, &m)
+    forces(&P, y, fw)
+    return r, m, np.array([fw[i] * P.scale for i in range(3 * c)]).reshape(c, 3)
 
 
 def set_ipm(bint on, int maxit=-1):
