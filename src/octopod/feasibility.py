@@ -640,7 +640,8 @@ def _mu_newton(f0, Fy, normals, f_start, mu_start, iters=30, rho=1e-10, near=1e-
 #: the interior-point method's options (:func:`_mu_ipm`): the start's margin on the largest
 #: ratio, the lift of (nearly) unloaded feet, the wide neighbourhood, the hand-over tolerances to
 #: Newton (relative gap and dual residual, the second and third where Newton does not certify
-#: from the one before) and the iteration limit — those of the prototype that were measured and kept
+#: from the one before) and the iteration limit — those of the prototype that were measured and
+#: kept (the third added in the port: one more certified at 100 Hz)
 IPM_REL = 0.1
 IPM_LIFT = 1e-2
 IPM_GAMMA = 0.1
