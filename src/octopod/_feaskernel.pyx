@@ -1524,8 +1524,8 @@ cdef int zero_friction(const Prob* P, double* y, double* mu_out) noexcept nogil:
 
 # ---------------------------------------------------------------------------------------------
 # The interior-point method for the hard problems (issue 15): :func:`octopod.feasibility._mu_ipm`
-# compiled (its NumPy twin and the reference of tests/test_mu_ipm.py; the method and its
-# measurements: /work/wt/ipm/README.md of the session that prototyped it)
+# compiled (its NumPy twin and the reference of tests/test_mu_ipm.py; the method, its options and
+# the prototype's measurements: issue 15, the interior-point prototype)
 
 #: the IPM's options (the prototype's kept ones): the start's margin on the largest ratio, the
 #: lift of the (nearly) unloaded feet (a fraction of the largest load), the wide neighbourhood,
