@@ -576,6 +576,24 @@ def test_a_summary_beyond_a_float_is_an_input_error_naming_it(tmp_path):
         "heavy.toml", "s.toml"]
 
 
+def test_absurd_numbers_are_refused_or_printed_readably(tmp_path):
+    """Found by the audit: a path of 1e-300 m was walked (its cost of transport printed as a
+    306-digit number); a link of 1e300 m printed its reach error's distance with 300 digits."""
+    p = scenario(tmp_path, "")
+    rc, _, err, _ = cli(["check", p, "--set", "path.gamma=[0, 1e-300]"])
+    assert rc == 2
+    one_error_line(err, "path.gamma", "shorter than the limit of 1e-06 m")
+    from octopod.model import builtin_robot_path
+    text = Path(builtin_robot_path()).read_text()
+    assert "d14 = [0.2," in text
+    (tmp_path / "long.toml").write_text(text.replace("d14 = [0.2,", "d14 = [1e300,", 1))
+    q = scenario(tmp_path, '[robot]\nfile = "long.toml"\n', name="q.toml")
+    rc, _, err, _ = cli(["check", q])
+    assert rc == 2
+    line = one_error_line(err, "out of reach by 1e+303 mm")
+    assert len(line) < 600
+
+
 def test_sample_numbers_count_over_the_whole_run(tmp_path):
     from octopod.pipeline import CHUNK, make_plan
     from octopod.scenario import robot_for

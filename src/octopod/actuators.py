@@ -599,7 +599,7 @@ def format_table(summary: dict) -> str:
                          f"{r['negative_work_J']:8.2f}")
     e = summary.get("energy", {}).get(mode)
     if e:
-        cot = "n/a" if e["cost_of_transport"] is None else f"{e['cost_of_transport']:.4f}"
+        cot = "n/a" if e["cost_of_transport"] is None else f"{e['cost_of_transport']:.4g}"
         lines.append(f"  total positive mechanical work {e['positive_work_J']:.2f} J over "
                      f"{summary['energy']['distance_m']:.3f} m; mechanical cost of transport "
                      f"E/(m g d) = {cot}")

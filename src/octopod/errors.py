@@ -86,7 +86,9 @@ class ReachError(InputError):
             leg, sample, subchain, distance, time)
         self.why = reason
         when = f"sample {sample}" + (f" (t = {time:.4f} s)" if time is not None else "")
-        super().__init__(f"leg {leg}, {when}: {subchain}: {reason} by {distance * 1e3:.3f} mm"
+        mm = distance * 1e3
+        by = f"{mm:.3f}" if abs(mm) < 1e6 else f"{mm:.4g}"      # (a link of 1e300 m: not 300 digits)
+        super().__init__(f"leg {leg}, {when}: {subchain}: {reason} by {by} mm"
                          f"{REACH_HINT if hint is None else hint}", file=file, key=key)
 
     def advising(self, hint):

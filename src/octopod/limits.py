@@ -13,9 +13,9 @@ import os
 import stat
 import tomllib
 
-__all__ = ["MAX_FILE_BYTES", "MAX_SAMPLES", "MAX_PHASES", "MAX_PATH_LENGTH", "MAX_EXPR_DEPTH",
-           "MAX_EXPR_NODES", "MAX_EXPONENT", "MIN_DURATION", "MAX_GRAVITY", "read_toml_file",
-           "check_numbers", "first_nonfinite", "first_nonfinite_blocks"]
+__all__ = ["MAX_FILE_BYTES", "MAX_SAMPLES", "MAX_PHASES", "MAX_PATH_LENGTH", "MIN_PATH_LENGTH",
+           "MAX_EXPR_DEPTH", "MAX_EXPR_NODES", "MAX_EXPONENT", "MIN_DURATION", "MAX_GRAVITY",
+           "read_toml_file", "check_numbers", "first_nonfinite", "first_nonfinite_blocks"]
 
 #: largest scenario or robot file read [bytes]
 MAX_FILE_BYTES = 1 << 20
@@ -25,6 +25,9 @@ MAX_SAMPLES = 5_000_000
 MAX_PHASES = 100_000
 #: longest path [m] (the arc-length table is built by at most 2^16 Gauss-Legendre panels)
 MAX_PATH_LENGTH = 1e5
+#: the shortest path (m): a micrometre (shorter ones were walked, their cost of transport
+#: E / (m g d) beyond any meaning)
+MIN_PATH_LENGTH = 1e-6
 #: deepest and largest expression syntax tree given to SymPy
 MAX_EXPR_DEPTH = 60
 MAX_EXPR_NODES = 400

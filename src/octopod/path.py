@@ -17,7 +17,7 @@ from . import jet as J
 from .errors import PathError
 from .expressions import Expression
 from .jet import Jet
-from .limits import MAX_PATH_LENGTH
+from .limits import MAX_PATH_LENGTH, MIN_PATH_LENGTH
 from .rotations import euler_xyz_angles
 
 #: |f| a projected point may keep (Surface.project raises beyond it)
@@ -225,6 +225,11 @@ class Timing:
         if not self.length > 0:
             raise PathError("the path has zero length", key="path.gamma",
                             value=[gamma0, gamma1])
+        if self.length < MIN_PATH_LENGTH:
+            # (path.gamma = [0, 1e-300] walked, and its cost of transport was a 306-digit number)
+            raise PathError(f"the path is {self.length:.3g} m long, shorter than the limit of "
+                            f"{MIN_PATH_LENGTH:g} m: widen path.gamma or change path.x, path.y",
+                            key="path.gamma", value=[gamma0, gamma1])
 
     def _cumulative(self, panels):
         e = np.linspace(self.g0, self.g1, panels + 1)
