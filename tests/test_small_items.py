@@ -93,3 +93,22 @@ def test_the_library_bounds_jobs_by_the_cores_like_the_command(tmp_path, jobs):
         octopod.run(None, out=tmp_path / "out", jobs=jobs, plots=False, report=False)
     assert e.value.key == "jobs" and "within 1 ..." in str(e.value)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("scenario, overrides, key, words", [
+    ({"name": "x"}, None, "scenario", "a scenario file's path"),
+    (3, None, "scenario", "a scenario file's path"),
+    (None, [("gait.stride", 0.2)], "overrides", "a dict of dotted scenario keys"),
+    (None, {"gait.stride": -1}, 'overrides["gait.stride"]', "must be > 0"),
+    (None, {"foo.bar": 1}, 'overrides["foo.bar"]', "unknown key")])
+def test_the_library_names_its_own_arguments_in_its_errors(tmp_path, scenario, overrides, key,
+                                                           words):
+    """octopod.run's bad arguments are InputErrors naming octopod.run and the argument (found
+    by the audit: a TypeError or AttributeError, and "command line" for an override)."""
+    import octopod
+    from octopod.errors import InputError
+    with pytest.raises(InputError) as e:
+        octopod.run(scenario, out=tmp_path / "out", overrides=overrides, plots=False,
+                    report=False)
+    assert e.value.file == "octopod.run" and e.value.key == key and words in str(e.value)
+    assert not (tmp_path / "out").exists()

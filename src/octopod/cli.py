@@ -147,8 +147,9 @@ def cmd_check(args, progress):
     feas = verdict.summary()["feasibility"]
     state = "ok" if all(c["pass"] for c in feas.values()) else \
         "infeasible (" + ", ".join(k for k, c in feas.items() if not c["pass"]) + ")"
-    print(f"{sc.source}: {state}: {n} samples, {plan.gait.n_phases} gait phases; smallest reach "
-          f"margin {margin[worst] * 1e3:.1f} mm (leg {worst + 1})")
+    phases = plan.gait.n_phases
+    print(f"{sc.source}: {state}: {n} samples, {phases} gait phase{'' if phases == 1 else 's'}; "
+          f"smallest reach margin {margin[worst] * 1e3:.1f} mm (leg {worst + 1})")
     for i in range(robot.n_legs):
         print(f"  leg {i + 1}: smallest reach margin {margin[i] * 1e3:.1f} mm")
     print("static feasibility (min-norm static forces):")
@@ -225,7 +226,8 @@ def cmd_sweep(args, progress):
                        resume=args.resume, keep_runs=args.keep_runs, progress=progress,
                        figures=not args.no_plots)
     n = len(result.rows)
-    print(f"{result.folder}: {n} designs ({result.ran} run, {result.skipped} from the journal, "
+    print(f"{result.folder}: {n} design{'' if n == 1 else 's'} ({result.ran} run, "
+          f"{result.skipped} from the journal, "
           f"{result.failed} failed) in {result.wall_s:.1f} s -> sweep.parquet, sweep.csv, "
           f"{len(result.figures)} figures")
     for line in summary_lines(result):
@@ -253,14 +255,16 @@ def parser():
     sub = ap.add_subparsers(dest="command", required=True)
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--debug", action="store_true", help="show a traceback on errors")
-    common.add_argument("--jobs", type=int, default=None,
-                        help="worker processes, 1 ... the cores of this machine (default: up "
-                             "to 2)")
+    # (only where there are worker processes: run and check)
+    jobs = argparse.ArgumentParser(add_help=False)
+    jobs.add_argument("--jobs", type=int, default=None,
+                      help="worker processes, 1 ... the cores of this machine (default: up "
+                           "to 2)")
     sets = argparse.ArgumentParser(add_help=False)
     sets.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
                       help="set a scenario key, e.g. --set gait.stride=0.2 (a TOML value; "
                            "repeatable)")
-    r = sub.add_parser("run", parents=[common, sets],
+    r = sub.add_parser("run", parents=[common, jobs, sets],
                        help="run a scenario (default: the thesis' example)")
     r.add_argument("scenario", nargs="?", default=None)
     r.add_argument("--out", default=None, help="output folder (default: runs/<name>/)")
@@ -270,13 +274,13 @@ def parser():
     r.add_argument("--no-report", action="store_true", help="do not write report.html")
     r.add_argument("--force", action="store_true",
                    help="replace an earlier run's folder at --out")
-    c = sub.add_parser("check", parents=[common, sets],
+    c = sub.add_parser("check", parents=[common, jobs, sets],
                        help="validate a scenario and its reachability")
     c.add_argument("scenario")
     c.add_argument("--rate", type=_rate, default=None)
     i = sub.add_parser("init", parents=[common], help="write the default scenario for editing")
     i.add_argument("file", nargs="?", default="scenario.toml")
-    i.add_argument("--force", action="store_true")
+    i.add_argument("--force", action="store_true", help="replace an existing file")
     s = sub.add_parser("system", parents=[common, sets],
                        help="write the Newton-Euler system at a time")
     s.add_argument("scenario")

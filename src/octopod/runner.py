@@ -110,7 +110,20 @@ def _scenario(scenario, overrides, override_names):
         if overrides:
             raise ValueError("overrides apply to a scenario file, not to a loaded Scenario")
         return scenario
-    return load_scenario(scenario, overrides, override_names)
+    # the library's arguments checked like the command's (found by the audit: a dict or a
+    # number here, or a list of overrides, were a TypeError or an AttributeError)
+    if scenario is not None and not isinstance(scenario, (str, os.PathLike)):
+        raise InputError("expected a scenario file's path, a Scenario or None (the built-in "
+                         "default)", file="octopod.run", key="scenario",
+                         value=type(scenario).__name__)
+    if overrides is not None and not (isinstance(overrides, dict)
+                                      and all(isinstance(k, str) for k in overrides)):
+        raise InputError('expected a dict of dotted scenario keys, e.g. {"gait.stride": 0.2}',
+                         file="octopod.run", key="overrides", value=type(overrides).__name__)
+    if override_names:                      # (the command line's names: --set KEY, --rate)
+        return load_scenario(scenario, overrides, override_names)
+    return load_scenario(scenario, overrides, {k: f'overrides["{k}"]' for k in overrides or {}},
+                         override_source="octopod.run")
 
 
 def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=None,

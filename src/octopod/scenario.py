@@ -93,9 +93,10 @@ def _read_toml(path: Path, what="scenario"):
 
 
 class _Keys:
-    def __init__(self, data, file, given=None):
+    def __init__(self, data, file, given=None, source="command line"):
         self.data, self.file = data, file
         self.given = given or {}            # dotted key -> where it was given instead of the file
+        self.source = source                # what gave them: the command line or the library
 
     def _given(self, key):
         """How the command line named the ``--set`` key that set ``key`` (or an element of it,
@@ -113,13 +114,13 @@ class _Keys:
         """The expression at ``key``, its errors naming the command line for a ``--set`` key."""
         name = self._given(key)
         if name is not None:
-            return parse_expression(text, name, variables, file="command line")
+            return parse_expression(text, name, variables, file=self.source)
         return parse_expression(text, key, variables, file=self.file)
 
     def err(self, key, value, reason):
         name = self._given(key)
         if name is not None:
-            return ScenarioError(reason, file="command line", key=name, value=value)
+            return ScenarioError(reason, file=self.source, key=name, value=value)
         return ScenarioError(reason, file=self.file, key=key, value=value)
 
     def check_structure(self):
@@ -182,12 +183,12 @@ def apply_overrides(data: dict, overrides) -> dict:
 
 
 def load_scenario(path=None, overrides=None, override_names=None,
-                  robot_overrides=None) -> Scenario:
+                  robot_overrides=None, override_source="command line") -> Scenario:
     """Parse and validate a scenario file (the built-in default when ``path`` is None).
     ``overrides``: {"sampling.rate": 50.0, "gait.stride": 0.2, ...}, dotted scenario keys set on
     top of the file before anything is validated, so they are checked exactly like the file's
-    own values; an error in one names the command line and ``override_names[key]`` (e.g.
-    ``--rate``), or the dotted key.  ``robot_overrides`` {"geometry.d14": [...], ...}: keys of
+    own values; an error in one names ``override_source`` (the command line, or
+    ``octopod.run``) and ``override_names[key]`` (e.g. ``--rate``), or the dotted key.  ``robot_overrides`` {"geometry.d14": [...], ...}: keys of
     the robot file set on it (:func:`~octopod.model.load_robot`; errors name them ``robot.<key>``),
     carried by the scenario to :func:`robot_for`."""
     if overrides:
@@ -200,7 +201,8 @@ def load_scenario(path=None, overrides=None, override_names=None,
         data, file, base = _read_toml(p), str(p), str(p.parent)
     data = apply_overrides(data, overrides)
     names = override_names or {}
-    k = _Keys(data, file, {key: names.get(key, key) for key in (overrides or {})})
+    k = _Keys(data, file, {key: names.get(key, key) for key in (overrides or {})},
+              override_source)
     k.check_structure()
     check_numbers(data, k.err)
     d = lambda key: _Keys(default, "").get(key, None)[0]  # noqa: E731
