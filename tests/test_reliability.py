@@ -594,6 +594,23 @@ def test_absurd_numbers_are_refused_or_printed_readably(tmp_path):
     assert len(line) < 600
 
 
+def test_an_empty_out_and_init_through_a_symbolic_link_are_refused(tmp_path, monkeypatch):
+    """Found by the audit: --out "" silently meant runs/<name>/; init through a dangling
+    symbolic link wrote the link's target, elsewhere."""
+    monkeypatch.chdir(tmp_path)
+    for cmd in (["run", *FAST], ["sweep"], ["system", "s.toml", "--time", "1"]):
+        scenario(tmp_path, "")
+        rc, _, err, _ = cli([*cmd, "--out", ""])
+        assert rc == 2
+        one_error_line(err, "--out", "is empty")
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["s.toml"]
+    (tmp_path / "link.toml").symlink_to(tmp_path / "elsewhere" / "target.toml")
+    rc, _, err, _ = cli(["init", tmp_path / "link.toml"])
+    assert rc == 2
+    one_error_line(err, "link.toml", "symbolic link")
+    assert not (tmp_path / "elsewhere").exists()
+
+
 def test_sample_numbers_count_over_the_whole_run(tmp_path):
     from octopod.pipeline import CHUNK, make_plan
     from octopod.scenario import robot_for

@@ -105,9 +105,17 @@ def _jobs(args):
     return args.jobs
 
 
+def _no_empty_out(args):
+    """--out "" is a mistake (an empty variable in a script), not the default folder."""
+    if getattr(args, "out", None) == "":
+        raise InputError("is empty: give a folder, or leave --out out for runs/<name>/",
+                         file="command line", key="--out", value="")
+
+
 def cmd_run(args, progress):
     from .runner import run
     wall0 = time.perf_counter()
+    _no_empty_out(args)
     jobs = _jobs(args)
     result = run(args.scenario, out=args.out, fmt=args.format, plots=not args.no_plots,
                  jobs=jobs, overrides=_overrides(args),
@@ -160,6 +168,10 @@ def cmd_check(args, progress):
 
 def cmd_init(args, progress):
     target = Path(args.file)
+    if target.is_symlink():
+        # (a dangling link was written through: the file appeared at its target, elsewhere)
+        raise InputError("is a symbolic link: init writes a plain file only; give the file's "
+                         "own path", file=str(target))
     if target.is_dir():
         raise InputError("is a folder: give a file name, e.g. my-scenario.toml", file=str(target))
     if target.exists() and not args.force:
@@ -179,6 +191,7 @@ def cmd_init(args, progress):
 
 
 def cmd_system(args, progress):
+    _no_empty_out(args)
     sc = load_scenario(args.scenario, _overrides(args), _override_names(args))
     out = Path(args.out)
     if os.path.lexists(out) and not args.force:
@@ -222,6 +235,7 @@ def cmd_report(args, progress):
 
 def cmd_sweep(args, progress):
     from .sweep import run_sweep, summary_lines
+    _no_empty_out(args)
     result = run_sweep(args.sweep, out=args.out, scheduler=args.scheduler, workers=args.workers,
                        resume=args.resume, keep_runs=args.keep_runs, progress=progress,
                        figures=not args.no_plots)

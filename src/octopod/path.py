@@ -123,7 +123,9 @@ class Curve:
                 break
         if not np.all(np.isfinite(Z)) or np.abs(f(X, Y, Z)).max(initial=0) > PROJECT_TOL:
             raise PathError("cannot solve the surface for z on the path (no root found from "
-                            "z = 0)", key=key)
+                            "z = 0, by Newton's method); give the path's height as path.z, or "
+                            "write surface.f so that the ground is its root nearest z = 0 "
+                            "(e.g. z - h(x, y))", key=key)
         return Z
 
     def point(self, G):
