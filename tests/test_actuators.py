@@ -190,6 +190,9 @@ def test_a_limit_below_the_peak_is_a_violation_with_leg_and_time(base, tmp_path,
     # on stderr, and in the printed table
     assert "actuator limit tau19.peak_torque exceeded first at t = " in cap.err
     assert "joint limit q6 exceeded" in cap.err
+    # the worst as value, limit and excess (the audit read its value alone as the excess)
+    line = next(ln for ln in cap.err.splitlines() if "joint limit q6 exceeded" in ln)
+    assert f"worst {q6.max():.4g} against {hi:.4g} (by {q6.max() - hi:.4g})" in line
     assert "actuator limits: FAIL" in cap.out
     assert any("tau19.peak_torque" in w for w in s["warnings"])
 

@@ -420,10 +420,12 @@ class ActuatorRequirements:
                 when = "over the run" if ff["time_s"] is None else f"first at t = " \
                     f"{ff['time_s']:.4f} s"
                 worst = "" if e["time_s"] is None else f" at t = {e['time_s']:.4f} s"
+                # the first failure and the worst, each as its value, its limit and by how much
+                # (the worst was its value alone, next to the first's excess: read as one)
                 out.append(f"{name} limit {k} exceeded {when} on leg {ff['leg']}: "
                            f"{ff['value']:.4g} against {ff['limit']:.4g} {e['unit']} "
-                           f"(by {ff['excess']:.4g}); worst {e['value']:.4g}{worst} on leg "
-                           f"{e['leg']}")
+                           f"(by {ff['excess']:.4g}); worst {e['value']:.4g} against "
+                           f"{e['limit']:.4g} (by {e['excess']:.4g}){worst} on leg {e['leg']}")
         return out
 
     # -- files ------------------------------------------------------------------------------
