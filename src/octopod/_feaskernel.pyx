@@ -524,19 +524,26 @@ cdef struct Parts:
     double fa[CMAX * 3]
 
 
+cdef inline void foot_at(const Prob* P, int i, const double* y, double* fn, double* v0,
+                         double* v1) noexcept nogil:
+    """Foot i's normal force f_n and tangential force (v0, v1) at the point y (scaled): the
+    rows a + b·y, cc + Dm y of :func:`setup_rows`."""
+    cdef int l
+    cdef double s = P.a[i], t0 = P.cc[2 * i], t1 = P.cc[2 * i + 1]
+    for l in range(P.k):
+        s += P.b[i * KMAX + l] * y[l]
+        t0 += P.Dm[(2 * i) * KMAX + l] * y[l]
+        t1 += P.Dm[(2 * i + 1) * KMAX + l] * y[l]
+    fn[0] = s
+    v0[0] = t0
+    v1[0] = t1
+
+
 cdef void parts(const Prob* P, const double* y, double mu, Parts* Q) noexcept nogil:
     cdef int i, j, l, c = P.c, k = P.k
     cdef double s
     for i in range(c):
-        s = P.a[i]
-        for l in range(k):
-            s += P.b[i * KMAX + l] * y[l]
-        Q.fn[i] = s
-        for j in range(2):
-            s = P.cc[2 * i + j]
-            for l in range(k):
-                s += P.Dm[(2 * i + j) * KMAX + l] * y[l]
-            Q.v[2 * i + j] = s
+        foot_at(P, i, y, &Q.fn[i], &Q.v[2 * i], &Q.v[2 * i + 1])
         Q.nv[i] = sqrt(Q.v[2 * i] * Q.v[2 * i] + Q.v[2 * i + 1] * Q.v[2 * i + 1])
         Q.u[2 * i] = Q.v[2 * i] / Q.nv[i]
         Q.u[2 * i + 1] = Q.v[2 * i + 1] / Q.nv[i]
@@ -1226,13 +1233,7 @@ cdef double ratio_max(const Prob* P, const double* y) noexcept nogil:
     cdef int i, l, j
     cdef double fn, v0, v1, r = 0.0
     for i in range(P.c):
-        fn = P.a[i]
-        v0 = P.cc[2 * i]
-        v1 = P.cc[2 * i + 1]
-        for l in range(P.k):
-            fn += P.b[i * KMAX + l] * y[l]
-            v0 += P.Dm[(2 * i) * KMAX + l] * y[l]
-            v1 += P.Dm[(2 * i + 1) * KMAX + l] * y[l]
+        foot_at(P, i, y, &fn, &v0, &v1)
         if not fn > 0.0:
             return INFINITY
         if sqrt(v0 * v0 + v1 * v1) / fn > r:
@@ -1272,13 +1273,7 @@ cdef double barrier(const Prob* P, const double* x, double mu, const double* d, 
             g[l] += 2.0 * x[l] / q
             H[l * (KMAX + 1) + l] += 2.0 * (R * R + x[l] * x[l]) / (q * q)
     for i in range(P.c):
-        fn = P.a[i]
-        v0 = P.cc[2 * i]
-        v1 = P.cc[2 * i + 1]
-        for l in range(k):
-            fn += P.b[i * KMAX + l] * x[l]
-            v0 += P.Dm[(2 * i) * KMAX + l] * x[l]
-            v1 += P.Dm[(2 * i + 1) * KMAX + l] * x[l]
+        foot_at(P, i, x, &fn, &v0, &v1)
         sn = mu * fn + x[k] * d[i]
         q = sn * sn - v0 * v0 - v1 * v1
         if not (sn > 0.0 and q > 0.0):
@@ -1569,13 +1564,7 @@ cdef void ipm_u(const Prob* P, const double* x, double* u, double* fn) noexcept 
     cdef int i, l, k = P.k
     cdef double s, v0, v1
     for i in range(P.c):
-        s = P.a[i]
-        v0 = P.cc[2 * i]
-        v1 = P.cc[2 * i + 1]
-        for l in range(k):
-            s += P.b[i * KMAX + l] * x[l]
-            v0 += P.Dm[(2 * i) * KMAX + l] * x[l]
-            v1 += P.Dm[(2 * i + 1) * KMAX + l] * x[l]
+        foot_at(P, i, x, &s, &v0, &v1)
         fn[i] = s
         u[3 * i] = x[k] * s
         u[3 * i + 1] = v0
