@@ -202,3 +202,11 @@ def test_sequence_with_the_ipm_keeps_the_certified_values(runs):
         ft = np.linalg.norm(f - fn[:, None] * nrm[b], axis=-1)
         assert (ft - mu1[b, lane] * fn).max() <= 1e-9
         assert fn.min() >= -1e-9
+
+
+def test_the_compiled_settings_are_the_twins():
+    """The kernel's IPM_* and feasibility's are two copies (one compiled, one NumPy): equal."""
+    from octopod import _feaskernel as K
+    from octopod import feasibility as F
+    opts = K.ipm_options()
+    assert opts == {k: getattr(F, k) for k in opts}

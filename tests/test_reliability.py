@@ -156,8 +156,20 @@ def test_force_never_deletes_what_the_user_put_inside_a_run_folders_folders(tmp_
     access = os.access
     monkeypatch.setattr(R.os, "access", lambda p, mode: (Path(p).name != "figures"
                                                          and access(p, mode)))
-    refused("'figures' is not writable")
+    refused("'figures' is not readable and writable")
     monkeypatch.setattr(R.os, "access", access)
+    # a folder of it that cannot be listed: what is in it is unknown, so refused (found by the
+    # review: os.walk skipped it silently, and a user's file there was left behind)
+    walk = os.walk
+
+    def unlistable(root, onerror=None, **kw):
+        for entry in walk(root, onerror=onerror, **kw):
+            if entry[0].endswith("figures"):
+                onerror(PermissionError(13, "Permission denied", entry[0]))
+            yield entry
+    monkeypatch.setattr(R.os, "walk", unlistable)
+    refused("cannot be read", "Permission denied")
+    monkeypatch.setattr(R.os, "walk", walk)
     rc, _, err, _ = cli(["run", "--out", out, "--no-plots", *FAST, "--force"])
     assert rc == 0, err
     assert not (out / "figures").exists()      # the earlier run's figures went with it
@@ -318,16 +330,23 @@ def test_signals_end_the_workers_and_remove_the_partial_folder(tmp_path, sig):
     assert sorted(x.name for x in tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("delay", [0.05, 0.2])
-def test_ctrl_c_while_the_command_starts_is_one_line_and_status_130(tmp_path, delay):
+@pytest.mark.parametrize("when", ["numpy being imported", "0.3 s"])
+def test_ctrl_c_while_the_command_starts_is_one_line_and_status_130(tmp_path, when):
     """Ctrl-C while the command's modules are still being imported (found by the audit: a
     KeyboardInterrupt traceback and a death by SIGINT): `octopod: interrupted`, status 130,
-    nothing made."""
+    nothing made.  The first case waits until NumPy's extension is mapped into the process
+    (octopod's imports have begun; the interpreter's own first ≈ 40 ms are not covered)."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     p = subprocess.Popen([sys.executable, "-m", "octopod", "run", "--out", str(tmp_path / "o"),
                           "--no-plots"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                          text=True, start_new_session=True, env=env, cwd=tmp_path)
-    time.sleep(delay)
+    if when == "0.3 s":
+        time.sleep(0.3)
+    else:
+        deadline = time.monotonic() + 20
+        while "_multiarray_umath" not in Path(f"/proc/{p.pid}/maps").read_text():
+            assert p.poll() is None and time.monotonic() < deadline
+            time.sleep(0.001)
     os.killpg(p.pid, signal.SIGINT)
     err = p.communicate(timeout=30)[1]
     assert p.returncode == 130, err

@@ -112,3 +112,15 @@ def test_the_library_names_its_own_arguments_in_its_errors(tmp_path, scenario, o
                     report=False)
     assert e.value.file == "octopod.run" and e.value.key == key and words in str(e.value)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("out", ["", 3, b"x"])
+def test_the_library_refuses_an_out_that_is_not_a_folder_path(tmp_path, monkeypatch, out):
+    """octopod.run(out="") wrote runs/<name>/ and out=3 was a TypeError (found by the review)."""
+    import octopod
+    from octopod.errors import InputError
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(InputError) as e:
+        octopod.run(None, out=out, plots=False, report=False)
+    assert e.value.file == "octopod.run" and e.value.key == "out"
+    assert list(tmp_path.iterdir()) == []

@@ -604,9 +604,9 @@ def test_scenario_robot_and_sweep_files_may_start_with_a_byte_order_mark(tmp_pat
 
 
 def test_ctrl_c_during_a_sweep_on_its_own_cluster_is_one_line(tmp_path):
-    """Ctrl-C reaches the whole process group: the local cluster's workers ignore it (found by
-    the audit: 34-68 lines of their tracebacks came before "octopod: interrupted"); the command
-    closes the cluster itself, leaves no process, and keeps the journal for --resume."""
+    """Ctrl-C reaches the whole process group: the local cluster's workers print nothing (found
+    by the audit: 34-68 lines of their tracebacks came before "octopod: interrupted"); the
+    command closes the cluster itself, leaves no process, and keeps the journal for --resume."""
     path = write(tmp_path, GRID.replace("values = [-0.3, 0.0, 0.3]",
                                         "values = [-0.3, -0.1, 0.1, 0.3]"))
     out = tmp_path / "out"
@@ -633,3 +633,28 @@ def test_ctrl_c_during_a_sweep_on_its_own_cluster_is_one_line(tmp_path):
     assert left == [], subprocess.run(["ps", "-o", "pid,ppid,stat,cmd", "-g", str(proc.pid)],
                                       capture_output=True, text=True).stdout
     assert journal.read_text().count("\n") >= 1
+
+
+def test_ctrl_c_while_the_local_cluster_starts_interrupts_at_once():
+    """A Ctrl-C while the cluster starts is not lost (found by the review: with SIGINT ignored
+    there, the sweep went on); in a process of its own (the interrupted cluster is left half
+    made, as the command leaves it when it exits at once)."""
+    code = """if 1:
+        import os, signal, sys, threading, time
+        from dask.distributed import LocalCluster
+        from octopod.sweep import _local_cluster
+        t0 = time.monotonic()
+        threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+        try:
+            _local_cluster(LocalCluster, 1)
+            time.sleep(10)
+            print("not interrupted")
+        except KeyboardInterrupt:
+            print(f"interrupted after {time.monotonic() - t0:.2f} s")
+        sys.stdout.flush()
+        os._exit(0)
+    """
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV,
+                       timeout=60)
+    assert r.stdout.startswith("interrupted after "), (r.stdout, r.stderr)
+    assert float(r.stdout.split()[2]) < 8

@@ -2655,6 +2655,14 @@ def set_ipm(bint on, int maxit=-1):
     return old
 
 
+def ipm_options():
+    """The interior-point method's settings as compiled (its NumPy twin's ``feasibility.IPM_*``
+    must be the same: ``tests/test_mu_ipm.py``)."""
+    return {"IPM_REL": IPM_REL, "IPM_LIFT": IPM_LIFT, "IPM_GAMMA": IPM_GAMMA,
+            "IPM_SWITCH": IPM_SWITCH, "IPM_SWITCH2": IPM_SWITCH2, "IPM_SWITCH3": IPM_SWITCH3,
+            "IPM_MAXIT": IPM_MAXIT}
+
+
 def ipm_iterations():
     """IPM iterations done so far by this process (statistics, for the benchmark)."""
     return N_IPM

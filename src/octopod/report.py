@@ -190,13 +190,13 @@ def load_run(folder) -> RunData:
     except (OSError, ValueError) as e:
         raise InputError(f"cannot read summary.json ({e})", file=str(folder / "summary.json")) \
             from None
-    _check_summary(summary, folder / "summary.json")
     scenario_text = (folder / "scenario.toml").read_text(encoding="utf-8")
     try:
         scenario = tomllib.loads(scenario_text)
     except tomllib.TOMLDecodeError as e:
         raise InputError(f"not valid TOML ({e})", file=str(folder / "scenario.toml")) from None
     robot = load_robot(folder / "robot.toml")
+    _check_summary(summary, folder / "summary.json", robot)
     try:
         names = _column_names(res)
     except (OSError, ValueError) as e:
@@ -222,7 +222,7 @@ _SUMMARY_TYPES = {"scenario": str, "warnings": list, "inputs": dict, "robot": di
                   "actuators_by_type": dict}
 
 
-def _check_summary(summary, path):
+def _check_summary(summary, path, robot=None):
     """A summary.json of the wrong shape (edited, or not a run's) is an input error naming it,
     not a crash of the report: its top level and the keys the report reads are checked by type,
     and the tables built from it once (their nesting)."""
@@ -248,7 +248,7 @@ def _check_summary(summary, path):
         check(summary["smallest_reach_margin"]["margin_m"], (int, float),
               "key 'smallest_reach_margin.margin_m'")
     try:
-        actuator_rows(summary)
+        actuator_rows(summary, robot)                # as the page builds them (render_parts)
         feasibility_html(summary)
     except (TypeError, AttributeError, KeyError, ValueError, IndexError) as e:
         raise bad(f"{type(e).__name__}: {e}") from None

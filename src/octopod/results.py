@@ -164,9 +164,12 @@ def is_run_folder(path: Path) -> bool:
 
 def _tree(root: Path) -> set:
     """Everything under ``root`` as relative POSIX paths, folders with a trailing ``/``
-    (symbolic links listed, never followed)."""
+    (symbolic links listed, never followed).  A folder that cannot be listed raises its
+    OSError: what is in it is unknown, never taken for nothing."""
+    def unreadable(e):
+        raise e
     out = set()
-    for dirpath, dirnames, filenames in os.walk(root):
+    for dirpath, dirnames, filenames in os.walk(root, onerror=unreadable):
         rel = os.path.relpath(dirpath, root)
         pre = "" if rel == "." else rel.replace(os.sep, "/") + "/"
         out.update(pre + d + "/" for d in dirnames)
@@ -277,7 +280,13 @@ class OutputFolder:
             raise self._err("holds an earlier octopod run: use --force to replace it, or "
                             "choose another --out")
         # everything inside it, folders too: a file added to figures/ is the user's (issue 9)
-        wrote, present = _run_files(t), _tree(t)
+        wrote = _run_files(t)
+        try:
+            present = _tree(t)
+        except OSError as e:
+            raise self._err(f"holds an earlier run with a folder that cannot be read "
+                            f"({e.filename or t}: {e.strerror}): what is in it is unknown; "
+                            "make it readable or choose another --out") from None
         if wrote is None:
             raise self._err("holds an earlier run of an older octopod, which did not record what "
                             "it wrote inside its folders: remove that folder yourself, or choose "
@@ -288,10 +297,10 @@ class OutputFolder:
                             f"{', ...' if len(extra) > 5 else ''}): move them away first")
         # it must be removable whole, else it would be left behind as a hidden .partial folder
         for d in [""] + sorted(f for f in present if f.endswith("/")):
-            if not os.access(t / d, os.W_OK | os.X_OK):
+            if not os.access(t / d, os.R_OK | os.W_OK | os.X_OK):
                 raise self._err(f"holds an earlier run that cannot be removed: its folder "
-                                f"{(d or '.').rstrip('/')!r} is not writable; make it writable "
-                                "or choose another --out")
+                                f"{(d or '.').rstrip('/')!r} is not readable and writable; "
+                                "make it so or choose another --out")
 
     def path(self, name) -> Path:
         return self.tmp / name

@@ -152,7 +152,11 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
     sc = _scenario(scenario, overrides, override_names)
     robot = robot_for(sc)
     jobs = default_jobs() if jobs is None else jobs
-    target = Path(out) if out else Path("runs") / sc.name
+    if out is not None and (not isinstance(out, (str, os.PathLike)) or str(out) == ""):
+        raise InputError("expected a folder's path (or None for runs/<name>/)",
+                         file="octopod.run", key="out",
+                         value=out if isinstance(out, str) else type(out).__name__)
+    target = Path(out) if out is not None else Path("runs") / sc.name
     folder = OutputFolder(target, force=force)
     drawing = None                          # the figures being drawn (figures.FigureJob)
     writers = []                            # the results writers (stopped on a failure)

@@ -768,23 +768,33 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
 
 
 def _local_cluster(LocalCluster, n):
-    """A LocalCluster of ``n`` single-threaded worker processes whose processes ignore Ctrl-C:
-    the terminal's SIGINT reaches the whole process group, and a worker interrupted there
-    printed its traceback (34–68 lines, found by the audit) before the command's own
-    "octopod: interrupted"; the command closes the cluster itself.  (SIGINT ignored while the
-    processes start: they inherit it, through exec too; the caller's handler is put back.)"""
+    """A LocalCluster of ``n`` single-threaded worker processes whose standard error is
+    ``/dev/null``: the terminal's Ctrl-C reaches the whole process group, and an interrupted
+    worker printed its traceback (34–68 lines, found by the audit) before the command's own
+    "octopod: interrupted".  The command's own signal handling is untouched, so a Ctrl-C while
+    the cluster starts interrupts it at once (ignoring SIGINT there lost it: the sweep ran on;
+    blocking it did not reach the workers, whose start resets the mask).  The workers' failures
+    come back through their futures; their logs are silenced anyway.  (The process's standard
+    error is /dev/null only while the cluster starts, which is when the workers are made.)"""
     import logging
-    import signal
-    import threading
-    main = threading.current_thread() is threading.main_thread()
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    import sys
+    saved = None
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 2)
+        os.close(null)
+    except (OSError, ValueError):
+        saved = None
     try:
         # no dashboard wanted; ":0" (any free port): a busy 8787 gives no warning
         return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                             dashboard_address=":0", silence_logs=logging.ERROR)
     finally:
-        if main:
-            signal.signal(signal.SIGINT, old)
+        if saved is not None:
+            os.dup2(saved, 2)
+            os.close(saved)
 
 
 #: seconds a Dask scheduler has to answer (Dask's own connection timeout, then a margin for its
