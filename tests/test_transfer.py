@@ -129,8 +129,9 @@ def test_a_lent_slot_is_free_again_only_when_nothing_refers_to_its_columns():
     slots.close()
 
 
+@pytest.mark.parametrize("fmt", ["parquet", "csv"])
 def test_a_run_with_workers_lends_every_chunk_and_writes_what_one_process_does(tmp_path,
-                                                                           monkeypatch):
+                                                                           monkeypatch, fmt):
     """octopod.run with two workers takes every chunk's columns from its slot without a copy
     (none comes back pickled: the writers and collectors let go of them in time), and writes
     the same tables as one process, value for value."""
@@ -142,13 +143,15 @@ def test_a_run_with_workers_lends_every_chunk_and_writes_what_one_process_does(t
         lent.append(not copy)
         return take(self, slot, layout, copy)
     monkeypatch.setattr(P._Slots, "take", spy)
-    kw = dict(fmt="parquet", plots=False, report=False, overrides={"sampling.rate": 200.0})
+    kw = dict(fmt=fmt, plots=False, report=False, overrides={"sampling.rate": 200.0})
     two = octopod.run(None, out=tmp_path / "two", jobs=2, **kw)
     chunks = -(-two.samples // P.chunk_size(two.samples))
     assert chunks >= 8 and lent == [True] * chunks
     octopod.run(None, out=tmp_path / "one", jobs=1, **kw)
-    for name in ("results.parquet", "reactions.parquet"):
-        t1, t2 = (pq.read_table(tmp_path / d / name) for d in ("one", "two"))
+    import pyarrow.csv as pacsv
+    read = pq.read_table if fmt == "parquet" else pacsv.read_csv
+    for name in (f"results.{fmt}", f"reactions.{fmt}"):
+        t1, t2 = (read(tmp_path / d / name) for d in ("one", "two"))
         assert t1.column_names == t2.column_names and t1.num_rows == two.samples
         for k in t1.column_names:
             assert np.array_equal(t1[k].to_numpy(), t2[k].to_numpy(), equal_nan=True), k
