@@ -20,8 +20,8 @@ regularization on those rows) and, where the last step was full and cut the resi
 decides convergence; the zero test; for the hard problems (transitions, cold starts) a
 primal–dual interior-point method whose point Newton finishes (:func:`ipm`,
 :func:`ipm_newton`; twin :func:`octopod.feasibility._mu_ipm`), and where that does not certify
-Dinkelbach's iteration on a log-barrier path.  A problem without a certificate is returned flagged (an attained upper bound) or
-unsolved; :func:`octopod.feasibility.mu_required` solves the unsolved ones with the NumPy path.
+Dinkelbach's iteration on a log-barrier path.  A problem without a certificate is returned
+flagged (an attained upper bound) or unsolved; :func:`octopod.feasibility.mu_required` solves the unsolved ones with the NumPy path.
 
 The factorizations (LU with partial pivoting of ≤ 40 × 40, Householder QR of ≤ 27 × 12 and of
 the unloaded feet's ≤ 15 × 12 rows) are written here rather than called from LAPACK for the

@@ -87,7 +87,7 @@ class ReachError(InputError):
         self.why = reason
         when = f"sample {sample}" + (f" (t = {time:.4f} s)" if time is not None else "")
         mm = distance * 1e3
-        by = f"{mm:.3f}" if abs(mm) < 1e6 else f"{mm:.4g}"      # (a link of 1e300 m: not 300 digits)
+        by = f"{mm:.3f}" if abs(mm) < 1e6 else f"{mm:.4g}"      # (a link of 1e300 m: 4 digits)
         super().__init__(f"leg {leg}, {when}: {subchain}: {reason} by {by} mm"
                          f"{REACH_HINT if hint is None else hint}", file=file, key=key)
 

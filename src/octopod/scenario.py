@@ -188,8 +188,8 @@ def load_scenario(path=None, overrides=None, override_names=None,
     ``overrides``: {"sampling.rate": 50.0, "gait.stride": 0.2, ...}, dotted scenario keys set on
     top of the file before anything is validated, so they are checked exactly like the file's
     own values; an error in one names ``override_source`` (the command line, or
-    ``octopod.run``) and ``override_names[key]`` (e.g. ``--rate``), or the dotted key.  ``robot_overrides`` {"geometry.d14": [...], ...}: keys of
-    the robot file set on it (:func:`~octopod.model.load_robot`; errors name them ``robot.<key>``),
+    ``octopod.run``) and ``override_names[key]`` (e.g. ``--rate``), or the dotted key.
+    ``robot_overrides`` {"geometry.d14": [...], ...}: keys of the robot file set on it (:func:`~octopod.model.load_robot`; errors name them ``robot.<key>``),
     carried by the scenario to :func:`robot_for`."""
     if overrides:
         load_scenario(path)                 # the file must be valid on its own, too
