@@ -93,6 +93,10 @@ class RunData:
     scenario: dict          # scenario.toml parsed
     robot_text: str
     robot: object           # octopod.model.Robot read from the folder's robot.toml
+    #: the tables made from ``summary`` (:func:`actuator_rows`, :func:`feasibility_html`),
+    #: built once when the folder is read (:func:`_check_summary`)
+    actuator_table: tuple = ()
+    feasibility: str = ""
 
     def at(self, samples):
         """Positions in ``columns`` of the given samples (which must be in ``rows``)."""
@@ -196,7 +200,7 @@ def load_run(folder) -> RunData:
     except tomllib.TOMLDecodeError as e:
         raise InputError(f"not valid TOML ({e})", file=str(folder / "scenario.toml")) from None
     robot = load_robot(folder / "robot.toml")
-    _check_summary(summary, folder / "summary.json", robot)
+    tables = _check_summary(summary, folder / "summary.json", robot)
     try:
         names = _column_names(res)
     except (OSError, ValueError) as e:
@@ -213,7 +217,8 @@ def load_run(folder) -> RunData:
     columns = _read_columns(res, _wanted(names, robot), rows)
     return RunData(folder=folder, t=t, contact=contact, rows=rows, columns=columns,
                    summary=summary, scenario_text=scenario_text, scenario=scenario,
-                   robot_text=(folder / "robot.toml").read_text("utf-8"), robot=robot)
+                   robot_text=(folder / "robot.toml").read_text("utf-8"), robot=robot,
+                   actuator_table=tables[0], feasibility=tables[1])
 
 
 #: the types of the summary.json keys the report reads (a run writes them so)
@@ -225,7 +230,8 @@ _SUMMARY_TYPES = {"scenario": str, "warnings": list, "inputs": dict, "robot": di
 def _check_summary(summary, path, robot=None):
     """A summary.json of the wrong shape (edited, or not a run's) is an input error naming it,
     not a crash of the report: its top level and the keys the report reads are checked by type,
-    and the tables built from it once (their nesting)."""
+    and the tables built from it (their nesting) are returned: (:func:`actuator_rows`,
+    :func:`feasibility_html`) of ``robot``, for the page."""
     def bad(why):
         return InputError(f"not a run's summary.json ({why}); run the scenario again to rebuild "
                           "the folder", file=str(path))
@@ -248,8 +254,7 @@ def _check_summary(summary, path, robot=None):
         check(summary["smallest_reach_margin"]["margin_m"], (int, float),
               "key 'smallest_reach_margin.margin_m'")
     try:
-        actuator_rows(summary, robot)                # as the page builds them (render_parts)
-        feasibility_html(summary)
+        return actuator_rows(summary, robot), feasibility_html(summary)
     except (TypeError, AttributeError, KeyError, ValueError, IndexError) as e:
         raise bad(f"{type(e).__name__}: {e}") from None
 
@@ -777,7 +782,7 @@ def render_parts(run: RunData, data: dict):
     """The page in pieces (written one after the other: no copy of the whole page in memory)."""
     from plotly.offline import get_plotlyjs
     s = run.summary
-    title, header, rows = actuator_rows(s, run.robot)
+    title, header, rows = run.actuator_table
     warnings = s.get("warnings") or []
     reach = s.get("smallest_reach_margin", {})
     inputs = s.get("inputs", {})
@@ -808,7 +813,7 @@ def render_parts(run: RunData, data: dict):
 <h1>octopod run: {name}</h1>
 <p class="meta">{meta}</p>
 <div id="top">
-<div>{feasibility_html(s)}</div>
+<div>{run.feasibility}</div>
 <div><h2>{html.escape(title)}</h2>{_table(header, rows, "actuators")}</div>
 </div>
 {warn}
