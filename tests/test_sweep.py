@@ -658,3 +658,12 @@ def test_ctrl_c_while_the_local_cluster_starts_interrupts_at_once():
                        timeout=60)
     assert r.stdout.startswith("interrupted after "), (r.stdout, r.stderr)
     assert float(r.stdout.split()[2]) < 8
+
+
+@pytest.mark.parametrize("out", ["", 3])
+def test_run_sweep_refuses_an_out_that_is_not_a_folder_path(tmp_path, monkeypatch, out):
+    """As octopod.run's: run_sweep(out="") meant runs/<name>/ (found in the last read)."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(InputError) as e:
+        run_sweep(None, out=out)
+    assert e.value.key == "out" and list(tmp_path.iterdir()) == []

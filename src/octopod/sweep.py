@@ -672,8 +672,13 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
     ``figures`` False skips the figures."""
     wall0 = time.perf_counter()
     progress = progress or (lambda text, done=False: None)
+    if out is not None and (not isinstance(out, (str, os.PathLike)) or str(out) == ""):
+        # as octopod.run's out: "" is a mistake (an empty variable), not the default folder
+        raise InputError("expected a folder's path (or None for runs/<name>/)",
+                         file="run_sweep", key="out",
+                         value=out if isinstance(out, str) else type(out).__name__)
     sweep = load_sweep(path)
-    folder = Path(out) if out else Path("runs") / sweep.name
+    folder = Path(out) if out is not None else Path("runs") / sweep.name
     journal = _Journal(folder / "journal.jsonl")
     if journal.path.exists() and not resume:
         raise InputError("this folder holds an earlier sweep's journal: continue it with "
