@@ -50,9 +50,6 @@ cdef bint BLOCKS = True
 #: computed to ≈ 1e-16 / BLOCK_RCOND
 cdef double BLOCK_RCOND = 1e-4
 
-#: the steps of Newton along the way from the neighbour (route 7 of :data:`HOW`)
-cdef int NSUB = 4
-
 #: a Newton step damped below this twice in a row stops the method (no certificate)
 cdef double STALL = 1e-4
 
@@ -2091,7 +2088,7 @@ cdef int ipm(const Prob* P, double* x, double* z, int* it, double tol) noexcept 
 
 
 cdef int ipm_newton(const Prob* P, const double* fst, int iters, double* y, double* m, char* act,
-                    char* apex, double* yb, double* mb) noexcept nogil:
+                    char* apex, double* yb, double* mb, double* reached) noexcept nogil:
     """Route 10 of :data:`HOW`: :func:`ipm` from the forces ``fst`` (scaled; NULL: none)
     projected on the problem, else (no start there) from the solver's; at a relative gap and
     dual residual IPM_SWITCH its point goes to :func:`newton` (the kinds of feet by
@@ -2100,7 +2097,8 @@ cdef int ipm_newton(const Prob* P, const double* fst, int iters, double* y, doub
     one more certified, where Newton reached the value without a certificate from the 1e-7
     point).  Returns 1 with a certificate (y, m, act, apex
     Newton's point), else 0 with the IPM's last point in yb and its largest ratio in mb (an
-    attained upper bound: the IPM's points are strictly feasible; inf without a start)."""
+    attained upper bound: the IPM's points are strictly feasible; inf without a start) and in
+    ``reached`` the smallest of the three tolerances its point met (inf: none)."""
     cdef double x[XMAX]
     cdef double z[CMAX * 3]
     cdef double y0[KMAX]
@@ -2110,10 +2108,12 @@ cdef int ipm_newton(const Prob* P, const double* fst, int iters, double* y, doub
     cdef double near_c[3]
     cdef int it = 0, it1 = -1, rnd, tries, i, l, k = P.k
     cdef bint started = False
+    cdef double tol
     near_c[0] = 1e-3
     near_c[1] = 1e-2
     near_c[2] = 1e-1
     mb[0] = INFINITY
+    reached[0] = INFINITY
     if fst != NULL and not project(P, fst, y0):
         started = ipm_start(P, y0, x, z) == 0
     if not started:
@@ -2122,9 +2122,12 @@ cdef int ipm_newton(const Prob* P, const double* fst, int iters, double* y, doub
         if ipm_start(P, y0, x, z):
             return 0
     for rnd in range(3):
-        if (ipm(P, x, z, &it, IPM_SWITCH if rnd == 0 else (IPM_SWITCH2 if rnd == 1 else IPM_SWITCH3))
-                != 1 or it == it1):
-            # (it == it1: already there, Newton failed from this point)
+        tol = IPM_SWITCH if rnd == 0 else (IPM_SWITCH2 if rnd == 1 else IPM_SWITCH3)
+        if ipm(P, x, z, &it, tol) != 1:
+            break
+        reached[0] = tol
+        if it == it1:
+            # already there: Newton failed from this point
             break
         it1 = it
         forces(P, x, fw)
@@ -2147,11 +2150,13 @@ cdef int ipm_newton(const Prob* P, const double* fst, int iters, double* y, doub
 MAX_STANCE = CMAX
 
 #: how each problem was solved (the ``how`` output of :func:`mu_sequence`)
+#: (3, 7 and 9 — Newton from the start rule's kinds of feet, Newton "along the way" from the
+#: neighbour or from the other mode — were routes until the seventh session of 2026-12-13: the
+#: interior point solves those problems for less, see :func:`solve_one`)
 HOW = {0: "not solved", 1: "zero, as its neighbour", 2: "Newton from the neighbour, its feet",
-       3: "Newton from the neighbour, the rule", 4: "zero test", 5: "Dinkelbach then Newton",
-       6: "Dinkelbach's bound", 7: "Newton along the way from the neighbour",
-       8: "Newton from the other mode's optimum", 9: "Newton along the way from the other mode",
-       10: "interior point then Newton", 11: "the interior point's bound"}
+       4: "zero test", 5: "Dinkelbach then Newton", 6: "Dinkelbach's bound",
+       8: "Newton from the other mode's optimum", 10: "interior point then Newton",
+       11: "the interior point's bound"}
 
 #: the most dynamics modes :func:`mu_sequence` solves together (static and dynamic)
 MAX_MODES = MMODES
@@ -2172,80 +2177,22 @@ cdef struct Lane:
     char papex[CMAX]
 
 
-cdef int along(Prob* Pw, const Prob* P, int c, const double* p0, const double* p1,
-               const long* mod, const double* z00, const double* z01, const double* n0,
-               const double* n1, bint geometry, const double* f_from, double mu_from,
-               const char* act0, const char* apex0, char* act, char* apex, int warm_iters,
-               double* y, double* m) noexcept nogil:
-    """Newton along the way: the problem's data moved linearly from (p0, z00, n0) to P's
-    (p1, z01, n1) in NSUB steps, each started from the last one's certified optimum with its
-    kinds of feet, the first from ``f_from`` (unscaled), ``mu_from``, ``act0``, ``apex0``; only
-    the forces move without ``geometry`` (two modes of one sample).  Returns 1 with P's
-    certified optimum in y, m, act, apex."""
-    cdef double pw[CMAX * 3]
-    cdef double zw[ZMAX]
-    cdef double nw[CMAX * 3]
-    cdef double fw[CMAX * 3]
-    cdef double fst[CMAX * 3]
-    cdef double sg, md, mw = mu_from
-    cdef int sub, i, r
-    for i in range(c):
-        act[i] = act0[i]
-        apex[i] = apex0[i]
-    for i in range(3 * c):
-        fw[i] = f_from[i]
-    for sub in range(1, NSUB + 1):
-        sg = sub / <double>NSUB
-        if sub == NSUB:
-            Pw[0] = P[0]
-        else:
-            for i in range(3 * c + 3):
-                zw[i] = (1.0 - sg) * z00[i] + sg * z01[i]
-            if geometry:
-                for i in range(3 * c):
-                    pw[i] = (1.0 - sg) * p0[i] + sg * p1[i]
-                    nw[i] = (1.0 - sg) * n0[i] + sg * n1[i]
-                for i in range(c):
-                    md = sqrt(nw[3 * i] ** 2 + nw[3 * i + 1] ** 2 + nw[3 * i + 2] ** 2)
-                    for r in range(3):
-                        nw[3 * i + r] /= md
-                setup(Pw, c, pw, mod, zw, nw)
-            else:
-                Pw[0] = P[0]
-                setup_forces(Pw, zw)
-        for i in range(3 * c):
-            fst[i] = fw[i] / Pw.scale
-        if newton(Pw, fst, mw, act, apex, True, 0.0, warm_iters, y, &mw) != 1:
-            return 0
-        forces(Pw, y, fw)
-        for i in range(3 * c):
-            fw[i] *= Pw.scale
-    m[0] = mw
-    return 1
-
-
-cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, Py_ssize_t bi,
-                   const double[:, :, ::1] p, const long[:, ::1] mod,
-                   const double[:, :, ::1] z0, const double[:, :, ::1] nrm,
+cdef int solve_one(const Prob* P, Lane* S, const Lane* S0, int lane, Py_ssize_t bi,
                    const long[::1] run, const long[:, ::1] legs, int iters, int warm_iters,
                    double* y, double* m, char* act, char* apex, bint* zero,
                    int* how) noexcept nogil:
     """One problem (sample bi, mode ``lane``) of :func:`mu_sequence` from its mode's sequence S
     and, for a mode after the first, the first mode's state S0 at this sample.  Returns the
     status (1, 2 or 0) with μ in m, the point in y, its kinds of feet in act, apex."""
-    cdef int c = P.c, i, j, r, l, ok = 0, tries, rnd, tried, hw = 0
+    cdef int c = P.c, i, j, r, l, ok = 0, tries, rnd, hw = 0
     cdef double fst[CMAX * 3]
     cdef double fw[CMAX * 3]
     cdef double yd[KMAX]
     cdef char sact[CMAX]
     cdef char sapex[CMAX]
-    cdef double md, last, mb = INFINITY
+    cdef double md, last, mb = INFINITY, reached = INFINITY
     cdef double yb[KMAX]
-    cdef double near_a[3]
     cdef double near_c[3]
-    near_a[0] = 0.0
-    near_a[1] = 1e-3
-    near_a[2] = 1e-2
     near_c[0] = 1e-3
     near_c[1] = 1e-2
     near_c[2] = 1e-1
@@ -2267,7 +2214,8 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
             ok = 1
             hw = 8
     if S.have and not ok:
-        # the neighbour's forces on the legs still in stance
+        # the neighbour's forces on the legs still in stance (also the interior point's and
+        # Dinkelbach's start below)
         for i in range(c):
             for r in range(3):
                 fst[3 * i + r] = P.f0s[3 * i + r]    # a landing foot: the solver's
@@ -2280,21 +2228,21 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
                     if same and S.prev_cert:
                         act[i] = S.pact[j]
                         apex[i] = S.papex[j]
-        # (after an uncertified neighbour, one try: Newton would fail again)
-        tried = 0
-        for tries in range(0 if same and S.prev_cert else (1 if S.prev_cert else 2), 3):
-            if tries:
-                # the rule; not again from the kinds of feet that just failed
-                classify(P, fst, S.prev_mu, near_a[tries], act, apex)
-                if tried > 1 and same_kinds(c, act, apex, sact, sapex):
-                    continue
-            for i in range(c):
-                sact[i] = act[i]
-                sapex[i] = apex[i]
-            tried = 1 + tries             # (try 0 has fewer iterations: not a repeat)
-            if tries == 0 and S.pred and S.prev_bi == bi - 1:
+        # Newton with the neighbour's kinds of feet, within a phase after a certified neighbour
+        # (after an uncertified one it would fail again).  Measured on the default run at 100 Hz
+        # (kernel timers): the kinds of feet by the start rule and Newton "along the way" from
+        # the neighbour (its data moved in four steps, routes 3 and 7 until the seventh session)
+        # rescued 151 of the 483 problems they were tried on, for 8.8 µs per sample (≈ 230 µs
+        # per rescue), where the interior point below solves such a problem in ≈ 62 µs: without
+        # them the kernel's time 40.9–41.7 → 33.2–33.9 µs per sample, as many certified, the
+        # certified values the same to 2e-11
+        if same and S.prev_cert:
+            if S.pred and S.prev_bi == bi - 1:
                 # from the line through the last two optima (then, if that fails, the
                 # neighbour's)
+                for i in range(c):
+                    sact[i] = act[i]
+                    sapex[i] = apex[i]
                 if S.npred >= 3:
                     # the parabola through the last three optima
                     for i in range(3 * c):
@@ -2306,46 +2254,33 @@ cdef int solve_one(const Prob* P, Prob* Pw, Lane* S, const Lane* S0, int lane, P
                           warm_iters, y, m) == 1:
                     ok = 1
                     hw = 2
-                    break
-                for i in range(c):
-                    act[i] = sact[i]
-                    apex[i] = sapex[i]
-            if newton(P, fst, S.prev_mu, act, apex, True, 0.0,
-                      warm_iters if tries == 0 else 20, y, m) == 1:
+                else:
+                    for i in range(c):
+                        act[i] = sact[i]
+                        apex[i] = sapex[i]
+            if not ok and newton(P, fst, S.prev_mu, act, apex, True, 0.0, warm_iters, y,
+                                 m) == 1:
                 ok = 1
-                hw = 2 if tries == 0 else 3
-                break
-    if not ok and same and S.prev_cert and not S.prev_zero and S.prev_bi == bi - 1:
-        # Newton along the way from the neighbour (where the kinds of feet change between
-        # samples; more steps, measured: a few more certified, more time lost where it fails)
-        if along(Pw, P, c, &p[bi - 1, 0, 0], &p[bi, 0, 0], &mod[bi, 0], &z0[bi - 1, lane, 0],
-                 &z0[bi, lane, 0], &nrm[bi - 1, 0, 0], &nrm[bi, 0, 0], True, S.prev_f,
-                 S.prev_mu, S.pact, S.papex, act, apex, warm_iters, y, m):
-            ok = 1
-            hw = 7
-    if not ok and other:
-        # along the way from the other mode's optimum: only the forces move
-        if along(Pw, P, c, &p[bi, 0, 0], &p[bi, 0, 0], &mod[bi, 0], &z0[bi, 0, 0],
-                 &z0[bi, lane, 0], &nrm[bi, 0, 0], &nrm[bi, 0, 0], False, S0.prev_f,
-                 S0.prev_mu, S0.pact, S0.papex, act, apex, warm_iters, y, m):
-            ok = 1
-            hw = 9
+                hw = 2
     if not ok and not (S.have and S.prev_zero) and (not same or S.prev_mu < 1e-2):
         ok = zero[0] = zero_friction(P, y, m)
         hw = 4
     if not ok and IPM_ON:
-        # the interior-point method from the neighbour's forces (fst, from the tries above)
+        # the interior-point method from the neighbour's forces (fst, from above)
         # within a phase, else from the solver's (the prototype's starts: from a neighbour of
         # another phase, the landing feet's forces the solver's, it jams — measured: 35 of the
         # 326 hard problems at 100 Hz did not reach the hand-over in 60 iterations), then Newton
-        if ipm_newton(P, fst if same else NULL, iters, y, m, act, apex, yb, &mb):
+        if ipm_newton(P, fst if same else NULL, iters, y, m, act, apex, yb, &mb, &reached):
             ok = 1
             hw = 10
-    if not ok:
-        # Dinkelbach from the neighbour's forces, else from the solver's, then Newton
-        # (where the interior-point method does not certify)
+    if not ok and not reached <= IPM_SWITCH3:
+        # Dinkelbach from the neighbour's forces, else from the solver's, then Newton, where
+        # the interior-point method does not certify and its last point is not within a
+        # relative gap of IPM_SWITCH3 (there its bound is kept, route 11: measured at 1 kHz,
+        # Dinkelbach then certified 4 of 180 such problems, 1.9e-8 relative below the bound,
+        # for 9 % of the kernel's time)
         md = INFINITY
-        # (fst: the neighbour's forces on the legs still in stance, from the tries above)
+        # (fst: the neighbour's forces on the legs still in stance, from above)
         if S.have and not project(P, fst, y):
             md = ratio_max(P, y)
         last = 1e-2
@@ -2410,19 +2345,15 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
     Each mode is a sequence: each problem starts from the previous solved one of its mode (the
     *neighbour*): μ = 0 again if it was zero (:func:`zero_friction`); else Newton
     (:func:`newton`) from its forces on the legs still in stance (a landing foot: the solver's
-    force), with its kinds of feet within a phase — first from the parabola through the phase's
-    last three optima (the line through two), then from the neighbour — then by the neighbour
-    rule twice
-    (``warm_iters``, then 20 iterations: from a close neighbour Newton converges in a few, and
-    the rule rarely rescues a failure; a rule that gives the kinds of feet of a failed try is
-    not tried again); else, after the previous sample of the phase, Newton along the way (the
-    problem's data moved linearly from the neighbour's in ``NSUB`` steps, each from the last
-    one's optimum: where the kinds of feet change between samples).  A mode after the first
-    starts from the first mode's certified optimum of the same sample where it has no
-    certified neighbour in its phase (a new phase), and goes along the way from it (only the
-    forces move) where the rest fails.  Else the zero test; else the interior-point method from
-    the neighbour's forces projected on this problem (or the solver's) and Newton from its point
-    (:func:`ipm_newton`, route 10); else :func:`dinkelbach` from the
+    force), with its kinds of feet, within a phase after a certified neighbour — first from the
+    parabola through the phase's last three optima (the line through two), then from the
+    neighbour (``warm_iters`` each: from a close neighbour Newton converges in a few).  A mode
+    after the first starts from the first mode's certified optimum of the same sample where it
+    has no certified neighbour in its phase (a new phase).  Else the zero test; else the
+    interior-point method from the neighbour's forces projected on this problem (or the
+    solver's) and Newton from its point (:func:`ipm_newton`, route 10); else, unless the
+    interior point's last point met its tightest tolerance (IPM_SWITCH3: then its bound, route
+    11), :func:`dinkelbach` from the
     neighbour's forces projected on this problem (or, without one or if they do not push, the
     solver's forces): two of its steps, then on to a relative change of 3e-2, Newton, then on to
     1e-3, Newton.  Newton gives up when two steps in a row are damped below ``STALL`` (measured: no
@@ -2455,7 +2386,6 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
     cdef unsigned char[:, ::1] cert_o = cert_np
     cdef unsigned char[:, ::1] how_o = how_np
     cdef Prob P
-    cdef Prob Pw
     cdef Lane lanes[MMODES]
     cdef double y[KMAX]
     cdef double fw[CMAX * 3]
@@ -2474,7 +2404,7 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
             setup_geometry(&P, c, &p[bi, 0, 0], &mod[bi, 0], &nrm[bi, 0, 0])
             for ln in range(M):
                 setup_forces(&P, &zz[bi, ln, 0])
-                ok = solve_one(&P, &Pw, &lanes[ln], &lanes[0], ln, bi, p, mod, zz, nrm, run,
+                ok = solve_one(&P, &lanes[ln], &lanes[0], ln, bi, run,
                                legs, iters, warm_iters, y, &m, act, apex, &zero, &hw)
                 how_o[bi, ln] = hw
                 if not ok:
@@ -2595,7 +2525,7 @@ def interior_point_newton(const double[:, ::1] p, const long[::1] mod, const dou
     cdef double y[KMAX]
     cdef double yb[KMAX]
     cdef double fw[CMAX * 3]
-    cdef double m = INFINITY, mb = INFINITY
+    cdef double m = INFINITY, mb = INFINITY, reached
     cdef char act[CMAX]
     cdef char apex[CMAX]
     if (c > CMAX or 3 * c + 3 - NEQ < 1 or p.shape[1] != 3 or mod.shape[0] != c
@@ -2606,7 +2536,8 @@ def interior_point_newton(const double[:, ::1] p, const long[::1] mod, const dou
         fs = np.ascontiguousarray(f_start, dtype=float).reshape(3 * c)
         for i in range(3 * c):
             fst[i] = fs[i] / P.scale
-    ok = ipm_newton(&P, fst if f_start is not None else NULL, iters, y, &m, act, apex, yb, &mb)
+    ok = ipm_newton(&P, fst if f_start is not None else NULL, iters, y, &m, act, apex, yb, &mb,
+                    &reached)
     if not ok:
         if not isfinite(mb):
             return 0, mb, None
