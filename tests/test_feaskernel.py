@@ -226,6 +226,48 @@ def _same(a, b, tol=1e-12):
     assert np.abs(a[fin] - b[fin]).max(initial=0.0) <= tol * scale
 
 
+def test_sequence_inputs_equal_their_numpy_reference(chunk):
+    """The compiled sequence's inputs (_feaskernel.sequence_inputs: stance legs, phases, feet
+    from the joint, unit normals, forces in leg order, unloaded feet) equal their NumPy code
+    (feasibility._sequence_inputs_numpy) bit for bit: on a chunk of the default run (both modes)
+    and on random stances (six of eight feet, tilted normals, strided views as inputs, a stance
+    change and a relabelled run, feet unloaded by a mode's forces)."""
+    from octopod._feaskernel import sequence_inputs
+    robot, st, contact, joint, normals, grf, f12, A, b = chunk
+    mod = np.asarray(robot.module_of_leg, dtype=np.int64)
+    rng = np.random.default_rng(7)
+    n, L = 300, 8
+    cont = np.zeros((n, L), bool)
+    for s in range(n):
+        cont[s, rng.choice(L, 6, replace=False) if s >= 150 else [0, 1, 3, 4, 6, 7]] = True
+    forces = rng.normal(size=(n, L, 3, 4))[..., ::2] * 10.0         # a strided view (M = 2)
+    forces[:, :, 2] += 60.0                                          # pushing, about the normals
+    forces[::7, 3, :, 1] = 0.0                          # leg 4 unloaded in mode 1, every 7th
+    forces[100:150:10, 0, 2, 0] = -5.0                  # leg 1 pulling in mode 0
+    cases = [(st.feet, joint, contact, normals, grf, f12, np.zeros(len(contact), np.int64)),
+             (rng.normal(size=(n, L, 3)), rng.normal(size=(n, 3)), cont,
+              rng.normal(size=(n, L, 3)) * 0.1 + [0.0, 0.0, 1.0], forces,
+              rng.normal(size=(n, 3, 2)), np.repeat(np.arange(6), 50))]
+    for feet, jt, ct, nr, fo, f2, run in cases:
+        ref = F._sequence_inputs_numpy(feet, jt, ct, nr, fo, f2, mod, run)
+        got = sequence_inputs(np.asarray(feet, float), jt, ct.view(np.uint8), nr, fo, f2, mod,
+                              run)
+        for a, r in zip(got, ref):
+            assert a.shape == r.shape and a.dtype.kind == r.dtype.kind
+            assert np.array_equal(a, r)
+    unl = got[-1][:150]                                  # (leg 4 in stance there)
+    assert unl[::7, 1].all() and unl[100:150:10, 0].all()
+    assert unl.sum() == len(unl[::7]) + 5                 # nowhere else
+    # a new phase at every change of label or of stance legs (counted here sample by sample)
+    new = [s for s in range(1, n) if run[s] != run[s - 1] or (cont[s] != cont[s - 1]).any()]
+    assert len(new) > 100 and got[4][-1] == len(new)
+    assert (np.flatnonzero(np.diff(got[4])) + 1).tolist() == new
+    with pytest.raises(ValueError, match="one stance count"):
+        bad = cont.copy()
+        bad[5, :] = True
+        sequence_inputs(np.asarray(feet, float), jt, bad.view(np.uint8), nr, fo, f2, mod, run)
+
+
 def test_contact_columns_equal_their_numpy_reference():
     """The compiled friction use, normal forces and centres of pressure
     (_feaskernel.contact_columns) equal feasibility.friction_use / centre_of_pressure on random

@@ -40,6 +40,7 @@ cdef enum:
     KMAX = 15       # null-space dimension: ZMAX − 12
     NMAX = 40       # Newton unknowns: KMAX + 1 + 3 CMAX
     NEQ = 12        # the two module wrench balances
+    LMAX = 64       # legs (sequence_inputs)
 
 
 
@@ -2330,6 +2331,97 @@ cdef int solve_one(const Prob* P, Lane* S, const Lane* S0, int lane, Py_ssize_t 
         hw = 11
     how[0] = hw if ok else 0                   # (0: not solved, whatever was tried)
     return ok
+
+
+def sequence_inputs(const double[:, :, :] feet, const double[:, :] joint,
+                    const unsigned char[:, :] contact, const double[:, :, :] normals,
+                    const double[:, :, :, :] forces, const double[:, :, :] f12,
+                    const long[:] module_of_leg, const long[:] run):
+    """:func:`mu_sequence`'s inputs from a batch's arrays in one pass (the NumPy code,
+    :func:`octopod.feasibility._sequence_inputs_numpy`, is the tested reference: the same
+    values, bit for bit): feet (n, L, 3), joint (n, 3), contact (n, L) with the same number c
+    of stance feet in every row, normals (n, L, 3), forces (n, L, 3, M) and f12 (n, 3, M) the
+    solver's in M modes (world axes), module_of_leg (L,), run (n,) labels of consecutive
+    samples.  Returns (p (n, c, 3) the stance feet from the joint point, mod (n, c), z0 (n, M,
+    3c + 3) the stance forces in leg order and F_12, nrm (n, c, 3) unit normals, run (n,) the
+    support phases 0, 1, … (a new one where the label or the stance legs change), legs (n, c)
+    the stance legs in leg order, unloaded (n, M): whether the solver's forces leave a stance
+    foot's normal force at or below 1e-9 of the largest |f_n|)."""
+    cdef Py_ssize_t n = feet.shape[0], s
+    cdef int L = feet.shape[1], M = forces.shape[3], c, i, j, r, q
+    if (feet.shape[2] != 3 or joint.shape[0] != n or joint.shape[1] != 3 or contact.shape[0] != n
+            or contact.shape[1] != L or normals.shape[0] != n or normals.shape[1] != L
+            or normals.shape[2] != 3 or forces.shape[0] != n or forces.shape[1] != L
+            or forces.shape[2] != 3 or f12.shape[0] != n or f12.shape[1] != 3
+            or f12.shape[2] != M or module_of_leg.shape[0] != L or run.shape[0] != n):
+        raise ValueError("sequence_inputs: feet, normals (n, L, 3), joint (n, 3), contact (n, L), "
+                         "forces (n, L, 3, M), f12 (n, 3, M), module_of_leg (L,), run (n,)")
+    c = int(np.count_nonzero(contact[0])) if n else 0
+    p_np = np.empty((n, c, 3))
+    mod_np = np.empty((n, c), np.int64)
+    z0_np = np.empty((n, M, 3 * c + 3))
+    nrm_np = np.empty((n, c, 3))
+    run_np = np.empty(n, np.int64)
+    legs_np = np.empty((n, c), np.int64)
+    unl_np = np.zeros((n, M), np.uint8)
+    cdef double[:, :, ::1] po = p_np
+    cdef long[:, ::1] modo = mod_np
+    cdef double[:, :, ::1] zo = z0_np
+    cdef double[:, :, ::1] no = nrm_np
+    cdef long[::1] ro = run_np
+    cdef long[:, ::1] lo = legs_np
+    cdef unsigned char[:, ::1] uo = unl_np
+    cdef double nn, fn, big
+    cdef double fns[LMAX]
+    cdef long lab = -1
+    cdef bint bad = False, brk
+    if L > LMAX:
+        raise ValueError("sequence_inputs: at most 64 legs")
+    with nogil:
+        for s in range(n):
+            q = 0
+            for i in range(L):
+                if contact[s, i]:
+                    if q < c:
+                        lo[s, q] = i
+                    q += 1
+            if q != c:
+                bad = True
+                break
+            brk = s == 0 or run[s] != run[s - 1]
+            for q in range(c):
+                i = lo[s, q]
+                if s and i != lo[s - 1, q]:
+                    brk = True
+                modo[s, q] = module_of_leg[i]
+                for r in range(3):
+                    po[s, q, r] = feet[s, i, r] - joint[s, r]
+                nn = sqrt(normals[s, i, 0] * normals[s, i, 0] + normals[s, i, 1] * normals[s, i, 1]
+                          + normals[s, i, 2] * normals[s, i, 2])
+                for r in range(3):
+                    no[s, q, r] = normals[s, i, r] / nn
+            if brk:
+                lab += 1
+            ro[s] = lab
+            for j in range(M):
+                big = 0.0
+                for q in range(c):
+                    i = lo[s, q]
+                    for r in range(3):
+                        zo[s, j, 3 * q + r] = forces[s, i, r, j]
+                    fn = (forces[s, i, 0, j] * no[s, q, 0] + forces[s, i, 1, j] * no[s, q, 1]
+                          + forces[s, i, 2, j] * no[s, q, 2])
+                    fns[q] = fn
+                    if fabs(fn) > big:
+                        big = fabs(fn)
+                for r in range(3):
+                    zo[s, j, 3 * c + r] = f12[s, r, j]
+                for q in range(c):
+                    if fns[q] <= 1e-9 * big:
+                        uo[s, j] = 1
+    if bad:
+        raise ValueError("sequence_inputs: one stance count per batch")
+    return p_np, mod_np, z0_np, nrm_np, run_np, legs_np, unl_np.astype(bool)
 
 
 def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,

@@ -151,28 +151,22 @@ def _mu_required_modes(feet, joint, contact, normals, forces, f12, module_of_leg
     forces (n, M, n_st, 3), the stance legs; ``bound`` receives (n, M) (compiled path only)."""
     n, M = len(feet), forces.shape[-1]
     n_st = int(contact[0].sum()) if n else 0
-    legs = np.argsort(~contact, axis=1, kind="stable")[:, :n_st]        # stance legs, in order
-    rows = np.arange(n)[:, None]
-    if run is not None:
-        # a support phase: the same label and the same stance legs
-        run = np.asarray(run)
-        brk = np.r_[True, (run[1:] != run[:-1]) | (legs[1:] != legs[:-1]).any(-1)]
-        run = np.cumsum(brk) - 1
-    from ._feaskernel import MAX_MODES, MAX_STANCE, mu_sequence
+    from ._feaskernel import MAX_MODES, MAX_STANCE, mu_sequence, sequence_inputs
     if run is None or kernel != "compiled" or not n or n_st > MAX_STANCE or M > MAX_MODES:
         # the NumPy path, one mode after the other
+        legs = np.argsort(~contact, axis=1, kind="stable")[:, :n_st]    # stance legs, in order
+        if run is not None:
+            run = _phases(run, legs)
         outs = [_mu_required_numpy(feet, joint, contact, normals, forces[..., j], f12[..., j],
                                    module_of_leg, tol, run) for j in range(M)]
         return (np.stack([o[0] for o in outs], 1), np.stack([o[1] for o in outs], 1), legs)
-    assert (contact.sum(1) == n_st).all(), "one stance count per batch"
-    nrm = normals[rows, legs]
-    nrm = np.ascontiguousarray(nrm / np.linalg.norm(nrm, axis=-1, keepdims=True))
-    fl = np.moveaxis(forces[rows, legs], -1, 1).reshape(n, M, -1)       # (n, M, 3 n_st)
-    z0 = np.ascontiguousarray(np.concatenate([fl, np.moveaxis(f12, -1, 1)], -1))
-    p = np.ascontiguousarray(feet[rows, legs] - joint[:, None, :])
-    mod = np.ascontiguousarray(np.asarray(module_of_leg, dtype=np.int64)[legs])
-    mu, f, cert, how = mu_sequence(p, mod, z0, nrm, np.ascontiguousarray(run, dtype=np.int64),
-                                   np.ascontiguousarray(legs, dtype=np.int64))
+    # the kernel's inputs in one compiled pass (its NumPy twin: _sequence_inputs_numpy)
+    f64 = lambda a: np.asarray(a, dtype=float)                             # noqa: E731
+    p, mod, z0, nrm, run, legs, unloaded = sequence_inputs(
+        f64(feet), f64(joint), np.asarray(contact, dtype=bool).view(np.uint8), f64(normals),
+        f64(forces), f64(f12), np.asarray(module_of_leg, dtype=np.int64),
+        np.asarray(run, dtype=np.int64))
+    mu, f, cert, how = mu_sequence(p, mod, z0, nrm, run, legs)
     if _mu_sequence_stats is not None:                 # (the benchmark's statistics)
         for k, v in zip(*np.unique(how, return_counts=True)):
             h = _mu_sequence_stats.setdefault("how", {})
@@ -190,9 +184,7 @@ def _mu_required_modes(feet, joint, contact, normals, forces, f12, module_of_leg
         # least-violation forces, two feet at 1e-17 of the others); the smaller attained value
         # is kept, certified if that solve is.  (Every status-2 problem solved again: +8.5 % of
         # the feasibility columns' time at 1 kHz for 1.5e-5 at most on the default run.)
-        fn = np.einsum("bci,bci->bc", z0[:, j, :-3].reshape(n, n_st, 3), nrm)
-        unloaded = (fn <= 1e-9 * np.abs(fn).max(-1, keepdims=True)).any(-1)
-        two = np.flatnonzero((cert[:, j] == 2) & unloaded)
+        two = np.flatnonzero((cert[:, j] == 2) & unloaded[:, j])
         if len(two):
             Mb, _ = module_balance(feet[two], joint[two], contact[two], module_of_leg)
             z = z0[two, j]
@@ -208,6 +200,34 @@ def _mu_required_modes(feet, joint, contact, normals, forces, f12, module_of_leg
     if bound is not None:
         bound.append(cert == 2)
     return mu, f, legs
+
+
+def _phases(run, legs):
+    """Support phases 0, 1, … of a batch: a new one where the label ``run`` or the stance legs
+    change."""
+    run = np.asarray(run)
+    brk = np.r_[True, (run[1:] != run[:-1]) | (legs[1:] != legs[:-1]).any(-1)]
+    return np.cumsum(brk) - 1
+
+
+def _sequence_inputs_numpy(feet, joint, contact, normals, forces, f12, module_of_leg, run):
+    """:func:`octopod._feaskernel.sequence_inputs` in NumPy (its tested reference): the compiled
+    sequence's inputs (p, mod, z0, nrm, run, legs) and the modes' flags of a stance foot unloaded
+    by the solver's forces (n, M)."""
+    n, M = len(feet), forces.shape[-1]
+    n_st = int(contact[0].sum()) if n else 0
+    assert (contact.sum(1) == n_st).all(), "one stance count per batch"
+    legs = np.argsort(~contact, axis=1, kind="stable")[:, :n_st]        # stance legs, in order
+    rows = np.arange(n)[:, None]
+    nrm = normals[rows, legs]
+    nrm = np.ascontiguousarray(nrm / np.linalg.norm(nrm, axis=-1, keepdims=True))
+    fl = np.moveaxis(forces[rows, legs], -1, 1).reshape(n, M, -1)       # (n, M, 3 n_st)
+    z0 = np.ascontiguousarray(np.concatenate([fl, np.moveaxis(f12, -1, 1)], -1))
+    p = np.ascontiguousarray(feet[rows, legs] - joint[:, None, :])
+    mod = np.ascontiguousarray(np.asarray(module_of_leg, dtype=np.int64)[legs])
+    fn = np.einsum("bmci,bci->bmc", z0[:, :, :-3].reshape(n, M, n_st, 3), nrm)
+    unloaded = (fn <= 1e-9 * np.abs(fn).max(-1, keepdims=True)).any(-1)
+    return p, mod, z0, nrm, _phases(run, legs), legs, unloaded
 
 
 def _mu_required_numpy(feet, joint, contact, normals, forces, f12, module_of_leg, tol, run):
@@ -998,9 +1018,11 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1, k
         # consecutive samples share a label: the warm-started fast path, the modes together
         seg = np.cumsum(np.r_[True, np.diff(g) != 1])
         ub = []
-        need[g] = mu_required(feet[g], joint[g], contact[g], normals[g], grf[g][..., J],
-                              f12[g][..., J], robot.module_of_leg, run=seg, bound=ub,
-                              kernel=kernel)[0]
+        # (one stance count in the whole chunk, the usual case: views, not copies)
+        part = (lambda a: a) if len(g) == n else (lambda a: a[g])         # noqa: E731
+        need[g] = mu_required(part(feet), part(joint), part(contact), part(normals),
+                              part(grf)[..., J], part(f12)[..., J], robot.module_of_leg,
+                              run=seg, bound=ub, kernel=kernel)[0]
         if ub:
             uncertified[g] |= ub[0]
     mod = np.asarray(robot.module_of_leg)
