@@ -175,6 +175,48 @@ def test_force_never_deletes_what_the_user_put_inside_a_run_folders_folders(tmp_
     assert not (out / "figures").exists()      # the earlier run's figures went with it
 
 
+def test_an_existing_empty_folder_is_written_into_and_kept(tmp_path, monkeypatch):
+    """Found by the audit: ``run --out DIR`` refused an existing empty DIR that ``sweep --out``
+    accepts. Nothing of the user's can be lost in an empty folder: the run's files are moved into
+    it (the folder itself, its mode and inode, kept); a folder holding anything, even one hidden
+    file, is still refused and untouched; the filled folder is then an ordinary run folder."""
+    import octopod.results as R
+    out = tmp_path / "empty"
+    out.mkdir()
+    os.chmod(out, 0o2750)
+    inode = os.stat(out).st_ino
+    rc, _, err, _ = cli(["run", "--out", out, "--no-plots", *FAST])
+    assert rc == 0, err
+    assert os.stat(out).st_ino == inode and stat.S_IMODE(os.stat(out).st_mode) == 0o2750
+    marker = json.loads((out / RUN_MARKER).read_text())
+    assert sorted(p.name for p in out.iterdir()) == sorted(marker["entries"] + [RUN_MARKER])
+    assert "summary.json" in marker["entries"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty"]      # no .partial left
+    rc, _, err, _ = cli(["run", "--out", out, "--no-plots", *FAST])
+    assert rc == 2
+    one_error_line(err, str(out), "--force")
+    # not empty: refused, with or without --force, and nothing changed
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / ".keep").write_text("")
+    for extra in ([], ["--force"]):
+        rc, _, err, _ = cli(["run", "--out", busy, "--no-plots", *FAST, *extra])
+        assert rc == 2
+        one_error_line(err, str(busy), "not an octopod run folder")
+        assert [p.name for p in busy.iterdir()] == [".keep"]
+    # an empty folder that cannot take the files is refused before any computation (root
+    # bypasses modes: os.access as a user without the right)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    access = os.access
+    monkeypatch.setattr(R.os, "access", lambda p, mode: Path(p) != ro and access(p, mode))
+    rc, _, err, secs = cli(["run", "--out", ro, "--no-plots", "--set", "sampling.rate=5000"],
+                           timeout=30)
+    assert rc == 2 and secs < 5
+    one_error_line(err, str(ro), "not writable")
+    assert list(ro.iterdir()) == []
+
+
 def test_new_folders_get_umask_permissions(tmp_path):
     old = os.umask(0o022)
     try:

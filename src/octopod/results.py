@@ -225,14 +225,28 @@ def remove_stale_partials(parent: Path):
         shutil.rmtree(p, ignore_errors=True)
 
 
+def _empty_folder(path: Path) -> bool:
+    """Whether ``path`` is an existing, empty folder of its own (not a symbolic link, not a mount
+    point): a run may write into it, as nothing in it can be lost."""
+    try:
+        if not path.is_dir() or path.is_symlink() or os.path.ismount(path):
+            return False
+        with os.scandir(path) as entries:
+            return not any(True for _ in entries)
+    except OSError:
+        return False
+
+
 class OutputFolder:
     """A run's output folder, built in a temporary sibling and renamed into place on success.
 
     Output safety (issue 9; README "Output folders"): an existing target is replaced only when it
     is an octopod run folder (:data:`RUN_MARKER`), only with ``force``, and only if it holds
-    nothing but what that run wrote; anything else is refused before any computation.  The
-    temporary folder is made with the usual umask permissions; the permissions of existing
-    folders are never changed; a failed run removes only what it created.
+    nothing but what that run wrote; an existing *empty* folder (not a mount point) is kept and
+    the run's files are moved into it at the end (as ``octopod sweep --out`` writes into one);
+    anything else is refused before any computation.  The temporary folder is made with the
+    usual umask permissions; the permissions of existing folders are never changed; a failed run
+    removes only what it created.
     """
 
     def __init__(self, target: Path, force=False):
@@ -271,6 +285,13 @@ class OutputFolder:
         if t.is_symlink():
             raise self._err("exists and is a symbolic link: octopod writes only to a new folder "
                             "or replaces its own run folder; choose another --out")
+        if _empty_folder(t):
+            # nothing of the user's in it: the run's files go in at the end, so it must take
+            # them (found now, not after the computation)
+            if not os.access(t, os.W_OK | os.X_OK):
+                raise self._err("exists, empty, but is not writable: make it writable or "
+                                "choose another --out")
+            return
         if not is_run_folder(t):
             kind = "folder" if t.is_dir() else "file"
             raise self._err(f"exists and is not an octopod run folder (a {kind} without "
@@ -313,6 +334,15 @@ class OutputFolder:
                                                        "files": files}) + "\n")
         (self.tmp / PARTIAL_MARKER).unlink()
         self._check_target()                # again: it may have appeared meanwhile
+        if _empty_folder(self.target):
+            # an existing empty folder is kept (its permissions, whoever has it open): the
+            # run's entries are moved into it, the marker last, so that a folder with the
+            # marker holds the whole run
+            for name in entries + [RUN_MARKER]:
+                os.rename(self.tmp / name, self.target / name)
+            os.rmdir(self.tmp)
+            self.tmp = None
+            return
         old = None
         if os.path.lexists(self.target):
             old = self.target.parent / f".octopod-{os.getpid()}-{secrets.token_hex(4)}.partial"
