@@ -329,3 +329,43 @@ def test_the_issue_cases_report_the_friction_they_need(tmp_path, capsys, name, t
     assert not feas["friction"]["pass"] and feas["friction"]["mu_required"]["worst"] == need
     assert "infeasible forces: friction: FAIL" in err and f"needs mu >= {need:.4g}" in err
     assert any(w.startswith("infeasible forces") for w in summ["warnings"])
+
+
+def test_gravity_zero_says_the_stability_check_does_not_apply(tmp_path, capsys):
+    """Found by the audit: with dynamics.gravity = 0 the stability check was "pass" without a
+    value (there is no static stability margin without gravity), and the friction solver's error
+    told the user to raise dynamics.friction, when no μ helps: nothing presses the feet on the
+    ground. Now the check is not applicable, with the reason, in summary.json, on stderr, in
+    octopod check and in the report; the solver's error names dynamics.gravity."""
+    from octopod.report import feasibility_html
+    (tmp_path / "s.toml").write_text('[path]\ngamma = [0.0, 0.5]\nduration = 8.0\n'
+                                     '[dynamics]\ngravity = 0.0\n')
+    p, out = str(tmp_path / "s.toml"), tmp_path / "out"
+    assert main(["check", p, "--rate", "2"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert ": ok:" in lines[0]
+    na = [ln for ln in lines if "stability:" in ln]
+    assert len(na) == 1 and "stability: n/a: dynamics.gravity = 0" in na[0], lines
+    assert "no static stability margin" in na[0] and "pass" not in na[0]
+    assert main(["run", p, "--out", str(out), "--no-plots", "--rate", "2"]) == 0
+    err = capsys.readouterr().err
+    stab = json.loads((out / "summary.json").read_text())["feasibility"]["stability"]
+    assert stab["pass"] is None and stab["applicable"] is False and stab["worst"] is None
+    assert "dynamics.gravity = 0" in stab["reason"]
+    assert "octopod: warning: not checked: stability: n/a: dynamics.gravity = 0" in err
+    html = feasibility_html(json.loads((out / "summary.json").read_text()))
+    assert "<tr><td>stability</td><td>n/a</td>" in html and "; 1 n/a)" in html
+    # with gravity the check applies as before: a value, and pass
+    assert main(["check", str(tmp_path / "s.toml"), "--rate", "2", "--set",
+                 "dynamics.gravity=9.81"]) == 0
+    assert re.search(r"stability: pass: worst [0-9.]+ mm", capsys.readouterr().out)
+    # the constrained solvers: the error names the missing gravity, not mu
+    for solver in ("friction", "torque"):
+        rc = main(["run", p, "--out", str(tmp_path / solver), "--no-plots", "--rate", "2",
+                   "--set", f'dynamics.solver="{solver}"'])
+        err = capsys.readouterr().err.strip()
+        assert rc == 2 and len(err.splitlines()) == 1 and "Traceback" not in err, err
+        assert err.startswith(f"octopod: error: {p}, key 'dynamics.gravity', value 0.0: ")
+        assert "no weight presses the stance feet on the ground" in err
+        assert "set dynamics.gravity > 0" in err and "raise dynamics.friction" not in err
+        assert not (tmp_path / solver).exists()

@@ -732,6 +732,73 @@ def test_set_overrides_any_key_and_is_recorded(tmp_path):
     assert not (tmp_path / "s.npz").exists()
 
 
+def test_a_path_made_invalid_by_set_names_the_set_key(tmp_path):
+    """Found by the audit: ``--set path.x=3`` made a path of zero length, and the error blamed the
+    file's path.gamma (a key the user had not touched, in a file that is valid). A path error
+    names the --set key that made the path (its own key if that was given), with its value;
+    octopod.run's overrides are named as such; a broken path of the file itself still names the
+    file; and a key set by --set that a later stage rejects (dynamics.friction) names the --set
+    key too."""
+    import octopod
+    from octopod.errors import InputError
+    p = scenario(tmp_path, "")
+    rc, _, err, _ = cli(["check", p, "--set", "path.x=3"])
+    assert rc == 2
+    line = one_error_line(err, "octopod: error: command line, key '--set path.x', value '3': ",
+                          "zero length", "make one of them depend on gamma")
+    assert str(p) not in line and "path.gamma" in line
+    rc, _, err, _ = cli(["run", p, "--out", tmp_path / "o", "--no-plots", "--set", "path.x=3",
+                         *FAST])
+    assert rc == 2 and not (tmp_path / "o").exists()
+    one_error_line(err, "command line, key '--set path.x', value '3': ", "zero length")
+    rc, _, err, _ = cli(["check", p, "--set", 'path.x="sqrt(gamma - 5)"'])
+    assert rc == 2
+    one_error_line(err, "command line, key '--set path.x', value 'sqrt(gamma - 5)': ",
+                   "is not a finite real at γ = 0")
+    rc, _, err, _ = cli(["check", p, "--set", "path.gamma=[0.0, 1e-300]"])
+    assert rc == 2
+    one_error_line(err, "command line, key '--set path.gamma', value [0.0, 1e-300]: ",
+                   "shorter than the limit")
+    with pytest.raises(InputError) as e:
+        octopod.run(p, out=tmp_path / "o", plots=False, overrides={"path.x": 3})
+    assert str(e.value).startswith("octopod.run, key 'overrides[\"path.x\"]', value '3': ")
+    assert not (tmp_path / "o").exists()
+    # the file's own path is the file's fault, whatever else --set gave
+    bad = scenario(tmp_path, '[path]\nx = "3"\n', "bad.toml")
+    rc, _, err, _ = cli(["check", bad, "--set", "gait.stride=0.12"])
+    assert rc == 2
+    one_error_line(err, f"octopod: error: {bad}, key 'path.gamma', value [0.0, 3.0]: ",
+                   "zero length")
+    rc, _, err, _ = cli(["run", p, "--out", tmp_path / "o", "--no-plots", *FAST, "--set",
+                         'dynamics.solver="friction"', "--set", "dynamics.friction=0.01"],
+                        timeout=60)
+    assert rc == 2
+    one_error_line(err, "octopod: error: command line, key '--set dynamics.friction', "
+                   "value 0.01: ", "friction cone")
+
+
+@pytest.mark.parametrize("x, gamma, where, why", [
+    # γ^(100γ): its slope is −inf at γ = 0, which the arc-length quadrature never samples, and the
+    # error was "cannot find γ(t) at t = 0.0000 s (... error nan m)" on key 'path', no value
+    ("gamma**(gamma*100)", "[0.0, 1.0]", "at γ = 0 ", "has the derivative d/dγ = -inf"),
+    # overflows inside the range: was "a pole or the root of a negative number"
+    ("gamma**(gamma*300)", "[1.0, 3.0]", "at γ = 1.875 ", "overflows beyond the largest float"),
+    ("exp(300*gamma)", "[1.0, 3.0]", "at γ = 1.17188 ", "too large for the path's speed"),
+    ("log(gamma)", "[0.0, 1.0]", "at γ = 0 ", "is -inf"),
+])
+def test_a_path_that_is_not_finite_names_the_expression_and_what_to_change(tmp_path, x, gamma,
+                                                                           where, why):
+    p = scenario(tmp_path, f'[path]\nx = "{x}"\ngamma = {gamma}\n')
+    for cmd in (["check", p, *FAST], ["run", p, "--out", tmp_path / "o", "--no-plots", *FAST]):
+        rc, _, err, _ = cli(cmd)
+        assert rc == 2
+        g = where.split("= ")[1].strip()
+        one_error_line(err, f"octopod: error: {p}, key 'path.x', value '{x}': ", why, where,
+                       "inside path.gamma = [", "change path.x, or narrow path.gamma to leave "
+                       f"γ = {g}")
+    assert not (tmp_path / "o").exists()
+
+
 def test_a_full_disk_ends_the_run_with_one_line_and_leaves_nothing(tmp_path):
     """Writes fail with EFBIG past 1 MiB (RLIMIT_FSIZE, SIGXFSZ ignored: what a full disk does to
     the writer): exit 2, one line naming the folder, no partial folder, the user's file intact."""

@@ -153,8 +153,9 @@ def cmd_check(args, progress):
         print(f"octopod: warning: {w}", file=sys.stderr)
     worst = int(np.argmin(margin))
     feas = verdict.summary()["feasibility"]
-    state = "ok" if all(c["pass"] for c in feas.values()) else \
-        "infeasible (" + ", ".join(k for k, c in feas.items() if not c["pass"]) + ")"
+    # (a check that does not apply, "pass" None, is neither: dynamics.gravity = 0's stability)
+    state = "ok" if all(c["pass"] is not False for c in feas.values()) else \
+        "infeasible (" + ", ".join(k for k, c in feas.items() if c["pass"] is False) + ")"
     phases = plan.gait.n_phases
     print(f"{sc.source}: {state}: {n} samples, {phases} gait phase{'' if phases == 1 else 's'}; "
           f"smallest reach margin {margin[worst] * 1e3:.1f} mm (leg {worst + 1})")

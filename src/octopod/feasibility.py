@@ -1100,6 +1100,7 @@ class FeasibilityCollector:
         #: distribution exists (μ_required ≤ μ, finite), not by the solver's own forces
         self.existence = existence
         self.mu = sc.friction
+        self.gravity = sc.gravity
         self.sfx = mode_suffixes
         self.reach = _Worst(largest=False)
         self.friction = {s: _Worst() for s in mode_suffixes}
@@ -1166,6 +1167,10 @@ class FeasibilityCollector:
             feas["unilateral"] = _merge_modes(un)
         m = self.margins["stability_margin"]
         st = m.table(m.count == 0, unit="m", quantity="static stability margin (McGhee & Frank)")
+        if m.t is None:
+            # no sample has a margin: the check is not applicable, and says why (found by the
+            # audit: with gravity 0 it was "pass" without a value)
+            st.update({"pass": None, "applicable": False, "reason": _no_margin(self.gravity)})
         for k in [f"m{j}_stability_margin" for j in range(1, MODULES + 1)] + ["zmp_margin"]:
             if self.margins[k].t is not None:
                 w = self.margins[k]
@@ -1187,14 +1192,26 @@ class FeasibilityCollector:
         return out
 
 
+def _no_margin(gravity):
+    """Why a run has no static stability margin (the verdict's "not applicable")."""
+    if gravity == 0:
+        return ("dynamics.gravity = 0, and without gravity there is no static "
+                "stability margin (the centre of mass, projected along gravity, against the "
+                "stance feet: at rest no foot carries a load that would locate it)")
+    return "no sample has a static stability margin (no static ground forces)"
+
+
 def _run_warnings(self):
-    """Warnings of an infeasible run (stderr and summary.json)."""
+    """Warnings of an infeasible run (stderr and summary.json), and of a check that does not
+    apply."""
     out = []
     s = self.summary()
     feas = s["feasibility"]
     for name in ("friction", "unilateral", "stability"):
         c = feas.get(name)
-        if c is not None and not c["pass"]:
+        if c is not None and c.get("applicable") is False:
+            out.append(f"not checked: {verdict_lines({name: c})[0]}")
+        elif c is not None and not c["pass"]:
             out.append(f"infeasible forces: {verdict_lines({name: c})[0]}")
     for mode, d in s.get("infeasible_samples", {}).items():
         out.append(f"infeasible: {d['count']} {mode} samples have no force distribution in the "
@@ -1223,6 +1240,9 @@ def verdict_lines(feas: dict):
     """Human-readable lines of a ``feasibility`` table (for stderr and ``octopod check``)."""
     lines = []
     for name, c in feas.items():
+        if c.get("applicable") is False:
+            lines.append(f"{name}: n/a: {c.get('reason', 'not applicable')}")
+            continue
         state = "pass" if c.get("pass") else "FAIL"
         where = "" if c.get("time_s") is None else f" at t = {c['time_s']:.3f} s"
         leg = "" if c.get("leg") is None else f" (leg {c['leg']})"

@@ -179,6 +179,43 @@ class Curve:
         xd, yd, zd = (e.value_at(G) for e in (self.xd, self.yd, self.zd))
         return np.broadcast_to(np.sqrt(xd * xd + yd * yd + zd * zd), np.shape(G))
 
+    def not_finite(self, g, gamma0, gamma1, values_only=False):
+        """Why the path is not finite at γ = ``g`` (inside path.gamma = [gamma0, gamma1]): a
+        PathError naming the first of path.x, path.y, path.z whose value there — or derivative
+        d/dγ, unless ``values_only`` — is not a finite real, or whose derivative is too large for
+        the speed ‖r′(γ)‖ to be one, with what to change; None when none is (z solved on the
+        surface)."""
+        G = np.array([float(g)])
+        exprs = [(self.x, self.xd), (self.y, self.yd)]
+        if self.z is not None:
+            exprs.append((self.z, self.zd))
+        limit = np.sqrt(np.finfo(float).max / 3)        # ‖r′‖ = sqrt(x′² + y′² + z′²)
+        why = None
+        with np.errstate(all="ignore"):
+            for e, ed in exprs:
+                v = float(e(G)[0])
+                d = float(ed(G)[0]) if not values_only else 0.0
+                if np.isnan(v):
+                    why = "is not a finite real", "NaN: e.g. the root or log of a negative number"
+                elif not np.isfinite(v):
+                    why = (f"is {v:g}", "it overflows beyond the largest float, 1.8e308, or "
+                           "has a pole")
+                elif np.isnan(d):
+                    why = "has no real derivative d/dγ", "NaN"
+                elif not np.isfinite(d):
+                    why = (f"has the derivative d/dγ = {d:g}", "it overflows or is not "
+                           "differentiable")
+                elif abs(d) > limit:
+                    why = (f"has the derivative d/dγ = {d:.3g}", "too large for the path's speed "
+                           "‖r′(γ)‖: it overflows beyond the largest float, 1.8e308")
+                if why is not None:
+                    break
+        if why is None:
+            return None
+        return PathError(f"{why[0]} at γ = {g:.6g} ({why[1]}), inside path.gamma = "
+                         f"[{gamma0:g}, {gamma1:g}]: change {e.field}, or narrow path.gamma to "
+                         f"leave γ = {g:.6g} out", key=e.field, value=e.text)
+
     def offset(self, G, h):
         """q(γ) = r(γ) + h n̂(r(γ)), the curve module 1's centre of mass follows."""
         P = self.point(G)
@@ -214,6 +251,9 @@ class Timing:
             bad = ~np.isfinite(spd)
             if bad.any() or not np.isfinite(self.length):
                 k = int(np.argmax(bad)) if bad.any() else int(np.nanargmax(spd))
+                err = self.curve.not_finite(probe[k], gamma0, gamma1)
+                if err is not None:
+                    raise err
                 raise PathError(f"the path is not defined (its derivative is not a finite "
                                 f"real) near γ = {probe[k]:.6g} inside path.gamma: a pole or "
                                 "the root of a negative number in path.x, path.y or path.z; "
@@ -222,11 +262,23 @@ class Timing:
             k = int(np.argmax(spd))
             raise PathError(f"the path is {self.length:.3g} m long, more than the limit of "
                             f"{MAX_PATH_LENGTH:g} m (its speed is largest, {spd[k]:.3g}, at "
-                            f"γ = {probe[k]:.6g}: a pole there?); narrow path.gamma",
+                            f"γ = {probe[k]:.6g}: a pole there, or an expression that grows too "
+                            "fast?); narrow path.gamma or change path.x, path.y, path.z",
                             key="path.gamma", value=[gamma0, gamma1])
+        with np.errstate(all="ignore"):
+            ends = self.curve.speed(np.array([gamma0, gamma1]))
+        if not np.all(np.isfinite(ends)):
+            # the quadrature's nodes miss the ends: an infinite slope there (γ**γ at γ = 0) left
+            # γ(t) without a root, found by the audit
+            g = gamma0 if not np.isfinite(ends[0]) else gamma1
+            raise self.curve.not_finite(g, gamma0, gamma1) or PathError(
+                f"the path's speed ‖r′(γ)‖ is not finite at γ = {g:g} (z solved on surface.f "
+                "there): change surface.f, path.x or path.y, or narrow path.gamma to leave "
+                f"γ = {g:g} out", key="path.gamma", value=[gamma0, gamma1])
         if not self.length > 0:
-            raise PathError("the path has zero length", key="path.gamma",
-                            value=[gamma0, gamma1])
+            raise PathError("the path has zero length (path.x, path.y and path.z do not change "
+                            "over path.gamma): make one of them depend on gamma",
+                            key="path.gamma", value=[gamma0, gamma1])
         if self.length < MIN_PATH_LENGTH:
             # (path.gamma = [0, 1e-300] walked, and its cost of transport was a 306-digit number)
             raise PathError(f"the path is {self.length:.3g} m long, shorter than the limit of "
@@ -317,8 +369,8 @@ class Timing:
         if not np.all(err <= GAMMA_TOL * self.length):
             k = int(np.argmax(np.where(np.isfinite(err), err, np.inf)))
             raise PathError(f"cannot find γ(t) at t = {np.asarray(t).ravel()[k]:.4f} s (Newton on "
-                            f"the arc length did not converge: error {float(err.ravel()[k]):.3g} m)",
-                            key="path")
+                            f"the arc length did not converge: error {float(err.ravel()[k]):.3g} m): "
+                            "smooth path.x, path.y, path.z or narrow path.gamma", key="path")
         return g
 
 

@@ -276,6 +276,22 @@ def default_jobs() -> int:
     return min(os.cpu_count() or 1, 2)
 
 
+def _weightless(e, sc: Scenario):
+    """A constrained solver's "no distribution in the cones" error with dynamics.gravity = 0:
+    nothing but the motion presses the feet on the ground, so the cause is the missing gravity,
+    not μ (found by the audit: the message said to raise dynamics.friction); ``e`` else."""
+    if sc.gravity != 0 or e.key != "dynamics.friction":
+        return e
+    head = e.reason.split("; raise dynamics.friction")[0]
+    more = "" if "no mu is enough" in head else "raise dynamics.friction, "
+    return type(e)(f"{head}; with dynamics.gravity = 0 no weight presses the stance feet on "
+                   "the ground (the cause, not mu): set "
+                   f"dynamics.gravity > 0 (9.81 m/s^2 on Earth), {more}use dynamics.solver = "
+                   "\"min-norm\" (no friction cones), or set dynamics.on_infeasible = "
+                   "\"report\" to complete the run with these samples flagged",
+                   file=e.file, key="dynamics.gravity", value=sc.gravity)
+
+
 def solve(system, sc: Scenario, t=None, offset=0, flags=False):
     """The scenario's solver: "min-norm" (the thesis'), "friction" (the same with feet inside
     their friction cones) or "torque" (least actuator torques, feet inside their cones).
@@ -306,12 +322,13 @@ def solve(system, sc: Scenario, t=None, offset=0, flags=False):
             # blame the key a user would change: the least normal force, if the feet could be
             # kept in their cones without it (issue 9)
             if sc.min_normal_force <= 0 or e.key != "dynamics.friction":
-                raise
+                raise _weightless(e, sc) from None
             try:
                 constrained(0.0)
             except InputError:
-                raise e from None
+                raise _weightless(e, sc) from None
             e.key, e.value = "dynamics.min_normal_force", sc.min_normal_force
+            e.reason += "; lower dynamics.min_normal_force"
             msg = str(e).replace("key 'dynamics.friction'", "key 'dynamics.min_normal_force'")
             e.args = (msg.replace(f"value {sc.friction!r}", f"value {sc.min_normal_force!r}")
                       + "; lower dynamics.min_normal_force",)

@@ -519,16 +519,20 @@ def feasibility_html(summary: dict) -> str:
     if not isinstance(feas, dict) or not feas:
         return ('<p class="verdict none">feasibility: not checked by this run (no '
                 '<code>feasibility</code> table in summary.json)</p>')
-    ok = all(bool(v.get("pass")) for v in feas.values() if isinstance(v, dict))
+    # a check that does not apply ("applicable": false, e.g. stability with gravity 0) is "n/a"
+    na = lambda v: v.get("applicable") is False         # noqa: E731
+    ok = all(bool(v.get("pass")) or na(v) for v in feas.values() if isinstance(v, dict))
     rows = []
     for name, v in feas.items():
         if not isinstance(v, dict):
             continue
-        rows.append([name, "pass" if v.get("pass") else "FAIL", v.get("worst"), v.get("time_s"),
-                     v.get("leg"), v.get("first_failure_s")])
+        rows.append([name, "n/a" if na(v) else "pass" if v.get("pass") else "FAIL",
+                     v.get("worst"), v.get("time_s"), v.get("leg"), v.get("first_failure_s")])
+    applicable = sum(r[1] != "n/a" for r in rows)
     verdict = (f'<p class="verdict {"pass" if ok else "fail"}" id="verdict">feasibility: '
                f'{"every check passes" if ok else "FAILS"} '
-               f'({sum(r[1] == "pass" for r in rows)} of {len(rows)} checks pass)</p>')
+               f'({sum(r[1] == "pass" for r in rows)} of {applicable} checks pass'
+               f'{"" if applicable == len(rows) else f"; {len(rows) - applicable} n/a"})</p>')
     return verdict + _table(["check", "result", "worst", "at t [s]", "leg", "first failure [s]"],
                             rows, "feasibility")
 

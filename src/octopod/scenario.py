@@ -70,6 +70,11 @@ class Scenario:
     #: the file a second time); not part of the scenario's value
     robot_model: Robot = field(default=None, repr=False, compare=False)
     robot_overrides: dict = field(default_factory=dict)   # robot-file keys set on the robot file
+    #: the dotted keys set on top of the file (``--set``, ``--rate``, ``octopod.run``'s
+    #: overrides) -> how an error names them (``--set path.x``), and what gave them; an error
+    #: found later (the path, the forces) names them so (:func:`naming_the_file`)
+    given: dict = field(default_factory=dict, repr=False, compare=False)
+    given_source: str = field(default="command line", repr=False, compare=False)
 
 
 _SCHEMA = {
@@ -267,7 +272,8 @@ def load_scenario(path=None, overrides=None, override_names=None,
         cone=k.string("dynamics.cone", d("dynamics.cone"), CONES),
         on_infeasible=k.string("dynamics.on_infeasible", d("dynamics.on_infeasible"),
                                ON_INFEASIBLE),
-        robot_overrides=dict(robot_overrides or {}))
+        robot_overrides=dict(robot_overrides or {}), given=dict(k.given),
+        given_source=override_source)
     _check_name(k, name, given=k.get("name", None)[1])
     if duration < MIN_DURATION:
         raise k.err("path.duration", duration, f"must be at least {MIN_DURATION} s")
@@ -436,11 +442,12 @@ def geometry_of(sc: Scenario):
     with naming_the_file(sc), np.errstate(all="ignore"):
         start = probe.point(np.array([sc.gamma[0]]))
         gz = Surface(f).gradient(start)[0]
-    if not np.all(np.isfinite(start)):
-        raise PathError(f"the path's start point r(γ0 = {sc.gamma[0]:g}) is not a finite real "
-                        f"({', '.join(f'{c:g}' for c in start[0])}): change path.x, path.y, "
-                        "path.z or path.gamma", file=sc.source, key="path.gamma",
-                        value=list(sc.gamma))
+        if not np.all(np.isfinite(start)):
+            # the expression that is not finite there, by name, else the point
+            raise probe.not_finite(sc.gamma[0], *sc.gamma, values_only=True) or PathError(
+                f"the path's start point r(γ0 = {sc.gamma[0]:g}) is not a finite real "
+                f"({', '.join(f'{c:g}' for c in start[0])}): change path.x, path.y, "
+                "path.z or path.gamma", key="path.gamma", value=list(sc.gamma))
     n = np.linalg.norm(gz)
     if not np.isfinite(n) or n < 1e-12 or abs(gz[2]) < 1e-9 * n:
         raise PathError("the surface normal at the start of the path is not defined or is "
@@ -455,15 +462,46 @@ def geometry_of(sc: Scenario):
 
 @contextmanager
 def naming_the_file(sc: Scenario):
-    """Path errors raised deep in the geometry name the scenario file they come from."""
+    """Path errors raised deep in the geometry name the scenario file they come from, or the
+    ``--set`` key (:attr:`Scenario.given`) that set what they blame."""
     try:
         yield
     except InputError as e:
+        given = _naming_the_override(sc, e)
+        if given is not None:
+            raise given from None
         # any input error (reach, friction, singularity, path) names the file; type and fields
         # are kept (errors.InputError.naming)
         if e.file is not None:
             raise
         raise e.naming(sc.source) from None
+
+
+#: the keys that make the path: a path error blamed on the path as a whole (or on one of them)
+#: names the one of them a ``--set`` gave, in this order, when the key it blames was not given
+PATH_KEYS = ("path.x", "path.y", "path.z", "path.gamma", "surface.f")
+
+
+def _naming_the_override(sc: Scenario, e: InputError):
+    """``e`` naming the command line's ``--set`` key (or ``octopod.run``'s override) instead of
+    the file, when that key set what it blames: its own key, or for a path error (key "path" or
+    one of :data:`PATH_KEYS`) the first path key given; None when the file's own keys are to
+    blame (found by the audit: ``--set path.x=3`` was blamed on the file's path.gamma)."""
+    if not sc.given or e.file not in (None, sc.source) or e.key is None \
+            or type(e).__init__ is not InputError.__init__:
+        return None
+    key = e.key
+    if key not in sc.given:
+        if not (isinstance(e, PathError) and key in ("path",) + PATH_KEYS):
+            return None
+        key = next((k for k in PATH_KEYS if k in sc.given), None)
+        if key is None:
+            return None
+    value = {"path.x": sc.path_x, "path.y": sc.path_y, "path.z": sc.path_z,
+             "path.gamma": list(sc.gamma), "surface.f": sc.surface_f}.get(key, e.value)
+    if key == e.key and e.value is not None:
+        value = e.value
+    return type(e)(e.reason, file=sc.given_source, key=sc.given[key], value=value)
 
 
 def plan_motion(sc: Scenario, robot: Robot, seconds=None):

@@ -355,7 +355,8 @@ def resolve(sweep: Sweep, design: dict):
     from .scenario import load_scenario, robot_for
     sc_over, rb_over = _overrides(sweep, design)
     try:
-        sc = load_scenario(sweep.scenario, sc_over or None, robot_overrides=rb_over or None)
+        sc = load_scenario(sweep.scenario, sc_over or None, robot_overrides=rb_over or None,
+                           override_source="design")
         robot = robot_for(sc)
     except InputError as e:
         if e.file == "command line":
@@ -483,6 +484,8 @@ def design_metrics(summary: dict, table: dict | None = None) -> dict:
         exists = isinstance(feas.get("friction"), dict) and \
             isinstance(feas["friction"].get("mu_required"), dict)
         for check, e in feas.items():
+            if isinstance(e, dict) and e.get("applicable") is False:
+                continue            # a check that does not apply (stability with gravity 0)
             if isinstance(e, dict) and "pass" in e:
                 m[f"feasible_{check}"] = bool(e["pass"])
                 w = e.get("worst")
