@@ -782,8 +782,11 @@ def _local_cluster(LocalCluster, n):
     "octopod: interrupted".  The command's own signal handling is untouched, so a Ctrl-C while
     the cluster starts interrupts it at once (ignoring SIGINT there lost it: the sweep ran on;
     blocking it did not reach the workers, whose start resets the mask).  The workers' failures
-    come back through their futures; their logs are silenced anyway.  (The process's standard
-    error is /dev/null only while the cluster starts, which is when the workers are made.)"""
+    come back through their futures; their logs are silenced anyway, and the cluster's own in
+    this process below CRITICAL (its nannies' ERROR on closing after a Ctrl-C, a traceback
+    before "octopod: interrupted": 2 of 8 interrupted sweeps on a loaded machine, 0 of 10
+    since).  (The process's standard error is /dev/null only while the cluster starts, which is
+    when the workers are made.)"""
     import logging
     import sys
     saved = None
@@ -798,7 +801,7 @@ def _local_cluster(LocalCluster, n):
     try:
         # no dashboard wanted; ":0" (any free port): a busy 8787 gives no warning
         return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                            dashboard_address=":0", silence_logs=logging.ERROR)
+                            dashboard_address=":0", silence_logs=logging.CRITICAL)
     finally:
         if saved is not None:
             os.dup2(saved, 2)
