@@ -110,6 +110,11 @@ def _load_variant(tmp_path, old, new, count=1):
     ("d4  = [0.08,", "d4  = [inf,", "geometry.d4[0]", "not a finite number"),
     ("mass = 1.390304111065", "mass = -1.0", "inertia.body7.long.mass", "mass must be > 0"),
     ("mass = 13.441031938177", "mass = 0", "inertia.module1.mass", "mass must be > 0"),
+    # absurd magnitudes (found by a new user's trial: a 1e308 kg module or centre of mass made
+    # the dynamics NaN, which `octopod check` passed as "ok")
+    ("mass = 13.441031938177", "mass = 1e308", "inertia.module1.mass", "above 1e+06"),
+    ("mass = 13.441031938177\ncg = [0.0, 0.0, 0.0]", "mass = 13.441031938177\ncg = [0.0, -2e6, 0.0]",
+     "inertia.module1.cg[1]", "check the units"),
     ("[-8.94e-12, 0.00361641087543", "[-8.94e-10, 0.00361641087543", "inertia.body3.long.tensor",
      "not symmetric"),
     ("tensor = [[0.000015646823, 0.0, 0.000036699752]",

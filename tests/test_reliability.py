@@ -819,3 +819,21 @@ def test_a_full_disk_ends_the_run_with_one_line_and_leaves_nothing(tmp_path):
     assert str(tmp_path / "run") in lines[0] and "Traceback" not in p.stderr
     assert sorted(x.name for x in tmp_path.iterdir()) == ["notes.txt"]
     assert keep.read_text() == "mine"
+
+
+def test_check_refuses_static_forces_that_are_not_finite():
+    """`octopod check`'s static forces not finite (the dynamics overflowed) are the run's kind of
+    error, not an "ok" verdict (found by a new user's trial: a 1e308 kg module passed every check
+    as NaN; such a robot file is refused since, see test_model)."""
+    from octopod.errors import InputError
+    from octopod.pipeline import _finite_forces, make_plan
+    from octopod.scenario import robot_for
+    sc = load_scenario(None, {"sampling.rate": 5.0})
+    plan = make_plan(sc, robot_for(sc))
+    x = np.ones((4, 342))
+    _finite_forces(plan, 10, plan.t[:4], x)                 # finite: nothing
+    x[2, 7] = np.nan
+    with pytest.raises(InputError) as e:
+        _finite_forces(plan, 10, plan.t[:4], x)
+    assert e.value.key == "dynamics.gravity" and "sample 12" in str(e.value)
+    assert "not finite" in str(e.value) and "masses and inertias" in str(e.value)

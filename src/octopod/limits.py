@@ -15,6 +15,7 @@ import tomllib
 
 __all__ = ["MAX_FILE_BYTES", "MAX_SAMPLES", "MAX_PHASES", "MAX_PATH_LENGTH", "MIN_PATH_LENGTH",
            "MAX_EXPR_DEPTH", "MAX_EXPR_NODES", "MAX_EXPONENT", "MIN_DURATION", "MAX_GRAVITY",
+           "MAX_ROBOT_NUMBER",
            "read_toml_file", "check_numbers", "first_nonfinite", "first_nonfinite_blocks"]
 
 #: largest scenario or robot file read [bytes]
@@ -37,6 +38,9 @@ MAX_EXPONENT = 64
 MIN_DURATION = 1e-3
 #: strongest gravity [m/s^2]
 MAX_GRAVITY = 1e3
+#: largest |number| in a robot file (SI: m, kg, kg m^2, N m, rad/s): a 1e308 kg module or
+#: centre of mass overflowed the dynamics to NaN, which `octopod check` then passed as "ok"
+MAX_ROBOT_NUMBER = 1e6
 
 
 def read_toml_file(path, what, error):

@@ -186,6 +186,10 @@ class _Reader:
             raise self.err(key, v, f"expected a number, got {type(v).__name__}")
         if not math.isfinite(v):
             raise self.err(key, v, "not a finite number")
+        from .limits import MAX_ROBOT_NUMBER
+        if abs(v) > MAX_ROBOT_NUMBER:
+            raise self.err(key, v, f"|value| is above {MAX_ROBOT_NUMBER:g}, far outside any robot "
+                           "of this kind (SI units: m, kg, kg m^2, N m, rad/s): check the units")
         return float(v)
 
     def vector(self, key, n):

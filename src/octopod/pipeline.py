@@ -212,6 +212,7 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
         # octopod check: the static feasibility only (min-norm static balances, issue 15)
         system = chunk_system(plan, t, args, contact, kin)
         x = D.solve(system, t=t, offset=start)
+        _finite_forces(plan, start, t, x[..., 0])
         feas = _feasibility(plan, args, kin, contact, x, "static")
         res.update({k: v for k, v in feas.items() if not k.startswith("_")})
         extra = {k[1:]: v for k, v in feas.items() if k.startswith("_")}
@@ -630,6 +631,19 @@ _FEASIBILITY_COLUMN = re.compile(r"_friction_use|^mu_required|stability_margin|^
 def _feasibility_names(names: tuple) -> frozenset:
     """The feasibility columns among ``names`` (the same for every chunk of a run)."""
     return frozenset(k for k in names if _FEASIBILITY_COLUMN.search(k))
+
+
+def _finite_forces(plan, start, t, x):
+    """``octopod check``'s static forces x (n, unknowns) finite, else the run's error (its
+    feasibility verdict passed NaN forces as "ok": found by a new user's trial, a 1e308 kg
+    module)."""
+    bad = ~np.isfinite(x).all(1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise InputError(f"the static forces are not finite at t = {t[k]:.6g} s (sample "
+                         f"{start + k}); the numbers are too extreme for the model: check "
+                         "dynamics.gravity and the robot's masses and inertias",
+                         file=plan.scenario.source, key="dynamics.gravity")
 
 
 def _check_finite(plan, start, res, reac):
