@@ -369,3 +369,62 @@ def test_gravity_zero_says_the_stability_check_does_not_apply(tmp_path, capsys):
         assert "no weight presses the stance feet on the ground" in err
         assert "set dynamics.gravity > 0" in err and "raise dynamics.friction" not in err
         assert not (tmp_path / solver).exists()
+
+
+def test_friction_solver_flags_exactly_the_samples_that_need_more_friction(tmp_path):
+    """The friction solver (exact cone, report mode) flags a sample infeasible exactly where its
+    certified needed μ is above the scenario's: found by a new user's trial, the default
+    scenario at 20 Hz with μ = 0.2 stopped at sample 107, whose needed μ is 0.1476 — the
+    interior point had stalled above its tolerance there in a batch of 1 024 problems (it is
+    tried again at a looser one, constrained.RETRY_TOL)."""
+    import octopod
+    import pyarrow.csv as pacsv
+    r = octopod.run(None, out=tmp_path / "f", plots=False, report=False, jobs=1,
+                    overrides={"sampling.rate": 20.0, "dynamics.friction": 0.2,
+                               "dynamics.solver": "friction", "dynamics.on_infeasible": "report"})
+    res = pacsv.read_csv(tmp_path / "f" / "results.csv").to_pydict()
+    for mode in ("", "_static"):
+        need = np.asarray(res[f"mu_required{mode}"], float)
+        flag = np.asarray(res[f"infeasible{mode}"]) == 1
+        assert flag.any() and (~flag).any()
+        # (a band of 1e-6 around μ: the needed μ and the solver's tolerance)
+        assert (need[flag] > 0.2 * (1 - 1e-6)).all(), need[flag].min()
+        assert (need[~flag] < 0.2 * (1 + 1e-6)).all(), need[~flag].max()
+    assert r.summary["feasibility"]["friction"]["pass"] is False
+
+
+def test_the_pyramid_is_named_where_the_exact_cone_would_hold(tmp_path, capsys):
+    """With dynamics.cone = "pyramid" a sample whose needed μ (exact cone) is below the
+    scenario's can still fail: the error names dynamics.cone and says what holds (found by a new
+    user's trial: "this sample needs mu >= 0.2391" after mu = 0.33 failed, and "raise
+    dynamics.friction")."""
+    args = ["run", "--out", str(tmp_path / "o"), "--no-plots", "--no-report", "--rate", "20",
+            "--set", "dynamics.solver=friction", "--set", "dynamics.cone=pyramid",
+            "--set", "dynamics.friction=0.33"]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "key '--set dynamics.cone'" in err, err
+    need = float(err.split("needs mu >= ")[1].split()[0])
+    assert need < 0.33 and 'set dynamics.cone = "exact"' in err
+    assert f"raise dynamics.friction to {np.sqrt(2) * need:.4g}" in err
+
+
+def test_check_says_what_its_static_verdict_leaves_to_the_solver(capsys):
+    """`octopod check` (exact cone, no least normal force) warns where the scenario's solver asks
+    more: the inscribed pyramid at a μ it may not hold, a minimum normal force, and a rate that
+    leaves a swing unsampled, as run does (found by a new user's trial: "ok" each time, then the
+    run stopped)."""
+    from octopod.scenario import default_scenario_path
+    base = ["check", str(default_scenario_path()), "--rate", "20", "--set",
+            "dynamics.solver=friction"]
+    assert main(base + ["--set", "dynamics.cone=pyramid", "--set", "dynamics.friction=0.33"]) == 0
+    err = capsys.readouterr().err
+    need = float(re.search(r"exact cone \(mu >= ([0-9.]+)\)", err).group(1))
+    assert need < 0.33 < np.sqrt(2) * need
+    sure = float(re.search(r"below dynamics.friction = ([0-9.]+)", err).group(1))
+    assert 'dynamics.cone = "pyramid"' in err and abs(sure - np.sqrt(2) * need) < 1e-3
+    assert "leaves 5 samples inside the shortest swing" in err      # as run warns
+    assert main(base + ["--set", "dynamics.friction=0.9"]) == 0              # exact: no note
+    assert "pyramid" not in capsys.readouterr().err
+    assert main(base + ["--set", "dynamics.min_normal_force=100"]) == 0
+    assert "does not test dynamics.min_normal_force = 100 N" in capsys.readouterr().err

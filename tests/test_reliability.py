@@ -422,7 +422,8 @@ def test_a_closed_stdout_ends_quietly(tmp_path):
     p = scenario(tmp_path, "")
     r = subprocess.run(f"{sys.executable} -m octopod check {p} --rate 2 | true", shell=True,
                        capture_output=True, text=True, timeout=60)
-    assert r.stderr == ""
+    # (only the warning that check, like run, gives at a rate this low)
+    assert [x for x in r.stderr.splitlines() if "leaves 0 samples inside" not in x] == []
 
 
 # --- bounded work, files and numbers ---------------------------------------------------------
@@ -618,10 +619,13 @@ def test_reach_errors_advise_the_keys_of_this_gait_and_this_foot():
     assert rc == 0, err                              # following the advice helps
 
 
-def test_a_summary_beyond_a_float_is_an_input_error_naming_it(tmp_path):
-    """Results finite but their sums not (two bodies of 1e300 kg: RMS torques of inf): one line,
-    exit 2, naming the summary entry and the keys to check, and no folder (it was an internal
-    error, exit 1: "Out of range float values are not JSON compliant"; found by the audit)."""
+def test_a_summary_beyond_a_float_is_an_input_error_naming_it(tmp_path, monkeypatch):
+    """Results finite but their sums not: one line, exit 2, naming the summary entry and the keys
+    to check, and no folder (it was an internal error, exit 1: "Out of range float values are
+    not JSON compliant"; found by the audit with two bodies of 1e300 kg, RMS torques of inf).
+    Such a robot file is refused since the seventh session (|number| <= 1e6, naming its key);
+    the summary's own check stays, here given an RMS torque beyond a float."""
+    from octopod import actuators, runner
     from octopod.model import builtin_robot_path
     text = Path(builtin_robot_path()).read_text()
     assert "mass = 13.441031938177" in text
@@ -632,9 +636,23 @@ def test_a_summary_beyond_a_float_is_an_input_error_naming_it(tmp_path):
     rc, _, err, _ = cli(["run", p, "--out", out, "--no-plots", "--jobs", "1", "--set",
                          "sampling.rate=10"])
     assert rc == 2
-    one_error_line(err, str(p), "summary is not finite", "rms_torque_Nm", "masses")
+    one_error_line(err, str(tmp_path / "heavy.toml"), "inertia.module1.mass", "above 1e+06")
     assert not out.exists() and sorted(x.name for x in tmp_path.iterdir()) == [
         "heavy.toml", "s.toml"]
+    real = actuators.ActuatorRequirements.summary
+
+    def huge(self, *a, **k):
+        out = real(self, *a, **k)
+        out["energy"]["too_much_J"] = float("inf")
+        return out
+    monkeypatch.setattr(actuators.ActuatorRequirements, "summary", huge)
+    q = scenario(tmp_path, '[path]\nx = "gamma"\ngamma = [0.0, 0.5]\nduration = 8.0\n',
+                 name="q.toml")
+    with pytest.raises(runner.InputError) as e:
+        runner.run(q, out=tmp_path / "o2", plots=False, report=False, jobs=1,
+                   overrides={"sampling.rate": 10.0})
+    assert "summary is not finite" in str(e.value) and "energy.too_much_J" in str(e.value)
+    assert not (tmp_path / "o2").exists()
 
 
 def test_absurd_numbers_are_refused_or_printed_readably(tmp_path):
@@ -647,12 +665,17 @@ def test_absurd_numbers_are_refused_or_printed_readably(tmp_path):
     from octopod.model import builtin_robot_path
     text = Path(builtin_robot_path()).read_text()
     assert "d14 = [0.2," in text
-    (tmp_path / "long.toml").write_text(text.replace("d14 = [0.2,", "d14 = [1e300,", 1))
+    (tmp_path / "long.toml").write_text(text.replace("d14 = [0.2,", "d14 = [9e5,", 1))
     q = scenario(tmp_path, '[robot]\nfile = "long.toml"\n', name="q.toml")
     rc, _, err, _ = cli(["check", q])
     assert rc == 2
-    line = one_error_line(err, "out of reach by 1e+303 mm")
+    line = one_error_line(err, "out of reach by 9e+08 mm")
     assert len(line) < 600
+    # (beyond 1e6, the robot file's own limit since the seventh session: its key is named)
+    (tmp_path / "long.toml").write_text(text.replace("d14 = [0.2,", "d14 = [1e300,", 1))
+    rc, _, err, _ = cli(["check", q])
+    assert rc == 2
+    one_error_line(err, "geometry.d14[0]", "above 1e+06")
 
 
 def test_an_empty_out_and_init_through_a_symbolic_link_are_refused(tmp_path, monkeypatch):
@@ -692,6 +715,8 @@ def test_min_normal_force_is_blamed_when_it_is_the_cause(tmp_path):
     rc, _, err, _ = cli(["run", p, "--out", tmp_path / "o", "--no-plots", *FAST], timeout=60)
     assert rc == 2
     one_error_line(err, "key 'dynamics.min_normal_force'", str(p))
+    # the advice is the key's (found by a new user's trial: it began "raise dynamics.friction")
+    assert "lower dynamics.min_normal_force" in err and "raise dynamics.friction" not in err
     assert not (tmp_path / "o").exists()
 
 

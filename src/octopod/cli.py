@@ -15,6 +15,7 @@ traceback (``--debug`` shows one); any other failure exits 1.
 
 from __future__ import annotations
 
+import math
 import os
 
 # The work is many small batched linear-algebra problems in (up to) two worker processes: a
@@ -132,6 +133,29 @@ def cmd_run(args, progress):
     return 0
 
 
+def _solver_notes(sc, summary) -> list:
+    """What ``octopod check``'s static verdict (the exact cone, no least normal force) does not
+    test of the scenario's constrained solver: the inscribed pyramid, which holds only μ/√2
+    along its diagonals, and ``dynamics.min_normal_force``."""
+    if sc.solver not in ("friction", "torque"):
+        return []
+    notes = []
+    need = summary.get("friction_needed", {}).get("static")
+    if sc.cone == "pyramid" and isinstance(need, float) and need <= sc.friction < \
+            math.sqrt(2) * need:
+        notes.append(f"dynamics.cone = \"pyramid\" (inscribed) holds only mu/sqrt(2) = "
+                     f"{sc.friction / math.sqrt(2):.4g} along its diagonals: the friction check "
+                     f"is for the exact cone (mu >= {need:.4g}); the run's {sc.solver} solver "
+                     f"may find no distribution below dynamics.friction = {math.sqrt(2) * need:.4g} "
+                     f"(sqrt(2) x {need:.4g}): set dynamics.cone = \"exact\" or raise "
+                     "dynamics.friction")
+    if sc.min_normal_force > 0:
+        notes.append(f"the static check does not test dynamics.min_normal_force = "
+                     f"{sc.min_normal_force:g} N (the run's {sc.solver} solver does: every "
+                     "stance foot must carry it at every sample)")
+    return notes
+
+
 def cmd_check(args, progress):
     jobs = _jobs(args)
     sc = load_scenario(args.scenario, _overrides(args), _override_names(args))
@@ -149,10 +173,16 @@ def cmd_check(args, progress):
         verdict.add(_start, _res, st)
         progress(f"checking reach: {100 * stop / n:5.1f} %")
     progress("checking reach: done", done=True)
+    summary = verdict.summary()
+    feas = summary["feasibility"]
+    # what the run warns of too, and what the static check leaves to the run's solver (found by
+    # a new user's trial: "ok" at a rate that missed a foot's unreachable point, and for a
+    # pyramid or a least normal force that the run's friction solver then refused)
+    from .pipeline import sampling_warnings
+    warnings = sampling_warnings(plan) + warnings + _solver_notes(sc, summary)
     for w in warnings:
         print(f"octopod: warning: {w}", file=sys.stderr)
     worst = int(np.argmin(margin))
-    feas = verdict.summary()["feasibility"]
     # (a check that does not apply, "pass" None, is neither: dynamics.gravity = 0's stability)
     state = "ok" if all(c["pass"] is not False for c in feas.values()) else \
         "infeasible (" + ", ".join(k for k, c in feas.items() if c["pass"] is False) + ")"

@@ -515,6 +515,24 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
         from .feasibility import mu_required_affine
         bad = np.flatnonzero(infeasible)
         need, _ = mu_required_affine(f02[bad], F2[bad], nrm2[bad])
+        # a problem the exact cone of μ holds (its needed μ is lower) where the interior point
+        # stopped short of ``tol``: again at RETRY_TOL (found by a new user's trial: the
+        # default scenario at 20 Hz, μ = 0.2, stopped at a sample that needs 0.1476 — its
+        # residual stalled above 1e-11 by round-off in a batch of 1 024 problems, not in one of
+        # 24); kept where it converges, polished as above
+        again = np.flatnonzero(np.isfinite(need) & (need <= mu))
+        if len(again) and tol < RETRY_TOL:
+            ba = bad[again]
+            y3, _, _, ok3 = socp(eye[ba], np.zeros((len(ba), ny)), G[ba], h[ba], nl,
+                                 tol=RETRY_TOL, iters=120)
+            if cone == "exact" and ok3.any():
+                y3[ok3] = polish_cones(y3[ok3], G[ba][ok3], h[ba][ok3], nl)[0]
+            yt[ba[ok3]] = y3[ok3]
+            infeasible[ba[ok3]] = False
+            keep = np.ones(len(bad), bool)
+            keep[again[ok3]] = False
+            bad, need = bad[keep], need[keep]
+    if infeasible.any():
         if on_infeasible == "error":
             j = int(np.argmin(bad % n))
             k = int(bad[j] % n)
@@ -525,14 +543,29 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
             nd = need[j]
             needs = ("every distribution has a stance foot pulling on the ground (no mu is "
                      "enough)") if not np.isfinite(nd) else f"this sample needs mu >= {nd:.4g}"
+            advice, key, value = "raise dynamics.friction", "dynamics.friction", mu
             if np.isfinite(nd) and nd <= mu:
-                needs += f" without the minimum normal force of {min_normal} N"
+                # the exact cone of mu holds this sample without the least normal force: the
+                # cause is the pyramid or that force (found by a new user's trial: the message
+                # said "needs mu >= 0.2391" after mu = 0.33 failed, and to raise mu)
+                if cone == "pyramid":
+                    needs += (f" with the exact cone, which mu = {mu} gives, but the inscribed "
+                              "pyramid of dynamics.cone = \"pyramid\" allows only mu/sqrt(2) "
+                              f"= {mu / np.sqrt(2):.4g} along its diagonals")
+                    advice = (f"set dynamics.cone = \"exact\", raise dynamics.friction to "
+                              f"{np.sqrt(2) * nd:.4g} (sqrt(2) x {nd:.4g}) or more")
+                    key, value = "dynamics.cone", "pyramid"
+                elif min_normal > 0:
+                    needs += (f" without the minimum normal force, but not every stance foot "
+                              f"can carry {min_normal} N here")
+                    advice = "lower dynamics.min_normal_force"
+                    key, value = "dynamics.min_normal_force", min_normal
             raise FrictionError(
                 f"{when}, {mode}: no force distribution keeps every stance foot (legs {stance}) "
                 f"inside its friction cone (mu = {mu}, minimum normal force {min_normal} N); "
-                f"{needs}; raise dynamics.friction, or set dynamics.on_infeasible = \"report\" "
+                f"{needs}; {advice}, or set dynamics.on_infeasible = \"report\" "
                 "to complete the run with these samples flagged",
-                key="dynamics.friction", value=mu)
+                key=key, value=value)
         fin = np.isfinite(need)
         yt[bad] = 0.0                      # the unconstrained optimum where nothing pushes
         if fin.any():
@@ -547,6 +580,11 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
     yt = np.stack([yt[:n], yt[n:]], -1)                                 # (n, ny, 2)
     y = LiT @ (yt - qt)
     return D.expand(red, w_p + Z @ y), np.stack([infeasible[:n], infeasible[n:]], -1)
+
+
+#: the interior point's tolerance for a second try on the problems that did not converge at
+#: ``tol`` although their needed μ is below the scenario's (see :func:`solve_constrained`)
+RETRY_TOL = 1e-9
 
 
 def solve_friction(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-11, weights=None,
