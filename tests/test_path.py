@@ -194,6 +194,13 @@ def test_path_errors(tmp_path):
     flat = scenario(tmp_path, "[surface]\nf = \"z**2\"\n[path]\nz = \"0\"\n")
     with pytest.raises(PathError, match="gradient vanishes|normal at the start"):
         build_motion(flat, robot_for(flat))
+    # an overflowing gradient is said to overflow, not to vanish (found by a new user's trial)
+    from octopod.scenario import load_scenario
+    steep = load_scenario(None, {"surface.f": "z - 1e-300*exp(700*x)", "sampling.rate": 5.0})
+    with pytest.raises(PathError) as e:
+        build_motion(steep, robot_for(steep))
+    assert "gradient is not finite (it overflows)" in str(e.value), str(e.value)
+    assert e.value.key == "surface.f" and "change surface.f" in str(e.value)
     short = scenario(tmp_path, "[path]\nx = \"0.2*cos(gamma)\"\ny = \"0.2*sin(gamma)\"\n"
                                "gamma = [0.0, 6.0]\n")
     with pytest.raises(PathError, match="module 2 cannot be placed"):

@@ -433,8 +433,13 @@ def _check_gradient(curve: Curve, P, gam, t, timing=None, gnorm=None):
     g = np.linalg.norm(curve.surface.gradient(P), axis=-1) if gnorm is None else gnorm
     if not np.all(np.isfinite(g)) or g.min(initial=np.inf) < DEGENERATE:
         k = int(np.nanargmin(np.where(np.isfinite(g), g, -1)))
-        raise PathError(f"the surface gradient vanishes on the path "
-                        f"{_where(gam[k], t[k], timing)}: no normal there", key="surface.f",
+        # (an overflowing gradient is not a vanishing one: found by a new user's trial,
+        # surface.f = "z - exp(exp(exp(exp(x))))" read "vanishes")
+        what = "vanishes" if np.isfinite(g[k]) else (
+            "is not finite (it overflows)" if np.isinf(g[k]) else "is not a finite real")
+        raise PathError(f"the surface gradient {what} on the path "
+                        f"{_where(gam[k], t[k], timing)}: no normal there; change surface.f, "
+                        "or path.gamma to keep the path where it is smooth", key="surface.f",
                         value=curve.surface.f.text)
 
 
