@@ -428,3 +428,16 @@ def test_check_says_what_its_static_verdict_leaves_to_the_solver(capsys):
     assert "pyramid" not in capsys.readouterr().err
     assert main(base + ["--set", "dynamics.min_normal_force=100"]) == 0
     assert "does not test dynamics.min_normal_force = 100 N" in capsys.readouterr().err
+
+
+def test_the_reports_feasibility_table_says_what_worst_is():
+    """The report's feasibility table gives each worst value's quantity and unit (found by a new
+    user's trial: the reach margin read 0.03051, without "m")."""
+    from octopod.report import feasibility_html
+    html = feasibility_html({"feasibility": {
+        "reach": {"pass": True, "worst": 0.0305, "time_s": 7.0, "leg": 6, "unit": "m"},
+        "unilateral": {"pass": True, "worst": 22.8, "time_s": 2.0, "leg": 6,
+                       "quantity": "smallest stance normal force [N]"}}})
+    assert "<th>of</th>" in html
+    assert "<td>0.0305</td><td>[m]</td>" in html
+    assert "<td>smallest stance normal force [N]</td>" in html

@@ -526,15 +526,20 @@ def feasibility_html(summary: dict) -> str:
     for name, v in feas.items():
         if not isinstance(v, dict):
             continue
+        # what "worst" is, with its unit (found by a new user's trial: the reach margin's 0.03051
+        # read without "m", the command line prints mm)
+        what = " ".join(x for x in (str(v.get("quantity") or ""),
+                                    f"[{v['unit']}]" if v.get("unit") else "") if x)
         rows.append([name, "n/a" if na(v) else "pass" if v.get("pass") else "FAIL",
-                     v.get("worst"), v.get("time_s"), v.get("leg"), v.get("first_failure_s")])
+                     v.get("worst"), what, v.get("time_s"), v.get("leg"),
+                     v.get("first_failure_s")])
     applicable = sum(r[1] != "n/a" for r in rows)
     verdict = (f'<p class="verdict {"pass" if ok else "fail"}" id="verdict">feasibility: '
                f'{"every check passes" if ok else "FAILS"} '
                f'({sum(r[1] == "pass" for r in rows)} of {applicable} checks pass'
                f'{"" if applicable == len(rows) else f"; {len(rows) - applicable} n/a"})</p>')
-    return verdict + _table(["check", "result", "worst", "at t [s]", "leg", "first failure [s]"],
-                            rows, "feasibility")
+    return verdict + _table(["check", "result", "worst", "of", "at t [s]", "leg",
+                             "first failure [s]"], rows, "feasibility")
 
 
 _CSS = """
