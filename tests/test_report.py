@@ -423,3 +423,23 @@ def test_report_on_a_summary_of_the_wrong_shape_exits_2_naming_it(run_dir, tmp_p
     assert len(lines) == 1 and "Traceback" not in err, err
     assert str(target / "summary.json") in lines[0] and "not a run's summary.json" in lines[0]
     assert (target / "report.html").read_bytes() == old
+
+
+def test_the_results_file_is_the_one_the_run_wrote(tmp_path):
+    """A folder holding both results.csv and results.parquet: the report reads the one its run
+    wrote (by the marker); with no marker to tell, one line naming the folder (found by a new
+    user's trial: the Parquet file of another run was taken silently)."""
+    import json as _json
+    from octopod.errors import InputError
+    from octopod.report import _results_path
+    from octopod.results import RUN_MARKER
+    (tmp_path / "results.csv").write_text("t\n0\n")
+    assert _results_path(tmp_path) == tmp_path / "results.csv"
+    (tmp_path / "results.parquet").write_bytes(b"PAR1")
+    (tmp_path / RUN_MARKER).write_text(_json.dumps({"files": ["results.csv", "summary.json"]}))
+    assert _results_path(tmp_path) == tmp_path / "results.csv"
+    (tmp_path / RUN_MARKER).unlink()
+    with pytest.raises(InputError) as e:
+        _results_path(tmp_path)
+    assert "holds both results.csv and results.parquet" in str(e.value)
+    assert str(tmp_path) in str(e.value) and "\n" not in str(e.value)

@@ -104,10 +104,20 @@ class RunData:
 
 
 def _results_path(folder: Path):
-    for name in ("results.parquet", "results.csv"):
-        if (folder / name).is_file():
-            return folder / name
-    return None
+    """The run's results file: the one of ``results.parquet`` and ``results.csv`` that the
+    folder holds, or where it holds both, the one its run wrote (by its marker); both and no
+    marker to tell is an error (found by a new user's trial: the Parquet file was taken silently,
+    though it came from another run)."""
+    found = [folder / n for n in ("results.parquet", "results.csv") if (folder / n).is_file()]
+    if len(found) < 2:
+        return found[0] if found else None
+    from .results import _run_files
+    wrote = [p for p in found if p.name in (_run_files(folder) or ())]
+    if len(wrote) == 1:
+        return wrote[0]
+    raise InputError("holds both results.csv and results.parquet, and its .octopod-run marker "
+                     "does not tell which one its run wrote: remove the other one",
+                     file=str(folder))
 
 
 def _wanted(names, robot):
