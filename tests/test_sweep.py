@@ -667,3 +667,17 @@ def test_run_sweep_refuses_an_out_that_is_not_a_folder_path(tmp_path, monkeypatc
     with pytest.raises(InputError) as e:
         run_sweep(None, out=out)
     assert e.value.key == "out" and list(tmp_path.iterdir()) == []
+
+
+def test_a_sweep_without_figures_says_why(tmp_path):
+    """Found by a new user's trial: a sweep of strings (solver x cone) wrote "0 figures" and said
+    no more; the command now notes why (sweep.no_figures_reason)."""
+    from octopod.sweep import load_sweep, no_figures_reason
+    assert no_figures_reason(load_sweep(write(tmp_path, GRID))) is None
+    words = GRID.replace('key = "gait.swing_inclination"\nvalues = [-0.3, 0.0, 0.3]',
+                         'key = "dynamics.cone"\nvalues = ["exact", "pyramid"]')
+    why = no_figures_reason(load_sweep(write(tmp_path, words, "w.toml")))
+    assert why and "dynamics.cone takes values that are not numbers" in why
+    three = GRID + '[[parameter]]\nkey = "gait.period"\nvalues = [2.0, 3.0]\n'
+    why = no_figures_reason(load_sweep(write(tmp_path, three, "t.toml")))
+    assert why and "a sweep of 3 parameters has no figures" in why

@@ -929,6 +929,22 @@ def plot_sweep(rows: list, sweep: Sweep, folder: Path) -> list:
     return paths
 
 
+def no_figures_reason(sweep: Sweep):
+    """Why :func:`plot_sweep` draws no figure for this sweep (None where it draws them): found
+    by a new user's trial, a sweep of strings (solver × cone) wrote "0 figures" and said no
+    more."""
+    params = sweep.parameters
+    if not 1 <= len(params) <= 2:
+        return (f"a sweep of {len(params)} parameters has no figures (they are drawn for one or "
+                "two; sweep.csv has every design)")
+    text = [par.column for par in params if not all(_number(v) for v in par.values)]
+    if text:
+        return (f"no figures: {', '.join(text)} {'takes' if len(text) == 1 else 'take'} values "
+                "that are not numbers (figures plot metrics against numeric parameters; "
+                "sweep.csv has every design)")
+    return None
+
+
 def sweep_figure(rows, sweep: Sweep, metric: str):
     """The figure of one metric (see :func:`plot_sweep`); returned for inspection."""
     import matplotlib.pyplot as plt
