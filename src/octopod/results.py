@@ -10,6 +10,7 @@ import os
 import secrets
 import shutil
 import socket
+import stat
 import time
 from pathlib import Path
 
@@ -335,12 +336,32 @@ class OutputFolder:
         (self.tmp / PARTIAL_MARKER).unlink()
         self._check_target()                # again: it may have appeared meanwhile
         if _empty_folder(self.target):
-            # an existing empty folder is kept (its permissions, whoever has it open): the
-            # run's entries are moved into it, the marker last, so that a folder with the
-            # marker holds the whole run
-            for name in entries + [RUN_MARKER]:
-                os.rename(self.tmp / name, self.target / name)
-            os.rmdir(self.tmp)
+            # an existing empty folder takes the run's place whole, not file by file (the
+            # review: a failure or a kill between moves left a half-moved run that no rerun
+            # could replace, and a file put there meanwhile was overwritten): its permissions
+            # and group go to the run's folder (and, where it is setgid, the group to its
+            # files, as if they had been written there), then rmdir — which only an empty
+            # folder allows: anything put there meanwhile refuses the run, nothing lost — and
+            # the rename
+            st = os.stat(self.target)
+            if st.st_mode & stat.S_ISGID:
+                for f in [""] + files:
+                    try:
+                        os.chown(self.tmp / f, -1, st.st_gid)
+                    except OSError:
+                        break
+            try:
+                os.chown(self.tmp, -1, st.st_gid)
+            except OSError:
+                pass
+            os.chmod(self.tmp, stat.S_IMODE(st.st_mode))
+            try:
+                os.rmdir(self.target)
+            except OSError:
+                raise self._err("was an empty folder and is not any more: something was put "
+                                "there during the run; nothing of it was touched; choose "
+                                "another --out") from None
+            os.rename(self.tmp, self.target)
             self.tmp = None
             return
         old = None
