@@ -407,6 +407,13 @@ def test_the_pyramid_is_named_where_the_exact_cone_would_hold(tmp_path, capsys):
     need = float(err.split("needs mu >= ")[1].split()[0])
     assert need < 0.33 and 'set dynamics.cone = "exact"' in err
     assert f"raise dynamics.friction to {np.sqrt(2) * need:.4g}" in err
+    # at a μ the pyramid holds (≥ √2 × the needed μ), a minimum normal force the feet cannot
+    # all carry is the cause, not the pyramid (the review)
+    assert main(args + ["--set", "dynamics.friction=0.9", "--set",
+                        "dynamics.min_normal_force=150"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "key '--set dynamics.min_normal_force'" in err and "lower dynamics.min_normal_force" \
+        in err and "dynamics.cone" not in err.split(":", 2)[1], err
 
 
 def test_check_says_what_its_static_verdict_leaves_to_the_solver(capsys):

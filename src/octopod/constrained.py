@@ -511,27 +511,45 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
     if cone == "exact" and ok.any():
         yt[ok] = polish_cones(yt[ok], G[ok], h[ok], nl)[0]
     infeasible = ~ok
-    if infeasible.any():
-        from .feasibility import mu_required_affine
-        bad = np.flatnonzero(infeasible)
-        need, _ = mu_required_affine(f02[bad], F2[bad], nrm2[bad])
-        # a problem the exact cone of μ holds (its needed μ is lower) where the interior point
-        # stopped short of ``tol``: again at RETRY_TOL (found by a new user's trial: the
-        # default scenario at 20 Hz, μ = 0.2, stopped at a sample that needs 0.1476 — its
-        # residual stalled above 1e-11 by round-off in a batch of 1 024 problems, not in one of
-        # 24); kept where it converges, polished as above
-        again = np.flatnonzero(np.isfinite(need) & (need <= mu))
-        if len(again) and tol < RETRY_TOL:
-            ba = bad[again]
+
+    def settle(idx):
+        """The needed μ of the flagged problems ``idx``, and those of them the interior point
+        stopped short of ``tol`` on although the cone of μ holds them (found by a new user's
+        trial: the default scenario at 20 Hz, μ = 0.2, stopped at a sample that needs 0.1476 —
+        its residual stalled above 1e-11 by round-off in a batch of 1 024 problems, not in one
+        of 24) solved again at RETRY_TOL, kept where that converges, polished as above; only
+        where the needed μ proves that a distribution exists (no least normal force; for the
+        pyramid √2 × the needed μ: elsewhere a retry is time lost on a true failure).  Returns
+        the problems still infeasible and their needed μ."""
+        nd, _ = mu_required_affine(f02[idx], F2[idx], nrm2[idx])
+        sure = np.isfinite(nd) & (nd * (np.sqrt(2) if cone == "pyramid" else 1.0) <= mu)
+        again = np.flatnonzero(sure) if min_normal <= 0 and tol < RETRY_TOL else []
+        if len(again):
+            ba = idx[again]
             y3, _, _, ok3 = socp(eye[ba], np.zeros((len(ba), ny)), G[ba], h[ba], nl,
                                  tol=RETRY_TOL, iters=120)
             if cone == "exact" and ok3.any():
                 y3[ok3] = polish_cones(y3[ok3], G[ba][ok3], h[ba][ok3], nl)[0]
             yt[ba[ok3]] = y3[ok3]
             infeasible[ba[ok3]] = False
-            keep = np.ones(len(bad), bool)
+            keep = np.ones(len(idx), bool)
             keep[again[ok3]] = False
-            bad, need = bad[keep], need[keep]
+            idx, nd = idx[keep], nd[keep]
+        return idx, nd
+
+    if infeasible.any():
+        from .feasibility import mu_required_affine
+        bad = np.flatnonzero(infeasible)
+        if on_infeasible == "error":
+            # only the first sample that truly fails is wanted: its problems one sample at a
+            # time, in order (the needed μ of a whole infeasible chunk took 16 s)
+            flagged = bad
+            for k in np.unique(flagged % n):
+                bad, need = settle(flagged[flagged % n == k])
+                if len(bad):
+                    break
+        else:
+            bad, need = settle(bad)
     if infeasible.any():
         if on_infeasible == "error":
             j = int(np.argmin(bad % n))
@@ -548,7 +566,8 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
                 # the exact cone of mu holds this sample without the least normal force: the
                 # cause is the pyramid or that force (found by a new user's trial: the message
                 # said "needs mu >= 0.2391" after mu = 0.33 failed, and to raise mu)
-                if cone == "pyramid":
+                if cone == "pyramid" and mu < np.sqrt(2) * nd:
+                    # (at √2 × nd or more the pyramid holds whatever its orientation)
                     needs += (f" with the exact cone, which mu = {mu} gives, but the inscribed "
                               "pyramid of dynamics.cone = \"pyramid\" allows only mu/sqrt(2) "
                               f"= {mu / np.sqrt(2):.4g} along its diagonals")
