@@ -829,6 +829,14 @@ def test_a_path_made_invalid_by_set_names_the_set_key(tmp_path):
     assert rc == 2
     one_error_line(err, f"octopod: error: {bad}, key 'path.gamma', value [0.0, 3.0]: ",
                    "zero length")
+    # ... also when --set gave a harmless key of the path (the review: the file's path was
+    # blamed on --set surface.f, set to its own default)
+    for text, what in (('[path]\nx = "log(gamma)"\ngamma = [0.0, 1.0]\n', "path.x"),
+                       ('[path]\nx = "3"\n', "path.gamma")):
+        own = scenario(tmp_path, text, "own.toml")
+        rc, _, err, _ = cli(["check", own, "--set", 'surface.f="z"'])
+        assert rc == 2
+        one_error_line(err, f"octopod: error: {own}, key '{what}'")
     rc, _, err, _ = cli(["run", p, "--out", tmp_path / "o", "--no-plots", *FAST, "--set",
                          'dynamics.solver="friction"', "--set", "dynamics.friction=0.01"],
                         timeout=60)

@@ -495,13 +495,25 @@ def _naming_the_override(sc: Scenario, e: InputError):
         if not (isinstance(e, PathError) and key in ("path",) + PATH_KEYS):
             return None
         key = next((k for k in PATH_KEYS if k in sc.given), None)
-        if key is None:
+        if key is None or not _file_geometry_ok(sc):
+            # (the file's own path fails too: the file is to blame, not a harmless --set; found
+            # by the review: the file's path.x = "log(gamma)" was blamed on --set surface.f)
             return None
     value = {"path.x": sc.path_x, "path.y": sc.path_y, "path.z": sc.path_z,
              "path.gamma": list(sc.gamma), "surface.f": sc.surface_f}.get(key, e.value)
     if key == e.key and e.value is not None:
         value = e.value
     return type(e)(e.reason, file=sc.given_source, key=sc.given[key], value=value)
+
+
+def _file_geometry_ok(sc: Scenario) -> bool:
+    """Whether the scenario's file, without its overrides, makes a valid path (surface, curve
+    and timing: :func:`geometry_of`)."""
+    try:
+        geometry_of(load_scenario(None if sc.source == "<default scenario>" else sc.source))
+        return True
+    except (InputError, OSError):
+        return False
 
 
 def plan_motion(sc: Scenario, robot: Robot, seconds=None):
