@@ -118,17 +118,21 @@ def test_compiled_ipm_agrees_with_its_numpy_twin(runs):
         if st == 1:
             reached += 1
             # both at the tolerance: relative gap and dual residual below it, z in its cones
+            gaps = []
             for xx, zz in ((x, z), (x2, z2)):
                 u, fn = D.u(xx)
                 assert (F._jdet(u) > 0).all() and (F._jdet(zz) > 0).all()
-                assert np.sum(u * zz) < F.IPM_SWITCH * max(xx[-1], 1e-6)
+                gaps.append(np.sum(u * zz))
+                assert gaps[-1] < F.IPM_SWITCH * max(xx[-1], 1e-6)
                 rd = -np.einsum("cij,ci->j", D.jac(xx), zz)
                 rd[-1] += 1.0
                 assert np.abs(rd).max() < F.IPM_SWITCH
-            # both points are at the tolerance, so their μ agree to it (late steps differ by
-            # round-off: μ itself is only determined to about the gap there)
+            # both points are at the tolerance, so their μ agree to within their duality gaps
+            # (each is within its gap above the optimum; late steps differ by round-off: μ
+            # itself is only determined to about the gap there; measured on all 489: at most
+            # 0.78 of the two gaps)
             rel = abs(x[-1] - x2[-1]) / x2[-1]
-            assert rel < F.IPM_SWITCH
+            assert rel <= (gaps[0] + gaps[1]) / x2[-1]
             tight += rel < 1e-6
             close += rel < 1e-9
     # measured (the kernel's routes of the seventh session): the same iteration count on 122 of
