@@ -430,13 +430,15 @@ def main(argv=None) -> int:
 
 def entry():
     """The ``octopod`` command (and ``python -m octopod``): :func:`main`, whose exit status is the
-    process's.  After an interruption (status 128 + the signal) the command has already done
-    its cleanup (a run: its workers ended, its partial folder removed; a sweep: its Dask
-    cluster closed, its journal kept for ``--resume``): the process then exits at once, without
-    the interpreter's shutdown, which waits for the pools' helper threads (on a loaded machine a
-    run had printed "interrupted" and was still alive 20 s later, a test's timeout)."""
+    process's.  After an interruption (status 128 + the signal) or an error (status 1 or 2) the
+    command has already done its cleanup (a run: its workers ended, its partial folder removed;
+    a sweep: its Dask cluster closed, its journal kept for ``--resume``): the process then exits
+    at once, without the interpreter's shutdown, which waits for the pools' helper threads (on a
+    loaded machine a run had printed "interrupted" and was still alive 20 s later, a test's
+    timeout; a run whose disk filled printed its one line and was still alive 600 s later, once
+    in a suite run on a loaded machine)."""
     code = main()
-    if code >= 128:
+    if code != 0:
         for f in (sys.stdout, sys.stderr):
             try:
                 f.flush()
