@@ -384,6 +384,28 @@ def test_positive_work_against_a_loop():
      'values = [0.1]\n', "name", "control characters"),
     ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\nvalues = [0.14, nan]\n',
      "parameter[0].values[1]", "not a finite number"),
+    # audit 7: values of mixed kinds were an internal error (ArrowInvalid) when the table was
+    # written, after the folder was made (neither --resume nor a new run could use it)
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\nvalues = [0.1, "x"]\n',
+     "parameter[0].values", "gait.stride: values of one parameter must be all numbers, all "
+     "strings, all booleans or all lists"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\nvalues = [0.1, [1]]\n',
+     "parameter[0].values", "all numbers, all strings, all booleans or all lists"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.timing"\nvalues = ["time", 3]\n',
+     "parameter[0].values", "all numbers, all strings, all booleans or all lists"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\nvalues = [true, 1]\n',
+     "parameter[0].values", "all numbers, all strings, all booleans or all lists"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\nvalues = [{a = 1}]\n',
+     "parameter[0].values", "all numbers, all strings, all booleans or all lists"),
+    # all lists, yet not one column: lists of different depths or kinds of items, a whole
+    # number no double holds among decimals
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "path.gamma"\nvalues = [[0.0], [[0.0]]]\n',
+     "parameter[0].values", "cannot share one column of the design table"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "path.gamma"\nvalues = [[0, "a"]]\n',
+     "parameter[0].values", "cannot share one column of the design table"),
+    ('scenario = "base.toml"\n[[parameter]]\nkey = "gait.stride"\n'
+     'values = [0.5, 4611686018427387905]\n', "parameter[0].values",
+     "cannot share one column of the design table"),
 ])
 def test_bad_sweep_files_exit_2_naming_the_key(tmp_path, capsys, text, key, reason):
     path = write(tmp_path, text)
@@ -392,6 +414,22 @@ def test_bad_sweep_files_exit_2_naming_the_key(tmp_path, capsys, text, key, reas
     assert err.startswith(f"octopod: error: {path}") and f"key '{key}'" in err and reason in err
     assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_whole_numbers_and_decimals_share_a_column(tmp_path):
+    """1 and 0.5 are both numbers: one parameter may mix them (a column of doubles), as lists
+    may; the table of such a sweep is written."""
+    path = write(tmp_path, 'scenario = "base.toml"\n[[parameter]]\nkey = "sampling.rate"\n'
+                 'values = [5, 7.5]\n[[parameter]]\nkey = "path.gamma"\n'
+                 'values = [[0, 0.3], [0.0, 0.5, 1]]\n')
+    sweep = load_sweep(path)
+    assert [d["sampling.rate"] for d in sweep.designs[::2]] == [5, 7.5]
+    rows = [{"design": i, **d, "feasible": False, "wall_s": 0.0, "error": "e",
+             "design_hash": str(i)} for i, d in enumerate(sweep.designs)]
+    write_table(rows, tmp_path, sweep)
+    t = pq.read_table(tmp_path / "sweep.parquet")
+    assert t.column("sampling.rate").to_pylist() == [5.0, 5.0, 7.5, 7.5]
+    assert t.column("path.gamma").to_pylist()[1] == [0.0, 0.5, 1.0]
 
 
 def test_random_samples_are_seeded_and_a_folder_is_not_reused(client, tmp_path):

@@ -128,6 +128,39 @@ def _count(file, key, v):
     return v
 
 
+def _value_kind(v):
+    """A sweep value's kind as a column of ``sweep.parquet`` holds it (None: none of them)."""
+    if isinstance(v, bool):
+        return "boolean"
+    if isinstance(v, (int, float)):
+        return "number"             # 1 and 0.5 share a column of doubles
+    if isinstance(v, str):
+        return "string"
+    if isinstance(v, list):
+        return "list"
+    return None
+
+
+def _column_problem(values):
+    """Why a parameter's values cannot make one column of ``sweep.parquet`` and ``sweep.csv``
+    (None: they can), found before any folder is made: the table is rebuilt after every design,
+    and a column pyarrow cannot convert stopped the sweep with a folder neither ``--resume`` nor
+    a new run could use."""
+    kinds = {_value_kind(v) for v in values}
+    if None in kinds or len(kinds) > 1:
+        return ("values of one parameter must be all numbers, all strings, all booleans or all "
+                "lists (one column of the design table): give them one kind, or split them "
+                "into two sweeps")
+    import pyarrow as pa
+    try:
+        pa.array(values)
+    except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError) as e:
+        return (f"these values cannot share one column of the design table ({e}): give every "
+                "value the same kind (lists of the same depth and kind of items, a whole number "
+                "beyond 2**53 among decimals as a decimal)")
+    return None
+
+
 def load_sweep(path=None) -> Sweep:
     """Parse and validate a sweep file (the packaged example when ``path`` is None) and expand
     its designs.  Raises :class:`~octopod.errors.InputError` naming the file and the key."""
@@ -283,6 +316,9 @@ def load_sweep(path=None) -> Sweep:
         if legs is not None and not all(_number(v) for v in values):
             raise _err(file, f"{where}.{kind}", values, "with 'legs', every value is one number "
                        "(set on each of those legs)")
+        why = _column_problem(values)
+        if why is not None:
+            raise _err(file, f"{where}.{kind}", values, f"{key}: {why}")
         par = Parameter(key=key, values=values, legs=legs)
         if par.column in seen or key in fixed:
             raise _err(file, f"{where}.key", key, "given twice (as a parameter or in [fixed])")
