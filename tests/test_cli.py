@@ -191,6 +191,8 @@ BAD = [
     ("wrong type", "[path]\nduration = \"40\"\n", "path.duration", "expected a number"),
     ("negative duration", "[path]\nduration = -4.0\n", "path.duration", "must be > 0"),
     ("zero rate", "[sampling]\nrate = 0\n", "sampling.rate", "must be > 0"),
+    ("one sample", "[path]\nduration = 1.0\n[sampling]\nrate = 0.5\n", "sampling.rate",
+     "fewer than two samples; sampling.rate >= 1 Hz gives two"),
     ("unparsable toml", "[path\nx = 1\n", None, "not valid TOML"),
     ("hostile expression", "[surface]\nf = \"__import__('os').system('x')\"\n", "surface.f",
      "not an allowed function"),

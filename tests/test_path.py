@@ -208,6 +208,43 @@ def test_sample_times():
     assert t[0] == 0 and t[-1] == 40.0 and len(t) == 4001
 
 
+def test_fewer_than_two_samples_is_one_line_naming_the_rate(tmp_path, capsys):
+    """Audit 7: sampling.rate = 1e-308 checked "ok: 1 samples", 0.01 on the 40 s default ran on
+    t = 0 and 40 s (every speed 0).  Refused at validation (run, check, octopod.run), naming the
+    least rate that gives two samples; a Scenario made without load_scenario by sample_times."""
+    from dataclasses import replace
+
+    from octopod.cli import main
+    from octopod.errors import InputError
+    from octopod.scenario import default_scenario_path
+    default = str(default_scenario_path())
+    assert main(["check", default, "--set", "sampling.rate=1e-308"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "key '--set sampling.rate'" in err
+    assert "fewer than two samples; sampling.rate >= 0.025 Hz gives two" in err
+    out = tmp_path / "out"
+    assert main(["run", "--rate", "0.01", "--out", str(out), "--no-plots", "--no-report"]) == 2
+    err = capsys.readouterr().err
+    assert "key '--rate', value 0.01" in err and "fewer than two samples" in err
+    assert not out.exists()
+    with pytest.raises(InputError, match=r"octopod.run, key 'overrides\[\"sampling.rate\"\]', "
+                       "value 0.02: .*fewer than two samples"):
+        octopod.run(overrides={"sampling.rate": 0.02}, out=out, plots=False, report=False)
+    # a short duration at the default rate blames the duration
+    assert main(["check", default, "--set", "path.duration=0.005"]) == 2
+    err = capsys.readouterr().err
+    assert "key '--set path.duration'" in err and "path.duration >= 0.01 s gives two" in err
+    with pytest.raises(ScenarioError, match="key 'sampling.rate'.*fewer than two samples"):
+        scenario(tmp_path, "[path]\nduration = 3.0\n[sampling]\nrate = 0.3333333\n")
+    # the bound the message gives is accepted: two samples, t = 0 and the duration
+    sc = load_scenario(None, {"sampling.rate": 0.025})
+    assert sample_times(sc).tolist() == [0.0, 40.0]
+    assert len(sample_times(scenario(tmp_path, "[path]\nduration = 3.0\n[sampling]\n"
+                                     "rate = 0.334\n"))) == 3
+    with pytest.raises(ScenarioError, match="key 'sampling.rate', value 1e-308: .*fewer than"):
+        sample_times(replace(sc, rate=1e-308))
+
+
 def test_swing_below_a_bumpy_surface_is_warned_about(tmp_path):
     """A flat swing (no height) across bumps dips below the surface: a warning names leg and
     time; with a real swing height the same path is clear."""

@@ -295,7 +295,37 @@ def load_scenario(path=None, overrides=None, override_names=None,
             key, value = "sampling.rate", sc.rate
         raise k.err(key, value, f"path.duration {duration:g} s x sampling.rate {sc.rate:g} Hz "
                     f"= {n:.3g} samples, more than the limit of {MAX_SAMPLES}: lower it")
+    why = too_few_samples(duration, sc.rate, blame_duration=False)
+    if why is not None:
+        # blamed as above: a command-line rate first, else a given duration that the default
+        # rate cannot sample twice, else the rate
+        if "sampling.rate" not in k.given and "path.duration" in k.given \
+                and too_few_samples(duration, d("sampling.rate")) is not None:
+            raise k.err("path.duration", duration,
+                        too_few_samples(duration, sc.rate, blame_duration=True))
+        raise k.err("sampling.rate", sc.rate, why)
     return sc
+
+
+def _up(x: float) -> float:
+    """``x`` rounded up to three significant digits (a bound the user may type back)."""
+    v = float(f"{x:.3g}")
+    return v if v >= x else v + 10.0 ** (math.floor(math.log10(v)) - 2)
+
+
+def too_few_samples(duration: float, rate: float, blame_duration=False):
+    """Why ``duration`` s at ``rate`` Hz is not a run (None if it is): fewer than two samples
+    t = 0, 1/rate (duration x rate < 1; :func:`sample_times` made one at t = 0, or t = 0 and the
+    duration, where the robot stands still: every speed 0).  The reason names the least rate
+    (``blame_duration``: the least duration) that gives two, and what a useful rate is."""
+    if duration * rate >= 1.0 - 1e-9:          # sample_times' floor(duration x rate + 1e-9) >= 1
+        return None
+    least = (f"path.duration >= {_up(1.0 / rate):g} s gives two" if blame_duration
+             else f"sampling.rate >= {_up(1.0 / duration):g} Hz gives two")
+    last = 1.0 / rate if blame_duration else duration
+    return (f"path.duration {duration:g} s x sampling.rate {rate:g} Hz is less than 1: fewer "
+            f"than two samples; {least} (t = 0 and {last:g} s), but a useful rate samples every "
+            "swing 10 times or more (octopod run warns below that, naming the rate it needs)")
 
 
 def _figure_window(k: _Keys, w, duration: float) -> tuple:
@@ -396,7 +426,11 @@ def scenario_toml(sc: Scenario) -> str:
 
 
 def sample_times(sc: Scenario) -> np.ndarray:
-    """t = 0, 1/rate, …, duration (the last sample at the duration itself)."""
+    """t = 0, 1/rate, …, duration (the last sample at the duration itself); at least two
+    (a :class:`Scenario` made without :func:`load_scenario` is checked here)."""
+    why = too_few_samples(sc.duration, sc.rate)
+    if why is not None:
+        raise ScenarioError(why, file=sc.source, key="sampling.rate", value=sc.rate)
     n = int(math.floor(sc.duration * sc.rate + 1e-9))
     t = np.arange(n + 1) / sc.rate
     if sc.duration - t[-1] > 1e-9 / sc.rate:
