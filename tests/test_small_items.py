@@ -114,6 +114,33 @@ def test_the_library_names_its_own_arguments_in_its_errors(tmp_path, scenario, o
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("kwargs, key, words", [
+    ({"scenario": "loaded", "overrides": {"gait.stride": 0.1}}, "overrides",
+     "not to a loaded Scenario: pass the file's path with the overrides, or load_scenario("),
+    ({"progress": 5}, "progress", "a function progress(text, done=False)"),
+    ({"override_names": 5}, "override_names", "expected None or a dict"),
+    ({"override_names": {"sampling.rate": 3}}, "override_names", "expected None or a dict"),
+    ({"plots": "no"}, "plots", "expected True or False, got str"),
+    ({"plots": 1}, "plots", "expected True or False, got int"),
+    ({"report": "no"}, "report", "expected True or False, got str"),
+    ({"force": None}, "force", "expected True or False, got NoneType")])
+def test_the_library_refuses_arguments_it_cannot_use(tmp_path, kwargs, key, words):
+    """Audit 7: a loaded Scenario with overrides was a bare ValueError, progress=5 a TypeError
+    (after the folder was begun), override_names=5 an AttributeError, and plots="no" drew the
+    figures (a non-empty string is true): each is one InputError naming octopod.run and the
+    argument, before anything is made."""
+    import octopod
+    from octopod.errors import InputError
+    kwargs = {"plots": False, "report": False, **kwargs}
+    if kwargs.get("scenario") == "loaded":
+        kwargs["scenario"] = load_scenario(None)
+    with pytest.raises(InputError) as e:
+        octopod.run(out=tmp_path / "out", **kwargs)
+    assert e.value.file == "octopod.run" and e.value.key == key and words in str(e.value)
+    assert str(e.value).startswith(f"octopod.run, key '{key}'")
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.parametrize("out", ["", 3, b"x"])
 def test_the_library_refuses_an_out_that_is_not_a_folder_path(tmp_path, monkeypatch, out):
     """octopod.run(out="") wrote runs/<name>/ and out=3 was a TypeError (found by the review)."""

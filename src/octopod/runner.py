@@ -105,14 +105,20 @@ def collectors(sc: Scenario, robot: Robot, plan, modes) -> list:
             ActuatorRequirements(sc, robot, plan, modes), FeasibilityCollector(sc, modes)]
 
 
+def _flag(name, value):
+    """A yes/no argument of :func:`run` as a bool: ``plots="no"`` drew the figures (any
+    non-empty string is true; found by audit 7)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise InputError(f"expected True or False, got {type(value).__name__}",
+                         file="octopod.run", key=name,
+                         value=value if isinstance(value, (str, int, float)) else None)
+    return bool(value)
+
+
 def _scenario(scenario, overrides, override_names):
-    if isinstance(scenario, Scenario):
-        if overrides:
-            raise ValueError("overrides apply to a scenario file, not to a loaded Scenario")
-        return scenario
     # the library's arguments checked like the command's (found by the audit: a dict or a
     # number here, or a list of overrides, were a TypeError or an AttributeError)
-    if scenario is not None and not isinstance(scenario, (str, os.PathLike)):
+    if scenario is not None and not isinstance(scenario, (str, os.PathLike, Scenario)):
         raise InputError("expected a scenario file's path, a Scenario or None (the built-in "
                          "default)", file="octopod.run", key="scenario",
                          value=type(scenario).__name__)
@@ -120,6 +126,19 @@ def _scenario(scenario, overrides, override_names):
                                       and all(isinstance(k, str) for k in overrides)):
         raise InputError('expected a dict of dotted scenario keys, e.g. {"gait.stride": 0.2}',
                          file="octopod.run", key="overrides", value=type(overrides).__name__)
+    if override_names is not None and not (isinstance(override_names, dict) and all(
+            isinstance(k, str) and isinstance(v, str) for k, v in override_names.items())):
+        raise InputError('expected None or a dict of the names the errors give the overrides, '
+                         'e.g. {"sampling.rate": "--rate"}', file="octopod.run",
+                         key="override_names", value=type(override_names).__name__)
+    if isinstance(scenario, Scenario):
+        if overrides:
+            # (audit 7: a bare ValueError)
+            raise InputError("overrides apply to a scenario file, not to a loaded Scenario: "
+                             "pass the file's path with the overrides, or load_scenario(path, "
+                             "overrides=...) and pass that Scenario alone", file="octopod.run",
+                             key="overrides", value=type(overrides).__name__)
+        return scenario
     if override_names:                      # (the command line's names: --set KEY, --rate)
         return load_scenario(scenario, overrides, override_names)
     return load_scenario(scenario, overrides, {k: f'overrides["{k}"]' for k in overrides or {}},
@@ -141,6 +160,10 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
     wall0 = time.perf_counter()
     if fmt not in ("csv", "parquet"):
         raise InputError('must be "csv" or "parquet"', file="octopod.run", key="fmt", value=fmt)
+    plots, force, report = _flag("plots", plots), _flag("force", force), _flag("report", report)
+    if progress is not None and not callable(progress):
+        raise InputError("expected None or a function progress(text, done=False)",
+                         file="octopod.run", key="progress", value=type(progress).__name__)
     cores = os.cpu_count() or 1
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int)
                              or not 1 <= jobs <= cores):
