@@ -355,6 +355,7 @@ def test_gravity_zero_says_the_stability_check_does_not_apply(tmp_path, capsys):
     assert "octopod: warning: not checked: stability: n/a: dynamics.gravity = 0" in err
     html = feasibility_html(json.loads((out / "summary.json").read_text()))
     assert "<tr><td>stability</td><td>n/a</td>" in html and "; 1 n/a)" in html
+    assert "no static stability margin" in html                  # the reason, in the row
     # with gravity the check applies as before: a value, and pass
     assert main(["check", str(tmp_path / "s.toml"), "--rate", "2", "--set",
                  "dynamics.gravity=9.81"]) == 0

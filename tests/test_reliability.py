@@ -867,6 +867,16 @@ def test_a_path_that_is_not_finite_names_the_expression_and_what_to_change(tmp_p
     assert not (tmp_path / "o").exists()
 
 
+def test_a_path_not_real_over_an_interval_is_told_to_narrow_to_where_it_is(tmp_path):
+    """NaN is usually a whole interval, not a point: "narrow path.gamma to leave γ = 0 out" was
+    wrong for sqrt(gamma - 0.5) on [0, 1] (the review)."""
+    p = scenario(tmp_path, '[path]\ny = "sqrt(gamma - 0.5)"\ngamma = [0.0, 1.0]\n')
+    rc, _, err, _ = cli(["check", p, *FAST])
+    assert rc == 2
+    one_error_line(err, "key 'path.y'", "is not a finite real at γ = 0 ",
+                   "narrow path.gamma to where it is a finite real")
+
+
 def test_a_full_disk_ends_the_run_with_one_line_and_leaves_nothing(tmp_path):
     """Writes fail with EFBIG past 1 MiB (RLIMIT_FSIZE, SIGXFSZ ignored: what a full disk does to
     the writer): exit 2, one line naming the folder, no partial folder, the user's file intact."""

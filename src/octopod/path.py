@@ -212,9 +212,12 @@ class Curve:
                     break
         if why is None:
             return None
+        # (NaN is usually a whole interval, not a point: the review)
+        narrow = "to where it is a finite real" if why[1].startswith("NaN") else \
+            f"to leave γ = {g:.6g} out"
         return PathError(f"{why[0]} at γ = {g:.6g} ({why[1]}), inside path.gamma = "
-                         f"[{gamma0:g}, {gamma1:g}]: change {e.field}, or narrow path.gamma to "
-                         f"leave γ = {g:.6g} out", key=e.field, value=e.text)
+                         f"[{gamma0:g}, {gamma1:g}]: change {e.field}, or narrow path.gamma "
+                         f"{narrow}", key=e.field, value=e.text)
 
     def offset(self, G, h):
         """q(γ) = r(γ) + h n̂(r(γ)), the curve module 1's centre of mass follows."""

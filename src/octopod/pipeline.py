@@ -320,20 +320,11 @@ def solve(system, sc: Scenario, t=None, offset=0, flags=False):
         try:
             x, bad = constrained(sc.min_normal_force)
         except InputError as e:
-            # blame the key a user would change: the least normal force, if the feet could be
-            # kept in their cones without it (issue 9)
-            if sc.min_normal_force <= 0 or e.key != "dynamics.friction":
-                raise _weightless(e, sc) from None
-            try:
-                constrained(0.0)
-            except InputError:
-                raise _weightless(e, sc) from None
-            e.key, e.value = "dynamics.min_normal_force", sc.min_normal_force
-            e.reason += "; lower dynamics.min_normal_force"
-            msg = str(e).replace("key 'dynamics.friction'", "key 'dynamics.min_normal_force'")
-            e.args = (msg.replace(f"value {sc.friction!r}", f"value {sc.min_normal_force!r}")
-                      + "; lower dynamics.min_normal_force",)
-            raise e from None
+            # (the solver's error names the key a user would change — dynamics.friction, the
+            # pyramid's dynamics.cone or dynamics.min_normal_force, by the sample's needed μ
+            # (constrained.solve_constrained); until the seventh session a second solve without
+            # the least normal force decided that here)
+            raise _weightless(e, sc) from None
     else:
         x = D.solve(system, t=t, offset=offset)
         bad = np.zeros((len(system), 2), bool)

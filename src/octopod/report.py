@@ -540,6 +540,8 @@ def feasibility_html(summary: dict) -> str:
         # read without "m", the command line prints mm)
         what = " ".join(x for x in (str(v.get("quantity") or ""),
                                     f"[{v['unit']}]" if v.get("unit") else "") if x)
+        if na(v) and v.get("reason"):
+            what = str(v["reason"])                     # why it does not apply (the review)
         rows.append([name, "n/a" if na(v) else "pass" if v.get("pass") else "FAIL",
                      v.get("worst"), what, v.get("time_s"), v.get("leg"),
                      v.get("first_failure_s")])

@@ -396,6 +396,7 @@ def resolve(sweep: Sweep, design: dict):
         robot = robot_for(sc)
     except InputError as e:
         if e.file == "command line":
+            # (a robot override's error: model._Reader names the command line)
             raise InputError(e.reason, file="design", key=e.key, value=e.value) from None
         raise
     return sc, robot
