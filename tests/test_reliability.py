@@ -175,32 +175,34 @@ def test_force_never_deletes_what_the_user_put_inside_a_run_folders_folders(tmp_
     assert not (out / "figures").exists()      # the earlier run's figures went with it
 
 
-def test_an_existing_empty_folder_is_written_into_and_kept(tmp_path, monkeypatch):
-    """Found by the audit: ``run --out DIR`` refused an existing empty DIR that ``sweep --out``
-    accepts. Nothing of the user's can be lost in an empty folder: the run's folder takes its
-    place whole, with its mode and group (setgid: the files' group too); a folder holding
-    anything, even one hidden file, is still refused and untouched; the filled folder is then an
-    ordinary run folder. (The review: file by file, a failure between two moves left a
-    half-moved run, and a file put there meanwhile was overwritten; now something put there
-    during the run refuses it, untouched.)"""
-    import octopod.results as R
+def test_an_existing_empty_folder_is_refused_with_what_to_do(tmp_path):
+    """``run --out DIR`` on an existing empty DIR is refused before any computation, saying why
+    and what to give instead, the folder untouched (mode and group kept). (Adopting it was tried
+    in the seventh session and withdrawn: a Ctrl-C between its rmdir and rename lost the user's
+    folder, ``--out .`` unlinked the shell's working directory, a parent the user could not write
+    refused the run after its computation.) A folder holding anything is refused as before."""
     out = tmp_path / "empty"
     out.mkdir()
     os.chmod(out, 0o2750)
     os.chown(out, -1, 65534)
-    rc, _, err, _ = cli(["run", "--out", out, "--no-plots", *FAST])
-    assert rc == 0, err
-    st = os.stat(out)
-    assert stat.S_IMODE(st.st_mode) == 0o2750 and st.st_gid == 65534
-    assert os.stat(out / "summary.json").st_gid == 65534
-    marker = json.loads((out / RUN_MARKER).read_text())
-    assert sorted(p.name for p in out.iterdir()) == sorted(marker["entries"] + [RUN_MARKER])
-    assert "summary.json" in marker["entries"]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty"]      # no .partial left
-    rc, _, err, _ = cli(["run", "--out", out, "--no-plots", *FAST])
-    assert rc == 2
-    one_error_line(err, str(out), "--force")
-    # not empty: refused, with or without --force, and nothing changed
+    for extra in ([], ["--force"]):
+        rc, _, err, secs = cli(["run", "--out", out, "--no-plots", *extra, "--set",
+                                "sampling.rate=5000"], timeout=30)
+        assert rc == 2 and secs < 5
+        one_error_line(err, str(out), "exists (an empty folder)",
+                       "give a path that does not exist yet")
+        st = os.stat(out)
+        assert list(out.iterdir()) == [] and stat.S_IMODE(st.st_mode) == 0o2750
+        assert st.st_gid == 65534
+    here = tmp_path / "cwd"
+    here.mkdir()
+    old = os.getcwd()
+    os.chdir(here)
+    try:
+        rc, _, err, _ = cli(["run", "--out", ".", "--no-plots", *FAST])
+        assert rc == 2 and os.path.samefile(".", here) and list(here.iterdir()) == []
+    finally:
+        os.chdir(old)
     busy = tmp_path / "busy"
     busy.mkdir()
     (busy / ".keep").write_text("")
@@ -209,47 +211,7 @@ def test_an_existing_empty_folder_is_written_into_and_kept(tmp_path, monkeypatch
         assert rc == 2
         one_error_line(err, str(busy), "not an octopod run folder")
         assert [p.name for p in busy.iterdir()] == [".keep"]
-    # something put into the empty folder during the run: refused at the end, left untouched,
-    # no .partial left
-    late = tmp_path / "late"
-    late.mkdir()
-    real = R.OutputFolder.commit
-
-    def meanwhile(self):
-        (self.target / "mine.txt").write_text("user data")
-        return real(self)
-    monkeypatch.setattr(R.OutputFolder, "commit", meanwhile)
-    from octopod.errors import InputError
-    from octopod.runner import run
-    with pytest.raises(InputError, match="not an octopod run folder|was an empty folder"):
-        run(None, out=late, plots=False, report=False, jobs=1,
-            overrides={"sampling.rate": 5.0, "path.duration": 4.0})
-    assert [p.name for p in late.iterdir()] == ["mine.txt"]
-    assert (late / "mine.txt").read_text() == "user data"
-    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".partial")]
-    # ... and between the last check and the move (only rmdir of an empty folder succeeds)
-    (late / "mine.txt").unlink()
-    check = R.OutputFolder._check_target
-    monkeypatch.setattr(R.OutputFolder, "_check_target",
-                        lambda self: None if (self.target / "mine.txt").exists() else check(self))
-    monkeypatch.setattr(R, "_empty_folder", lambda p: p.is_dir())
-    with pytest.raises(InputError, match="was an empty folder and is not any more"):
-        run(None, out=late, plots=False, report=False, jobs=1,
-            overrides={"sampling.rate": 5.0, "path.duration": 4.0})
-    assert [p.name for p in late.iterdir()] == ["mine.txt"]
-    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".partial")]
-    monkeypatch.undo()
-    # an empty folder that cannot take the files is refused before any computation (root
-    # bypasses modes: os.access as a user without the right)
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    access = os.access
-    monkeypatch.setattr(R.os, "access", lambda p, mode: Path(p) != ro and access(p, mode))
-    rc, _, err, secs = cli(["run", "--out", ro, "--no-plots", "--set", "sampling.rate=5000"],
-                           timeout=30)
-    assert rc == 2 and secs < 5
-    one_error_line(err, str(ro), "not writable")
-    assert list(ro.iterdir()) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["busy", "cwd", "empty"]
 
 
 def test_new_folders_get_umask_permissions(tmp_path):

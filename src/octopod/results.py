@@ -10,7 +10,6 @@ import os
 import secrets
 import shutil
 import socket
-import stat
 import time
 from pathlib import Path
 
@@ -228,7 +227,7 @@ def remove_stale_partials(parent: Path):
 
 def _empty_folder(path: Path) -> bool:
     """Whether ``path`` is an existing, empty folder of its own (not a symbolic link, not a mount
-    point): a run may write into it, as nothing in it can be lost."""
+    point): refused with its own message (a run makes its folder itself)."""
     try:
         if not path.is_dir() or path.is_symlink() or os.path.ismount(path):
             return False
@@ -243,9 +242,8 @@ class OutputFolder:
 
     Output safety (issue 9; README "Output folders"): an existing target is replaced only when it
     is an octopod run folder (:data:`RUN_MARKER`), only with ``force``, and only if it holds
-    nothing but what that run wrote; an existing *empty* folder (not a mount point) is kept and
-    the run's files are moved into it at the end (as ``octopod sweep --out`` writes into one);
-    anything else is refused before any computation.  The temporary folder is made with the
+    nothing but what that run wrote; anything else (an empty folder too) is refused before any
+    computation.  The temporary folder is made with the
     usual umask permissions; the permissions of existing folders are never changed; a failed run
     removes only what it created.
     """
@@ -287,12 +285,14 @@ class OutputFolder:
             raise self._err("exists and is a symbolic link: octopod writes only to a new folder "
                             "or replaces its own run folder; choose another --out")
         if _empty_folder(t):
-            # nothing of the user's in it: the run's files go in at the end, so it must take
-            # them (found now, not after the computation)
-            if not os.access(t, os.W_OK | os.X_OK):
-                raise self._err("exists, empty, but is not writable: make it writable or "
-                                "choose another --out")
-            return
+            # (adopting it was tried this session and withdrawn: it takes the folder's place by
+            # rmdir + rename, and a second audit found a Ctrl-C between the two lost the user's
+            # folder, `--out .` unlinked the shell's working directory, and a parent the user
+            # cannot write, or a sticky one, refused the run only after its computation)
+            raise self._err("exists (an empty folder): octopod run makes its output folder "
+                            "itself, built beside it and renamed into place, so that a failed "
+                            "or interrupted run leaves nothing; give a path that does not exist "
+                            "yet (it is created), or remove the empty folder")
         if not is_run_folder(t):
             kind = "folder" if t.is_dir() else "file"
             raise self._err(f"exists and is not an octopod run folder (a {kind} without "
@@ -335,35 +335,6 @@ class OutputFolder:
                                                        "files": files}) + "\n")
         (self.tmp / PARTIAL_MARKER).unlink()
         self._check_target()                # again: it may have appeared meanwhile
-        if _empty_folder(self.target):
-            # an existing empty folder takes the run's place whole, not file by file (the
-            # review: a failure or a kill between moves left a half-moved run that no rerun
-            # could replace, and a file put there meanwhile was overwritten): its permissions
-            # and group go to the run's folder (and, where it is setgid, the group to its
-            # files, as if they had been written there), then rmdir — which only an empty
-            # folder allows: anything put there meanwhile refuses the run, nothing lost — and
-            # the rename
-            st = os.stat(self.target)
-            if st.st_mode & stat.S_ISGID:
-                for f in [""] + files:
-                    try:
-                        os.chown(self.tmp / f, -1, st.st_gid)
-                    except OSError:
-                        break
-            try:
-                os.chown(self.tmp, -1, st.st_gid)
-            except OSError:
-                pass
-            os.chmod(self.tmp, stat.S_IMODE(st.st_mode))
-            try:
-                os.rmdir(self.target)
-            except OSError:
-                raise self._err("was an empty folder and is not any more: something was put "
-                                "there during the run; nothing of it was touched; choose "
-                                "another --out") from None
-            os.rename(self.tmp, self.target)
-            self.tmp = None
-            return
         old = None
         if os.path.lexists(self.target):
             old = self.target.parent / f".octopod-{os.getpid()}-{secrets.token_hex(4)}.partial"
