@@ -431,7 +431,11 @@ def test_check_says_what_its_static_verdict_leaves_to_the_solver(capsys):
     assert need < 0.33 < np.sqrt(2) * need
     sure = float(re.search(r"below dynamics.friction = ([0-9.]+)", err).group(1))
     assert 'dynamics.cone = "pyramid"' in err and abs(sure - np.sqrt(2) * need) < 1e-3
-    assert "leaves 5 samples inside the shortest swing" in err      # as run warns
+    assert "leaves 5 samples inside a swing" in err                # as run warns
+    assert "along its tangent axes" in err                # (|f·t1|, |f·t2| <= mu/sqrt(2) f_n)
+    # below the exact cone's need too (the check fails): the pyramid needs up to √2 × more
+    main(base + ["--set", "dynamics.cone=pyramid", "--set", "dynamics.friction=0.28"])
+    assert f"below dynamics.friction = {sure:.4g}" in capsys.readouterr().err
     assert main(base + ["--set", "dynamics.friction=0.9"]) == 0              # exact: no note
     assert "pyramid" not in capsys.readouterr().err
     assert main(base + ["--set", "dynamics.min_normal_force=100"]) == 0

@@ -151,3 +151,13 @@ def test_the_library_refuses_an_out_that_is_not_a_folder_path(tmp_path, monkeypa
         octopod.run(None, out=out, plots=False, report=False)
     assert e.value.file == "octopod.run" and e.value.key == "out"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_octopod_run_takes_a_numpy_integer_for_jobs(tmp_path):
+    """jobs=np.int64(1) is a whole number (a second audit: "must be a whole number within 1 ...
+    2" for it)."""
+    import numpy as np
+    import octopod
+    r = octopod.run(None, out=tmp_path / "o", plots=False, report=False, jobs=np.int64(1),
+                    overrides={"sampling.rate": 5.0, "path.duration": 4.0})
+    assert r.summary["jobs"] == 1 and isinstance(r.summary["jobs"], int)

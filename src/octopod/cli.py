@@ -136,17 +136,19 @@ def cmd_run(args, progress):
 def _solver_notes(sc, summary) -> list:
     """What ``octopod check``'s static verdict (the exact cone, no least normal force) does not
     test of the scenario's constrained solver: the inscribed pyramid, which holds only μ/√2
-    along its diagonals, and ``dynamics.min_normal_force``."""
+    along its tangent axes, and ``dynamics.min_normal_force``."""
     if sc.solver not in ("friction", "torque"):
         return []
     notes = []
     need = summary.get("friction_needed", {}).get("static")
-    if sc.cone == "pyramid" and isinstance(need, float) and need <= sc.friction < \
-            math.sqrt(2) * need:
+    if sc.cone == "pyramid" and isinstance(need, float) and sc.friction < math.sqrt(2) * need:
+        # (also where the exact cone fails: the pyramid then needs up to √2 × more, found by a
+        # second audit)
+        sure = math.sqrt(2) * need
         notes.append(f"dynamics.cone = \"pyramid\" (inscribed) holds only mu/sqrt(2) = "
-                     f"{sc.friction / math.sqrt(2):.4g} along its diagonals: the friction check "
-                     f"is for the exact cone (mu >= {need:.4g}); the run's {sc.solver} solver "
-                     f"may find no distribution below dynamics.friction = {math.sqrt(2) * need:.4g} "
+                     f"{sc.friction / math.sqrt(2):.4g} along its tangent axes: the friction "
+                     f"check is for the exact cone (mu >= {need:.4g}); the run's {sc.solver} "
+                     f"solver may find no distribution below dynamics.friction = {sure:.4g} "
                      f"(sqrt(2) x {need:.4g}): set dynamics.cone = \"exact\" or raise "
                      "dynamics.friction")
     if sc.min_normal_force > 0:

@@ -570,7 +570,8 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
                     # (at √2 × nd or more the pyramid holds whatever its orientation)
                     needs += (f" with the exact cone, which mu = {mu} gives, but the inscribed "
                               "pyramid of dynamics.cone = \"pyramid\" allows only mu/sqrt(2) "
-                              f"= {mu / np.sqrt(2):.4g} along its diagonals")
+                              f"= {mu / np.sqrt(2):.4g} along its tangent axes (its edges, "
+                              "between them, reach mu)")
                     advice = (f"set dynamics.cone = \"exact\", raise dynamics.friction to "
                               f"{np.sqrt(2) * nd:.4g} (sqrt(2) x {nd:.4g}) or more")
                     key, value = "dynamics.cone", "pyramid"
@@ -579,11 +580,14 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
                               f"can carry {min_normal} N here")
                     advice = "lower dynamics.min_normal_force"
                     key, value = "dynamics.min_normal_force", min_normal
+            # (the first failing sample's μ; the run's own is `octopod check`'s, or the report
+            # mode's: found by a second audit, raising μ to each error's value took 14 runs)
             raise FrictionError(
                 f"{when}, {mode}: no force distribution keeps every stance foot (legs {stance}) "
                 f"inside its friction cone (mu = {mu}, minimum normal force {min_normal} N); "
                 f"{needs}; {advice}, or set dynamics.on_infeasible = \"report\" "
-                "to complete the run with these samples flagged",
+                "to complete the run with these samples flagged (later samples may need more: "
+                "octopod check gives the whole run's needed mu)",
                 key=key, value=value)
         fin = np.isfinite(need)
         yt[bad] = 0.0                      # the unconstrained optimum where nothing pushes

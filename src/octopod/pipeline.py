@@ -129,9 +129,9 @@ def sampling_warnings(plan: Plan, min_samples=MIN_SWING_SAMPLES) -> list:
     need = math.ceil((min_samples + 1) / float(np.min(T[k + 1] - T[k])))
     m = int(inside[j])
     return [f"sampling.rate = {plan.scenario.rate:g} Hz leaves {m} sample{'' if m == 1 else 's'} "
-            f"inside the shortest swing (t = {a:.3f} to {b:.3f} s, {1e3 * (b - a):.0f} ms): its peaks "
-            f"of torque, speed and force fall between samples; raise sampling.rate to at least "
-            f"{need} Hz"]
+            f"inside a swing (t = {a:.3f} to {b:.3f} s, {1e3 * (b - a):.0f} ms, the fewest): its "
+            f"peaks of torque, speed and force fall between samples; raise sampling.rate to at "
+            f"least {need} Hz"]
 
 
 def compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):

@@ -17,6 +17,7 @@ report is a new collector in its own module, appended in :func:`collectors`.
 
 from __future__ import annotations
 
+import numbers
 import os
 import platform
 import time
@@ -165,12 +166,13 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         raise InputError("expected None or a function progress(text, done=False)",
                          file="octopod.run", key="progress", value=type(progress).__name__)
     cores = os.cpu_count() or 1
-    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int)
-                             or not 1 <= jobs <= cores):
+    if jobs is not None and (isinstance(jobs, (bool, np.bool_))
+                             or not isinstance(jobs, numbers.Integral) or not 1 <= jobs <= cores):
         # as the command's --jobs: at most a worker per core (work bounded; found by the audit:
-        # jobs=8 forked eight workers on two cores)
+        # jobs=8 forked eight workers on two cores; a NumPy integer is one, a second audit)
         raise InputError(f"must be a whole number within 1 ... {cores} (the cores of this "
                          "machine)", file="octopod.run", key="jobs", value=jobs)
+    jobs = None if jobs is None else int(jobs)
     progress = progress or (lambda text, done=False: None)
     sc = _scenario(scenario, overrides, override_names)
     robot = robot_for(sc)
