@@ -223,6 +223,13 @@ def test_new_folders_get_umask_permissions(tmp_path):
         os.umask(old)
     assert stat.S_IMODE(os.stat(out).st_mode) == 0o755
     assert stat.S_IMODE(os.stat(out.parent).st_mode) == 0o755
+    # a --force rerun keeps the earlier run folder's permissions and group (a second audit: a
+    # private 2750 folder came back 755, its results world-readable)
+    os.chmod(out, 0o2750)
+    os.chown(out, -1, 65534)
+    assert cli(["run", "--out", out, "--no-plots", "--force", *FAST])[0] == 0
+    st = os.stat(out)
+    assert stat.S_IMODE(st.st_mode) == 0o2750 and st.st_gid == 65534
 
 
 def test_default_name_is_the_scenario_name_else_the_file_stem(tmp_path, monkeypatch):

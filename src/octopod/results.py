@@ -337,6 +337,14 @@ class OutputFolder:
         self._check_target()                # again: it may have appeared meanwhile
         old = None
         if os.path.lexists(self.target):
+            # the earlier run folder's permissions and group kept (a second audit: a private
+            # 2750 folder came back 755 from a --force rerun, its results world-readable)
+            st = os.stat(self.target)
+            try:
+                os.chown(self.tmp, -1, st.st_gid)
+            except OSError:
+                pass
+            os.chmod(self.tmp, st.st_mode & 0o7777)
             old = self.target.parent / f".octopod-{os.getpid()}-{secrets.token_hex(4)}.partial"
             os.rename(self.target, old)
             # marked like a temporary folder, so that a kill right now leaves nothing for good

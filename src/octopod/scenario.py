@@ -323,8 +323,8 @@ def too_few_samples(duration: float, rate: float, blame_duration=False):
     least = (f"path.duration >= {_up(1.0 / rate):g} s gives two" if blame_duration
              else f"sampling.rate >= {_up(1.0 / duration):g} Hz gives two")
     last = 1.0 / rate if blame_duration else duration
-    return (f"path.duration {duration:g} s x sampling.rate {rate:g} Hz is less than 1: fewer "
-            f"than two samples; {least} (t = 0 and {last:g} s), but a useful rate samples every "
+    return (f"path.duration {duration:.10g} s x sampling.rate {rate:.10g} Hz is less than 1: "
+            f"fewer than two samples; {least} (t = 0 and {last:g} s), but a useful rate samples every "
             "swing 10 times or more (octopod run warns below that, naming the rate it needs)")
 
 
