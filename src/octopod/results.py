@@ -243,9 +243,10 @@ class OutputFolder:
     Output safety (issue 9; README "Output folders"): an existing target is replaced only when it
     is an octopod run folder (:data:`RUN_MARKER`), only with ``force``, and only if it holds
     nothing but what that run wrote; anything else (an empty folder too) is refused before any
-    computation.  The temporary folder is made with the
-    usual umask permissions; the permissions of existing folders are never changed; a failed run
-    removes only what it created.
+    computation.  The temporary folder is made with the usual umask permissions (one that
+    replaces an earlier run folder is given that folder's permissions and group); the
+    permissions of existing folders are never changed; a failed run removes only what it
+    created.
     """
 
     def __init__(self, target: Path, force=False):
