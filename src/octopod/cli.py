@@ -279,11 +279,8 @@ def cmd_sweep(args, progress):
           f"{len(result.figures)} figures")
     for line in summary_lines(result):
         print(line)
-    if not args.no_plots and not result.figures and n:
-        from .sweep import load_sweep, no_figures_reason
-        why = no_figures_reason(load_sweep(args.sweep))
-        if why:
-            print(f"octopod: note: {why}", file=sys.stderr)
+    if result.no_figures:
+        print(f"octopod: note: {result.no_figures}", file=sys.stderr)
     if n and result.failed == n:
         # a sweep's designs may fail (out of reach...) and it still ends well; all of them
         # failing is worth a word (often one mistake shared by every design)

@@ -598,6 +598,7 @@ class SweepResult:
     wall_s: float
     figures: list = field(default_factory=list)
     parameters: list = field(default_factory=list)   # the parameter columns
+    no_figures: str | None = None   # why no figure was drawn where figures were asked for
 
 
 class _Journal:
@@ -805,11 +806,13 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                 own_cluster.close()
     rows = uniform_rows(rows_of(), sweep)
     write_table(rows, folder, sweep)
-    figures = plot_sweep(rows, sweep, folder / "figures") if figures else []
+    drawn = plot_sweep(rows, sweep, folder / "figures") if figures else []
     failed = sum(1 for r in rows if r["error"])
     return SweepResult(folder=folder, rows=rows, ran=ran, skipped=skipped, failed=failed,
-                       wall_s=time.perf_counter() - wall0, figures=figures,
-                       parameters=[par.column for par in sweep.parameters])
+                       wall_s=time.perf_counter() - wall0, figures=drawn,
+                       parameters=[par.column for par in sweep.parameters],
+                       no_figures=no_figures_reason(sweep) if figures and rows and not drawn
+                       else None)
 
 
 def _local_cluster(LocalCluster, n):
