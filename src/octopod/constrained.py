@@ -434,7 +434,7 @@ def _cone_problem(Fy, f0, normals, mu, min_normal, cone):
 
 
 def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-11, weights=None,
-                      cone="exact", offset=0, on_infeasible="error"):
+                      cone="exact", offset=0, on_infeasible="error", weightless=False):
     """x (n, n_cols, 2) minimizing ½ xᵀ W x (W = diag(``weights``), default the identity: the
     minimum norm) with every stance foot's force in its friction cone — exact (‖f_t‖ ≤ μ f_n
     about the surface normal) or the inscribed pyramid (:func:`cone_rows`) — and a normal force
@@ -442,6 +442,7 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
     infeasible problems.  ``weights=torque_weights()`` gives the torque-optimal distribution.
 
     Where no distribution exists: ``on_infeasible="error"`` raises :class:`FrictionError`
+    (``weightless``: the scenario's gravity is 0, which its message then names as the cause)
     naming the sample (``offset`` + its index: counted over the run), its time, static or
     dynamic, the stance legs and the μ it needs; ``"report"`` gives it the least-violation
     distribution — the same optimum with μ raised to 1.001 × the μ that sample needs
@@ -580,14 +581,25 @@ def solve_constrained(system: D.System, mu=0.5, min_normal=0.0, t=None, tol=1e-1
                               f"can carry {min_normal} N here")
                     advice = "lower dynamics.min_normal_force"
                     key, value = "dynamics.min_normal_force", min_normal
+            if weightless and key == "dynamics.friction":
+                # ``weightless``: dynamics.gravity = 0, so only the motion presses the feet on
+                # the ground and no μ is the cure (found by an audit: the message said to raise
+                # dynamics.friction)
+                needs += ("; with dynamics.gravity = 0 no weight presses the stance feet on the "
+                          "ground (the cause, not mu)")
+                advice = ("set dynamics.gravity > 0 (9.81 m/s^2 on Earth), "
+                          + ("raise dynamics.friction, " if np.isfinite(nd) else "")
+                          + "use dynamics.solver = \"min-norm\" (no friction cones)")
+                key, value = "dynamics.gravity", 0.0
             # (the first failing sample's μ; the run's own is `octopod check`'s, or the report
             # mode's: found by a second audit, raising μ to each error's value took 14 runs)
             raise FrictionError(
                 f"{when}, {mode}: no force distribution keeps every stance foot (legs {stance}) "
                 f"inside its friction cone (mu = {mu}, minimum normal force {min_normal} N); "
                 f"{needs}; {advice}, or set dynamics.on_infeasible = \"report\" "
-                "to complete the run with these samples flagged (later samples may need more: "
-                "octopod check gives the whole run's needed mu)",
+                "to complete the run with these samples flagged"
+                + (" (later samples may need more: octopod check gives the whole run's needed "
+                   "mu)" if key in ("dynamics.friction", "dynamics.cone") else ""),
                 key=key, value=value)
         fin = np.isfinite(need)
         yt[bad] = 0.0                      # the unconstrained optimum where nothing pushes

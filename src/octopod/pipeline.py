@@ -277,22 +277,6 @@ def default_jobs() -> int:
     return min(os.cpu_count() or 1, 2)
 
 
-def _weightless(e, sc: Scenario):
-    """A constrained solver's "no distribution in the cones" error with dynamics.gravity = 0:
-    nothing but the motion presses the feet on the ground, so the cause is the missing gravity,
-    not μ (found by the audit: the message said to raise dynamics.friction); ``e`` else."""
-    if sc.gravity != 0 or e.key != "dynamics.friction":
-        return e
-    head = e.reason.split("; raise dynamics.friction")[0]
-    more = "" if "no mu is enough" in head else "raise dynamics.friction, "
-    return type(e)(f"{head}; with dynamics.gravity = 0 no weight presses the stance feet on "
-                   "the ground (the cause, not mu): set "
-                   f"dynamics.gravity > 0 (9.81 m/s^2 on Earth), {more}use dynamics.solver = "
-                   "\"min-norm\" (no friction cones), or set dynamics.on_infeasible = "
-                   "\"report\" to complete the run with these samples flagged",
-                   file=e.file, key="dynamics.gravity", value=sc.gravity)
-
-
 def solve(system, sc: Scenario, t=None, offset=0, flags=False):
     """The scenario's solver: "min-norm" (the thesis'), "friction" (the same with feet inside
     their friction cones) or "torque" (least actuator torques, feet inside their cones).
@@ -306,25 +290,18 @@ def solve(system, sc: Scenario, t=None, offset=0, flags=False):
         weights = torque_weights(system.n_legs, system.n_modules) if sc.solver == "torque" \
             else None
 
-        def group(s, tt, idx, min_normal):
+        def group(s, tt, idx):
+            # (its error names the key a user would change: dynamics.friction, the pyramid's
+            # dynamics.cone, dynamics.min_normal_force or a zero dynamics.gravity)
             x, bad = solve_constrained(
-                s, mu=sc.friction, min_normal=min_normal, t=tt, weights=weights, cone=sc.cone,
-                offset=offset if idx is None else offset + int(idx[0]),
-                on_infeasible=sc.on_infeasible)
+                s, mu=sc.friction, min_normal=sc.min_normal_force, t=tt, weights=weights,
+                cone=sc.cone, offset=offset if idx is None else offset + int(idx[0]),
+                on_infeasible=sc.on_infeasible, weightless=sc.gravity == 0)
             # one array for by_stance to scatter: the flags as an extra unknown
             return np.concatenate([x, bad[:, None, :].astype(float)], 1)
 
-        def constrained(min_normal):
-            xb = D.by_stance(system, lambda s, tt, idx: group(s, tt, idx, min_normal), t)
-            return xb[:, :-1], xb[:, -1] > 0.5
-        try:
-            x, bad = constrained(sc.min_normal_force)
-        except InputError as e:
-            # (the solver's error names the key a user would change — dynamics.friction, the
-            # pyramid's dynamics.cone or dynamics.min_normal_force, by the sample's needed μ
-            # (constrained.solve_constrained); until the seventh session a second solve without
-            # the least normal force decided that here)
-            raise _weightless(e, sc) from None
+        xb = D.by_stance(system, group, t)
+        x, bad = xb[:, :-1], xb[:, -1] > 0.5
     else:
         x = D.solve(system, t=t, offset=offset)
         bad = np.zeros((len(system), 2), bool)
