@@ -26,6 +26,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import contextlib  # noqa: E402
+import select  # noqa: E402
 import signal  # noqa: E402
 import sys  # noqa: E402
 import threading  # noqa: E402
@@ -390,6 +391,17 @@ def _signals_and_warnings():
             signal.signal(sig, h)
 
 
+def _stdout_gone() -> bool:
+    """Whether stdout is a pipe (or socket) whose reader has closed it: ``poll`` reports an
+    error or a hang-up on its write end."""
+    try:
+        p = select.poll()
+        p.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in p.poll(0))
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def main(argv=None) -> int:
     try:
         args = parser().parse_args(argv)
@@ -399,17 +411,29 @@ def main(argv=None) -> int:
     progress = Progress(sys.stderr.isatty())
     commands = {"run": cmd_run, "check": cmd_check, "init": cmd_init, "system": cmd_system,
                 "report": cmd_report, "sweep": cmd_sweep}
+    code = None
     try:
         with _signals_and_warnings():
-            return commands[args.command](args, progress)
-    except BrokenPipeError:
-        # stdout closed by the reader (octopod check X | head): end quietly
+            code = commands[args.command](args, progress)
+        # flushed here, where a reader that went away is caught below, not at the interpreter's
+        # shutdown (a traceback-like "Exception ignored" and status 120)
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError as e:
+        if not _stdout_gone():              # (a worker's pipe, not stdout: a bug)
+            return _internal_error(e, args)
+        # stdout closed by its reader (octopod run | head -1): Python's recipe (signal module,
+        # "Note on SIGPIPE"): devnull over stdout, so that nothing more is written to the pipe,
+        # and end quietly.  The status is the command's own, 0: every command writes its
+        # stdout only after its work is done (a run's folder, a sweep's table and figures are
+        # complete and committed; check's verdict is made), so the work did not fail, only
+        # the reader left early (audit 7b: a completed run exited 1)
         try:
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())
         except (OSError, ValueError):
             pass
-        return 1
+        return 0 if code is None else code
     except InputError as e:
         if args.debug:
             traceback.print_exc()
@@ -419,12 +443,17 @@ def main(argv=None) -> int:
         print("octopod: interrupted", file=sys.stderr)
         return 128 + (e.args[0] if isinstance(e, _Signal) else signal.SIGINT)
     except Exception as e:  # noqa: BLE001 - anything else is a bug: exit 1
-        if args.debug:
-            traceback.print_exc()
-        print(f"octopod: internal error: {type(e).__name__}: {one_line(str(e))} (run with "
-              "--debug for a "
-              "traceback)", file=sys.stderr)
-        return 1
+        return _internal_error(e, args)
+
+
+def _internal_error(e, args) -> int:
+    """A bug: one line (``--debug``: the traceback too), exit status 1."""
+    if args.debug:
+        traceback.print_exception(e)
+    print(f"octopod: internal error: {type(e).__name__}: {one_line(str(e))} (run with "
+          "--debug for a "
+          "traceback)", file=sys.stderr)
+    return 1
 
 
 def entry():

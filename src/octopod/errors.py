@@ -21,10 +21,12 @@ class InputError(Exception):
         if key is not None:
             parts.append(f"key '{key}'" if _printable(str(key)) == str(key) else f"key {key!r}")
         if value is not None:
-            v = repr(value)
+            v = _one_line_repr(value)
             parts.append(f"value {v if len(v) < 80 else v[:77] + '...'}")
         head = ": ".join(parts[:1]) + (", " if len(parts) > 1 else "") + ", ".join(parts[1:])
-        super().__init__(f"{head}: {reason}" if parts else reason)
+        # one line whatever the reason holds (a control character shown escaped, as the
+        # command line shows it: :func:`one_line`)
+        super().__init__(one_line(f"{head}: {reason}" if parts else reason))
 
     def __reduce__(self):
         # pickles (from a worker process) as the same class with the same fields and message
@@ -38,6 +40,14 @@ class InputError(Exception):
             sep = ", " if msg.startswith("key '") else ": "
             self.args = (f"{_printable(str(file))}{sep}{msg}",)
         return self
+
+
+def _one_line_repr(value) -> str:
+    """``repr(value)`` on one line: a repr that spans lines (a NumPy array's, one row a line;
+    audit 7b) with each line break and the indentation after it as one space (a string's repr
+    never spans lines: its own newlines are escaped)."""
+    v = repr(value)
+    return " ".join(v.split()) if "\n" in v or "\r" in v else v
 
 
 def _printable(text):

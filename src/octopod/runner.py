@@ -17,6 +17,7 @@ report is a new collector in its own module, appended in :func:`collectors`.
 
 from __future__ import annotations
 
+import inspect
 import numbers
 import os
 import platform
@@ -116,6 +117,35 @@ def _flag(name, value):
     return bool(value)
 
 
+def progress_function(progress, file="octopod.run"):
+    """The ``progress`` argument of :func:`run` (and of :func:`~octopod.sweep.run_sweep`) as a
+    function ``progress(text, done=False)``: None is silent; a callable of that signature is
+    used as it is; a callable of one argument, ``progress(text)`` (``print``, ``log.info``,
+    ``lambda text: ...``), is told the text alone (``done`` marks the last line of a stage,
+    which such a function does not need; audit 7b: a TypeError deep in the run).  Anything
+    else, or a callable that takes neither, is refused before any work (an
+    :class:`~octopod.errors.InputError` naming what it takes)."""
+    if progress is None:
+        return lambda text, done=False: None
+    want = "expected None or a function progress(text, done=False) or progress(text)"
+    if not callable(progress):
+        raise InputError(want, file=file, key="progress", value=type(progress).__name__)
+    try:
+        sig = inspect.signature(progress)
+    except (TypeError, ValueError):         # (a callable whose signature Python cannot tell:
+        return progress                     # taken as documented)
+    for args, kwargs in ((("text",), {"done": True}), (("text",), {})):
+        try:
+            sig.bind(*args, **kwargs)
+        except TypeError:
+            continue
+        if kwargs:
+            return progress
+        return lambda text, done=False: progress(text)
+    name = getattr(progress, "__qualname__", None) or type(progress).__name__
+    raise InputError(f"{want}; this one takes {sig}", file=file, key="progress", value=name)
+
+
 def _scenario(scenario, overrides, override_names):
     # the library's arguments checked like the command's (found by the audit: a dict or a
     # number here, or a list of overrides, were a TypeError or an AttributeError)
@@ -152,8 +182,10 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
     default) into ``out`` (default ``runs/<name>/``): results and reactions tables (``fmt`` "csv"
     or "parquet"), ``summary.json``, the resolved ``scenario.toml``, ``robot.toml`` and, with
     ``plots``, the figures.  ``overrides`` {"gait.stride": 0.2, ...}: dotted scenario keys set
-    on top of the file (:func:`~octopod.scenario.load_scenario`).  ``progress(text, done=False)``
-    is told how far it is.  An existing ``out`` is replaced only if it is an earlier run's folder
+    on top of the file (:func:`~octopod.scenario.load_scenario`; NumPy arrays and numbers are
+    taken as the lists and numbers they hold).  ``progress(text, done=False)`` is told how far
+    it is (``done``: the last line of a stage); a function of one argument, ``progress(text)``
+    such as ``print``, is told the text alone (:func:`progress_function`).  An existing ``out`` is replaced only if it is an earlier run's folder
     and ``force`` is given (:class:`~octopod.results.OutputFolder`).  With ``report``, the
     interactive ``report.html`` (:mod:`octopod.report`) is built from the folder's files before
     it is committed.
@@ -162,9 +194,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
     if fmt not in ("csv", "parquet"):
         raise InputError('must be "csv" or "parquet"', file="octopod.run", key="fmt", value=fmt)
     plots, force, report = _flag("plots", plots), _flag("force", force), _flag("report", report)
-    if progress is not None and not callable(progress):
-        raise InputError("expected None or a function progress(text, done=False)",
-                         file="octopod.run", key="progress", value=type(progress).__name__)
+    progress = progress_function(progress)
     cores = os.cpu_count() or 1
     if jobs is not None and (isinstance(jobs, (bool, np.bool_))
                              or not isinstance(jobs, numbers.Integral) or not 1 <= jobs <= cores):
@@ -173,7 +203,6 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         raise InputError(f"must be a whole number within 1 ... {cores} (the cores of this "
                          "machine)", file="octopod.run", key="jobs", value=jobs)
     jobs = None if jobs is None else int(jobs)
-    progress = progress or (lambda text, done=False: None)
     sc = _scenario(scenario, overrides, override_names)
     robot = robot_for(sc)
     jobs = default_jobs() if jobs is None else jobs

@@ -134,12 +134,48 @@ class _Keys:
                 if not isinstance(v, dict):
                     raise self.err(k, v, "expected a table")
                 for kk in v:
+                    if k == "robot" and kk not in _SCHEMA[k]:
+                        raise self.robot_key_error(kk)
                     if kk not in _SCHEMA[k]:
                         raise self.err(f"{k}.{kk}", None, "unknown key (expected one of: "
                                        f"{', '.join(sorted(_SCHEMA[k]))})")
             elif k not in _SCHEMA[""]:
                 raise self.err(k, None, "unknown key (expected one of: "
                                f"{', '.join(sorted(set(_SCHEMA) - {''} | _SCHEMA['']))})")
+
+    def robot_key_error(self, kk):
+        """A robot-file key (``robot.inertia.module1.mass``) where the scenario's [robot] table
+        has only ``file``: where such a key can be set or varied instead (audit 7b: "unknown key
+        (expected one of: file)" said none of it)."""
+        key = f"robot.{kk}"
+        full = next((g for g in self.given if g == key or g.startswith(key + ".")), None)
+        if full is None:                    # the file's own: its first key under the table
+            full, node = key, self.data["robot"][kk]
+            while isinstance(node, dict) and node:
+                k0 = next(iter(node))
+                full, node = f"{full}.{k0}", node[k0]
+        try:
+            value = self.get(full, None)[0]
+        except AttributeError:              # (a table given a value on the way: robot.x=1)
+            value = None
+        value = None if isinstance(value, dict) else value
+        sweep = f"octopod sweep (a [[parameter]] with key = \"{full}\")"
+        if self._given(key) is None:
+            why = (f"the scenario's [robot] table takes only 'file' (the robot file to use): "
+                   f"robot-file keys such as {full} go in the robot file, or a copy of it given "
+                   f"by robot.file, or are varied by {sweep}")
+            return self.err(key, None, why)
+        if self.source == "command line":
+            why = ("is a robot-file key: --set sets scenario keys only (of [robot], only "
+                   f"robot.file): vary it with {sweep}, or edit the robot file, or a copy of it "
+                   "given by --set robot.file=COPY.toml")
+        else:
+            why = ("is a robot-file key: overrides set scenario keys only (of [robot], only "
+                   f"robot.file): vary it with {sweep}, pass load_scenario(path, "
+                   f"robot_overrides={{\"{full.removeprefix('robot.')}\": ...}}) as the "
+                   "scenario, or edit the robot file, or a copy of it given by "
+                   "overrides[\"robot.file\"]")
+        return self.err(key, value, why)
 
     def get(self, key, default):
         node = self.data
@@ -170,6 +206,22 @@ class _Keys:
         return v
 
 
+def _plain(value):
+    """An override's value with NumPy arrays and scalars as the Python lists and numbers they
+    hold (``.tolist()``), inside lists, tuples and tables too, so that they are checked as the
+    file's own values: a library user's ``np.array([[3, 7], ...])`` for gait.order works as the
+    list (audit 7b: refused, its repr spread over four lines)."""
+    if isinstance(value, (np.ndarray, np.generic)):
+        return value.tolist()
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    if isinstance(value, tuple):
+        return tuple(_plain(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
 def apply_overrides(data: dict, overrides) -> dict:
     """``data`` (a parsed scenario) with ``overrides`` {"gait.stride": 0.2, ...} (dotted keys,
     TOML values) set on top, tables created as needed; ``data`` itself is not changed."""
@@ -198,6 +250,8 @@ def load_scenario(path=None, overrides=None, override_names=None,
     carried by the scenario to :func:`robot_for`."""
     if overrides:
         load_scenario(path)                 # the file must be valid on its own, too
+        if isinstance(overrides, dict):     # (NumPy values as the lists and numbers they hold)
+            overrides = {key: _plain(v) for key, v in overrides.items()}
     default = _read_toml(default_scenario_path())
     if path is None:
         data, file, base = {}, "<default scenario>", "."

@@ -709,10 +709,12 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
     """Run a sweep file (the packaged example when ``path`` is None) into ``out`` (default
     ``runs/<name>/``) on Dask: on ``client`` if given, else on the cluster at ``scheduler``
     (``tcp://host:port``), else on a ``LocalCluster`` of ``workers`` processes (default: the
-    cores) with one thread each.  ``progress(text, done=False)`` is told how far it is;
+    cores) with one thread each.  ``progress(text, done=False)`` (or ``progress(text)``, as
+    :func:`octopod.run`'s) is told how far it is;
     ``figures`` False skips the figures."""
     wall0 = time.perf_counter()
-    progress = progress or (lambda text, done=False: None)
+    from .runner import progress_function
+    progress = progress_function(progress, file="run_sweep")   # (as octopod.run's)
     if out is not None and (not isinstance(out, (str, os.PathLike)) or str(out) == ""):
         # as octopod.run's out: "" is a mistake (an empty variable), not the default folder
         raise InputError("expected a folder's path (or None for runs/<name>/)",
