@@ -330,3 +330,53 @@ def test_feasibility_columns_compiled_equal_numpy():
             assert np.abs(a[k] - b[k]).max() <= 1e-3 * b[k].max()
         elif not k.startswith("_mu_bound"):
             _same(a[k], b[k])
+
+
+def test_geometry_kept_while_the_feet_stay_equals_geometry_made_anew(chunk):
+    """mu_sequence keeps each module's QR and internal forces from sample to sample while its
+    stance feet stay where they are (block_nullspace's cache, moments about the module's first
+    stance foot): the same certified optimum as the null space made anew at every sample, to
+    round-off, on both modes of a chunk of the default run; and a foot moved within a phase
+    (the cache's key) is not given the old geometry."""
+    from octopod._feaskernel import set_geometry_cache
+    robot, st, contact, joint, normals, grf, f12, A, b = chunk
+    p, mod, _, nrm, run, legs = _inputs(robot, st, contact, joint, normals, grf, f12, 1)
+    z0 = np.stack([_inputs(robot, st, contact, joint, normals, grf, f12, mode)[2]
+                   for mode in (1, 0)], 1)
+    # a foot of module 1 moved by 2 cm at one sample inside a phase (samples around it: the
+    # same phase label), and back at the next
+    j = next(i for i in range(5, len(run) - 5) if (run[i - 5:i + 6] == run[i]).all())
+    p2 = p.copy()
+    p2[j, 0, :2] += 0.02
+    out = {}
+    old = set_geometry_cache(True)
+    try:
+        for on in (True, False):
+            set_geometry_cache(on)
+            out[on] = (mu_sequence(p, mod, z0, nrm, run, legs),
+                       mu_sequence(p2, mod, z0, nrm, run, legs))
+    finally:
+        set_geometry_cache(old)
+    for k in range(2):
+        (mu1, f1, s1, _), (mu0, f0, s0, _) = out[True][k], out[False][k]
+        both = (s1 == 1) & (s0 == 1)
+        assert both.mean() > 0.9
+        assert np.abs(mu1[both] - mu0[both]).max() <= 1e-10 * max(1.0, mu0[both].max())
+        # the witness forces of both are in the cones of their μ
+        fn = (f1 * nrm[:, None]).sum(-1)
+        ft = np.linalg.norm(f1 - fn[..., None] * nrm[:, None], axis=-1)
+        assert (ft <= mu1[..., None] * fn + 1e-9 * np.abs(f1).max()).all()
+    # the moved foot changed that sample's problem (else the key would not be tested)
+    (mu_a, _, sa, _), (mu_b, _, sb, _) = out[False]
+    assert sa[j].all() and sb[j].all() and np.abs(mu_b[j] - mu_a[j]).max() > 1e-4
+    # its witness forces balance the moved geometry's modules as the solver's (z0) do: the
+    # feet's total force (F_12 is internal to the robot) and each module's moment about the
+    # joint (where F_12 acts)
+    f_b = out[True][1][1][j]                                  # (2, c, 3)
+    for ln in range(2):
+        zf = z0[j, ln, :-3].reshape(-1, 3)
+        tol = 1e-9 * np.abs(zf).max()
+        assert np.abs(f_b[ln].sum(0) - zf.sum(0)).max() <= tol
+        for m in (0, 1):
+            sel = mod[j] == m
+            assert np.abs(np.cross(p2[j][sel], f_b[ln][sel] - zf[sel]).sum(0)).max() <= tol

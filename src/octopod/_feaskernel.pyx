@@ -46,6 +46,9 @@ cdef enum:
 
 #: the null space module by module where it applies (:func:`block_nullspace`), else one QR
 cdef bint BLOCKS = True
+#: :func:`mu_sequence` keeps each module's QR and internal forces while its stance feet stay
+#: where they are (:class:`ModGeo`; off only for the tests)
+cdef bint GEO_CACHE = True
 #: a module whose wrench map's R has a diagonal below this fraction of its largest (feet
 #: nearly on a line) takes the one-QR path: the F_12 directions, A_j⁺ (e_r, 0), are then
 #: computed to ≈ 1e-16 / BLOCK_RCOND
@@ -283,7 +286,85 @@ cdef inline void apply_q6(const double* V, int mj, double* x) noexcept nogil:
             x[i] -= 2.0 * sv * V[i * 6 + a]
 
 
-cdef int block_nullspace(int c, const double* p, const long* mod, double* N) noexcept nogil:
+cdef struct ModGeo:
+    # the part of :func:`block_nullspace` for one module that depends only on where its stance
+    # feet are relative to each other (a module's internal forces do not depend on the point
+    # moments are taken about): :func:`mu_sequence` keeps it from sample to sample while the
+    # module's stance feet stay where they are (a support phase: the feet do not move)
+    bint valid
+    int cnt
+    double d[3 * CMAX]            # the feet from the module's first stance foot, (cnt, 3)
+    double V[3 * CMAX * 6]        # the Householder vectors of the QR of A'_jᵀ (mj × 6)
+    double R[36]                  # its R (6 × 6, upper)
+    double X[3 * CMAX * 3 * CMAX] # the internal forces: mj × (mj − 6), leading dimension 3 CMAX
+
+
+cdef int module_qr(int cnt, const double* d, ModGeo* G) noexcept nogil:
+    """G := the QR of A'_jᵀ (mj × 6, mj = 3 cnt) for feet at d (cnt × 3) from the module's first
+    stance foot — the force rows (identity) and the moment rows ([d]×) of each foot — by
+    Householder reflectors, and the module's internal forces Q e_t, t = 6 … mj − 1.  Returns 1,
+    or 0 where A'_j is (nearly) rank deficient (feet nearly on a line: the general path)."""
+    cdef double At[3 * CMAX * 6]
+    cdef double x[3 * CMAX]
+    cdef int mj = 3 * cnt, i, t, r, a, l
+    cdef double nx, alpha, sv, rmax = 0.0
+    G.valid = False
+    for i in range(mj * 6):
+        At[i] = 0.0
+    for t in range(cnt):
+        for r in range(3):
+            At[(3 * t + r) * 6 + r] = 1.0
+            G.d[3 * t + r] = d[3 * t + r]
+        At[(3 * t + 0) * 6 + 4] = d[3 * t + 2]
+        At[(3 * t + 0) * 6 + 5] = -d[3 * t + 1]
+        At[(3 * t + 1) * 6 + 3] = -d[3 * t + 2]
+        At[(3 * t + 1) * 6 + 5] = d[3 * t + 0]
+        At[(3 * t + 2) * 6 + 3] = d[3 * t + 1]
+        At[(3 * t + 2) * 6 + 4] = -d[3 * t + 0]
+    for a in range(6):
+        nx = 0.0
+        for i in range(a, mj):
+            nx += At[i * 6 + a] * At[i * 6 + a]
+        nx = sqrt(nx)
+        alpha = -nx if At[a * 6 + a] >= 0.0 else nx
+        for i in range(mj):
+            G.V[i * 6 + a] = At[i * 6 + a] if i >= a else 0.0
+        G.V[a * 6 + a] -= alpha
+        sv = 0.0
+        for i in range(a, mj):
+            sv += G.V[i * 6 + a] * G.V[i * 6 + a]
+        sv = sqrt(sv)
+        if not sv > 0.0:
+            return 0
+        for i in range(a, mj):
+            G.V[i * 6 + a] /= sv
+        for l in range(a, 6):
+            sv = 0.0
+            for i in range(a, mj):
+                sv += G.V[i * 6 + a] * At[i * 6 + l]
+            for i in range(a, mj):
+                At[i * 6 + l] -= 2.0 * sv * G.V[i * 6 + a]
+        for l in range(6):
+            G.R[a * 6 + l] = At[a * 6 + l] if l >= a else 0.0
+        if fabs(G.R[a * 6 + a]) > rmax:
+            rmax = fabs(G.R[a * 6 + a])
+    for a in range(6):
+        if not fabs(G.R[a * 6 + a]) > BLOCK_RCOND * rmax:
+            return 0                        # feet (nearly) on a line: the general path
+    # the module's internal forces: Q e_t, t = 6 .. mj − 1 (Q = H_0 … H_5)
+    for t in range(6, mj):
+        for i in range(mj):
+            x[i] = 1.0 if i == t else 0.0
+        apply_q6(G.V, mj, x)
+        for i in range(mj):
+            G.X[i * 3 * CMAX + t - 6] = x[i]
+    G.cnt = cnt
+    G.valid = True
+    return 1
+
+
+cdef int block_nullspace(int c, const double* p, const long* mod, double* N,
+                         ModGeo* cache=NULL) noexcept nogil:
     """N (3c + 3 rows, leading dimension KMAX) := an orthonormal basis of the null space of the
     module balances built module by module, where each module has ≥ 3 stance feet whose
     wrench map A_j (6 × 3 c_j: forces; moments p × f about the joint) has full rank: the null
@@ -292,20 +373,26 @@ cdef int block_nullspace(int c, const double* p, const long* mod, double* N) noe
     A_2⁺ (−e_r, 0): module 1 receives −F_12), orthonormalized (Cholesky of their Gram).  The
     groups are orthogonal (range(A_jᵀ) ⟂ null(A_j)); the same subspace as :func:`nullspace`,
     at a fraction of its cost.  Returns 1, or 0 where it does not apply (N then partly written:
-    the caller builds it by :func:`nullspace`)."""
+    the caller builds it by :func:`nullspace`).
+
+    The QR is of A'_jᵀ, moments about the module's first stance foot p₀ (:func:`module_qr`):
+    A'_j = T A_j with T = [I 0; −[p₀]× I] invertible, so the same null space, and
+    A_j⁺ b = A'_j⁺ T b.  With ``cache`` (two :class:`ModGeo`; NULL: none) a module whose stance
+    feet are where they were at the last call (their positions from p₀ the same to 1e-14 of
+    their size) keeps its QR and internal forces, and only its F_12 directions are computed."""
     cdef int idx[2][CMAX]
     cdef int cnt[2]
-    cdef double At[3 * CMAX * 6]
-    cdef double V[3 * CMAX * 6]
-    cdef double R[36]
     cdef double W[ZMAX * 3]
     cdef double x[3 * CMAX]
     cdef double u[6]
+    cdef double bq[6]
     cdef double G[9]
     cdef double Lc[9]
-    cdef int m = 3 * c + 3, kk = m - NEQ, i, j, t, r, q, l, a, col = 0, mj
-    cdef double nx, alpha, sv, rmax, sgn
-    cdef bint second = False
+    cdef int m = 3 * c + 3, kk = m - NEQ, i, j, t, r, q, l, a, col = 0, mj, i0
+    cdef double sv, sgn, tol
+    cdef bint second = False, hit
+    cdef ModGeo local
+    cdef ModGeo* M
     cnt[0] = cnt[1] = 0
     for i in range(c):
         idx[mod[i]][cnt[mod[i]]] = i
@@ -316,73 +403,48 @@ cdef int block_nullspace(int c, const double* p, const long* mod, double* N) noe
         W[i] = 0.0
     for j in range(2):
         mj = 3 * cnt[j]
-        # A_jᵀ (mj × 6): the force rows (identity) and the moment rows ([p]×) of each foot
-        for i in range(mj * 6):
-            At[i] = 0.0
+        M = &cache[j] if cache != NULL else &local
+        i0 = idx[j][0]
+        tol = 0.0
         for t in range(cnt[j]):
-            i = idx[j][t]
             for r in range(3):
-                At[(3 * t + r) * 6 + r] = 1.0
-            At[(3 * t + 0) * 6 + 4] = p[3 * i + 2]
-            At[(3 * t + 0) * 6 + 5] = -p[3 * i + 1]
-            At[(3 * t + 1) * 6 + 3] = -p[3 * i + 2]
-            At[(3 * t + 1) * 6 + 5] = p[3 * i + 0]
-            At[(3 * t + 2) * 6 + 3] = p[3 * i + 1]
-            At[(3 * t + 2) * 6 + 4] = -p[3 * i + 0]
-        # Householder QR of A_jᵀ
-        rmax = 0.0
-        for a in range(6):
-            nx = 0.0
-            for i in range(a, mj):
-                nx += At[i * 6 + a] * At[i * 6 + a]
-            nx = sqrt(nx)
-            alpha = -nx if At[a * 6 + a] >= 0.0 else nx
-            for i in range(mj):
-                V[i * 6 + a] = At[i * 6 + a] if i >= a else 0.0
-            V[a * 6 + a] -= alpha
-            sv = 0.0
-            for i in range(a, mj):
-                sv += V[i * 6 + a] * V[i * 6 + a]
-            sv = sqrt(sv)
-            if not sv > 0.0:
-                return 0
-            for i in range(a, mj):
-                V[i * 6 + a] /= sv
-            for l in range(a, 6):
-                sv = 0.0
-                for i in range(a, mj):
-                    sv += V[i * 6 + a] * At[i * 6 + l]
-                for i in range(a, mj):
-                    At[i * 6 + l] -= 2.0 * sv * V[i * 6 + a]
-            for l in range(6):
-                R[a * 6 + l] = At[a * 6 + l] if l >= a else 0.0
-            if fabs(R[a * 6 + a]) > rmax:
-                rmax = fabs(R[a * 6 + a])
-        for a in range(6):
-            if not fabs(R[a * 6 + a]) > BLOCK_RCOND * rmax:
-                return 0                        # feet (nearly) on a line: the general path
-        # the module's internal forces: Q e_t, t = 6 .. mj − 1 (Q = H_0 … H_5)
-        for t in range(6, mj):
-            for i in range(mj):
-                x[i] = 1.0 if i == t else 0.0
-            apply_q6(V, mj, x)
+                x[3 * t + r] = p[3 * idx[j][t] + r] - p[3 * i0 + r]
+                if fabs(x[3 * t + r]) > tol:
+                    tol = fabs(x[3 * t + r])
+        tol *= 1e-14
+        hit = cache != NULL and M.valid and M.cnt == cnt[j]
+        if hit:
+            for t in range(mj):
+                if not fabs(x[t] - M.d[t]) <= tol:
+                    hit = False
+                    break
+        if not hit and not module_qr(cnt[j], x, M):
+            return 0
+        # the module's internal forces: its columns of N
+        for t in range(mj - 6):
             for q in range(m):
                 N[q * KMAX + col] = 0.0
             for q in range(cnt[j]):
                 for r in range(3):
-                    N[(3 * idx[j][q] + r) * KMAX + col] = x[3 * q + r]
+                    N[(3 * idx[j][q] + r) * KMAX + col] = M.X[(3 * q + r) * 3 * CMAX + t]
             col += 1
-        # the F_12 directions: the least-norm feet forces A_j⁺ (s_j e_r, 0) = Q [R⁻ᵀ b; 0]
+        # the F_12 directions: the least-norm feet forces A_j⁺ (s_j e_r, 0) = Q [R⁻ᵀ b; 0],
+        # b = T (s_j e_r, 0) = (s_j e_r, −p₀ × s_j e_r) (p₀ from the joint point)
         sgn = 1.0 if j == 0 else -1.0
         for r in range(3):
             for a in range(6):
-                sv = (sgn if a == r else 0.0)
+                bq[a] = 0.0
+            bq[r] = sgn
+            bq[3 + (r + 1) % 3] = -sgn * p[3 * i0 + (r + 2) % 3]
+            bq[3 + (r + 2) % 3] = sgn * p[3 * i0 + (r + 1) % 3]
+            for a in range(6):
+                sv = bq[a]
                 for q in range(a):
-                    sv -= R[q * 6 + a] * u[q]
-                u[a] = sv / R[a * 6 + a]
+                    sv -= M.R[q * 6 + a] * u[q]
+                u[a] = sv / M.R[a * 6 + a]
             for i in range(mj):
                 x[i] = u[i] if i < 6 else 0.0
-            apply_q6(V, mj, x)
+            apply_q6(M.V, mj, x)
             for q in range(cnt[j]):
                 for l in range(3):
                     W[(3 * idx[j][q] + l) * 3 + r] = x[3 * q + l]
@@ -424,18 +486,18 @@ cdef int block_nullspace(int c, const double* p, const long* mod, double* N) noe
 
 
 cdef void setup_geometry(Prob* P, int c, const double* p, const long* mod,
-                         const double* nrm) noexcept nogil:
+                         const double* nrm, ModGeo* cache=NULL) noexcept nogil:
     """The part of a sample's problem that its dynamics modes share: p (c × 3) stance feet
     from the joint point, mod (c) their module (0, 1), nrm (c × 3) unit normals — the null
     space of the module balances and the feet's rows of it (:func:`setup_forces` adds a mode's
-    forces)."""
+    forces); ``cache``: :func:`block_nullspace`'s (NULL: none)."""
     cdef double A[ZMAX * NEQ]
     cdef double N[ZMAX * KMAX]
     cdef int m = 3 * c + 3, k = m - NEQ, i, r, o
     P.ab_mask = -1                      # no ApexBasis of this geometry yet
     P.c = c
     P.k = k
-    if BLOCKS and block_nullspace(c, p, mod, N):
+    if BLOCKS and block_nullspace(c, p, mod, N, cache):
         setup_rows(P, c, N, nrm)
         return
     # Aᵀ = M: rows 6 j + (0..2) forces of module j, 6 j + (3..5) moments about the joint
@@ -2432,7 +2494,9 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
     (B, 3c + 3) or (B, M, 3c + 3) the solver's (stance forces in leg order, F_12) in each of M
     modes, nrm (B, c, 3) unit normals, run (B,) support-phase labels (consecutive samples with
     the same label are consecutive samples of one phase), legs (B, c) the stance legs.  The
-    modes of a sample share its null space (:func:`setup_geometry`, computed once).
+    modes of a sample share its null space (:func:`setup_geometry`, computed once), and each
+    module keeps its QR and internal forces from the sample before while its stance feet stay
+    where they are (:func:`block_nullspace`'s cache).
 
     Each mode is a sequence: each problem starts from the previous solved one of its mode (the
     *neighbour*): μ = 0 again if it was zero (:func:`zero_friction`); else Newton
@@ -2485,6 +2549,8 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
     cdef char apex[CMAX]
     cdef double m = 0.0
     cdef bint zero = False
+    cdef ModGeo geo[2]
+    geo[0].valid = geo[1].valid = False
     for ln in range(MMODES):
         lanes[ln].have = lanes[ln].prev_zero = lanes[ln].prev_cert = lanes[ln].pred = False
         lanes[ln].lab = 0
@@ -2493,7 +2559,8 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
         lanes[ln].prev_mu = lanes[ln].prev2_mu = 0.0
     with nogil:
         for bi in range(B):
-            setup_geometry(&P, c, &p[bi, 0, 0], &mod[bi, 0], &nrm[bi, 0, 0])
+            setup_geometry(&P, c, &p[bi, 0, 0], &mod[bi, 0], &nrm[bi, 0, 0],
+                           geo if GEO_CACHE else NULL)
             for ln in range(M):
                 setup_forces(&P, &zz[bi, ln, 0])
                 ok = solve_one(&P, &lanes[ln], &lanes[0], ln, bi, run,
@@ -2664,6 +2731,16 @@ def newton_from(const double[:, ::1] p, const long[::1] mod, const double[::1] z
     r = newton(&P, fst, mu_start, act, apex, False, near, iters, y, &m)
     forces(&P, y, fw)
     return r, m, np.array([fw[i] * P.scale for i in range(3 * c)]).reshape(c, 3)
+
+
+def set_geometry_cache(bint on):
+    """Whether :func:`mu_sequence` keeps each module's part of the null space from sample to
+    sample while its stance feet stay where they are (:class:`ModGeo`; default on); returns the
+    previous setting (for the tests)."""
+    global GEO_CACHE
+    old = GEO_CACHE
+    GEO_CACHE = on
+    return old
 
 
 def set_ipm(bint on, int maxit=-1):
