@@ -49,6 +49,12 @@ cdef bint BLOCKS = True
 #: :func:`mu_sequence` keeps each module's QR and internal forces while its stance feet stay
 #: where they are (:class:`ModGeo`; off only for the tests)
 cdef bint GEO_CACHE = True
+#: a warm Newton try (:func:`warm_newton`) whose residual is still above GIVEUP_RES after
+#: GIVEUP_IT steps gives up (measured on the default run at 100 Hz: the warm tries that
+#: certify are below 1e-2 after 3 steps but for 1 in 400, those that fail above it in 2 of 3;
+#: the kernel 8 % faster, as many certified; at 1 kHz the same time)
+cdef int GIVEUP_IT = 3
+cdef double GIVEUP_RES = 1e-2
 #: a module whose wrench map's R has a diagonal below this fraction of its largest (feet
 #: nearly on a line) takes the one-QR path: the F_12 directions, A_j⁺ (e_r, 0), are then
 #: computed to ≈ 1e-16 / BLOCK_RCOND
@@ -970,7 +976,8 @@ cdef inline bint reduced_ok(const Prob* P, const char* apex) noexcept nogil:
 
 
 cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, char* apex,
-                bint carried, double near, int iters, double* y, double* mu_out) noexcept nogil:
+                bint carried, double near, int iters, double* y, double* mu_out,
+                bint giveup=False) noexcept nogil:
     """:func:`octopod.feasibility._mu_newton` on one problem from the forces ``fst`` (c × 3,
     scaled) and ``mu_start``; with ``carried``, ``act`` and ``apex`` are the start's kinds of
     feet (else they are found by the rule ``near``).  Returns 1 with a certificate (else ≤ 0:
@@ -979,7 +986,8 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     The steps: :func:`kkt_reduced` where there are unloaded feet (and their rows are
     independent), a chord step with the last LU where the kinds of feet are those of its
     factorization, the last step was full and the residual fell by ``CHORD``, else the whole
-    system by LU."""
+    system by LU.  With ``giveup``, −10 where the residual is still above GIVEUP_RES after
+    GIVEUP_IT steps (:func:`warm_newton`'s tries)."""
     cdef int c = P.c, k = P.k, i, j, l, r, n, it, hh, col
     cdef double rhs[NMAX]
     cdef double fnew[CMAX * 3]
@@ -1088,6 +1096,8 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 for r in range(3):
                     if not fabs(Q.fa[3 * i + r]) <= res:
                         res = fabs(Q.fa[3 * i + r])
+        if giveup and it >= GIVEUP_IT and res > GIVEUP_RES:
+            return -10
         if not isfinite(res):
             bad = True
             break
@@ -2240,6 +2250,43 @@ cdef struct Lane:
     char papex[CMAX]
 
 
+cdef int warm_newton(const Prob* P, const Lane* S, Py_ssize_t bi, const double* fst,
+                     const char* kact, const char* kapex, int warm_iters, bint giveup,
+                     double* y, double* m, char* act, char* apex) noexcept nogil:
+    """Route 2 of :data:`HOW` (a problem inside a phase after a certified neighbour): Newton
+    with the neighbour's kinds of feet ``kact``, ``kapex`` — first from the parabola through the
+    phase's last three optima (the line through two), then from the neighbour's forces ``fst``
+    (``warm_iters`` each).  With ``giveup`` a try whose residual is still above GIVEUP_RES after
+    GIVEUP_IT iterations stops there (:func:`newton`).  Returns 1 with a certificate (y, m,
+    act, apex Newton's point), else −10 if a try gave up, else 0."""
+    cdef int c = P.c, i, r, gave = 0
+    cdef double fw[CMAX * 3]
+    for i in range(c):
+        act[i] = kact[i]
+        apex[i] = kapex[i]
+    if S.pred and S.prev_bi == bi - 1:
+        if S.npred >= 3:
+            # the parabola through the last three optima
+            for i in range(3 * c):
+                fw[i] = (3.0 * S.prev_f[i] - 3.0 * S.prev2_f[i] + S.prev3_f[i]) / P.scale
+        else:
+            # the line through the last two
+            for i in range(3 * c):
+                fw[i] = (2.0 * S.prev_f[i] - S.prev2_f[i]) / P.scale
+        r = newton(P, fw, 2.0 * S.prev_mu - S.prev2_mu, act, apex, True, 0.0, warm_iters, y, m,
+                   giveup)
+        if r == 1:
+            return 1
+        gave = r == -10
+        for i in range(c):
+            act[i] = kact[i]
+            apex[i] = kapex[i]
+    r = newton(P, fst, S.prev_mu, act, apex, True, 0.0, warm_iters, y, m, giveup)
+    if r == 1:
+        return 1
+    return -10 if gave or r == -10 else 0
+
+
 cdef int solve_one(const Prob* P, Lane* S, const Lane* S0, int lane, Py_ssize_t bi,
                    const long[::1] run, const long[:, ::1] legs, int iters, int warm_iters,
                    double* y, double* m, char* act, char* apex, bint* zero,
@@ -2254,6 +2301,9 @@ cdef int solve_one(const Prob* P, Lane* S, const Lane* S0, int lane, Py_ssize_t 
     cdef char sact[CMAX]
     cdef char sapex[CMAX]
     cdef double md, last, mb = INFINITY, reached = INFINITY
+    cdef char kact[CMAX]
+    cdef char kapex[CMAX]
+    cdef bint warm_gave = False
     cdef double yb[KMAX]
     cdef double near_c[3]
     near_c[0] = 1e-3
@@ -2300,31 +2350,14 @@ cdef int solve_one(const Prob* P, Lane* S, const Lane* S0, int lane, Py_ssize_t 
         # them the kernel's time 40.9–41.7 → 33.2–33.9 µs per sample, as many certified, the
         # certified values the same to 2e-11
         if same and S.prev_cert:
-            if S.pred and S.prev_bi == bi - 1:
-                # from the line through the last two optima (then, if that fails, the
-                # neighbour's)
-                for i in range(c):
-                    sact[i] = act[i]
-                    sapex[i] = apex[i]
-                if S.npred >= 3:
-                    # the parabola through the last three optima
-                    for i in range(3 * c):
-                        fw[i] = (3.0 * S.prev_f[i] - 3.0 * S.prev2_f[i] + S.prev3_f[i]) / P.scale
-                else:
-                    for i in range(3 * c):
-                        fw[i] = (2.0 * S.prev_f[i] - S.prev2_f[i]) / P.scale
-                if newton(P, fw, 2.0 * S.prev_mu - S.prev2_mu, act, apex, True, 0.0,
-                          warm_iters, y, m) == 1:
-                    ok = 1
-                    hw = 2
-                else:
-                    for i in range(c):
-                        act[i] = sact[i]
-                        apex[i] = sapex[i]
-            if not ok and newton(P, fst, S.prev_mu, act, apex, True, 0.0, warm_iters, y,
-                                 m) == 1:
+            for i in range(c):
+                kact[i] = act[i]
+                kapex[i] = apex[i]
+            r = warm_newton(P, S, bi, fst, kact, kapex, warm_iters, True, y, m, act, apex)
+            if r == 1:
                 ok = 1
                 hw = 2
+            warm_gave = r == -10
     if not ok and not (S.have and S.prev_zero) and (not same or S.prev_mu < 1e-2):
         ok = zero[0] = zero_friction(P, y, m)
         hw = 4
@@ -2384,6 +2417,21 @@ cdef int solve_one(const Prob* P, Lane* S, const Lane* S0, int lane, Py_ssize_t 
                     ok = 2
                     hw = 6
                     m[0] = md
+    if ok != 1 and warm_gave:
+        # a warm try gave up early and nothing after it certified: the warm tries again, to
+        # the end (measured on the default run at 100 Hz: giving up a warm try whose residual
+        # is above GIVEUP_RES after GIVEUP_IT iterations, −8 % of the kernel's time, lost the
+        # certificate of 1 of 8 002 problems, which this try gives back)
+        if warm_newton(P, S, bi, fst, kact, kapex, warm_iters, False, yd, &md, sact,
+                       sapex) == 1:
+            for l in range(P.k):
+                y[l] = yd[l]
+            for i in range(c):
+                act[i] = sact[i]
+                apex[i] = sapex[i]
+            m[0] = md
+            ok = 1
+            hw = 2
     if ok != 1 and mb < (m[0] if ok else INFINITY):
         # the interior-point method's last point: a lower attained upper bound than Dinkelbach's
         for l in range(P.k):
@@ -2503,7 +2551,9 @@ def mu_sequence(const double[:, :, ::1] p, const long[:, ::1] mod, z0,
     (:func:`newton`) from its forces on the legs still in stance (a landing foot: the solver's
     force), with its kinds of feet, within a phase after a certified neighbour — first from the
     parabola through the phase's last three optima (the line through two), then from the
-    neighbour (``warm_iters`` each: from a close neighbour Newton converges in a few).  A mode
+    neighbour (``warm_iters`` each: from a close neighbour Newton converges in a few; a try
+    still far after GIVEUP_IT steps gives up, and is tried again to the end where nothing
+    after it certifies; :func:`warm_newton`).  A mode
     after the first starts from the first mode's certified optimum of the same sample where it
     has no certified neighbour in its phase (a new phase).  Else the zero test; else the
     interior-point method from the neighbour's forces projected on this problem (or the
@@ -2731,6 +2781,16 @@ def newton_from(const double[:, ::1] p, const long[::1] mod, const double[::1] z
     r = newton(&P, fst, mu_start, act, apex, False, near, iters, y, &m)
     forces(&P, y, fw)
     return r, m, np.array([fw[i] * P.scale for i in range(3 * c)]).reshape(c, 3)
+
+
+def set_warm_giveup(int steps, double res):
+    """The early give-up of a warm Newton try (GIVEUP_IT steps, GIVEUP_RES; a large ``steps``:
+    none); returns the previous setting (for the tests)."""
+    global GIVEUP_IT, GIVEUP_RES
+    old = (GIVEUP_IT, GIVEUP_RES)
+    GIVEUP_IT = steps
+    GIVEUP_RES = res
+    return old
 
 
 def set_geometry_cache(bint on):
