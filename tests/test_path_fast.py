@@ -168,3 +168,20 @@ def test_the_gaits_cached_tables_follow_a_gait_changed_in_place():
     for a, b in zip(feet_motion_reference(gait, sc.gait, surface, t),
                     feet_motion(gait, sc.gait, surface, t)):
         assert np.array_equal(a, b)
+
+
+def test_the_normal_of_a_plane_is_the_general_formula_to_the_bit():
+    """Surface.normal of a plane (every partial derivative a constant) is worked out once and
+    filled in: the same floats as the gradient's formula at every point, either side; a curved
+    surface goes the general way."""
+    from octopod.expressions import parse_expression
+    from octopod.path import Surface
+    rng = np.random.default_rng(3)
+    P = rng.normal(size=(7, 8, 3))
+    for text, side in (("z", 1.0), ("z - 0.1*x + 0.37*y", -1.0), ("0.3*x - 2*y + z/3", 1.0),
+                       ("z - 0.1*x**2", 1.0)):
+        s = Surface(parse_expression(text, "surface.f", ("x", "y", "z")), side=side)
+        g = s.gradient(P)
+        ref = g * (side / np.linalg.norm(g, axis=-1))[..., None]
+        got = s.normal(P)
+        assert got.shape == P.shape and np.array_equal(got, ref)

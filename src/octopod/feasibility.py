@@ -1004,13 +1004,15 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1, k
     n, L = len(x), robot.n_legs
     xl = x[:, :L * D.N_LEG].reshape(n, L, len(D.JOINTS), D.N_WRENCH, 2)
     grf = xl[:, :, D.JOINTS.index("foot"), :D.N_FOOT]                  # (n, L, 3, 2) world
-    f12 = np.einsum("nij,njk->nik", R1, x[:, L * D.N_LEG:L * D.N_LEG + D.N_FOOT])  # (n, 3, 2)
+    f12 = R1 @ x[:, L * D.N_LEG:L * D.N_LEG + D.N_FOOT]                # (n, 3, 2)
     out = {}
     modes = {"dynamic": ((1, ""),), "static": ((0, "_static"),),
              "both": ((1, ""), (0, "_static"))}[mode]
     # solve for the needed μ by stance count (uniform within each group)
     counts = contact.sum(1)
     J = [j for j, _ in modes]
+    # the modes' forces in J's order as a view (dynamic then static: reversed), not a copy
+    Jv = slice(None, None, -1) if J == [1, 0] else slice(J[0], J[0] + 1)
     need = np.full((n, len(J)), np.inf)
     uncertified = np.zeros((n, len(J)), bool)     # the needed μ an upper bound (no certificate)
     for cnt in np.unique(counts):
@@ -1021,7 +1023,7 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1, k
         # (one stance count in the whole chunk, the usual case: views, not copies)
         part = (lambda a: a) if len(g) == n else (lambda a: a[g])         # noqa: E731
         need[g] = mu_required(part(feet), part(joint), part(contact), part(normals),
-                              part(grf)[..., J], part(f12)[..., J], robot.module_of_leg,
+                              part(grf)[..., Jv], part(f12)[..., Jv], robot.module_of_leg,
                               run=seg, bound=ub, kernel=kernel)[0]
         if ub:
             uncertified[g] |= ub[0]

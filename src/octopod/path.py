@@ -66,6 +66,15 @@ class Surface:
 
     def normal(self, P):
         """Unit normal, oriented to the robot's side (values or jets)."""
+        if not isinstance(P, Jet):
+            c = [self.f.diff(v).constant for v in "xyz"]
+            if None not in c:
+                # a plane: the same normal everywhere, worked out once (the arithmetic of the
+                # general case below on one point, so the same floats; issue 12)
+                g = np.array([c])
+                out = np.empty(np.shape(P))
+                out[...] = (g * (self.side / np.linalg.norm(g, axis=-1))[..., None])[0]
+                return out
         g = self.gradient(P)
         if isinstance(g, Jet):
             return _scale(g, self.side / J.norm(g))
