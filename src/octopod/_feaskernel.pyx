@@ -587,7 +587,6 @@ cdef struct Parts:
     double u[CMAX * 2]
     double h[CMAX]
     double gy[CMAX * KMAX]
-    double fa[CMAX * 3]
 
 
 cdef inline void foot_at(const Prob* P, int i, const double* y, double* fn, double* v0,
@@ -618,11 +617,6 @@ cdef void parts(const Prob* P, const double* y, double mu, Parts* Q) noexcept no
             Q.gy[i * KMAX + l] = (P.Dm[(2 * i) * KMAX + l] * Q.u[2 * i]
                                   + P.Dm[(2 * i + 1) * KMAX + l] * Q.u[2 * i + 1]
                                   - mu * P.b[i * KMAX + l])
-        for j in range(3):
-            s = P.f0s[3 * i + j]
-            for l in range(k):
-                s += P.Fy[(3 * i + j) * KMAX + l] * y[l]
-            Q.fa[3 * i + j] = s
 
 
 cdef void retarget(const Prob* P, double mu, Parts* Q) noexcept nogil:
@@ -990,6 +984,7 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     GIVEUP_IT steps (:func:`warm_newton`'s tries)."""
     cdef int c = P.c, k = P.k, i, j, l, r, n, it, hh, col
     cdef double rhs[NMAX]
+    cdef double fa[CMAX * 3]
     cdef double fnew[CMAX * 3]
     cdef double J[NMAX * NMAX]
     cdef double G[(KMAX + 1) * NMAX]
@@ -1093,9 +1088,14 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 if not fabs(Q.h[i]) <= res:
                     res = fabs(Q.h[i])
             elif apex[i]:
+                # an unloaded foot's force at y (only theirs are needed)
                 for r in range(3):
-                    if not fabs(Q.fa[3 * i + r]) <= res:
-                        res = fabs(Q.fa[3 * i + r])
+                    s = P.f0s[3 * i + r]
+                    for l in range(k):
+                        s += P.Fy[(3 * i + r) * KMAX + l] * y[l]
+                    fa[3 * i + r] = s
+                    if not fabs(s) <= res:
+                        res = fabs(s)
         if giveup and it >= GIVEUP_IT and res > GIVEUP_RES:
             return -10
         if not isfinite(res):
@@ -1144,7 +1144,7 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 n += 1
             elif apex[i]:
                 for r in range(3):
-                    rhs[n + r] = Q.fa[3 * i + r]
+                    rhs[n + r] = fa[3 * i + r]
                 n += 3
         if lu_n == n and alpha == 1.0 and res <= CHORD * res_prev:
             # a chord step: the last step was full, the kinds of feet are those of J's
