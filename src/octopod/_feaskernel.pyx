@@ -985,7 +985,6 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
     cdef int c = P.c, k = P.k, i, j, l, r, n, it, hh, col
     cdef double rhs[NMAX]
     cdef double fa[CMAX * 3]
-    cdef double fnew[CMAX * 3]
     cdef double J[NMAX * NMAX]
     cdef double G[(KMAX + 1) * NMAX]
     cdef double mult[CMAX * 3]
@@ -1210,11 +1209,13 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                     alpha = 0.9 * Q.fn[i] / -s
             ins[i] = (not act[i]) and (not apex[i]) and Q.h[i] <= 0.0 and Q.fn[i] > 0.0
             block[i] = 0
-            for j in range(2):
-                s = 0.0
-                for l in range(k):
-                    s += P.Dm[(2 * i + j) * KMAX + l] * rhs[l]
-                dv[2 * i + j] = s
+            if ins[i]:
+                # (the tangential step of the feet inside, for the test below)
+                for j in range(2):
+                    s = 0.0
+                    for l in range(k):
+                        s += P.Dm[(2 * i + j) * KMAX + l] * rhs[l]
+                    dv[2 * i + j] = s
         # and the feet inside their cones stay inside (halving): the first to leave joins the
         # cone feet (a blocking constraint)
         first = True
@@ -1255,12 +1256,14 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 mult[3 * i] = mult[3 * i + 1] = mult[3 * i + 2] = 0.0
                 lu_n = 0
         # a foot whose load the damped steps only shrink: to the apex
-        forces(P, y, fnew)
         for i in range(c):
             if not apex[i]:
                 s = 0.0
                 for r in range(3):
-                    s += fnew[3 * i + r] * fnew[3 * i + r]
+                    s2 = P.f0s[3 * i + r]
+                    for l in range(k):
+                        s2 += P.Fy[(3 * i + r) * KMAX + l] * y[l]
+                    s += s2 * s2
                 if sqrt(s) <= 1e-7:
                     apex[i] = 1
                     act[i] = 0
