@@ -2064,8 +2064,9 @@ cdef int ipm(const Prob* P, double* x, double* z, int* it, double tol) noexcept 
                                        + I.W2i[9 * i + 3 * r + 1] * P.Dm[(2 * i) * KMAX + l]
                                        + I.W2i[9 * i + 3 * r + 2] * P.Dm[(2 * i + 1) * KMAX + l])
                 G[r * XMAX + k] = I.W2i[9 * i + 3 * r] * I.fn[i]
+            # (M's lower triangle: all that chol reads)
             for l in range(k):
-                for j in range(n):
+                for j in range(l + 1):
                     M[l * XMAX + j] += (mu * P.b[i * KMAX + l] * G[j]
                                         + P.Dm[(2 * i) * KMAX + l] * G[XMAX + j]
                                         + P.Dm[(2 * i + 1) * KMAX + l] * G[2 * XMAX + j])
@@ -2076,7 +2077,6 @@ cdef int ipm(const Prob* P, double* x, double* z, int* it, double tol) noexcept 
             hb = 0.0
             for i in range(c):
                 hb -= z[3 * i] * P.b[i * KMAX + l]
-            M[l * XMAX + k] += hb
             M[k * XMAX + l] += hb
         # Cholesky, a multiple of I added where M is not positive definite
         dmax = M[0]
@@ -2086,7 +2086,7 @@ cdef int ipm(const Prob* P, double* x, double* z, int* it, double tol) noexcept 
         delta = 0.0
         while True:
             for l in range(n):
-                for j in range(n):
+                for j in range(l + 1):
                     I.L[l * XMAX + j] = M[l * XMAX + j]
                 I.L[l * XMAX + l] += delta
             if not chol(n, I.L, XMAX):
