@@ -1044,11 +1044,13 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 n += 1
     if n:
         for i in range(n):
-            for j in range(n):
+            for j in range(i, n):
+                # (GᵀG is symmetric to the bit: the same products summed in the same order)
                 s = 0.0
                 for l in range(k + 1):
                     s += G[l * NMAX + i] * G[l * NMAX + j]
                 J[i * NMAX + j] = s + (1e-14 if i == j else 0.0)
+                J[j * NMAX + i] = J[i * NMAX + j]
             rhs[i] = -G[k * NMAX + i]
         if lu_solve(n, J, NMAX, rhs):
             return -3
