@@ -1257,9 +1257,10 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
                 act[i] = 1
                 mult[3 * i] = mult[3 * i + 1] = mult[3 * i + 2] = 0.0
                 lu_n = 0
-        # a foot whose load the damped steps only shrink: to the apex
+        # a foot whose load the damped steps only shrink: to the apex (its force computed only
+        # where its normal force, linear in y, is within 1e-7 of zero: ‖f‖ ≥ |f_n|)
         for i in range(c):
-            if not apex[i]:
+            if not apex[i] and fabs(Q.fn[i] + alpha * dfn[i]) <= 1.000001e-7:
                 s = 0.0
                 for r in range(3):
                     s2 = P.f0s[3 * i + r]
