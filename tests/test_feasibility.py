@@ -453,3 +453,56 @@ def test_the_reports_feasibility_table_says_what_worst_is():
     assert "<th>of</th>" in html
     assert "<td>0.0305</td><td>[m]</td>" in html
     assert "<td>smallest stance normal force [N]</td>" in html
+
+
+def test_a_check_over_both_modes_reports_the_mode_where_it_fails():
+    """The verdict of a run of both modes: pass only if both pass, and the worst value, its
+    time, leg and the failing samples from where it fails (found by the audit: "FAIL: worst
+    0.998, 0 failing samples", the dynamic mode's numbers, where the static mode slipped).
+    Hand-made: three samples, two stance legs; the static mode slips at t = 1 (leg 2, 1.002)
+    and t = 2, the dynamic mode at t = 2 only (0.5 elsewhere); the needed μ is largest in the
+    dynamic mode; one foot pulls in the static mode at t = 0."""
+    from octopod.feasibility import FeasibilityCollector, verdict_lines
+    from octopod.scenario import load_scenario
+    sc = load_scenario()                              # μ = 0.5
+    t = np.array([0.0, 1.0, 2.0])
+    nan = np.nan
+    res = {"t": t}
+    for i in range(1, 9):
+        res[f"leg{i}_contact"] = np.full(3, 1.0 if i <= 2 else 0.0)
+        res[f"leg{i}_reach_margin"] = np.full(3, 0.05)
+        res[f"leg{i}_friction_use"] = np.array([0.5, 0.5, 1.5]) if i == 1 else np.full(3, nan)
+        res[f"leg{i}_friction_use_static"] = np.full(3, nan)
+    res["leg1_friction_use"][0] = 0.2
+    res["leg2_friction_use"] = np.array([0.3, 0.4, 0.2])
+    res["leg1_friction_use_static"] = np.array([-0.1, 0.9, 1.2])    # pulls at t = 0
+    res["leg2_friction_use_static"] = np.array([0.3, 1.002, 0.1])
+    res["mu_required"] = np.array([0.1, 0.2, 0.8])
+    res["mu_required_static"] = np.array([0.1, 0.6, 0.7])
+    for k in ("stability_margin", "m1_stability_margin", "m2_stability_margin", "zmp_margin"):
+        res[k] = np.full(3, 0.1)
+    col = FeasibilityCollector(sc, ("", "_static"))
+    col.add(0, res, None)
+    feas = col.summary()["feasibility"]
+    fr = feas["friction"]
+    assert fr["pass"] is False and fr["mode"] == "dynamic"       # 1.5 at t = 2 (leg 1)
+    assert fr["worst"] == 1.5 and fr["time_s"] == 2.0 and fr["leg"] == 1
+    assert fr["first_failure_s"] == 0.0                         # the static pull at t = 0
+    assert fr["failing_samples"] == 3                           # t = 0, 1, 2, once each
+    assert fr["dynamic"]["failing_samples"] == 1 and fr["static"]["failing_samples"] == 3
+    need = fr["mu_required"]
+    assert need["worst"] == 0.8 and need["mode"] == "dynamic" and need["failing_samples"] == 2
+    un = feas["unilateral"]
+    assert un["pass"] is False and un["mode"] == "static" and un["failing_samples"] == 1
+    line = verdict_lines({"friction": fr})[0]
+    assert "worst 1.5" in line and "leg 1, dynamic" in line and "mu >= 0.8 (dynamic)" in line
+    # the static mode alone failing: its numbers, not the passing dynamic mode's
+    res["leg1_friction_use"] = np.array([0.2, 0.5, 0.9])
+    res["leg1_friction_use_static"] = np.array([0.1, 0.9, 0.2])
+    res["mu_required"] = np.array([0.1, 0.2, 0.45])
+    col = FeasibilityCollector(sc, ("", "_static"))
+    col.add(0, res, None)
+    fr = col.summary()["feasibility"]["friction"]
+    assert fr["pass"] is False and fr["mode"] == "static" and fr["worst"] == 1.002
+    assert fr["time_s"] == 1.0 and fr["leg"] == 2 and fr["failing_samples"] == 1
+    assert fr["mu_required"]["worst"] == 0.7 and fr["mu_required"]["mode"] == "static"

@@ -1137,18 +1137,24 @@ class FeasibilityCollector:
         self.infeasible_first = {s: None for s in mode_suffixes}
         #: samples whose mu_required is an attained upper bound without a certificate
         self.bounds = {s: 0 for s in mode_suffixes}
+        #: samples failing a check in either mode (its merged ``failing_samples``)
+        self.either = {"friction": 0, "unilateral": 0, "need": 0}
 
     def add(self, start, res, st):
         t = res["t"]
         legs = range(1, layout_of(res)[0] + 1)
         reach = np.stack([res[f"leg{i}_reach_margin"] for i in legs], 1)
         self.reach.add(t, reach, reach < 0)
+        either = {k: np.zeros(len(t), bool) for k in self.either}
         for s in self.sfx:
             if f"mu_required{s}" not in res:
                 continue
             use = np.stack([res[f"leg{i}_friction_use{s}"] for i in legs], 1)
             pulling = use < 0
-            self.friction[s].add(t, np.where(pulling, np.inf, use), (use > 1 + 1e-9) | pulling)
+            slips = (use > 1 + 1e-9) | pulling
+            self.friction[s].add(t, np.where(pulling, np.inf, use), slips)
+            either["friction"] |= slips.any(1)
+            either["unilateral"] |= pulling.any(1)
             # unilateral: the smallest normal force (about the surface normal) of a stance foot
             fn = st.get(f"normal_force{s}") if isinstance(st, dict) else None
             if fn is None:
@@ -1158,11 +1164,14 @@ class FeasibilityCollector:
             if isinstance(st, dict):
                 self.bounds[s] += int(st.get(f"mu_bound{s}", 0))
             self.need[s].add(t, need, need > self.mu * (1 + 1e-9), legs=False)
+            either["need"] |= np.asarray(need > self.mu * (1 + 1e-9))
             if f"infeasible{s}" in res:
                 bad = np.asarray(res[f"infeasible{s}"]) != 0
                 self.infeasible[s] += int(bad.sum())
                 if self.infeasible_first[s] is None and bad.any():
                     self.infeasible_first[s] = float(t[int(np.argmax(bad))])
+        for k in self.either:
+            self.either[k] += int(either[k].sum())
         for k, w in self.margins.items():
             if k in res:
                 w.add(t, res[k], np.asarray(res[k]) < 0, legs=False)
@@ -1187,8 +1196,13 @@ class FeasibilityCollector:
                                mu_required=nd.table(nd.count == 0))
             un[mode] = p.table(p.count == 0, quantity="smallest stance normal force [N]")
         if fr:
-            feas["friction"] = _merge_modes(fr)
-            feas["unilateral"] = _merge_modes(un)
+            need = self.either["need"]
+            feas["friction"] = _merge_modes(
+                fr, largest=True, failing=need if self.existence else self.either["friction"],
+                nested={"mu_required": need})
+            feas["unilateral"] = _merge_modes(un, largest=False,
+                                              failing=None if self.existence
+                                              else self.either["unilateral"])
         m = self.margins["stability_margin"]
         st = m.table(m.count == 0, unit="m", quantity="static stability margin (McGhee & Frank)")
         if m.t is None:
@@ -1248,15 +1262,40 @@ def _run_warnings(self):
 FeasibilityCollector.run_warnings = _run_warnings
 
 
-def _merge_modes(tables):
-    """One check over the modes: pass if every mode passes; the dynamic table's worst, and each
-    mode's table under its name."""
-    first = tables.get("dynamic") or tables["static"]
-    out = dict(first)
+def _worst_mode(tables, largest):
+    """The mode whose table's ``worst`` is the extreme one (the largest, or the smallest; the
+    dynamic mode where they are equal or none has a value)."""
+    names = [m for m in ("dynamic", "static") if m in tables]
+    have = [m for m in names if isinstance(tables[m].get("worst"), (int, float))]
+    if not have:
+        return names[0]
+    pick = max if largest else min
+    return pick(have, key=lambda m: (tables[m]["worst"], m == "dynamic") if largest
+                else (tables[m]["worst"], m != "dynamic"))
+
+
+def _merge_modes(tables, largest=True, failing=None, nested=(), keep_modes=True):
+    """One check over the modes: pass if every mode passes; the worst value, its time and leg
+    from the mode where it is worst (``mode`` names it), the first failure of either mode,
+    ``failing_samples`` the samples failing in either (``failing``, counted by the collector:
+    not the sum, a sample may fail in both), and each mode's table under its name.  ``nested``
+    {"mu_required": failing}: a table inside each mode's, merged the same way (the largest).
+    (Found by the audit: the worst, time and count were the dynamic mode's while the pass was
+    both modes': "FAIL: worst 0.998 … 0 failing samples" where the static mode failed.)"""
+    mode = _worst_mode(tables, largest)
+    out = dict(tables[mode])
+    out["mode"] = mode
     out["pass"] = all(t["pass"] for t in tables.values())
     out["first_failure_s"] = min((t["first_failure_s"] for t in tables.values()
-                                  if t["first_failure_s"] is not None), default=None)
-    out.update(tables)
+                                  if t.get("first_failure_s") is not None), default=None)
+    if failing is not None and "failing_samples" in out:
+        out["failing_samples"] = int(failing)
+    for key, count in dict(nested).items():
+        sub = {m: t[key] for m, t in tables.items() if isinstance(t.get(key), dict)}
+        if sub:
+            out[key] = _merge_modes(sub, largest=True, failing=count, keep_modes=False)
+    if keep_modes:
+        out.update(tables)
     return out
 
 
@@ -1269,7 +1308,11 @@ def verdict_lines(feas: dict):
             continue
         state = "pass" if c.get("pass") else "FAIL"
         where = "" if c.get("time_s") is None else f" at t = {c['time_s']:.3f} s"
-        leg = "" if c.get("leg") is None else f" (leg {c['leg']})"
+        # (of a run of both modes: the mode where the worst value is)
+        both = "dynamic" in c and "static" in c and c.get("mode")
+        leg = "" if c.get("leg") is None else f" (leg {c['leg']}"
+        leg = (f"{leg}, {c['mode']})" if leg else f" ({c['mode']})") if both else (
+            f"{leg})" if leg else "")
         first = "" if c.get("first_failure_s") is None else \
             f"; first failure at t = {c['first_failure_s']:.3f} s"
         extra = ""
@@ -1277,6 +1320,8 @@ def verdict_lines(feas: dict):
             need = c.get("mu_required", {}).get("worst")
             extra = f"; the motion needs mu >= {need:.4g}" if isinstance(need, float) else \
                 f"; the motion needs mu >= {need}"
+            if both and c.get("mu_required", {}).get("mode"):
+                extra += f" ({c['mu_required']['mode']})"
             extra += f" (scenario mu = {c.get('mu')}"
             if isinstance(need, float) and need <= c.get("mu", 0) and not c.get("pass"):
                 extra += "; the solver's forces slip, but a distribution inside the cones "\
