@@ -44,7 +44,7 @@ import os
 import tempfile
 import time
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -97,6 +97,8 @@ class RunData:
     #: built once when the folder is read (:func:`_check_summary`)
     actuator_table: tuple = ()
     feasibility: str = ""
+    #: the results file read (:func:`_results_path`)
+    results: Path = None
 
     def at(self, samples):
         """Positions in ``columns`` of the given samples (which must be in ``rows``)."""
@@ -105,19 +107,44 @@ class RunData:
 
 def _results_path(folder: Path):
     """The run's results file: the one of ``results.parquet`` and ``results.csv`` that the
-    folder holds, or where it holds both, the one its run wrote (by its marker); both and no
-    marker to tell is an error (found by a new user's trial: the Parquet file was taken silently,
-    though it came from another run)."""
+    folder holds, or where it holds both, the one its run wrote: by its marker's list of files
+    (or an older marker's top-level entries), else by its ``columns.csv``, which names the
+    results file the run wrote; both and nothing to tell is an error (found by a new user's
+    trial: the Parquet file was taken silently, though it came from another run)."""
     found = [folder / n for n in ("results.parquet", "results.csv") if (folder / n).is_file()]
     if len(found) < 2:
         return found[0] if found else None
-    from .results import _run_files
-    wrote = [p for p in found if p.name in (_run_files(folder) or ())]
-    if len(wrote) == 1:
-        return wrote[0]
-    raise InputError("holds both results.csv and results.parquet, and its .octopod-run marker "
-                     "does not tell which one its run wrote: remove the other one",
-                     file=str(folder))
+    for wrote in (_marker_files(folder), _columns_files(folder)):
+        mine = [p for p in found if p.name in wrote]
+        if len(mine) == 1:
+            return mine[0]
+    raise InputError("holds both results.csv and results.parquet, and neither its .octopod-run "
+                     "marker nor its columns.csv tells which one its run wrote: remove the "
+                     "other one", file=str(folder))
+
+
+def _marker_files(folder: Path) -> set:
+    """The names the run's marker lists (its files, or an older marker's entries); empty if
+    it has none or cannot be read."""
+    from .results import RUN_MARKER, _run_files
+    files = _run_files(folder)
+    if files is not None:
+        return files
+    try:
+        entries = json.loads((folder / RUN_MARKER).read_text(encoding="utf-8"))["entries"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return set()
+    return {e for e in entries if isinstance(e, str)} if isinstance(entries, list) else set()
+
+
+def _columns_files(folder: Path) -> set:
+    """The results files ``columns.csv`` describes (its ``file`` column: what the run wrote)."""
+    import csv
+    try:
+        with (folder / "columns.csv").open(encoding="utf-8", newline="") as fh:
+            return {row.get("file") for row in csv.DictReader(fh)}
+    except (OSError, ValueError, csv.Error):
+        return set()
 
 
 def _wanted(names, robot):
@@ -216,53 +243,236 @@ def load_run(folder) -> RunData:
     except (OSError, ValueError) as e:
         raise InputError(f"cannot read the results table ({e})", file=str(res)) from None
     legs = range(1, robot.n_legs + 1)
-    needed = ["t"] + [f"leg{i}_{c}" for i in legs for c in ("q2", "contact")]
-    absent = [c for c in needed if c not in names]
-    if absent:
-        raise InputError(f"not a run's results table (no column {absent[0]})", file=str(res))
+    _check_columns(names, res, robot, _run_mode(scenario, folder), summary)
     first = _read_columns(res, ["t"] + [f"leg{i}_contact" for i in legs])
     t = first["t"]
-    contact = np.stack([first[f"leg{i}_contact"] for i in legs], 1).astype(bool)
+    contact = _check_samples(first, res, robot, summary)
     rows = np.union1d(frame_indices(len(t), contact), plot_indices(len(t)))
     columns = _read_columns(res, _wanted(names, robot), rows)
+    _check_finite(columns, rows, t, res, robot)
     return RunData(folder=folder, t=t, contact=contact, rows=rows, columns=columns,
                    summary=summary, scenario_text=scenario_text, scenario=scenario,
                    robot_text=(folder / "robot.toml").read_text("utf-8"), robot=robot,
-                   actuator_table=tables[0], feasibility=tables[1])
+                   actuator_table=tables[0], feasibility=tables[1], results=res)
 
 
-#: the types of the summary.json keys the report reads (a run writes them so)
-_SUMMARY_TYPES = {"scenario": str, "warnings": list, "inputs": dict, "robot": dict,
-                  "smallest_reach_margin": dict, "feasibility": dict, "actuators": dict,
-                  "actuators_by_type": dict}
+def _table_error(res, why):
+    return InputError(f"not a run's results table ({why}); run the scenario again to rebuild "
+                      "the folder", file=str(res))
+
+
+def _run_mode(scenario: dict, folder: Path) -> str:
+    """The dynamics mode of the run (its scenario.toml's ``dynamics.mode``)."""
+    from .scenario import MODES
+    dyn = scenario.get("dynamics", {})
+    mode = dyn.get("mode", "both") if isinstance(dyn, dict) else None
+    if mode not in MODES:
+        raise InputError(f"not a run's scenario.toml (expected one of {', '.join(MODES)})",
+                         file=str(folder / "scenario.toml"), key="dynamics.mode",
+                         value=mode if isinstance(mode, (str, int, float)) else None)
+    return mode
+
+
+def _check_columns(names, res, robot, mode, summary):
+    """Every column the page reads that a run of ``mode`` writes is in the table (its scene's
+    poses, angles, feet and contact flags, the torques of the mode, and the feasibility columns
+    where the run checked feasibility), else one line naming the file and the columns missing
+    (found by audit 8: one angle column removed was a KeyError deep in the scene)."""
+    from .pipeline import result_columns
+    written = result_columns(mode, robot.n_legs, robot.n_modules)
+    if not summary.get("feasibility"):          # (an older run: no feasibility columns)
+        feas = set(_feasibility_names(robot))
+        written = [c for c in written if c not in feas]
+    have = set(names)
+    absent = [c for c in _wanted(written, robot) if c not in have]
+    if absent:
+        more = f", ... ({len(absent)} in all)" if len(absent) > 6 else ""
+        raise _table_error(res, f"no column{'s' if len(absent) > 1 else ''} "
+                                f"{', '.join(absent[:6])}{more}")
+
+
+def _check_samples(first, res, robot, summary):
+    """The table's samples as the run wrote them: as many rows as summary.json's ``samples``,
+    ``t`` a finite number at every sample and strictly increasing, the contact flags 0 or 1
+    (found by audit 8: a table cut to 100 of 801 rows, or rotated, or with an empty t, made a
+    page whose header, slider and plots disagreed).  Returns the contact flags (N, legs)."""
+    t = first["t"]
+    if len(t) != summary["samples"]:
+        raise _table_error(res, f"{len(t)} rows, but summary.json says the run wrote "
+                                f"{summary['samples']} samples")
+    bad = np.flatnonzero(~np.isfinite(t))
+    if len(bad):
+        raise _table_error(res, f"t is {'empty or NaN' if np.isnan(t[bad[0]]) else t[bad[0]]} "
+                                f"at sample {bad[0]}")
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if len(back):
+        k = back[0] + 1
+        raise _table_error(res, f"t is not increasing: {t[k]:.9g} s at sample {k} after "
+                                f"{t[k - 1]:.9g} s")
+    flags = np.stack([first[f"leg{i}_contact"] for i in range(1, robot.n_legs + 1)], 1)
+    wrong = ~((flags == 0) | (flags == 1))
+    if wrong.any():
+        k, leg = np.argwhere(wrong)[0]
+        v = flags[k, leg]
+        raise _table_error(res, f"leg{leg + 1}_contact is "
+                                f"{'empty or NaN' if np.isnan(v) else f'{v:g}'} at sample {k} "
+                                f"(t = {t[k]:.9g} s), not 0 or 1")
+    return flags.astype(bool)
+
+
+def _check_finite(columns, rows, t, res, robot):
+    """The columns read (at ``rows``) finite where a run writes finite numbers: all but the
+    feasibility columns, which are NaN in swing or where a check does not apply (the run's own
+    check, ``pipeline._check_finite``)."""
+    feas = set(_feasibility_names(robot))
+    for name, v in columns.items():
+        bad = np.flatnonzero(~np.isfinite(v))
+        if name in feas or name == "t" or not len(bad):
+            continue
+        k, v = rows[bad[0]], v[bad[0]]
+        raise _table_error(res, f"{name} is {'empty or NaN' if np.isnan(v) else v} at sample "
+                                f"{k} (t = {t[k]:.9g} s): a run writes a finite number there")
+
+
+def _feasibility_names(robot):
+    """The feasibility columns the report draws (issue 15), each with and without ``_static``."""
+    return [f"{c}{s}" for c in MARGIN_COLUMNS + friction_columns(robot.n_legs)
+            for s in ("", "_static")]
+
+
+# --- summary.json as a run writes it --------------------------------------------------------
+@dataclass(frozen=True)
+class Table:
+    """The shape of a JSON object in summary.json: ``keys`` the shapes of the keys it may hold,
+    ``required`` those it must, ``other`` the shape of any other key's value (None: not read,
+    not checked)."""
+    keys: dict = field(default_factory=dict)
+    required: tuple = ()
+    other: object = None
+
+
+@dataclass(frozen=True)
+class Array:
+    """The shape of a JSON array: every item of the shape ``item``."""
+    item: object
+
+
+#: leaf shapes: a tuple of the JSON kinds allowed ("number" is finite and not true/false;
+#: "integer" a whole number; "infinite" the strings "inf" and "-inf" that stand for a worst value
+#: beyond any number, ``feasibility._json_num``), or a Table / Array, or a tuple mixing them
+NUMBER, INTEGER, TEXT = ("number",), ("integer",), ("string",)
+NUMBER_OR_NULL, INTEGER_OR_NULL = ("number", "null"), ("integer", "null")
+#: a check of summary.json's feasibility table, as the page's verdict reads it (issue 15,
+#: octopod.feasibility / octopod.actuators: "pass" true, false, or null where it does not apply)
+CHECK = Table(keys={"pass": ("bool", "null"), "applicable": ("bool",), "reason": TEXT,
+                    "worst": ("number", "infinite", "null"), "quantity": TEXT, "unit": TEXT,
+                    "time_s": NUMBER_OR_NULL, "leg": INTEGER_OR_NULL,
+                    "first_failure_s": NUMBER_OR_NULL},
+              required=("pass",))
+#: one mode's requirements of an actuator set (octopod.actuators: actuators_by_type)
+_BY_TYPE_MODE = Table(keys={k: INTEGER_OR_NULL if k.endswith("_leg") else NUMBER_OR_NULL
+                            for k in ("peak_abs_torque_Nm", "peak_torque_leg", "rms_torque_Nm",
+                                      "peak_mechanical_power_W", "positive_work_J",
+                                      "peak_abs_rate_rad_s")})
+#: an actuator set: its legs and each mode's requirements
+_BY_TYPE_SET = Table(keys={"legs": Array(INTEGER), "dynamic": _BY_TYPE_MODE,
+                           "static": _BY_TYPE_MODE}, required=("legs",))
+#: one mode's peaks of an actuator (octopod.results.Stats: actuators)
+_ACTUATOR_MODE = Table(keys={k: NUMBER for k in ("peak_abs_torque_Nm", "rms_torque_Nm",
+                                                 "peak_mechanical_power_W")},
+                       required=("peak_abs_torque_Nm", "rms_torque_Nm",
+                                 "peak_mechanical_power_W"))
+#: what the report reads of summary.json, in the shape octopod.runner.run writes it
+SUMMARY = Table(keys={
+    "octopod_version": TEXT, "scenario": TEXT, "samples": INTEGER, "duration_s": NUMBER,
+    "rate_hz": NUMBER, "warnings": Array(TEXT),
+    "inputs": Table(keys={"dynamics": Table(keys={"mode": TEXT, "solver": TEXT})}),
+    "robot": Table(keys={"name": TEXT, "total_mass_kg": NUMBER}),
+    "smallest_reach_margin": Table(keys={"leg": INTEGER, "margin_m": NUMBER}),
+    "feasibility": Table(other=CHECK),
+    "actuators": Table(other=Table(keys={"peak_abs_rate_rad_s": NUMBER,
+                                         "dynamic": _ACTUATOR_MODE, "static": _ACTUATOR_MODE})),
+    "actuators_by_type": Table(other=Table(keys={"all": _BY_TYPE_SET,
+                                                 "sets": Table(other=_BY_TYPE_SET)},
+                                           required=("sets",))),
+}, required=("samples",))
+
+
+def json_kind(v) -> str:
+    """What a JSON value is, in the words of the messages."""
+    if isinstance(v, bool):
+        return "true or false"
+    if isinstance(v, float) and not math.isfinite(v):
+        return str(v).replace("inf", "Infinity").replace("nan", "NaN")
+    return {dict: "an object", list: "an array", str: "a string", type(None): "null",
+            int: "a number", float: "a number"}.get(type(v), type(v).__name__)
+
+
+_KIND_WORDS = {"number": "a number", "integer": "a whole number", "string": "a string",
+               "infinite": '"inf", "-inf"', "bool": "true, false", "null": "null",
+               Table: "an object", Array: "an array"}
+
+
+def _is_kind(v, kind) -> bool:
+    if kind == "number":
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    if kind == "integer":
+        return isinstance(v, int) and not isinstance(v, bool)
+    if kind == "infinite":
+        return v in ("inf", "-inf")
+    return {"string": str, "bool": bool, "null": type(None)}[kind] is type(v)
+
+
+def shape_error(value, shape, where="it"):
+    """The first place where ``value`` (parsed JSON) is not of ``shape``, as (key path, what it
+    should be, what it is); None where it is.  One walk for every table: what a key may be is
+    the schema's (:data:`SUMMARY`), not a test written for that key."""
+    alternatives = shape if isinstance(shape, tuple) else (shape,)
+    for alt in alternatives:
+        if isinstance(alt, Table) and isinstance(value, dict):
+            for k in alt.required:
+                if k not in value:
+                    return _join(where, k), "present", "missing"
+            for k, v in value.items():
+                sub = alt.keys.get(k, alt.other)
+                found = None if sub is None else shape_error(v, sub, _join(where, k))
+                if found:
+                    return found
+            return None
+        if isinstance(alt, Array) and isinstance(value, list):
+            for i, v in enumerate(value):
+                found = shape_error(v, alt.item, f"{where}[{i}]")
+                if found:
+                    return found
+            return None
+        if isinstance(alt, str) and _is_kind(value, alt):
+            return None
+    want = ", ".join(_KIND_WORDS[a if isinstance(a, str) else type(a)] for a in alternatives)
+    if want == "true, false":
+        want = "true or false"
+    head, _, last = want.rpartition(", ")
+    return where, f"{head} or {last}" if head else last, json_kind(value)
+
+
+def _join(where, key):
+    return str(key) if where == "it" else f"{where}.{key}"
 
 
 def _check_summary(summary, path, robot=None):
-    """A summary.json of the wrong shape (edited, or not a run's) is an input error naming it,
-    not a crash of the report: its top level and the keys the report reads are checked by type,
-    and the tables built from it (their nesting) are returned: (:func:`actuator_rows`,
-    :func:`feasibility_html`) of ``robot``, for the page."""
+    """A summary.json of the wrong shape (edited, or not a run's) is an input error naming it
+    and the key path, not a crash of the report nor a check silently dropped: what the report
+    reads is walked against :data:`SUMMARY` (:func:`shape_error`), and the tables built from it
+    are returned: (:func:`actuator_rows`, :func:`feasibility_html`) of ``robot``, for the page."""
     def bad(why):
         return InputError(f"not a run's summary.json ({why}); run the scenario again to rebuild "
                           "the folder", file=str(path))
 
-    def json_type(v):
-        return {dict: "an object", list: "an array", str: "a string", bool: "true or false",
-                type(None): "null"}.get(type(v), "a number")
-
-    def check(v, kind, where):
-        if not isinstance(v, kind) or (kind is not dict and isinstance(v, bool)):
-            raise bad(f"{where} is {json_type(v)}, not "
-                      f"{json_type(kind()) if kind in (dict, list, str) else 'a number'}")
-    check(summary, dict, "it")
-    for key, kind in _SUMMARY_TYPES.items():
-        if key in summary:
-            check(summary[key], kind, f"key {key!r}")
-    if "dynamics" in summary.get("inputs", {}):
-        check(summary["inputs"]["dynamics"], dict, "key 'inputs.dynamics'")
-    if "margin_m" in summary.get("smallest_reach_margin", {}):
-        check(summary["smallest_reach_margin"]["margin_m"], (int, float),
-              "key 'smallest_reach_margin.margin_m'")
+    found = shape_error(summary, SUMMARY)
+    if found:
+        where, want, got = found
+        if got == "missing":
+            raise bad(f"key {where!r} is missing")
+        raise bad(f"{'it' if where == 'it' else f'key {where!r}'} is {got}, not {want}")
     try:
         return actuator_rows(summary, robot), feasibility_html(summary)
     except (TypeError, AttributeError, KeyError, ValueError, IndexError) as e:
