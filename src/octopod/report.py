@@ -611,6 +611,7 @@ def report_data(run: RunData) -> dict:
     feas = [f"{c}{s}" for c in MARGIN_COLUMNS + friction_columns(L) for s in ("", "_static")]
     summary = run.summary
     dyn = run.scenario.get("dynamics", {})
+    drawn, not_drawn = _drawable(_series(cols, feas, run.at(pidx)), summary)
     return {
         "name": summary.get("scenario", run.scenario.get("name", "")),
         "frames": {
@@ -630,12 +631,29 @@ def report_data(run: RunData) -> dict:
                    "hi": _rounded([hi[0] + 0.1, hi[1] + 0.1, hi[2] + 0.05], 5)},
         "plots": {"t": _rounded(t[pidx], 6),
                   "torque": _series(cols, torque_names, run.at(pidx)),
-                  "feasibility": _series(cols, feas, run.at(pidx)),
+                  "feasibility": drawn,
                   "gait": _stance_bars(t, contact)},
+        "not_drawn": not_drawn,
         "mu": dyn.get("friction"),
         "duration": float(t[-1]),
         "layout": _layout(run.robot),
     }
+
+
+def _drawable(series: dict, summary: dict):
+    """The feasibility series that have a value at some point, and what is left out: a column
+    without any value (the stability margins with dynamics.gravity = 0, NaN at every sample)
+    is not drawn as an empty line but named, with the reason of the checks that do not apply
+    (``"applicable": false``), as the verdict shows it (audit 8: three all-NaN traces in the
+    margins plot).  Returns (series drawn, {"columns": [...], "reasons": [...]} or None)."""
+    empty = [k for k, v in series.items() if all(x is None for x in v)]
+    if not empty:
+        return series, None
+    feas = summary.get("feasibility") or {}
+    reasons = [f"{name} n/a: {c['reason']}" for name, c in feas.items()
+               if c.get("applicable") is False and c.get("reason")]
+    return ({k: v for k, v in series.items() if k not in empty},
+            {"columns": empty, "reasons": reasons})
 
 
 def _layout(robot) -> dict:
@@ -1004,6 +1022,18 @@ window.octopodReport = {data: D, show: show, seekTime: seekTime, frame: () => cu
 """
 
 
+def _source(run: RunData) -> str:
+    """Which results file the page shows, and that the other one beside it is not the run's
+    (a folder holding both: :func:`_results_path`)."""
+    if run.results is None:
+        return ""
+    other = run.results.with_name("results.csv" if run.results.suffix == ".parquet"
+                                  else "results.parquet")
+    beside = (f" (not {other.name} beside it: the run wrote {run.results.name})"
+              if other.is_file() else "")
+    return f"; from {html.escape(run.results.name)}{html.escape(beside)}"
+
+
 def render(run: RunData, data: dict) -> str:
     """The page: tables, the scene and plots, plotly.js and the data embedded."""
     return "".join(render_parts(run, data))
@@ -1026,13 +1056,18 @@ def render_parts(run: RunData, data: dict):
             f"{html.escape(str(dyn.get('solver', '')))}; smallest reach margin "
             f"{_fmt(1e3 * reach['margin_m']) if 'margin_m' in reach else '–'} mm "
             f"(leg {reach.get('leg', '–')}); octopod {html.escape(str(s.get('octopod_version')))}"
-            f"; {len(data['frames']['t'])} frames in the scene")
+            f"; {len(data['frames']['t'])} frames in the scene{_source(run)}")
     warn = ("<h2>warnings</h2><ul>" + "".join(f"<li>{html.escape(str(w))}</li>" for w in warnings)
             + "</ul>") if warnings else ""
     legs = "".join(f'<option value="{i}">leg {i}</option>'
                    for i in range(1, data["layout"]["n_legs"] + 1))
     payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("<", "\\u003c")
     name = html.escape(str(data["name"]))
+    na = data.get("not_drawn")
+    na = "" if not na else (
+        '\n<p id="notdrawn" class="meta">not drawn, no value at any sample: '
+        + html.escape(", ".join(na["columns"]))
+        + "".join(f" ({html.escape(r)})" for r in na["reasons"]) + "</p>")
     yield f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <title>octopod report: {name}</title>
@@ -1065,7 +1100,7 @@ def render_parts(run: RunData, data: dict):
 <h2>gait diagram</h2><div id="gait" class="plot" style="height:230px"></div>
 </div></div>
 <h2>feasibility margins</h2>
-<p id="nofeas" class="meta" style="display:none">this run has no margin columns</p>
+<p id="nofeas" class="meta" style="display:none">this run has no margin columns</p>{na}
 <div style="display:flex;flex-wrap:wrap;gap:10px">
 <div id="margins" class="plot" style="flex:1 1 500px"></div>
 <div id="friction" class="plot" style="flex:1 1 500px"></div></div>
@@ -1080,9 +1115,14 @@ def render_parts(run: RunData, data: dict):
 """
 
 
-def write_report(folder, out=None) -> Path:
+def write_report(folder, out=None, *, final=None) -> Path:
     """Build ``report.html`` of the run in ``folder`` (atomically: a temporary file in the same
-    folder renamed over it; nothing else is written).  Returns its path."""
+    folder renamed over it; nothing else is written).  Returns its path.
+
+    ``final``: where the report ends up when ``folder`` is a run's temporary folder
+    (:class:`~octopod.results.OutputFolder`, ``octopod run``): a report that cannot be written
+    (a full disk) is then an error naming that path and the key ``--out``, as the run's other
+    output errors, not the hidden temporary path, which is removed with the run (audit 8)."""
     folder = Path(folder)
     run = load_run(folder)
     parts = render_parts(run, report_data(run))
@@ -1100,7 +1140,11 @@ def write_report(folder, out=None) -> Path:
             Path(tmp).unlink(missing_ok=True)
             raise
     except OSError as e:
-        raise InputError(f"cannot write the report ({e.strerror})", file=str(target)) from None
+        if final is not None:
+            raise InputError(f"cannot write the report ({e.strerror or e}): the run is not "
+                             "kept", file=str(final), key="--out") from None
+        raise InputError(f"cannot write the report ({e.strerror or e})", file=str(target)) \
+            from None
     return target
 
 

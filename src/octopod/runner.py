@@ -321,7 +321,9 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         if report:
             progress("report ...")
             from .report import write_report
-            write_report(folder.path("summary.json").parent)
+            # (an error names the final report.html and --out, not the temporary folder)
+            write_report(folder.path("summary.json").parent,
+                         final=folder.target / "report.html")
             progress("report: report.html written", done=True)
         if drawing is not None:
             f0 = time.perf_counter()
