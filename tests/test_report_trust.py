@@ -145,6 +145,17 @@ def test_a_cut_or_reordered_table_is_one_line(runs, tmp_path, capsys, fmt):
     t[50] = t[49]                                   # a repeated time: not strictly increasing
     write_table(table.set_column(0, "t", pa.array(t)), res)
     assert "t is not increasing: 9.8 s at sample 50 after 9.8 s" in one_line_error(d, capsys)
+    # the header's duration and rate are summary.json's: they must be the table's
+    write_table(table, res)
+    s = json.loads((d / "summary.json").read_text())
+    (d / "summary.json").write_text(json.dumps({**s, "duration_s": -5}))
+    assert "(t ends at 40 s, but summary.json says the run lasted -5 s)" in \
+        one_line_error(d, capsys)
+    (d / "summary.json").write_text(json.dumps({**s, "rate_hz": 20}))
+    assert "(t steps by 0.2 s, but summary.json says the run sampled at 20 Hz)" in \
+        one_line_error(d, capsys)
+    (d / "summary.json").write_text(json.dumps(s))
+    assert main(["report", str(d)]) == 0
 
 
 def edit_cell(path, column, row, value):

@@ -5,6 +5,10 @@
 The report is built from the files of a run folder alone (``results.csv`` or ``.parquet``,
 ``summary.json``, ``scenario.toml``, ``robot.toml``), so ``octopod report`` rebuilds it from an old
 run and ``octopod run`` writes it with the same code, into its temporary folder before the commit.
+Files edited by hand are checked before anything is built, each error one line naming the file
+(audit 8): ``summary.json`` against the shape a run writes (:data:`SUMMARY`, one schema walk,
+:func:`shape_error`, the key path named), the results table for every column the page reads of
+its mode (:func:`_check_columns`) and for the samples the run wrote (:func:`_check_samples`).
 
 What it shows:
 
@@ -293,7 +297,9 @@ def _check_columns(names, res, robot, mode, summary):
 
 def _check_samples(first, res, robot, summary):
     """The table's samples as the run wrote them: as many rows as summary.json's ``samples``,
-    ``t`` a finite number at every sample and strictly increasing, the contact flags 0 or 1
+    ``t`` a finite number at every sample and strictly increasing, ending at its
+    ``duration_s`` and stepping by 1 / ``rate_hz`` (``scenario.sample_times``), the contact
+    flags 0 or 1
     (found by audit 8: a table cut to 100 of 801 rows, or rotated, or with an empty t, made a
     page whose header, slider and plots disagreed).  Returns the contact flags (N, legs)."""
     t = first["t"]
@@ -309,6 +315,15 @@ def _check_samples(first, res, robot, summary):
         k = back[0] + 1
         raise _table_error(res, f"t is not increasing: {t[k]:.9g} s at sample {k} after "
                                 f"{t[k - 1]:.9g} s")
+    # the header's "N samples, D s at R Hz" (from summary.json) as the table has them
+    duration, rate = summary.get("duration_s"), summary.get("rate_hz")
+    if duration is not None and abs(t[-1] - duration) > 1e-9 * max(1.0, abs(duration)):
+        raise _table_error(res, f"t ends at {t[-1]:.9g} s, but summary.json says the run lasted "
+                                f"{duration:.9g} s")
+    if rate is not None and len(t) > 2 and not (
+            rate > 0 and abs((t[1] - t[0]) * rate - 1) < 1e-6):
+        raise _table_error(res, f"t steps by {t[1] - t[0]:.9g} s, but summary.json says the run "
+                                f"sampled at {rate:.9g} Hz")
     flags = np.stack([first[f"leg{i}_contact"] for i in range(1, robot.n_legs + 1)], 1)
     wrong = ~((flags == 0) | (flags == 1))
     if wrong.any():
