@@ -485,9 +485,11 @@ def test_a_check_over_both_modes_reports_the_mode_where_it_fails():
     col.add(0, res, None)
     feas = col.summary()["feasibility"]
     fr = feas["friction"]
-    assert fr["pass"] is False and fr["mode"] == "dynamic"       # 1.5 at t = 2 (leg 1)
-    assert fr["worst"] == 1.5 and fr["time_s"] == 2.0 and fr["leg"] == 1
-    assert fr["first_failure_s"] == 0.0                         # the static pull at t = 0
+    # the static pull at t = 0 (leg 1) is the worst: an infinite friction use ("inf")
+    assert fr["pass"] is False and fr["mode"] == "static"
+    assert fr["worst"] == "inf" and fr["time_s"] == 0.0 and fr["leg"] == 1
+    assert fr["dynamic"]["worst"] == 1.5 and fr["dynamic"]["time_s"] == 2.0
+    assert fr["first_failure_s"] == 0.0
     assert fr["failing_samples"] == 3                           # t = 0, 1, 2, once each
     assert fr["dynamic"]["failing_samples"] == 1 and fr["static"]["failing_samples"] == 3
     need = fr["mu_required"]
@@ -495,7 +497,14 @@ def test_a_check_over_both_modes_reports_the_mode_where_it_fails():
     un = feas["unilateral"]
     assert un["pass"] is False and un["mode"] == "static" and un["failing_samples"] == 1
     line = verdict_lines({"friction": fr})[0]
-    assert "worst 1.5" in line and "leg 1, dynamic" in line and "mu >= 0.8 (dynamic)" in line
+    assert "worst inf" in line and "leg 1, static" in line and "mu >= 0.8 (dynamic)" in line
+    # an infeasible static sample (μ_required inf) is the needed μ's worst, not the dynamic 0.8
+    res["mu_required_static"] = np.array([0.1, np.inf, 0.7])
+    col = FeasibilityCollector(sc, ("", "_static"))
+    col.add(0, res, None)
+    need = col.summary()["feasibility"]["friction"]["mu_required"]
+    assert need["worst"] == "inf" and need["mode"] == "static" and need["time_s"] == 1.0
+    res["mu_required_static"] = np.array([0.1, 0.6, 0.7])
     # the static mode alone failing: its numbers, not the passing dynamic mode's
     res["leg1_friction_use"] = np.array([0.2, 0.5, 0.9])
     res["leg1_friction_use_static"] = np.array([0.1, 0.9, 0.2])

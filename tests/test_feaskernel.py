@@ -338,7 +338,7 @@ def test_geometry_kept_while_the_feet_stay_equals_geometry_made_anew(chunk):
     stance foot): the same certified optimum as the null space made anew at every sample, to
     round-off, on both modes of a chunk of the default run; and a foot moved within a phase
     (the cache's key) is not given the old geometry."""
-    from octopod._feaskernel import set_geometry_cache
+    from octopod._feaskernel import geometry_reuse, set_geometry_cache
     robot, st, contact, joint, normals, grf, f12, A, b = chunk
     p, mod, _, nrm, run, legs = _inputs(robot, st, contact, joint, normals, grf, f12, 1)
     z0 = np.stack([_inputs(robot, st, contact, joint, normals, grf, f12, mode)[2]
@@ -353,8 +353,16 @@ def test_geometry_kept_while_the_feet_stay_equals_geometry_made_anew(chunk):
     try:
         for on in (True, False):
             set_geometry_cache(on)
+            h0, m0 = geometry_reuse()
             out[on] = (mu_sequence(p, mod, z0, nrm, run, legs),
                        mu_sequence(p2, mod, z0, nrm, run, legs))
+            hits, misses = np.subtract(geometry_reuse(), (h0, m0))
+            if on:
+                # the cache is used: most modules kept (all but a phase's first sample, and
+                # the moved foot's sample and the one after it)
+                assert hits > 0.8 * (hits + misses) and misses >= 2
+            else:
+                assert hits == misses == 0
     finally:
         set_geometry_cache(old)
     for k in range(2):

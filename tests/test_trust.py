@@ -43,6 +43,32 @@ def test_a_progress_function_of_one_argument_is_told_the_text(tmp_path):
     assert True in both and False in both
 
 
+def test_a_logger_and_a_done_without_default_are_progress_functions(tmp_path, caplog):
+    """logging.Logger.info takes **kwargs, so it binds done=True, then fails on it (review 8:
+    a TypeError after the computation): told the text alone; a ``done`` without a default is
+    always given one."""
+    import logging
+    log = logging.getLogger("octopod-progress-test")
+    with caplog.at_level(logging.INFO, logger="octopod-progress-test"):
+        r = octopod.run(None, out=tmp_path / "o", plots=False, report=False, overrides=FAST,
+                        progress=log.info)
+    assert (r.folder / "summary.json").is_file()
+    assert any(m.startswith("planning") for m in caplog.messages)
+    told = []
+    octopod.run(None, out=tmp_path / "p", plots=False, report=False, overrides=FAST,
+                progress=lambda text, done: told.append(done))
+    assert True in told and False in told
+
+
+def test_numpy_values_in_robot_overrides_are_taken_as_their_numbers():
+    """robot_overrides, which the robot-key message names, take NumPy numbers as
+    octopod.run's overrides do (review 8: a TypeError from the TOML writer)."""
+    plain = robot_for(load_scenario(None, robot_overrides={"inertia.module1.mass": 20.0}))
+    for v in (np.int64(20), np.float32(20.0), np.float64(20.0)):
+        r = robot_for(load_scenario(None, robot_overrides={"inertia.module1.mass": v}))
+        assert r.total_mass == plain.total_mass
+
+
 def test_print_is_a_progress_function(tmp_path, capsys):
     octopod.run(None, out=tmp_path / "o", plots=False, report=False, overrides=FAST,
                 progress=print)

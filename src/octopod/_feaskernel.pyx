@@ -70,6 +70,8 @@ cdef double CHORD = 1e-4
 cdef long N_ITER = 0      # Newton iterations (statistics, for the benchmark)
 cdef long N_BARRIER = 0   # Newton steps on the barrier path of Dinkelbach's steps
 cdef long N_OUT = 0       # Dinkelbach steps
+cdef long N_GEO_HIT = 0   # block_nullspace's modules kept from the sample before (statistics)
+cdef long N_GEO_MISS = 0  # and made anew
 
 
 cdef struct ApexBasis:
@@ -386,6 +388,7 @@ cdef int block_nullspace(int c, const double* p, const long* mod, double* N,
     A_j⁺ b = A'_j⁺ T b.  With ``cache`` (two :class:`ModGeo`; NULL: none) a module whose stance
     feet are where they were at the last call (their positions from p₀ the same to 1e-14 of
     their size) keeps its QR and internal forces, and only its F_12 directions are computed."""
+    global N_GEO_HIT, N_GEO_MISS
     cdef int idx[2][CMAX]
     cdef int cnt[2]
     cdef double W[ZMAX * 3]
@@ -424,6 +427,11 @@ cdef int block_nullspace(int c, const double* p, const long* mod, double* N,
                 if not fabs(x[t] - M.d[t]) <= tol:
                     hit = False
                     break
+        if cache != NULL:
+            if hit:
+                N_GEO_HIT += 1
+            else:
+                N_GEO_MISS += 1
         if not hit and not module_qr(cnt[j], x, M):
             return 0
         # the module's internal forces: its columns of N
@@ -685,15 +693,20 @@ cdef int project(const Prob* P, const double* fst, double* y) noexcept nogil:
     return 0
 
 
+cdef inline double force_row(const Prob* P, int i, const double* y) noexcept nogil:
+    """Row i of f0 + Fy y (scaled): component i % 3 of foot i // 3's force at y."""
+    cdef int l
+    cdef double s = P.f0s[i]
+    for l in range(P.k):
+        s += P.Fy[i * KMAX + l] * y[l]
+    return s
+
+
 cdef void forces(const Prob* P, const double* y, double* f) noexcept nogil:
     """f := f0 + Fy y (scaled), c × 3."""
-    cdef int i, l
-    cdef double s
+    cdef int i
     for i in range(3 * P.c):
-        s = P.f0s[i]
-        for l in range(P.k):
-            s += P.Fy[i * KMAX + l] * y[l]
-        f[i] = s
+        f[i] = force_row(P, i, y)
 
 
 cdef void classify(const Prob* P, const double* fst, double mu_start, double near, char* act,
@@ -1091,9 +1104,7 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
             elif apex[i]:
                 # an unloaded foot's force at y (only theirs are needed)
                 for r in range(3):
-                    s = P.f0s[3 * i + r]
-                    for l in range(k):
-                        s += P.Fy[(3 * i + r) * KMAX + l] * y[l]
+                    s = force_row(P, 3 * i + r, y)
                     fa[3 * i + r] = s
                     if not fabs(s) <= res:
                         res = fabs(s)
@@ -1263,9 +1274,7 @@ cdef int newton(const Prob* P, const double* fst, double mu_start, char* act, ch
             if not apex[i] and fabs(Q.fn[i] + alpha * dfn[i]) <= 1.000001e-7:
                 s = 0.0
                 for r in range(3):
-                    s2 = P.f0s[3 * i + r]
-                    for l in range(k):
-                        s2 += P.Fy[(3 * i + r) * KMAX + l] * y[l]
+                    s2 = force_row(P, 3 * i + r, y)
                     s += s2 * s2
                 if sqrt(s) <= 1e-7:
                     apex[i] = 1
@@ -2832,6 +2841,12 @@ def ipm_options():
 def ipm_iterations():
     """IPM iterations done so far by this process (statistics, for the benchmark)."""
     return N_IPM
+
+
+def geometry_reuse():
+    """(modules whose QR and internal forces :func:`mu_sequence` kept from the sample before,
+    modules made anew) so far by this process (statistics, for the tests and the benchmark)."""
+    return N_GEO_HIT, N_GEO_MISS
 
 
 def iterations():

@@ -1266,12 +1266,16 @@ def _worst_mode(tables, largest):
     """The mode whose table's ``worst`` is the extreme one (the largest, or the smallest; the
     dynamic mode where they are equal or none has a value)."""
     names = [m for m in ("dynamic", "static") if m in tables]
-    have = [m for m in names if isinstance(tables[m].get("worst"), (int, float))]
+    # (±inf as summary.json holds it, the strings of _json_num: review 8)
+    value = {m: {"inf": math.inf, "-inf": -math.inf}.get(w, w) if isinstance(w, str) else w
+             for m in names for w in [tables[m].get("worst")]}
+    have = [m for m in names if isinstance(value[m], (int, float))
+            and not isinstance(value[m], bool)]
     if not have:
         return names[0]
     pick = max if largest else min
-    return pick(have, key=lambda m: (tables[m]["worst"], m == "dynamic") if largest
-                else (tables[m]["worst"], m != "dynamic"))
+    return pick(have, key=lambda m: (value[m], m == "dynamic") if largest
+                else (value[m], m != "dynamic"))
 
 
 def _merge_modes(tables, largest=True, failing=None, nested=(), keep_modes=True):

@@ -134,13 +134,23 @@ def progress_function(progress, file="octopod.run"):
         sig = inspect.signature(progress)
     except (TypeError, ValueError):         # (a callable whose signature Python cannot tell:
         return progress                     # taken as documented)
-    for args, kwargs in ((("text",), {"done": True}), (("text",), {})):
+    # ``done`` only where the function names it: a ``**kwargs`` catch-all (logging.Logger.info)
+    # binds it, then fails on it (found by the review: a TypeError after the computation)
+    named = sig.parameters.get("done")
+    if named is not None and named.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD,
+                                           inspect.Parameter.KEYWORD_ONLY):
         try:
-            sig.bind(*args, **kwargs)
+            sig.bind("text", done=True)
         except TypeError:
-            continue
-        if kwargs:
-            return progress
+            pass
+        else:
+            # (always given, so a ``done`` without a default works too)
+            return lambda text, done=False: progress(text, done=done)
+    try:
+        sig.bind("text")
+    except TypeError:
+        pass
+    else:
         return lambda text, done=False: progress(text)
     name = getattr(progress, "__qualname__", None) or type(progress).__name__
     raise InputError(f"{want}; this one takes {sig}", file=file, key="progress", value=name)

@@ -252,6 +252,8 @@ def load_scenario(path=None, overrides=None, override_names=None,
         load_scenario(path)                 # the file must be valid on its own, too
         if isinstance(overrides, dict):     # (NumPy values as the lists and numbers they hold)
             overrides = {key: _plain(v) for key, v in overrides.items()}
+    if isinstance(robot_overrides, dict):   # (the same for the robot file's keys: review 8)
+        robot_overrides = {key: _plain(v) for key, v in robot_overrides.items()}
     default = _read_toml(default_scenario_path())
     if path is None:
         data, file, base = {}, "<default scenario>", "."
