@@ -240,11 +240,15 @@ class ActuatorRequirements:
     """The run collector of issue 11 (see the module docstring)."""
 
     def __init__(self, sc, robot: Robot, plan, modes):
+        #: ``modes`` () (``octopod check`` with a constrained solver, whose torques it does not
+        #: compute): the kinematic limits only, the angles and ``max_speed``; the torque limits
+        #: are listed in ``untested`` (for :meth:`feasibility` and :meth:`summary` only)
         self.robot, self.modes = robot, tuple(modes)
         self.scenario_name, self.solver = sc.name, sc.solver
         self.gravity = sc.gravity
         self.distance = float(plan.timing.length)
-        self.design = "" if "" in self.modes else self.modes[0]
+        self.design = "" if "" in self.modes else (self.modes[0] if self.modes else None)
+        self.untested = []
         L = self.n_legs = robot.n_legs
         self.acc = {a: {m: _Mode(L) for m in self.modes} for a in ACTUATORS}
         self.rate = {a: _Peak(L) for a in ACTUATORS}
@@ -257,7 +261,11 @@ class ActuatorRequirements:
             for q, unit in (("peak_torque", "N·m"), ("max_speed", "rad/s"),
                             ("dc_line", "N·m"), ("rms_torque", "N·m")):
                 keys = ("stall_torque",) if q == "dc_line" else (q,)
-                if all(np.isfinite(al.get(k)).any() for k in keys):
+                if not all(np.isfinite(al.get(k)).any() for k in keys):
+                    continue
+                if self.design is None and q != "max_speed":
+                    self.untested.append(f"{a}.{q}")
+                else:
                     self.checks[f"{a}.{q}"] = _Check(f"{a}.{q}", unit, 1.0,
                                                      run_level=q == "rms_torque")
         self.joint_checks = {q: _Check(q, "rad", 0.0) for q in lim.angles}
@@ -278,6 +286,9 @@ class ActuatorRequirements:
                         self.hist[a][phase].add(which[sel], np.abs(rate[sel]),
                                                 np.abs(tau[sel]))
                     self._check_actuator(a, t, tau, rate)
+            if self.design is None:                 # (no torques: the speed limit only)
+                self._check_actuator(a, t, None, rate)
+                continue
             self.rate[a].add(t, np.abs(rate), _stack(res, f"leg{{i}}_{a}{self.design}", L))
         for q, (lo, hi) in self.robot.limits.angles.items():
             v = _stack(res, f"leg{{i}}_{q}", L)
@@ -291,8 +302,9 @@ class ActuatorRequirements:
         al = self.robot.limits.actuators.get(a)
         if al is None:
             return
-        at, ar = np.abs(tau), np.abs(rate)
-        one = np.ones_like(at)
+        # (tau None: no torques, and no torque limit among the checks; see __init__)
+        at, ar = None if tau is None else np.abs(tau), np.abs(rate)
+        one = np.ones_like(ar)
         for q, value, limit in (("peak_torque", at, al.peak_torque),
                                 ("max_speed", ar, al.max_speed)):
             if f"{a}.{q}" in self.checks:
@@ -373,7 +385,7 @@ class ActuatorRequirements:
     def feasibility(self) -> dict:
         self._finish_rms_checks()
         out = {}
-        mode = _MODE_NAME[self.design]
+        mode = _MODE_NAME.get(self.design, "kinematic only")
         for name, checks, key in (("actuator_limits", self.checks, "limit_name"),
                                   ("joint_limits", self.joint_checks, "angle")):
             entries = {k: c.entry() for k, c in checks.items()}

@@ -169,15 +169,27 @@ def cmd_check(args, progress):
     warnings = []
     from .feasibility import FeasibilityCollector, verdict_lines
     verdict = FeasibilityCollector(sc, ("_static",), existence=True)
+    # the robot file's [limits], by the run's own collector (README "Actuator sizing"): the
+    # angles and speeds exactly as the run (kinematic), the torques where check has the run's
+    # (the "min-norm" solver's; found by audit 8: "ok" where the run failed its joint limits)
+    from .actuators import ActuatorRequirements
+    from .pipeline import check_torque_modes
+    sizing = ActuatorRequirements(sc, robot, plan, check_torque_modes(plan)) \
+        if robot.limits else None
     for _start, stop, (_res, _reac, st, _secs) in run_chunks(plan, jobs=jobs,
                                                              dynamics="static-feasibility"):
         margin = np.minimum(margin, st["margin_min"])
         warnings += st["warnings"]
         verdict.add(_start, _res, st)
+        if sizing:
+            sizing.add(_start, _res, st)
         progress(f"checking reach: {100 * stop / n:5.1f} %")
     progress("checking reach: done", done=True)
     summary = verdict.summary()
     feas = summary["feasibility"]
+    limits = sizing.feasibility() if sizing else {}
+    if sizing:
+        warnings += sizing.warnings()
     # what the run warns of too, and what the static check leaves to the run's solver (found by
     # a new user's trial: "ok" at a rate that missed a foot's unreachable point, and for a
     # pyramid or a least normal force that the run's friction solver then refused)
@@ -187,8 +199,9 @@ def cmd_check(args, progress):
         print(f"octopod: warning: {w}", file=sys.stderr)
     worst = int(np.argmin(margin))
     # (a check that does not apply, "pass" None, is neither: dynamics.gravity = 0's stability)
-    state = "ok" if all(c["pass"] is not False for c in feas.values()) else \
-        "infeasible (" + ", ".join(k for k, c in feas.items() if c["pass"] is False) + ")"
+    every = {**feas, **limits}
+    state = "ok" if all(c["pass"] is not False for c in every.values()) else \
+        "infeasible (" + ", ".join(k for k, c in every.items() if c["pass"] is False) + ")"
     phases = plan.gait.n_phases
     print(f"{sc.source}: {state}: {n} samples, {phases} gait phase{'' if phases == 1 else 's'}; "
           f"smallest reach margin {margin[worst] * 1e3:.1f} mm (leg {worst + 1})")
@@ -197,7 +210,42 @@ def cmd_check(args, progress):
     print("static feasibility (min-norm static forces):")
     for line in verdict_lines(feas):
         print(f"  {line}")
+    if sizing:
+        for line in _limit_lines(sc, robot, sizing, limits):
+            print(line)
     return 0
+
+
+def _limit_lines(sc, robot, sizing, limits) -> list:
+    """``octopod check``'s lines of the robot file's limits: each table's verdict line and one
+    per limit (``q6``, ``tau19.peak_torque`` ...), in the run's words; the torque limits check
+    does not test said so."""
+    from .feasibility import verdict_lines
+    torques = {"": "the dynamic min-norm torques, as the run's",
+               "_static": "the static min-norm torques, as the run's (dynamics.mode = "
+                          "\"static\")"}.get(sizing.design) if robot.limits.actuators else None
+    lines = [f"limits of the robot file {robot.source} (angles and speeds: as the run checks "
+             "them" + (f"; torques: {torques}" if torques else "") + "):"]
+    what = {"actuator_limits": ("limit_name", "demand / limit"),
+            "joint_limits": ("angle", "rad beyond its range")}
+    for name, c in limits.items():
+        key, quantity = what[name]
+        named = {**c, "quantity": f"{c[key]}: {quantity}"} if c.get(key) else c
+        lines.append(f"  {verdict_lines({name: named})[0]}")
+        for k, e in c["checks"].items():
+            # (an RMS is a value over the run: no time, no first failure)
+            when = " over the run" if e["time_s"] is None else f" at t = {e['time_s']:.3f} s"
+            first = "" if e["first_failure_s"] is None else \
+                f"; first failure at t = {e['first_failure_s']:.3f} s " \
+                f"(leg {e['first_failure']['leg']})"
+            lines.append(f"    {k}: {'pass' if e['pass'] else 'FAIL'}: worst {e['value']:.4g} "
+                         f"against {e['limit']:.4g} {e['unit']} (by {e['excess']:.4g}){when} "
+                         f"(leg {e['leg']}){first}")
+    if sizing.untested:
+        lines.append(f"  actuator torque limits: not tested by check ({', '.join(sizing.untested)}"
+                     f"): the {sc.solver} solver's torques come from its own optimization, "
+                     "which check does not run; octopod run tests them")
+    return lines
 
 
 def cmd_init(args, progress):

@@ -216,6 +216,7 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
         feas = _feasibility(plan, args, kin, contact, x, "static")
         res.update({k: v for k, v in feas.items() if not k.startswith("_")})
         extra = {k[1:]: v for k, v in feas.items() if k.startswith("_")}
+        res.update(check_torques(plan, system, x))
         dynamics = False
     if dynamics:
         system = chunk_system(plan, t, args, contact, kin)
@@ -240,6 +241,30 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     # the few columns still strided (the spherical joint's force, the feasibility's)
     res = {k: v if v.flags.c_contiguous else np.ascontiguousarray(v) for k, v in res.items()}
     return res, reac, stats, secs
+
+
+def check_torques(plan: Plan, system, x) -> dict:
+    """``octopod check``'s torque columns for the robot file's actuator limits: with the
+    "min-norm" solver the run's own torques (the minimum-norm solution ``x`` (n, 342, 2) of
+    ``system`` is the run's, dynamic and static, :func:`solve`) in the scenario's modes,
+    ``leg{i}_tau{2,6,19}`` and/or ``_static``; none without actuator limits, or with a
+    constrained solver (its torques come from its own optimization, which check does not run,
+    and says so)."""
+    out = {}
+    for suffix in check_torque_modes(plan):
+        values, _ = D.outputs(system, x[..., 1 if suffix == "" else 0])
+        out.update({f"{k}{suffix}": v for k, v in values.items() if "_tau" in k})
+    return out
+
+
+def check_torque_modes(plan: Plan) -> tuple:
+    """The column suffixes of :func:`check_torques` ("" dynamic, "_static"): the run's modes
+    (``dynamics.mode``) with actuator limits and the "min-norm" solver, else none."""
+    sc = plan.scenario
+    if not plan.robot.limits.actuators or sc.solver != "min-norm":
+        return ()
+    # (runner.MODE_SUFFIXES, not imported: runner loads pyarrow, which check does not need)
+    return {"both": ("", "_static"), "dynamic": ("",), "static": ("_static",)}[sc.mode]
 
 
 #: samples per block of :func:`sample_rows` (a block's rows stay in cache while transposed)
