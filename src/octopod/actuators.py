@@ -242,7 +242,7 @@ class ActuatorRequirements:
     def __init__(self, sc, robot: Robot, plan, modes):
         #: ``modes`` () (``octopod check`` with a constrained solver, whose torques it does not
         #: compute): the kinematic limits only, the angles and ``max_speed``; the torque limits
-        #: are listed in ``untested`` (for :meth:`feasibility` and :meth:`summary` only)
+        #: are listed in ``untested`` (then only :meth:`feasibility` and :meth:`warnings`)
         self.robot, self.modes = robot, tuple(modes)
         self.scenario_name, self.solver = sc.name, sc.solver
         self.gravity = sc.gravity

@@ -68,7 +68,14 @@ class Progress:
 
 def _overrides(args):
     out = {"sampling.rate": args.rate} if getattr(args, "rate", None) is not None else {}
-    out.update(_sets(args)[0])
+    sets = _sets(args)[0]
+    # --rate HZ is --set sampling.rate=HZ: two different values are refused, not one silently
+    # taken (audit 8: --rate 20 --set sampling.rate=50 ran at 50 Hz)
+    if out and "sampling.rate" in sets and sets["sampling.rate"] != out["sampling.rate"]:
+        raise InputError(f"conflicts with --set sampling.rate={sets['sampling.rate']} (two "
+                         "sampling rates): give one of them", file="command line",
+                         key="--rate", value=args.rate)
+    out.update(sets)
     return out
 
 
@@ -366,7 +373,8 @@ def parser():
                        help="run a scenario (default: the thesis' example)")
     r.add_argument("scenario", nargs="?", default=None)
     r.add_argument("--out", default=None, help="output folder (default: runs/<name>/)")
-    r.add_argument("--rate", type=_rate, default=None, help="sampling rate [Hz]")
+    r.add_argument("--rate", type=_rate, default=None, help="sampling rate [Hz] (--set "
+                   "sampling.rate=HZ; both with different rates: exit 2)")
     r.add_argument("--format", choices=("csv", "parquet"), default="csv")
     r.add_argument("--no-plots", action="store_true")
     r.add_argument("--no-report", action="store_true", help="do not write report.html")
@@ -375,7 +383,7 @@ def parser():
     c = sub.add_parser("check", parents=[common, jobs, sets],
                        help="validate a scenario and its reachability")
     c.add_argument("scenario")
-    c.add_argument("--rate", type=_rate, default=None)
+    c.add_argument("--rate", type=_rate, default=None, help="sampling rate [Hz] (as run's)")
     i = sub.add_parser("init", parents=[common], help="write the default scenario for editing")
     i.add_argument("file", nargs="?", default="scenario.toml")
     i.add_argument("--force", action="store_true", help="replace an existing file")
