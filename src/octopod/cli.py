@@ -381,7 +381,8 @@ def parser():
     r.add_argument("--force", action="store_true",
                    help="replace an earlier run's folder at --out")
     c = sub.add_parser("check", parents=[common, jobs, sets],
-                       help="validate a scenario and its reachability")
+                       help="validate a scenario: reachability, static feasibility and "
+                       "the robot file's limits")
     c.add_argument("scenario")
     c.add_argument("--rate", type=_rate, default=None, help="sampling rate [Hz] (as run's)")
     i = sub.add_parser("init", parents=[common], help="write the default scenario for editing")
