@@ -561,6 +561,8 @@ def run_design(sc, folder: str | None, keep: bool) -> dict:
     from .runner import run
     t0, c0 = time.perf_counter(), time.process_time()
     tmp = None
+    target = None
+    folder_error = None         # the run's folder could not be written: not the design's fault
     try:
         if folder is None:
             tmp = tempfile.mkdtemp(prefix="octopod-design-")
@@ -576,14 +578,40 @@ def run_design(sc, folder: str | None, keep: bool) -> dict:
         warnings = list(result.warnings)
     except InputError as e:
         metrics, error, warnings = {"feasible": False}, str(e), []
+        if target is not None and e.key == "--out" and e.file == os.path.abspath(target):
+            # the run's own output folder (runner.run and OutputFolder name it so): a full
+            # disk, a read-only one, something in the way of runs/<hash>/ (audit 8)
+            folder_error = e.reason
+    except OSError as e:
+        # the temporary folder not made, the run's table not read back: the disk's, not the
+        # design's (a sweep's own computations raise InputError or a bug's exception)
+        metrics, error, warnings = {"feasible": False}, f"{type(e).__name__}: {e}", []
+        folder_error = f"cannot write the output folder ({_strerror(e)})"
     except Exception as e:  # noqa: BLE001 - a bug in one design must not stop the sweep
         metrics, error, warnings = {"feasible": False}, f"{type(e).__name__}: {e}", []
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
-    return {"metrics": metrics, "error": error, "warnings": len(warnings),
-            "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
-            "worker_pid": os.getpid()}
+    out = {"metrics": metrics, "error": error, "warnings": len(warnings),
+           "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
+           "worker_pid": os.getpid()}
+    if folder_error is not None:
+        out["folder_error"] = folder_error
+        out["folder"] = str(target) if target is not None else tempfile.gettempdir()
+        out["temporary"] = folder is None
+        out["tmpdir"] = tempfile.gettempdir()
+    return out
+
+
+def _strerror(e: OSError) -> str:
+    """An OSError's reason as the system says it ("No space left on device"; pyarrow's own
+    words, "Error writing bytes to file. Detail: ...", are longer)."""
+    if e.errno:
+        try:
+            return os.strerror(e.errno)
+        except ValueError:
+            pass
+    return e.strerror or str(e) or type(e).__name__
 
 
 # ---------------------------------------------------------------- the sweep on the client
@@ -676,24 +704,40 @@ def uniform_rows(rows: list, sweep: Sweep) -> list:
     return [{c: data[c][i] for c in data} for i in range(len(rows))]
 
 
+def _cannot_write(path: Path, e: OSError, what="it") -> InputError:
+    """A file of the sweep folder that cannot be written (a full disk, a read-only one...): one
+    line naming the file and ``--out`` (as ``octopod run``'s output folder; audit 8: a full
+    disk was an internal error, exit 1).  The journal keeps every design finished so far."""
+    return InputError(f"cannot write {what} ({_strerror(e)}); the journal keeps every finished "
+                      "design: make room (or choose another --out) and continue the sweep with "
+                      "--resume", file=str(path), key="--out")
+
+
 def write_table(rows: list, folder: Path, sweep: Sweep):
     """``sweep.parquet`` and ``sweep.csv`` from the rows, each written to a temporary file and
-    renamed into place (a reader never sees a half-written table)."""
+    renamed into place (a reader never sees a half-written table).  A file that cannot be
+    written raises :class:`InputError` naming it and ``--out``, its temporary file removed."""
     import pyarrow as pa
     import pyarrow.csv as pacsv
     import pyarrow.parquet as pq
     data = table_columns(rows, sweep)
     cols = list(data)
     table = pa.table(data)
-    tmp = folder / ".sweep.parquet.partial"
-    pq.write_table(table, tmp)
-    os.replace(tmp, folder / "sweep.parquet")
     flat = pa.table({c: (pa.array([json.dumps(v) if isinstance(v, list) else v
                                    for v in data[c]]) if pa.types.is_list(table[c].type)
                          else table[c]) for c in cols})
-    tmp = folder / ".sweep.csv.partial"
-    pacsv.write_csv(flat, tmp)
-    os.replace(tmp, folder / "sweep.csv")
+    for name, write, t in (("sweep.parquet", pq.write_table, table),
+                           ("sweep.csv", pacsv.write_csv, flat)):
+        tmp = folder / f".{name}.partial"
+        try:
+            write(t, tmp)
+            os.replace(tmp, folder / name)
+        except OSError as e:
+            try:
+                tmp.unlink(missing_ok=True)
+            except OSError:
+                pass
+            raise _cannot_write(folder / name, e) from None
 
 
 def _fmt_eta(s):
@@ -701,6 +745,169 @@ def _fmt_eta(s):
     if s >= 3600:
         return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
     return f"{s // 60}:{s % 60:02d}"
+
+
+#: the lock file of a sweep folder, held (``flock``) by the sweep writing it
+LOCK_NAME = ".sweep.lock"
+
+
+class _FolderClaim:
+    """A sweep's claim on its folder, taken before its cluster starts and held to its end
+    (audit 8: two sweeps started a second apart both passed the folder checks during the
+    cluster's start-up and wrote one folder, interleaved).  The folder is made with
+    ``os.mkdir`` (atomic) when it does not exist; then :data:`LOCK_NAME` in it, opened
+    ``O_CREAT``, is locked ``flock(LOCK_EX | LOCK_NB)``: a second sweep (or ``--resume``) finds
+    it locked and is refused at once.  The lock is the kernel's, so a killed sweep leaves no
+    claim (only the lock file, which the next sweep takes); the file is removed at the end,
+    while still locked (a sweep that locked the removed file sees it is no longer the one at
+    that path and opens it again)."""
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+        self.fd = None
+        self.created = []           # folders this claim made, innermost first
+
+    @property
+    def lock_path(self) -> Path:
+        return self.folder / LOCK_NAME
+
+    def take(self):
+        import fcntl
+        import socket
+        folder = self.folder
+        missing = [q for q in [folder, *folder.parents] if not os.path.lexists(q)]
+        try:
+            folder.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                os.mkdir(folder)
+                made = missing
+            except FileExistsError:
+                made = missing[1:] if missing and missing[0] == folder else missing
+            for _ in range(100):
+                fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW
+                             | os.O_CLOEXEC, 0o666)
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    holder = os.pread(fd, 200, 0).decode("utf-8", "replace").split()
+                    os.close(fd)
+                    who = f" (process {holder[0]} on {holder[1]})" if len(holder) >= 2 else ""
+                    raise InputError(f"another sweep is writing this folder{who}: wait for it "
+                                     "to end (then continue it with --resume if needed), or "
+                                     "choose another --out; nothing in it was changed",
+                                     file=str(folder), key="--out") from None
+                try:
+                    same = os.path.samestat(os.fstat(fd), os.stat(self.lock_path,
+                                                                  follow_symlinks=False))
+                except FileNotFoundError:
+                    same = False
+                if same:
+                    break
+                os.close(fd)            # removed by the sweep that just ended: open it again
+            else:
+                raise InputError("its lock file keeps being replaced: choose another --out",
+                                 file=str(folder), key="--out")
+            self.fd = fd
+            self.created = made
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()} {socket.gethostname()}\n".encode(), 0)
+        except OSError as e:
+            if self.fd is None:
+                self._remove_created(made if "made" in locals() else [])
+            self.release(remove=True)
+            raise InputError(f"cannot write the sweep folder ({_strerror(e)})",
+                             file=str(folder), key="--out") from None
+        return self
+
+    def _remove_created(self, made):
+        for q in made:                                  # innermost first
+            try:
+                q.rmdir()
+            except OSError:
+                break
+
+    def release(self, remove=False):
+        """The lock file removed and the lock released; with ``remove``, the folders the claim
+        made too (a sweep that never opened its folder: nothing left behind)."""
+        if self.fd is None:
+            return
+        try:
+            self.lock_path.unlink()
+        except OSError:
+            pass
+        os.close(self.fd)
+        self.fd = None
+        if remove:
+            self._remove_created(self.created)
+        self.created = []
+
+
+def _check_folder(folder: Path, journal, resume: bool):
+    """Never write into a folder that is not this sweep's own: an existing --out must be empty
+    (or hold only :data:`LOCK_NAME`) or hold a sweep's journal, and that journal is continued
+    only with ``resume`` (nothing of the user's is ever overwritten)."""
+    if journal.path.exists() and not resume:
+        raise InputError("this folder holds an earlier sweep's journal: continue it with "
+                         "--resume, or choose another --out", file=str(folder), key="--out")
+    if folder.exists() or folder.is_symlink():
+        if not folder.is_dir() or folder.is_symlink():
+            raise InputError("exists and is not a folder: choose another --out",
+                             file=str(folder), key="--out")
+        if any(e.name != LOCK_NAME for e in folder.iterdir()) and not journal.path.is_file():
+            raise InputError("exists and is not an octopod sweep folder (it has no "
+                             "journal.jsonl): choose another --out; nothing in it was changed",
+                             file=str(folder), key="--out")
+
+
+FIGURES = "figures"
+
+
+def _clear_figures(folder: Path):
+    """Remove the figures an earlier attempt of this sweep drew (``figures/<metric>.png`` of the
+    :data:`HEADLINE` metrics, the only files :func:`plot_sweep` writes, and the temporary
+    folders of an attempt killed while drawing), and ``figures/`` itself if nothing else is in
+    it: a resumed sweep never leaves an earlier attempt's figures beside its own (audit 8: 8 of
+    15 PNGs of a crashed attempt stayed).  Nothing else is touched."""
+    fig = folder / FIGURES
+    if fig.is_dir() and not fig.is_symlink():
+        for m in HEADLINE:
+            p = fig / f"{m}.png"
+            if p.is_file() or p.is_symlink():
+                p.unlink()
+        try:
+            fig.rmdir()
+        except OSError:
+            pass                        # (something else is in it: left alone)
+    for p in folder.glob(f".{FIGURES}-*.partial"):
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+
+
+def _draw_figures(rows, sweep: Sweep, folder: Path) -> list:
+    """:func:`plot_sweep` into a temporary folder beside ``figures/``, moved into place once
+    every figure is drawn (a crash while drawing leaves no partial set that looks like one).
+    A figure that cannot be written raises :class:`InputError` naming it and ``--out``."""
+    import secrets
+    tmp = folder / f".{FIGURES}-{os.getpid()}-{secrets.token_hex(4)}.partial"
+    dest = folder / FIGURES
+    try:
+        drawn = plot_sweep(rows, sweep, tmp)
+        if not drawn:
+            return []
+        names = [p.name for p in drawn]
+        if not os.path.lexists(dest):
+            os.rename(tmp, dest)
+        else:                       # (figures/ kept something else: the files one by one)
+            for n in names:
+                os.replace(tmp / n, dest / n)
+        return [dest / n for n in names]
+    except OSError as e:
+        p = Path(e.filename) if e.filename else None
+        if p is not None and p.parent == tmp:
+            raise _cannot_write(dest / p.name, e, "this figure") from None
+        raise _cannot_write(dest, e, "the figures") from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False,
@@ -723,98 +930,129 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
     sweep = load_sweep(path)
     folder = Path(out) if out is not None else Path("runs") / sweep.name
     journal = _Journal(folder / "journal.jsonl")
-    if journal.path.exists() and not resume:
-        raise InputError("this folder holds an earlier sweep's journal: continue it with "
-                         "--resume, or choose another --out", file=str(folder), key="--out")
+    _check_folder(folder, journal, resume)
     if workers is not None and (isinstance(workers, bool) or workers < 1):
         raise InputError("must be >= 1", file="command line", key="--workers", value=workers)
-    # never write into a folder that is not this sweep's own: an existing --out must be empty or
-    # hold a sweep's journal (nothing of the user's is ever overwritten)
-    if folder.exists() or folder.is_symlink():
-        if not folder.is_dir() or folder.is_symlink():
-            raise InputError("exists and is not a folder: choose another --out",
-                             file=str(folder), key="--out")
-        if any(True for _ in folder.iterdir()) and not journal.path.is_file():
-            raise InputError("exists and is not an octopod sweep folder (it has no "
-                             "journal.jsonl): choose another --out; nothing in it was changed",
-                             file=str(folder), key="--out")
-    done = journal.read() if resume else {}
+    # the folder claimed before the cluster starts (made if new, locked), checked again now that
+    # it is ours, and released (removed if this call made it and never opened it) at the end
+    claim = _FolderClaim(folder).take()
+    opened = False
+    try:
+        _check_folder(folder, journal, resume)
+        done = journal.read() if resume else {}
 
-    # resolve and validate every design before any work is submitted
-    progress(f"validating {len(sweep.designs)} designs ...")
-    records, todo = {}, []            # design index -> journal record; [(index, sc, hash)]
-    rejected = []                     # records of designs rejected before running, journaled below
-    skipped = 0
-    for i, design in enumerate(sweep.designs):
-        try:
-            sc, robot = resolve(sweep, design)
-            h = design_hash(sc, robot)
-        except InputError as e:
-            h = hashlib.sha256(("invalid\n" + json.dumps(
-                _overrides(sweep, design), sort_keys=True, default=str)).encode()).hexdigest()
-            sc, err = None, str(e)
-        if h in done and not done[h].get("retry"):
-            records[i] = done[h]
-            skipped += 1
-        elif sc is None:
-            rec = {"design_hash": h, "design": design, "metrics": {"feasible": False},
-                   "error": err, "wall_s": 0.0}
-            rejected.append(rec)
-            records[i] = rec
-        else:
-            todo.append((i, sc, h))
-    rows_of = lambda: [_row(sweep, i, sweep.designs[i], records[i])  # noqa: E731
-                       for i in sorted(records)]
+        # resolve and validate every design before any work is submitted
+        progress(f"validating {len(sweep.designs)} designs ...")
+        records, todo = {}, []        # design index -> journal record; [(index, sc, hash)]
+        rejected = []                 # records of designs rejected before running, journaled below
+        skipped = 0
+        for i, design in enumerate(sweep.designs):
+            try:
+                sc, robot = resolve(sweep, design)
+                h = design_hash(sc, robot)
+            except InputError as e:
+                h = hashlib.sha256(("invalid\n" + json.dumps(
+                    _overrides(sweep, design), sort_keys=True, default=str)).encode()).hexdigest()
+                sc, err = None, str(e)
+            if h in done and not done[h].get("retry"):
+                records[i] = done[h]
+                skipped += 1
+            elif sc is None:
+                rec = {"design_hash": h, "design": design, "metrics": {"feasible": False},
+                       "error": err, "wall_s": 0.0}
+                rejected.append(rec)
+                records[i] = rec
+            else:
+                todo.append((i, sc, h))
+        rows_of = lambda: [_row(sweep, i, sweep.designs[i], records[i])  # noqa: E731
+                           for i in sorted(records)]
 
-    def open_folder():
-        # created only once the work can start (a scheduler that cannot be reached leaves nothing)
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(sweep.source, folder / "sweep.toml")
-        except OSError as e:
-            raise InputError(f"cannot write the sweep folder ({e.strerror})", file=str(folder),
-                             key="--out") from None
-        for rec in rejected:
-            journal.append(rec)
-        if records:
-            write_table(rows_of(), folder, sweep)
+        def open_folder():
+            # opened only once the work can start (a scheduler that cannot be reached leaves
+            # nothing): the journal first (a sweep killed now leaves a folder --resume takes),
+            # the sweep file's copy renamed into place, an earlier attempt's figures removed
+            nonlocal opened
+            try:
+                os.close(os.open(journal.path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o666))
+                opened = True
+                tmp = folder / ".sweep.toml.partial"
+                shutil.copyfile(sweep.source, tmp)
+                os.replace(tmp, folder / "sweep.toml")
+                _clear_figures(folder)
+            except OSError as e:
+                raise InputError(f"cannot write the sweep folder ({_strerror(e)})",
+                                 file=str(folder), key="--out") from None
+            for rec in rejected:
+                _append(journal, rec)
+            if records:
+                write_table(rows_of(), folder, sweep)
 
-    ran = 0
-    if not todo:
-        open_folder()
-    else:
-        own_cluster = own_client = None
-        # the cluster is closed in the finally below even when the sweep is interrupted while
-        # it starts (an interrupted command ends without the interpreter's exit handlers,
-        # cli.entry, so Dask's own would not run)
-        try:
-            if client is None:
-                from dask.distributed import Client, LocalCluster
-                if scheduler:
-                    progress(f"connecting to {scheduler} ...")
-                    client = own_client = connect(scheduler)
-                else:
-                    n = workers or os.cpu_count() or 1
-                    progress(f"starting a local Dask cluster of {n} workers ...")
-                    own_cluster = _local_cluster(LocalCluster, n)
-                    client = own_client = Client(own_cluster)
+        ran = 0
+        if not todo:
             open_folder()
-            ran = _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of,
-                          progress, len(sweep.designs), rebuild_every_s)
-        finally:
-            if own_client is not None:
-                own_client.close()
-            if own_cluster is not None:
-                own_cluster.close()
-    rows = uniform_rows(rows_of(), sweep)
-    write_table(rows, folder, sweep)
-    drawn = plot_sweep(rows, sweep, folder / "figures") if figures else []
+        else:
+            own_cluster = own_client = None
+            # the cluster is closed in the finally below even when the sweep is interrupted
+            # while it starts (an interrupted command ends without the interpreter's exit
+            # handlers, cli.entry, so Dask's own would not run)
+            try:
+                if client is None:
+                    from dask.distributed import Client, LocalCluster
+                    if scheduler:
+                        progress(f"connecting to {scheduler} ...")
+                        client = own_client = connect(scheduler)
+                    else:
+                        n = workers or os.cpu_count() or 1
+                        progress(f"starting a local Dask cluster of {n} workers ...")
+                        own_cluster = _local_cluster(LocalCluster, n)
+                        client = own_client = Client(own_cluster)
+                open_folder()
+                ran = _submit(client, sweep, todo, folder, keep_runs, journal, records,
+                              rows_of, progress, len(sweep.designs), rebuild_every_s)
+            finally:
+                if own_client is not None:
+                    own_client.close()
+                if own_cluster is not None:
+                    own_cluster.close()
+        rows = uniform_rows(rows_of(), sweep)
+        write_table(rows, folder, sweep)
+        drawn = _draw_figures(rows, sweep, folder) if figures else []
+    finally:
+        claim.release(remove=not opened)
     failed = sum(1 for r in rows if r["error"])
     return SweepResult(folder=folder, rows=rows, ran=ran, skipped=skipped, failed=failed,
                        wall_s=time.perf_counter() - wall0, figures=drawn,
                        parameters=[par.column for par in sweep.parameters],
                        no_figures=no_figures_reason(sweep) if figures and rows and not drawn
                        else None)
+
+
+def _append(journal, rec):
+    """A journal line, or the one-line error naming the journal and ``--out``."""
+    try:
+        journal.append(rec)
+    except OSError as e:
+        raise _cannot_write(journal.path, e) from None
+
+
+def _stop_for_folder(folder: Path, index: int, h: str, out: dict) -> InputError:
+    """A design whose run folder could not be written (:func:`run_design`'s ``folder_error``):
+    the sweep stops with one line, the design not journaled, so that ``--resume`` runs it again
+    (audit 8: a full disk made a kept design "failed" for good).  Its kept folder is named under
+    the sweep's ``--out``, the key to change (the run's own message said key '--out', meaning
+    the inner run folder)."""
+    reason = out["folder_error"]
+    m = re.fullmatch(r"cannot write the output folder \((.*)\)", reason)
+    why = f" cannot be written ({m.group(1)})" if m else f": {reason}"
+    if out.get("temporary"):
+        return InputError(f"the temporary run folder of design {index} ({out['folder']}) on a "
+                          f"worker{why}; the sweep stopped, that design not counted as failed: "
+                          "make room there (or point TMPDIR elsewhere) and continue it with "
+                          "--resume", file=out.get("tmpdir"), key="TMPDIR")
+    return InputError(f"the run folder of design {index}, runs/{h[:16]} (--keep-runs),{why}; "
+                      "the sweep stopped, that design not counted as failed: make room (or "
+                      "choose another --out) and continue it with --resume",
+                      file=str(folder), key="--out")
 
 
 def _local_cluster(LocalCluster, n):
@@ -903,15 +1141,21 @@ def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT):
 def _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of, progress,
             total, rebuild_every_s):
     from dask.distributed import as_completed
+    import secrets
     futures, same = {}, {}              # designs that resolve to the same scenario run once
+    # a key of this call's own: the same design submitted again on the same scheduler (another
+    # sweep, a --resume after a stop) while the earlier future is still being released was
+    # given the earlier result (found by this session's tests: a design that failed to be
+    # written came back as run)
+    call = secrets.token_hex(4)
     for i, sc, h in todo:
         if h in same:
             same[h].append(i)
             continue
         same[h] = [i]
         target = str((folder / "runs" / h[:16]).absolute()) if keep_runs else None
-        fut = client.submit(run_design, sc, target, keep_runs, key=f"octopod-design-{h}",
-                            pure=False)
+        fut = client.submit(run_design, sc, target, keep_runs,
+                            key=f"octopod-design-{h}-{call}", pure=False)
         futures[fut] = (i, h)
     t0 = time.perf_counter()
     last_write = time.perf_counter()
@@ -924,8 +1168,16 @@ def _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of, p
         except Exception as e:  # noqa: BLE001 - a lost worker: failed now, retried by resume
             out = {"metrics": {"feasible": False}, "error": f"{type(e).__name__}: {e}",
                    "wall_s": float("nan"), "retry": True}
+        if out.get("folder_error"):
+            # the disk's fault, not the design's: stop, the design not journaled (--resume
+            # runs it again); the designs in flight are dropped too
+            try:
+                client.cancel(list(futures))
+            except Exception:  # noqa: BLE001 - (a client already closing)
+                pass
+            raise _stop_for_folder(folder, i, h, out)
         rec = {"design_hash": h, "design": sweep.designs[i], **out}
-        journal.append(rec)
+        _append(journal, rec)
         for j in same[h]:
             records[j] = rec
         ran += 1
@@ -965,8 +1217,12 @@ def plot_sweep(rows: list, sweep: Sweep, folder: Path) -> list:
     for metric in _metric_columns(rows):
         fig = sweep_figure(rows, sweep, metric)
         p = folder / f"{metric}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
+        try:
+            fig.savefig(p, dpi=110)
+        except OSError as e:        # (a full disk: the file named, as an open error names it)
+            raise OSError(e.errno, e.strerror or str(e), str(p)) from None
+        finally:
+            plt.close(fig)
         paths.append(p)
     return paths
 
