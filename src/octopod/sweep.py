@@ -27,6 +27,11 @@ its metrics (:func:`design_metrics`).  The client appends every finished design 
 ``journal.jsonl`` (one JSON line, flushed and synced) and rebuilds ``sweep.parquet`` and
 ``sweep.csv`` from it atomically, so an interruption loses at most the designs in flight;
 ``resume`` skips the designs whose hash (of the resolved scenario and robot) is in the journal.
+A sweep claims its folder before its cluster starts (:class:`_FolderClaim`: ``mkdir``, then
+``flock`` on :data:`LOCK_NAME`), so that two sweeps never write one folder; a file of the folder
+that cannot be written (a full disk) is one :class:`~octopod.errors.InputError` naming it and
+``--out``, and a design whose own run folder cannot be written stops the sweep unjournaled
+(audit 8).
 """
 
 from __future__ import annotations
@@ -580,8 +585,11 @@ def run_design(sc, folder: str | None, keep: bool) -> dict:
         metrics, error, warnings = {"feasible": False}, str(e), []
         if target is not None and e.key == "--out" and e.file == os.path.abspath(target):
             # the run's own output folder (runner.run and OutputFolder name it so): a full
-            # disk, a read-only one, something in the way of runs/<hash>/ (audit 8)
-            folder_error = e.reason
+            # disk, a read-only one, something in the way of runs/<hash>/ (audit 8); the
+            # system's words for an OSError (pyarrow's own are longer)
+            ctx = e.__context__
+            folder_error = (f"cannot write the output folder ({_strerror(ctx)})"
+                            if isinstance(ctx, OSError) else e.reason)
     except OSError as e:
         # the temporary folder not made, the run's table not read back: the disk's, not the
         # design's (a sweep's own computations raise InputError or a bug's exception)
@@ -776,6 +784,7 @@ class _FolderClaim:
         import socket
         folder = self.folder
         missing = [q for q in [folder, *folder.parents] if not os.path.lexists(q)]
+        made = []
         try:
             folder.parent.mkdir(parents=True, exist_ok=True)
             try:
@@ -813,7 +822,7 @@ class _FolderClaim:
             os.pwrite(fd, f"{os.getpid()} {socket.gethostname()}\n".encode(), 0)
         except OSError as e:
             if self.fd is None:
-                self._remove_created(made if "made" in locals() else [])
+                self._remove_created(made)
             self.release(remove=True)
             raise InputError(f"cannot write the sweep folder ({_strerror(e)})",
                              file=str(folder), key="--out") from None
