@@ -515,3 +515,13 @@ def test_a_check_over_both_modes_reports_the_mode_where_it_fails():
     assert fr["pass"] is False and fr["mode"] == "static" and fr["worst"] == 1.002
     assert fr["time_s"] == 1.0 and fr["leg"] == 2 and fr["failing_samples"] == 1
     assert fr["mu_required"]["worst"] == 0.7 and fr["mu_required"]["mode"] == "static"
+    # infeasible samples (on_infeasible = "report") in one mode only: the warnings name that
+    # mode alone (audit 8b: the other mode's first time, None, was formatted: an internal error)
+    res["infeasible"] = np.zeros(3)
+    res["infeasible_static"] = np.array([0.0, 1.0, 0.0])
+    col = FeasibilityCollector(sc, ("", "_static"))
+    col.add(0, res, None)
+    assert col.summary()["infeasible_samples"] == {"dynamic": {"count": 0, "first_s": None},
+                                                  "static": {"count": 1, "first_s": 1.0}}
+    flagged = [w for w in col.run_warnings() if w.startswith("infeasible:")]
+    assert len(flagged) == 1 and "1 static samples" in flagged[0] and "t = 1.000 s" in flagged[0]

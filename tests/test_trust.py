@@ -60,6 +60,16 @@ def test_a_logger_and_a_done_without_default_are_progress_functions(tmp_path, ca
     assert True in told and False in told
 
 
+def test_a_builtin_whose_signature_python_cannot_tell_is_told_the_text(tmp_path):
+    """deque().append, set().add: no signature to inspect; told the text alone (audit 8b: called
+    with done=, a TypeError after the computation)."""
+    import collections
+    told = collections.deque()
+    r = octopod.run(None, out=tmp_path / "o", plots=False, report=False, overrides=FAST,
+                    progress=told.append)
+    assert (r.folder / "summary.json").is_file() and told[0].startswith("planning")
+
+
 def test_numpy_values_in_robot_overrides_are_taken_as_their_numbers():
     """robot_overrides, which the robot-key message names, take NumPy numbers as
     octopod.run's overrides do (review 8: a TypeError from the TOML writer)."""

@@ -1252,6 +1252,8 @@ def _run_warnings(self):
         elif c is not None and not c["pass"]:
             out.append(f"infeasible forces: {verdict_lines({name: c})[0]}")
     for mode, d in s.get("infeasible_samples", {}).items():
+        if not d["count"]:
+            continue                # (the other mode's: none infeasible, no first time; audit 8b)
         out.append(f"infeasible: {d['count']} {mode} samples have no force distribution in the "
                    f"friction cones (first at t = {d['first_s']:.3f} s); they carry the "
                    "least-violation distribution and are flagged in the column "

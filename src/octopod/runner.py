@@ -132,8 +132,11 @@ def progress_function(progress, file="octopod.run"):
         raise InputError(want, file=file, key="progress", value=type(progress).__name__)
     try:
         sig = inspect.signature(progress)
-    except (TypeError, ValueError):         # (a callable whose signature Python cannot tell:
-        return progress                     # taken as documented)
+    except (TypeError, ValueError):
+        # a callable whose signature Python cannot tell (a builtin's method: deque().append,
+        # set().add): told the text alone, which every such one-argument function takes (audit
+        # 8b: called with done=, a TypeError after the computation)
+        return lambda text, done=False: progress(text)
     # ``done`` only where the function names it: a ``**kwargs`` catch-all (logging.Logger.info)
     # binds it, then fails on it (found by the review: a TypeError after the computation)
     named = sig.parameters.get("done")
