@@ -524,4 +524,4 @@ def test_a_check_over_both_modes_reports_the_mode_where_it_fails():
     assert col.summary()["infeasible_samples"] == {"dynamic": {"count": 0, "first_s": None},
                                                   "static": {"count": 1, "first_s": 1.0}}
     flagged = [w for w in col.run_warnings() if w.startswith("infeasible:")]
-    assert len(flagged) == 1 and "1 static samples" in flagged[0] and "t = 1.000 s" in flagged[0]
+    assert len(flagged) == 1 and "1 static sample has no" in flagged[0] and "t = 1.000 s" in flagged[0]

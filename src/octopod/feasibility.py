@@ -1254,9 +1254,13 @@ def _run_warnings(self):
     for mode, d in s.get("infeasible_samples", {}).items():
         if not d["count"]:
             continue                # (the other mode's: none infeasible, no first time; audit 8b)
-        out.append(f"infeasible: {d['count']} {mode} samples have no force distribution in the "
-                   f"friction cones (first at t = {d['first_s']:.3f} s); they carry the "
-                   "least-violation distribution and are flagged in the column "
+        one = d["count"] == 1
+        out.append(f"infeasible: {d['count']} {mode} sample{'' if one else 's'} "
+                   f"{'has' if one else 'have'} no force distribution in the "
+                   f"friction cones (first at t = {d['first_s']:.3f} s); "
+                   f"{'it carries' if one else 'they carry'} the "
+                   "least-violation distribution and "
+                   f"{'is' if one else 'are'} flagged in the column "
                    f"infeasible{'' if mode == 'dynamic' else '_static'}")
     return out
 
