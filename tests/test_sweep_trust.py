@@ -24,7 +24,7 @@ import pytest
 
 from octopod.cli import main
 from octopod.errors import InputError
-from octopod.sweep import LOCK_NAME, run_sweep
+from octopod.sweep import FIGURES_RECORD, LOCK_NAME, run_sweep
 
 BASE = """name = "short"
 [path]
@@ -275,8 +275,9 @@ def test_an_earlier_attempts_figures_never_stay_beside_new_ones(cluster, tmp_pat
     path = write(tmp_path, HEIGHTS)
     out = tmp_path / "out"
     first = run_sweep(path, out=out, client=client)
-    pngs = sorted(p.name for p in (out / "figures").iterdir())
+    pngs = sorted(p.name for p in (out / "figures").iterdir() if p.name != FIGURES_RECORD)
     assert len(pngs) >= 10 and sorted(p.name for p in first.figures) == pngs
+    assert sorted(_record(out)) == pngs
     (out / "figures" / "notes.txt").write_text("mine")
     lines = (out / "journal.jsonl").read_text().splitlines()
     (out / "journal.jsonl").write_text(lines[0] + "\n")        # a crashed attempt's folder
@@ -303,6 +304,183 @@ def test_an_earlier_attempts_figures_never_stay_beside_new_ones(cluster, tmp_pat
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", real)
     again = run_sweep(path, out=out, client=client, resume=True)
     assert (again.ran, again.skipped) == (0, 2)
-    assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(pngs + ["notes.txt"])
+    assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(
+        pngs + ["notes.txt", FIGURES_RECORD])
     assert sorted(p.name for p in again.figures) == pngs
     assert all(p.parent == out / "figures" and p.is_file() for p in again.figures)
+
+
+def _record(out: Path) -> dict:
+    return json.loads((out / "figures" / FIGURES_RECORD).read_text())["figures"]
+
+
+def _sha(p: Path) -> str:
+    import hashlib
+    return hashlib.sha256(p.read_bytes()).hexdigest()
+
+
+def _cut_journal(out: Path) -> str:
+    """The journal cut to its first design (as if killed after it); returns what is left."""
+    first = (out / "journal.jsonl").read_text().splitlines()[0] + "\n"
+    (out / "journal.jsonl").write_text(first)
+    return first
+
+
+# ---------------------------------------------------------------- audit 8b
+
+@pytest.mark.parametrize("plots", [True, False])
+def test_a_figures_link_or_file_is_refused_never_followed(cluster, tmp_path, capsys, plots):
+    """Audit 8b: figures/ a symbolic link to a user's folder, --resume wrote the PNGs into it
+    over the user's file of a figure's name.  Now refused when the folder is checked: one line,
+    exit 2, naming it, before any design runs (the journal unchanged); the user's folder and a
+    figures that is a file are untouched."""
+    addr, client = cluster
+    path = write(tmp_path, HEIGHTS)
+    out = tmp_path / "out"
+    run_sweep(path, out=out, client=client, figures=False)
+    left = _cut_journal(out)
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "tau19_peak_dynamic_Nm.png").write_text("MY DATA")
+    (out / "figures").symlink_to(mine)
+    cmd = ["sweep", str(path), "--out", str(out), "--scheduler", addr, "--resume"] + \
+        ([] if plots else ["--no-plots"])
+    assert main(cmd) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert line == (f"octopod: error: {out / 'figures'}, key '--out': figures is a symbolic "
+                    "link: a sweep never writes through it; move it, or choose another --out")
+    assert [p.name for p in mine.iterdir()] == ["tau19_peak_dynamic_Nm.png"]
+    assert (mine / "tau19_peak_dynamic_Nm.png").read_text() == "MY DATA"
+    assert (out / "journal.jsonl").read_text() == left and (out / "figures").is_symlink()
+    (out / "figures").unlink()
+    (out / "figures").write_text("a file")
+    assert main(cmd) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert "figures is not a folder: a sweep never writes through it" in line
+    assert (out / "figures").read_text() == "a file"
+    assert (out / "journal.jsonl").read_text() == left
+
+
+def test_a_users_file_of_a_figures_name_is_kept_and_refused(cluster, tmp_path, capsys):
+    """Audit 8b: --resume --no-plots removed a user's figures/tau19_peak_dynamic_Nm.png (and a
+    resume with plots overwrote it).  A sweep removes only the files its record lists with their
+    recorded SHA-256; one that draws refuses, before any design runs, to draw over a file of a
+    figure's name that is not its own (none recorded, or its content changed)."""
+    addr, client = cluster
+    path = write(tmp_path, HEIGHTS)
+    out = tmp_path / "out"
+    run_sweep(path, out=out, client=client, figures=False)
+    _cut_journal(out)
+    (out / "figures").mkdir()
+    user = out / "figures" / "tau19_peak_dynamic_Nm.png"
+    user.write_text("MY EDITED FIGURE")
+    res = run_sweep(path, out=out, client=client, resume=True, figures=False)
+    assert res.ran == 1 and user.read_text() == "MY EDITED FIGURE"
+    assert [p.name for p in (out / "figures").iterdir()] == [user.name]
+    left = _cut_journal(out)
+    cmd = ["sweep", str(path), "--out", str(out), "--scheduler", addr, "--resume"]
+    assert main(cmd) == 2
+    assert _one_line_error(capsys.readouterr().err) == (
+        f"octopod: error: {out}, key '--out': figures/tau19_peak_dynamic_Nm.png is not one this "
+        "sweep drew: move it, or choose another --out")
+    assert user.read_text() == "MY EDITED FIGURE"
+    assert (out / "journal.jsonl").read_text() == left           # no design ran
+    # moved away: the sweep draws; then a figure of its own that the user changed is theirs
+    user.unlink()
+    assert main(cmd) == 0
+    capsys.readouterr()
+    rec = _record(out)
+    assert user.name in rec and rec[user.name] == _sha(user)
+    user.write_bytes(user.read_bytes() + b"my note")
+    _cut_journal(out)
+    assert main(cmd + ["--no-plots"]) == 0                       # kept, not removed
+    assert user.read_bytes().endswith(b"my note")
+    assert sorted(p.name for p in (out / "figures").iterdir()) == [user.name]
+    left = _cut_journal(out)
+    assert main(cmd) == 2
+    assert "figures/tau19_peak_dynamic_Nm.png is not one this sweep drew" in \
+        capsys.readouterr().err
+    assert user.read_bytes().endswith(b"my note") and \
+        (out / "journal.jsonl").read_text() == left
+
+
+def test_the_sweeps_own_figures_are_replaced_on_resume(cluster, tmp_path):
+    """The figures a sweep drew (its record: each name and SHA-256) are replaced by a resume
+    that draws, and removed by one that does not (the record too, and figures/ if empty)."""
+    _, client = cluster
+    path = write(tmp_path, HEIGHTS)
+    out = tmp_path / "out"
+    first = run_sweep(path, out=out, client=client)
+    rec = _record(out)
+    assert sorted(rec) == sorted(p.name for p in first.figures)
+    assert all(rec[p.name] == _sha(p) for p in first.figures)
+    # as if an earlier drawing: a figure's content and its record changed together
+    old = out / "figures" / "tau19_peak_dynamic_Nm.png"
+    drawn = old.read_bytes()
+    old.write_bytes(b"an older drawing")
+    rec[old.name] = _sha(old)
+    (out / "figures" / FIGURES_RECORD).write_text(json.dumps({"figures": rec}))
+    _cut_journal(out)
+    again = run_sweep(path, out=out, client=client, resume=True)
+    assert again.ran == 1 and old.read_bytes() == drawn
+    assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(
+        [p.name for p in first.figures] + [FIGURES_RECORD])
+    assert _record(out)[old.name] == _sha(old)
+    _cut_journal(out)
+    run_sweep(path, out=out, client=client, resume=True, figures=False)
+    assert not (out / "figures").exists()
+
+
+def test_a_sweep_that_cannot_start_removes_the_parents_it_made(tmp_path, capsys, monkeypatch):
+    """Audit 8b: --out np1/np2/<300 x's> left np1/np2 behind.  A name longer than 255 bytes is
+    refused before anything is made (as octopod run's); the parents are made one by one, each
+    recorded, so that a folder that cannot be made leaves none of them."""
+    path = write(tmp_path, HEIGHTS)
+    long = tmp_path / "np1" / "np2" / ("x" * 300)
+    assert main(["sweep", str(path), "--out", str(long), "--workers", "1"]) == 2
+    assert _one_line_error(capsys.readouterr().err) == (
+        f"octopod: error: {long}, key '--out': folder name is longer than 255 bytes")
+    assert not (tmp_path / "np1").exists()
+    real = os.mkdir
+
+    def full(p, *a, **k):
+        if Path(p).name == "last":
+            raise ENOSPC
+        return real(p, *a, **k)
+    monkeypatch.setattr(os, "mkdir", full)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "np1" / "np2" / "last"),
+                 "--workers", "1"]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert "cannot write the sweep folder (No space left on device)" in line
+    assert not (tmp_path / "np1").exists()
+
+
+@pytest.mark.parametrize("cut", [False, True])
+def test_a_full_disk_while_the_journal_is_appended_leaves_no_half_line(tmp_path, monkeypatch,
+                                                                       cut):
+    """Audit 8b: a full disk left a half-written line in journal.jsonl.  The journal is cut back
+    to its size before the append (a line cut by a crash before it kept as it was) and the
+    error is the one line naming the journal and --out."""
+    from octopod.sweep import _append, _Journal
+    j = _Journal(tmp_path / "journal.jsonl")
+    j.append({"design_hash": "a" * 64, "design": {"x": 1}, "error": ""})
+    if cut:
+        with open(j.path, "ab") as f:
+            f.write(b'{"design_hash": "b')                    # a crash's cut line
+    before = j.path.read_bytes()
+    ino, real = os.stat(j.path).st_ino, os.write
+
+    def half(fd, data):
+        if os.fstat(fd).st_ino != ino:
+            return real(fd, data)
+        real(fd, bytes(data[:len(data) // 2]))
+        raise ENOSPC
+    monkeypatch.setattr(os, "write", half)
+    with pytest.raises(InputError) as e:
+        _append(j, {"design_hash": "c" * 64, "design": {"x": 3}, "error": ""})
+    monkeypatch.setattr(os, "write", real)
+    assert (e.value.file, e.value.key) == (str(j.path), "--out")
+    assert "cannot write it (No space left on device)" in str(e.value) and "\n" not in str(e.value)
+    assert j.path.read_bytes() == before
+    _append(j, {"design_hash": "d" * 64, "design": {"x": 4}, "error": ""})
+    assert sorted(j.read()) == ["a" * 64, "d" * 64]

@@ -663,10 +663,18 @@ class _Journal:
             size = os.fstat(fd).st_size
             if size and os.pread(fd, 1, size - 1) != b"\n":
                 data = b"\n" + data
-            view = memoryview(data)
-            while view:
-                view = view[os.write(fd, view):]
-            os.fsync(fd)
+            try:
+                view = memoryview(data)
+                while view:
+                    view = view[os.write(fd, view):]
+                os.fsync(fd)
+            except OSError:
+                # (a full disk: the part written taken back, no half line left in the journal)
+                try:
+                    os.ftruncate(fd, size)
+                except OSError:
+                    pass
+                raise
         finally:
             os.close(fd)
 
@@ -783,15 +791,16 @@ class _FolderClaim:
         import fcntl
         import socket
         folder = self.folder
-        missing = [q for q in [folder, *folder.parents] if not os.path.lexists(q)]
-        made = []
+        made = []                   # innermost first, each recorded as soon as it is made
         try:
-            folder.parent.mkdir(parents=True, exist_ok=True)
-            try:
-                os.mkdir(folder)
-                made = missing
-            except FileExistsError:
-                made = missing[1:] if missing and missing[0] == folder else missing
+            for q in [*reversed(folder.parents), folder]:    # outermost first, one by one
+                if os.path.lexists(q):
+                    continue
+                try:
+                    os.mkdir(q)
+                except FileExistsError:
+                    continue                                 # (made meanwhile: not ours)
+                made.insert(0, q)
             for _ in range(100):
                 fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW
                              | os.O_CLOEXEC, 0o666)
@@ -851,10 +860,18 @@ class _FolderClaim:
         self.created = []
 
 
-def _check_folder(folder: Path, journal, resume: bool):
+def _check_folder(folder: Path, journal, resume: bool, draws: bool = False):
     """Never write into a folder that is not this sweep's own: an existing --out must be empty
     (or hold only :data:`LOCK_NAME`) or hold a sweep's journal, and that journal is continued
-    only with ``resume`` (nothing of the user's is ever overwritten)."""
+    only with ``resume`` (nothing of the user's is ever overwritten).  A folder name longer than
+    the system's (255 bytes, as ``octopod run``'s :data:`~octopod.results.NAME_MAX`) is refused
+    before anything is made; so is a ``figures/`` that is a symbolic link or not a folder (never
+    followed, audit 8b), and, where the sweep ``draws`` figures, a ``figures/<metric>.png`` that
+    is not one this sweep drew (:func:`_figures_not_ours`)."""
+    from .results import NAME_MAX
+    if any(len(os.fsencode(part)) > NAME_MAX for part in folder.parts):
+        raise InputError(f"folder name is longer than {NAME_MAX} bytes", file=str(folder),
+                         key="--out")
     if journal.path.exists() and not resume:
         raise InputError("this folder holds an earlier sweep's journal: continue it with "
                          "--resume, or choose another --out", file=str(folder), key="--out")
@@ -866,23 +883,95 @@ def _check_folder(folder: Path, journal, resume: bool):
             raise InputError("exists and is not an octopod sweep folder (it has no "
                              "journal.jsonl): choose another --out; nothing in it was changed",
                              file=str(folder), key="--out")
+        _check_figures(folder, draws)
 
 
 FIGURES = "figures"
+#: in ``figures/``, what the sweep drew there: each file's name and SHA-256
+FIGURES_RECORD = ".octopod-figures.json"
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _figures_record(fig: Path) -> dict:
+    """``{name: sha256}`` of the figures a sweep drew into ``fig`` (empty: no record, or one
+    that cannot be read or is not a regular file)."""
+    p = fig / FIGURES_RECORD
+    try:
+        if p.is_symlink() or not p.is_file():
+            return {}
+        rec = json.loads(p.read_text(encoding="utf-8")).get("figures", {})
+    except (OSError, ValueError, AttributeError):
+        return {}
+    return {k: v for k, v in rec.items() if isinstance(k, str) and isinstance(v, str)} \
+        if isinstance(rec, dict) else {}
+
+
+def _is_ours(p: Path, record: dict) -> bool:
+    """Whether ``p`` is a regular file (not a link) that the record lists with its content's
+    hash: a figure this sweep drew and nobody changed since."""
+    try:
+        return (p.name in record and not p.is_symlink() and p.is_file()
+                and _sha256(p) == record[p.name])
+    except OSError:
+        return False
+
+
+def _figures_not_ours(folder: Path) -> list:
+    """The ``figures/<metric>.png`` (of the :data:`HEADLINE` metrics, the names a sweep draws)
+    present in ``folder`` but not this sweep's (no record of them, or another content)."""
+    fig = folder / FIGURES
+    if not fig.is_dir() or fig.is_symlink():
+        return []
+    record = _figures_record(fig)
+    return [p for p in (fig / f"{m}.png" for m in HEADLINE)
+            if os.path.lexists(p) and not _is_ours(p, record)]
+
+
+def _not_ours_error(folder: Path, p: Path) -> InputError:
+    return InputError(f"{FIGURES}/{p.name} is not one this sweep drew: move it, or choose "
+                      "another --out", file=str(folder), key="--out")
+
+
+def _check_figures(folder: Path, draws: bool):
+    """``figures/`` must be a folder of its own (a symbolic link or a file is refused, never
+    followed: audit 8b, a sweep wrote through a link into a user's folder); where the sweep
+    draws, no figure name of it may be taken by a file the sweep did not draw."""
+    fig = folder / FIGURES
+    if os.path.lexists(fig) and (fig.is_symlink() or not fig.is_dir()):
+        raise InputError(f"{FIGURES} is {'a symbolic link' if fig.is_symlink() else 'not a folder'}"
+                         ": a sweep never writes through it; move it, or choose another --out",
+                         file=str(fig), key="--out")
+    if draws:
+        theirs = _figures_not_ours(folder)
+        if theirs:
+            raise _not_ours_error(folder, theirs[0])
 
 
 def _clear_figures(folder: Path):
-    """Remove the figures an earlier attempt of this sweep drew (``figures/<metric>.png`` of the
-    :data:`HEADLINE` metrics, the only files :func:`plot_sweep` writes, and the temporary
-    folders of an attempt killed while drawing), and ``figures/`` itself if nothing else is in
-    it: a resumed sweep never leaves an earlier attempt's figures beside its own (audit 8: 8 of
-    15 PNGs of a crashed attempt stayed).  Nothing else is touched."""
+    """Remove the figures an earlier attempt of this sweep drew (those its
+    :data:`FIGURES_RECORD` lists whose content still has the recorded SHA-256, the record
+    itself, and the temporary folders of an attempt killed while drawing), and ``figures/``
+    itself if nothing else is in it: a resumed sweep never leaves an earlier attempt's figures
+    beside its own (audit 8: 8 of 15 PNGs of a crashed attempt stayed), and never removes a file
+    it did not draw (audit 8b: a user's ``figures/<metric>.png`` was removed).  Nothing else is
+    touched."""
     fig = folder / FIGURES
     if fig.is_dir() and not fig.is_symlink():
-        for m in HEADLINE:
-            p = fig / f"{m}.png"
-            if p.is_file() or p.is_symlink():
+        record = _figures_record(fig)
+        for name in record:
+            p = fig / name
+            if Path(name).name == name and _is_ours(p, record):
                 p.unlink()
+        rp = fig / FIGURES_RECORD
+        if rp.is_file() and not rp.is_symlink():
+            rp.unlink()
         try:
             fig.rmdir()
         except OSError:
@@ -904,9 +993,19 @@ def _draw_figures(rows, sweep: Sweep, folder: Path) -> list:
         if not drawn:
             return []
         names = [p.name for p in drawn]
+        # the record of what it drew (each name and SHA-256: the only files a later attempt
+        # removes) placed with the figures, so that no kill leaves a figure of its unrecorded
+        record = json.dumps({"figures": {n: _sha256(tmp / n) for n in names}}, indent=1)
+        (tmp / FIGURES_RECORD).write_text(record + "\n", encoding="utf-8")
         if not os.path.lexists(dest):
             os.rename(tmp, dest)
         else:                       # (figures/ kept something else: the files one by one)
+            if dest.is_symlink() or not dest.is_dir():      # (made since the folder's check)
+                _check_figures(folder, False)
+            for n in names:         # never over a file it did not draw (_clear_figures ran)
+                if os.path.lexists(dest / n):
+                    raise _not_ours_error(folder, dest / n)
+            os.replace(tmp / FIGURES_RECORD, dest / FIGURES_RECORD)
             for n in names:
                 os.replace(tmp / n, dest / n)
         return [dest / n for n in names]
@@ -939,7 +1038,8 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
     sweep = load_sweep(path)
     folder = Path(out) if out is not None else Path("runs") / sweep.name
     journal = _Journal(folder / "journal.jsonl")
-    _check_folder(folder, journal, resume)
+    draws = bool(figures) and no_figures_reason(sweep) is None
+    _check_folder(folder, journal, resume, draws)
     if workers is not None and (isinstance(workers, bool) or workers < 1):
         raise InputError("must be >= 1", file="command line", key="--workers", value=workers)
     # the folder claimed before the cluster starts (made if new, locked), checked again now that
@@ -947,7 +1047,7 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
     claim = _FolderClaim(folder).take()
     opened = False
     try:
-        _check_folder(folder, journal, resume)
+        _check_folder(folder, journal, resume, draws)
         done = journal.read() if resume else {}
 
         # resolve and validate every design before any work is submitted
