@@ -26,13 +26,7 @@ from octopod.cli import main
 from octopod.errors import InputError
 from octopod.sweep import FIGURES_RECORD, LOCK_NAME, run_sweep
 
-BASE = """name = "short"
-[path]
-gamma = [0.0, 0.6]
-duration = 8.0
-[sampling]
-rate = 10.0
-"""
+from test_sweep import write  # the short base scenario and a sweep file beside it
 
 STRIDES = """name = "strides"
 scenario = "base.toml"
@@ -50,13 +44,6 @@ values = [0.16, 0.17]
 
 ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 ENOSPC = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-
-
-def write(folder: Path, text: str, name="sweep.toml") -> Path:
-    (folder / "base.toml").write_text(BASE)
-    p = folder / name
-    p.write_text(text)
-    return p
 
 
 @pytest.fixture(scope="module")
