@@ -243,6 +243,11 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
     return res, reac, stats, secs
 
 
+#: results-column suffixes of each dynamics mode: dynamic "" and static "_static" (here, not in
+#: runner, which loads pyarrow: ``octopod check`` reads it too)
+MODE_SUFFIXES = {"both": ("", "_static"), "dynamic": ("",), "static": ("_static",)}
+
+
 def check_torques(plan: Plan, system, x) -> dict:
     """``octopod check``'s torque columns for the robot file's actuator limits: with the
     "min-norm" solver the run's own torques (the minimum-norm solution ``x`` (n, 342, 2) of
@@ -263,8 +268,7 @@ def check_torque_modes(plan: Plan) -> tuple:
     sc = plan.scenario
     if not plan.robot.limits.actuators or sc.solver != "min-norm":
         return ()
-    # (runner.MODE_SUFFIXES, not imported: runner loads pyarrow, which check does not need)
-    return {"both": ("", "_static"), "dynamic": ("",), "static": ("_static",)}[sc.mode]
+    return MODE_SUFFIXES[sc.mode]
 
 
 #: samples per block of :func:`sample_rows` (a block's rows stay in cache while transposed)

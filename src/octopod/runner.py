@@ -33,16 +33,13 @@ from .actuators import ActuatorRequirements
 from .columns import write_columns_csv
 from .errors import InputError
 from .model import Robot
-from .pipeline import (chunk_size, default_jobs, make_plan, reaction_columns, result_columns,
-                       run_chunks, sampling_warnings)
+from .pipeline import (MODE_SUFFIXES, chunk_size, default_jobs, make_plan, reaction_columns,
+                       result_columns, run_chunks, sampling_warnings)
 from .results import (OutputFolder, PlotBuffer, Stats, TableWriter, WindowBuffer,
                       cycle_window, first_nonfinite_entry, write_json)
 from .scenario import Scenario, load_scenario, robot_for, scenario_toml
 
 __all__ = ["run", "RunResult", "MODE_SUFFIXES", "collectors", "merge_summary"]
-
-#: results-column suffixes of each dynamics mode: dynamic "" and static "_static"
-MODE_SUFFIXES = {"both": ("", "_static"), "dynamic": ("",), "static": ("_static",)}
 
 
 @dataclass
