@@ -66,7 +66,7 @@ def test_hostile_expressions_are_rejected_and_execute_nothing(tmp_path, monkeypa
         return real_import(name, *a, **k)
 
     cases = hostile(marker)
-    parse_expression("x", "surface.f", XYZ)     # SymPy is imported on first use: not under the spy
+    parse_expression("2*x", "surface.f", XYZ)   # SymPy is imported on first use: not under the spy
     monkeypatch.setattr(builtins, "__import__", spy)
     # the spy sees an import of os: the final check below can fail
     __import__("os")
@@ -159,3 +159,48 @@ def test_a_derivative_of_a_derivative_of_abs_is_made_as_before():
     d2 = d1.diff("x")                                    # made, not an error
     assert "DiracDelta" in str(d2.sym)
     assert np.array_equal(d1(np.array([0.0, 2.0])), [0.0, 2.0])
+
+
+@pytest.mark.parametrize("text", ["gamma", "z", "0", "-2", "+7", "1000000", "-0"])
+def test_a_variable_or_a_whole_number_is_made_without_sympy_as_sympy_makes_it(text):
+    """A lone variable or a whole number (every expression of the default scenario) is made
+    without SymPy (issue 12: its import is ≈ 0.35 s of a run's start): the same values on
+    arrays and jets, the same derivatives, constant, ``sym`` and dependence as the expression
+    SymPy builds of it."""
+    import sympy
+
+    from octopod.expressions import Expression
+    variables = ("x", "y", "z", "gamma")
+    fast = parse_expression(text, "surface.f", variables)
+    assert fast._simple is not None
+    sym = sympy.sympify(text, locals={v: sympy.Symbol(v, real=True) for v in variables})
+    ref = Expression("surface.f", text, sym, variables)
+    args = [np.linspace(-1.0, 2.0, 7) * (k + 1) for k in range(4)]
+    jets = [Jet(a, np.full(7, k + 1.0), a ** 2) for k, a in enumerate(args)]
+    for f, g in [(fast, ref), (fast.diff("z"), ref.diff("z")), (fast.diff("gamma"),
+                 ref.diff("gamma")), (fast.diff("z").diff("x"), ref.diff("z").diff("x"))]:
+        assert f.constant == g.constant
+        assert f.sym == g.sym
+        assert np.array_equal(f(*args), g(*args))
+        assert f(*args) is not args[0]                     # a new array, as SymPy's
+        a, b = f(*jets), g(*jets)
+        for u, v in zip((a.v, a.d, a.dd), (b.v, b.d, b.dd)):
+            assert np.array_equal(u, v)
+        assert np.array_equal(f.value_at(*args), g.value_at(*args))
+        assert all(f.depends_on(v) == g.depends_on(v) for v in variables)
+
+
+def test_the_default_scenario_is_loaded_without_importing_sympy():
+    """Its expressions ("z", "gamma", "0") need no computer algebra (issue 12); an expression
+    that does still imports SymPy."""
+    import subprocess
+    import sys
+    code = ("import sys; from octopod.scenario import load_scenario, robot_for; "
+            "from octopod.pipeline import make_plan; sc = load_scenario(None); "
+            "make_plan(sc, robot_for(sc)); a = 'sympy' in sys.modules; "
+            "from octopod.expressions import parse_expression; "
+            "parse_expression('2*gamma', 'path.x', ('gamma',)); "
+            "print(int(a), int('sympy' in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["0", "1"]

@@ -8,6 +8,11 @@ atan2 sinh cosh tanh exp log sqrt abs`` -- before anything is evaluated; nothing
 The checked tree is translated node by node into a SymPy expression, which gives exact derivatives,
 and compiled with ``lambdify`` into a NumPy function that also accepts :class:`~octopod.jet.Jet` s.
 The user's text itself is never passed to ``eval`` or ``exec``.
+
+An expression that is only a variable or a whole number (``"z"``, ``"gamma"``, ``"0"``, ``"-2"``:
+every expression of the default scenario) needs no computer algebra: it is made without SymPy,
+whose import is ≈ 0.35 s of every run's start (issue 12), with the values, derivatives and
+``sym`` that SymPy gives it (``tests/test_expressions.py`` compares the two).
 """
 
 from __future__ import annotations
@@ -74,8 +79,21 @@ class Expression:
     ``expr.diff(var)`` is the derivative, itself an :class:`Expression`.
     """
 
-    def __init__(self, field: str, text: str, sym, variables: tuple):
-        self.field, self.text, self.sym, self.variables = field, text, sym, variables
+    def __init__(self, field: str, text: str, sym, variables: tuple, simple=None):
+        self.field, self.text, self.variables = field, text, variables
+        self._sym, self._simple = sym, simple
+        self._diff = {}
+        if simple is not None:
+            # a lone variable or a whole number (:func:`_simple`): the function lambdify makes
+            # of it (``return gamma``; a number is evaluated as its float, like the constant
+            # below), without SymPy
+            kind, value = simple
+            if kind == "var":
+                i = variables.index(value)
+                self._fn, self.constant = (lambda *args: args[i]), None
+            else:
+                self._fn, self.constant = None, float(value)
+            return
         # NumPy's printer, with only the module itself in the namespace: modules="numpy" would
         # run ``from numpy import *``, which imports NumPy's lazily loaded submodules (f2py,
         # testing...: 0.12 s of every run's start, measured; issue 12); the code printed is the
@@ -83,7 +101,6 @@ class Expression:
         # (the printer writes Abs as abs: NumPy's, as ``from numpy import *`` made it)
         self._fn = sp.lambdify([_symbol(v) for v in variables], sym,
                                modules=[{"numpy": np, "abs": np.abs}], printer=_numpy_printer())
-        self._diff = {}
         #: the value of an expression without variables (a float), else None: evaluated as
         #: np.full, without calling the lambdified function (issue 12)
         #: (the lambdified function's own value, so the same float as before to the last bit)
@@ -116,10 +133,28 @@ class Expression:
             return self.constant
         return self(*args)
 
+    @property
+    def sym(self):
+        """The SymPy expression (made on first use for a variable or a whole number)."""
+        if self._sym is None:
+            kind, value = self._simple
+            self._sym = _symbol(value) if kind == "var" else sp.Integer(value)
+        return self._sym
+
+    def depends_on(self, var: str) -> bool:
+        """Whether ``var`` appears in the expression (after SymPy's simplification)."""
+        if self._simple is not None:
+            return self._simple == ("var", var)
+        return var in {v.name for v in self.sym.free_symbols}
+
     def diff(self, var: str) -> "Expression":
         if var not in self._diff:
-            self._diff[var] = Expression(self.field, self.text, sp.diff(self.sym, _symbol(var)),
-                                         self.variables)
+            if self._simple is not None:        # d gamma / d gamma = 1, else 0
+                self._diff[var] = Expression(self.field, self.text, None, self.variables,
+                                             simple=("num", int(self.depends_on(var))))
+            else:
+                self._diff[var] = Expression(self.field, self.text,
+                                             sp.diff(self.sym, _symbol(var)), self.variables)
         return self._diff[var]
 
     def __repr__(self):
@@ -151,6 +186,23 @@ def _check_size(tree, field, file):
                                   key=field)
         stack += [(c, depth + 1) for c in ast.iter_child_nodes(node)
                   if not isinstance(c, (ast.operator, ast.unaryop, ast.expr_context))]
+
+
+def _simple(node, variables):
+    """("var", name) for a lone variable, ("num", k) for a whole number |k| <= 10**6 with an
+    optional sign -- the expressions SymPy would make a Symbol or an Integer of, exactly --,
+    else None (everything else is built by SymPy)."""
+    sign = 1
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
+        sign = -1 if isinstance(node.op, ast.USub) else 1
+        node = node.operand
+        if isinstance(node, ast.Name):
+            return None                     # -gamma: SymPy's (a product)
+    if isinstance(node, ast.Name) and node.id in variables:
+        return ("var", node.id)
+    if isinstance(node, ast.Constant) and type(node.value) is int and abs(node.value) <= 10**6:
+        return ("num", sign * node.value)
+    return None
 
 
 def _number(fn, args, field, text, node, file):
@@ -203,6 +255,9 @@ def _parse_cached(_kind, text, field: str, variables: tuple, file) -> Expression
                               f"{text[:60]!r}", file=file, key=field) from None
     text = text.strip()
     _check_size(tree, field, file)
+    simple = _simple(tree.body, variables)
+    if simple is not None:
+        return Expression(field, text, None, tuple(variables), simple=simple)
 
     def build(node):
         if isinstance(node, ast.Expression):

@@ -118,7 +118,7 @@ class Curve:
         #: z solved on the surface, whose gradient does not depend on z (f = c z + a(x, y), a
         #: height field): r′ and so ‖r′‖ need no z
         self._speed_without_z = self.zd is None and all(
-            "z" not in {v.name for v in surface.f.diff(c).sym.free_symbols} for c in "xyz")
+            not surface.f.diff(c).depends_on("z") for c in "xyz")
 
     def _z_on_surface(self, X, Y, key="path.z"):
         """z with f(X, Y, z) = 0 by Newton from z = 0, values only."""
