@@ -143,3 +143,58 @@ def test_a_failed_run_stops_its_writer_threads_and_leaves_nothing(tmp_path, monk
     assert not any(t.name.startswith("octopod-writer") and t.is_alive()
                    for t in set(threading.enumerate()) - before)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_parquet_columns_are_required_fields_with_every_value(tmp_path):
+    """Every column's field is required (no definition levels to encode, issue 12): the file
+    says so, and NaN and ±inf (the feasibility columns' swing and no-support values) are
+    written as values, not as nulls."""
+    w = TableWriter(tmp_path / "x.parquet", ["t", "a", "leg1_contact"], "parquet")
+    a = np.array([0.5, np.nan, np.inf, -np.inf, -0.0])
+    w.write({"t": np.arange(5.0), "a": a, "leg1_contact": np.array([1, 0, 1, 1, 0], np.int8)})
+    w.close()
+    table = pq.read_table(tmp_path / "x.parquet")
+    assert [f.nullable for f in table.schema] == [False] * 3
+    assert pq.ParquetFile(tmp_path / "x.parquet").schema.column(1).max_definition_level == 0
+    assert table["a"].null_count == 0
+    got = table["a"].to_numpy()
+    assert np.array_equal(got, a, equal_nan=True) and np.signbit(got[4])
+    assert table["leg1_contact"].type == "int8"
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_started_is_called_once_while_the_first_chunks_are_computed(jobs, monkeypatch):
+    """run_chunks' ``started`` (the runner opens its writers there, issue 12): called once,
+    after the first chunks are handed to the workers and before the first is waited for;
+    an error there ends the workers and arrives as raised."""
+    import multiprocessing as mp
+
+    from octopod import pipeline as P
+    sc = load_scenario(None, overrides={"sampling.rate": 20.0})
+    plan = make_plan(sc, robot_for(sc))
+    events = []
+    submit = P.ProcessPoolExecutor.submit
+
+    def spy(self, *a, **k):
+        events.append("submit")
+        return submit(self, *a, **k)
+    monkeypatch.setattr(P.ProcessPoolExecutor, "submit", spy)
+    chunks = P.run_chunks(plan, jobs=jobs, chunk=100, started=lambda: events.append("started"))
+    for _ in chunks:
+        events.append("chunk")
+    n_chunks = -(-len(plan.t) // 100)
+    assert events.count("started") == 1 and events.count("chunk") == n_chunks
+    first = events.index("started")
+    # (with workers: the four chunks of the first window in flight, the fifth handed over as
+    # the first is taken)
+    assert events[:first] == (["submit"] * 4 if jobs == 2 else [])
+    assert events[first + 1:first + 3] == (["submit", "chunk"] if jobs == 2 else ["chunk"] * 2)
+
+    class Boom(Exception):
+        pass
+
+    def fail():
+        raise Boom("set-up")
+    with pytest.raises(Boom):
+        list(P.run_chunks(plan, jobs=jobs, chunk=100, started=fail))
+    assert mp.active_children() == []

@@ -1015,7 +1015,7 @@ def feasibility_columns(robot, feet, joint, contact, normals, x, mu, mode, R1, k
     Jv = slice(None, None, -1) if J == [1, 0] else slice(J[0], J[0] + 1)
     need = np.full((n, len(J)), np.inf)
     uncertified = np.zeros((n, len(J)), bool)     # the needed μ an upper bound (no certificate)
-    for cnt in np.unique(counts):
+    for cnt in np.flatnonzero(np.bincount(counts)):     # the counts present, in order
         g = np.flatnonzero(counts == cnt)
         # consecutive samples share a label: the warm-started fast path, the modes together
         seg = np.cumsum(np.r_[True, np.diff(g) != 1])

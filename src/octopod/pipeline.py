@@ -598,19 +598,21 @@ def chunk_size(n: int) -> int:
     return int(np.clip(-(-n // MIN_CHUNKS), CHUNK, MAX_CHUNK))
 
 
-def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=None, hold=0):
+def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=None, hold=0, started=None):
     """Yield (start, stop, chunk results) in order, computed by ``jobs`` worker processes, with
     every angle column continuous across chunk boundaries (no 2π jumps between chunks).
     ``chunk``: samples per chunk (default :func:`chunk_size`).  ``hold``: how many chunks the
     consumer keeps at once after the one it is given (a writer's pending rows); with workers
     and ``hold`` > 0 the chunks' columns are views of the shared slots the workers wrote them
     into (:meth:`_Slots.take`, lent), with that many slots more — a chunk kept longer only
-    makes a later one come back pickled."""
+    makes a later one come back pickled.  ``started()``, if given, is called once the first
+    chunks are being computed, before the first is waited for (the caller's set-up then
+    overlaps the workers'; issue 12); an error there ends the workers as any other."""
     jobs = default_jobs() if jobs is None else jobs
     chunk = chunk_size(len(plan.t)) if chunk is None else chunk
     last = {}
     angles = angle_columns(plan.robot.n_legs, plan.robot.n_modules)
-    for start, stop, out in _chunks_in_order(plan, jobs, dynamics, chunk, hold):
+    for start, stop, out in _chunks_in_order(plan, jobs, dynamics, chunk, hold, started):
         res = out[0]
         _check_finite(plan, start, res, out[1])
         for key in angles:
@@ -672,11 +674,13 @@ def _check_finite(plan, start, res, reac):
                      f"for the model: check {hint}", file=plan.scenario.source, key=key)
 
 
-def _chunks_in_order(plan: Plan, jobs, dynamics, chunk, hold=0):
+def _chunks_in_order(plan: Plan, jobs, dynamics, chunk, hold=0, started=None):
     n = len(plan.t)
     spans = [(s, min(s + chunk, n), dynamics) for s in range(0, n, chunk)]
     jobs = default_jobs() if jobs is None else jobs
     if jobs <= 1 or len(spans) < 4:
+        if started is not None:
+            started()
         for s in spans:
             res, reac, stats, secs = compute_chunk(plan, *s)
             yield s[0], s[1], (_unpack(_pack(res)), _unpack(_pack(reac)), stats, secs)
@@ -702,6 +706,8 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk, hold=0):
             submit(s)
             if len(window) >= depth:
                 break
+        if started is not None:
+            started()
         while window:
             s, slot, fut = window.pop(0)
             how, tables, stats, secs = fut.result()

@@ -26,6 +26,19 @@ __all__ = ["TableWriter", "OutputFolder", "Stats", "PlotBuffer", "WindowBuffer",
            "cycle_window", "RUN_MARKER", "is_run_folder", "remove_stale_partials"]
 
 
+_ARROW_TYPES = {np.dtype(np.float64): pa.float64(), np.dtype(np.int8): pa.int8()}
+
+
+def _arrow(block):
+    """A C-contiguous float64 or int8 NumPy block as one flat Arrow array over its memory (no
+    copy; the array keeps the block alive, as ``pa.array`` does). ``pa.array``'s own route
+    probes for pandas and imports ``numpy.ma`` on the first chunk (issue 12)."""
+    t = _ARROW_TYPES.get(block.dtype)
+    if t is None or not block.flags.c_contiguous:
+        return pa.array(block.reshape(-1))
+    return pa.Array.from_buffers(t, block.size, [None, pa.py_buffer(block)])
+
+
 class TableWriter:
     """Streams columns chunk by chunk into ``<stem>.csv`` or ``<stem>.parquet``.
 
@@ -38,8 +51,10 @@ class TableWriter:
         from concurrent.futures import ThreadPoolExecutor
         self.path, self.columns, self.fmt = Path(path), list(columns), fmt
         # unit and description of every column as field metadata (columns.py)
+        # every value is present (NaN is a value): required fields carry no definition
+        # levels, whose encoding was a third of the Parquet writer's time (issue 12)
         fields = [pa.field(c, pa.int8() if c.endswith("_contact") else pa.float64(),
-                           metadata=field_metadata(c)) for c in self.columns]
+                           nullable=False, metadata=field_metadata(c)) for c in self.columns]
         self.schema = pa.schema(fields)
         self._pending, self._rows = [], 0
         self._thread, self._busy = ThreadPoolExecutor(1, "octopod-writer"), None
@@ -73,11 +88,12 @@ class TableWriter:
     #: rows per Parquet row group
     ROW_GROUP = 8192
 
-    def chunks_held(self, chunk: int) -> int:
-        """How many chunks of ``chunk`` rows this writer keeps referring to at most besides the
-        one just given to :meth:`write`: a row group pending and the one being written
-        (Parquet), the batch being written (CSV)."""
-        return 2 * (self.ROW_GROUP // max(int(chunk), 1) + 1) if self.fmt == "parquet" else 1
+    @classmethod
+    def chunks_held(cls, fmt: str, chunk: int) -> int:
+        """How many chunks of ``chunk`` rows a writer of ``fmt`` keeps referring to at most
+        besides the one just given to :meth:`write`: a row group pending and the one being
+        written (Parquet), the batch being written (CSV)."""
+        return 2 * (cls.ROW_GROUP // max(int(chunk), 1) + 1) if fmt == "parquet" else 1
 
     def _from_blocks(self, blocks, n):
         """The schema's arrays from the 2-D blocks [(names, block)] of a ``pipeline.Columns``:
@@ -86,14 +102,12 @@ class TableWriter:
         where = {}
         for b, (names, _) in enumerate(blocks):
             where.update((k, (b, r)) for r, k in enumerate(names))
-        flat = [pa.array(block.reshape(-1)) for _, block in blocks]
+        flat = [_arrow(block) for _, block in blocks]
         arrays = []
         for c, f in zip(self.columns, self.schema):
             b, r = where[c]
-            if flat[b].type == f.type:
-                arrays.append(flat[b].slice(r * n, n))
-            else:
-                arrays.append(pa.array(blocks[b][1][r], type=f.type))
+            a = flat[b].slice(r * n, n)
+            arrays.append(a if a.type == f.type else a.cast(f.type))
         return arrays
 
     def _submit(self, fn, arg):

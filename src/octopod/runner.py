@@ -230,11 +230,14 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         n = len(plan.t)
         modes = MODE_SUFFIXES[sc.mode]
         layout = (robot.n_legs, robot.n_modules)
-        results = TableWriter(folder.path(f"results.{fmt}"), result_columns(sc.mode, *layout), fmt)
-        writers = [results]
-        reactions = TableWriter(folder.path(f"reactions.{fmt}"),
-                                reaction_columns(sc.mode, robot.n_legs), fmt)
-        writers = [results, reactions]
+
+        def open_writers():
+            # called once the workers compute the first chunks: the writers' set-up (their
+            # schemas, ≈ 0.05 s) overlaps the computation (issue 12)
+            writers.append(TableWriter(folder.path(f"results.{fmt}"),
+                                       result_columns(sc.mode, *layout), fmt))
+            writers.append(TableWriter(folder.path(f"reactions.{fmt}"),
+                                       reaction_columns(sc.mode, robot.n_legs), fmt))
         gather = collectors(sc, robot, plan, modes)
         plots_buf = PlotBuffer(n)
         # one gait cycle at full rate, for the zoomed figures (issue 11)
@@ -244,8 +247,10 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         warnings = sampling_warnings(plan)
         # the chunks' columns lent from the workers' slots for as long as the writers keep them
         # (the collectors and figure buffers keep copies of what they need; issue 12)
-        hold = results.chunks_held(chunk_size(n))
-        for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=jobs, hold=hold):
+        hold = TableWriter.chunks_held(fmt, chunk_size(n))
+        for start, stop, (res, reac, st, secs) in run_chunks(plan, jobs=jobs, hold=hold,
+                                                             started=open_writers):
+            results, reactions = writers
             w0 = time.perf_counter()
             results.write(res)
             reactions.write(reac)
