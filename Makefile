@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: run test bench clean browser
+.PHONY: run test bench clean browser bytecode
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -18,10 +18,16 @@ $(VENV)/.installed-test: pyproject.toml setup.py src/octopod/_nekernel.pyx src/o
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $@ $(VENV)/.installed
 
-run: $(VENV)/.installed
+# the package's bytecode, written ahead (an environment with PYTHONDONTWRITEBYTECODE, as this
+# project's machines, would compile every module from source at every run: 0.08 s; issue 12);
+# only changed files are compiled again
+bytecode: $(VENV)/.installed
+	@$(BIN)/python -m compileall -q src/octopod >/dev/null
+
+run: $(VENV)/.installed bytecode
 	$(BIN)/octopod run --force
 
-test: $(VENV)/.installed-test browser
+test: $(VENV)/.installed-test browser bytecode
 	$(BIN)/python -m pytest -q
 
 # the report's browser test drives the system's Chromium (Debian packages), installed if missing
@@ -29,7 +35,7 @@ browser:
 	@command -v chromium >/dev/null && command -v chromedriver >/dev/null || \
 		(apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium chromium-driver)
 
-bench: $(VENV)/.installed-test
+bench: $(VENV)/.installed-test bytecode
 	$(BIN)/python benchmarks/rates.py
 	$(BIN)/python benchmarks/solver.py
 	$(BIN)/python benchmarks/dynamics.py
