@@ -163,3 +163,20 @@ def test_kernel_assembly_matches_the_numpy_assembly(tmp_path, text, every):
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-14 * max(1.0, np.abs(y).max()),
                                    err_msg=name)
     assert np.abs(a.b_leg[..., 1] - a.b_leg[..., 0]).max() > 1e-3       # inertia is in
+
+
+def test_compiled_module_blocks_match_the_numpy_twin():
+    """The modules' part of the assembly by the kernel (kernels.module_blocks) against
+    dynamics.module_blocks on random module motions (any orientation, rates and accelerations):
+    the body-axes states, the spherical joint's blocks and both right-hand sides."""
+    from octopod.kinematics import module_jets
+    from octopod.model import load_robot
+    robot = load_robot()
+    rng = np.random.default_rng(7)
+    pc, R = module_jets(*(rng.normal(size=(50, 2, 6)) for _ in range(3)))
+    a = D.module_blocks(robot, pc, R, gravity=7.5)
+    b = kernels.module_blocks(robot, pc, R, gravity=7.5)
+    for x, y in zip((np.concatenate(a[0], -1), a[1], a[2]), b):
+        assert x.shape == y.shape
+        np.testing.assert_allclose(y, x, rtol=0, atol=1e-13 * np.abs(x).max())
+    assert np.abs(b[2][..., 1] - b[2][..., 0]).max() > 1e-3            # inertia is in

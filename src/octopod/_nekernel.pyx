@@ -1,6 +1,7 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
 """Compiled per-sample kernels of the Newton–Euler dynamics (issue 12): the minimum-norm solve
-(:func:`solve`) and the legs' part of the assembly (:func:`assemble_legs`, at the end).
+(:func:`solve`) and the assembly: the legs' part (:func:`assemble_legs`) and the modules'
+(:func:`module_blocks`), at the end.
 
 The same mathematics as :func:`octopod.dynamics.reduce`, :func:`octopod.dynamics.solve` and
 :func:`octopod.dynamics.expand` (their NumPy code is the tested reference twin), done sample by
@@ -622,3 +623,61 @@ def assemble_legs(const double[:, :, :, :] q, const double[:, :, :] mod,
                 sts[0] = st2; sts[1] = st6; sts[2] = st19; sts[3] = st9; sts[4] = st12
                 for k in range(5):
                     wrenches(sts[k], mass[k, l], &cg[k, l, 0], &inertia[k, l, 0, 0], &b_leg[s, l, 6 * k, 0])
+
+
+def module_blocks(const double[:, :, :, :] R, const double[:, :, :, :] Rd,
+                  const double[:, :, :, :] Rdd, const double[:, :, :] pdd, double gravity,
+                  const double[::1] s1, const double[::1] s2, const double[::1] mass,
+                  const double[:, ::1] cg, const double[:, :, ::1] inertia,
+                  double[:, :, ::1] mod, double[:, :, ::1] D, double[:, :, ::1] b_mod):
+    """The modules' part of :func:`octopod.dynamics.assemble` (:func:`octopod.dynamics.
+    module_blocks` is its NumPy twin), sample by sample: from the modules' rotation jets R, Ṙ, R̈
+    (n, M, 3, 3) and centre accelerations p̈ (n, M, 3), fills mod (n, M, 12) with g, ω, α and a
+    in each module's body axes ([ω]× = Ṙ Rᵀ, [α]× = R̈ Rᵀ + Ṙ Ṙᵀ, rotations.angular_from_rotation_jet),
+    b_mod (n, 6M, 2) with each module's −(gravity) and −(gravity + inertia) wrench, and D
+    (n, 12, 6) with the spherical joint's blocks −Q(I, s1) and Q(R2ᵀR1, s2): two modules."""
+    cdef Py_ssize_t n = R.shape[0], s
+    cdef int M = R.shape[1], j, i, k
+    cdef double w[3]
+    cdef double a[3]
+    cdef double st[12]
+    cdef double B[9]
+    cdef double E[9]
+    if M != 2 or D.shape[1] != 12 or b_mod.shape[1] != 6 * M or mod.shape[1] != M:
+        raise ValueError("module_blocks: two modules")
+    for i in range(9):
+        E[i] = 1.0 if i % 4 == 0 else 0.0
+    with nogil:
+        for s in range(n):
+            for j in range(M):
+                for i in range(3):
+                    w[i] = 0.0
+                    a[i] = 0.0
+                for k in range(3):
+                    w[0] += Rd[s, j, 2, k] * R[s, j, 1, k]
+                    w[1] += Rd[s, j, 0, k] * R[s, j, 2, k]
+                    w[2] += Rd[s, j, 1, k] * R[s, j, 0, k]
+                for k in range(3):
+                    a[0] += Rdd[s, j, 2, k] * R[s, j, 1, k]
+                    a[1] += Rdd[s, j, 0, k] * R[s, j, 2, k]
+                    a[2] += Rdd[s, j, 1, k] * R[s, j, 0, k]
+                for k in range(3):
+                    a[0] += Rd[s, j, 2, k] * Rd[s, j, 1, k]
+                    a[1] += Rd[s, j, 0, k] * Rd[s, j, 2, k]
+                    a[2] += Rd[s, j, 1, k] * Rd[s, j, 0, k]
+                for i in range(3):          # Rᵀ v: the body axes
+                    st[i] = -gravity * R[s, j, 2, i]
+                    st[3 + i] = R[s, j, 0, i] * w[0] + R[s, j, 1, i] * w[1] + R[s, j, 2, i] * w[2]
+                    st[6 + i] = R[s, j, 0, i] * a[0] + R[s, j, 1, i] * a[1] + R[s, j, 2, i] * a[2]
+                    st[9 + i] = (R[s, j, 0, i] * pdd[s, j, 0] + R[s, j, 1, i] * pdd[s, j, 1]
+                                 + R[s, j, 2, i] * pdd[s, j, 2])
+                for k in range(12):
+                    mod[s, j, k] = st[k]
+                wrenches(st, mass[j], &cg[j, 0], &inertia[j, 0, 0], &b_mod[s, 6 * j, 0])
+            # the spherical joint at J: −Q(I, s1) on module 1, Q(R2ᵀR1, s2) on module 2
+            for i in range(3):
+                for k in range(3):
+                    B[3 * i + k] = (R[s, 1, 0, i] * R[s, 0, 0, k] + R[s, 1, 1, i] * R[s, 0, 1, k]
+                                    + R[s, 1, 2, i] * R[s, 0, 2, k])
+            qblock(E, &s1[0], -1.0, &D[s, 0, 0])
+            qblock(B, &s2[0], 1.0, &D[s, 6, 0])

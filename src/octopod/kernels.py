@@ -4,7 +4,7 @@
 sample in compiled code (the per-leg elimination, the per-leg Cholesky change of variables, the
 reduced normal equations formed leg by leg and the expansion — ``_nekernel.pyx`` says how);
 :func:`assemble` is :func:`octopod.dynamics.assemble` with the legs' blocks (forward pass, Q blocks,
-gravity and inertia wrenches) by the kernel. The NumPy code of :mod:`octopod.dynamics` is their
+gravity and inertia wrenches) and the modules' part (:func:`module_blocks`) by the kernel. The NumPy code of :mod:`octopod.dynamics` is their
 tested reference twin (``kernel=False``). ``AVAILABLE`` is False only where the extension was not
 built (then dynamics uses NumPy); the tests require it (``pip install -e .`` builds it; in a
 source tree, ``python setup.py build_ext --inplace``).
@@ -64,7 +64,8 @@ _GEO = ("d3", "d4", "d5", "d7", "d8", "d10", "d11", "d13", "d14", "d18", "d20")
 
 def assemble_legs(robot, qj, mod, R):
     """The legs' blocks of :func:`octopod.dynamics.assemble` by the compiled kernel: from the
-    angle jets ``qj``, the modules' body-axes state ``mod`` (g, ω, α, a: 4 × (n, 2, 3)) and
+    angle jets ``qj``, the modules' body-axes state ``mod`` (g, ω, α, a: 4 × (n, 2, 3), or
+    them side by side, (n, 2, 12), as :func:`module_blocks` gives them) and
     rotations ``R`` (n, M, 3, 3); each leg takes its module's (``robot.module_of_leg``). Returns
     (Q dict without ("12", "21"), Cq, b_leg), every leading leg axis of ``robot.n_legs``."""
     if _nekernel is None:
@@ -74,7 +75,8 @@ def assemble_legs(robot, qj, mod, R):
     legs = robot.module_of_leg
     n, L = len(R), robot.n_legs
     q = np.stack([np.stack([qj[k].v, qj[k].d, qj[k].dd], -1) for k in _ANGLES], -1)  # n,L,3,6
-    st = np.ascontiguousarray(np.concatenate(mod, -1)[:, legs])                         # n,L,12
+    mod = mod if isinstance(mod, np.ndarray) else np.concatenate(mod, -1)
+    st = np.ascontiguousarray(mod[:, legs])                                             # n,L,12
     geo = np.ascontiguousarray(np.column_stack([robot.hip] + [robot.g(k) for k in _GEO]),
                                dtype=float)
     links = [robot.links[b] for b in LINK_BODIES]
@@ -89,18 +91,42 @@ def assemble_legs(robot, qj, mod, R):
     return dict(zip(keys, out[:6])), out[6], b_leg
 
 
+def module_blocks(robot, pc, Rc, gravity=9.81):
+    """:func:`octopod.dynamics.module_blocks` (its NumPy twin) by the compiled kernel: (mod
+    (n, M, 12): g, ω, α, a side by side, D, b_mod); the NumPy code for other than two modules."""
+    if _nekernel is None:
+        raise ImportError("octopod._nekernel is not built: run `pip install -e .`")
+    from .dynamics import N_WRENCH, module_blocks as numpy_blocks
+    M = robot.n_modules
+    if M != 2:
+        mod, D, b_mod = numpy_blocks(robot, pc, Rc, gravity)
+        return np.concatenate(mod, -1), D, b_mod
+    f = lambda a: np.asarray(a, dtype=float)  # noqa: E731
+    n = len(Rc.v)
+    mod = np.empty((n, M, 12))
+    D = np.empty((n, M * N_WRENCH, N_WRENCH))
+    b_mod = np.empty((n, M * N_WRENCH, 2))
+    m = robot.modules
+    _nekernel.module_blocks(f(Rc.v), f(Rc.d), f(Rc.dd), f(pc.dd), float(gravity),
+                            np.ascontiguousarray(robot.s1, float),
+                            np.ascontiguousarray(robot.s2, float),
+                            np.ascontiguousarray(m.mass, float), np.ascontiguousarray(m.cg, float),
+                            np.ascontiguousarray(m.tensor, float), mod, D, b_mod)
+    return mod, D, b_mod
+
+
 def assemble(robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, contact, gravity=9.81,
              t=None, kin=None, normals=None):
-    """:func:`octopod.dynamics.assemble` with the legs' blocks by the compiled kernel
-    (:func:`assemble_legs`); the modules' part (a few arrays per sample) as there, in NumPy."""
-    from .dynamics import System, _qblock, module_blocks
+    """:func:`octopod.dynamics.assemble` with the legs' blocks and the modules' part by the
+    compiled kernels (:func:`assemble_legs`, :func:`module_blocks`)."""
+    from .dynamics import System, _qblock
     from .kinematics import leg_jets
 
     qj, _, (pc, Rc) = kin if kin is not None else leg_jets(
         robot, poses, poses_d, poses_dd, feet, feet_d, feet_dd, t=t)
     n, L = len(np.asarray(poses)), robot.n_legs
     R = Rc.v
-    mod, D, b_mod = module_blocks(robot, pc, Rc, gravity)       # the modules: as dynamics'
+    mod, D, b_mod = module_blocks(robot, pc, Rc, gravity)       # the modules
     Q, Cq, b_leg = assemble_legs(robot, qj, mod, R)
     Q[("12", "21")] = np.broadcast_to(_qblock(np.broadcast_to(np.eye(3), (L, 3, 3)),
                                               robot.loop_offset()), (n, L, 6, 6))
