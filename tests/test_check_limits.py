@@ -119,11 +119,12 @@ def test_check_with_a_constrained_solver_says_it_leaves_the_torques_to_the_run(t
     assert "not tested by check (tau19.peak_torque, tau19.dc_line, tau19.rms_torque)" in untested
     assert "octopod run tests them" in untested and "friction" in untested
     assert "tau19.peak_torque: " not in out.replace(untested, "")
-    # torque limits only: "ok" (the checks it makes pass) with the line; min-norm: they fail
+    # torque limits only: "ok" (the checks it makes pass) saying what it did not test (trust
+    # 9: a plain "ok"), with the line; min-norm: they fail
     p = _robot_with(tmp_path, "[limits.tau19]\npeak_torque = 6.0\n")
     assert main(["check", str(p), "--set", "dynamics.solver=torque"]) == 0
     out = capsys.readouterr().out
-    assert ": ok:" in out.splitlines()[0]
+    assert ': ok (torque limits not tested: solver "torque"):' in out.splitlines()[0]
     assert "not tested by check (tau19.peak_torque): the torque solver's" in out
     assert "actuator_limits:" not in out
     assert main(["check", str(p)]) == 0

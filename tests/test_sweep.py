@@ -281,7 +281,8 @@ def test_robot_overrides_in_load_robot():
     again = tomllib.loads(r.text)
     assert again["geometry"]["d14"][2] == 0.15 and again["stance"]["height"] == 0.16
     d14[0] = -1.0
-    with pytest.raises(InputError, match=r"command line, key 'robot.geometry.d14\[0\]', value "
+    # (a library call: named load_robot, not the command line, which sets no robot key)
+    with pytest.raises(InputError, match=r"^load_robot, key 'robot.geometry.d14\[0\]', value "
                        r"-1.0: link length of leg 1 must be > 0"):
         load_robot(overrides={"geometry.d14": d14}, override_names={"geometry.d14":
                                                                      "robot.geometry.d14"})

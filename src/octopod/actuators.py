@@ -53,7 +53,9 @@ feasibility format of ``runner``: ``pass``, ``worst``, ``time_s``, ``leg``,
 ``checks``: one such entry per limit (``"tau19.peak_torque"``, ``"q6"`` ...).  For actuators
 ``worst`` is the largest ratio demand / limit (> 1 fails): |τ| / peak_torque, |θ̇| / max_speed,
 |τ| / stall_torque + |θ̇| / no_load_speed (the DC-motor line: 1 on the line; its ``value`` is
-|τ| and its ``limit`` the torque the line allows at that speed), RMS / rms_torque (a run-level
+|τ| and its ``limit`` the torque the line allows at that speed, 0 from the no-load speed on,
+where the motor cannot turn at all; its entries also give ``speed_rad_s``, |θ̇|, and
+``no_load_speed_rad_s``, and :func:`limit_text` words them), RMS / rms_torque (a run-level
 value: no time).  For joints ``worst`` is the largest excess beyond [lo, hi] in
 rad (negative: the smallest margin inside); an angle is compared as its representative nearest
 the range's middle (revolute joints: θ and θ + 2π are the same pose).  The mode checked is the
@@ -76,8 +78,8 @@ import numpy as np
 
 from .model import ACTUATORS, LEG_COUNT, Robot
 
-__all__ = ["ActuatorRequirements", "GrowingHistogram", "format_table", "ROLLUP_KEYS",
-           "torque_speed_figure"]
+__all__ = ["ActuatorRequirements", "GrowingHistogram", "format_table", "limit_text",
+           "ROLLUP_KEYS", "torque_speed_figure"]
 
 #: actuator -> the angle it drives
 ANGLE_OF = {"tau2": "q2", "tau6": "q6", "tau19": "q19"}
@@ -199,19 +201,23 @@ class _Check:
     def __init__(self, name, unit, threshold, run_level=False):
         self.name, self.unit, self.threshold, self.run_level = name, unit, threshold, run_level
         self.worst = -np.inf
-        self.worst_at = None               # (time, leg, value, limit)
-        self.first = None                  # (time, leg, value, limit, excess)
+        self.worst_at = None               # (time, leg, value, limit, excess, extra)
+        self.first = None                  # (time, leg, value, limit, excess, extra)
 
-    def add(self, t, severity, value, limit, excess):
-        """All (n, n_legs); NaN severity where a leg has no such limit."""
+    def add(self, t, severity, value, limit, excess, extra=None):
+        """All (n, n_legs); NaN severity where a leg has no such limit.  ``extra`` {key:
+        (n, n_legs)}: more of the sample, kept with the worst and the first failure (the DC
+        line's speed and no-load speed)."""
         s = np.where(np.isnan(severity), -np.inf, severity)
         if not np.isfinite(s).any():
             return
+        at = lambda j, leg: {k: float(v[j, leg]) for k, v in (extra or {}).items()}  # noqa: E731
         j, leg = np.unravel_index(np.argmax(s), s.shape)
         if s[j, leg] > self.worst:
             self.worst = float(s[j, leg])
             self.worst_at = (None if t is None else float(t[j]), int(leg) + 1,
-                             float(value[j, leg]), float(limit[j, leg]), float(excess[j, leg]))
+                             float(value[j, leg]), float(limit[j, leg]), float(excess[j, leg]),
+                             at(j, leg))
         if self.first is None:
             bad = s > self.threshold
             if bad.any():
@@ -219,7 +225,7 @@ class _Check:
                 j = int(rows[0])
                 leg = int(np.argmax(np.where(bad[j], s[j], -np.inf)))
                 self.first = (None if t is None else float(t[j]), leg + 1, float(value[j, leg]),
-                              float(limit[j, leg]), float(excess[j, leg]))
+                              float(limit[j, leg]), float(excess[j, leg]), at(j, leg))
 
     def entry(self):
         if self.worst_at is None:
@@ -227,13 +233,29 @@ class _Check:
         ok = self.first is None
         out = {"pass": ok, "worst": self.worst, "time_s": self.worst_at[0],
                "leg": self.worst_at[1], "value": self.worst_at[2], "limit": self.worst_at[3],
-               "excess": self.worst_at[4], "unit": self.unit,
+               "excess": self.worst_at[4], "unit": self.unit, **self.worst_at[5],
                "first_failure_s": None if ok else self.first[0],
-               "first_failure": None if ok else dict(zip(
-                   ("time_s", "leg", "value", "limit", "excess"), self.first))}
+               "first_failure": None if ok else {**dict(zip(
+                   ("time_s", "leg", "value", "limit", "excess"), self.first)),
+                   **self.first[5]}}
         if self.run_level:
             out["note"] = "a value over the whole run: no time"
         return out
+
+
+def limit_text(e: dict, unit: str) -> str:
+    """A limit check's sample (an entry of ``feasibility[...]["checks"]`` or its
+    ``first_failure``) in words: its value against its limit and by how much (``unit`` after
+    the limit); for the DC line at or above the no-load speed, where the line allows no torque,
+    that the motor cannot turn that fast at all (trust 9: "against -3.1 N·m", a negative torque
+    limit, was shown there)."""
+    speed, no_load = e.get("speed_rad_s"), e.get("no_load_speed_rad_s")
+    if speed is not None and no_load is not None and speed >= no_load:
+        return (f"|rate| {speed:.4g} rad/s is at or above the motor's no-load speed "
+                f"{no_load:.4g} rad/s: it cannot turn that fast at all, whatever the torque "
+                f"(|torque| {e['value']:.4g} N·m)")
+    return f"{e['value']:.4g} against {e['limit']:.4g}{' ' + unit if unit else ''} " \
+           f"(by {e['excess']:.4g})"
 
 
 class ActuatorRequirements:
@@ -312,9 +334,12 @@ class ActuatorRequirements:
                 self.checks[f"{a}.{q}"].add(t, value / L, value, L, value - L)
         if f"{a}.dc_line" in self.checks:
             s = at / al.stall_torque + ar / al.no_load_speed
-            # the torque the motor line allows at this speed, and the demand
-            allowed = al.stall_torque * (1 - ar / al.no_load_speed)
-            self.checks[f"{a}.dc_line"].add(t, s, at, allowed, at - allowed)
+            # the torque the motor line allows at this speed (none from the no-load speed on,
+            # where the motor cannot turn at all: trust 9, the line's negative torque had been
+            # shown as the limit), and the demand; the speed kept for the words (limit_text)
+            allowed = al.stall_torque * np.maximum(1 - ar / al.no_load_speed, 0.0)
+            self.checks[f"{a}.dc_line"].add(t, s, at, allowed, at - allowed, extra={
+                "speed_rad_s": ar, "no_load_speed_rad_s": al.no_load_speed[None] * one})
 
     # -- results ----------------------------------------------------------------------------
     def _rollup(self, a, m, legs):
@@ -435,9 +460,8 @@ class ActuatorRequirements:
                 # the first failure and the worst, each as its value, its limit and by how much
                 # (the worst was its value alone, next to the first's excess: read as one)
                 out.append(f"{name} limit {k} exceeded {when} on leg {ff['leg']}: "
-                           f"{ff['value']:.4g} against {ff['limit']:.4g} {e['unit']} "
-                           f"(by {ff['excess']:.4g}); worst {e['value']:.4g} against "
-                           f"{e['limit']:.4g} (by {e['excess']:.4g}){worst} on leg {e['leg']}")
+                           f"{limit_text(ff, e['unit'])}; worst "
+                           f"{limit_text(e, '')}{worst} on leg {e['leg']}")
         return out
 
     # -- files ------------------------------------------------------------------------------

@@ -209,6 +209,10 @@ def cmd_check(args, progress):
     every = {**feas, **limits}
     state = "ok" if all(c["pass"] is not False for c in every.values()) else \
         "infeasible (" + ", ".join(k for k, c in every.items() if c["pass"] is False) + ")"
+    if state == "ok":
+        # not a plain "ok" where a limit was left to the run's constrained solver (trust 9: "ok"
+        # first, the "not tested" line further down)
+        state += _untested(sc, sizing)
     phases = plan.gait.n_phases
     print(f"{sc.source}: {state}: {n} samples, {phases} gait phase{'' if phases == 1 else 's'}; "
           f"smallest reach margin {margin[worst] * 1e3:.1f} mm (leg {worst + 1})")
@@ -223,10 +227,21 @@ def cmd_check(args, progress):
     return 0
 
 
+def _untested(sc, sizing) -> str:
+    """What ``octopod check``'s verdict "ok" leaves untested, in its words: the robot file's
+    torque limits and ``dynamics.min_normal_force`` under a constrained solver, e.g. ' (torque
+    limits not tested: solver "friction")'; "" when check tested every limit."""
+    what = (["torque limits"] if sizing and sizing.untested else []) + \
+        (["dynamics.min_normal_force"] if sc.solver in ("friction", "torque")
+         and sc.min_normal_force > 0 else [])
+    return f" ({' and '.join(what)} not tested: solver \"{sc.solver}\")" if what else ""
+
+
 def _limit_lines(sc, robot, sizing, limits) -> list:
     """``octopod check``'s lines of the robot file's limits: each table's verdict line and one
     per limit (``q6``, ``tau19.peak_torque`` ...), in the run's words; the torque limits check
     does not test said so."""
+    from .actuators import limit_text
     from .feasibility import verdict_lines
     torques = {"": "the dynamic min-norm torques, as the run's",
                "_static": "the static min-norm torques, as the run's (dynamics.mode = "
@@ -245,9 +260,8 @@ def _limit_lines(sc, robot, sizing, limits) -> list:
             first = "" if e["first_failure_s"] is None else \
                 f"; first failure at t = {e['first_failure_s']:.3f} s " \
                 f"(leg {e['first_failure']['leg']})"
-            lines.append(f"    {k}: {'pass' if e['pass'] else 'FAIL'}: worst {e['value']:.4g} "
-                         f"against {e['limit']:.4g} {e['unit']} (by {e['excess']:.4g}){when} "
-                         f"(leg {e['leg']}){first}")
+            lines.append(f"    {k}: {'pass' if e['pass'] else 'FAIL'}: worst "
+                         f"{limit_text(e, e['unit'])}{when} (leg {e['leg']}){first}")
     if sizing.untested:
         lines.append(f"  actuator torque limits: not tested by check ({', '.join(sizing.untested)}"
                      f"): the {sc.solver} solver's torques come from its own optimization, "
@@ -256,6 +270,16 @@ def _limit_lines(sc, robot, sizing, limits) -> list:
 
 
 def cmd_init(args, progress):
+    if args.file == "-":
+        # "-" is standard output, as by convention (trust 9: a file named "-" was made):
+        # octopod init - > x.toml.  The name line is left out, commented, so that the scenario
+        # is named after the file it is saved as (runs/<stem>/), as init FILE names it
+        import re
+        text = re.sub(r'^name = "[^"\n]*"', "# name = \"...\"                # the run's name "
+                      "(runs/<name>/); omitted: the file's stem",
+                      default_scenario_path().read_text(), count=1, flags=re.M)
+        sys.stdout.write(text)
+        return 0
     target = Path(args.file)
     if target.is_symlink():
         # (a dangling link was written through: the file appeared at its target, elsewhere)
@@ -353,6 +377,28 @@ def _rate(text):
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
 
 
+class _Once(argparse.Action):
+    """A single-valued option (``--rate``, ``--out``, ``--format``, ``--jobs`` ...): given again
+    with another value it is refused (one line, exit 2: :func:`_refuse_repeats`), not the last
+    one silently taken (trust 9: ``--rate 20 --rate 21`` ran at 21 Hz); the same value again is
+    accepted."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = namespace.__dict__.setdefault("_given", {})
+        if self.dest in given and given[self.dest] != values:
+            namespace.__dict__.setdefault("_repeats", []).append(
+                (self.option_strings[-1], given[self.dest], values))
+        given.setdefault(self.dest, values)
+        setattr(namespace, self.dest, values)
+
+
+def _refuse_repeats(args):
+    """The first single-valued option given twice with different values (:class:`_Once`)."""
+    for option, first, again in getattr(args, "_repeats", None) or []:
+        raise InputError(f"given twice with different values ({first!r}, then {again!r}): "
+                         "give it once", file="command line", key=option, value=again)
+
+
 def parser():
     ap = argparse.ArgumentParser(prog="octopod", description="Kinematics, trajectories and "
                                  "Newton-Euler dynamics of the eight-legged octopod robot.")
@@ -362,7 +408,7 @@ def parser():
     common.add_argument("--debug", action="store_true", help="show a traceback on errors")
     # (only where there are worker processes: run and check)
     jobs = argparse.ArgumentParser(add_help=False)
-    jobs.add_argument("--jobs", type=int, default=None,
+    jobs.add_argument("--jobs", type=int, default=None, action=_Once,
                       help="worker processes, 1 ... the cores of this machine (default: up "
                            "to 2)")
     sets = argparse.ArgumentParser(add_help=False)
@@ -372,10 +418,12 @@ def parser():
     r = sub.add_parser("run", parents=[common, jobs, sets],
                        help="run a scenario (default: the thesis' example)")
     r.add_argument("scenario", nargs="?", default=None)
-    r.add_argument("--out", default=None, help="output folder (default: runs/<name>/)")
-    r.add_argument("--rate", type=_rate, default=None, help="sampling rate [Hz] (--set "
-                   "sampling.rate=HZ; both with different rates: exit 2)")
-    r.add_argument("--format", choices=("csv", "parquet"), default="csv")
+    r.add_argument("--out", default=None, action=_Once,
+                   help="output folder (default: runs/<name>/)")
+    r.add_argument("--rate", type=_rate, default=None, action=_Once,
+                   help="sampling rate [Hz] (--set sampling.rate=HZ; both with different "
+                   "rates: exit 2)")
+    r.add_argument("--format", choices=("csv", "parquet"), default="csv", action=_Once)
     r.add_argument("--no-plots", action="store_true")
     r.add_argument("--no-report", action="store_true", help="do not write report.html")
     r.add_argument("--force", action="store_true",
@@ -384,16 +432,17 @@ def parser():
                        help="validate a scenario: reachability, static feasibility and "
                        "the robot file's limits")
     c.add_argument("scenario")
-    c.add_argument("--rate", type=_rate, default=None, help="sampling rate [Hz] (as run's)")
+    c.add_argument("--rate", type=_rate, default=None, action=_Once,
+                   help="sampling rate [Hz] (as run's)")
     i = sub.add_parser("init", parents=[common], help="write the default scenario for editing")
     i.add_argument("file", nargs="?", default="scenario.toml")
     i.add_argument("--force", action="store_true", help="replace an existing file")
     s = sub.add_parser("system", parents=[common, sets],
                        help="write the Newton-Euler system at a time")
     s.add_argument("scenario")
-    s.add_argument("--time", type=_rate, required=True)
+    s.add_argument("--time", type=_rate, required=True, action=_Once)
     s.add_argument("--static", action="store_true")
-    s.add_argument("--out", required=True)
+    s.add_argument("--out", required=True, action=_Once)
     s.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     rp = sub.add_parser("report", parents=[common],
                         help="(re)build report.html, the interactive report, of a run folder")
@@ -402,10 +451,12 @@ def parser():
                        "swing inclination x stride)")
     w.add_argument("sweep", nargs="?", default=None, help="sweep file (default: the packaged "
                    "example)")
-    w.add_argument("--out", default=None, help="sweep folder (default: runs/<name>/)")
-    w.add_argument("--scheduler", default=None, help="address of a running Dask scheduler "
+    w.add_argument("--out", default=None, action=_Once,
+                   help="sweep folder (default: runs/<name>/)")
+    w.add_argument("--scheduler", default=None, action=_Once,
+                   help="address of a running Dask scheduler "
                    "(tcp://host:port); default: a local cluster")
-    w.add_argument("--workers", type=int, default=None,
+    w.add_argument("--workers", type=int, default=None, action=_Once,
                    help="local cluster workers (default: the cores)")
     w.add_argument("--resume", action="store_true", help="skip the designs already in the "
                    "folder's journal")
@@ -470,6 +521,7 @@ def main(argv=None) -> int:
                 "report": cmd_report, "sweep": cmd_sweep}
     code = None
     try:
+        _refuse_repeats(args)
         with _signals_and_warnings():
             code = commands[args.command](args, progress)
         # flushed here, where a reader that went away is caught below, not at the interpreter's

@@ -161,14 +161,15 @@ class Robot:
 class _Reader:
     """Typed access to a parsed TOML table with messages that name file and key."""
 
-    def __init__(self, data: dict, file: str, given=None):
+    def __init__(self, data: dict, file: str, given=None, source="load_robot"):
         self.data, self.file = data, file
         self.given = given or {}            # dotted key -> its name where it was overridden
+        self.source = source                # what gave the overrides (named by their errors)
 
     def err(self, key, value, reason):
         for g, name in self.given.items():
             if key == g or key.startswith((g + "[", g + ".")):
-                return ModelError(reason, file="command line", key=name + key[len(g):],
+                return ModelError(reason, file=self.source, key=name + key[len(g):],
                                   value=value)
         return ModelError(reason, file=self.file, key=key, value=value)
 
@@ -251,11 +252,14 @@ def neutral_stance(geometry, long, height, long_reach, short_reach) -> np.ndarra
                      np.full(n_legs, -height)], -1)
 
 
-def load_robot(path=None, overrides=None, override_names=None) -> Robot:
+def load_robot(path=None, overrides=None, override_names=None,
+               override_source="load_robot") -> Robot:
     """Load and validate a robot model (robot.md); the built-in one when ``path`` is None.
     ``overrides`` {"geometry.d14": [...], "stance.height": 0.16, ...}: dotted keys of the robot
     file set on the parsed TOML before anything is validated (as scenario overrides are); an
-    error in one names the command line and ``override_names[key]`` (or the key).  With
+    error in one names ``override_source`` (what gave them: this library call, or
+    ``load_scenario`` for its ``robot_overrides``, or a sweep's "design"; the command line sets
+    no robot key) and ``override_names[key]`` (or the key).  With
     overrides, ``Robot.text`` is the TOML of the robot as overridden (written as robot.toml)."""
     if overrides:
         load_robot(path)                    # the file must be valid on its own, too
@@ -272,7 +276,8 @@ def load_robot(path=None, overrides=None, override_names=None) -> Robot:
         data = apply_overrides(data, overrides)
         listed = ", ".join(f"{k} = {v!r}" for k, v in overrides.items())
         text = (f"# robot {file} with overrides: {listed}\n" + tomli_w.dumps(data))
-    r = _Reader(data, file, {k: (override_names or {}).get(k, k) for k in (overrides or {})})
+    r = _Reader(data, file, {k: (override_names or {}).get(k, k) for k in (overrides or {})},
+                override_source)
 
     r.check_keys("", ("name", "legs", "geometry", "spherical_joint", "stance", "branches",
                       "inertia", "limits"))

@@ -293,7 +293,7 @@ def load_scenario(path=None, overrides=None, override_names=None,
     duration = k.number("path.duration", d("path.duration"), positive=True)
     robot_file = k.string("robot.file", d("robot.file"))
     # the stance defaults to the robot's own (robot.md: a scenario may override it)
-    robot = _robot(robot_file, base, robot_overrides)
+    robot = _robot(robot_file, base, robot_overrides, override_source)
     height = k.number("body.height", robot.height, positive=True)
     long_reach = k.number("stance.long_reach", robot.long_reach, positive=True)
     short_reach = k.number("stance.short_reach", robot.short_reach, positive=True)
@@ -421,18 +421,26 @@ def _check_name(k, name, given):
         raise k.err("name", name, why)
 
 
-def _robot(robot_file: str, base_dir: str, overrides=None) -> Robot:
-    names = {k: f"robot.{k}" for k in overrides or {}}
+def _robot(robot_file: str, base_dir: str, overrides=None, source="command line") -> Robot:
+    """The robot file with ``overrides`` (``load_scenario``'s ``robot_overrides``), an error in
+    one named as the library argument it came from, ``load_scenario, key
+    'robot_overrides["geometry.d14"][0]'`` (trust 9: it named the command line, which has no
+    robot overrides), or, for a sweep's design (``source`` "design"), by its ``robot.`` key."""
+    if source == "design":
+        names = {k: f"robot.{k}" for k in overrides or {}}
+    else:
+        source = "load_scenario"
+        names = {k: f'robot_overrides["{k}"]' for k in overrides or {}}
     if not robot_file:
-        return load_robot(None, overrides, names)
+        return load_robot(None, overrides, names, source)
     p = Path(robot_file)
-    return load_robot(p if p.is_absolute() else Path(base_dir) / p, overrides, names)
+    return load_robot(p if p.is_absolute() else Path(base_dir) / p, overrides, names, source)
 
 
 def robot_for(sc: Scenario) -> Robot:
     """The robot a scenario uses, with the scenario's neutral stance and body height."""
     robot = sc.robot_model if sc.robot_model is not None else _robot(
-        sc.robot_file, sc.base_dir, sc.robot_overrides)
+        sc.robot_file, sc.base_dir, sc.robot_overrides, sc.given_source)
     neutral = neutral_stance(robot.geometry, robot.long, sc.height, sc.long_reach,
                              sc.short_reach)
     neutral.setflags(write=False)

@@ -395,16 +395,10 @@ def resolve(sweep: Sweep, design: dict):
     (named "design: key ..." rather than "command line: ...")."""
     from .scenario import load_scenario, robot_for
     sc_over, rb_over = _overrides(sweep, design)
-    try:
-        sc = load_scenario(sweep.scenario, sc_over or None, robot_overrides=rb_over or None,
-                           override_source="design")
-        robot = robot_for(sc)
-    except InputError as e:
-        if e.file == "command line":
-            # (a robot override's error: model._Reader names the command line)
-            raise InputError(e.reason, file="design", key=e.key, value=e.value) from None
-        raise
-    return sc, robot
+    # (a robot override's error names the design too: scenario._robot)
+    sc = load_scenario(sweep.scenario, sc_over or None, robot_overrides=rb_over or None,
+                       override_source="design")
+    return sc, robot_for(sc)
 
 
 # ---------------------------------------------------------------- metrics of one run
@@ -765,18 +759,56 @@ def _fmt_eta(s):
 
 #: the lock file of a sweep folder, held (``flock``) by the sweep writing it
 LOCK_NAME = ".sweep.lock"
+#: what a sweep writes in its lock file, and all it writes: "<process id> <host name>\n".  A
+#: ``.sweep.lock`` that holds anything else (or is not a regular file) is not a sweep's: it is
+#: the user's, never truncated, taken over or removed (trust 9)
+_LOCK_TEXT = re.compile(rb"[0-9]+ [^\s]+\n")
+
+
+def _lock_text() -> bytes:
+    import socket
+    return f"{os.getpid()} {socket.gethostname()}\n".encode()
+
+
+def _is_sweep_lock_text(data: bytes) -> bool:
+    return _LOCK_TEXT.fullmatch(data) is not None
+
+
+def _is_sweep_lock(path: Path) -> bool:
+    """Whether ``path`` is a sweep's lock file (held or left by a killed sweep): a regular file
+    that holds exactly what a sweep writes there (:data:`_LOCK_TEXT`)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK)
+    except OSError:
+        return False
+    try:
+        import stat
+        return stat.S_ISREG(os.fstat(fd).st_mode) and _is_sweep_lock_text(os.pread(fd, 513, 0))
+    finally:
+        os.close(fd)
+
+
+#: ``os.O_TMPFILE`` where the system has it (Linux): a lock file made nameless, locked and
+#: written, then linked into the folder, so that no sweep ever sees it empty (None: made with
+#: ``O_EXCL``, then locked and written)
+_O_TMPFILE = getattr(os, "O_TMPFILE", None)
 
 
 class _FolderClaim:
     """A sweep's claim on its folder, taken before its cluster starts and held to its end
     (audit 8: two sweeps started a second apart both passed the folder checks during the
     cluster's start-up and wrote one folder, interleaved).  The folder is made with
-    ``os.mkdir`` (atomic) when it does not exist; then :data:`LOCK_NAME` in it, opened
-    ``O_CREAT``, is locked ``flock(LOCK_EX | LOCK_NB)``: a second sweep (or ``--resume``) finds
-    it locked and is refused at once.  The lock is the kernel's, so a killed sweep leaves no
-    claim (only the lock file, which the next sweep takes); the file is removed at the end,
-    while still locked (a sweep that locked the removed file sees it is no longer the one at
-    that path and opens it again)."""
+    ``os.mkdir`` (atomic) when it does not exist; then :data:`LOCK_NAME` is made in it, new
+    (never over an existing file: linked into place from a nameless file already locked
+    ``flock(LOCK_EX)`` and holding :data:`_LOCK_TEXT`, or opened ``O_EXCL`` where the system has
+    no ``O_TMPFILE``): a second sweep (or ``--resume``) finds it locked and is refused at once.
+    The lock is the kernel's, so a killed sweep leaves no claim, only its lock file, unlocked:
+    the next sweep tells it from a user's file of that name by its text (:func:`_is_sweep_lock`)
+    and removes it (locked, so that no other sweep takes it meanwhile) to make its own; a
+    ``.sweep.lock`` of the user's is refused, exit 2, never truncated nor removed (trust 9).  The
+    sweep's own lock file is removed at the end, while still locked, and only if it is still the
+    file the sweep made (a sweep that locked the removed file sees it is no longer the one at
+    that path and starts again)."""
 
     def __init__(self, folder: Path):
         self.folder = folder
@@ -787,9 +819,49 @@ class _FolderClaim:
     def lock_path(self) -> Path:
         return self.folder / LOCK_NAME
 
+    def _new_lock(self, text: bytes):
+        """A new lock file of this sweep's at :attr:`lock_path`, locked and holding ``text``: its
+        descriptor; :class:`FileExistsError` when a file is there."""
+        import errno
+        import fcntl
+        if _O_TMPFILE is not None:
+            try:
+                fd = os.open(self.folder, _O_TMPFILE | os.O_RDWR | os.O_CLOEXEC, 0o666)
+            except OSError as e:
+                if e.errno not in (errno.EOPNOTSUPP, errno.EISDIR, errno.EINVAL):
+                    raise
+            else:
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)     # (nobody else sees it)
+                    os.pwrite(fd, text, 0)
+                except OSError:
+                    os.close(fd)
+                    raise
+                try:
+                    os.link(f"/proc/self/fd/{fd}", self.lock_path)   # never over a file
+                    return fd
+                except FileExistsError:
+                    os.close(fd)
+                    raise
+                except OSError:
+                    os.close(fd)        # (no /proc to link it from: made as below)
+        fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW
+                     | os.O_CLOEXEC, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:         # (another sweep opened it in this instant: its)
+            os.close(fd)
+            raise FileExistsError(errno.EEXIST, "locked", str(self.lock_path)) from None
+        try:
+            os.pwrite(fd, text, 0)
+        except OSError:                 # (a full disk: the empty file is not left behind)
+            os.unlink(self.lock_path)
+            os.close(fd)
+            raise
+        return fd
+
     def take(self):
         import fcntl
-        import socket
         folder = self.folder
         made = []                   # innermost first, each recorded as soon as it is made
         try:
@@ -801,14 +873,26 @@ class _FolderClaim:
                 except FileExistsError:
                     continue                                 # (made meanwhile: not ours)
                 made.insert(0, q)
+            text = _lock_text()
             for _ in range(100):
-                fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW
-                             | os.O_CLOEXEC, 0o666)
+                try:
+                    fd = self._new_lock(text)
+                    break
+                except FileExistsError:
+                    pass
+                try:
+                    fd = os.open(self.lock_path, os.O_RDWR | os.O_NOFOLLOW | os.O_CLOEXEC)
+                except FileNotFoundError:
+                    continue            # removed by the sweep that just ended: make it again
+                except OSError:         # (a folder, a link of that name: the user's)
+                    raise self._not_ours() from None
                 try:
                     fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
                 except BlockingIOError:
-                    holder = os.pread(fd, 200, 0).decode("utf-8", "replace").split()
+                    data = os.pread(fd, 513, 0)
                     os.close(fd)
+                    holder = data.decode("utf-8", "replace").split() \
+                        if _is_sweep_lock_text(data) else []
                     who = f" (process {holder[0]} on {holder[1]})" if len(holder) >= 2 else ""
                     raise InputError(f"another sweep is writing this folder{who}: wait for it "
                                      "to end (then continue it with --resume if needed), or "
@@ -819,23 +903,39 @@ class _FolderClaim:
                                                                   follow_symlinks=False))
                 except FileNotFoundError:
                     same = False
-                if same:
-                    break
-                os.close(fd)            # removed by the sweep that just ended: open it again
+                if not same:
+                    os.close(fd)        # removed by the sweep that just ended: again
+                    continue
+                import stat
+                if not (stat.S_ISREG(os.fstat(fd).st_mode)
+                        and _is_sweep_lock_text(os.pread(fd, 513, 0))):
+                    os.close(fd)
+                    raise self._not_ours()
+                # a killed sweep's, unlocked: removed while locked (no other sweep takes it
+                # meanwhile), and this sweep's made anew
+                os.unlink(self.lock_path)
+                os.close(fd)
             else:
                 raise InputError("its lock file keeps being replaced: choose another --out",
                                  file=str(folder), key="--out")
             self.fd = fd
             self.created = made
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, f"{os.getpid()} {socket.gethostname()}\n".encode(), 0)
-        except OSError as e:
+        except (OSError, InputError) as e:
             if self.fd is None:
                 self._remove_created(made)
             self.release(remove=True)
+            if isinstance(e, InputError):
+                raise
             raise InputError(f"cannot write the sweep folder ({_strerror(e)})",
                              file=str(folder), key="--out") from None
         return self
+
+    def _not_ours(self) -> InputError:
+        return InputError(f"is not a sweep's lock file (a sweep's holds its process and host, "
+                          f"e.g. \"{_lock_text().decode().strip()}\"): a sweep keeps its lock "
+                          "there, so it does not write this folder: move the file, or choose "
+                          "another --out; nothing in it was changed", file=str(self.lock_path),
+                          key="--out")
 
     def _remove_created(self, made):
         for q in made:                                  # innermost first
@@ -845,12 +945,15 @@ class _FolderClaim:
                 break
 
     def release(self, remove=False):
-        """The lock file removed and the lock released; with ``remove``, the folders the claim
-        made too (a sweep that never opened its folder: nothing left behind)."""
+        """The lock file removed, if it is still the one this sweep made, and the lock
+        released; with ``remove``, the folders the claim made too (a sweep that never opened
+        its folder: nothing left behind)."""
         if self.fd is None:
             return
         try:
-            self.lock_path.unlink()
+            if os.path.samestat(os.fstat(self.fd), os.stat(self.lock_path,
+                                                           follow_symlinks=False)):
+                self.lock_path.unlink()
         except OSError:
             pass
         os.close(self.fd)
@@ -862,8 +965,9 @@ class _FolderClaim:
 
 def _check_folder(folder: Path, journal, resume: bool, draws: bool = False):
     """Never write into a folder that is not this sweep's own: an existing --out must be empty
-    (or hold only :data:`LOCK_NAME`) or hold a sweep's journal, and that journal is continued
-    only with ``resume`` (nothing of the user's is ever overwritten).  A folder name longer than
+    (or hold only a sweep's :data:`LOCK_NAME`, :func:`_is_sweep_lock`) or hold a sweep's
+    journal, and that journal is continued only with ``resume`` (nothing of the user's is ever
+    overwritten).  A folder name longer than
     the system's (255 bytes, as ``octopod run``'s :data:`~octopod.results.NAME_MAX`) is refused
     before anything is made; so is a ``figures/`` that is a symbolic link or not a folder (never
     followed, audit 8b), and, where the sweep ``draws`` figures, a ``figures/<metric>.png`` that
@@ -879,7 +983,11 @@ def _check_folder(folder: Path, journal, resume: bool, draws: bool = False):
         if not folder.is_dir() or folder.is_symlink():
             raise InputError("exists and is not a folder: choose another --out",
                              file=str(folder), key="--out")
-        if any(e.name != LOCK_NAME for e in folder.iterdir()) and not journal.path.is_file():
+        others = [e.name for e in os.scandir(folder)
+                  if e.name != LOCK_NAME or not _is_sweep_lock(Path(e.path))]
+        if others == [LOCK_NAME]:               # (a file of the user's of that name alone)
+            raise _FolderClaim(folder)._not_ours()
+        if others and not journal.path.is_file():
             raise InputError("exists and is not an octopod sweep folder (it has no "
                              "journal.jsonl): choose another --out; nothing in it was changed",
                              file=str(folder), key="--out")
