@@ -3,7 +3,7 @@
     octopod run [SCENARIO.toml] [--out DIR] [--rate HZ] [--format csv|parquet] [--no-plots]
                 [--no-report]
     octopod check SCENARIO.toml
-    octopod init [FILE.toml]
+    octopod init [FILE.toml | -]          (-: the scenario to standard output)
     octopod system SCENARIO.toml --time T [--static] --out FILE.npz
     octopod report RUN_DIR
     octopod sweep [SWEEP.toml] [--out DIR] [--scheduler ADDRESS] [--workers N] [--resume]

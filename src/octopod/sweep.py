@@ -36,6 +36,7 @@ that cannot be written (a full disk) is one :class:`~octopod.errors.InputError` 
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -849,7 +850,13 @@ class _FolderClaim:
                      | os.O_CLOEXEC, 0o666)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:         # (another sweep opened it in this instant: its)
+        except BlockingIOError:
+            # another sweep opened it in this instant (and, finding it empty, refuses it): this
+            # sweep's own empty file removed, not left behind, and made again
+            with contextlib.suppress(OSError):
+                if os.path.samestat(os.fstat(fd), os.stat(self.lock_path,
+                                                          follow_symlinks=False)):
+                    os.unlink(self.lock_path)
             os.close(fd)
             raise FileExistsError(errno.EEXIST, "locked", str(self.lock_path)) from None
         try:
