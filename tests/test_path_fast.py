@@ -10,6 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import sympy as sp
 
 from octopod.errors import PathError
 from octopod.expressions import parse_expression
@@ -134,7 +135,11 @@ def test_expression_shortcuts_give_the_lambdified_values():
                  "cos(gamma)"):
         e = parse_expression(text, "path.x", ("gamma",))
         assert (e.constant is not None) == (text not in ("gamma", "2*gamma", "cos(gamma)"))
-        want = np.broadcast_to(np.asarray(e._fn(g), float), g.shape)
+        # (SymPy's own lambdify of the text: the shortcuts of a number or a lone variable have
+        # no lambdified function of their own, e._fn None for "0" since 7dafaa7)
+        gamma = sp.Symbol("gamma")
+        ref = sp.lambdify([gamma], sp.sympify(text, locals={"gamma": gamma}), "numpy")
+        want = np.broadcast_to(np.asarray(ref(g), float), g.shape)
         got = e(g)
         np.testing.assert_array_equal(got, want)
         assert got is not g and not np.shares_memory(got, g)     # never the argument itself
