@@ -39,6 +39,12 @@ def _arrow(block):
     return pa.Array.from_buffers(t, block.size, [None, pa.py_buffer(block)])
 
 
+def _arrays_by_column(columns, schema, n):
+    """The reference of :meth:`TableWriter._from_blocks`, simple and slow: each column of a dict
+    of columns (``pipeline.Columns``) converted to its field's type on its own."""
+    return [pa.array(np.ascontiguousarray(columns[f.name]), type=f.type) for f in schema]
+
+
 class TableWriter:
     """Streams columns chunk by chunk into ``<stem>.csv`` or ``<stem>.parquet``.
 
@@ -57,6 +63,7 @@ class TableWriter:
                            nullable=False, metadata=field_metadata(c)) for c in self.columns]
         self.schema = pa.schema(fields)
         self._pending, self._rows = [], 0
+        self._plans = {}                    # layout of the blocks -> _plan (issue 12)
         self._thread, self._busy = ThreadPoolExecutor(1, "octopod-writer"), None
         #: seconds spent writing on the writer thread
         self.seconds = 0.0
@@ -76,7 +83,7 @@ class TableWriter:
             # contiguous columns (pipeline.sample_rows) are taken without a copy
             arrays = [pa.array(np.ascontiguousarray(data[c]), type=f.type)
                       for c, f in zip(self.columns, self.schema)]
-        batch = pa.record_batch(arrays, schema=self.schema)
+        batch = pa.RecordBatch.from_arrays(arrays, schema=self.schema)
         if self.fmt == "parquet":
             self._pending.append(batch)
             self._rows += batch.num_rows
@@ -98,17 +105,32 @@ class TableWriter:
     def _from_blocks(self, blocks, n):
         """The schema's arrays from the 2-D blocks [(names, block)] of a ``pipeline.Columns``:
         one Arrow array per block (no copy) and a slice of it per column, the columns whose
-        dtype differs from their field's converted one by one (issue 12)."""
-        where = {}
-        for b, (names, _) in enumerate(blocks):
-            where.update((k, (b, r)) for r, k in enumerate(names))
-        flat = [_arrow(block) for _, block in blocks]
-        arrays = []
-        for c, f in zip(self.columns, self.schema):
-            b, r = where[c]
-            a = flat[b].slice(r * n, n)
-            arrays.append(a if a.type == f.type else a.cast(f.type))
+        dtype differs from their field's converted one by one (issue 12).  Where each column
+        is (block, row) and which ones need a cast is worked out once per layout of the blocks
+        (their names and dtypes: the same for every chunk of a run, :meth:`_plan`); the
+        reference, column by column, is :func:`_arrays_by_column`."""
+        key = tuple((tuple(names), block.dtype.str) for names, block in blocks)
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = self._plan(blocks)
+        where, casts = plan
+        sl = [_arrow(block).slice for _, block in blocks]
+        arrays = [sl[b](r * n, n) for b, r in where]
+        for i, t in casts:
+            arrays[i] = arrays[i].cast(t)
         return arrays
+
+    def _plan(self, blocks):
+        """(the (block, row) of every schema column, [(column index, field type)] of the
+        columns whose block's Arrow type is not their field's)."""
+        pos = {}
+        for b, (names, _) in enumerate(blocks):
+            pos.update((k, (b, r)) for r, k in enumerate(names))
+        where = [pos[c] for c in self.columns]
+        types = [_arrow(block[:, :0]).type for _, block in blocks]
+        casts = [(i, f.type) for i, ((b, _), f) in enumerate(zip(where, self.schema))
+                 if types[b] != f.type]
+        return where, casts
 
     def _submit(self, fn, arg):
         """Run fn(arg) on the writer thread after the previous call (at most one in flight)."""
