@@ -1,4 +1,4 @@
-"""The compiled kernels of the dynamics and the joint kinematics (issue 12) and of the needed friction (issue 15); everything else is in pyproject.toml."""
+"""The compiled kernels of the dynamics and the joint kinematics (issue 12) and of the needed friction (issue 15) and the actuator sizing's per-chunk loops (issue 12); everything else is in pyproject.toml."""
 
 from Cython.Build import cythonize
 from setuptools import Extension, setup
@@ -7,5 +7,8 @@ setup(ext_modules=cythonize(
     [Extension("octopod._nekernel", ["src/octopod/_nekernel.pyx"], extra_compile_args=["-O3"]),
      Extension("octopod._feaskernel", ["src/octopod/_feaskernel.pyx"],
                extra_compile_args=["-O3", "-funroll-loops"]),
-     Extension("octopod._kinkernel", ["src/octopod/_kinkernel.pyx"], extra_compile_args=["-O3", "-fno-math-errno"])],
+     Extension("octopod._kinkernel", ["src/octopod/_kinkernel.pyx"], extra_compile_args=["-O3", "-fno-math-errno"]),
+     # the actuator sizing's sums in the reference's order, to the bit: no fused multiply-add
+     Extension("octopod._actkernel", ["src/octopod/_actkernel.pyx"],
+               extra_compile_args=["-O3", "-ffp-contract=off"])],
     compiler_directives={"language_level": 3}))

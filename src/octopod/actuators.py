@@ -74,6 +74,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _actkernel
+from .blockrows import RowTaker
 from .model import ACTUATORS, LEG_COUNT, Robot
 
 __all__ = ["ActuatorRequirements", "GrowingHistogram", "format_table", "ROLLUP_KEYS",
@@ -95,14 +97,16 @@ def _stack(res, fmt, n_legs):
 
 class _Peak:
     """Largest value per leg (``n_legs``, the robot's) over the run, with its time and a
-    companion value there."""
+    companion value there; ``shape`` (…, n_legs): that many series at once (:meth:`add_last`)."""
 
-    def __init__(self, n_legs=LEG_COUNT):
-        self.value = np.full(n_legs, -np.inf)
-        self.time = np.full(n_legs, np.nan)
-        self.other = np.full(n_legs, np.nan)
+    def __init__(self, n_legs=LEG_COUNT, shape=None):
+        shape = (n_legs,) if shape is None else tuple(shape)
+        self.value = np.full(shape, -np.inf)
+        self.time = np.full(shape, np.nan)
+        self.other = np.full(shape, np.nan)
 
     def add(self, t, values, other):
+        """values, other (n, n_legs): the slow, obvious twin of :meth:`add_last`."""
         j = np.argmax(values, 0)
         legs = np.arange(len(self.value))
         v = values[j, legs]
@@ -110,6 +114,23 @@ class _Peak:
         self.value[better] = v[better]
         self.time[better] = t[j][better]
         self.other[better] = other[j, legs][better]
+
+    def add_last(self, t, values, other):
+        """The same as :meth:`add` for every series, the samples on the last axis: values and
+        other (…, n_legs, n) (``other`` may be a broadcast view); the first sample of the
+        largest value, as ``add`` (issue 12)."""
+        j = np.argmax(values, -1)[..., None]
+        v = np.take_along_axis(values, j, -1)[..., 0]
+        better = v > self.value
+        self.value[better] = v[better]
+        self.time[better] = t[j[..., 0]][better]
+        self.other[better] = np.take_along_axis(other, j, -1)[..., 0][better]
+
+    def series(self, index):
+        """A _Peak over the series ``index`` of this one's arrays (views: it sees every change)."""
+        out = _Peak.__new__(_Peak)
+        out.value, out.time, out.other = self.value[index], self.time[index], self.other[index]
+        return out
 
 
 class _Mode:
@@ -143,6 +164,59 @@ class _Mode:
         return np.sqrt(self.sumsq / max(self.n, 1))
 
 
+class _Modes:
+    """:class:`_Mode`'s accumulators of several series (actuator type × mode × leg) at once,
+    a chunk of every series in one compiled pass over its samples (issue 12: the reference
+    makes some twenty NumPy passes per actuator type and mode, and NumPy's sums over a
+    contiguous axis are pairwise, not the reference's order); :meth:`series` gives each type
+    and mode as a :class:`_Mode` over views of these arrays.  The same numbers, to the bit, as
+    a :class:`_Mode` per type and mode fed the same chunks (tests/test_actuators.py)."""
+
+    def __init__(self, shape, n_legs=LEG_COUNT):
+        shape = (*shape, n_legs)
+        self.tau, self.power = _Peak(shape=shape), _Peak(shape=shape)
+        self.sumsq = np.zeros(shape)
+        self.n = 0
+        self.w_pos, self.w_neg = np.zeros(shape), np.zeros(shape)
+        self.last = None                   # (t, power) of the previous chunk's last sample
+        self._series = []
+
+    def series(self, index) -> _Mode:
+        m = _Mode.__new__(_Mode)
+        m.tau, m.power = self.tau.series(index), self.power.series(index)
+        m.sumsq, m.w_pos, m.w_neg = self.sumsq[index], self.w_pos[index], self.w_neg[index]
+        m.n, m.last = self.n, None
+        self._series.append(m)
+        return m
+
+    def add(self, t, tau, rate, rate_row):
+        """tau (K, n) C-contiguous, the K = prod(shape) × n_legs series in the order of this
+        one's arrays; rate (R, n), series k's rates rate[rate_row[k]] (the compiled loop of
+        :func:`octopod._actkernel.modes_chunk`)."""
+        K = tau.shape[0]
+        has_last = self.last is not None
+        last_t, last_p = self.last if has_last else (0.0, np.zeros(K))
+        jt, jp, sq, pos, neg, p_last = _actkernel.modes_chunk(
+            t, tau, rate, rate_row, has_last, float(last_t), last_p)
+        flat = self.sumsq.shape
+        k = np.arange(K)
+        p = tau[k, jp] * rate[rate_row, jp]              # as the reference's tau * rate
+        for peak, j, v, other in ((self.tau, jt, np.abs(tau[k, jt]), rate[rate_row, jt]),
+                                  (self.power, jp, np.abs(p), p)):
+            value, time, at = (x.reshape(-1) for x in (peak.value, peak.time, peak.other))
+            better = v > value
+            value[better] = v[better]
+            time[better] = t[j][better]
+            at[better] = other[better]
+        self.sumsq += sq.reshape(flat)
+        self.w_pos += pos.reshape(flat)
+        self.w_neg += neg.reshape(flat)
+        self.n += len(t)
+        self.last = (t[-1], p_last)
+        for m in self._series:
+            m.n = self.n
+
+
 class GrowingHistogram:
     """Exact 2-D counts of (x, y) ≥ 0 on ``bins`` × ``bins`` bins from 0, for several series
     (``series`` of them).  The bin widths are powers of two; when a value falls beyond the grid
@@ -161,20 +235,38 @@ class GrowingHistogram:
         return 2.0 ** math.ceil(math.log2(extent / bins)) if extent > 0 else 2.0 ** -20
 
     def add(self, which, x, y):
-        """Count the points (x[k], y[k]) of series which[k] (flat int arrays)."""
+        """Count the points (x[k], y[k]) of series which[k] (flat int arrays): the grid grown
+        first, then counted by a compiled loop (:func:`octopod._actkernel.hist_add`; the slow,
+        obvious twin: :meth:`_add_reference`, the same counts)."""
         x, y, which = np.ravel(x), np.ravel(y), np.ravel(which)
         if not len(x):
             return
+        self._grow(x.max(), y.max())
+        _actkernel.hist_add(self.counts, np.ascontiguousarray(which, np.int64),
+                            np.ascontiguousarray(x, float), np.ascontiguousarray(y, float),
+                            float(self.width[0]), float(self.width[1]))
+
+    def _grow(self, xmax, ymax):
+        """Set the widths from the first points' extent, then double each until the largest
+        value falls inside the grid, merging pairs of bins."""
         B = self.bins
         if self.width is None:
-            self.width = np.array([self._pow2(x.max() * 1.001, B), self._pow2(y.max() * 1.001, B)])
-        for axis, v in ((0, x), (1, y)):
-            while v.max() >= B * self.width[axis]:
+            self.width = np.array([self._pow2(xmax * 1.001, B), self._pow2(ymax * 1.001, B)])
+        for axis, vmax in ((0, xmax), (1, ymax)):
+            while vmax >= B * self.width[axis]:
                 c = np.moveaxis(self.counts, axis + 1, -1)
                 merged = c.reshape(*c.shape[:-1], B // 2, 2).sum(-1)
                 c = np.concatenate([merged, np.zeros_like(merged)], -1)
                 self.counts = np.ascontiguousarray(np.moveaxis(c, -1, axis + 1))
                 self.width[axis] *= 2
+
+    def _add_reference(self, which, x, y):
+        """:meth:`add` by NumPy's bincount."""
+        x, y, which = np.ravel(x), np.ravel(y), np.ravel(which)
+        if not len(x):
+            return
+        B = self.bins
+        self._grow(x.max(), y.max())
         ix = np.minimum((x / self.width[0]).astype(np.int64), B - 1)
         iy = np.minimum((y / self.width[1]).astype(np.int64), B - 1)
         flat = (which.astype(np.int64) * B + ix) * B + iy
@@ -250,8 +342,20 @@ class ActuatorRequirements:
         self.design = "" if "" in self.modes else (self.modes[0] if self.modes else None)
         self.untested = []
         L = self.n_legs = robot.n_legs
-        self.acc = {a: {m: _Mode(L) for m in self.modes} for a in ACTUATORS}
-        self.rate = {a: _Peak(L) for a in ACTUATORS}
+        # every actuator type and mode at once (issue 12); acc and rate: views of them by type
+        self._modes = _Modes((len(ACTUATORS), len(self.modes)), L)
+        self._rates = _Peak(shape=(len(ACTUATORS), L))
+        self.acc = {a: {m: self._modes.series((i, j)) for j, m in enumerate(self.modes)}
+                    for i, a in enumerate(ACTUATORS)}
+        self.rate = {a: self._rates.series(i) for i, a in enumerate(ACTUATORS)}
+        legs = range(1, L + 1)
+        self._tau = RowTaker([f"leg{i}_{a}{m}" for a in ACTUATORS for m in self.modes
+                              for i in legs])
+        self._rate = RowTaker([f"leg{i}_{ANGLE_OF[a]}_d" for a in ACTUATORS for i in legs])
+        self._contact = RowTaker([f"leg{i}_contact" for i in legs])
+        # the row of each (type, mode, leg) series' rates among the (type, leg) rows
+        self._rate_row = np.array([i * L + k for i in range(len(ACTUATORS))
+                                   for _ in self.modes for k in range(L)], np.intp)
         self.set_index = np.where(robot.long, 0, 1)         # 0 long, 1 short
         # per actuator: stance and swing histograms, each with the series long, short
         self.hist = {a: (GrowingHistogram(2), GrowingHistogram(2)) for a in ACTUATORS}
@@ -272,6 +376,40 @@ class ActuatorRequirements:
 
     # -- accumulation -----------------------------------------------------------------------
     def add(self, start, res, st):
+        """Accumulate a chunk: every actuator type and mode at once, the samples on the last
+        axis, each column taken once (issue 12).  The same numbers, to the bit, as
+        :meth:`_add_reference` (a collector is fed by one or the other)."""
+        t = np.asarray(res["t"], float)
+        L, A, M, n = self.n_legs, len(ACTUATORS), len(self.modes), len(t)
+        rate = self._rate(res).reshape(A, L, n)
+        if not M:                                   # (no torques: the speed limit only)
+            for i, a in enumerate(ACTUATORS):
+                self._check_actuator(a, t, None, rate[i].T)
+        else:
+            taus = self._tau(res)                           # (A × M × L, n)
+            rates = rate.reshape(A * L, n)
+            self._modes.add(t, taus, rates, self._rate_row)
+            tau = taus.reshape(A, M, L, n)
+            d = self.modes.index(self.design)
+            abs_rate = np.abs(rate)
+            self._rates.add_last(t, abs_rate, tau[:, d])
+            swing = (self._contact(res) == 0).ravel()
+            which = np.repeat(self.set_index, n)                # (legs × samples, flat)
+            for phase, sel in ((0, ~swing), (1, swing)):
+                k = np.flatnonzero(sel)
+                w = which[k]
+                for i, a in enumerate(ACTUATORS):
+                    self.hist[a][phase].add(w, abs_rate[i].ravel()[k],
+                                            np.abs(tau[i, d].ravel()[k]))
+            for i, a in enumerate(ACTUATORS):
+                if a in self.robot.limits.actuators:
+                    # (samples × legs views, as the reference's: the same first and worst)
+                    self._check_actuator(a, t, tau[i, d].T, rate[i].T)
+        self._check_joints(t, res)
+
+    def _add_reference(self, start, res, st):
+        """The slow, obvious twin of :meth:`add`: actuator by actuator, mode by mode, each
+        column stacked by name."""
         t = np.asarray(res["t"], float)
         L = self.n_legs
         swing = _stack(res, "leg{i}_contact", L) == 0
@@ -283,13 +421,17 @@ class ActuatorRequirements:
                 self.acc[a][m].add(t, tau, rate)
                 if m == self.design:
                     for phase, sel in ((0, ~swing), (1, swing)):
-                        self.hist[a][phase].add(which[sel], np.abs(rate[sel]),
-                                                np.abs(tau[sel]))
+                        self.hist[a][phase]._add_reference(which[sel], np.abs(rate[sel]),
+                                                           np.abs(tau[sel]))
                     self._check_actuator(a, t, tau, rate)
             if self.design is None:                 # (no torques: the speed limit only)
                 self._check_actuator(a, t, None, rate)
                 continue
             self.rate[a].add(t, np.abs(rate), _stack(res, f"leg{{i}}_{a}{self.design}", L))
+        self._check_joints(t, res)
+
+    def _check_joints(self, t, res):
+        L = self.n_legs
         for q, (lo, hi) in self.robot.limits.angles.items():
             v = _stack(res, f"leg{{i}}_{q}", L)
             mid = 0.5 * (lo + hi)
