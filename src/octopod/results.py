@@ -404,45 +404,76 @@ class OutputFolder:
 
 
 class Stats:
-    """Per-actuator peaks and RMS, accumulated chunk by chunk (summary.json)."""
+    """Per-actuator peaks and RMS, accumulated chunk by chunk (summary.json).
+
+    :meth:`add` takes the 24 rate and 24 × modes torque columns of a chunk as the rows of two
+    arrays (``blockrows.RowTaker``) and reduces each row at once (issue 12); the same numbers,
+    to the bit, as :meth:`_add_reference`, column by column (a row's sum is the same pairwise
+    sum as the column's own)."""
+
+    JOINTS = (2, 6, 19)
 
     def __init__(self, modes, n_legs=LEG_COUNT):
+        from .blockrows import RowTaker
         self.modes = modes
         self.n = 0
         self.n_legs = n_legs                # the robot's (model.Robot.n_legs)
-        self.peak_tau, self.sumsq, self.peak_rate, self.peak_power = {}, {}, {}, {}
+        shape = (n_legs, len(self.JOINTS))
+        # [leg, joint] and [leg, joint, mode]
+        self.peak_rate = np.zeros(shape)
+        self.peak_tau, self.sumsq, self.peak_power = (np.zeros((*shape, len(modes)))
+                                                      for _ in range(3))
         self.margin = np.full(n_legs, np.inf)
         self.foot_singular = np.zeros(n_legs, int)
+        legs = range(1, n_legs + 1)
+        self._rate = RowTaker([f"leg{i}_q{k}_d" for i in legs for k in self.JOINTS])
+        self._tau = RowTaker([f"leg{i}_tau{k}{m}" for i in legs for k in self.JOINTS
+                              for m in modes])
 
     def add(self, res: dict, stats: dict):
         self.n += len(res["t"])
         self.margin = np.minimum(self.margin, stats["margin_min"])
         self.foot_singular += stats["foot_singular"]
+        rate = self._rate(res).reshape(*self.peak_rate.shape, 1, -1)
+        tau = self._tau(res).reshape(*self.peak_tau.shape, -1)
+        for old, new in ((self.peak_rate, np.abs(rate[..., 0, :]).max(-1)),
+                         (self.peak_tau, np.abs(tau).max(-1)),
+                         (self.peak_power, np.abs(tau * rate).max(-1))):
+            np.copyto(old, new, where=new > old)            # as max(old, new)
+        self.sumsq += np.sum(tau * tau, -1)
+
+    def _add_reference(self, res: dict, stats: dict):
+        """:meth:`add` column by column (the slow, obvious twin)."""
+        self.n += len(res["t"])
+        self.margin = np.minimum(self.margin, stats["margin_min"])
+        self.foot_singular += stats["foot_singular"]
         for i in range(1, self.n_legs + 1):
-            for k in (2, 6, 19):
+            for j, k in enumerate(self.JOINTS):
                 key = f"leg{i}_tau{k}"
                 rate = res[f"leg{i}_q{k}_d"]
-                self.peak_rate[key] = max(self.peak_rate.get(key, 0.0), float(np.abs(rate).max()))
-                for suffix in self.modes:
+                at = (i - 1, j)
+                self.peak_rate[at] = max(self.peak_rate[at], float(np.abs(rate).max()))
+                for m, suffix in enumerate(self.modes):
                     tau = res[key + suffix]
-                    kk = key + suffix
-                    self.peak_tau[kk] = max(self.peak_tau.get(kk, 0.0), float(np.abs(tau).max()))
-                    self.sumsq[kk] = self.sumsq.get(kk, 0.0) + float(np.sum(tau * tau))
-                    self.peak_power[kk] = max(self.peak_power.get(kk, 0.0),
+                    kk = (i - 1, j, m)
+                    self.peak_tau[kk] = max(self.peak_tau[kk], float(np.abs(tau).max()))
+                    self.sumsq[kk] = self.sumsq[kk] + float(np.sum(tau * tau))
+                    self.peak_power[kk] = max(self.peak_power[kk],
                                               float(np.abs(tau * rate).max()))
 
     def actuators(self):
         out = {}
         for i in range(1, self.n_legs + 1):
-            for k in (2, 6, 19):
+            for j, k in enumerate(self.JOINTS):
                 key = f"leg{i}_tau{k}"
-                entry = {"peak_abs_rate_rad_s": self.peak_rate.get(key, 0.0)}
-                for suffix in self.modes:
+                entry = {"peak_abs_rate_rad_s": float(self.peak_rate[i - 1, j])}
+                for m, suffix in enumerate(self.modes):
                     name = "dynamic" if suffix == "" else "static"
-                    kk = key + suffix
-                    entry[name] = {"peak_abs_torque_Nm": self.peak_tau[kk],
-                                   "rms_torque_Nm": math.sqrt(self.sumsq[kk] / max(self.n, 1)),
-                                   "peak_mechanical_power_W": self.peak_power[kk]}
+                    kk = (i - 1, j, m)
+                    entry[name] = {"peak_abs_torque_Nm": float(self.peak_tau[kk]),
+                                   "rms_torque_Nm": math.sqrt(float(self.sumsq[kk])
+                                                              / max(self.n, 1)),
+                                   "peak_mechanical_power_W": float(self.peak_power[kk])}
                 out[key] = entry
         return out
 
