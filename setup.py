@@ -1,4 +1,4 @@
-"""The compiled kernels of the dynamics and the joint kinematics (issue 12) and of the needed friction (issue 15) and the actuator sizing's per-chunk loops (issue 12); everything else is in pyproject.toml."""
+"""The compiled kernels of the dynamics and the joint kinematics (issue 12) and of the needed friction (issue 15) and the actuator sizing's per-chunk loops and the writer's record batches (issue 12); everything else is in pyproject.toml."""
 
 from Cython.Build import cythonize
 from setuptools import Extension, setup
@@ -10,5 +10,6 @@ setup(ext_modules=cythonize(
      Extension("octopod._kinkernel", ["src/octopod/_kinkernel.pyx"], extra_compile_args=["-O3", "-fno-math-errno"]),
      # the actuator sizing's sums in the reference's order, to the bit: no fused multiply-add
      Extension("octopod._actkernel", ["src/octopod/_actkernel.pyx"],
-               extra_compile_args=["-O3", "-ffp-contract=off"])],
+               extra_compile_args=["-O3", "-ffp-contract=off"]),
+     Extension("octopod._blockkernel", ["src/octopod/_blockkernel.pyx"], extra_compile_args=["-O3"])],
     compiler_directives={"language_level": 3}))

@@ -1,6 +1,6 @@
 """Benchmark (issue 12): the main process's per-chunk costs in a run — the CPU seconds of the
 main thread (``time.thread_time``) in each call ``runner.run``'s chunk loop makes per chunk:
-``TableWriter.write`` (results and reactions, and the ``_from_blocks`` inside it),
+``TableWriter.write`` (results and reactions, and the record batch of the blocks inside it),
 ``Stats.add`` (``runner._ActuatorCollector``), ``ActuatorRequirements.add``, ``PlotBuffer.add``
 and ``WindowBuffer.add``.  The chunks are computed once, in this process, as the run computes
 them (``pipeline.run_chunks`` with one job: ``compute_chunk``, then ``_unpack(_pack(...))``, the
@@ -28,6 +28,7 @@ import types
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 
 import octopod
 from octopod import actuators as after_actuators
@@ -56,7 +57,7 @@ def module_at(rev: str, name: str):
 class Consumer:
     """What runner.run's chunk loop calls per chunk, with one version's classes."""
 
-    CALLS = ("write results", "write reactions", "from_blocks results", "from_blocks reactions",
+    CALLS = ("write results", "write reactions", "batch results", "batch reactions",
              "Stats.add", "ActuatorRequirements.add", "PlotBuffer.add", "WindowBuffer.add")
 
     def __init__(self, R, A, sc, robot, plan, folder: Path, fmt):
@@ -79,11 +80,18 @@ class Consumer:
         self.seconds[name] += time.thread_time() - t0
         return out
 
+    @staticmethod
+    def _batch(w, tab):
+        n = len(tab["t"])
+        if hasattr(w, "_batch_from_blocks"):
+            return w._batch_from_blocks(tab.blocks, n)
+        return pa.record_batch(w._from_blocks(tab.blocks, n), schema=w.schema)
+
     def add(self, start, res, reac, st):
         for w, tab, kind in ((self.writers[0], res, "results"), (self.writers[1], reac,
                                                                    "reactions")):
-            # _from_blocks alone, then the whole write (which calls it again)
-            self._time(f"from_blocks {kind}", w._from_blocks, tab.blocks, len(tab["t"]))
+            # the record batch of the blocks alone, then the whole write (which makes it again)
+            self._time(f"batch {kind}", self._batch, w, tab)
             self._time(f"write {kind}", w.write, tab)
         self._time("Stats.add", self.stats.add, res, st)
         self._time("ActuatorRequirements.add", self.req.add, start, res, st)
@@ -152,7 +160,7 @@ def main():
                     "before_ms_per_chunk": 1e3 * b / n_chunks,
                     "after_ms_per_chunk": 1e3 * a / n_chunks,
                     "ratio_before_over_after": b / a if a > 0 else None}
-    main_calls = [c for c in Consumer.CALLS if not c.startswith("from_blocks")]
+    main_calls = [c for c in Consumer.CALLS if not c.startswith("batch")]
     tb = sum(best["before"][c] for c in main_calls)
     ta = sum(best["after"][c] for c in main_calls)
     print(json.dumps({

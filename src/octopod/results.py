@@ -78,12 +78,12 @@ class TableWriter:
     def write(self, data: dict):
         blocks = getattr(data, "blocks", None)
         if blocks is not None:
-            arrays = self._from_blocks(blocks, len(data["t"]))
+            batch = self._batch_from_blocks(blocks, len(data["t"]))
         else:
             # contiguous columns (pipeline.sample_rows) are taken without a copy
             arrays = [pa.array(np.ascontiguousarray(data[c]), type=f.type)
                       for c, f in zip(self.columns, self.schema)]
-        batch = pa.RecordBatch.from_arrays(arrays, schema=self.schema)
+            batch = pa.RecordBatch.from_arrays(arrays, schema=self.schema)
         if self.fmt == "parquet":
             self._pending.append(batch)
             self._rows += batch.num_rows
@@ -102,27 +102,49 @@ class TableWriter:
         written (Parquet), the batch being written (CSV)."""
         return 2 * (cls.ROW_GROUP // max(int(chunk), 1) + 1) if fmt == "parquet" else 1
 
+    def _batch_from_blocks(self, blocks, n):
+        """The record batch of the 2-D blocks [(names, block)] of a ``pipeline.Columns``,
+        without a copy: built in C++ through the Arrow C data interface, each column a row of
+        its block, no Python object per column (:func:`octopod._blockkernel.batch_from_blocks`;
+        issue 12); where a column needs a cast or a block is not C-contiguous, from the arrays of
+        :meth:`_from_blocks` (the same values; the reference of both:
+        :func:`_arrays_by_column`)."""
+        where, casts, block_of, row_of, as_blocks = self._plan_of(blocks)
+        if not all(block.flags.c_contiguous and block.shape[1] == n for _, block in blocks):
+            return pa.RecordBatch.from_arrays(self._from_blocks(blocks, n), schema=self.schema)
+        from ._blockkernel import batch_from_blocks
+        arrays = [block for _, block in blocks]
+        batch = batch_from_blocks([a.__array_interface__["data"][0] for a in arrays],
+                                  [n * a.itemsize for a in arrays], block_of, row_of, n,
+                                  tuple(arrays), as_blocks)
+        for i, t in casts:                  # (the results' int8 infeasible flags: 2 columns)
+            batch = batch.set_column(i, self.schema.field(i), batch.column(i).cast(t))
+        return batch
+
     def _from_blocks(self, blocks, n):
         """The schema's arrays from the 2-D blocks [(names, block)] of a ``pipeline.Columns``:
         one Arrow array per block (no copy) and a slice of it per column, the columns whose
-        dtype differs from their field's converted one by one (issue 12).  Where each column
-        is (block, row) and which ones need a cast is worked out once per layout of the blocks
-        (their names and dtypes: the same for every chunk of a run, :meth:`_plan`); the
-        reference, column by column, is :func:`_arrays_by_column`."""
-        key = tuple((tuple(names), block.dtype.str) for names, block in blocks)
-        plan = self._plans.get(key)
-        if plan is None:
-            plan = self._plans[key] = self._plan(blocks)
-        where, casts = plan
+        dtype differs from their field's converted one by one (issue 12)."""
+        where, casts = self._plan_of(blocks)[:2]
         sl = [_arrow(block).slice for _, block in blocks]
         arrays = [sl[b](r * n, n) for b, r in where]
         for i, t in casts:
             arrays[i] = arrays[i].cast(t)
         return arrays
 
+    def _plan_of(self, blocks):
+        """Where each column is, (block, row), and which ones need a cast, worked out once per
+        layout of the blocks (their names and dtypes: the same for every chunk of a run)."""
+        key = tuple((tuple(names), block.dtype.str) for names, block in blocks)
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = self._plan(blocks)
+        return plan
+
     def _plan(self, blocks):
         """(the (block, row) of every schema column, [(column index, field type)] of the
-        columns whose block's Arrow type is not their field's)."""
+        columns whose block's Arrow type is not their field's, the blocks and the rows as two
+        index arrays, the schema with the blocks' types)."""
         pos = {}
         for b, (names, _) in enumerate(blocks):
             pos.update((k, (b, r)) for r, k in enumerate(names))
@@ -130,7 +152,14 @@ class TableWriter:
         types = [_arrow(block[:, :0]).type for _, block in blocks]
         casts = [(i, f.type) for i, ((b, _), f) in enumerate(zip(where, self.schema))
                  if types[b] != f.type]
-        return where, casts
+        block_of, row_of = (np.array(x, np.intp).reshape(-1) for x in zip(*where)) \
+            if where else (np.zeros(0, np.intp), np.zeros(0, np.intp))
+        # the schema with the blocks' own types where a cast follows
+        as_blocks = self.schema
+        for i, _ in casts:
+            f = self.schema.field(i)
+            as_blocks = as_blocks.set(i, f.with_type(types[where[i][0]]))
+        return where, casts, block_of, row_of, as_blocks
 
     def _submit(self, fn, arg):
         """Run fn(arg) on the writer thread after the previous call (at most one in flight)."""
