@@ -509,7 +509,7 @@ class Stats:
 
 def _select(res: dict, keep) -> dict:
     """The samples ``keep`` (a mask) of every column: one selection per 2-D block of a
-    ``pipeline.Columns`` (issue 12), else per column."""
+    ``pipeline.Columns`` (issue 12), else per column (the reference of :class:`_Parts`)."""
     blocks = getattr(res, "blocks", None)
     if blocks is None:
         return {k: np.asarray(v)[keep] for k, v in res.items()}
@@ -519,24 +519,82 @@ def _select(res: dict, keep) -> dict:
     return {k: cols[k] for k in res}
 
 
+class _Parts:
+    """The selected samples of chunk after chunk, joined on demand (:meth:`data`): from a
+    ``pipeline.Columns``, the selection of each of its 2-D blocks kept as a block (no dict of
+    its ≈ 1100 columns per chunk; joined block by block, issue 12), else a dict of columns as
+    :func:`_select` gives."""
+
+    def __init__(self):
+        self.parts = []
+
+    def __len__(self):
+        return len(self.parts)
+
+    def add(self, res, keep):
+        blocks = getattr(res, "blocks", None)
+        if blocks is None:
+            self.parts.append(_select(res, keep))
+            return
+        k = np.flatnonzero(keep)
+        self.parts.append((list(res), [(names, block.take(k, axis=1))
+                                       for names, block in blocks]))
+
+    @staticmethod
+    def _columns(part):
+        if isinstance(part, dict):
+            return part
+        order, blocks = part
+        cols = {}
+        for names, block in blocks:
+            cols.update(zip(names, block))
+        return {k: cols[k] for k in order}
+
+    def _joined(self):
+        """The parts as one part of blocks if they all are blocks of the same layout, else
+        None."""
+        first = self.parts[0]
+        if isinstance(first, dict):
+            return None
+        order, names = first[0], [n for n, _ in first[1]]
+        if not all(not isinstance(p, dict) and p[0] == order and [n for n, _ in p[1]] == names
+                   for p in self.parts):
+            return None
+        return order, [(n, np.concatenate([p[1][b][1] for p in self.parts], axis=1))
+                       for b, n in enumerate(names)]
+
+    def data(self) -> dict:
+        """Every column, its parts joined, in the first part's order (each a new array)."""
+        joined = self._joined()
+        if joined is not None:
+            return self._columns(joined)
+        parts = [self._columns(p) for p in self.parts]
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+    def join(self):
+        """The parts as one (memory flat in run length)."""
+        joined = self._joined()
+        self.parts = [self.data() if joined is None else joined]
+
+
 class PlotBuffer:
     """A decimated copy of the columns the figures need (at most ~``points`` samples per line)."""
 
     def __init__(self, n_samples: int, points=1500):
         self.stride = max(1, int(math.ceil(n_samples / points)))
         self.n = n_samples
-        self.parts = []
+        self.parts = _Parts()
 
     def add(self, start: int, res: dict):
         idx = np.arange(len(res["t"])) + start
         keep = (idx % self.stride == 0) | (idx == self.n - 1)
-        self.parts.append(_select(res, keep))
+        self.parts.add(res, keep)
         if len(self.parts) >= 32:
             # one block instead of many small arrays per chunk: memory flat in run length
-            self.parts = [self.data()]
+            self.parts.join()
 
     def data(self) -> dict:
-        return {k: np.concatenate([p[k] for p in self.parts]) for k in self.parts[0]}
+        return self.parts.data()
 
 
 class WindowBuffer:
@@ -548,19 +606,22 @@ class WindowBuffer:
         self.i0 = int(np.searchsorted(t, t0, side="left"))
         self.i1 = int(np.searchsorted(t, t1, side="right"))      # exclusive
         self.stride = max(1, int(math.ceil((self.i1 - self.i0) / points)))
-        self.parts = []
+        self.parts = _Parts()
 
     def add(self, start: int, res: dict):
-        idx = np.arange(len(res["t"])) + start
+        n = len(res["t"])
+        if start >= self.i1 or start + n <= self.i0:
+            return                          # (the chunk is outside the window)
+        idx = np.arange(n) + start
         keep = (idx >= self.i0) & (idx < self.i1) & ((idx - self.i0) % self.stride == 0)
         if keep.any():
-            self.parts.append(_select(res, keep))
+            self.parts.add(res, keep)
 
     def data(self):
         """The window's columns, or None if it holds no sample."""
-        if not self.parts:
+        if not len(self.parts):
             return None
-        return {k: np.concatenate([p[k] for p in self.parts]) for k in self.parts[0]}
+        return self.parts.data()
 
 
 def cycle_window(sc, gait):
