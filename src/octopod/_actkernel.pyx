@@ -127,3 +127,63 @@ def hist_add(long long[:, :, ::1] counts, const long long[::1] which, const doub
                 iy = B - 1
             counts[which[k], ix, iy] += 1
     return counts
+
+
+def masked_abs_max(const unsigned char[:, ::1] swing, bint phase, const double[:, ::1] x,
+                   const double[:, ::1] y):
+    """(max |x|, max |y|, how many) over the legs × samples where (swing != 0) == phase
+    (a NaN is the largest, as NumPy's max); (0, 0, 0) where none."""
+    cdef Py_ssize_t L = x.shape[0], n = x.shape[1], l, i, m = 0
+    cdef double xm = 0.0, ym = 0.0, a
+    if y.shape[0] != L or y.shape[1] != n or swing.shape[0] != L or swing.shape[1] != n:
+        raise ValueError("masked_abs_max: shapes")
+    with nogil:
+        for l in range(L):
+            for i in range(n):
+                if (swing[l, i] != 0) != phase:
+                    continue
+                a = fabs(x[l, i])
+                if m == 0 or a > xm or isnan(a):
+                    if not isnan(xm) or m == 0:
+                        xm = a
+                a = fabs(y[l, i])
+                if m == 0 or a > ym or isnan(a):
+                    if not isnan(ym) or m == 0:
+                        ym = a
+                m += 1
+    return xm, ym, m
+
+
+def hist_add_masked(long long[:, :, ::1] counts, const long long[::1] series_of_leg,
+                    const unsigned char[:, ::1] swing, bint phase, const double[:, ::1] x,
+                    const double[:, ::1] y, double wx, double wy):
+    """:func:`hist_add` of the points (|x|, |y|) of the legs × samples where
+    (swing != 0) == phase, leg l's in series series_of_leg[l]."""
+    cdef Py_ssize_t L = x.shape[0], n = x.shape[1], l, i, B = counts.shape[1]
+    cdef long long ix, iy, w
+    cdef double a, b
+    if y.shape[0] != L or y.shape[1] != n or swing.shape[0] != L or swing.shape[1] != n \
+            or series_of_leg.shape[0] != L or counts.shape[2] != B:
+        raise ValueError("hist_add_masked: shapes")
+    for l in range(L):
+        if series_of_leg[l] < 0 or series_of_leg[l] >= counts.shape[0]:
+            raise ValueError("hist_add_masked: a series out of range")
+    with nogil:
+        for l in range(L):
+            w = series_of_leg[l]
+            for i in range(n):
+                if (swing[l, i] != 0) != phase:
+                    continue
+                a = fabs(x[l, i])
+                b = fabs(y[l, i])
+                if isnan(a) or isnan(b):
+                    with gil:
+                        raise ValueError("hist_add_masked: a NaN")
+                ix = <long long>(a / wx)
+                iy = <long long>(b / wy)
+                if ix > B - 1:
+                    ix = B - 1
+                if iy > B - 1:
+                    iy = B - 1
+                counts[w, ix, iy] += 1
+    return counts

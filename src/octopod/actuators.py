@@ -246,27 +246,58 @@ class GrowingHistogram:
                             np.ascontiguousarray(x, float), np.ascontiguousarray(y, float),
                             float(self.width[0]), float(self.width[1]))
 
+    def add_masked(self, series_of_leg, swing, phase, x, y):
+        """:meth:`add` of the points (|x|, |y|) of the legs × samples (x, y: (legs, n)) where
+        ``swing`` (legs, n) is ``phase``, leg l's in series series_of_leg[l]: the extent and the
+        counts each one compiled pass, nothing selected into new arrays (issue 12)."""
+        swing = np.ascontiguousarray(swing).view(np.uint8)
+        x, y = np.ascontiguousarray(x, float), np.ascontiguousarray(y, float)
+        xmax, ymax, m = _actkernel.masked_abs_max(swing, bool(phase), x, y)
+        if not m:
+            return
+        self._grow(xmax, ymax)
+        _actkernel.hist_add_masked(self.counts, np.ascontiguousarray(series_of_leg, np.int64),
+                                   swing, bool(phase), x, y, float(self.width[0]),
+                                   float(self.width[1]))
+
     def _grow(self, xmax, ymax):
         """Set the widths from the first points' extent, then double each until the largest
-        value falls inside the grid, merging pairs of bins."""
+        value falls inside the grid, merging pairs of bins (d doublings at once: groups of
+        2^d bins, the same counts)."""
         B = self.bins
         if self.width is None:
             self.width = np.array([self._pow2(xmax * 1.001, B), self._pow2(ymax * 1.001, B)])
-        for axis, vmax in ((0, xmax), (1, ymax)):
-            while vmax >= B * self.width[axis]:
+        for axis, vmax in ((0, float(xmax)), (1, float(ymax))):
+            d, top = 0, B * float(self.width[axis])
+            while vmax >= top * 2.0 ** d:
+                d += 1
+            if not d:
+                continue
+            g = min(2 ** d, B)          # (beyond B: every count in the first bin already)
+            c = np.moveaxis(self.counts, axis + 1, -1)
+            merged = c.reshape(*c.shape[:-1], B // g, g).sum(-1)
+            c = np.concatenate([merged, np.zeros((*merged.shape[:-1], B - B // g),
+                                                 merged.dtype)], -1)
+            self.counts = np.ascontiguousarray(np.moveaxis(c, -1, axis + 1))
+            self.width[axis] *= 2.0 ** d
+
+    def _add_reference(self, which, x, y):
+        """:meth:`add` as it was: pairs of bins merged one doubling at a time, the counts by
+        NumPy's bincount (the slow, obvious twin)."""
+        x, y, which = np.ravel(x), np.ravel(y), np.ravel(which)
+        if not len(x):
+            return
+        B = self.bins
+        if self.width is None:
+            self.width = np.array([self._pow2(x.max() * 1.001, B),
+                                   self._pow2(y.max() * 1.001, B)])
+        for axis, v in ((0, x), (1, y)):
+            while v.max() >= B * self.width[axis]:
                 c = np.moveaxis(self.counts, axis + 1, -1)
                 merged = c.reshape(*c.shape[:-1], B // 2, 2).sum(-1)
                 c = np.concatenate([merged, np.zeros_like(merged)], -1)
                 self.counts = np.ascontiguousarray(np.moveaxis(c, -1, axis + 1))
                 self.width[axis] *= 2
-
-    def _add_reference(self, which, x, y):
-        """:meth:`add` by NumPy's bincount."""
-        x, y, which = np.ravel(x), np.ravel(y), np.ravel(which)
-        if not len(x):
-            return
-        B = self.bins
-        self._grow(x.max(), y.max())
         ix = np.minimum((x / self.width[0]).astype(np.int64), B - 1)
         iy = np.minimum((y / self.width[1]).astype(np.int64), B - 1)
         flat = (which.astype(np.int64) * B + ix) * B + iy
@@ -393,14 +424,11 @@ class ActuatorRequirements:
             d = self.modes.index(self.design)
             abs_rate = np.abs(rate)
             self._rates.add_last(t, abs_rate, tau[:, d])
-            swing = (self._contact(res) == 0).ravel()
-            which = np.repeat(self.set_index, n)                # (legs × samples, flat)
-            for phase, sel in ((0, ~swing), (1, swing)):
-                k = np.flatnonzero(sel)
-                w = which[k]
-                for i, a in enumerate(ACTUATORS):
-                    self.hist[a][phase].add(w, abs_rate[i].ravel()[k],
-                                            np.abs(tau[i, d].ravel()[k]))
+            swing = self._contact(res) == 0                     # (legs, samples)
+            for i, a in enumerate(ACTUATORS):
+                for phase in (0, 1):
+                    self.hist[a][phase].add_masked(self.set_index, swing, phase, rate[i],
+                                                   tau[i, d])
             for i, a in enumerate(ACTUATORS):
                 if a in self.robot.limits.actuators:
                     # (samples × legs views, as the reference's: the same first and worst)
