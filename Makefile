@@ -10,11 +10,11 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-$(VENV)/.installed: pyproject.toml setup.py src/octopod/_nekernel.pyx src/octopod/_feaskernel.pyx src/octopod/_kinkernel.pyx | $(BIN)/python
+$(VENV)/.installed: pyproject.toml setup.py src/octopod/_nekernel.pyx src/octopod/_feaskernel.pyx src/octopod/_kinkernel.pyx src/octopod/_actkernel.pyx src/octopod/_blockkernel.pyx | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
 	touch $@
 
-$(VENV)/.installed-test: pyproject.toml setup.py src/octopod/_nekernel.pyx src/octopod/_feaskernel.pyx src/octopod/_kinkernel.pyx | $(BIN)/python
+$(VENV)/.installed-test: pyproject.toml setup.py src/octopod/_nekernel.pyx src/octopod/_feaskernel.pyx src/octopod/_kinkernel.pyx src/octopod/_actkernel.pyx src/octopod/_blockkernel.pyx | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $@ $(VENV)/.installed
 
