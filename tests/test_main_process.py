@@ -67,6 +67,12 @@ def test_the_batch_from_blocks_is_the_column_by_column_reference(tmp_path, n):
     assert not all(b.flags.c_contiguous for _, b in strided) or n == 1
     c2 = P._unpack((order, strided))
     assert _bytes(w._batch_from_blocks(c2.blocks, n)) == _bytes(ref)
+    # a block of another dtype (float32 data in float64 fields): the slices' route
+    cols32 = dict(cols, c0=cols["c0"].astype(np.float32), c4=cols["c4"].astype(np.float32))
+    c3 = P._unpack(P._pack(cols32))
+    assert len(c3.blocks) == 3
+    ref32 = pa.RecordBatch.from_arrays(_arrays_by_column(c3, w.schema, n), schema=w.schema)
+    assert _bytes(w._batch_from_blocks(c3.blocks, n)) == _bytes(ref32)
     w.close()
 
 

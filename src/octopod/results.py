@@ -106,11 +106,13 @@ class TableWriter:
         """The record batch of the 2-D blocks [(names, block)] of a ``pipeline.Columns``,
         without a copy: built in C++ through the Arrow C data interface, each column a row of
         its block, no Python object per column (:func:`octopod._blockkernel.batch_from_blocks`;
-        issue 12); where a column needs a cast or a block is not C-contiguous, from the arrays of
+        issue 12), the columns that need a cast cast after; where a block is not C-contiguous
+        or not float64 or int8 (fixed-width types as NumPy lays them out), from the arrays of
         :meth:`_from_blocks` (the same values; the reference of both:
         :func:`_arrays_by_column`)."""
         where, casts, block_of, row_of, as_blocks = self._plan_of(blocks)
-        if not all(block.flags.c_contiguous and block.shape[1] == n for _, block in blocks):
+        if not all(block.dtype in _ARROW_TYPES and block.flags.c_contiguous
+                   and block.shape[1] == n for _, block in blocks):
             return pa.RecordBatch.from_arrays(self._from_blocks(blocks, n), schema=self.schema)
         from ._blockkernel import batch_from_blocks
         arrays = [block for _, block in blocks]
