@@ -181,7 +181,7 @@ def test_actuator_requirements_gives_the_same_summary_whatever_the_chunking(runs
     assert n_summed > 100
 
 
-@pytest.mark.parametrize("modes", [("", "_static"), ("",), ("_static",)])
+@pytest.mark.parametrize("modes", [("", "_static"), ("",), ("_static",), ()])
 def test_stats_is_its_reference_to_the_bit(runs, modes):
     for name in (None, LIMITS):
         for chunks in runs[name][3].values():
@@ -289,3 +289,23 @@ def test_the_rows_taken_are_the_columns():
         before = cols[names[0]][0]
         got[0, 0] = 100                                       # a new array, not a view
         assert cols[names[0]][0] == before != 100
+
+
+def test_the_stats_pass_is_numpys_sum_and_max_for_every_length():
+    """stats_chunk's Σ τ² is np.sum(τ * τ) to the bit (NumPy's pairwise order: below 8, up to
+    128, the halves) and its maxima NumPy's (a NaN wins), whatever the length."""
+    from octopod._actkernel import stats_chunk
+    rng = np.random.default_rng(13)
+    for n in [*range(1, 140), 255, 256, 257, 1089, 2048, 4099, 9000]:
+        tau = rng.standard_normal((3, n)) * 10.0 ** rng.uniform(-6, 6, (3, n))
+        rate = rng.standard_normal((2, n))
+        if n > 5:
+            tau[2, n // 2] = np.nan
+            rate[1, 3] = np.nan
+        rows = np.array([0, 1, 1], np.intp)
+        pr, pt, pp, sq = stats_chunk(tau, rate, rows)
+        for k in range(3):
+            assert np.array_equal(sq[k], np.sum(tau[k] * tau[k]), equal_nan=True), n
+            assert np.array_equal(pt[k], np.abs(tau[k]).max(), equal_nan=True)
+            assert np.array_equal(pp[k], np.abs(tau[k] * rate[rows[k]]).max(), equal_nan=True)
+        assert np.array_equal(pr, np.abs(rate).max(1), equal_nan=True)

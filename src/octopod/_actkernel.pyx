@@ -187,3 +187,88 @@ def hist_add_masked(long long[:, :, ::1] counts, const long long[::1] series_of_
                     iy = B - 1
                 counts[w, ix, iy] += 1
     return counts
+
+
+cdef double _pairwise_sq(const double* a, Py_ssize_t n) noexcept nogil:
+    # Σ a[i]², the squares summed in NumPy's pairwise order (numpy/_core/src/umath/
+    # loops_utils.h.src, DOUBLE_pairwise_sum: below 8 one after the other, up to 128 eight
+    # accumulators, else the two halves, cut at a multiple of 8)
+    cdef Py_ssize_t i, n2
+    cdef double res, r0, r1, r2, r3, r4, r5, r6, r7
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res = res + a[i] * a[i]
+        return res
+    elif n <= 128:
+        r0 = a[0] * a[0]
+        r1 = a[1] * a[1]
+        r2 = a[2] * a[2]
+        r3 = a[3] * a[3]
+        r4 = a[4] * a[4]
+        r5 = a[5] * a[5]
+        r6 = a[6] * a[6]
+        r7 = a[7] * a[7]
+        i = 8
+        while i < n - (n % 8):
+            r0 = r0 + a[i] * a[i]
+            r1 = r1 + a[i + 1] * a[i + 1]
+            r2 = r2 + a[i + 2] * a[i + 2]
+            r3 = r3 + a[i + 3] * a[i + 3]
+            r4 = r4 + a[i + 4] * a[i + 4]
+            r5 = r5 + a[i + 5] * a[i + 5]
+            r6 = r6 + a[i + 6] * a[i + 6]
+            r7 = r7 + a[i + 7] * a[i + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res = res + a[i] * a[i]
+            i += 1
+        return res
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise_sq(a, n2) + _pairwise_sq(a + n2, n - n2)
+
+
+cdef inline double _absmax_step(double m, double a) noexcept nogil:
+    # NumPy's max: a NaN wins and stays
+    if a > m or isnan(a):
+        if not isnan(m):
+            return a
+    return m
+
+
+def stats_chunk(const double[:, ::1] tau, const double[:, ::1] rate,
+                const Py_ssize_t[::1] rate_row):
+    """One chunk of :meth:`octopod.results.Stats.add`: (max |rate| per rate row (R,), and per
+    torque row k (K,) with its rates rate[rate_row[k]]: max |tau|, max |tau rate|, Σ tau² as
+    ``np.sum(tau * tau)`` (from 0.0, NumPy's pairwise order))."""
+    cdef Py_ssize_t K = tau.shape[0], R = rate.shape[0], n = tau.shape[1], k, i, r
+    if rate.shape[1] != n or rate_row.shape[0] != K or n == 0:
+        raise ValueError("stats_chunk: shapes")
+    for k in range(K):
+        if rate_row[k] < 0 or rate_row[k] >= R:
+            raise ValueError("stats_chunk: rate_row")
+    out_rate = np.empty(R)
+    out_tau = np.empty(K)
+    out_pow = np.empty(K)
+    out_sq = np.empty(K)
+    cdef double[::1] orate = out_rate, otau = out_tau, opow = out_pow, osq = out_sq
+    cdef double mt, mp
+    with nogil:
+        for r in range(R):
+            mt = fabs(rate[r, 0])
+            for i in range(1, n):
+                mt = _absmax_step(mt, fabs(rate[r, i]))
+            orate[r] = mt
+        for k in range(K):
+            r = rate_row[k]
+            mt = fabs(tau[k, 0])
+            mp = fabs(tau[k, 0] * rate[r, 0])
+            for i in range(1, n):
+                mt = _absmax_step(mt, fabs(tau[k, i]))
+                mp = _absmax_step(mp, fabs(tau[k, i] * rate[r, i]))
+            otau[k] = mt
+            opow[k] = mp
+            osq[k] = 0.0 + _pairwise_sq(&tau[k, 0], n)
+    return out_rate, out_tau, out_pow, out_sq

@@ -438,9 +438,10 @@ class Stats:
     """Per-actuator peaks and RMS, accumulated chunk by chunk (summary.json).
 
     :meth:`add` takes the 24 rate and 24 × modes torque columns of a chunk as the rows of two
-    arrays (``blockrows.RowTaker``) and reduces each row at once (issue 12); the same numbers,
-    to the bit, as :meth:`_add_reference`, column by column (a row's sum is the same pairwise
-    sum as the column's own)."""
+    arrays (``blockrows.RowTaker``) and reduces them in one compiled pass
+    (:func:`octopod._actkernel.stats_chunk`; issue 12); the same numbers, to the bit, as
+    :meth:`_add_reference`, column by column (Σ τ² in NumPy's pairwise order, as its
+    ``np.sum``)."""
 
     JOINTS = (2, 6, 19)
 
@@ -460,18 +461,22 @@ class Stats:
         self._rate = RowTaker([f"leg{i}_q{k}_d" for i in legs for k in self.JOINTS])
         self._tau = RowTaker([f"leg{i}_tau{k}{m}" for i in legs for k in self.JOINTS
                               for m in modes])
+        # the rate row of each torque row
+        self._rate_row = np.repeat(np.arange(n_legs * len(self.JOINTS)), len(modes))
 
     def add(self, res: dict, stats: dict):
         self.n += len(res["t"])
         self.margin = np.minimum(self.margin, stats["margin_min"])
         self.foot_singular += stats["foot_singular"]
-        rate = self._rate(res).reshape(*self.peak_rate.shape, 1, -1)
-        tau = self._tau(res).reshape(*self.peak_tau.shape, -1)
-        for old, new in ((self.peak_rate, np.abs(rate[..., 0, :]).max(-1)),
-                         (self.peak_tau, np.abs(tau).max(-1)),
-                         (self.peak_power, np.abs(tau * rate).max(-1))):
+        from ._actkernel import stats_chunk
+        rate = self._rate(res)
+        tau = self._tau(res) if self.modes else np.empty((0, rate.shape[1]))
+        peak_rate, peak_tau, peak_power, sumsq = stats_chunk(tau, rate, self._rate_row)
+        for old, new in ((self.peak_rate, peak_rate), (self.peak_tau, peak_tau),
+                         (self.peak_power, peak_power)):
+            new = new.reshape(old.shape)
             np.copyto(old, new, where=new > old)            # as max(old, new)
-        self.sumsq += np.sum(tau * tau, -1)
+        self.sumsq += sumsq.reshape(self.sumsq.shape)
 
     def _add_reference(self, res: dict, stats: dict):
         """:meth:`add` column by column (the slow, obvious twin)."""
