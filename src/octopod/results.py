@@ -39,6 +39,12 @@ def _arrow(block):
     return pa.Array.from_buffers(t, block.size, [None, pa.py_buffer(block)])
 
 
+def _arrays_by_column(columns, schema, n):
+    """The reference of :meth:`TableWriter._from_blocks`, simple and slow: each column of a dict
+    of columns (``pipeline.Columns``) converted to its field's type on its own."""
+    return [pa.array(np.ascontiguousarray(columns[f.name]), type=f.type) for f in schema]
+
+
 class TableWriter:
     """Streams columns chunk by chunk into ``<stem>.csv`` or ``<stem>.parquet``.
 
@@ -57,6 +63,7 @@ class TableWriter:
                            nullable=False, metadata=field_metadata(c)) for c in self.columns]
         self.schema = pa.schema(fields)
         self._pending, self._rows = [], 0
+        self._plans = {}                    # layout of the blocks -> _plan (issue 12)
         self._thread, self._busy = ThreadPoolExecutor(1, "octopod-writer"), None
         #: seconds spent writing on the writer thread
         self.seconds = 0.0
@@ -71,12 +78,12 @@ class TableWriter:
     def write(self, data: dict):
         blocks = getattr(data, "blocks", None)
         if blocks is not None:
-            arrays = self._from_blocks(blocks, len(data["t"]))
+            batch = self._batch_from_blocks(blocks, len(data["t"]))
         else:
             # contiguous columns (pipeline.sample_rows) are taken without a copy
             arrays = [pa.array(np.ascontiguousarray(data[c]), type=f.type)
                       for c, f in zip(self.columns, self.schema)]
-        batch = pa.record_batch(arrays, schema=self.schema)
+            batch = pa.RecordBatch.from_arrays(arrays, schema=self.schema)
         if self.fmt == "parquet":
             self._pending.append(batch)
             self._rows += batch.num_rows
@@ -95,20 +102,66 @@ class TableWriter:
         written (Parquet), the batch being written (CSV)."""
         return 2 * (cls.ROW_GROUP // max(int(chunk), 1) + 1) if fmt == "parquet" else 1
 
+    def _batch_from_blocks(self, blocks, n):
+        """The record batch of the 2-D blocks [(names, block)] of a ``pipeline.Columns``,
+        without a copy: built in C++ through the Arrow C data interface, each column a row of
+        its block, no Python object per column (:func:`octopod._blockkernel.batch_from_blocks`;
+        issue 12), the columns that need a cast cast after; where a block is not C-contiguous
+        or not float64 or int8 (fixed-width types as NumPy lays them out), from the arrays of
+        :meth:`_from_blocks` (the same values; the reference of both:
+        :func:`_arrays_by_column`)."""
+        where, casts, block_of, row_of, as_blocks = self._plan_of(blocks)
+        if not all(block.dtype in _ARROW_TYPES and block.flags.c_contiguous
+                   and block.shape[1] == n for _, block in blocks):
+            return pa.RecordBatch.from_arrays(self._from_blocks(blocks, n), schema=self.schema)
+        from ._blockkernel import batch_from_blocks
+        arrays = [block for _, block in blocks]
+        batch = batch_from_blocks([a.__array_interface__["data"][0] for a in arrays],
+                                  [n * a.itemsize for a in arrays], block_of, row_of, n,
+                                  tuple(arrays), as_blocks)
+        for i, t in casts:                  # (the results' int8 infeasible flags: 2 columns)
+            batch = batch.set_column(i, self.schema.field(i), batch.column(i).cast(t))
+        return batch
+
     def _from_blocks(self, blocks, n):
         """The schema's arrays from the 2-D blocks [(names, block)] of a ``pipeline.Columns``:
         one Arrow array per block (no copy) and a slice of it per column, the columns whose
         dtype differs from their field's converted one by one (issue 12)."""
-        where = {}
-        for b, (names, _) in enumerate(blocks):
-            where.update((k, (b, r)) for r, k in enumerate(names))
-        flat = [_arrow(block) for _, block in blocks]
-        arrays = []
-        for c, f in zip(self.columns, self.schema):
-            b, r = where[c]
-            a = flat[b].slice(r * n, n)
-            arrays.append(a if a.type == f.type else a.cast(f.type))
+        where, casts = self._plan_of(blocks)[:2]
+        sl = [_arrow(block).slice for _, block in blocks]
+        arrays = [sl[b](r * n, n) for b, r in where]
+        for i, t in casts:
+            arrays[i] = arrays[i].cast(t)
         return arrays
+
+    def _plan_of(self, blocks):
+        """Where each column is, (block, row), and which ones need a cast, worked out once per
+        layout of the blocks (their names and dtypes: the same for every chunk of a run)."""
+        key = tuple((tuple(names), block.dtype.str) for names, block in blocks)
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = self._plan(blocks)
+        return plan
+
+    def _plan(self, blocks):
+        """(the (block, row) of every schema column, [(column index, field type)] of the
+        columns whose block's Arrow type is not their field's, the blocks and the rows as two
+        index arrays, the schema with the blocks' types)."""
+        pos = {}
+        for b, (names, _) in enumerate(blocks):
+            pos.update((k, (b, r)) for r, k in enumerate(names))
+        where = [pos[c] for c in self.columns]
+        types = [_arrow(block[:, :0]).type for _, block in blocks]
+        casts = [(i, f.type) for i, ((b, _), f) in enumerate(zip(where, self.schema))
+                 if types[b] != f.type]
+        block_of, row_of = (np.array(x, np.intp).reshape(-1) for x in zip(*where)) \
+            if where else (np.zeros(0, np.intp), np.zeros(0, np.intp))
+        # the schema with the blocks' own types where a cast follows
+        as_blocks = self.schema
+        for i, _ in casts:
+            f = self.schema.field(i)
+            as_blocks = as_blocks.set(i, f.with_type(types[where[i][0]]))
+        return where, casts, block_of, row_of, as_blocks
 
     def _submit(self, fn, arg):
         """Run fn(arg) on the writer thread after the previous call (at most one in flight)."""
@@ -382,52 +435,88 @@ class OutputFolder:
 
 
 class Stats:
-    """Per-actuator peaks and RMS, accumulated chunk by chunk (summary.json)."""
+    """Per-actuator peaks and RMS, accumulated chunk by chunk (summary.json).
+
+    :meth:`add` takes the 24 rate and 24 × modes torque columns of a chunk as the rows of two
+    arrays (``blockrows.RowTaker``) and reduces them in one compiled pass
+    (:func:`octopod._actkernel.stats_chunk`; issue 12); the same numbers, to the bit, as
+    :meth:`_add_reference`, column by column (Σ τ² in NumPy's pairwise order, as its
+    ``np.sum``)."""
+
+    JOINTS = (2, 6, 19)
 
     def __init__(self, modes, n_legs=LEG_COUNT):
+        from .blockrows import RowTaker
         self.modes = modes
         self.n = 0
         self.n_legs = n_legs                # the robot's (model.Robot.n_legs)
-        self.peak_tau, self.sumsq, self.peak_rate, self.peak_power = {}, {}, {}, {}
+        shape = (n_legs, len(self.JOINTS))
+        # [leg, joint] and [leg, joint, mode]
+        self.peak_rate = np.zeros(shape)
+        self.peak_tau, self.sumsq, self.peak_power = (np.zeros((*shape, len(modes)))
+                                                      for _ in range(3))
         self.margin = np.full(n_legs, np.inf)
         self.foot_singular = np.zeros(n_legs, int)
+        legs = range(1, n_legs + 1)
+        self._rate = RowTaker([f"leg{i}_q{k}_d" for i in legs for k in self.JOINTS])
+        self._tau = RowTaker([f"leg{i}_tau{k}{m}" for i in legs for k in self.JOINTS
+                              for m in modes])
+        # the rate row of each torque row
+        self._rate_row = np.repeat(np.arange(n_legs * len(self.JOINTS)), len(modes))
 
     def add(self, res: dict, stats: dict):
         self.n += len(res["t"])
         self.margin = np.minimum(self.margin, stats["margin_min"])
         self.foot_singular += stats["foot_singular"]
+        from ._actkernel import stats_chunk
+        rate = self._rate(res)
+        tau = self._tau(res) if self.modes else np.empty((0, rate.shape[1]))
+        peak_rate, peak_tau, peak_power, sumsq = stats_chunk(tau, rate, self._rate_row)
+        for old, new in ((self.peak_rate, peak_rate), (self.peak_tau, peak_tau),
+                         (self.peak_power, peak_power)):
+            new = new.reshape(old.shape)
+            np.copyto(old, new, where=new > old)            # as max(old, new)
+        self.sumsq += sumsq.reshape(self.sumsq.shape)
+
+    def _add_reference(self, res: dict, stats: dict):
+        """:meth:`add` column by column (the slow, obvious twin)."""
+        self.n += len(res["t"])
+        self.margin = np.minimum(self.margin, stats["margin_min"])
+        self.foot_singular += stats["foot_singular"]
         for i in range(1, self.n_legs + 1):
-            for k in (2, 6, 19):
+            for j, k in enumerate(self.JOINTS):
                 key = f"leg{i}_tau{k}"
                 rate = res[f"leg{i}_q{k}_d"]
-                self.peak_rate[key] = max(self.peak_rate.get(key, 0.0), float(np.abs(rate).max()))
-                for suffix in self.modes:
+                at = (i - 1, j)
+                self.peak_rate[at] = max(self.peak_rate[at], float(np.abs(rate).max()))
+                for m, suffix in enumerate(self.modes):
                     tau = res[key + suffix]
-                    kk = key + suffix
-                    self.peak_tau[kk] = max(self.peak_tau.get(kk, 0.0), float(np.abs(tau).max()))
-                    self.sumsq[kk] = self.sumsq.get(kk, 0.0) + float(np.sum(tau * tau))
-                    self.peak_power[kk] = max(self.peak_power.get(kk, 0.0),
+                    kk = (i - 1, j, m)
+                    self.peak_tau[kk] = max(self.peak_tau[kk], float(np.abs(tau).max()))
+                    self.sumsq[kk] = self.sumsq[kk] + float(np.sum(tau * tau))
+                    self.peak_power[kk] = max(self.peak_power[kk],
                                               float(np.abs(tau * rate).max()))
 
     def actuators(self):
         out = {}
         for i in range(1, self.n_legs + 1):
-            for k in (2, 6, 19):
+            for j, k in enumerate(self.JOINTS):
                 key = f"leg{i}_tau{k}"
-                entry = {"peak_abs_rate_rad_s": self.peak_rate.get(key, 0.0)}
-                for suffix in self.modes:
+                entry = {"peak_abs_rate_rad_s": float(self.peak_rate[i - 1, j])}
+                for m, suffix in enumerate(self.modes):
                     name = "dynamic" if suffix == "" else "static"
-                    kk = key + suffix
-                    entry[name] = {"peak_abs_torque_Nm": self.peak_tau[kk],
-                                   "rms_torque_Nm": math.sqrt(self.sumsq[kk] / max(self.n, 1)),
-                                   "peak_mechanical_power_W": self.peak_power[kk]}
+                    kk = (i - 1, j, m)
+                    entry[name] = {"peak_abs_torque_Nm": float(self.peak_tau[kk]),
+                                   "rms_torque_Nm": math.sqrt(float(self.sumsq[kk])
+                                                              / max(self.n, 1)),
+                                   "peak_mechanical_power_W": float(self.peak_power[kk])}
                 out[key] = entry
         return out
 
 
 def _select(res: dict, keep) -> dict:
     """The samples ``keep`` (a mask) of every column: one selection per 2-D block of a
-    ``pipeline.Columns`` (issue 12), else per column."""
+    ``pipeline.Columns`` (issue 12), else per column (the reference of :class:`_Parts`)."""
     blocks = getattr(res, "blocks", None)
     if blocks is None:
         return {k: np.asarray(v)[keep] for k, v in res.items()}
@@ -437,24 +526,82 @@ def _select(res: dict, keep) -> dict:
     return {k: cols[k] for k in res}
 
 
+class _Parts:
+    """The selected samples of chunk after chunk, joined on demand (:meth:`data`): from a
+    ``pipeline.Columns``, the selection of each of its 2-D blocks kept as a block (no dict of
+    its ≈ 1100 columns per chunk; joined block by block, issue 12), else a dict of columns as
+    :func:`_select` gives."""
+
+    def __init__(self):
+        self.parts = []
+
+    def __len__(self):
+        return len(self.parts)
+
+    def add(self, res, keep):
+        blocks = getattr(res, "blocks", None)
+        if blocks is None:
+            self.parts.append(_select(res, keep))
+            return
+        k = np.flatnonzero(keep)
+        self.parts.append((list(res), [(names, block.take(k, axis=1))
+                                       for names, block in blocks]))
+
+    @staticmethod
+    def _columns(part):
+        if isinstance(part, dict):
+            return part
+        order, blocks = part
+        cols = {}
+        for names, block in blocks:
+            cols.update(zip(names, block))
+        return {k: cols[k] for k in order}
+
+    def _joined(self):
+        """The parts as one part of blocks if they all are blocks of the same layout, else
+        None."""
+        first = self.parts[0]
+        if isinstance(first, dict):
+            return None
+        order, names = first[0], [n for n, _ in first[1]]
+        if not all(not isinstance(p, dict) and p[0] == order and [n for n, _ in p[1]] == names
+                   for p in self.parts):
+            return None
+        return order, [(n, np.concatenate([p[1][b][1] for p in self.parts], axis=1))
+                       for b, n in enumerate(names)]
+
+    def data(self) -> dict:
+        """Every column, its parts joined, in the first part's order (each a new array)."""
+        joined = self._joined()
+        if joined is not None:
+            return self._columns(joined)
+        parts = [self._columns(p) for p in self.parts]
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+    def join(self):
+        """The parts as one (memory flat in run length)."""
+        joined = self._joined()
+        self.parts = [self.data() if joined is None else joined]
+
+
 class PlotBuffer:
     """A decimated copy of the columns the figures need (at most ~``points`` samples per line)."""
 
     def __init__(self, n_samples: int, points=1500):
         self.stride = max(1, int(math.ceil(n_samples / points)))
         self.n = n_samples
-        self.parts = []
+        self.parts = _Parts()
 
     def add(self, start: int, res: dict):
         idx = np.arange(len(res["t"])) + start
         keep = (idx % self.stride == 0) | (idx == self.n - 1)
-        self.parts.append(_select(res, keep))
+        self.parts.add(res, keep)
         if len(self.parts) >= 32:
             # one block instead of many small arrays per chunk: memory flat in run length
-            self.parts = [self.data()]
+            self.parts.join()
 
     def data(self) -> dict:
-        return {k: np.concatenate([p[k] for p in self.parts]) for k in self.parts[0]}
+        return self.parts.data()
 
 
 class WindowBuffer:
@@ -466,19 +613,22 @@ class WindowBuffer:
         self.i0 = int(np.searchsorted(t, t0, side="left"))
         self.i1 = int(np.searchsorted(t, t1, side="right"))      # exclusive
         self.stride = max(1, int(math.ceil((self.i1 - self.i0) / points)))
-        self.parts = []
+        self.parts = _Parts()
 
     def add(self, start: int, res: dict):
-        idx = np.arange(len(res["t"])) + start
+        n = len(res["t"])
+        if start >= self.i1 or start + n <= self.i0:
+            return                          # (the chunk is outside the window)
+        idx = np.arange(n) + start
         keep = (idx >= self.i0) & (idx < self.i1) & ((idx - self.i0) % self.stride == 0)
         if keep.any():
-            self.parts.append(_select(res, keep))
+            self.parts.add(res, keep)
 
     def data(self):
         """The window's columns, or None if it holds no sample."""
-        if not self.parts:
+        if not len(self.parts):
             return None
-        return {k: np.concatenate([p[k] for p in self.parts]) for k in self.parts[0]}
+        return self.parts.data()
 
 
 def cycle_window(sc, gait):
