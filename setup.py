@@ -4,7 +4,9 @@ from Cython.Build import cythonize
 from setuptools import Extension, setup
 
 setup(ext_modules=cythonize(
-    [Extension("octopod._nekernel", ["src/octopod/_nekernel.pyx"], extra_compile_args=["-O3"]),
+    [Extension("octopod._nekernel", ["src/octopod/_nekernel.pyx"],
+               # (module_blocks the same to the bit as its NumPy twin on every architecture)
+               extra_compile_args=["-O3", "-ffp-contract=off"]),
      Extension("octopod._feaskernel", ["src/octopod/_feaskernel.pyx"],
                extra_compile_args=["-O3", "-funroll-loops"]),
      Extension("octopod._kinkernel", ["src/octopod/_kinkernel.pyx"], extra_compile_args=["-O3", "-fno-math-errno"]),

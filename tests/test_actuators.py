@@ -512,3 +512,12 @@ def test_the_run_prints_the_requirement_table(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "actuator requirements (dynamic" in out and "tau19  long" in out
     assert "cost of transport" in out
+
+
+def test_a_histogram_of_other_than_a_power_of_two_bins_is_refused():
+    """The grid grows by several doublings at once (2^d bins merged): a power of two only
+    (review of the ninth session: 6 bins failed in add, 16 works)."""
+    for bins in (0, 1, 6, 12, 100):
+        with pytest.raises(ValueError, match="power of two"):
+            GrowingHistogram(1, bins)
+    GrowingHistogram(1, 16).add(np.zeros(3, int), np.arange(3.0), np.arange(3.0))

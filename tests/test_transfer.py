@@ -312,3 +312,29 @@ def test_an_interrupted_run_leaves_nothing_in_dev_shm(tmp_path, how):
     ours = {x for x in set(os.listdir("/dev/shm")) - before
             if not x.startswith("sem.mp-")}          # other processes' semaphores may appear
     assert ours == set()
+
+
+def test_a_lent_slot_stays_lent_while_a_writers_record_batch_refers_to_it(tmp_path):
+    """The writer's record batch over a lent chunk's blocks (the Arrow C data interface,
+    _blockkernel) keeps the slot out of the free list until the batch is gone: the slot is
+    never reused under a batch the writer has not written yet (review of the ninth session)."""
+    import gc
+    rng = np.random.default_rng(3)
+    a = _table(rng, n=50)
+    slots = P._Slots(2, 12 * 50 * 8 + 16 * P._ALIGN)
+    layout = slots.put(1, (a,))
+    slots.free.remove(1)
+    (ta,) = slots.take(1, layout, copy=False)
+    w = TableWriter(tmp_path / "x.parquet", list(ta), "parquet")
+    batch = w._batch_from_blocks(ta.blocks, 50)
+    expect = {k: np.array(v) for k, v in a.items()}
+    del ta
+    gc.collect()
+    assert 1 not in slots.free                  # the batch still refers to the slot
+    for k, v in expect.items():
+        assert np.array_equal(batch.column(k).to_numpy(), v), k
+    del batch
+    gc.collect()
+    assert slots.free == [0, 1]
+    w.abort()
+    slots.close()

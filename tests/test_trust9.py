@@ -43,7 +43,8 @@ def _snapshot(folder: Path) -> dict:
 
 # ---------------------------------------------------------------- 1: the sweep's lock file
 
-@pytest.mark.parametrize("text", [b"my notes\n", b"", b"4242 elsewhere\nmore\n"])
+@pytest.mark.parametrize("text", [b"my notes\n", b"", b"4242 elsewhere\nmore\n",
+                                  b"1 " + b"x" * 510 + b"\n" + b"and my notes after it\n"])
 def test_a_users_sweep_lock_in_an_empty_out_is_refused_untouched(tmp_path, capsys, text):
     """Trust 9: a user's own ``.sweep.lock`` alone in the folder given as --out was truncated,
     overwritten and removed at the end.  Now the folder is refused (exit 2, one line naming the
@@ -87,9 +88,14 @@ def test_the_claim_makes_its_own_lock_takes_over_a_killed_sweeps_and_removes_onl
     import socket
     if not tmpfile:
         monkeypatch.setattr(sweep_module, "_O_TMPFILE", None)
+    links = []
+    link = os.link
+    monkeypatch.setattr(os, "link", lambda *a, **k: (links.append(a), link(*a, **k))[1])
     own = f"{os.getpid()} {socket.gethostname()}\n".encode()
     folder = tmp_path / "a" / "b"
     claim = _FolderClaim(folder).take()
+    # the nameless file linked into place, or (no O_TMPFILE) none (review9)
+    assert len(links) == (1 if tmpfile else 0)
     assert (folder / LOCK_NAME).read_bytes() == own
     fd = os.open(folder / LOCK_NAME, os.O_RDONLY)
     with pytest.raises(BlockingIOError):            # held: no other process takes it
@@ -289,6 +295,12 @@ def test_checks_first_line_is_not_a_plain_ok_over_untested_torque_limits(tmp_pat
                  "--set", "dynamics.min_normal_force=1.0"]) == 0
     first = capsys.readouterr().out.splitlines()[0]
     assert ': ok (dynamics.min_normal_force not tested: solver "friction"): ' in first, first
+    # an inscribed pyramid short of the friction the exact cone needs (the run's solver may
+    # find no distribution: a warning said so under a plain "ok"; review9)
+    assert main(["check", DEFAULT, "--rate", "5", "--set", "dynamics.solver=friction",
+                 "--set", "dynamics.cone=pyramid", "--set", "dynamics.friction=0.33"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert ': ok (dynamics.cone = "pyramid" not tested: solver "friction"): ' in first, first
     # every limit tested (min-norm), or no limits at all: a plain "ok"
     assert main(["check", DEFAULT, "--rate", "5", "--set", "dynamics.solver=friction"]) == 0
     assert ": ok: " in capsys.readouterr().out.splitlines()[0]

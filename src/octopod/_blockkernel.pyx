@@ -32,9 +32,9 @@ cdef struct ArrowArray:
 
 
 cdef struct Holder:
-    # one allocation: the parent struct, its children and their buffer pointers, and the
-    # Python object that owns the memory they point into
-    ArrowArray parent
+    # one allocation: the parent's buffer pointer, its children and their buffer pointers, and
+    # the Python object that owns the memory they point into (the parent struct itself is the
+    # caller's, moved by the import: Arrow frees this through its private_data)
     const void* parent_buffers[1]
     ArrowArray* kids
     ArrowArray** kid_ptrs
@@ -57,24 +57,26 @@ cdef void _release(ArrowArray* a) noexcept nogil:
         Py_DECREF(<object>keep)
 
 
-def batch_from_blocks(addresses, row_bytes, const Py_ssize_t[::1] block_of,
+def batch_from_blocks(addresses, row_bytes, rows, const Py_ssize_t[::1] block_of,
                       const Py_ssize_t[::1] row_of, int64_t n, keep, schema):
     """The record batch of ``schema`` (K fields of fixed-width types) whose column c is row
     row_of[c] of block block_of[c]: the block's data at addresses[b], row_bytes[b] bytes per
-    row (C-contiguous, of the field's type; the caller checks), n values per row.  ``keep``:
-    what owns that memory (held until Arrow releases the batch)."""
+    row, rows[b] rows (C-contiguous, of the field's type; the caller checks), n values per
+    row.  ``keep``: what owns that memory (held until Arrow releases the batch)."""
     cdef Py_ssize_t K = block_of.shape[0], B = len(addresses), c, b
-    if row_of.shape[0] != K or len(row_bytes) != B or n < 0:
+    if row_of.shape[0] != K or len(row_bytes) != B or len(rows) != B or n < 0:
         raise ValueError("batch_from_blocks: shapes")
     cdef uintptr_t[64] base
     cdef Py_ssize_t[64] stride
+    cdef Py_ssize_t[64] count
     if B > 64:
         raise ValueError("batch_from_blocks: at most 64 blocks")
     for b in range(B):
         base[b] = <uintptr_t>addresses[b]
         stride[b] = row_bytes[b]
+        count[b] = rows[b]
     for c in range(K):
-        if block_of[c] < 0 or block_of[c] >= B or row_of[c] < 0:
+        if not (0 <= block_of[c] < B and 0 <= row_of[c] < count[block_of[c]]):
             raise ValueError("batch_from_blocks: a column outside the blocks")
     cdef size_t size = sizeof(Holder) + K * (sizeof(ArrowArray) + sizeof(ArrowArray*)
                                              + 2 * sizeof(void*))
@@ -86,6 +88,7 @@ def batch_from_blocks(addresses, row_bytes, const Py_ssize_t[::1] block_of,
     h.kid_ptrs = <ArrowArray**>(p + K * sizeof(ArrowArray))
     h.kid_buffers = <const void**>(p + K * (sizeof(ArrowArray) + sizeof(ArrowArray*)))
     cdef ArrowArray* kid
+    cdef ArrowArray parent
     with nogil:
         for c in range(K):
             kid = &h.kids[c]
@@ -104,20 +107,23 @@ def batch_from_blocks(addresses, row_bytes, const Py_ssize_t[::1] block_of,
             kid.private_data = NULL
             h.kid_ptrs[c] = kid
     h.parent_buffers[0] = NULL
-    h.parent.length = n
-    h.parent.null_count = 0
-    h.parent.offset = 0
-    h.parent.n_buffers = 1
-    h.parent.n_children = K
-    h.parent.buffers = h.parent_buffers
-    h.parent.children = h.kid_ptrs
-    h.parent.dictionary = NULL
-    h.parent.release = _release
-    h.parent.private_data = h
+    parent.length = n
+    parent.null_count = 0
+    parent.offset = 0
+    parent.n_buffers = 1
+    parent.n_children = K
+    parent.buffers = h.parent_buffers
+    parent.children = h.kid_ptrs
+    parent.dictionary = NULL
+    parent.release = _release
+    parent.private_data = h
     Py_INCREF(keep)
     h.keep = <PyObject*>keep
     try:
-        return pa.RecordBatch._import_from_c(<uintptr_t>&h.parent, schema)
+        return pa.RecordBatch._import_from_c(<uintptr_t>&parent, schema)
     finally:
-        if h.parent.release != NULL:        # not moved by the import (it failed): ours
-            h.parent.release(&h.parent)
+        # not moved by the import (it failed before): released here. (A failed import may
+        # also have moved and released it, freeing h: only the struct on this stack is read,
+        # a review of the ninth session)
+        if parent.release != NULL:
+            parent.release(&parent)

@@ -107,26 +107,28 @@ class _Peak:
         self.time = np.full(shape, np.nan)
         self.other = np.full(shape, np.nan)
 
+    @staticmethod
+    def keep(value, time, other, v, tv, ov):
+        """Where ``v`` beats ``value`` (arrays of one shape, changed in place): its value, time
+        ``tv`` and companion ``ov`` kept (the one update of every peak)."""
+        better = v > value
+        value[better] = v[better]
+        time[better] = tv[better]
+        other[better] = ov[better]
+
     def add(self, t, values, other):
         """values, other (n, n_legs): the slow, obvious twin of :meth:`add_last`."""
         j = np.argmax(values, 0)
         legs = np.arange(len(self.value))
-        v = values[j, legs]
-        better = v > self.value
-        self.value[better] = v[better]
-        self.time[better] = t[j][better]
-        self.other[better] = other[j, legs][better]
+        self.keep(self.value, self.time, self.other, values[j, legs], t[j], other[j, legs])
 
     def add_last(self, t, values, other):
         """The same as :meth:`add` for every series, the samples on the last axis: values and
         other (…, n_legs, n) (``other`` may be a broadcast view); the first sample of the
         largest value, as ``add`` (issue 12)."""
         j = np.argmax(values, -1)[..., None]
-        v = np.take_along_axis(values, j, -1)[..., 0]
-        better = v > self.value
-        self.value[better] = v[better]
-        self.time[better] = t[j[..., 0]][better]
-        self.other[better] = np.take_along_axis(other, j, -1)[..., 0][better]
+        self.keep(self.value, self.time, self.other, np.take_along_axis(values, j, -1)[..., 0],
+                  t[j[..., 0]], np.take_along_axis(other, j, -1)[..., 0])
 
     def series(self, index):
         """A _Peak over the series ``index`` of this one's arrays (views: it sees every change)."""
@@ -205,11 +207,8 @@ class _Modes:
         p = tau[k, jp] * rate[rate_row, jp]              # as the reference's tau * rate
         for peak, j, v, other in ((self.tau, jt, np.abs(tau[k, jt]), rate[rate_row, jt]),
                                   (self.power, jp, np.abs(p), p)):
-            value, time, at = (x.reshape(-1) for x in (peak.value, peak.time, peak.other))
-            better = v > value
-            value[better] = v[better]
-            time[better] = t[j][better]
-            at[better] = other[better]
+            _Peak.keep(*(x.reshape(-1) for x in (peak.value, peak.time, peak.other)), v, t[j],
+                       other)
         self.sumsq += sq.reshape(flat)
         self.w_pos += pos.reshape(flat)
         self.w_neg += neg.reshape(flat)
@@ -226,8 +225,9 @@ class GrowingHistogram:
     in a grid that covers at least half its extent."""
 
     def __init__(self, series: int, bins: int = 128):
-        if bins % 2:
-            raise ValueError("bins must be even")
+        if bins < 2 or bins & (bins - 1):
+            # (the grid grows by several doublings at once, merging 2^d bins: review9)
+            raise ValueError("bins must be a power of two")
         self.bins, self.series = bins, series
         self.counts = np.zeros((series, bins, bins), np.int64)
         self.width = None                  # (2,) bin widths of x and y

@@ -212,7 +212,7 @@ def cmd_check(args, progress):
     if state == "ok":
         # not a plain "ok" where a limit was left to the run's constrained solver (trust 9: "ok"
         # first, the "not tested" line further down)
-        state += _untested(sc, sizing)
+        state += _untested(sc, sizing, summary)
     phases = plan.gait.n_phases
     print(f"{sc.source}: {state}: {n} samples, {phases} gait phase{'' if phases == 1 else 's'}; "
           f"smallest reach margin {margin[worst] * 1e3:.1f} mm (leg {worst + 1})")
@@ -227,13 +227,17 @@ def cmd_check(args, progress):
     return 0
 
 
-def _untested(sc, sizing) -> str:
+def _untested(sc, sizing, summary) -> str:
     """What ``octopod check``'s verdict "ok" leaves untested, in its words: the robot file's
-    torque limits and ``dynamics.min_normal_force`` under a constrained solver, e.g. ' (torque
+    torque limits, ``dynamics.min_normal_force`` and an inscribed pyramid short of the friction
+    the exact cone needs (:func:`_solver_notes`) under a constrained solver, e.g. ' (torque
     limits not tested: solver "friction")'; "" when check tested every limit."""
+    constrained = sc.solver in ("friction", "torque")
+    need = summary.get("friction_needed", {}).get("static")
     what = (["torque limits"] if sizing and sizing.untested else []) + \
-        (["dynamics.min_normal_force"] if sc.solver in ("friction", "torque")
-         and sc.min_normal_force > 0 else [])
+        (["dynamics.min_normal_force"] if constrained and sc.min_normal_force > 0 else []) + \
+        (['dynamics.cone = "pyramid"'] if constrained and sc.cone == "pyramid"
+         and isinstance(need, float) and sc.friction < math.sqrt(2) * need else [])
     return f" ({' and '.join(what)} not tested: solver \"{sc.solver}\")" if what else ""
 
 

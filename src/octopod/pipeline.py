@@ -228,7 +228,8 @@ def _compute_chunk(plan: Plan, start: int, stop: int, dynamics=True):
             out, reactions = D.outputs(system, xr[:, mode].T)
             res.update({f"{k}{suffix}": v for k, v in out.items()})
             reac.update({f"{k}{suffix}": v for k, v in reactions.items()})
-            res[f"infeasible{suffix}"] = infeasible[:, mode].astype(np.int8)
+            # (float64, the column's type in the files: no cast by the writer)
+            res[f"infeasible{suffix}"] = infeasible[:, mode].astype(np.float64)
         secs["dynamics"] = time.perf_counter() - c3
         c4 = time.perf_counter()
         feas = _feasibility(plan, args, kin, contact, x, sc.mode)

@@ -117,10 +117,14 @@ class TableWriter:
         from ._blockkernel import batch_from_blocks
         arrays = [block for _, block in blocks]
         batch = batch_from_blocks([a.__array_interface__["data"][0] for a in arrays],
-                                  [n * a.itemsize for a in arrays], block_of, row_of, n,
-                                  tuple(arrays), as_blocks)
-        for i, t in casts:                  # (the results' int8 infeasible flags: 2 columns)
-            batch = batch.set_column(i, self.schema.field(i), batch.column(i).cast(t))
+                                  [n * a.itemsize for a in arrays], [len(a) for a in arrays],
+                                  block_of, row_of, n, tuple(arrays), as_blocks)
+        if casts:                           # (none in a run: its flags are float64 already)
+            # (RecordBatch.set_column is pyarrow 16's; ci/min-versions has 14: review9)
+            columns = batch.columns
+            for i, t in casts:
+                columns[i] = columns[i].cast(t)
+            batch = pa.RecordBatch.from_arrays(columns, schema=self.schema)
         return batch
 
     def _from_blocks(self, blocks, n):

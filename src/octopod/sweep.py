@@ -771,8 +771,15 @@ def _lock_text() -> bytes:
     return f"{os.getpid()} {socket.gethostname()}\n".encode()
 
 
+#: the most a sweep's lock file holds (a pid, a host name of at most 253 bytes); callers read
+#: one byte more, so that a longer file, whatever its first bytes, is never taken for one
+_LOCK_MAX = 512
+
+
 def _is_sweep_lock_text(data: bytes) -> bool:
-    return _LOCK_TEXT.fullmatch(data) is not None
+    """``data``: the first ``_LOCK_MAX + 1`` bytes of a file (review9: a user's file longer
+    than that, starting like a lock, was taken for a killed sweep's and removed)."""
+    return len(data) <= _LOCK_MAX and _LOCK_TEXT.fullmatch(data) is not None
 
 
 def _is_sweep_lock(path: Path) -> bool:
@@ -784,7 +791,7 @@ def _is_sweep_lock(path: Path) -> bool:
         return False
     try:
         import stat
-        return stat.S_ISREG(os.fstat(fd).st_mode) and _is_sweep_lock_text(os.pread(fd, 513, 0))
+        return stat.S_ISREG(os.fstat(fd).st_mode) and _is_sweep_lock_text(os.pread(fd, _LOCK_MAX + 1, 0))
     finally:
         os.close(fd)
 
@@ -881,6 +888,7 @@ class _FolderClaim:
                     continue                                 # (made meanwhile: not ours)
                 made.insert(0, q)
             text = _lock_text()
+            empty = 0
             for _ in range(100):
                 try:
                     fd = self._new_lock(text)
@@ -896,7 +904,7 @@ class _FolderClaim:
                 try:
                     fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
                 except BlockingIOError:
-                    data = os.pread(fd, 513, 0)
+                    data = os.pread(fd, _LOCK_MAX + 1, 0)
                     os.close(fd)
                     holder = data.decode("utf-8", "replace").split() \
                         if _is_sweep_lock_text(data) else []
@@ -914,8 +922,17 @@ class _FolderClaim:
                     os.close(fd)        # removed by the sweep that just ended: again
                     continue
                 import stat
-                if not (stat.S_ISREG(os.fstat(fd).st_mode)
-                        and _is_sweep_lock_text(os.pread(fd, 513, 0))):
+                st = os.fstat(fd)
+                if stat.S_ISREG(st.st_mode) and st.st_size == 0 and empty < 20:
+                    # empty: another sweep's, made O_EXCL an instant ago and not yet locked
+                    # (review9); left to it, looked at again (a user's empty file, still
+                    # empty after a second, is refused below)
+                    os.close(fd)
+                    empty += 1
+                    time.sleep(0.05)
+                    continue
+                if not (stat.S_ISREG(st.st_mode)
+                        and _is_sweep_lock_text(os.pread(fd, _LOCK_MAX + 1, 0))):
                     os.close(fd)
                     raise self._not_ours()
                 # a killed sweep's, unlocked: removed while locked (no other sweep takes it
