@@ -311,3 +311,36 @@ def test_checks_first_line_is_not_a_plain_ok_over_untested_torque_limits(tmp_pat
     assert main(["check", str(SCEN), "--set", "dynamics.solver=friction"]) == 0
     assert ": infeasible (actuator_limits, joint_limits): " in \
         capsys.readouterr().out.splitlines()[0]
+
+
+# ---------------------------------------------------------------- audit 9: closed or full stdout
+
+@pytest.mark.parametrize("args, code, first", [
+    ("init -", 2, "octopod: error: command line, key 'FILE', value '-': standard output is "
+                  "closed"),
+    (f"check {DEFAULT} --set nokey=1", 2, "octopod: error: command line, key '--set nokey'"),
+    (f"check {DEFAULT} --rate 5", 0, None),
+])
+def test_a_closed_standard_output_is_no_internal_error(args, code, first):
+    """Audit 9: with standard output closed (``>&-``) every command ended in a traceback and
+    status 1, a correct one-line error included; ``init -`` has nowhere to write: refused."""
+    r = subprocess.run(["bash", "-c", f"{sys.executable} -m octopod {args} >&-"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == code, r.stderr
+    assert "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
+    errors = [x for x in r.stderr.splitlines() if not x.startswith("octopod: warning:")]
+    if first is None:
+        assert errors == [], r.stderr
+    else:
+        assert len(errors) == 1 and errors[0].startswith(first), r.stderr
+
+
+def test_init_dash_to_a_full_disk_is_one_line():
+    """Audit 9: ``octopod init - > /dev/full`` was an internal error (status 1)."""
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([sys.executable, "-m", "octopod", "init", "-"], stdout=full,
+                           stderr=subprocess.PIPE, text=True, timeout=60)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        "octopod: error: command line, key 'FILE', value '-': cannot write the scenario to "
+        "standard output (No space left on device): give a file name, or redirect it elsewhere"]

@@ -282,7 +282,20 @@ def cmd_init(args, progress):
         text = re.sub(r'^name = "[^"\n]*"', "# name = \"...\"                # the run's name "
                       "(runs/<name>/); omitted: the file's stem",
                       default_scenario_path().read_text(), count=1, flags=re.M)
-        sys.stdout.write(text)
+        if _STDOUT_CLOSED:
+            raise InputError("standard output is closed: give a file name, or redirect it "
+                             "(octopod init - > scenario.toml)", file="command line",
+                             key="FILE", value="-")
+        try:
+            sys.stdout.write(text)
+            sys.stdout.flush()
+        except BrokenPipeError:
+            raise                           # (main's: the reader went away)
+        except OSError as e:
+            # (a full disk behind the redirection: audit 9, an internal error)
+            raise InputError(f"cannot write the scenario to standard output "
+                             f"({e.strerror or e}): give a file name, or redirect it elsewhere",
+                             file="command line", key="FILE", value="-") from None
         return 0
     target = Path(args.file)
     if target.is_symlink():
@@ -514,7 +527,25 @@ def _stdout_gone() -> bool:
         return False
 
 
+#: standard output was closed when the command started (``>&-``; audit 9)
+_STDOUT_CLOSED = False
+
+
+def _closed_streams():
+    """A closed standard output or error (``>&-``, ``2>&-``: Python's ``sys.stdout`` is None)
+    becomes the null device, so that what a command prints is dropped instead of failing
+    (audit 9: a traceback and status 1 after a correct one-line error); ``init -`` refuses a
+    closed standard output (:data:`_STDOUT_CLOSED`)."""
+    global _STDOUT_CLOSED
+    for name in ("stdout", "stderr"):
+        if getattr(sys, name) is None:
+            setattr(sys, name, open(os.devnull, "w"))
+            if name == "stdout":
+                _STDOUT_CLOSED = True
+
+
 def main(argv=None) -> int:
+    _closed_streams()
     try:
         args = parser().parse_args(argv)
     except KeyboardInterrupt:
@@ -583,7 +614,7 @@ def entry():
         for f in (sys.stdout, sys.stderr):
             try:
                 f.flush()
-            except (OSError, ValueError):
+            except (OSError, ValueError, AttributeError):   # (None: closed, audit 9)
                 pass
         os._exit(code)
     sys.exit(code)
