@@ -344,3 +344,13 @@ def test_init_dash_to_a_full_disk_is_one_line():
     assert r.stderr.strip().splitlines() == [
         "octopod: error: command line, key 'FILE', value '-': cannot write the scenario to "
         "standard output (No space left on device): give a file name, or redirect it elsewhere"]
+
+
+def test_a_horizontal_surface_set_on_the_command_line_is_blamed_on_its_set(capsys):
+    """Audit 9: ``--set surface.f`` giving a horizontal normal was blamed on the scenario file
+    (or ``<default scenario>``), whose own surface.f is fine."""
+    for cmd in (["check", DEFAULT, "--rate", "5"], ["run", "--rate", "5", "--no-plots"]):
+        assert main([*cmd, "--set", 'surface.f="x"']) == 2
+        line = _one_line_error(capsys.readouterr().err)
+        assert line.startswith("octopod: error: command line, key '--set surface.f', value 'x': "
+                               "the surface normal at the start of the path"), line

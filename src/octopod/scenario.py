@@ -548,9 +548,11 @@ def geometry_of(sc: Scenario):
                 "path.z or path.gamma", key="path.gamma", value=list(sc.gamma))
     n = np.linalg.norm(gz)
     if not np.isfinite(n) or n < 1e-12 or abs(gz[2]) < 1e-9 * n:
-        raise PathError("the surface normal at the start of the path is not defined or is "
-                        "horizontal: cannot tell which side the robot stands on",
-                        file=sc.source, key="surface.f", value=sc.surface_f)
+        # (named as the others: the file, or --set surface.f where that set it; audit 9)
+        with naming_the_file(sc):
+            raise PathError("the surface normal at the start of the path is not defined or "
+                            "is horizontal: cannot tell which side the robot stands on",
+                            key="surface.f", value=sc.surface_f)
     surface = Surface(f, side=float(np.sign(gz[2])))
     curve = Curve(surface, x, y, z)
     with naming_the_file(sc):
