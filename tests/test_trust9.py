@@ -354,3 +354,24 @@ def test_a_horizontal_surface_set_on_the_command_line_is_blamed_on_its_set(capsy
         line = _one_line_error(capsys.readouterr().err)
         assert line.startswith("octopod: error: command line, key '--set surface.f', value 'x': "
                                "the surface normal at the start of the path"), line
+
+
+def test_check_tests_the_no_load_speed_without_the_constrained_solvers_torques(tmp_path,
+                                                                             capsys):
+    """Audit 9: with the "friction" solver check left the DC line untested and said "ok"
+    where the run's dc_line failed above the no-load speed, which needs no torque to know."""
+    slow = _robot_with(tmp_path, "[limits.tau19]\nstall_torque = 100.0\nno_load_speed = 0.001\n")
+    assert main(["check", str(slow), "--set", "dynamics.solver=friction"]) == 0
+    out = capsys.readouterr().out
+    assert ": infeasible (actuator_limits): " in out.splitlines()[0], out
+    assert "    tau19.no_load_speed: FAIL: worst " in out and " against 0.001 rad/s" in out
+    assert "not tested by check (tau19.dc_line)" in out
+    # with the min-norm solver the whole line is checked, as the run does (no extra check)
+    assert main(["check", str(slow)]) == 0
+    out = capsys.readouterr().out
+    assert "tau19.dc_line: FAIL" in out and "no_load_speed:" not in out
+    fast = _robot_with(tmp_path, "[limits.tau19]\nstall_torque = 100.0\nno_load_speed = 50.0\n")
+    assert main(["check", str(fast), "--set", "dynamics.solver=friction"]) == 0
+    out = capsys.readouterr().out
+    assert ': ok (torque limits not tested: solver "friction"): ' in out.splitlines()[0], out
+    assert "    tau19.no_load_speed: pass: " in out

@@ -422,6 +422,12 @@ class ActuatorRequirements:
                     continue
                 if self.design is None and q != "max_speed":
                     self.untested.append(f"{a}.{q}")
+                    if q == "dc_line":
+                        # without torques, the line's speed part still: no motor turns faster
+                        # than its no-load speed, whatever the torque (audit 9: check said
+                        # "ok" where the run's dc_line failed above the no-load speed)
+                        self.checks[f"{a}.no_load_speed"] = _Check(f"{a}.no_load_speed",
+                                                                   "rad/s", 1.0)
                 else:
                     self.checks[f"{a}.{q}"] = _Check(f"{a}.{q}", unit, 1.0,
                                                      run_level=q == "rms_torque")
@@ -498,7 +504,8 @@ class ActuatorRequirements:
         at, ar = None if tau is None else np.abs(tau), np.abs(rate)
         one = np.ones_like(ar)
         for q, value, limit in (("peak_torque", at, al.peak_torque),
-                                ("max_speed", ar, al.max_speed)):
+                                ("max_speed", ar, al.max_speed),
+                                ("no_load_speed", ar, al.no_load_speed)):
             if f"{a}.{q}" in self.checks:
                 L = limit[None] * one
                 self.checks[f"{a}.{q}"].add(t, value / L, value, L, value - L)
