@@ -82,6 +82,7 @@ def test_writer_thread_writes_every_row_in_order(tmp_path, fmt):
                 "leg1_contact": (np.arange(s, s + 100) % 3 == 0).astype(np.int8)}
         parts.append(part)
         w.write(part)
+    w.flush()                                        # (the run's: flush, then close)
     w.close()
     assert w.seconds > 0
     if fmt == "parquet":

@@ -190,10 +190,16 @@ class TableWriter:
                                                                     schema=self.schema))
         self._pending, self._rows = [], 0
 
+    def flush(self):
+        """Hand the rows still pending to the writer thread, without waiting for it (the run
+        flushes both of its writers, then closes them: their last row groups are encoded at
+        once, on two cores; issue 12); :meth:`close` waits."""
+        if self.fmt == "parquet":
+            self._flush()
+
     def close(self):
         try:
-            if self.fmt == "parquet":
-                self._flush()
+            self.flush()
             self._wait()
         finally:
             self._thread.shutdown(wait=True)

@@ -266,6 +266,8 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         progress(f"kinematics and dynamics: done ({n} samples)", done=True)
         # the writer threads end before the figure processes are forked (a fork while a
         # thread holds a lock could hang the child)
+        results.flush()
+        reactions.flush()
         results.close()
         reactions.close()
         if plots:                           # drawn in the background from here on (issue 12)
