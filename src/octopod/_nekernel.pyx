@@ -633,7 +633,8 @@ def module_blocks(const double[:, :, :, :] R, const double[:, :, :, :] Rd,
     """The modules' part of :func:`octopod.dynamics.assemble` (:func:`octopod.dynamics.
     module_blocks` is its NumPy twin), sample by sample: from the modules' rotation jets R, Ṙ, R̈
     (n, M, 3, 3) and centre accelerations p̈ (n, M, 3), fills mod (n, M, 12) with g, ω, α and a
-    in each module's body axes ([ω]× = Ṙ Rᵀ, [α]× = R̈ Rᵀ + Ṙ Ṙᵀ, rotations.angular_from_rotation_jet),
+    in each module's body axes ([ω]× = Ṙ Rᵀ, [α]× = R̈ Rᵀ + Ṙ Ṙᵀ:
+    rotations.angular_from_rotation_jet),
     b_mod (n, 6M, 2) with each module's −(gravity) and −(gravity + inertia) wrench, and D
     (n, 12, 6) with the spherical joint's blocks −Q(I, s1) and Q(R2ᵀR1, s2): two modules."""
     cdef Py_ssize_t n = R.shape[0], s

@@ -4,8 +4,8 @@
 sample in compiled code (the per-leg elimination, the per-leg Cholesky change of variables, the
 reduced normal equations formed leg by leg and the expansion — ``_nekernel.pyx`` says how);
 :func:`assemble` is :func:`octopod.dynamics.assemble` with the legs' blocks (forward pass, Q blocks,
-gravity and inertia wrenches) and the modules' part (:func:`module_blocks`) by the kernel. The NumPy code of :mod:`octopod.dynamics` is their
-tested reference twin (``kernel=False``). ``AVAILABLE`` is False only where the extension was not
+gravity and inertia wrenches) and the modules' part (:func:`module_blocks`) by the kernel. The
+NumPy code of :mod:`octopod.dynamics` is their tested reference twin (``kernel=False``). ``AVAILABLE`` is False only where the extension was not
 built (then dynamics uses NumPy); the tests require it (``pip install -e .`` builds it; in a
 source tree, ``python setup.py build_ext --inplace``).
 """

@@ -791,7 +791,8 @@ def _is_sweep_lock(path: Path) -> bool:
         return False
     try:
         import stat
-        return stat.S_ISREG(os.fstat(fd).st_mode) and _is_sweep_lock_text(os.pread(fd, _LOCK_MAX + 1, 0))
+        return stat.S_ISREG(os.fstat(fd).st_mode) and \
+            _is_sweep_lock_text(os.pread(fd, _LOCK_MAX + 1, 0))
     finally:
         os.close(fd)
 
