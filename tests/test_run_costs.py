@@ -196,6 +196,14 @@ def test_started_is_called_once_while_the_first_chunks_are_computed(jobs, monkey
 
     def fail():
         raise Boom("set-up")
+    import time
+    before = {p.pid for p in mp.active_children()}     # (other tests' may still be ending)
     with pytest.raises(Boom):
         list(P.run_chunks(plan, jobs=jobs, chunk=100, started=fail))
-    assert mp.active_children() == []
+    # the workers this call started, killed and gone (within a bound: a loaded machine reaps
+    # them late; the first fresh-clone CI of the ninth session saw one still listed)
+    deadline = time.monotonic() + 20
+    while [p for p in mp.active_children() if p.pid not in before] and \
+            time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert [p for p in mp.active_children() if p.pid not in before] == []
