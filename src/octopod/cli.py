@@ -148,8 +148,8 @@ def _solver_notes(sc, summary) -> list:
     if sc.solver not in ("friction", "torque"):
         return []
     notes = []
-    need = summary.get("friction_needed", {}).get("static")
-    if sc.cone == "pyramid" and isinstance(need, float) and sc.friction < math.sqrt(2) * need:
+    need = _pyramid_short(sc, summary)
+    if need is not None:
         # (also where the exact cone fails: the pyramid then needs up to √2 × more, found by a
         # second audit)
         sure = math.sqrt(2) * need
@@ -164,6 +164,15 @@ def _solver_notes(sc, summary) -> list:
                      f"{sc.min_normal_force:g} N (the run's {sc.solver} solver does: every "
                      "stance foot must carry it at every sample)")
     return notes
+
+
+def _pyramid_short(sc, summary):
+    """The static μ the exact cone needs where the scenario's inscribed pyramid
+    (``dynamics.cone = "pyramid"``) may hold too little of it (μ < √2 × that), else None."""
+    need = summary.get("friction_needed", {}).get("static")
+    if sc.cone == "pyramid" and isinstance(need, float) and sc.friction < math.sqrt(2) * need:
+        return need
+    return None
 
 
 def cmd_check(args, progress):
@@ -233,11 +242,10 @@ def _untested(sc, sizing, summary) -> str:
     the exact cone needs (:func:`_solver_notes`) under a constrained solver, e.g. ' (torque
     limits not tested: solver "friction")'; "" when check tested every limit."""
     constrained = sc.solver in ("friction", "torque")
-    need = summary.get("friction_needed", {}).get("static")
     what = (["torque limits"] if sizing and sizing.untested else []) + \
         (["dynamics.min_normal_force"] if constrained and sc.min_normal_force > 0 else []) + \
-        (['dynamics.cone = "pyramid"'] if constrained and sc.cone == "pyramid"
-         and isinstance(need, float) and sc.friction < math.sqrt(2) * need else [])
+        (['dynamics.cone = "pyramid"'] if constrained and _pyramid_short(sc, summary) is not None
+         else [])
     return f" ({' and '.join(what)} not tested: solver \"{sc.solver}\")" if what else ""
 
 
