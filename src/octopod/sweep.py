@@ -790,11 +790,16 @@ def _is_sweep_lock(path: Path) -> bool:
     except OSError:
         return False
     try:
-        import stat
-        return stat.S_ISREG(os.fstat(fd).st_mode) and \
-            _is_sweep_lock_text(os.pread(fd, _LOCK_MAX + 1, 0))
+        return _is_sweep_lock_fd(fd)
     finally:
         os.close(fd)
+
+
+def _is_sweep_lock_fd(fd: int, st=None) -> bool:
+    """:func:`_is_sweep_lock` of an open file (``st``: its ``fstat``, if taken already)."""
+    import stat
+    st = os.fstat(fd) if st is None else st
+    return stat.S_ISREG(st.st_mode) and _is_sweep_lock_text(os.pread(fd, _LOCK_MAX + 1, 0))
 
 
 #: ``os.O_TMPFILE`` where the system has it (Linux): a lock file made nameless, locked and
@@ -932,8 +937,7 @@ class _FolderClaim:
                     empty += 1
                     time.sleep(0.05)
                     continue
-                if not (stat.S_ISREG(st.st_mode)
-                        and _is_sweep_lock_text(os.pread(fd, _LOCK_MAX + 1, 0))):
+                if not _is_sweep_lock_fd(fd, st):
                     os.close(fd)
                     raise self._not_ours()
                 # a killed sweep's, unlocked: removed while locked (no other sweep takes it
