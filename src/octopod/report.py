@@ -55,7 +55,8 @@ import numpy as np
 
 from .errors import InputError, PathError
 
-__all__ = ["REPORT_NAME", "MAX_FRAMES", "PLOT_POINTS", "FRAME_JOINTS", "RunData", "load_run",
+__all__ = ["REPORT_NAME", "MAX_FRAMES", "PLOT_POINTS", "FRAME_JOINTS", "RunData", "ReportRows",
+           "load_run",
            "frame_indices", "plot_indices", "scene_frames", "report_data", "render", "write_report"]
 
 REPORT_NAME = "report.html"
@@ -212,11 +213,81 @@ def _read_columns(path: Path, columns, rows=None) -> dict:
 def plot_indices(n: int, points: int = PLOT_POINTS) -> np.ndarray:
     """The samples drawn in the 2D plots: every ``ceil(n / points)``-th and the last."""
     stride = max(1, math.ceil(n / points))
-    return np.unique(np.r_[np.arange(0, n, stride), n - 1])
+    idx = np.arange(0, n, stride)
+    # (not np.unique: NumPy 2.4's imports numpy.ma, 0.03 s of the run's report)
+    return idx if not len(idx) or idx[-1] == n - 1 else np.r_[idx, n - 1]
 
 
-def load_run(folder) -> RunData:
-    """Read a run folder; a folder that is not a run raises :class:`InputError` naming it."""
+def _union(n: int, *samples) -> np.ndarray:
+    """The samples in any of ``samples`` (each within 0 ... n − 1), increasing, each once: as
+    ``np.union1d`` (which imports numpy.ma through np.unique, :func:`plot_indices`)."""
+    keep = np.zeros(n, bool)
+    for s in samples:
+        keep[s] = True
+    return np.flatnonzero(keep)
+
+
+class ReportRows:
+    """The results columns a report reads (:func:`_wanted`) at the samples it reads them
+    (:func:`frame_indices`, :func:`plot_indices`), gathered chunk by chunk while ``octopod run``
+    computes, so that the run's report is built without reading its results table back
+    (issue 12: 0.2 s of a 1 kHz run; :func:`load_run` with ``gathered``).  Kept per chunk: every
+    sample's ``t`` and contact flags, and the columns at a superset of the rows read — the
+    frames' and plots' regular samples, every contact change and the sample before it, and each
+    chunk's first and last sample (a change at a chunk's border) —, cut to the report's rows by
+    :meth:`columns` once the run's contact flags are all known.  Chunks may come in any order.
+    The page is byte for byte the one built from the files (``tests/test_report.py``)."""
+
+    def __init__(self, n: int, names, robot):
+        self.n, self.legs = int(n), robot.n_legs
+        self.names = list(names)                    # the results table's columns
+        self.wanted = _wanted(self.names, robot)
+        self.strides = (max(1, math.ceil(n / MAX_FRAMES)), max(1, math.ceil(n / PLOT_POINTS)))
+        self.t = np.full(self.n, np.nan)
+        self.flags = np.full((self.n, self.legs), np.nan)
+        self.parts = []                             # (samples kept, {name: values there})
+
+    def add(self, start: int, res):
+        """The chunk of results columns ``res`` (a dict or ``pipeline.Columns``) of the samples
+        ``start``, ``start + 1``, ..."""
+        t = np.asarray(res["t"])
+        m = len(t)
+        if not m:
+            return
+        flags = np.stack([np.asarray(res[f"leg{i}_contact"]) for i in range(1, self.legs + 1)],
+                         1)
+        self.t[start:start + m] = t
+        self.flags[start:start + m] = flags
+        idx = np.arange(start, start + m)
+        keep = (idx % self.strides[0] == 0) | (idx % self.strides[1] == 0)
+        keep[[0, -1]] = True
+        change = np.flatnonzero((flags[1:] != flags[:-1]).any(axis=1)) + 1
+        keep[change] = keep[change - 1] = True
+        k = np.flatnonzero(keep)
+        self.parts.append((idx[k], {name: np.asarray(res[name])[k] for name in self.wanted}))
+
+    def first(self) -> dict:
+        """``t`` and the contact flags of every sample, as :func:`_read_columns` reads them."""
+        return {"t": self.t, **{f"leg{i}_contact": self.flags[:, i - 1]
+                                for i in range(1, self.legs + 1)}}
+
+    def columns(self, rows) -> dict:
+        """The wanted columns at the samples ``rows`` (increasing, each one kept), as
+        :func:`_read_columns` reads them (float)."""
+        kept = np.concatenate([k for k, _ in self.parts])
+        order = np.argsort(kept, kind="stable")
+        at = order[np.searchsorted(kept[order], rows)]
+        if not np.array_equal(kept[at], rows):
+            raise ValueError("ReportRows: a row the report reads was not kept")
+        return {name: np.concatenate([v[name] for _, v in self.parts])[at].astype(float)
+                for name in self.wanted}
+
+
+def load_run(folder, gathered: ReportRows | None = None) -> RunData:
+    """Read a run folder; a folder that is not a run raises :class:`InputError` naming it.
+    ``gathered``: the results columns as the run computed them (:class:`ReportRows`, the run's
+    own report), instead of reading them back from its results table; the folder's other files
+    are read, and every check made, all the same."""
     from .model import load_robot
     folder = Path(folder)
     if not folder.is_dir():
@@ -243,16 +314,18 @@ def load_run(folder) -> RunData:
     robot = load_robot(folder / "robot.toml")
     tables = _check_summary(summary, folder / "summary.json", robot)
     try:
-        names = _column_names(res)
+        names = _column_names(res) if gathered is None else gathered.names
     except (OSError, ValueError) as e:
         raise InputError(f"cannot read the results table ({e})", file=str(res)) from None
     legs = range(1, robot.n_legs + 1)
     _check_columns(names, res, robot, _run_mode(scenario, folder), summary)
-    first = _read_columns(res, ["t"] + [f"leg{i}_contact" for i in legs])
+    first = (_read_columns(res, ["t"] + [f"leg{i}_contact" for i in legs]) if gathered is None
+             else gathered.first())
     t = first["t"]
     contact = _check_samples(first, res, robot, summary)
-    rows = np.union1d(frame_indices(len(t), contact), plot_indices(len(t)))
-    columns = _read_columns(res, _wanted(names, robot), rows)
+    rows = _union(len(t), frame_indices(len(t), contact), plot_indices(len(t)))
+    columns = (_read_columns(res, _wanted(names, robot), rows) if gathered is None
+               else gathered.columns(rows))
     _check_finite(columns, rows, t, res, robot)
     return RunData(folder=folder, t=t, contact=contact, rows=rows, columns=columns,
                    summary=summary, scenario_text=scenario_text, scenario=scenario,
@@ -575,13 +648,15 @@ def footholds(run: RunData) -> np.ndarray:
 
 
 def _rounded(a, decimals):
-    """A JSON-ready nested list, NaN as null."""
+    """A JSON-ready (nested) list, NaN and ±inf as null: one rounding and one ``tolist`` of the
+    whole array (per row, 4 083 calls at 1 kHz, it was 0.11 s of the report, issue 12)."""
     a = np.round(np.asarray(a, float), decimals)
-    if a.ndim != 1:
-        return [_rounded(r, decimals) for r in a]
-    if np.isfinite(a).all():                    # (most series: no element to replace)
+    finite = np.isfinite(a)
+    if finite.all():                            # (most series: no element to replace)
         return a.tolist()
-    return [None if not math.isfinite(v) else v for v in a.tolist()]
+    out = a.astype(object)
+    out[~finite] = None
+    return out.tolist()
 
 
 def _series(columns, names, idx):
@@ -617,7 +692,7 @@ def report_data(run: RunData) -> dict:
         math.ceil((hi[k] - lo[k] + 2 * margin) / SURFACE_STEP) + 1, 20, SURFACE_MAX)))
         for k in (0, 1))
     GX, GY = np.meshgrid(gx, gy)
-    GZ = surface_z(f, GX, GY, z0=float(np.nanmedian(path[:, 2])))
+    GZ = surface_z(f, GX, GY, z0=_nanmedian(path[:, 2]))
     zlo = float(np.nanmin(np.r_[GZ.ravel(), lo[2]])) if np.isfinite(GZ).any() else float(lo[2])
     pidx = plot_indices(n)
     L = run.robot.n_legs
@@ -631,9 +706,9 @@ def report_data(run: RunData) -> dict:
         "name": summary.get("scenario", run.scenario.get("name", "")),
         "frames": {
             "t": _rounded(t[idx], 9), "sample": idx.tolist(),
-            "points": [_rounded(p.ravel(), DECIMALS_M) for p in pts],
-            "centers": [_rounded(c.ravel(), DECIMALS_M) for c in sc["centers"]],
-            "joint": [_rounded(j, DECIMALS_M) for j in sc["joint"]],
+            "points": _rounded(pts.reshape(len(pts), -1), DECIMALS_M),
+            "centers": _rounded(sc["centers"].reshape(len(pts), -1), DECIMALS_M),
+            "joint": _rounded(sc["joint"], DECIMALS_M),
             "contact": ["".join("1" if v else "0" for v in row) for row in contact[idx]],
         },
         "joints": list(FRAME_JOINTS),
@@ -653,6 +728,16 @@ def report_data(run: RunData) -> dict:
         "duration": float(t[-1]),
         "layout": _layout(run.robot),
     }
+
+
+def _nanmedian(a) -> float:
+    """``float(np.nanmedian(a))`` of a 1-D array (NaN if it holds no number), without NumPy's
+    median, which imports numpy.ma (0.03 s of the run's report, issue 12)."""
+    v = np.sort(np.asarray(a, float)[~np.isnan(a)])
+    if not len(v):
+        return math.nan
+    k = len(v) // 2
+    return float(v[k]) if len(v) % 2 else float((v[k - 1] + v[k]) / 2)
 
 
 def _drawable(series: dict, summary: dict):
@@ -1054,9 +1139,34 @@ def render(run: RunData, data: dict) -> str:
     return "".join(render_parts(run, data))
 
 
+def _payload(data: dict) -> str:
+    """``data`` as the page's JSON block: compact, ``<`` escaped (no ``</script>`` inside).
+    Encoded by orjson, 12× ``json.dumps`` on the default run's 4.7 MB at 1 kHz (0.024 s against
+    0.29, issue 12); the same values (``tests/test_report.py`` parses both): numbers as
+    shortest round-trip decimals either way (orjson writes ``1e-05`` as ``0.00001``), NaN as
+    ``null`` (there is none: :func:`_rounded`), text as UTF-8 rather than ``\\u`` escapes."""
+    import orjson
+    return orjson.dumps(data, option=orjson.OPT_SERIALIZE_NUMPY).decode("utf-8") \
+        .replace("<", "\\u003c")
+
+
+def _plotlyjs() -> str:
+    """plotly.js as Plotly's PyPI package bundles it: ``plotly.offline.get_plotlyjs()``'s text,
+    read from the same file (``plotly/package_data/plotly.min.js``) without importing plotly
+    (0.05 s of the run's report, issue 12; ``tests/test_report_rows.py`` compares them)."""
+    import importlib.util
+    spec = importlib.util.find_spec("plotly")
+    locations = list(spec.submodule_search_locations or []) if spec is not None else []
+    for folder in locations:
+        path = Path(folder) / "package_data" / "plotly.min.js"
+        if path.is_file():
+            return path.read_bytes().decode("utf-8")
+    from plotly.offline import get_plotlyjs         # (another layout: as Plotly reads it)
+    return get_plotlyjs()
+
+
 def render_parts(run: RunData, data: dict):
     """The page in pieces (written one after the other: no copy of the whole page in memory)."""
-    from plotly.offline import get_plotlyjs
     s = run.summary
     title, header, rows = run.actuator_table
     warnings = s.get("warnings") or []
@@ -1076,7 +1186,7 @@ def render_parts(run: RunData, data: dict):
             + "</ul>") if warnings else ""
     legs = "".join(f'<option value="{i}">leg {i}</option>'
                    for i in range(1, data["layout"]["n_legs"] + 1))
-    payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("<", "\\u003c")
+    payload = _payload(data)
     name = html.escape(str(data["name"]))
     na = data.get("not_drawn")
     na = "" if not na else (
@@ -1088,7 +1198,7 @@ def render_parts(run: RunData, data: dict):
 <title>octopod report: {name}</title>
 <style>{_CSS}</style>
 <script type="text/javascript">"""
-    yield get_plotlyjs()
+    yield _plotlyjs()
     yield f"""</script>
 </head><body>
 <h1>octopod run: {name}</h1>
@@ -1130,16 +1240,17 @@ def render_parts(run: RunData, data: dict):
 """
 
 
-def write_report(folder, out=None, *, final=None) -> Path:
+def write_report(folder, out=None, *, final=None, gathered: ReportRows | None = None) -> Path:
     """Build ``report.html`` of the run in ``folder`` (atomically: a temporary file in the same
     folder renamed over it; nothing else is written).  Returns its path.
 
     ``final``: where the report ends up when ``folder`` is a run's temporary folder
     (:class:`~octopod.results.OutputFolder`, ``octopod run``): a report that cannot be written
     (a full disk) is then an error naming that path and the key ``--out``, as the run's other
-    output errors, not the hidden temporary path, which is removed with the run (audit 8)."""
+    output errors, not the hidden temporary path, which is removed with the run (audit 8).
+    ``gathered``: the run's results columns as it computed them (:func:`load_run`)."""
     folder = Path(folder)
-    run = load_run(folder)
+    run = load_run(folder, gathered)
     parts = render_parts(run, report_data(run))
     target = Path(out) if out is not None else folder / REPORT_NAME
     try:

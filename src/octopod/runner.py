@@ -243,6 +243,9 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         # one gait cycle at full rate, for the zoomed figures (issue 11)
         window = cycle_window(sc, plan.gait)
         cycle_buf = WindowBuffer(plan.t, *window)
+        if report:                          # the report's columns kept as computed (issue 12)
+            from .report import ReportRows
+            report_rows = ReportRows(n, result_columns(sc.mode, *layout), robot)
         stage = dict(plan.stage_seconds)
         warnings = sampling_warnings(plan)
         # the chunks' columns lent from the workers' slots for as long as the writers keep them
@@ -259,6 +262,8 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
                 c.add(start, res, st)
             plots_buf.add(start, res)
             cycle_buf.add(start, res)
+            if report:
+                report_rows.add(start, res)
             warnings += st["warnings"]
             for k, v in secs.items():
                 stage[k] = stage.get(k, 0.0) + v
@@ -340,7 +345,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             from .report import write_report
             # (an error names the final report.html and --out, not the temporary folder)
             write_report(folder.path("summary.json").parent,
-                         final=folder.target / "report.html")
+                         final=folder.target / "report.html", gathered=report_rows)
             progress("report: report.html written", done=True)
         if drawing is not None:
             f0 = time.perf_counter()
