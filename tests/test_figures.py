@@ -107,7 +107,7 @@ def test_another_matplotlib_draws_the_plain_way_the_same_pictures(inputs, tmp_pa
 
 
 def test_the_written_pngs_carry_the_metadata_of_savefig(inputs, tmp_path):
-    """Our PNG writer (unfiltered rows, zlib level 1): a valid PNG read by Pillow, the same
+    """Our PNG writer (unfiltered rows, deflate level 1): a valid PNG read by Pillow, the same
     resolution and software text as matplotlib's ``savefig``; RGB when opaque."""
     import PIL.Image
     data, gait, kw, ref = inputs
@@ -120,6 +120,30 @@ def test_the_written_pngs_carry_the_metadata_of_savefig(inputs, tmp_path):
             assert b.info["Software"] == a.info["Software"] and "Matplotlib" in b.info["Software"]
             assert np.allclose(b.info["dpi"], a.info["dpi"]) and round(b.info["dpi"][0]) == 80
             assert np.array_equal(np.asarray(b), np.asarray(a.convert("RGB")))
+
+
+def test_the_pngs_deflate_inflates_to_the_rows_with_isal_or_zlib(monkeypatch):
+    """``_deflate`` (ISA-L where installed, else zlib): zlib-format data that inflates to the
+    rows given, both ways; on this machine (x86-64) ISA-L is installed and used."""
+    import builtins
+    import zlib
+    rows = np.zeros((384, 1 + 800 * 3), np.uint8)
+    rows[:, 1:] = 255
+    rows[100:110, 200:1900] = np.arange(1700) % 251
+    data = rows.tobytes()
+    fast = figures._deflate(data)
+    assert zlib.decompress(fast) == data and len(fast) < len(data) / 20
+    import isal.isal_zlib
+    assert fast == isal.isal_zlib.compress(data, 1)
+    real = builtins.__import__
+
+    def no_isal(name, *a, **k):
+        if name.startswith("isal"):
+            raise ImportError(name)
+        return real(name, *a, **k)
+    monkeypatch.setattr(builtins, "__import__", no_isal)
+    plain = figures._deflate(data)
+    assert plain == zlib.compress(data, 1) and zlib.decompress(plain) == data
 
 
 def test_the_comparison_sees_a_changed_picture(inputs, tmp_path):

@@ -652,6 +652,17 @@ class _Canvas(FigureCanvasAgg):
         return self.renderer
 
 
+def _deflate(data: bytes) -> bytes:
+    """zlib-format deflate of ``data`` at level 1: by ISA-L (``isal``, 5.6× zlib's level 1 here:
+    0.88 against 4.94 ms per figure, 4 % larger; issue 12) where its wheel is installed
+    (x86-64, ARM64: pyproject.toml), else by zlib — the same bytes once inflated."""
+    try:
+        from isal import isal_zlib
+    except ImportError:
+        return zlib.compress(data, 1)
+    return isal_zlib.compress(data, 1)
+
+
 def _png_chunk(kind: bytes, body: bytes) -> bytes:
     return struct.pack(">I", len(body)) + kind + body + \
         struct.pack(">I", zlib.crc32(body, zlib.crc32(kind)))
@@ -660,7 +671,7 @@ def _png_chunk(kind: bytes, body: bytes) -> bytes:
 def _write_png(canvas, path, dpi):
     """The canvas's pixels as PNG with the metadata and resolution ``savefig`` writes, in RGB
     when every pixel is opaque (a quarter less to compress), the rows unfiltered and deflated
-    at zlib level 1.  Not Pillow's writer: it tries every PNG filter on every row, half of its
+    at level 1 (:func:`_deflate`).  Not Pillow's writer: it tries every PNG filter on every row, half of its
     time (measured 13 ms per figure against 6, for the same file size), and has no option to
     choose one."""
     rgba = np.asarray(canvas.buffer_rgba())
@@ -676,7 +687,7 @@ def _write_png(canvas, path, dpi):
         _png_chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2 if opaque else 6, 0, 0, 0)),
         _png_chunk(b"tEXt", b"Software\0" + software.encode("latin-1")),
         _png_chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)),
-        _png_chunk(b"IDAT", zlib.compress(rows, 1)),
+        _png_chunk(b"IDAT", _deflate(rows)),
         _png_chunk(b"IEND", b"")]))
 
 
