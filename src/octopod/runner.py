@@ -197,8 +197,9 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
     it is (``done``: the last line of a stage); a function of one argument, ``progress(text)``
     such as ``print``, is told the text alone (:func:`progress_function`).  An existing ``out`` is replaced only if it is an earlier run's folder
     and ``force`` is given (:class:`~octopod.results.OutputFolder`).  With ``report``, the
-    interactive ``report.html`` (:mod:`octopod.report`) is built from the folder's files before
-    it is committed.
+    interactive ``report.html`` (:mod:`octopod.report`) is built before the folder is committed,
+    from its files and the results columns kept as computed (:class:`~octopod.report.ReportRows`;
+    the same page as ``octopod report`` of the folder).
     Bad input raises :class:`~octopod.errors.InputError`; nothing is left behind on failure."""
     wall0 = time.perf_counter()
     if fmt not in ("csv", "parquet"):
