@@ -4,7 +4,9 @@
 
 The report is built from the files of a run folder alone (``results.csv`` or ``.parquet``,
 ``summary.json``, ``scenario.toml``, ``robot.toml``), so ``octopod report`` rebuilds it from an old
-run and ``octopod run`` writes it with the same code, into its temporary folder before the commit.
+run and ``octopod run`` writes it with the same code, into its temporary folder before the commit —
+the run with the results columns it kept as it computed them (:class:`ReportRows`) in place of
+reading its results table back, the same page to the byte.
 Files edited by hand are checked before anything is built, each error one line naming the file
 (audit 8): ``summary.json`` against the shape a run writes (:data:`SUMMARY`, one schema walk,
 :func:`shape_error`, the key path named), the results table for every column the page reads of
