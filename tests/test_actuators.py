@@ -372,14 +372,17 @@ def test_torque_speed_figure_counts_every_sample_and_draws_the_envelope(base, tm
 
 
 def test_the_written_torque_speed_figures_are_those_of_new_figures(base, tmp_path):
-    """``finish`` draws the three figures into one Figure (its axes and colorbars kept): the
-    same pixels as each drawn into a new Figure (``figures()``), with an envelope and a legend
-    (a limit set) and without, tau19 first and its envelope gone in the next."""
+    """``finish`` draws the three figures into one Figure (its axes and colorbars kept), the
+    fast way (``figures.paint_painters``), and so do the figure processes of a run
+    (``start_figures(painters=...)``, among the other figures): the same pixels as each drawn
+    into a new Figure (``figures()``) and saved by ``save_figures``, with an envelope and a
+    legend (a limit set) and without, tau19 first and its envelope gone in the next."""
     import matplotlib.image as mpimg
-    from octopod.figures import save_figures
+    from octopod.figures import save_figures, start_figures
     r, res = base
     limits = ("[limits.tau19]\npeak_torque = 15.0\nstall_torque = 20.0\nno_load_speed = 9.0\n"
               "rms_torque = 6.0\n[limits.tau2]\nmax_speed = 3.0\n")
+    data = {k: v[::40] for k, v in res.items()}          # (the other figures: a few points)
     for sub, lim in (("lim", limits), ("none", None)):
         (tmp_path / sub).mkdir()
         *_, c = _collector(tmp_path / sub, lim) if lim else _collector(tmp_path / sub)
@@ -389,10 +392,39 @@ def test_the_written_torque_speed_figures_are_those_of_new_figures(base, tmp_pat
         assert names == sorted(f"torque_speed_tau{k}.png" for k in (19, 2, 6))
         ref = save_figures(c.figures(), tmp_path / sub / "ref")
         assert ref == names
+        job = start_figures(data, None, (), tmp_path / sub / "bg", jobs=2,
+                            painters=c.figure_painters())
+        drawn, _ = job.wait()
+        assert job.names == drawn and set(names) < set(drawn)
         for name in names:
             a = mpimg.imread(tmp_path / sub / "ref" / name)
-            b = mpimg.imread(tmp_path / sub / "run" / "figures" / name)
-            assert a.shape == b.shape and np.array_equal(a, b), (sub, name)
+            assert (a[..., 3] == 1).all()           # opaque: written as RGB the fast way
+            for folder in (tmp_path / sub / "run" / "figures", tmp_path / sub / "bg"):
+                b = mpimg.imread(folder / name)[..., :3]
+                assert a[..., :3].shape == b.shape and np.array_equal(a[..., :3], b), \
+                    (sub, name, folder.name)
+
+
+def test_a_failing_painter_fails_the_wait_and_a_run_leaves_nothing(base, tmp_path, monkeypatch):
+    """An error while a figure process draws a torque–speed figure is raised by
+    ``FigureJob.wait``; the run that started it fails with it and leaves no folder."""
+    from octopod import actuators
+    from octopod.figures import start_figures
+    r, res = base
+    *_, c = _collector(tmp_path)
+    c.add(0, res, {})
+
+    def broken(*a, **kw):
+        raise RuntimeError("no torque-speed figure")
+    monkeypatch.setattr(actuators, "torque_speed_figure", broken)
+    data = {k: v[::40] for k, v in res.items()}          # (the other figures: a few points)
+    job = start_figures(data, None, (), tmp_path / "bg", jobs=2, painters=c.figure_painters())
+    with pytest.raises(RuntimeError, match="no torque-speed figure"):
+        job.wait()
+    out = tmp_path / "run"
+    with pytest.raises(RuntimeError, match="no torque-speed figure"):
+        octopod.run(None, out=out, report=False, jobs=1, overrides={"sampling.rate": 1.0})
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
 def test_a_figure_drawn_into_another_with_a_colorbar_less_is_a_new_one(tmp_path):

@@ -5,7 +5,8 @@ points; the robot file's limits checked on every sample; mechanical energy and c
 
 :class:`ActuatorRequirements` is a run collector (``runner.collectors``): ``add(start, res,
 stats)`` per chunk of results columns, ``summary()`` for ``summary.json``, ``finish(folder,
-plots)`` writes ``actuators.csv`` and the ``torque_speed_tau{2,6,19}.png`` figures, ``warnings()``
+plots)`` writes ``actuators.csv`` and (with ``plots``) the ``torque_speed_tau{2,6,19}.png``
+figures, which ``figure_painters()`` gives to the run's figure processes instead, ``warnings()``
 the limit violations for stderr.  Everything is accumulated over every sample, vectorized over
 the samples of a chunk and the eight legs; nothing is taken from the decimated plot buffer.
 
@@ -71,6 +72,7 @@ counts stay exact without knowing the range in advance.
 from __future__ import annotations
 
 import csv
+import functools
 import math
 from pathlib import Path
 
@@ -670,22 +672,27 @@ class ActuatorRequirements:
         return {f"torque_speed_{a}.png": torque_speed_figure(a, self.hist[a], self.robot, title)
                 for a in ACTUATORS}
 
+    def figure_painters(self) -> dict:
+        """The torque–speed figures to draw, by file name: ``painter(into=fig)`` draws one
+        (:func:`torque_speed_figure`), into the last one's Figure — its axes and colorbars,
+        which keep their ticks (issue 12: making the ticks was about half of these figures'
+        time).  Drawn by ``figures.paint_painters``; the run hands them to the figure processes
+        (``figures.start_figures``), the histograms being complete; the same pixels as the
+        figures of :meth:`figures` saved by ``figures.save_figures`` (tests/test_actuators.py)."""
+        title = f"{self.scenario_name}, solver {self.solver}, {_MODE_NAME[self.design]}"
+        return {f"torque_speed_{a}.png": functools.partial(torque_speed_figure, a, self.hist[a],
+                                                           self.robot, title)
+                for a in ACTUATORS}
+
     def finish(self, folder: Path, plots=True) -> list:
-        """Write ``actuators.csv`` into the run folder and, with ``plots``, the figures into
-        ``figures/``. Returns the figure names written."""
+        """Write ``actuators.csv`` into the run folder and, with ``plots``, the figures
+        (:meth:`figure_painters`) into ``figures/``, in this process. Returns the figure names
+        written.  (``octopod run`` draws the figures with the others: ``plots=False`` here.)"""
         self.write_csv(Path(folder) / "actuators.csv")
         if not plots:
             return []
-        from .figures import save_figures
-        # one Figure for the three: each drawn into the last one's axes and colorbars, which
-        # keep their ticks (issue 12: making the ticks was about half of these figures' time);
-        # the same pixels as the figures of figures() (tests/test_actuators.py)
-        title = f"{self.scenario_name}, solver {self.solver}, {_MODE_NAME[self.design]}"
-        names, fig = [], None
-        for a in ACTUATORS:
-            fig = torque_speed_figure(a, self.hist[a], self.robot, title, into=fig)
-            names += save_figures({f"torque_speed_{a}.png": fig}, Path(folder) / "figures")
-        return sorted(names)
+        from .figures import paint_painters
+        return paint_painters(self.figure_painters(), Path(folder) / "figures")
 
 
 def torque_speed_figure(actuator: str, hists, robot: Robot, title: str = "", into=None):

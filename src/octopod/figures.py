@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import contextlib
 import copy
 import functools
 import math
@@ -38,7 +39,7 @@ from .kinematics import ANGLES
 from .results import cycle_window  # noqa: F401  (the zoomed figures' window; no matplotlib)
 
 __all__ = ["make_figures", "save_figures", "write_figures", "paint_figures", "start_figures",
-           "FigureJob", "figure_names", "KINEMATIC_UNITS",
+           "paint_painters", "FigureJob", "figure_names", "KINEMATIC_UNITS",
            "cycle_window", "CYCLE_SUFFIX"]
 
 #: file-name ending of the zoomed version of a time-series figure (one gait cycle, full rate)
@@ -717,6 +718,69 @@ def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=No
     return sorted(written)
 
 
+@contextlib.contextmanager
+def _ticks_once_per_draw(fig):
+    """While ``fig`` is drawn: each axis' ticks updated and their labels measured once.
+    Matplotlib does both several times per draw and axis (for the axis itself, again to place
+    its label beside those of the axes sharing it, again for the title's place): the same
+    result each time, nothing moves within a draw (issue 12: the torque–speed figures' four
+    shared axes and two log-scale colorbars; the pixels are compared in the tests)."""
+    done, axes = {}, [a for ax in fig.axes for a in (ax.xaxis, ax.yaxis)]
+
+    def once(key, make):
+        if key not in done:
+            done[key] = make()
+        return done[key]
+    for axis in axes:
+        cls = type(axis)
+        axis._update_ticks = functools.partial(
+            lambda axis, cls: once((id(axis),), lambda: cls._update_ticks(axis)), axis, cls)
+        axis._get_ticklabel_bboxes = functools.partial(
+            lambda axis, cls, ticks, r: once(
+                (id(axis), tuple(map(id, ticks)), id(r)),
+                lambda: cls._get_ticklabel_bboxes(axis, ticks, r)), axis, cls)
+    try:
+        yield
+    finally:
+        for axis in axes:
+            del axis._update_ticks, axis._get_ticklabel_bboxes
+
+
+def paint_painters(painters: dict, folder: Path, names=None, dpi=80):
+    """Draw and save figures made by functions of their own (a collector's: the torque–speed
+    figures, ``ActuatorRequirements.figure_painters``): ``painters`` {file name: painter},
+    ``painter(into=fig)`` returns a Figure, drawn into ``fig`` — the Figure the last painter of
+    the same function (``functools.partial``'s ``func``) returned in this call, or None — where
+    it can (its axes, their ticks and colorbars kept).  The fast way as :func:`paint_figures`
+    (:class:`_TextRenderer`, :func:`_write_png`, titles placed without the search for
+    decorations above them, each axis' ticks made once per draw: :func:`_ticks_once_per_draw`);
+    the same pixels as each figure made new and saved by :func:`save_figures` (tests).  Another
+    matplotlib (:data:`FAST_FIGURES` false): :func:`save_figures`.  ``names``: a subset, in its
+    order (default: every painter's).  Returns the file names written, sorted."""
+    folder = Path(folder)
+    folder.mkdir(exist_ok=True)
+    rc = {"agg.path.chunksize": 1000}
+    if FAST_FIGURES:
+        rc["axes.titley"] = 1.0
+    last, written = {}, []
+    with matplotlib.rc_context(rc):
+        for name in painters if names is None else names:
+            painter = painters[name]
+            kind = getattr(painter, "func", painter)
+            fig = last[kind] = painter(into=last.get(kind))
+            if not FAST_FIGURES:
+                written += save_figures({name: fig}, folder, dpi)
+                continue
+            if not isinstance(fig.canvas, _Canvas):
+                _Canvas(fig)
+            fig.set_dpi(dpi)
+            with _ticks_once_per_draw(fig):
+                fig.canvas.draw()
+            _write_png(fig.canvas, folder / name, dpi)
+            written.append(name)
+    return sorted(written)
+
+
 _JOB = None
 #: the figures a drawing process keeps between its batches (:func:`_draw`)
 _PROCESS_POOL = None
@@ -732,8 +796,10 @@ os.register_at_fork(after_in_child=_forget_process_pool)
 
 def _draw(names):
     global _PROCESS_POOL
-    data, gait, modes, folder, kw = _JOB
+    data, gait, modes, folder, kw, painters = _JOB
     t0 = time.time()
+    if names and names[0] in painters:             # a batch of the painters' figures
+        return paint_painters(painters, folder, names), t0, time.time()
     _PROCESS_POOL = _PROCESS_POOL or _FigurePool()
     return paint_figures(data, gait, modes, folder, names, **kw, _pool=_PROCESS_POOL), t0, \
         time.time()
@@ -755,8 +821,10 @@ class FigureJob:
     """Figures being drawn and saved by background processes (:func:`start_figures`), while
     the caller goes on (the report, the summary)."""
 
-    def __init__(self, pool, futures, t0):
+    def __init__(self, pool, futures, t0, names=()):
         self.pool, self.futures, self.t0 = pool, futures, t0
+        #: the file names being drawn (sorted)
+        self.names = sorted(names)
 
     def wait(self):
         """The file names written and the wall seconds from the start to the last figure
@@ -778,17 +846,22 @@ class FigureJob:
 
 
 def start_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, window=None,
-                  title=None) -> FigureJob:
+                  title=None, painters=None) -> FigureJob:
     """Start drawing every figure in ``jobs`` forked processes (each reusing its figures,
     :func:`paint_figures`, in batches of :data:`BATCH`) and return at once;
     :meth:`FigureJob.wait` for them.
-    ``cycle``, ``window``, ``title``: as :func:`make_figures`."""
+    ``cycle``, ``window``, ``title``: as :func:`make_figures`.  ``painters``: more figures
+    {file name: painter}, as :func:`paint_painters` (the collectors' torque–speed figures, their
+    histograms complete: issue 12), drawn first, all in one batch (one process: one Figure for
+    them, drawn into again)."""
     global _JOB
     t0 = time.time()
+    painters = dict(painters or {})
     names = figure_names(data, modes, cycle=cycle is not None)
-    jobs = max(1, min(jobs, len(names)))
+    jobs = max(1, min(jobs, len(names) + len(painters)))
     Path(folder).mkdir(exist_ok=True)
-    _JOB = (data, gait, modes, folder, {"cycle": cycle, "window": window, "title": title})
+    _JOB = (data, gait, modes, folder, {"cycle": cycle, "window": window, "title": title},
+            painters)
     # workers leave signals to the main process and end with it (pipeline, issue 9)
     from .pipeline import _end_pool, _worker_signals
     pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"),
@@ -797,13 +870,15 @@ def start_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, win
         # the processes are all forked at the first submit, with _JOB set; each takes the
         # next batch when done with one
         order = _costly_first(names)
-        futures = [pool.submit(_draw, order[i:i + BATCH]) for i in range(0, len(order), BATCH)]
+        batches = ([list(painters)] if painters else []) + \
+            [order[i:i + BATCH] for i in range(0, len(order), BATCH)]
+        futures = [pool.submit(_draw, batch) for batch in batches]
     except BaseException:
         _end_pool(pool)
         raise
     finally:
         _JOB = None
-    return FigureJob(pool, futures, t0)
+    return FigureJob(pool, futures, t0, names + list(painters))
 
 
 def write_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, window=None,

@@ -276,7 +276,11 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             drawing = start_figures(dict(plots_buf.data(), mu=np.array([sc.friction])),
                                     plan.gait, modes, folder.path("figures"),
                                     jobs=jobs, cycle=cycle_buf.data(), window=window,
-                                    title=f"{sc.name}, solver {sc.solver}")
+                                    title=f"{sc.name}, solver {sc.solver}",
+                                    # the collectors' figures (torque–speed), theirs complete
+                                    painters={n: p for c in gather
+                                              if hasattr(c, "figure_painters")
+                                              for n, p in c.figure_painters().items()})
         # what the writer threads spent beside the computation (issue 12)
         stage["results (writer threads)"] = results.seconds + reactions.seconds
         w0 = time.perf_counter()
@@ -287,12 +291,12 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
                            f"reactions.{fmt}": reaction_columns(sc.mode, robot.n_legs)})
         figures = []
         if plots:                           # the names now, the files when drawing is done
-            from .figures import figure_names
-            figures = figure_names(plots_buf.data(), modes, cycle=cycle_buf.data() is not None)
-        for c in gather:                    # collectors that write files of their own
-            if hasattr(c, "finish"):
+            figures = list(drawing.names)
+        for c in gather:                    # collectors that write files of their own (their
+            if hasattr(c, "finish"):        # figure_painters' figures: being drawn above)
                 f0 = time.perf_counter()
-                figures = sorted(figures + (c.finish(folder.path(""), plots=plots) or []))
+                figures = sorted(figures + (c.finish(folder.path(""), plots=plots and not hasattr(
+                    c, "figure_painters")) or []))
                 if plots:
                     stage["figures"] = stage.get("figures", 0.0) + time.perf_counter() - f0
         stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0 - \
@@ -346,7 +350,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             f0 = time.perf_counter()
             drawn, seconds = drawing.wait()
             # wall seconds from the start of the drawing to its end (or to the end of the
-            # collectors' figures, drawn here meanwhile), overlapping the above, and how long
+            # collectors' files, written here meanwhile), overlapping the above, and how long
             # the run waited for them after everything else
             summary["stage_seconds"]["figures"] = round(max(seconds, finished - drawing.t0), 4)
             summary["stage_seconds"]["figures_waited"] = round(time.perf_counter() - f0, 4)
