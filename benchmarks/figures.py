@@ -5,9 +5,14 @@ the pixels of every figure compared.  The data: the decimated and the one-cycle 
 gives them to the figures (``results.PlotBuffer``, ``results.WindowBuffer``), from an earlier
 run's ``results.parquet``/``results.csv`` (``--run FOLDER``, its rate read from its
 ``scenario.toml``) or from a run of the default scenario at ``--rate`` made here without figures.
-The torque–speed figures (``actuators.py``) are not part of it.  ``--against FILE``: another
-version of ``src/octopod/figures.py`` (e.g. ``git show main:src/octopod/figures.py``) whose
-``paint_figures`` is timed too, in the same rounds ("against").  Prints JSON."""
+``--against FILE``: another version of ``src/octopod/figures.py`` (e.g. ``git show
+main:src/octopod/figures.py``) whose ``paint_figures`` is timed too, in the same rounds
+("against").  The three torque–speed figures (``actuators.py``, their histograms from the same
+results table) are timed apart ("torque_speed"): each a new Figure saved by ``savefig``
+(reference), drawn into one Figure and saved by ``savefig`` (the ninth session's
+``ActuatorRequirements.finish``), and the fast way (``figures.paint_painters``, what the figure
+processes of a run do now); the first round of each includes what a fresh process pays once
+(mathtext's parser and fonts, the colorbars' ticks).  Prints JSON."""
 
 from __future__ import annotations
 
@@ -43,7 +48,38 @@ def figure_data(folder: Path, rate: float):
         plots.add(s, part)
         cycle.add(s, part)
     data = dict(plots.data(), mu=np.array([sc.friction]))
-    return data, plan.gait, cycle.data(), window, f"{sc.name}, solver {sc.solver}", sc
+    return data, plan.gait, cycle.data(), window, f"{sc.name}, solver {sc.solver}", sc, res, plan
+
+
+def torque_speed(sc, plan, res, tmp: Path, repeat: int):
+    """The torque–speed figures of the results ``res`` three ways, ms per figure per round,
+    and the figures whose pixels differ from the reference's."""
+    import matplotlib.image as mpimg
+    from octopod.actuators import ACTUATORS, ActuatorRequirements
+    from octopod.figures import paint_painters, save_figures
+    from octopod.runner import MODE_SUFFIXES
+    c = ActuatorRequirements(sc, plan.robot, plan, MODE_SUFFIXES[sc.mode])
+    for s in range(0, len(res["t"]), 4096):
+        c.add(s, {k: np.asarray(v[s:s + 4096]) for k, v in res.items()}, {})
+    painters = c.figure_painters()
+    times = {"reference": [], "into_savefig": [], "fast": []}
+    for r in range(repeat):
+        t0 = time.perf_counter()
+        save_figures(c.figures(), tmp / "ts_reference")
+        t1 = time.perf_counter()
+        fig = None
+        for name, p in painters.items():
+            fig = p(into=fig)
+            save_figures({name: fig}, tmp / "ts_into_savefig")
+        t2 = time.perf_counter()
+        paint_painters(painters, tmp / "ts_fast")
+        t3 = time.perf_counter()
+        for k, a, b in (("reference", t0, t1), ("into_savefig", t1, t2), ("fast", t2, t3)):
+            times[k].append(round(1000 * (b - a) / len(ACTUATORS), 1))
+    differ = [f"{k}/{n}" for n in painters for k in ("into_savefig", "fast")
+              if not np.array_equal(mpimg.imread(tmp / "ts_reference" / n)[..., :3],
+                                    mpimg.imread(tmp / f"ts_{k}" / n)[..., :3])]
+    return {"ms_per_figure": times, "figures_with_other_pixels": differ}
 
 
 def main():
@@ -62,7 +98,7 @@ def main():
         folder = tmp / "run"
         octopod.run(None, out=folder, fmt="parquet", plots=False, report=False,
                     overrides={"sampling.rate": a.rate})
-    data, gait, cycle, window, title, sc = figure_data(folder, a.rate)
+    data, gait, cycle, window, title, sc, res, plan = figure_data(folder, a.rate)
     names = figure_names(data, cycle=True)
     kw = {"cycle": cycle, "window": window, "title": title}
     times = {"before": [], "after": []}
@@ -89,6 +125,7 @@ def main():
               if not np.array_equal(mpimg.imread(tmp / "before" / n)[..., :3],
                                     mpimg.imread(tmp / k / n)[..., :3])]
     size = {k: sum((tmp / k / n).stat().st_size for n in names) for k in times}
+    ts = torque_speed(sc, plan, res, tmp, a.repeat)
     ratio = [b / f for b, f in zip(times["before"], times["after"])]
     print(json.dumps({
         "benchmark": "figures", "rate_hz": sc.rate,
@@ -107,6 +144,7 @@ def main():
         "speed_up": [round(min(ratio), 2), round(max(ratio), 2)],
         "png_bytes_before": size["before"], "png_bytes_after": size["after"],
         "figures_with_other_pixels": differ,
+        "torque_speed": ts,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python "
                    f"{platform.python_version()}",
         "load_average": [round(x, 2) for x in os.getloadavg()],

@@ -90,8 +90,22 @@ def _legs_axes(ax, t, series, ylabel, title, module_of_leg):
     ax.set_xlabel("t [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
-    ax.grid(True, alpha=0.3)
+    _grid(ax)
     _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
+
+
+#: the grid of the time-series figures: ``ax.grid(True, **_GRID)``
+_GRID = {"alpha": 0.3}
+
+
+def _grid(ax):
+    """``ax.grid(True, alpha=0.3)``, unless both axes' major ticks have that grid already (a
+    kept figure's, :class:`_FigurePool`): matplotlib applies it to every tick of both axes
+    again, the same values (issue 12: ≈ 3 ms per figure)."""
+    want = {"gridOn": True, **{f"grid_{k}": v for k, v in _GRID.items()}}
+    if _POOL is None or any(axis._major_tick_kw.get(k, not v) != v
+                            for axis in (ax.xaxis, ax.yaxis) for k, v in want.items()):
+        ax.grid(True, **_GRID)
 
 
 def _legend(ax, **kw):
@@ -333,7 +347,7 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         ax.set_xlabel("t [s]")
         ax.set_ylabel("μ needed")
         ax.set_title("smallest friction coefficient that allows the motion")
-        ax.grid(True, alpha=0.3)
+        _grid(ax)
         _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
         figs["mu_required.png"] = fig
     if "stability_margins.png" in want and "stability_margin" in data:
@@ -348,7 +362,7 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         ax.set_xlabel("t [s]")
         ax.set_ylabel("margin [m]")
         ax.set_title("stability margins (static; ZMP: dynamic), > 0 inside the support polygon")
-        ax.grid(True, alpha=0.3)
+        _grid(ax)
         _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
         figs["stability_margins.png"] = fig
     return figs
