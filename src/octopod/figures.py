@@ -80,7 +80,18 @@ def _word(k: int) -> str:
 
 def _legs(data):
     """The leg numbers 1..n_legs of the results columns."""
-    return range(1, layout_of(data)[0] + 1)
+    return range(1, _layout(data)[0] + 1)
+
+
+def _layout(data):
+    """:func:`octopod.columns.layout_of` of the columns ``data``, kept by their names (the
+    figures of a run ask it of the same columns some 160 times, 0.3 ms each)."""
+    return _layout_of_names(tuple(data))
+
+
+@functools.lru_cache(maxsize=8)
+def _layout_of_names(names):
+    return layout_of(names)
 
 
 def _legs_axes(ax, t, series, ylabel, title, module_of_leg):
@@ -142,7 +153,7 @@ def _legs_figure(t, data, column, ylabel, title):
     """One axes with column ``leg{i}_<column>`` of every leg."""
     fig, ax = _fig()
     _legs_axes(ax, t, [data[f"leg{i}_{column}"] for i in _legs(data)], ylabel, title,
-               layout_of(data)[1])
+               _layout(data)[1])
     return fig
 
 
@@ -250,7 +261,7 @@ def _plain(t, data, gait, modes, want):
         for ax, c in zip(axes, "xyz"):
             _legs_axes(ax, t, [data[f"leg{i}_grf_{c}{suffix}"] for i in _legs(data)],
                        f"F{c} [N]", f"ground force on the feet, {c}, {name} analysis",
-                       layout_of(data)[1])
+                       _layout(data)[1])
             ax.axhline(0.0, color="k", linewidth=0.8, zorder=0)      # the zero line
         figs[f"grf_{name}.png"] = fig
     if "gait.png" in want:
@@ -263,7 +274,7 @@ def _plain(t, data, gait, modes, want):
 
 def _gait_figure(t, data):
     fig, ax = _fig((10, 4), reuse=False)        # its y-axis is inverted: always a new one
-    n_legs, module = layout_of(data)
+    n_legs, module = _layout(data)
     for i in range(n_legs):
         c = data[f"leg{i + 1}_contact"].astype(bool)
         edges = np.flatnonzero(np.diff(np.r_[0, c.astype(int), 0]))
@@ -332,7 +343,7 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         _legs_axes(ax, t, [data[f"leg{i}_friction_use{suffix}"] for i in _legs(data)],
                    "|f_t| / (μ f_n)", f"friction use of the stance feet "
                    f"({'dynamic' if suffix == '' else 'static'}; > 1 slips, < 0 pulls)",
-                   layout_of(data)[1])
+                   _layout(data)[1])
         ax.axhline(1.0, color="r", linewidth=1.2, label="slip (1)")
         figs[name] = fig
     if "mu_required.png" in want:
@@ -574,10 +585,13 @@ class _Recorder:
 _LAYOUTS, _GLYPHS = {}, {}
 #: font height metrics (``_TextRenderer._get_font_height_metrics``) by (font, dpi)
 _METRICS = {}
+#: a string's width, height and descent (``get_text_width_height_descent``) by (string, font,
+#: dpi, hinting): matplotlib keeps them per renderer, one per kept figure here
+_EXTENTS = {}
 # they hold fonts, which read their files through a descriptor a forked process shares with its
 # parent: a child starts with none, as matplotlib's font cache does
 os.register_at_fork(after_in_child=lambda: (_LAYOUTS.clear(), _GLYPHS.clear(),
-                                             _METRICS.clear()))
+                                             _METRICS.clear(), _EXTENTS.clear()))
 
 
 class _TextRenderer(RendererAgg):
@@ -632,6 +646,18 @@ class _TextRenderer(RendererAgg):
                                            int(height) - (top + (oy >> 6)) + buffer.shape[0],
                                            0, gc)
 
+    def get_text_width_height_descent(self, s, prop, ismath):
+        """Matplotlib's, kept for plain text by string, font, dpi and hinting
+        (:data:`_EXTENTS`): the same FreeType layout as in any other renderer."""
+        if ismath:
+            return super().get_text_width_height_descent(s, prop, ismath)
+        key = (s, prop, self.dpi, get_hinting_flag())
+        extent = _EXTENTS.get(key)
+        if extent is None:
+            extent = super().get_text_width_height_descent(s, prop, ismath)
+            _EXTENTS[(s, prop.copy(), *key[2:])] = extent      # a copy: a Text's may change
+        return extent
+
     def _get_font_height_metrics(self, prop):
         """The font's ascent, descent and line gap at this dpi, as ``Text._get_layout``
         computes them without this method (the same expressions), kept per font and size."""
@@ -681,9 +707,16 @@ def _write_png(canvas, path, dpi):
     rgba = np.asarray(canvas.buffer_rgba())
     h, w = rgba.shape[:2]
     opaque = rgba[..., 3].min() == 255
-    pixels = rgba[..., :3] if opaque else rgba
-    rows = np.zeros((h, 1 + w * pixels.shape[2]), np.uint8)     # filter byte 0: none
-    rows[:, 1:] = pixels.reshape(h, -1)
+    rows = np.empty((h, 1 + w * (3 if opaque else 4)), np.uint8)
+    rows[:, 0] = 0                                              # filter byte 0: none
+    if opaque:
+        # plane by plane: a copy of the three bytes of every four at once is 4× slower
+        # (2.1 against 0.5 ms per figure)
+        out = rows[:, 1:].reshape(h, w, 3)
+        for c in range(3):
+            out[..., c] = rgba[..., c]
+    else:
+        rows[:, 1:] = rgba.reshape(h, -1)
     ppm = int(dpi / 0.0254 + 0.5)                               # pixels per metre, as Pillow
     software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
     Path(path).write_bytes(b"".join([
