@@ -7,7 +7,8 @@ run's ``results.parquet``/``results.csv`` (``--run FOLDER``, its rate read from 
 ``scenario.toml``) or from a run of the default scenario at ``--rate`` made here without figures.
 ``--against FILE``: another version of ``src/octopod/figures.py`` (e.g. ``git show
 main:src/octopod/figures.py``) whose ``paint_figures`` is timed too, in the same rounds
-("against").  The three torque–speed figures (``actuators.py``, their histograms from the same
+("against"), and again figure by figure in turns with this one, their CPU seconds' ratio per
+round ("against_over_after_cpu_in_turns": steadier on a loaded machine).  The three torque–speed figures (``actuators.py``, their histograms from the same
 results table) are timed apart ("torque_speed"): each a new Figure saved by ``savefig``
 (reference), drawn into one Figure and saved by ``savefig`` (the ninth session's
 ``ActuatorRequirements.finish``), and the fast way (``figures.paint_painters``, what the figure
@@ -91,7 +92,9 @@ def main():
     a = ap.parse_args()
     import matplotlib.image as mpimg
     import octopod
-    from octopod.figures import figure_names, make_figures, paint_figures, save_figures
+    import octopod.figures as figures_module
+    from octopod.figures import _FigurePool, figure_names, make_figures, paint_figures, \
+        save_figures
     tmp = Path(tempfile.mkdtemp(prefix="octopod-figures-"))
     folder = a.run
     if folder is None:
@@ -121,6 +124,20 @@ def main():
             t0 = time.perf_counter()
             against.paint_figures(data, gait, ("", "_static"), tmp / "against", names, **kw)
             times["against"].append(1000 * (time.perf_counter() - t0) / len(names))
+            # and figure by figure, the two in turns (which first alternating), each keeping
+            # its figures: a load that drifts within a round weighs on both alike
+            pools, cpu = {"after": _FigurePool(), "against": against._FigurePool()}, \
+                {"after": 0.0, "against": 0.0}
+            for i, n in enumerate(names):
+                for k in (("after", "against") if i % 2 == 0 else ("against", "after")):
+                    mod = against if k == "against" else figures_module
+                    c0 = time.process_time()
+                    mod.paint_figures(data, gait, ("", "_static"), tmp / f"{k}_turns", [n],
+                                      **kw, _pool=pools[k])
+                    cpu[k] += time.process_time() - c0
+            times.setdefault("against_over_after_cpu_in_turns", []).append(
+                round(cpu["against"] / cpu["after"], 3))
+    turns = times.pop("against_over_after_cpu_in_turns", None)
     differ = [n for n in names for k in times if k != "before"
               if not np.array_equal(mpimg.imread(tmp / "before" / n)[..., :3],
                                     mpimg.imread(tmp / k / n)[..., :3])]
@@ -139,7 +156,8 @@ def main():
         **({"against": str(a.against),
             "ms_per_figure_against": [round(x, 1) for x in times["against"]],
             "against_over_after": [round(x / y, 2) for x, y in zip(times["against"],
-                                                                    times["after"])]}
+                                                                    times["after"])],
+            "against_over_after_cpu_in_turns": turns}
            if against is not None else {}),
         "speed_up": [round(min(ratio), 2), round(max(ratio), 2)],
         "png_bytes_before": size["before"], "png_bytes_after": size["after"],
