@@ -378,7 +378,8 @@ def test_the_written_torque_speed_figures_are_those_of_new_figures(base, tmp_pat
     into a new Figure (``figures()``) and saved by ``save_figures``, with an envelope and a
     legend (a limit set) and without, tau19 first and its envelope gone in the next."""
     import matplotlib.image as mpimg
-    from octopod.figures import save_figures, start_figures
+    from octopod import figures
+    from octopod.figures import paint_painters, save_figures, start_figures
     r, res = base
     limits = ("[limits.tau19]\npeak_torque = 15.0\nstall_torque = 20.0\nno_load_speed = 9.0\n"
               "rms_torque = 6.0\n[limits.tau2]\nmax_speed = 3.0\n")
@@ -396,10 +397,15 @@ def test_the_written_torque_speed_figures_are_those_of_new_figures(base, tmp_pat
                             painters=c.figure_painters())
         drawn, _ = job.wait()
         assert job.names == drawn and set(names) < set(drawn)
+        # with another matplotlib than the fast way's: savefig, the same pictures
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(figures, "FAST_FIGURES", False)
+            assert paint_painters(c.figure_painters(), tmp_path / sub / "plain") == names
         for name in names:
             a = mpimg.imread(tmp_path / sub / "ref" / name)
             assert (a[..., 3] == 1).all()           # opaque: written as RGB the fast way
-            for folder in (tmp_path / sub / "run" / "figures", tmp_path / sub / "bg"):
+            for folder in (tmp_path / sub / "run" / "figures", tmp_path / sub / "bg",
+                           tmp_path / sub / "plain"):
                 b = mpimg.imread(folder / name)[..., :3]
                 assert a[..., :3].shape == b.shape and np.array_equal(a[..., :3], b), \
                     (sub, name, folder.name)
