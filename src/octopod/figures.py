@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import contextlib
 import copy
 import functools
 import math
@@ -38,7 +39,7 @@ from .kinematics import ANGLES
 from .results import cycle_window  # noqa: F401  (the zoomed figures' window; no matplotlib)
 
 __all__ = ["make_figures", "save_figures", "write_figures", "paint_figures", "start_figures",
-           "FigureJob", "figure_names", "KINEMATIC_UNITS",
+           "paint_painters", "FigureJob", "figure_names", "KINEMATIC_UNITS",
            "cycle_window", "CYCLE_SUFFIX"]
 
 #: file-name ending of the zoomed version of a time-series figure (one gait cycle, full rate)
@@ -79,7 +80,18 @@ def _word(k: int) -> str:
 
 def _legs(data):
     """The leg numbers 1..n_legs of the results columns."""
-    return range(1, layout_of(data)[0] + 1)
+    return range(1, _layout(data)[0] + 1)
+
+
+def _layout(data):
+    """:func:`octopod.columns.layout_of` of the columns ``data``, kept by their names (the
+    figures of a run ask it of the same columns some 160 times, 0.3 ms each)."""
+    return _layout_of_names(tuple(data))
+
+
+@functools.lru_cache(maxsize=8)
+def _layout_of_names(names):
+    return layout_of(names)
 
 
 def _legs_axes(ax, t, series, ylabel, title, module_of_leg):
@@ -89,8 +101,22 @@ def _legs_axes(ax, t, series, ylabel, title, module_of_leg):
     ax.set_xlabel("t [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
-    ax.grid(True, alpha=0.3)
+    _grid(ax)
     _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
+
+
+#: the grid of the time-series figures: ``ax.grid(True, **_GRID)``
+_GRID = {"alpha": 0.3}
+
+
+def _grid(ax):
+    """``ax.grid(True, alpha=0.3)``, unless both axes' major ticks have that grid already (a
+    kept figure's, :class:`_FigurePool`): matplotlib applies it to every tick of both axes
+    again, the same values (issue 12: ≈ 3 ms per figure)."""
+    want = {"gridOn": True, **{f"grid_{k}": v for k, v in _GRID.items()}}
+    if _POOL is None or any(axis._major_tick_kw.get(k, not v) != v
+                            for axis in (ax.xaxis, ax.yaxis) for k, v in want.items()):
+        ax.grid(True, **_GRID)
 
 
 def _legend(ax, **kw):
@@ -127,7 +153,7 @@ def _legs_figure(t, data, column, ylabel, title):
     """One axes with column ``leg{i}_<column>`` of every leg."""
     fig, ax = _fig()
     _legs_axes(ax, t, [data[f"leg{i}_{column}"] for i in _legs(data)], ylabel, title,
-               layout_of(data)[1])
+               _layout(data)[1])
     return fig
 
 
@@ -235,7 +261,7 @@ def _plain(t, data, gait, modes, want):
         for ax, c in zip(axes, "xyz"):
             _legs_axes(ax, t, [data[f"leg{i}_grf_{c}{suffix}"] for i in _legs(data)],
                        f"F{c} [N]", f"ground force on the feet, {c}, {name} analysis",
-                       layout_of(data)[1])
+                       _layout(data)[1])
             ax.axhline(0.0, color="k", linewidth=0.8, zorder=0)      # the zero line
         figs[f"grf_{name}.png"] = fig
     if "gait.png" in want:
@@ -248,7 +274,7 @@ def _plain(t, data, gait, modes, want):
 
 def _gait_figure(t, data):
     fig, ax = _fig((10, 4), reuse=False)        # its y-axis is inverted: always a new one
-    n_legs, module = layout_of(data)
+    n_legs, module = _layout(data)
     for i in range(n_legs):
         c = data[f"leg{i + 1}_contact"].astype(bool)
         edges = np.flatnonzero(np.diff(np.r_[0, c.astype(int), 0]))
@@ -317,7 +343,7 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         _legs_axes(ax, t, [data[f"leg{i}_friction_use{suffix}"] for i in _legs(data)],
                    "|f_t| / (μ f_n)", f"friction use of the stance feet "
                    f"({'dynamic' if suffix == '' else 'static'}; > 1 slips, < 0 pulls)",
-                   layout_of(data)[1])
+                   _layout(data)[1])
         ax.axhline(1.0, color="r", linewidth=1.2, label="slip (1)")
         figs[name] = fig
     if "mu_required.png" in want:
@@ -332,7 +358,7 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         ax.set_xlabel("t [s]")
         ax.set_ylabel("μ needed")
         ax.set_title("smallest friction coefficient that allows the motion")
-        ax.grid(True, alpha=0.3)
+        _grid(ax)
         _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
         figs["mu_required.png"] = fig
     if "stability_margins.png" in want and "stability_margin" in data:
@@ -347,7 +373,7 @@ def feasibility_figures(data: dict, modes, want) -> dict:
         ax.set_xlabel("t [s]")
         ax.set_ylabel("margin [m]")
         ax.set_title("stability margins (static; ZMP: dynamic), > 0 inside the support polygon")
-        ax.grid(True, alpha=0.3)
+        _grid(ax)
         _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
         figs["stability_margins.png"] = fig
     return figs
@@ -559,10 +585,13 @@ class _Recorder:
 _LAYOUTS, _GLYPHS = {}, {}
 #: font height metrics (``_TextRenderer._get_font_height_metrics``) by (font, dpi)
 _METRICS = {}
+#: a string's width, height and descent (``get_text_width_height_descent``) by (string, font,
+#: dpi, hinting): matplotlib keeps them per renderer, one per kept figure here
+_EXTENTS = {}
 # they hold fonts, which read their files through a descriptor a forked process shares with its
 # parent: a child starts with none, as matplotlib's font cache does
 os.register_at_fork(after_in_child=lambda: (_LAYOUTS.clear(), _GLYPHS.clear(),
-                                             _METRICS.clear()))
+                                             _METRICS.clear(), _EXTENTS.clear()))
 
 
 class _TextRenderer(RendererAgg):
@@ -616,6 +645,18 @@ class _TextRenderer(RendererAgg):
             self._renderer.draw_text_image(buffer, left + (ox >> 6),
                                            int(height) - (top + (oy >> 6)) + buffer.shape[0],
                                            0, gc)
+
+    def get_text_width_height_descent(self, s, prop, ismath):
+        """Matplotlib's, kept for plain text by string, font, dpi and hinting
+        (:data:`_EXTENTS`): the same FreeType layout as in any other renderer."""
+        if ismath:
+            return super().get_text_width_height_descent(s, prop, ismath)
+        key = (s, prop, self.dpi, get_hinting_flag())
+        extent = _EXTENTS.get(key)
+        if extent is None:
+            extent = super().get_text_width_height_descent(s, prop, ismath)
+            _EXTENTS[(s, prop.copy(), *key[2:])] = extent      # a copy: a Text's may change
+        return extent
 
     def _get_font_height_metrics(self, prop):
         """The font's ascent, descent and line gap at this dpi, as ``Text._get_layout``
@@ -677,9 +718,16 @@ def _write_png(canvas, path, dpi):
     rgba = np.asarray(canvas.buffer_rgba())
     h, w = rgba.shape[:2]
     opaque = rgba[..., 3].min() == 255
-    pixels = rgba[..., :3] if opaque else rgba
-    rows = np.zeros((h, 1 + w * pixels.shape[2]), np.uint8)     # filter byte 0: none
-    rows[:, 1:] = pixels.reshape(h, -1)
+    rows = np.empty((h, 1 + w * (3 if opaque else 4)), np.uint8)
+    rows[:, 0] = 0                                              # filter byte 0: none
+    if opaque:
+        # plane by plane: a copy of the three bytes of every four at once is 4× slower
+        # (2.1 against 0.5 ms per figure)
+        out = rows[:, 1:].reshape(h, w, 3)
+        for c in range(3):
+            out[..., c] = rgba[..., c]
+    else:
+        rows[:, 1:] = rgba.reshape(h, -1)
     ppm = int(dpi / 0.0254 + 0.5)                               # pixels per metre, as Pillow
     software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
     Path(path).write_bytes(b"".join([
@@ -728,6 +776,69 @@ def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=No
     return sorted(written)
 
 
+@contextlib.contextmanager
+def _ticks_once_per_draw(fig):
+    """While ``fig`` is drawn: each axis' ticks updated and their labels measured once.
+    Matplotlib does both several times per draw and axis (for the axis itself, again to place
+    its label beside those of the axes sharing it, again for the title's place): the same
+    result each time, nothing moves within a draw (issue 12: the torque–speed figures' four
+    shared axes and two log-scale colorbars; the pixels are compared in the tests)."""
+    done, axes = {}, [a for ax in fig.axes for a in (ax.xaxis, ax.yaxis)]
+
+    def once(key, make):
+        if key not in done:
+            done[key] = make()
+        return done[key]
+    for axis in axes:
+        cls = type(axis)
+        axis._update_ticks = functools.partial(
+            lambda axis, cls: once((id(axis),), lambda: cls._update_ticks(axis)), axis, cls)
+        axis._get_ticklabel_bboxes = functools.partial(
+            lambda axis, cls, ticks, r: once(
+                (id(axis), tuple(map(id, ticks)), id(r)),
+                lambda: cls._get_ticklabel_bboxes(axis, ticks, r)), axis, cls)
+    try:
+        yield
+    finally:
+        for axis in axes:
+            del axis._update_ticks, axis._get_ticklabel_bboxes
+
+
+def paint_painters(painters: dict, folder: Path, names=None, dpi=80):
+    """Draw and save figures made by functions of their own (a collector's: the torque–speed
+    figures, ``ActuatorRequirements.figure_painters``): ``painters`` {file name: painter},
+    ``painter(into=fig)`` returns a Figure, drawn into ``fig`` — the Figure the last painter of
+    the same function (``functools.partial``'s ``func``) returned in this call, or None — where
+    it can (its axes, their ticks and colorbars kept).  The fast way as :func:`paint_figures`
+    (:class:`_TextRenderer`, :func:`_write_png`, titles placed without the search for
+    decorations above them, each axis' ticks made once per draw: :func:`_ticks_once_per_draw`);
+    the same pixels as each figure made new and saved by :func:`save_figures` (tests).  Another
+    matplotlib (:data:`FAST_FIGURES` false): :func:`save_figures`.  ``names``: a subset, in its
+    order (default: every painter's).  Returns the file names written, sorted."""
+    folder = Path(folder)
+    folder.mkdir(exist_ok=True)
+    rc = {"agg.path.chunksize": 1000}
+    if FAST_FIGURES:
+        rc["axes.titley"] = 1.0
+    last, written = {}, []
+    with matplotlib.rc_context(rc):
+        for name in painters if names is None else names:
+            painter = painters[name]
+            kind = getattr(painter, "func", painter)
+            fig = last[kind] = painter(into=last.get(kind))
+            if not FAST_FIGURES:
+                written += save_figures({name: fig}, folder, dpi)
+                continue
+            if not isinstance(fig.canvas, _Canvas):
+                _Canvas(fig)
+            fig.set_dpi(dpi)
+            with _ticks_once_per_draw(fig):
+                fig.canvas.draw()
+            _write_png(fig.canvas, folder / name, dpi)
+            written.append(name)
+    return sorted(written)
+
+
 _JOB = None
 #: the figures a drawing process keeps between its batches (:func:`_draw`)
 _PROCESS_POOL = None
@@ -743,8 +854,10 @@ os.register_at_fork(after_in_child=_forget_process_pool)
 
 def _draw(names):
     global _PROCESS_POOL
-    data, gait, modes, folder, kw = _JOB
+    data, gait, modes, folder, kw, painters = _JOB
     t0 = time.time()
+    if names and names[0] in painters:             # a batch of the painters' figures
+        return paint_painters(painters, folder, names), t0, time.time()
     _PROCESS_POOL = _PROCESS_POOL or _FigurePool()
     return paint_figures(data, gait, modes, folder, names, **kw, _pool=_PROCESS_POOL), t0, \
         time.time()
@@ -766,8 +879,10 @@ class FigureJob:
     """Figures being drawn and saved by background processes (:func:`start_figures`), while
     the caller goes on (the report, the summary)."""
 
-    def __init__(self, pool, futures, t0):
+    def __init__(self, pool, futures, t0, names=()):
         self.pool, self.futures, self.t0 = pool, futures, t0
+        #: the file names being drawn (sorted)
+        self.names = sorted(names)
 
     def wait(self):
         """The file names written and the wall seconds from the start to the last figure
@@ -789,17 +904,22 @@ class FigureJob:
 
 
 def start_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, window=None,
-                  title=None) -> FigureJob:
+                  title=None, painters=None) -> FigureJob:
     """Start drawing every figure in ``jobs`` forked processes (each reusing its figures,
     :func:`paint_figures`, in batches of :data:`BATCH`) and return at once;
     :meth:`FigureJob.wait` for them.
-    ``cycle``, ``window``, ``title``: as :func:`make_figures`."""
+    ``cycle``, ``window``, ``title``: as :func:`make_figures`.  ``painters``: more figures
+    {file name: painter}, as :func:`paint_painters` (the collectors' torque–speed figures, their
+    histograms complete: issue 12), drawn first, all in one batch (one process: one Figure for
+    them, drawn into again)."""
     global _JOB
     t0 = time.time()
+    painters = dict(painters or {})
     names = figure_names(data, modes, cycle=cycle is not None)
-    jobs = max(1, min(jobs, len(names)))
+    jobs = max(1, min(jobs, len(names) + len(painters)))
     Path(folder).mkdir(exist_ok=True)
-    _JOB = (data, gait, modes, folder, {"cycle": cycle, "window": window, "title": title})
+    _JOB = (data, gait, modes, folder, {"cycle": cycle, "window": window, "title": title},
+            painters)
     # workers leave signals to the main process and end with it (pipeline, issue 9)
     from .pipeline import _end_pool, _worker_signals
     pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"),
@@ -808,13 +928,15 @@ def start_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, win
         # the processes are all forked at the first submit, with _JOB set; each takes the
         # next batch when done with one
         order = _costly_first(names)
-        futures = [pool.submit(_draw, order[i:i + BATCH]) for i in range(0, len(order), BATCH)]
+        batches = ([list(painters)] if painters else []) + \
+            [order[i:i + BATCH] for i in range(0, len(order), BATCH)]
+        futures = [pool.submit(_draw, batch) for batch in batches]
     except BaseException:
         _end_pool(pool)
         raise
     finally:
         _JOB = None
-    return FigureJob(pool, futures, t0)
+    return FigureJob(pool, futures, t0, names + list(painters))
 
 
 def write_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, window=None,
