@@ -712,9 +712,9 @@ def _png_chunk(kind: bytes, body: bytes) -> bytes:
 def _write_png(canvas, path, dpi):
     """The canvas's pixels as PNG with the metadata and resolution ``savefig`` writes, in RGB
     when every pixel is opaque (a quarter less to compress), the rows unfiltered and deflated
-    at level 1 (:func:`_deflate`).  Not Pillow's writer: it tries every PNG filter on every row, half of its
-    time (measured 13 ms per figure against 6, for the same file size), and has no option to
-    choose one."""
+    at level 1 (:func:`_deflate`).  Not Pillow's writer: it tries every PNG filter on every row,
+    half of its time (measured 13 ms per figure against 6, for the same file size), and has no
+    option to choose one."""
     rgba = np.asarray(canvas.buffer_rgba())
     h, w = rgba.shape[:2]
     opaque = rgba[..., 3].min() == 255
