@@ -21,6 +21,7 @@ import inspect
 import numbers
 import os
 import platform
+import threading
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -225,6 +226,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
     folder = OutputFolder(target, force=force)
     drawing = None                          # the figures being drawn (figures.FigureJob)
     writers = []                            # the results writers (stopped on a failure)
+    preload = _Preload()                    # matplotlib imported while the workers compute
     try:
         progress("planning path and gait ...")
         plan = make_plan(sc, robot)
@@ -239,6 +241,8 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
                                        result_columns(sc.mode, *layout), fmt))
             writers.append(TableWriter(folder.path(f"reactions.{fmt}"),
                                        reaction_columns(sc.mode, robot.n_legs), fmt))
+            if plots:                       # (the workers are forked by now)
+                preload.start()
         gather = collectors(sc, robot, plan, modes)
         plots_buf = PlotBuffer(n)
         # one gait cycle at full rate, for the zoomed figures (issue 11)
@@ -278,6 +282,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         reactions.close()
         if plots:                           # drawn in the background from here on (issue 12)
             progress("figures ...")
+            preload.join()                  # (before the figure processes are forked)
             from .figures import start_figures
             drawing = start_figures(dict(plots_buf.data(), mu=np.array([sc.friction])),
                                     plan.gait, modes, folder.path("figures"),
@@ -369,15 +374,44 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         folder.commit()
     except OSError as e:
         # a full disk or a folder removed under us: the target named, what was made removed
+        preload.join()
         _abort(drawing, writers)
         folder.discard()
         raise InputError(f"cannot write the output folder ({e.strerror or e})",
                          file=str(folder.target), key="--out") from None
     except BaseException:
+        preload.join()
         _abort(drawing, writers)
         folder.discard()
         raise
     return RunResult(folder=folder.target, summary=summary, warnings=warnings, samples=n)
+
+
+class _Preload:
+    """``octopod.figures`` (matplotlib: ≈ 0.3 s) imported on a thread of its own while the
+    workers compute (:meth:`start`, once they are forked), instead of by the main thread after
+    the computation, where the figure processes waited for it (issue 12).  :meth:`join` before
+    anything else forks: a fork while a thread holds an import lock could hang the child.  An
+    error of the import is left to the main thread's own import, which raises it."""
+
+    def __init__(self):
+        self.thread = None
+
+    def start(self):
+        self.thread = threading.Thread(target=self._import, name="octopod-import", daemon=True)
+        self.thread.start()
+
+    @staticmethod
+    def _import():
+        try:
+            from . import figures  # noqa: F401
+        except BaseException:                       # (raised again by the main thread's)
+            pass
+
+    def join(self):
+        if self.thread is not None:
+            self.thread.join()
+            self.thread = None
 
 
 def _abort(drawing, writers):
