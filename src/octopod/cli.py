@@ -384,8 +384,8 @@ def cmd_sweep(args, progress):
           f"{len(result.figures)} figures")
     for line in summary_lines(result):
         print(line)
-    if result.no_figures:
-        print(f"octopod: note: {result.no_figures}", file=sys.stderr)
+    for note in result.notes + ([result.no_figures] if result.no_figures else []):
+        print(f"octopod: note: {note}", file=sys.stderr)
     if n and result.failed == n:
         # a sweep's designs may fail (out of reach...) and it still ends well; all of them
         # failing is worth a word (often one mistake shared by every design)
@@ -406,15 +406,28 @@ class _Once(argparse.Action):
     """A single-valued option (``--rate``, ``--out``, ``--format``, ``--jobs`` ...): given again
     with another value it is refused (one line, exit 2: :func:`_refuse_repeats`), not the last
     one silently taken (trust 9: ``--rate 20 --rate 21`` ran at 21 Hz); the same value again is
-    accepted."""
+    accepted (:func:`_same_value`)."""
 
     def __call__(self, parser, namespace, values, option_string=None):
         given = namespace.__dict__.setdefault("_given", {})
-        if self.dest in given and given[self.dest] != values:
+        if self.dest in given and not _same_value(self.dest, given[self.dest], values):
             namespace.__dict__.setdefault("_repeats", []).append(
                 (self.option_strings[-1], given[self.dest], values))
         given.setdefault(self.dest, values)
         setattr(namespace, self.dest, values)
+
+
+def _same_value(dest, a, b) -> bool:
+    """Whether two values of one single-valued option are the same (trust 10): a path (``--out``)
+    compared as the command uses it, a ``pathlib.Path`` (``r``, ``r/``, ``./r``, ``r//`` are one
+    folder; ``..`` and symbolic links are not resolved, so ``a/../r`` is another spelling); a
+    number by value, NaN the same as NaN (``--rate nan --rate nan`` is then the rate's own
+    error, not a repeat)."""
+    if dest == "out" and isinstance(a, str) and isinstance(b, str):
+        return a == b or (a != "" and b != "" and Path(a) == Path(b))
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
 
 
 def _refuse_repeats(args):

@@ -630,6 +630,7 @@ class SweepResult:
     figures: list = field(default_factory=list)
     parameters: list = field(default_factory=list)   # the parameter columns
     no_figures: str | None = None   # why no figure was drawn where figures were asked for
+    notes: list = field(default_factory=list)       # lines for the user (a lock file replaced)
 
 
 class _Journal:
@@ -818,7 +819,9 @@ class _FolderClaim:
     no ``O_TMPFILE``): a second sweep (or ``--resume``) finds it locked and is refused at once.
     The lock is the kernel's, so a killed sweep leaves no claim, only its lock file, unlocked:
     the next sweep tells it from a user's file of that name by its text (:func:`_is_sweep_lock`)
-    and removes it (locked, so that no other sweep takes it meanwhile) to make its own; a
+    and removes it (locked, so that no other sweep takes it meanwhile) to make its own, whatever
+    process it names (the lock, not the pid, tells a live sweep), and says so
+    (:meth:`replaced_note`); a
     ``.sweep.lock`` of the user's is refused, exit 2, never truncated nor removed (trust 9).  The
     sweep's own lock file is removed at the end, while still locked, and only if it is still the
     file the sweep made (a sweep that locked the removed file sees it is no longer the one at
@@ -828,6 +831,8 @@ class _FolderClaim:
         self.folder = folder
         self.fd = None
         self.created = []           # folders this claim made, innermost first
+        #: the text ("<pid> <host>") of a killed sweep's lock file this claim replaced, or None
+        self.replaced = None
 
     @property
     def lock_path(self) -> Path:
@@ -941,7 +946,11 @@ class _FolderClaim:
                     os.close(fd)
                     raise self._not_ours()
                 # a killed sweep's, unlocked: removed while locked (no other sweep takes it
-                # meanwhile), and this sweep's made anew
+                # meanwhile), and this sweep's made anew.  The flock is the truth, not the text:
+                # a process that holds no lock on it is no sweep of this folder, whatever pid it
+                # names (pid 1 is always alive, and a killed sweep's pid is reused); said in
+                # :meth:`replaced_note` (trust 10: it was taken over without a word)
+                self.replaced = os.pread(fd, _LOCK_MAX + 1, 0).decode("utf-8", "replace").strip()
                 os.unlink(self.lock_path)
                 os.close(fd)
             else:
@@ -958,6 +967,16 @@ class _FolderClaim:
             raise InputError(f"cannot write the sweep folder ({_strerror(e)})",
                              file=str(folder), key="--out") from None
         return self
+
+    def replaced_note(self):
+        """One line saying that a lock file left by a sweep that no longer runs was replaced
+        (None when there was none)."""
+        if self.replaced is None:
+            return None
+        pid, _, host = self.replaced.partition(" ")
+        return (f"{self.lock_path}: replaced a lock file left by a sweep that no longer runs "
+                f"(it names process {pid} on {host}, but no process holds its lock, which a "
+                "running sweep always does)")
 
     def _not_ours(self) -> InputError:
         return InputError(f"is not a sweep's lock file (a sweep's holds its process and host, "
@@ -992,11 +1011,14 @@ class _FolderClaim:
         self.created = []
 
 
-def _check_folder(folder: Path, journal, resume: bool, draws: bool = False):
+def _check_folder(folder: Path, journal, resume: bool, draws: bool = False,
+                  journal_check: bool = True):
     """Never write into a folder that is not this sweep's own: an existing --out must be empty
     (or hold only a sweep's :data:`LOCK_NAME`, :func:`_is_sweep_lock`) or hold a sweep's
     journal, and that journal is continued only with ``resume`` (nothing of the user's is ever
-    overwritten).  A folder name longer than
+    overwritten; ``journal_check`` False leaves that test to the check made once the folder is
+    claimed: trust 10, a sweep still running there holds the journal, and the second one was
+    told to use --resume instead of to wait for it).  A folder name longer than
     the system's (255 bytes, as ``octopod run``'s :data:`~octopod.results.NAME_MAX`) is refused
     before anything is made; so is a ``figures/`` that is a symbolic link or not a folder (never
     followed, audit 8b), and, where the sweep ``draws`` figures, a ``figures/<metric>.png`` that
@@ -1005,7 +1027,7 @@ def _check_folder(folder: Path, journal, resume: bool, draws: bool = False):
     if any(len(os.fsencode(part)) > NAME_MAX for part in folder.parts):
         raise InputError(f"folder name is longer than {NAME_MAX} bytes", file=str(folder),
                          key="--out")
-    if journal.path.exists() and not resume:
+    if journal_check and journal.path.exists() and not resume:
         raise InputError("this folder holds an earlier sweep's journal: continue it with "
                          "--resume, or choose another --out", file=str(folder), key="--out")
     if folder.exists() or folder.is_symlink():
@@ -1176,7 +1198,10 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
     folder = Path(out) if out is not None else Path("runs") / sweep.name
     journal = _Journal(folder / "journal.jsonl")
     draws = bool(figures) and no_figures_reason(sweep) is None
-    _check_folder(folder, journal, resume, draws)
+    # the journal tested once the folder is claimed: a folder another sweep is still writing
+    # holds a journal too, and is refused by the claim as that sweep's (wait, or another --out),
+    # not as an earlier sweep's to --resume (trust 10)
+    _check_folder(folder, journal, resume, draws, journal_check=False)
     if workers is not None and (isinstance(workers, bool) or workers < 1):
         raise InputError("must be >= 1", file="command line", key="--workers", value=workers)
     # the folder claimed before the cluster starts (made if new, locked), checked again now that
@@ -1270,7 +1295,7 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                        wall_s=time.perf_counter() - wall0, figures=drawn,
                        parameters=[par.column for par in sweep.parameters],
                        no_figures=no_figures_reason(sweep) if figures and rows and not drawn
-                       else None)
+                       else None, notes=[n for n in (claim.replaced_note(),) if n])
 
 
 def _append(journal, rec):

@@ -1,0 +1,288 @@
+"""Confusing messages a user's trial found (session 10): a second sweep into a folder another
+sweep is still writing told to use --resume, a killed sweep's lock file replaced without a word,
+two spellings of one --out refused as two values, ``--rate nan --rate nan`` refused as a repeat,
+and NaN cells of ``results.csv`` read back as nulls."""
+
+from __future__ import annotations
+
+import fcntl
+import logging
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from octopod.cli import main
+from octopod.sweep import LOCK_NAME
+
+from test_sweep import write  # the short base scenario (81 samples) and a sweep file beside it
+
+HEIGHTS = """name = "heights"
+scenario = "base.toml"
+[[parameter]]
+key = "body.height"
+values = [0.16, 0.17]
+"""
+STRIDES = """name = "strides"
+scenario = "base.toml"
+[[parameter]]
+key = "gait.stride"
+values = [0.10, 0.11, 0.12, 0.13, 0.14, 0.15, 0.16, 0.17]
+"""
+ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
+def _one_line_error(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("octopod: error: "), err
+    return lines[0]
+
+
+def _snapshot(folder: Path) -> dict:
+    return {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in folder.iterdir()}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """One worker thread in this process, over TCP so that the command line reaches it."""
+    from dask.distributed import Client, LocalCluster
+    c = LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp",
+                     dashboard_address=None, silence_logs=logging.ERROR)
+    client = Client(c)
+    yield c.scheduler_address, client
+    client.close()
+    c.close()
+
+
+# ---------------------------------------------------------------- 1: a sweep still running
+
+@pytest.mark.parametrize("text", [b"4242 elsewhere\n", f"1 {socket.gethostname()}\n".encode()])
+def test_a_sweep_into_a_folder_another_sweep_holds_is_told_to_wait_not_to_resume(
+        tmp_path, capsys, text):
+    """Trust 10: a second ``octopod sweep`` into the --out of one still running (its journal
+    already there) was told "continue it with --resume", which it cannot while the first holds
+    the folder's lock.  It is told another sweep is writing there (its process and host), to
+    wait for it or choose another --out; exit 2, one line, nothing changed.  Once the lock is
+    released (the first sweep ended), the same command is told to use --resume."""
+    path = write(tmp_path, HEIGHTS)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "journal.jsonl").write_text("")
+    fd = os.open(out / LOCK_NAME, os.O_RDWR | os.O_CREAT)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        os.write(fd, text)
+        before = _snapshot(out)
+        argv = ["sweep", str(path), "--out", str(out), "--workers", "1", "--no-plots"]
+        assert main(argv) == 2
+        line = _one_line_error(capsys.readouterr().err)
+        pid, host = text.decode().split()
+        assert line == (f"octopod: error: {out}, key '--out': another sweep is writing this "
+                        f"folder (process {pid} on {host}): wait for it to end (then continue "
+                        "it with --resume if needed), or choose another --out; nothing in it "
+                        "was changed"), line
+        assert _snapshot(out) == before
+        # --resume too: told to wait
+        assert main([*argv, "--resume"]) == 2
+        assert "another sweep is writing this folder" in _one_line_error(capsys.readouterr().err)
+        assert _snapshot(out) == before
+    finally:
+        os.close(fd)            # the lock released, its file left: as a killed sweep leaves it
+    assert main(argv) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert line == (f"octopod: error: {out}, key '--out': this folder holds an earlier sweep's "
+                    "journal: continue it with --resume, or choose another --out"), line
+    assert sorted(p.name for p in out.iterdir()) == ["journal.jsonl"]
+
+
+def test_a_second_sweep_while_the_first_runs_its_designs_is_told_to_wait(tmp_path, capsys):
+    """The same with two real sweeps: the second started while the first runs its designs (its
+    journal opened), on the command line."""
+    a = write(tmp_path, STRIDES, "a.toml")
+    out = tmp_path / "out"
+    first = subprocess.Popen([sys.executable, "-m", "octopod", "sweep", str(a), "--out",
+                              str(out), "--workers", "1", "--no-plots"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=ENV, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "journal.jsonl").exists():     # its cluster started, folder opened
+            assert first.poll() is None, first.communicate()
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        assert main(["sweep", str(a), "--out", str(out), "--workers", "1", "--no-plots"]) == 2
+        still_running = first.poll() is None
+        line = _one_line_error(capsys.readouterr().err)
+        stdout, stderr = first.communicate(timeout=300)
+    finally:
+        if first.poll() is None:
+            os.killpg(first.pid, 9)
+            first.wait()
+    assert still_running, "the first sweep ended before the second was tried: no test"
+    assert f"another sweep is writing this folder (process {first.pid} on " in line, line
+    assert "--resume, or choose" not in line
+    assert first.returncode == 0, stderr
+    assert "8 designs (8 run, 0 from the journal, 0 failed)" in stdout
+
+
+# ---------------------------------------------------------------- 2: a lock no process holds
+
+def test_a_lock_file_no_process_holds_is_replaced_and_said_so(cluster, tmp_path, capsys):
+    """Trust 10: a lock file whose text looks live ("1 <this host>": pid 1 is always alive) but
+    on which no process holds a lock was taken over without a word.  The flock is the truth (a
+    killed sweep's lock is released by the kernel, and its pid may be reused): it is taken over,
+    and the sweep says so on stderr (one note line naming the file, the process and host)."""
+    address, _ = cluster
+    path = write(tmp_path, HEIGHTS)
+    out = tmp_path / "out"
+    argv = ["sweep", str(path), "--out", str(out), "--scheduler", address, "--no-plots"]
+    assert main(argv) == 0
+    first = capsys.readouterr()
+    assert "octopod: note:" not in first.err
+    host = socket.gethostname()
+    (out / LOCK_NAME).write_text(f"1 {host}\n")             # no flock on it
+    assert main([*argv, "--resume"]) == 0
+    out_err = capsys.readouterr()
+    assert "2 designs (0 run, 2 from the journal, 0 failed)" in out_err.out
+    notes = [ln for ln in out_err.err.splitlines() if ln.startswith("octopod: note:")]
+    assert notes == [f"octopod: note: {out / LOCK_NAME}: replaced a lock file left by a sweep "
+                     f"that no longer runs (it names process 1 on {host}, but no process holds "
+                     "its lock, which a running sweep always does)"], out_err.err
+    assert not (out / LOCK_NAME).exists()                    # this sweep's own, removed
+
+
+# ---------------------------------------------------------------- 3: two spellings of --out
+
+@pytest.mark.parametrize("second", ["r/", "./r", "r//", "./r/"])
+@pytest.mark.parametrize("command", [["run", "missing.toml"],
+                                     ["system", "missing.toml", "--time", "1"],
+                                     ["sweep", "missing.toml"]])
+def test_two_spellings_of_one_out_are_one_value(tmp_path, monkeypatch, capsys, command,
+                                                second):
+    """Trust 10: ``--out r --out r/`` was refused as two different values.  Paths are compared
+    as the command uses them (``pathlib.Path``: a trailing or doubled slash and ``./`` do not
+    change the folder; symbolic links and ``..`` are not resolved): the command goes on to its
+    real error, here the missing file."""
+    monkeypatch.chdir(tmp_path)
+    assert main([*command, "--out", "r", "--out", second]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert "given twice" not in line and "missing.toml" in line, line
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("first,second", [("r", "s"), ("r", "r/.."), ("r", "/r"), ("", "r")])
+def test_two_different_outs_are_still_refused(tmp_path, monkeypatch, capsys, first, second):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "missing.toml", "--out", first, "--out", second]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert line == (f"octopod: error: command line, key '--out', value {second!r}: given twice "
+                    f"with different values ({first!r}, then {second!r}): give it once"), line
+
+
+def test_a_run_with_two_spellings_of_its_out_writes_that_folder(tmp_path, monkeypatch, capsys):
+    write(tmp_path, HEIGHTS)
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "base.toml", "--out", "r", "--out", "./r/", "--no-plots",
+                 "--no-report", "--jobs", "1"]) == 0
+    assert (tmp_path / "r" / "results.csv").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["base.toml", "r", "sweep.toml"]
+
+
+# ---------------------------------------------------------------- 4: NaN given twice
+
+@pytest.mark.parametrize("argv,option", [
+    (["run", "--rate", "nan"], "--rate"),
+    (["check", "SCEN", "--rate", "nan"], "--rate"),
+    (["check", "SCEN", "--rate=-nan"], "--rate"),
+    (["system", "SCEN", "--out", "x.npz", "--time", "nan"], "--time"),
+    (["run", "--jobs", "0"], "--jobs"),
+    (["check", "SCEN", "--jobs", "-3"], "--jobs"),
+    (["sweep", "--workers", "0"], "--workers"),
+    (["run", "--rate", "inf"], "--rate"),
+])
+def test_an_invalid_number_given_twice_is_its_own_error(tmp_path, monkeypatch, capsys, argv,
+                                                        option):
+    """Trust 10: ``--rate nan --rate nan`` was refused as a repeat with different values (NaN !=
+    NaN).  The same invalid value twice gives the value's own error, exactly as once."""
+    (tmp_path / "s.toml").write_text("")
+    monkeypatch.chdir(tmp_path)
+    argv = ["s.toml" if a == "SCEN" else a for a in argv]
+    assert main(argv) == 2
+    once = _one_line_error(capsys.readouterr().err)
+    again = argv[-1:] if argv[-1].startswith("--") else argv[-2:]
+    assert main([*argv, *again]) == 2
+    twice = _one_line_error(capsys.readouterr().err)
+    assert twice == once and "given twice" not in once and f"'{option}'" in once, (once, twice)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_nan_then_a_number_is_still_a_repeat(capsys):
+    assert main(["run", "--rate", "nan", "--rate", "20"]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert line == ("octopod: error: command line, key '--rate', value 20.0: given twice with "
+                    "different values (nan, then 20.0): give it once"), line
+
+
+# ---------------------------------------------------------------- 5: NaN cells of results.csv
+
+def _same(a, b, where=""):
+    """a and b equal, NaN equal to NaN, through dicts, lists and arrays: the first difference."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), (where, set(a) ^ set(b))
+        for k in a:
+            _same(a[k], b[k], f"{where}/{k}")
+    elif isinstance(a, (list, tuple)):
+        assert isinstance(b, (list, tuple)) and len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f"{where}[{i}]")
+    elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        assert a.shape == b.shape and a.dtype == b.dtype, where
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"), where
+    elif isinstance(a, float) and isinstance(b, float) and np.isnan(a):
+        assert np.isnan(b), where
+    else:
+        assert a == b, (where, a, b)
+
+
+def test_a_csv_run_reads_back_as_the_parquet_run(tmp_path):
+    """Trust 10: ``pyarrow.csv``'s default null values include ``nan``, so the NaN friction-use
+    cells of ``results.csv`` (a foot in its swing) read back as nulls where ``results.parquet``
+    has NaN.  octopod's own reader of a run (``octopod report``: report.load_run) reads a CSV
+    run exactly as the Parquet run of the same scenario: its columns, its report data and its
+    page (but for the file named).  The README's way to read one back (nulls kept apart from
+    NaN by ``null_values=[]``) gives the Parquet values."""
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+    from octopod.report import load_run, render, report_data
+    from octopod.runner import run
+    write(tmp_path, HEIGHTS)
+    for fmt in ("csv", "parquet"):
+        run(tmp_path / "base.toml", out=tmp_path / fmt, fmt=fmt, plots=False, jobs=1,
+            report=False)
+    csv_path = tmp_path / "csv" / "results.csv"
+    use = [ln.split(",") for ln in csv_path.read_text().splitlines()]
+    col = [h.strip('"') for h in use[0]].index("leg1_friction_use")
+    assert {r[col] for r in use[1:]} >= {"nan"}               # how NaN is written: nan
+    default = pacsv.read_csv(csv_path)
+    assert default["leg1_friction_use"].null_count > 0        # the defect's cause, in pyarrow
+    parquet = pq.read_table(tmp_path / "parquet" / "results.parquet")
+    assert parquet["leg1_friction_use"].null_count == 0
+    kept = pacsv.read_csv(csv_path, convert_options=pacsv.ConvertOptions(null_values=[]))
+    assert kept["leg1_friction_use"].null_count == 0
+    for name in parquet.column_names:
+        if parquet[name].type.id == kept[name].type.id or name.endswith("_contact"):
+            _same(kept[name].to_numpy(), parquet[name].to_numpy().astype(
+                kept[name].to_numpy().dtype), name)
+    c, p = load_run(tmp_path / "csv"), load_run(tmp_path / "parquet")
+    assert np.isnan(c.columns["leg1_friction_use"]).sum() > 0
+    _same(c.columns, p.columns, "columns")
+    dc, dp = report_data(c), report_data(p)
+    _same(dc, dp, "report_data")
+    pc, pp = render(c, dc), render(p, dp)
+    assert pc.replace("from results.csv", "from results.parquet") == pp
