@@ -286,3 +286,155 @@ def test_a_csv_run_reads_back_as_the_parquet_run(tmp_path):
     _same(dc, dp, "report_data")
     pc, pp = render(c, dc), render(p, dp)
     assert pc.replace("from results.csv", "from results.parquet") == pp
+
+
+# ---------------------------------------------------------------- 6: a hostile user's command lines
+
+@pytest.mark.parametrize("argv", [["run", "--rate", "-1e3"], ["run", "--rate", "-inf"],
+                                  ["run", "--rate", "-nan"], ["check", "s.toml", "--rate", "-1."],
+                                  ["system", "s.toml", "--out", "x.npz", "--time", "-1e-3"],
+                                  ["check", "s.toml", "--jobs", "-1"],
+                                  ["sweep", "--workers", "-2"]])
+def test_a_negative_number_is_the_value_of_its_option(tmp_path, monkeypatch, capsys, argv):
+    """Trust 10: ``--rate -1e3`` (or ``-inf``, ``-nan``, ``-1.``) was argparse's usage block and
+    "argument --rate: expected one argument": a negative number that argparse does not take for
+    one is the option's value, and its own error is given, as with ``--rate=-1e3``."""
+    (tmp_path / "s.toml").write_text("")
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    spaced = _one_line_error(capsys.readouterr().err)
+    assert main([*argv[:-2], f"{argv[-2]}={argv[-1]}"]) == 2
+    joined = _one_line_error(capsys.readouterr().err)
+    assert spaced == joined and f"key '{argv[-2]}'" in spaced and "expected one" not in spaced
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["run", "--format", "xml"], "argument --format: invalid choice: 'xml'"),
+    (["check"], "the following arguments are required: scenario; see 'octopod check --help'"),
+    (["frobnicate"], "invalid choice: 'frobnicate'"),
+    (["run", "--bogus"], "unrecognized arguments: --bogus"),
+    (["run", "--jobs", "1.5"], "argument --jobs: invalid int value: '1.5'"),
+    (["run", "--out", "-x"], "argument --out: expected one argument (a value that starts with "
+                             "'-' is written with '=', e.g. --out=-x)"),
+    ([], "the following arguments are required: command")])
+def test_a_usage_error_is_one_line_and_status_2(capsys, argv, words):
+    """Trust 10: argparse's errors were its usage block (up to 4 lines) and a second line, and
+    ``main`` raised SystemExit: now one line ``octopod: error: command line: ...`` naming the
+    help to read, and main returns 2 (``--help`` returns 0)."""
+    assert main(argv) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert line.startswith("octopod: error: command line: ") and words in line, line
+    assert main(["run", "--help"]) == 0
+    assert "--rate RATE" in capsys.readouterr().out
+
+
+def test_workers_beyond_the_cores_or_beside_a_scheduler_are_refused(tmp_path, capsys):
+    """Trust 10: ``octopod sweep --workers 1000000`` started local worker processes for minutes
+    (2 GB, deaf to SIGTERM: killed by hand after 10 min); ``--workers`` with ``--scheduler``
+    was silently unused.  Both refused at once, exit 2, one line, nothing made."""
+    path = write(tmp_path, HEIGHTS)
+    cores = os.cpu_count() or 1
+    out = tmp_path / "out"
+    for n in (cores + 1, 10 ** 6, 10 ** 30):
+        t0 = time.monotonic()
+        assert main(["sweep", str(path), "--out", str(out), "--workers", str(n)]) == 2
+        assert time.monotonic() - t0 < 10
+        line = _one_line_error(capsys.readouterr().err)
+        assert line == (f"octopod: error: command line, key '--workers', value {n}: must be a "
+                        f"whole number within 1 ... {cores} (the cores of this machine, one "
+                        "local worker process each; more workers: a Dask cluster's "
+                        "--scheduler)"), line
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--scheduler",
+                 "tcp://127.0.0.1:1"]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert line == ("octopod: error: command line, key '--workers', value 1: sets the workers "
+                    "of a local cluster, but the designs run on --scheduler's cluster, with its "
+                    "own workers: give one of them"), line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("command", [["run", "s.toml"], ["sweep"],
+                                     ["system", "s.toml", "--time", "0"]])
+@pytest.mark.parametrize("out", ["a\nb", "runs/x\ty", "a\x1b[2Jb", "a\x7f"])
+def test_a_control_character_in_out_is_refused(tmp_path, monkeypatch, capsys, command, out):
+    """Trust 10: ``--out $'a\\nb'`` made a folder of that name, its path printed over two
+    lines.  A control character in --out is refused, exit 2, one line, nothing made (as in a
+    scenario's name)."""
+    write(tmp_path, HEIGHTS)
+    (tmp_path / "s.toml").write_text((tmp_path / "base.toml").read_text())
+    monkeypatch.chdir(tmp_path)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    assert main([*command, "--out", out]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert line == (f"octopod: error: command line, key '--out', value {out!r}: contains a "
+                    "control character (a newline, a tab ...): give a path without one"), line
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_init_and_system_never_write_into_a_pipe_or_a_device(tmp_path):
+    """Trust 10: ``octopod init FIFO --force`` hung (opened a named pipe for writing, waiting
+    for a reader); ``octopod system --out FIFO --force`` replaced the pipe with a file, and would
+    a device (``/dev/null`` as root).  Both refused at once, the pipe left as it was."""
+    import stat
+    write(tmp_path, HEIGHTS)
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    for argv, words in ((["init", str(fifo), "--force"], "init writes a plain file"),
+                        (["system", str(tmp_path / "base.toml"), "--time", "1", "--out",
+                          str(fifo), "--force"], "key '--out': is not a regular file"),
+                        (["init", "/dev/null", "--force"], "is not a regular file")):
+        p = subprocess.run([sys.executable, "-m", "octopod", *argv], capture_output=True,
+                           text=True, env=ENV, timeout=60)
+        assert p.returncode == 2 and words in _one_line_error(p.stderr), p.stderr
+        assert "(a device, pipe or socket)" in p.stderr
+    assert stat.S_ISFIFO(fifo.lstat().st_mode)
+    assert stat.S_ISCHR(os.lstat("/dev/null").st_mode)
+
+
+def test_init_and_system_say_a_missing_folder_and_a_folder_is_not_forced(tmp_path, monkeypatch,
+                                                                          capsys):
+    """Trust 10: "cannot write (No such file or directory)" for a file in a folder that does not
+    exist (now: which folder, and to make it); ``system --out .`` was told to use --force, which
+    then refused it as a folder (now: a folder, give a file name)."""
+    write(tmp_path, HEIGHTS)
+    monkeypatch.chdir(tmp_path)
+    assert main(["init", "no/such/x.toml"]) == 2
+    assert _one_line_error(capsys.readouterr().err) == (
+        "octopod: error: no/such/x.toml: cannot write: its folder no/such does not exist (make "
+        "it, or give another path)")
+    assert main(["system", "base.toml", "--time", "1", "--out", "none/x.npz"]) == 2
+    assert _one_line_error(capsys.readouterr().err) == (
+        "octopod: error: none/x.npz, key '--out': cannot write: its folder none does not exist "
+        "(make it, or give another path)")
+    for force in ([], ["--force"]):
+        assert main(["system", "base.toml", "--time", "1", "--out", ".", *force]) == 2
+        assert _one_line_error(capsys.readouterr().err) == (
+            "octopod: error: ., key '--out': is a folder, not a file: give a file name, e.g. "
+            "system.npz")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["base.toml", "sweep.toml"]
+
+
+def test_init_force_over_a_full_disk_keeps_the_old_file(tmp_path, monkeypatch, capsys):
+    """``octopod init FILE --force`` wrote FILE in place: a disk that filled half-way left half a
+    scenario where the user's file was.  It is written beside and renamed; on a full disk the
+    old file stays, byte for byte, its permissions kept on success."""
+    import errno
+    target = tmp_path / "mine.toml"
+    target.write_text("# my scenario\n")
+    target.chmod(0o600)
+    real = Path.write_text
+
+    def full(self, text, *a, **k):
+        real(self, text[:100], *a, **k)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self))
+    monkeypatch.setattr(Path, "write_text", full)
+    assert main(["init", str(target), "--force"]) == 2
+    assert _one_line_error(capsys.readouterr().err) == (
+        f"octopod: error: {target}: cannot write (No space left on device): make room, or give another "
+        "path")
+    assert target.read_text() == "# my scenario\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.toml"]
+    monkeypatch.setattr(Path, "write_text", real)
+    assert main(["init", str(target), "--force"]) == 0
+    assert 'name = "mine"' in target.read_text() and target.stat().st_mode & 0o777 == 0o600

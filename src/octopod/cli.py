@@ -115,10 +115,39 @@ def _jobs(args):
 
 
 def _no_empty_out(args):
-    """--out "" is a mistake (an empty variable in a script), not the default folder."""
-    if getattr(args, "out", None) == "":
+    """--out "" is a mistake (an empty variable in a script), not the default folder; so is a
+    control character in it (trust 10: a newline made a folder "a\\nb", whose path was printed
+    over two lines), as in a scenario's name."""
+    out = getattr(args, "out", None)
+    if out == "":
         raise InputError("is empty: give a folder, or leave --out out for runs/<name>/",
                          file="command line", key="--out", value="")
+    if isinstance(out, str) and any(ord(c) < 32 or ord(c) == 127 for c in out):
+        raise InputError("contains a control character (a newline, a tab ...): give a path "
+                         "without one", file="command line", key="--out", value=out)
+
+
+def _write_problem(target: Path, e: OSError) -> str:
+    """Why a file could not be written, and what to do (trust 10: "cannot write (No such file
+    or directory)" for a folder that does not exist)."""
+    import errno
+    parent = target.parent
+    if e.errno == errno.ENOENT and not parent.is_dir():
+        return f"cannot write: its folder {parent} does not exist (make it, or give another path)"
+    if e.errno in (errno.ENOSPC, errno.EDQUOT):
+        return f"cannot write ({e.strerror}): make room, or give another path"
+    return f"cannot write ({e.strerror or e}): give another path"
+
+
+def _not_a_plain_file(target: Path) -> bool:
+    """An existing path that is not a regular file nor a symbolic link: a device, a pipe, a
+    socket (trust 10: init --force into a named pipe hung; system --force replaced one)."""
+    import stat
+    try:
+        st = target.lstat()
+    except OSError:
+        return False
+    return not (stat.S_ISREG(st.st_mode) or stat.S_ISLNK(st.st_mode) or stat.S_ISDIR(st.st_mode))
 
 
 def cmd_run(args, progress):
@@ -312,6 +341,9 @@ def cmd_init(args, progress):
                          "own path", file=str(target))
     if target.is_dir():
         raise InputError("is a folder: give a file name, e.g. my-scenario.toml", file=str(target))
+    if _not_a_plain_file(target):
+        raise InputError("is not a regular file (a device, pipe or socket): init writes a plain "
+                         "file; give another name", file=str(target))
     if target.exists() and not args.force:
         raise InputError("file exists (use --force to overwrite)", file=str(target))
     # the new scenario is named after its file, so that two scenarios made by init never share
@@ -320,10 +352,19 @@ def cmd_init(args, progress):
     import re
     text = re.sub(r'^name = "[^"\n]*"', lambda m: f"name = {json.dumps(target.stem)}",
                   default_scenario_path().read_text(), count=1, flags=re.M)
+    # written beside it and renamed: a full disk leaves no half-written scenario (nor, with
+    # --force, half of the file it replaces)
+    tmp = target.with_name(f".octopod-{os.getpid()}.partial.toml")
     try:
-        target.write_text(text)
+        tmp.write_text(text)
+        if target.exists():                 # (--force: the replaced file's permissions kept)
+            import shutil
+            shutil.copymode(target, tmp)
+        os.replace(tmp, target)
     except OSError as e:
-        raise InputError(f"cannot write ({e.strerror})", file=str(target)) from None
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise InputError(_write_problem(target, e), file=str(target)) from None
     print(f"wrote {target}: the default scenario, commented; run it with 'octopod run {target}'")
     return 0
 
@@ -332,10 +373,15 @@ def cmd_system(args, progress):
     _no_empty_out(args)
     sc = load_scenario(args.scenario, _overrides(args), _override_names(args))
     out = Path(args.out)
+    # (a folder first: "use --force" was the advice for ".", which --force then refused)
+    if out.is_dir() and not out.is_symlink():
+        raise InputError("is a folder, not a file: give a file name, e.g. system.npz",
+                         file=str(out), key="--out")
+    if _not_a_plain_file(out):
+        raise InputError("is not a regular file (a device, pipe or socket): give a file name",
+                         file=str(out), key="--out")
     if os.path.lexists(out) and not args.force:
         raise InputError("file exists (use --force to overwrite)", file=str(out), key="--out")
-    if out.is_dir() and not out.is_symlink():
-        raise InputError("is a folder, not a file", file=str(out), key="--out")
     robot = robot_for(sc)
     if not np.isfinite(args.time) or not 0 <= args.time <= sc.duration:
         raise InputError(f"must be within [0, {sc.duration}] s (the scenario's duration)",
@@ -356,8 +402,9 @@ def cmd_system(args, progress):
                  mode="static" if args.static else "dynamic")
         os.replace(tmp, out)
     except OSError as e:
-        tmp.unlink(missing_ok=True)
-        raise InputError(f"cannot write ({e.strerror})", file=str(out), key="--out") from None
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise InputError(_write_problem(out, e), file=str(out), key="--out") from None
     print(f"{out}: Newton-Euler system at t = {t[0]:.4f} s (sample {k}), "
           f"{'static' if args.static else 'dynamic'}: A {A.shape[1]} x {A.shape[2]}, "
           f"residual {np.abs(A[0] @ x - b[0, :, mode]).max():.2e}")
@@ -437,8 +484,44 @@ def _refuse_repeats(args):
                          "give it once", file="command line", key=option, value=again)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser with its errors in one line, as every other bad input (``octopod:
+    error: command line: ...``, exit 2), not its usage block and a second line (trust 10); a
+    value argparse takes for an option (``--out -x``) is told to be written with ``=``."""
+
+    def error(self, message):
+        if "expected one argument" in message:
+            message += " (a value that starts with '-' is written with '=', e.g. --out=-x)"
+        self.exit(2, f"octopod: error: command line: {message}; see '{self.prog} --help'\n")
+
+
+#: the options whose value is a number: a negative one that argparse does not take for a number
+#: (``-1e3``, ``-inf``, ``-nan``, ``-1.``) was "expected one argument" (trust 10), now joined to
+#: its option (``--rate=-1e3``) so that its own error is given (:func:`_numbers_joined`)
+_NUMBER_OPTIONS = ("--rate", "--time", "--jobs", "--workers")
+
+
+def _numbers_joined(argv) -> list:
+    """``argv`` with ``--rate -1e3`` (a number option followed by a negative number) written as
+    ``--rate=-1e3``; nothing after ``--`` is changed."""
+    out, rest = [], list(argv)
+    while rest:
+        a = rest.pop(0)
+        if a == "--":
+            return out + [a] + rest
+        if a in _NUMBER_OPTIONS and rest and rest[0].startswith("-"):
+            try:
+                float(rest[0])
+            except ValueError:
+                pass
+            else:
+                a = f"{a}={rest.pop(0)}"
+        out.append(a)
+    return out
+
+
 def parser():
-    ap = argparse.ArgumentParser(prog="octopod", description="Kinematics, trajectories and "
+    ap = _Parser(prog="octopod", description="Kinematics, trajectories and "
                                  "Newton-Euler dynamics of the eight-legged octopod robot.")
     ap.add_argument("--version", action="version", version=f"octopod {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -568,7 +651,11 @@ def _closed_streams():
 def main(argv=None) -> int:
     _closed_streams()
     try:
-        args = parser().parse_args(argv)
+        args = parser().parse_args(_numbers_joined(sys.argv[1:] if argv is None else argv))
+    except SystemExit as e:
+        # --help, --version, or a usage error (one line, printed: _Parser.error): a status
+        # returned, as every other command's (main's callers get a status, not an exception)
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
     except KeyboardInterrupt:
         print("octopod: interrupted", file=sys.stderr)
         return 128 + signal.SIGINT

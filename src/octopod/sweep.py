@@ -1202,8 +1202,22 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
     # holds a journal too, and is refused by the claim as that sweep's (wait, or another --out),
     # not as an earlier sweep's to --resume (trust 10)
     _check_folder(folder, journal, resume, draws, journal_check=False)
-    if workers is not None and (isinstance(workers, bool) or workers < 1):
-        raise InputError("must be >= 1", file="command line", key="--workers", value=workers)
+    if workers is not None:
+        # a local cluster's worker processes, at most one a core (trust 10: --workers 1000000
+        # started workers for minutes, 2 GB, deaf to SIGTERM); never silently unused
+        cores = os.cpu_count() or 1
+        if isinstance(workers, bool) or not isinstance(workers, int) or \
+                not 1 <= workers <= cores:
+            raise InputError(f"must be a whole number within 1 ... {cores} (the cores of this "
+                             "machine, one local worker process each; more workers: a Dask "
+                             "cluster's --scheduler)", file="command line", key="--workers",
+                             value=workers)
+        if scheduler or client is not None:
+            raise InputError("sets the workers of a local cluster, but the designs run on "
+                             + ("--scheduler's cluster, with its own workers" if scheduler else
+                                "the given client's cluster")
+                             + ": give one of them", file="command line", key="--workers",
+                             value=workers)
     # the folder claimed before the cluster starts (made if new, locked), checked again now that
     # it is ours, and released (removed if this call made it and never opened it) at the end
     claim = _FolderClaim(folder).take()
