@@ -578,7 +578,8 @@ def parser():
                    help="address of a running Dask scheduler "
                    "(tcp://host:port); default: a local cluster")
     w.add_argument("--workers", type=int, default=None, action=_Once,
-                   help="local cluster workers (default: the cores)")
+                   help="local cluster workers, 1 ... the cores (default: the cores; not "
+                        "with --scheduler)")
     w.add_argument("--resume", action="store_true", help="skip the designs already in the "
                    "folder's journal")
     w.add_argument("--keep-runs", action="store_true", help="keep every design's run folder "
