@@ -438,3 +438,39 @@ def test_init_force_over_a_full_disk_keeps_the_old_file(tmp_path, monkeypatch, c
     monkeypatch.setattr(Path, "write_text", real)
     assert main(["init", str(target), "--force"]) == 0
     assert 'name = "mine"' in target.read_text() and target.stat().st_mode & 0o777 == 0o600
+
+
+def test_unrecognized_arguments_name_the_commands_help(capsys):
+    """Trust 10: ``octopod report DIR --out x`` was told to see ``octopod --help`` (which does
+    not list report's options): the command's own help is named."""
+    assert main(["report", "somewhere", "--out", "x"]) == 2
+    assert _one_line_error(capsys.readouterr().err) == (
+        "octopod: error: command line: unrecognized arguments: --out x; see 'octopod report "
+        "--help'")
+
+
+def test_a_scheduler_that_cannot_be_there_is_refused_at_once(tmp_path, capsys):
+    """Trust 10: ``--scheduler tcp://127.0.0.1:99999`` (no such port), ``tcp://nohost.invalid:1``
+    (no such host) and a port where nothing listens were each Dask's "Timed out trying to connect
+    ... after 20 s", 20 s later; ``inproc://x`` was "something answered there".  Each is one line
+    within seconds, saying what is wrong; no folder made."""
+    path = write(tmp_path, HEIGHTS)
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    free = s.getsockname()[1]
+    s.close()                                   # a port where nothing listens
+    for address, words in (
+            ("tcp://127.0.0.1:99999", "port 99999 is not within 1 ... 65535: check the address"),
+            ("tcp://127.0.0.1:0", "port 0 is not within 1 ... 65535"),
+            ("tcp://nohost.invalid:8786", "no such host nohost.invalid ("),
+            (f"tcp://127.0.0.1:{free}", f"nothing listens at 127.0.0.1:{free} (connection "
+                                        "refused): start the scheduler there"),
+            ("inproc://x", "an in-process address names no scheduler another process can "
+                           "reach: give tcp://HOST:PORT")):
+        out = tmp_path / "never"
+        t0 = time.monotonic()
+        assert main(["sweep", str(path), "--out", str(out), "--scheduler", address]) == 2
+        line = _one_line_error(capsys.readouterr().err)
+        assert line.startswith(f"octopod: error: command line, key '--scheduler', value "
+                               f"{address!r}: ") and words in line, line
+        assert time.monotonic() - t0 < 10 and not out.exists()

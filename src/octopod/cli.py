@@ -585,6 +585,7 @@ def parser():
     w.add_argument("--keep-runs", action="store_true", help="keep every design's run folder "
                    "under runs/")
     w.add_argument("--no-plots", action="store_true", help="no figures")
+    ap.commands = {"run": r, "check": c, "init": i, "system": s, "report": rp, "sweep": w}
     return ap
 
 
@@ -652,7 +653,11 @@ def _closed_streams():
 def main(argv=None) -> int:
     _closed_streams()
     try:
-        args = parser().parse_args(_numbers_joined(sys.argv[1:] if argv is None else argv))
+        ap = parser()
+        args, extra = ap.parse_known_args(_numbers_joined(sys.argv[1:] if argv is None
+                                                          else argv))
+        if extra:       # (named by the command's own parser: its --help lists its options)
+            ap.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as e:
         # --help, --version, or a usage error (one line, printed: _Parser.error): a status
         # returned, as every other command's (main's callers get a status, not an exception)

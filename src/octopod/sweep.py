@@ -1392,10 +1392,16 @@ def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT):
         return InputError(why, file="command line", key="--scheduler", value=scheduler)
     try:
         kind, where = parse_address(scheduler)
-        if kind in ("tcp", "tls"):
-            parse_host_port(where)
+        host, port = parse_host_port(where) if kind in ("tcp", "tls") else (None, None)
     except (ValueError, TypeError) as e:
         raise bad(f"not a scheduler address ({e}); give tcp://HOST:PORT") from None
+    if kind == "inproc":
+        raise bad("an in-process address names no scheduler another process can reach: give "
+                  "tcp://HOST:PORT")
+    if port is not None and not 1 <= port <= 65535:
+        raise bad(f"port {port} is not within 1 ... 65535: check the address")
+    if host is not None:
+        _probe(host, port, timeout, bad)
     box = {}
 
     def attempt():
@@ -1421,6 +1427,26 @@ def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT):
         raise bad(f"something answered there, but not as a Dask scheduler{detail}: check the "
                   "address and port")
     raise e
+
+
+def _probe(host, port, timeout, bad):
+    """A TCP connection to the scheduler's address, opened and closed before Dask's own attempt
+    (trust 10: a host that does not exist, or a port where nothing listens, was Dask's "Timed
+    out trying to connect ... after 20 s", 20 s later): an unknown host and a refused connection
+    are one line at once; anything else is left to Dask's attempt, which says what it finds."""
+    import socket
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except socket.gaierror as e:
+        raise bad(f"no such host {host} ({e.strerror}): check the address") from None
+    except ConnectionRefusedError:
+        raise bad(f"nothing listens at {host}:{port} (connection refused): start the scheduler "
+                  "there (dask scheduler --port PORT), or check the address and port") from None
+    except TimeoutError:
+        raise bad(f"no answer from {host}:{port} within {timeout:.0f} s: check the address and "
+                  "port (and that no firewall drops the connection)") from None
+    except OSError:
+        pass
 
 
 def _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of, progress,
