@@ -52,7 +52,7 @@ def cluster():
     """One worker thread in this process, over TCP so that the command line reaches it."""
     from dask.distributed import Client, LocalCluster
     c = LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp",
-                     dashboard_address=None, silence_logs=logging.ERROR)
+                     dashboard_address=":0", silence_logs=logging.ERROR)
     client = Client(c)
     yield c.scheduler_address, client
     client.close()
@@ -474,3 +474,50 @@ def test_a_scheduler_that_cannot_be_there_is_refused_at_once(tmp_path, capsys):
         assert line.startswith(f"octopod: error: command line, key '--scheduler', value "
                                f"{address!r}: ") and words in line, line
         assert time.monotonic() - t0 < 10 and not out.exists()
+
+
+@pytest.mark.parametrize("argv", [["check", "base.toml"],
+                                  ["run", "base.toml", "--out", "r", "--no-plots", "--jobs", "1"],
+                                  ["system", "base.toml", "--time", "1", "--out", "x.npz"]])
+def test_a_standard_output_that_cannot_be_written_is_one_line(tmp_path, argv):
+    """Trust 10: ``octopod check ... > /dev/full`` (a full disk behind the redirection) was an
+    internal error, exit 1, after the work was done.  It is one line, exit 2, saying the lines
+    are lost and the files complete (the run folder, the system file are there)."""
+    import octopod
+    write(tmp_path, HEIGHTS)
+    env = {**ENV, "PYTHONPATH": str(Path(octopod.__file__).resolve().parents[1])}
+    with open("/dev/full", "w") as full:
+        p = subprocess.run([sys.executable, "-m", "octopod", *argv], stdout=full,
+                           stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path,
+                           timeout=120)
+    errors = [ln for ln in p.stderr.splitlines() if not ln.startswith("octopod: warning: ")]
+    assert p.returncode == 2 and errors == [
+        "octopod: error: cannot write to standard output (No space left on device): its lines "
+        "are lost, though the command completed (any files it writes are complete); make room, "
+        "or redirect it elsewhere"], p.stderr
+    if argv[0] == "run":
+        assert (tmp_path / "r" / "results.csv").is_file()
+    if argv[0] == "system":
+        assert (tmp_path / "x.npz").is_file()
+
+
+def test_a_path_too_long_for_the_system_is_one_line(tmp_path, monkeypatch, capsys):
+    """Trust 10: a name over 255 bytes (init, system) or a path over 4096 (sweep) was an
+    internal error (OSError: File name too long), exit 1."""
+    path = write(tmp_path, HEIGHTS)
+    monkeypatch.chdir(tmp_path)
+    name, deep = "b" * 300, "a/" * 2100
+    for argv, file in ((["init", f"{name}.toml"], f"{name}.toml"),
+                       (["init", f"{deep}x.toml"], f"{deep}x.toml"),
+                       (["system", "base.toml", "--time", "1", "--out", f"{name}.npz"],
+                        f"{name}.npz")):
+        assert main(argv) == 2
+        line = _one_line_error(capsys.readouterr().err)
+        assert line.startswith(f"octopod: error: {Path(file)}") and line.endswith(
+            "cannot use this path (File name too long (a name of at most 255 bytes, a path of "
+            "at most 4095)): give another"), line[-200:]
+    assert main(["sweep", str(path), "--out", deep, "--workers", "1"]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert line.endswith("key '--out': cannot use this folder (File name too long): choose "
+                         "another --out"), line[-200:]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["base.toml", "sweep.toml"]

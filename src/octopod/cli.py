@@ -139,6 +139,21 @@ def _write_problem(target: Path, e: OSError) -> str:
     return f"cannot write ({e.strerror or e}): give another path"
 
 
+def _usable_path(target: Path, key=None):
+    """A path that the system can look up (absent is fine), else one line (trust 10: a name over
+    255 bytes, or a path over 4096, was an internal error, exit 1)."""
+    import errno
+    try:
+        os.lstat(target)
+    except (FileNotFoundError, NotADirectoryError):
+        pass
+    except OSError as e:
+        why = " (a name of at most 255 bytes, a path of at most 4095)" \
+            if e.errno == errno.ENAMETOOLONG else ""
+        raise InputError(f"cannot use this path ({e.strerror or e}{why}): give another",
+                         file=str(target), key=key) from None
+
+
 def _not_a_plain_file(target: Path) -> bool:
     """An existing path that is not a regular file nor a symbolic link: a device, a pipe, a
     socket (trust 10: init --force into a named pipe hung; system --force replaced one)."""
@@ -335,6 +350,7 @@ def cmd_init(args, progress):
                              file="command line", key="FILE", value="-") from None
         return 0
     target = Path(args.file)
+    _usable_path(target)
     if target.is_symlink():
         # (a dangling link was written through: the file appeared at its target, elsewhere)
         raise InputError("is a symbolic link: init writes a plain file only; give the file's "
@@ -373,6 +389,7 @@ def cmd_system(args, progress):
     _no_empty_out(args)
     sc = load_scenario(args.scenario, _overrides(args), _override_names(args))
     out = Path(args.out)
+    _usable_path(out, "--out")
     # (a folder first: "use --force" was the advice for ".", which --force then refused)
     if out.is_dir() and not out.is_symlink():
         raise InputError("is a folder, not a file: give a file name, e.g. system.npz",
@@ -633,6 +650,49 @@ def _stdout_gone() -> bool:
         return False
 
 
+class _StdoutError(OSError):
+    """Standard output could not be written (not a reader gone: that is BrokenPipeError)."""
+
+
+class _Stdout:
+    """``sys.stdout`` while a command runs: a write or flush that fails is :class:`_StdoutError`,
+    told apart from the command's own OSErrors (a bug's, exit 1); everything else is the
+    stream's own."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _call(self, name, *a):
+        try:
+            return getattr(self._stream, name)(*a)
+        except BrokenPipeError:
+            raise
+        except OSError as e:
+            raise _StdoutError(e.errno, e.strerror or str(e)) from None
+
+    def write(self, text):
+        return self._call("write", text)
+
+    def flush(self):
+        return self._call("flush")
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _stdout_unwritable(e: OSError) -> int:
+    """Standard output could not be written at the command's end (a full disk behind its
+    redirection, ``> /dev/full``): the work is done (every command writes its standard output
+    only after it), its lines lost; one line and status 2, not an internal error (trust 10)."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    print(f"octopod: error: cannot write to standard output ({e.strerror or e}): its lines "
+          "are lost, though the command completed (any files it writes are complete); make "
+          "room, or redirect it elsewhere", file=sys.stderr)
+    return 2
+
+
 #: standard output was closed when the command started (``>&-``; audit 9)
 _STDOUT_CLOSED = False
 
@@ -669,6 +729,7 @@ def main(argv=None) -> int:
     commands = {"run": cmd_run, "check": cmd_check, "init": cmd_init, "system": cmd_system,
                 "report": cmd_report, "sweep": cmd_sweep}
     code = None
+    real_stdout, sys.stdout = sys.stdout, _Stdout(sys.stdout)
     try:
         _refuse_repeats(args)
         with _signals_and_warnings():
@@ -692,6 +753,8 @@ def main(argv=None) -> int:
         except (OSError, ValueError):
             pass
         return 0 if code is None else code
+    except _StdoutError as e:
+        return _stdout_unwritable(e)
     except InputError as e:
         if args.debug:
             traceback.print_exc()
@@ -702,6 +765,8 @@ def main(argv=None) -> int:
         return 128 + (e.args[0] if isinstance(e, _Signal) else signal.SIGINT)
     except Exception as e:  # noqa: BLE001 - anything else is a bug: exit 1
         return _internal_error(e, args)
+    finally:
+        sys.stdout = real_stdout
 
 
 def _internal_error(e, args) -> int:

@@ -1201,7 +1201,12 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
     # the journal tested once the folder is claimed: a folder another sweep is still writing
     # holds a journal too, and is refused by the claim as that sweep's (wait, or another --out),
     # not as an earlier sweep's to --resume (trust 10)
-    _check_folder(folder, journal, resume, draws, journal_check=False)
+    try:
+        _check_folder(folder, journal, resume, draws, journal_check=False)
+    except OSError as e:
+        # (a path the system cannot look up: over 4096 bytes, trust 10: an internal error)
+        raise InputError(f"cannot use this folder ({_strerror(e)}): choose another --out",
+                         file=str(folder), key="--out") from None
     if workers is not None:
         # a local cluster's worker processes, at most one a core (trust 10: --workers 1000000
         # started workers for minutes, 2 GB, deaf to SIGTERM); never silently unused
