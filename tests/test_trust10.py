@@ -521,3 +521,22 @@ def test_a_path_too_long_for_the_system_is_one_line(tmp_path, monkeypatch, capsy
     assert line.endswith("key '--out': cannot use this folder (File name too long): choose "
                          "another --out"), line[-200:]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["base.toml", "sweep.toml"]
+
+
+@pytest.mark.parametrize("rate,setting,words", [
+    ("nan", "nan", "key '--set sampling.rate', value nan: not a finite number"),
+    ("20", '"20"', "key '--set sampling.rate', value '20': expected a number, got str"),
+    ("20", "true", "key '--set sampling.rate', value True: expected a number, got bool")])
+def test_rate_and_set_rate_conflict_only_as_two_numbers(tmp_path, monkeypatch, capsys, rate,
+                                                        setting, words):
+    """Trust 10: ``--rate nan --set sampling.rate=nan`` was "conflicts with ... (two sampling
+    rates)", and ``--rate 20 --set sampling.rate='"20"'`` "conflicts with --set
+    sampling.rate=20": the value's own error is given (two different numbers still conflict)."""
+    write(tmp_path, HEIGHTS)
+    monkeypatch.chdir(tmp_path)
+    assert main(["check", "base.toml", "--rate", rate, "--set", f"sampling.rate={setting}"]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert line == f"octopod: error: command line, {words}", line
+    assert main(["check", "base.toml", "--rate", "20", "--set", "sampling.rate=21"]) == 2
+    assert "conflicts with --set sampling.rate=21 (two sampling rates)" in \
+        _one_line_error(capsys.readouterr().err)

@@ -71,7 +71,11 @@ def _overrides(args):
     sets = _sets(args)[0]
     # --rate HZ is --set sampling.rate=HZ: two different values are refused, not one silently
     # taken (audit 8: --rate 20 --set sampling.rate=50 ran at 50 Hz)
-    if out and "sampling.rate" in sets and sets["sampling.rate"] != out["sampling.rate"]:
+    # (a --set value that is no number is left to its own error, "expected a number"; NaN is
+    # NaN's own error, not a conflict: trust 10)
+    given = sets.get("sampling.rate")
+    if out and isinstance(given, (int, float)) and not isinstance(given, bool) and \
+            not _same_value("rate", float(given), out["sampling.rate"]):
         raise InputError(f"conflicts with --set sampling.rate={sets['sampling.rate']} (two "
                          "sampling rates): give one of them", file="command line",
                          key="--rate", value=args.rate)
