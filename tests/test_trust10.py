@@ -540,3 +540,21 @@ def test_rate_and_set_rate_conflict_only_as_two_numbers(tmp_path, monkeypatch, c
     assert main(["check", "base.toml", "--rate", "20", "--set", "sampling.rate=21"]) == 2
     assert "conflicts with --set sampling.rate=21 (two sampling rates)" in \
         _one_line_error(capsys.readouterr().err)
+
+
+def test_resume_into_a_folder_with_no_journal_says_every_design_ran(cluster, tmp_path, capsys):
+    """Trust 10: ``--resume`` with a mistyped --out silently ran the whole sweep anew into a new
+    folder; it still does (a script may always pass --resume), and says so in a note."""
+    address, _ = cluster
+    path = write(tmp_path, HEIGHTS)
+    out = tmp_path / "typo"
+    argv = ["sweep", str(path), "--out", str(out), "--scheduler", address, "--no-plots"]
+    assert main([*argv, "--resume"]) == 0
+    got = capsys.readouterr()
+    assert "2 designs (2 run, 0 from the journal, 0 failed)" in got.out
+    assert [ln for ln in got.err.splitlines() if ln.startswith("octopod: note:")] == [
+        f"octopod: note: {out}: --resume found no journal there (no earlier sweep in it): "
+        "every design ran"], got.err
+    assert main([*argv, "--resume"]) == 0
+    got = capsys.readouterr()
+    assert "(0 run, 2 from the journal" in got.out and "octopod: note:" not in got.err

@@ -1230,6 +1230,8 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
     try:
         _check_folder(folder, journal, resume, draws)
         done = journal.read() if resume else {}
+        # (a mistyped --out with --resume starts the whole sweep anew: said, trust 10)
+        fresh = resume and not journal.path.exists()
 
         # resolve and validate every design before any work is submitted
         progress(f"validating {len(sweep.designs)} designs ...")
@@ -1314,7 +1316,10 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                        wall_s=time.perf_counter() - wall0, figures=drawn,
                        parameters=[par.column for par in sweep.parameters],
                        no_figures=no_figures_reason(sweep) if figures and rows and not drawn
-                       else None, notes=[n for n in (claim.replaced_note(),) if n])
+                       else None, notes=[n for n in (
+                           claim.replaced_note(),
+                           f"{folder}: --resume found no journal there (no earlier sweep in "
+                           "it): every design ran" if fresh else None) if n])
 
 
 def _append(journal, rec):
