@@ -558,3 +558,46 @@ def test_resume_into_a_folder_with_no_journal_says_every_design_ran(cluster, tmp
     assert main([*argv, "--resume"]) == 0
     got = capsys.readouterr()
     assert "(0 run, 2 from the journal" in got.out and "octopod: note:" not in got.err
+
+
+def test_a_folder_named_in_another_encoding(cluster, tmp_path, capsysbinary):
+    """Trust 10: a sweep into a folder whose name is not UTF-8 (``--out $'\\xfb'``) ran every
+    design, then failed writing its table: an internal error (pyarrow encodes paths as UTF-8).
+    The table is written through a file Python opens, the folder printed as its bytes (as ls
+    prints it; under a strict UTF-8 locale it was a UnicodeEncodeError); a run (``octopod run``, a sweep's
+    ``--keep-runs``), whose tables are pyarrow's, refuses such a folder at once, one line
+    naming it, nothing made."""
+    import pyarrow.parquet as pq
+    address, _ = cluster
+    path = write(tmp_path, HEIGHTS)
+    odd = os.fsdecode(bytes(tmp_path) + b"/\xfb")
+    argv = ["sweep", str(path), "--out", odd, "--scheduler", address]
+    assert main(argv) == 0
+    got = capsysbinary.readouterr()
+    assert b"\xfb: 2 designs (2 run, 0 from the journal, 0 failed)" in got.out, got  # its bytes
+    with open(Path(odd) / "sweep.parquet", "rb") as f:
+        assert pq.read_table(f).num_rows == 2
+    assert (Path(odd) / "sweep.csv").is_file() and (Path(odd) / "figures").is_dir()
+    shown = os.fsencode(odd).decode("utf-8", "backslashreplace")
+    for argv in ([*argv[:3], odd + "2", *argv[4:], "--keep-runs"],
+                 ["run", str(tmp_path / "base.toml"), "--out", odd + "/run"]):
+        assert main(argv) == 2
+        line = _one_line_error(capsysbinary.readouterr().err.decode())
+        assert line == (f"octopod: error: {argv[3] if argv[0] == 'run' else odd + '2'}"
+                        .replace(odd, shown) + ", key '--out': is not a UTF-8 path (a folder "
+                        "named in another encoding): the results tables' writer takes only "
+                        "UTF-8 paths; give another --out"), line
+    assert not os.path.lexists(odd + "2") and not os.path.lexists(odd + "/run")
+
+
+def test_a_file_named_in_another_encoding_is_printed_as_its_bytes(tmp_path):
+    """Trust 10: under a strict UTF-8 standard output (a desktop's en_US.UTF-8 locale),
+    ``octopod init $'\\xf7.toml'`` wrote the file, then printed its name: an internal error,
+    UnicodeEncodeError, exit 1.  The name is printed as its bytes, exit 0."""
+    import octopod
+    env = {**ENV, "PYTHONIOENCODING": "utf-8:strict",
+           "PYTHONPATH": str(Path(octopod.__file__).resolve().parents[1])}
+    p = subprocess.run([sys.executable, "-m", "octopod", "init", os.fsdecode(b"\xf7.toml")],
+                       capture_output=True, env=env, cwd=tmp_path, timeout=60)
+    assert p.returncode == 0 and p.stdout.startswith(b"wrote \xf7.toml: "), p
+    assert (tmp_path / os.fsdecode(b"\xf7.toml")).is_file()

@@ -131,6 +131,21 @@ def _no_empty_out(args):
                          "without one", file="command line", key="--out", value=out)
 
 
+def _utf8_out(args):
+    """The folder a run (or a sweep's kept runs) is written in must have a UTF-8 path: its
+    tables' writer (pyarrow) takes only those (trust 10: ``--out`` in a folder named in another
+    encoding was an internal error, UnicodeEncodeError, at the run's first table; a sweep's
+    every kept design failed with it, for good)."""
+    where = os.path.abspath(args.out if args.out is not None else "runs")
+    try:
+        os.fsencode(where).decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError("is not a UTF-8 path (a folder named in another encoding): the results "
+                         "tables' writer takes only UTF-8 paths; give another --out",
+                         file=os.fsencode(where).decode("utf-8", "backslashreplace"),
+                         key="--out") from None
+
+
 def _write_problem(target: Path, e: OSError) -> str:
     """Why a file could not be written, and what to do (trust 10: "cannot write (No such file
     or directory)" for a folder that does not exist)."""
@@ -173,6 +188,7 @@ def cmd_run(args, progress):
     from .runner import run
     wall0 = time.perf_counter()
     _no_empty_out(args)
+    _utf8_out(args)
     jobs = _jobs(args)
     result = run(args.scenario, out=args.out, fmt=args.format, plots=not args.no_plots,
                  jobs=jobs, overrides=_overrides(args),
@@ -442,6 +458,8 @@ def cmd_report(args, progress):
 def cmd_sweep(args, progress):
     from .sweep import run_sweep, summary_lines
     _no_empty_out(args)
+    if args.keep_runs:
+        _utf8_out(args)
     result = run_sweep(args.sweep, out=args.out, scheduler=args.scheduler, workers=args.workers,
                        resume=args.resume, keep_runs=args.keep_runs, progress=progress,
                        figures=not args.no_plots)
@@ -733,6 +751,12 @@ def main(argv=None) -> int:
     commands = {"run": cmd_run, "check": cmd_check, "init": cmd_init, "system": cmd_system,
                 "report": cmd_report, "sweep": cmd_sweep}
     code = None
+    # a path in another encoding than UTF-8 (its bytes held as surrogates) printed as its bytes,
+    # as ls prints it (trust 10: under a strict UTF-8 locale, init's "wrote <file>" was an
+    # internal error, UnicodeEncodeError, after the file was written)
+    errors = getattr(sys.stdout, "errors", None)
+    with contextlib.suppress(AttributeError, ValueError, OSError):
+        sys.stdout.reconfigure(errors="surrogateescape")
     real_stdout, sys.stdout = sys.stdout, _Stdout(sys.stdout)
     try:
         _refuse_repeats(args)
@@ -771,6 +795,9 @@ def main(argv=None) -> int:
         return _internal_error(e, args)
     finally:
         sys.stdout = real_stdout
+        if errors is not None:
+            with contextlib.suppress(AttributeError, ValueError, OSError):
+                sys.stdout.reconfigure(errors=errors)
 
 
 def _internal_error(e, args) -> int:

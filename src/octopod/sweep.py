@@ -573,7 +573,8 @@ def run_design(sc, folder: str | None, keep: bool) -> dict:
         # of this very design (OutputFolder still refuses anything that is not a run folder)
         result = run(sc, out=target, fmt="parquet", plots=False, jobs=1, report=False,
                      force=True)
-        table = pq.read_table(target / "results.parquet").to_pydict()
+        with _arrow_file(target / "results.parquet", "rb") as source:
+            table = pq.read_table(source).to_pydict()
         metrics, error = design_metrics(result.summary, table), ""
         warnings = list(result.warnings)
     except InputError as e:
@@ -725,6 +726,17 @@ def _cannot_write(path: Path, e: OSError, what="it") -> InputError:
                       "--resume", file=str(path), key="--out")
 
 
+def _arrow_file(path: Path, mode: str):
+    """``path`` as pyarrow takes it, in a ``with``: the path itself or, where its bytes are not
+    UTF-8 (a folder named in another encoding, which pyarrow cannot encode: trust 10, an
+    internal error after every design had run), the file opened by Python in ``mode``."""
+    try:
+        os.fsencode(path).decode("utf-8")
+    except UnicodeDecodeError:
+        return open(path, mode)
+    return contextlib.nullcontext(path)
+
+
 def write_table(rows: list, folder: Path, sweep: Sweep):
     """``sweep.parquet`` and ``sweep.csv`` from the rows, each written to a temporary file and
     renamed into place (a reader never sees a half-written table).  A file that cannot be
@@ -742,7 +754,8 @@ def write_table(rows: list, folder: Path, sweep: Sweep):
                            ("sweep.csv", pacsv.write_csv, flat)):
         tmp = folder / f".{name}.partial"
         try:
-            write(t, tmp)
+            with _arrow_file(tmp, "wb") as where:
+                write(t, where)
             os.replace(tmp, folder / name)
         except OSError as e:
             try:
