@@ -601,3 +601,23 @@ def test_a_file_named_in_another_encoding_is_printed_as_its_bytes(tmp_path):
                        capture_output=True, env=env, cwd=tmp_path, timeout=60)
     assert p.returncode == 0 and p.stdout.startswith(b"wrote \xf7.toml: "), p
     assert (tmp_path / os.fsdecode(b"\xf7.toml")).is_file()
+
+
+@pytest.mark.parametrize("change", ["edit", "remove"])
+def test_the_sweep_files_copy_is_the_file_that_ran(cluster, tmp_path, change):
+    """Trust 10: the sweep file was copied into the folder once the cluster had started,
+    seconds after it was read: edited meanwhile, the folder's ``sweep.toml`` was not the sweep
+    that ran; removed, the sweep stopped with "cannot write the sweep folder (No such file or
+    directory)".  The copy is the file as it was read."""
+    from octopod.sweep import run_sweep
+    _, client = cluster
+    path = write(tmp_path, HEIGHTS)
+    read = path.read_bytes()
+
+    def meanwhile(text, done=False):
+        if text.startswith("validating") and path.exists():
+            path.write_text("# edited\n") if change == "edit" else path.unlink()
+    res = run_sweep(path, out=tmp_path / "out", client=client, figures=False,
+                    progress=meanwhile)
+    assert (res.ran, res.failed) == (2, 0)
+    assert (tmp_path / "out" / "sweep.toml").read_bytes() == read

@@ -1208,6 +1208,14 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                          file="run_sweep", key="out",
                          value=out if isinstance(out, str) else type(out).__name__)
     sweep = load_sweep(path)
+    # the sweep file as it was read, copied into the folder later: the copy is what ran even if
+    # the file is edited or removed while the cluster starts (trust 10: removed, the sweep
+    # stopped with "cannot write the sweep folder (No such file or directory)")
+    try:
+        source = Path(sweep.source).read_bytes()
+    except OSError as e:
+        raise InputError(f"cannot read the sweep file ({_strerror(e)})", file=sweep.source) \
+            from None
     folder = Path(out) if out is not None else Path("runs") / sweep.name
     journal = _Journal(folder / "journal.jsonl")
     draws = bool(figures) and no_figures_reason(sweep) is None
@@ -1281,10 +1289,12 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                 os.close(os.open(journal.path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o666))
                 opened = True
                 tmp = folder / ".sweep.toml.partial"
-                shutil.copyfile(sweep.source, tmp)
+                tmp.write_bytes(source)
                 os.replace(tmp, folder / "sweep.toml")
                 _clear_figures(folder)
             except OSError as e:
+                with contextlib.suppress(OSError):      # (no half copy left behind)
+                    (folder / ".sweep.toml.partial").unlink(missing_ok=True)
                 raise InputError(f"cannot write the sweep folder ({_strerror(e)})",
                                  file=str(folder), key="--out") from None
             for rec in rejected:
