@@ -431,8 +431,8 @@ def test_init_force_over_a_full_disk_keeps_the_old_file(tmp_path, monkeypatch, c
     monkeypatch.setattr(Path, "write_text", full)
     assert main(["init", str(target), "--force"]) == 2
     assert _one_line_error(capsys.readouterr().err) == (
-        f"octopod: error: {target}: cannot write (No space left on device): make room, or give another "
-        "path")
+        f"octopod: error: {target}: cannot write (No space left on device): make room, or "
+        "give another path")
     assert target.read_text() == "# my scenario\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.toml"]
     monkeypatch.setattr(Path, "write_text", real)
@@ -564,9 +564,9 @@ def test_a_folder_named_in_another_encoding(cluster, tmp_path, capsysbinary):
     """Trust 10: a sweep into a folder whose name is not UTF-8 (``--out $'\\xfb'``) ran every
     design, then failed writing its table: an internal error (pyarrow encodes paths as UTF-8).
     The table is written through a file Python opens, the folder printed as its bytes (as ls
-    prints it; under a strict UTF-8 locale it was a UnicodeEncodeError); a run (``octopod run``, a sweep's
-    ``--keep-runs``), whose tables are pyarrow's, refuses such a folder at once, one line
-    naming it, nothing made."""
+    prints it; under a strict UTF-8 locale it was a UnicodeEncodeError); a run (``octopod
+    run``, a sweep's ``--keep-runs``), whose tables are pyarrow's, refuses such a folder at
+    once, one line naming it, nothing made."""
     import pyarrow.parquet as pq
     address, _ = cluster
     path = write(tmp_path, HEIGHTS)
