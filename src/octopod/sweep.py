@@ -1466,7 +1466,8 @@ def _probe(host, port, timeout, bad):
     """A TCP connection to the scheduler's address, opened and closed before Dask's own attempt
     (trust 10: a host that does not exist, or a port where nothing listens, was Dask's "Timed
     out trying to connect ... after 20 s", 20 s later): an unknown host and a refused connection
-    are one line at once; anything else is left to Dask's attempt, which says what it finds."""
+    are one line at once, no answer within ``timeout`` one line then; anything else is left to
+    Dask's attempt, which says what it finds."""
     import socket
     try:
         socket.create_connection((host, port), timeout=timeout).close()
