@@ -621,3 +621,18 @@ def test_the_sweep_files_copy_is_the_file_that_ran(cluster, tmp_path, change):
                     progress=meanwhile)
     assert (res.ran, res.failed) == (2, 0)
     assert (tmp_path / "out" / "sweep.toml").read_bytes() == read
+
+
+@pytest.mark.parametrize("target", ["a folder", "nothing"])
+def test_a_sweep_out_that_is_a_link_is_called_a_link(tmp_path, capsys, target):
+    """Trust 10: ``octopod sweep --out LINK`` (to a folder) was told "exists and is not a
+    folder"; it is told it is a symbolic link, which a sweep never writes through."""
+    path = write(tmp_path, HEIGHTS)
+    (tmp_path / "real").mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path / ("real" if target == "a folder" else "nowhere"))
+    assert main(["sweep", str(path), "--out", str(link), "--workers", "1"]) == 2
+    assert _one_line_error(capsys.readouterr().err) == (
+        f"octopod: error: {link}, key '--out': is a symbolic link: a sweep writes only into a "
+        "folder of its own, never through a link; give the folder's own path, or another --out")
+    assert list((tmp_path / "real").iterdir()) == [] and link.is_symlink()

@@ -1044,7 +1044,12 @@ def _check_folder(folder: Path, journal, resume: bool, draws: bool = False,
         raise InputError("this folder holds an earlier sweep's journal: continue it with "
                          "--resume, or choose another --out", file=str(folder), key="--out")
     if folder.exists() or folder.is_symlink():
-        if not folder.is_dir() or folder.is_symlink():
+        if folder.is_symlink():
+            # (was "exists and is not a folder" for a link to one: trust 10)
+            raise InputError("is a symbolic link: a sweep writes only into a folder of its "
+                             "own, never through a link; give the folder's own path, or "
+                             "another --out", file=str(folder), key="--out")
+        if not folder.is_dir():
             raise InputError("exists and is not a folder: choose another --out",
                              file=str(folder), key="--out")
         others = [e.name for e in os.scandir(folder)
