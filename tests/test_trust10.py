@@ -316,7 +316,10 @@ def test_a_negative_number_is_the_value_of_its_option(tmp_path, monkeypatch, cap
     (["run", "--bogus"], "unrecognized arguments: --bogus"),
     (["run", "--jobs", "1.5"], "argument --jobs: invalid int value: '1.5'"),
     (["run", "--out", "-x"], "argument --out: expected one argument (a value that starts with "
-                             "'-' is written with '=', e.g. --out=-x)"),
+                             "'-' is written with '=': --out=-x); see 'octopod run --help'"),
+    (["run", "--rate"], "argument --rate: expected one argument; see 'octopod run --help'"),
+    (["run", "--out", "--no-plots"], "argument --out: expected one argument (a value that "
+                                     "starts with '-' is written with '=': --out=--no-plots)"),
     ([], "the following arguments are required: command")])
 def test_a_usage_error_is_one_line_and_status_2(capsys, argv, words):
     """Trust 10: argparse's errors were its usage block (up to 4 lines) and a second line, and

@@ -529,9 +529,19 @@ class _Parser(argparse.ArgumentParser):
     value argparse takes for an option (``--out -x``) is told to be written with ``=``."""
 
     def error(self, message):
-        if "expected one argument" in message:
-            message += " (a value that starts with '-' is written with '=', e.g. --out=-x)"
+        import re
+        m = re.match(r"argument (--[\w-]+)(?:/\S+)?: expected one argument", message)
+        if m and m.group(1) in _ARGV:
+            i = _ARGV.index(m.group(1))
+            value = _ARGV[i + 1] if i + 1 < len(_ARGV) else None
+            if value is not None and value.startswith("-") and value != "--":
+                message += (f" (a value that starts with '-' is written with '=': "
+                            f"{m.group(1)}={value})")
         self.exit(2, f"octopod: error: command line: {message}; see '{self.prog} --help'\n")
+
+
+#: the command line being parsed (for :meth:`_Parser.error`'s hint)
+_ARGV: list = []
 
 
 #: the options whose value is a number: a negative one that argparse does not take for a number
@@ -736,8 +746,8 @@ def main(argv=None) -> int:
     _closed_streams()
     try:
         ap = parser()
-        args, extra = ap.parse_known_args(_numbers_joined(sys.argv[1:] if argv is None
-                                                          else argv))
+        _ARGV[:] = _numbers_joined(sys.argv[1:] if argv is None else argv)
+        args, extra = ap.parse_known_args(_ARGV)
         if extra:       # (named by the command's own parser: its --help lists its options)
             ap.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as e:
