@@ -639,3 +639,19 @@ def test_a_sweep_out_that_is_a_link_is_called_a_link(tmp_path, capsys, target):
         f"octopod: error: {link}, key '--out': is a symbolic link: a sweep writes only into a "
         "folder of its own, never through a link; give the folder's own path, or another --out")
     assert list((tmp_path / "real").iterdir()) == [] and link.is_symlink()
+
+
+@pytest.mark.parametrize("name,words", [
+    ("", "value '': is empty: give a file name, e.g. my-scenario.toml (or leave FILE out for "
+         "scenario.toml)"),
+    ("a\nb.toml", "value 'a\\nb.toml': contains a control character (a newline, a tab ...): "
+                  "give a name without one")])
+def test_init_refuses_an_empty_name_or_a_control_character(tmp_path, monkeypatch, capsys, name,
+                                                           words):
+    """Trust 10: ``octopod init ""`` was told "." is a folder; ``init $'a\\nb.toml'`` made that
+    file and printed its name over two lines."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["init", name]) == 2
+    assert _one_line_error(capsys.readouterr().err) == \
+        f"octopod: error: command line, key 'FILE', {words}"
+    assert list(tmp_path.iterdir()) == []

@@ -369,6 +369,13 @@ def cmd_init(args, progress):
                              f"({e.strerror or e}): give a file name, or redirect it elsewhere",
                              file="command line", key="FILE", value="-") from None
         return 0
+    if args.file == "":
+        raise InputError("is empty: give a file name, e.g. my-scenario.toml (or leave FILE out "
+                         "for scenario.toml)", file="command line", key="FILE", value="")
+    if any(ord(c) < 32 or ord(c) == 127 for c in args.file):
+        # (as --out: a newline made a file "a\\nb.toml", its name printed over two lines)
+        raise InputError("contains a control character (a newline, a tab ...): give a name "
+                         "without one", file="command line", key="FILE", value=args.file)
     target = Path(args.file)
     _usable_path(target)
     if target.is_symlink():
