@@ -655,3 +655,25 @@ def test_init_refuses_an_empty_name_or_a_control_character(tmp_path, monkeypatch
     assert _one_line_error(capsys.readouterr().err) == \
         f"octopod: error: command line, key 'FILE', {words}"
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("line", ["[]", '{"x": 1}', "7", '{"design_hash": 3}'])
+def test_a_journal_line_of_another_shape_is_a_design_to_run_again(cluster, tmp_path, capsys,
+                                                                  line):
+    """Trust 10: a journal line that is JSON but not a sweep's record (edited by hand: a list,
+    a record without its hash, metrics that are not a table) was an internal error (TypeError,
+    ValueError) on --resume.  It is skipped as a line cut by a crash is: that design runs
+    again."""
+    import json
+    address, _ = cluster
+    path = write(tmp_path, HEIGHTS)
+    out = tmp_path / "out"
+    argv = ["sweep", str(path), "--out", str(out), "--scheduler", address, "--no-plots"]
+    assert main(argv) == 0
+    lines = (out / "journal.jsonl").read_text().splitlines()
+    bad = json.loads(lines[0])
+    bad["metrics"] = "edited"
+    (out / "journal.jsonl").write_text("\n".join([json.dumps(bad), lines[1], line]) + "\n")
+    capsys.readouterr()
+    assert main([*argv, "--resume"]) == 0
+    assert "2 designs (1 run, 1 from the journal, 0 failed)" in capsys.readouterr().out

@@ -648,6 +648,9 @@ class _Journal:
                     rec = json.loads(line)
                 except json.JSONDecodeError:
                     continue                    # a line cut by a crash: that design reruns
+                if not _is_record(rec):
+                    continue                    # (edited by hand: likewise; trust 10, it was
+                    #                              an internal error, TypeError or ValueError)
                 done[rec["design_hash"]] = rec
         return done
 
@@ -674,6 +677,20 @@ class _Journal:
                 raise
         finally:
             os.close(fd)
+
+
+def _is_record(rec) -> bool:
+    """Whether a journal line holds a record of the shape a sweep writes (:func:`_submit`): a
+    design hash, its metrics (numbers, booleans, strings), an error message and times."""
+    if not isinstance(rec, dict) or not isinstance(rec.get("design_hash"), str):
+        return False
+    metrics = rec.get("metrics", {})
+    if not isinstance(metrics, dict) or not all(
+            v is None or isinstance(v, (bool, int, float, str)) for v in metrics.values()):
+        return False
+    return isinstance(rec.get("error", ""), str) and all(
+        rec.get(k) is None or (isinstance(rec[k], (int, float)) and not isinstance(rec[k], bool))
+        for k in ("wall_s", "cpu_s"))
 
 
 def _json_default(o):
