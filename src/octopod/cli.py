@@ -71,7 +71,11 @@ def _overrides(args):
     sets = _sets(args)[0]
     # --rate HZ is --set sampling.rate=HZ: two different values are refused, not one silently
     # taken (audit 8: --rate 20 --set sampling.rate=50 ran at 50 Hz)
-    if out and "sampling.rate" in sets and sets["sampling.rate"] != out["sampling.rate"]:
+    # (a --set value that is no number is left to its own error, "expected a number"; NaN is
+    # NaN's own error, not a conflict: trust 10)
+    given = sets.get("sampling.rate")
+    if out and isinstance(given, (int, float)) and not isinstance(given, bool) and \
+            not _same_value("rate", float(given), out["sampling.rate"]):
         raise InputError(f"conflicts with --set sampling.rate={sets['sampling.rate']} (two "
                          "sampling rates): give one of them", file="command line",
                          key="--rate", value=args.rate)
@@ -115,16 +119,76 @@ def _jobs(args):
 
 
 def _no_empty_out(args):
-    """--out "" is a mistake (an empty variable in a script), not the default folder."""
-    if getattr(args, "out", None) == "":
+    """--out "" is a mistake (an empty variable in a script), not the default folder; so is a
+    control character in it (trust 10: a newline made a folder "a\\nb", whose path was printed
+    over two lines), as in a scenario's name."""
+    out = getattr(args, "out", None)
+    if out == "":
         raise InputError("is empty: give a folder, or leave --out out for runs/<name>/",
                          file="command line", key="--out", value="")
+    if isinstance(out, str) and any(ord(c) < 32 or ord(c) == 127 for c in out):
+        raise InputError("contains a control character (a newline, a tab ...): give a path "
+                         "without one", file="command line", key="--out", value=out)
+
+
+def _utf8_out(args):
+    """The folder a run (or a sweep's kept runs) is written in must have a UTF-8 path: its
+    tables' writer (pyarrow) takes only those (trust 10: ``--out`` in a folder named in another
+    encoding was an internal error, UnicodeEncodeError, at the run's first table; a sweep's
+    every kept design failed with it, for good)."""
+    where = os.path.abspath(args.out if args.out is not None else "runs")
+    try:
+        os.fsencode(where).decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError("is not a UTF-8 path (a folder named in another encoding): the results "
+                         "tables' writer takes only UTF-8 paths; give another --out",
+                         file=os.fsencode(where).decode("utf-8", "backslashreplace"),
+                         key="--out") from None
+
+
+def _write_problem(target: Path, e: OSError) -> str:
+    """Why a file could not be written, and what to do (trust 10: "cannot write (No such file
+    or directory)" for a folder that does not exist)."""
+    import errno
+    parent = target.parent
+    if e.errno == errno.ENOENT and not parent.is_dir():
+        return f"cannot write: its folder {parent} does not exist (make it, or give another path)"
+    if e.errno in (errno.ENOSPC, errno.EDQUOT):
+        return f"cannot write ({e.strerror}): make room, or give another path"
+    return f"cannot write ({e.strerror or e}): give another path"
+
+
+def _usable_path(target: Path, key=None):
+    """A path that the system can look up (absent is fine), else one line (trust 10: a name over
+    255 bytes, or a path over 4096, was an internal error, exit 1)."""
+    import errno
+    try:
+        os.lstat(target)
+    except (FileNotFoundError, NotADirectoryError):
+        pass
+    except OSError as e:
+        why = " (a name of at most 255 bytes, a path of at most 4095)" \
+            if e.errno == errno.ENAMETOOLONG else ""
+        raise InputError(f"cannot use this path ({e.strerror or e}{why}): give another",
+                         file=str(target), key=key) from None
+
+
+def _not_a_plain_file(target: Path) -> bool:
+    """An existing path that is not a regular file nor a symbolic link: a device, a pipe, a
+    socket (trust 10: init --force into a named pipe hung; system --force replaced one)."""
+    import stat
+    try:
+        st = target.lstat()
+    except OSError:
+        return False
+    return not (stat.S_ISREG(st.st_mode) or stat.S_ISLNK(st.st_mode) or stat.S_ISDIR(st.st_mode))
 
 
 def cmd_run(args, progress):
     from .runner import run
     wall0 = time.perf_counter()
     _no_empty_out(args)
+    _utf8_out(args)
     jobs = _jobs(args)
     result = run(args.scenario, out=args.out, fmt=args.format, plots=not args.no_plots,
                  jobs=jobs, overrides=_overrides(args),
@@ -305,13 +369,24 @@ def cmd_init(args, progress):
                              f"({e.strerror or e}): give a file name, or redirect it elsewhere",
                              file="command line", key="FILE", value="-") from None
         return 0
+    if args.file == "":
+        raise InputError("is empty: give a file name, e.g. my-scenario.toml (or leave FILE out "
+                         "for scenario.toml)", file="command line", key="FILE", value="")
+    if any(ord(c) < 32 or ord(c) == 127 for c in args.file):
+        # (as --out: a newline made a file "a\\nb.toml", its name printed over two lines)
+        raise InputError("contains a control character (a newline, a tab ...): give a name "
+                         "without one", file="command line", key="FILE", value=args.file)
     target = Path(args.file)
+    _usable_path(target)
     if target.is_symlink():
         # (a dangling link was written through: the file appeared at its target, elsewhere)
         raise InputError("is a symbolic link: init writes a plain file only; give the file's "
                          "own path", file=str(target))
     if target.is_dir():
         raise InputError("is a folder: give a file name, e.g. my-scenario.toml", file=str(target))
+    if _not_a_plain_file(target):
+        raise InputError("is not a regular file (a device, pipe or socket): init writes a plain "
+                         "file; give another name", file=str(target))
     if target.exists() and not args.force:
         raise InputError("file exists (use --force to overwrite)", file=str(target))
     # the new scenario is named after its file, so that two scenarios made by init never share
@@ -320,10 +395,19 @@ def cmd_init(args, progress):
     import re
     text = re.sub(r'^name = "[^"\n]*"', lambda m: f"name = {json.dumps(target.stem)}",
                   default_scenario_path().read_text(), count=1, flags=re.M)
+    # written beside it and renamed: a full disk leaves no half-written scenario (nor, with
+    # --force, half of the file it replaces)
+    tmp = target.with_name(f".octopod-{os.getpid()}.partial.toml")
     try:
-        target.write_text(text)
+        tmp.write_text(text)
+        if target.exists():                 # (--force: the replaced file's permissions kept)
+            import shutil
+            shutil.copymode(target, tmp)
+        os.replace(tmp, target)
     except OSError as e:
-        raise InputError(f"cannot write ({e.strerror})", file=str(target)) from None
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise InputError(_write_problem(target, e), file=str(target)) from None
     print(f"wrote {target}: the default scenario, commented; run it with 'octopod run {target}'")
     return 0
 
@@ -332,10 +416,16 @@ def cmd_system(args, progress):
     _no_empty_out(args)
     sc = load_scenario(args.scenario, _overrides(args), _override_names(args))
     out = Path(args.out)
+    _usable_path(out, "--out")
+    # (a folder first: "use --force" was the advice for ".", which --force then refused)
+    if out.is_dir() and not out.is_symlink():
+        raise InputError("is a folder, not a file: give a file name, e.g. system.npz",
+                         file=str(out), key="--out")
+    if _not_a_plain_file(out):
+        raise InputError("is not a regular file (a device, pipe or socket): give a file name",
+                         file=str(out), key="--out")
     if os.path.lexists(out) and not args.force:
         raise InputError("file exists (use --force to overwrite)", file=str(out), key="--out")
-    if out.is_dir() and not out.is_symlink():
-        raise InputError("is a folder, not a file", file=str(out), key="--out")
     robot = robot_for(sc)
     if not np.isfinite(args.time) or not 0 <= args.time <= sc.duration:
         raise InputError(f"must be within [0, {sc.duration}] s (the scenario's duration)",
@@ -356,8 +446,9 @@ def cmd_system(args, progress):
                  mode="static" if args.static else "dynamic")
         os.replace(tmp, out)
     except OSError as e:
-        tmp.unlink(missing_ok=True)
-        raise InputError(f"cannot write ({e.strerror})", file=str(out), key="--out") from None
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise InputError(_write_problem(out, e), file=str(out), key="--out") from None
     print(f"{out}: Newton-Euler system at t = {t[0]:.4f} s (sample {k}), "
           f"{'static' if args.static else 'dynamic'}: A {A.shape[1]} x {A.shape[2]}, "
           f"residual {np.abs(A[0] @ x - b[0, :, mode]).max():.2e}")
@@ -374,6 +465,8 @@ def cmd_report(args, progress):
 def cmd_sweep(args, progress):
     from .sweep import run_sweep, summary_lines
     _no_empty_out(args)
+    if args.keep_runs:
+        _utf8_out(args)
     result = run_sweep(args.sweep, out=args.out, scheduler=args.scheduler, workers=args.workers,
                        resume=args.resume, keep_runs=args.keep_runs, progress=progress,
                        figures=not args.no_plots)
@@ -384,8 +477,8 @@ def cmd_sweep(args, progress):
           f"{len(result.figures)} figures")
     for line in summary_lines(result):
         print(line)
-    if result.no_figures:
-        print(f"octopod: note: {result.no_figures}", file=sys.stderr)
+    for note in result.notes + ([result.no_figures] if result.no_figures else []):
+        print(f"octopod: note: {note}", file=sys.stderr)
     if n and result.failed == n:
         # a sweep's designs may fail (out of reach...) and it still ends well; all of them
         # failing is worth a word (often one mistake shared by every design)
@@ -406,15 +499,28 @@ class _Once(argparse.Action):
     """A single-valued option (``--rate``, ``--out``, ``--format``, ``--jobs`` ...): given again
     with another value it is refused (one line, exit 2: :func:`_refuse_repeats`), not the last
     one silently taken (trust 9: ``--rate 20 --rate 21`` ran at 21 Hz); the same value again is
-    accepted."""
+    accepted (:func:`_same_value`)."""
 
     def __call__(self, parser, namespace, values, option_string=None):
         given = namespace.__dict__.setdefault("_given", {})
-        if self.dest in given and given[self.dest] != values:
+        if self.dest in given and not _same_value(self.dest, given[self.dest], values):
             namespace.__dict__.setdefault("_repeats", []).append(
                 (self.option_strings[-1], given[self.dest], values))
         given.setdefault(self.dest, values)
         setattr(namespace, self.dest, values)
+
+
+def _same_value(dest, a, b) -> bool:
+    """Whether two values of one single-valued option are the same (trust 10): a path (``--out``)
+    compared as the command uses it, a ``pathlib.Path`` (``r``, ``r/``, ``./r``, ``r//`` are one
+    folder; ``..`` and symbolic links are not resolved, so ``a/../r`` is another spelling); a
+    number by value, NaN the same as NaN (``--rate nan --rate nan`` is then the rate's own
+    error, not a repeat)."""
+    if dest == "out" and isinstance(a, str) and isinstance(b, str):
+        return a == b or (a != "" and b != "" and Path(a) == Path(b))
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
 
 
 def _refuse_repeats(args):
@@ -424,8 +530,54 @@ def _refuse_repeats(args):
                          "give it once", file="command line", key=option, value=again)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser with its errors in one line, as every other bad input (``octopod:
+    error: command line: ...``, exit 2), not its usage block and a second line (trust 10); a
+    value argparse takes for an option (``--out -x``) is told to be written with ``=``."""
+
+    def error(self, message):
+        import re
+        m = re.match(r"argument (--[\w-]+)(?:/\S+)?: expected one argument", message)
+        if m and m.group(1) in _ARGV:
+            i = _ARGV.index(m.group(1))
+            value = _ARGV[i + 1] if i + 1 < len(_ARGV) else None
+            if value is not None and value.startswith("-") and value != "--":
+                message += (f" (a value that starts with '-' is written with '=': "
+                            f"{m.group(1)}={value})")
+        self.exit(2, f"octopod: error: command line: {message}; see '{self.prog} --help'\n")
+
+
+#: the command line being parsed (for :meth:`_Parser.error`'s hint)
+_ARGV: list = []
+
+
+#: the options whose value is a number: a negative one that argparse does not take for a number
+#: (``-1e3``, ``-inf``, ``-nan``, ``-1.``) was "expected one argument" (trust 10), now joined to
+#: its option (``--rate=-1e3``) so that its own error is given (:func:`_numbers_joined`)
+_NUMBER_OPTIONS = ("--rate", "--time", "--jobs", "--workers")
+
+
+def _numbers_joined(argv) -> list:
+    """``argv`` with ``--rate -1e3`` (a number option followed by a negative number) written as
+    ``--rate=-1e3``; nothing after ``--`` is changed."""
+    out, rest = [], list(argv)
+    while rest:
+        a = rest.pop(0)
+        if a == "--":
+            return out + [a] + rest
+        if a in _NUMBER_OPTIONS and rest and rest[0].startswith("-"):
+            try:
+                float(rest[0])
+            except ValueError:
+                pass
+            else:
+                a = f"{a}={rest.pop(0)}"
+        out.append(a)
+    return out
+
+
 def parser():
-    ap = argparse.ArgumentParser(prog="octopod", description="Kinematics, trajectories and "
+    ap = _Parser(prog="octopod", description="Kinematics, trajectories and "
                                  "Newton-Euler dynamics of the eight-legged octopod robot.")
     ap.add_argument("--version", action="version", version=f"octopod {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -482,12 +634,14 @@ def parser():
                    help="address of a running Dask scheduler "
                    "(tcp://host:port); default: a local cluster")
     w.add_argument("--workers", type=int, default=None, action=_Once,
-                   help="local cluster workers (default: the cores)")
+                   help="local cluster workers, 1 ... the cores (default: the cores; not "
+                        "with --scheduler)")
     w.add_argument("--resume", action="store_true", help="skip the designs already in the "
                    "folder's journal")
     w.add_argument("--keep-runs", action="store_true", help="keep every design's run folder "
                    "under runs/")
     w.add_argument("--no-plots", action="store_true", help="no figures")
+    ap.commands = {"run": r, "check": c, "init": i, "system": s, "report": rp, "sweep": w}
     return ap
 
 
@@ -535,6 +689,49 @@ def _stdout_gone() -> bool:
         return False
 
 
+class _StdoutError(OSError):
+    """Standard output could not be written (not a reader gone: that is BrokenPipeError)."""
+
+
+class _Stdout:
+    """``sys.stdout`` while a command runs: a write or flush that fails is :class:`_StdoutError`,
+    told apart from the command's own OSErrors (a bug's, exit 1); everything else is the
+    stream's own."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _call(self, name, *a):
+        try:
+            return getattr(self._stream, name)(*a)
+        except BrokenPipeError:
+            raise
+        except OSError as e:
+            raise _StdoutError(e.errno, e.strerror or str(e)) from None
+
+    def write(self, text):
+        return self._call("write", text)
+
+    def flush(self):
+        return self._call("flush")
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _stdout_unwritable(e: OSError) -> int:
+    """Standard output could not be written at the command's end (a full disk behind its
+    redirection, ``> /dev/full``): the work is done (every command writes its standard output
+    only after it), its lines lost; one line and status 2, not an internal error (trust 10)."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    print(f"octopod: error: cannot write to standard output ({e.strerror or e}): its lines "
+          "are lost, though the command completed (any files it writes are complete); make "
+          "room, or redirect it elsewhere", file=sys.stderr)
+    return 2
+
+
 #: standard output was closed when the command started (``>&-``; audit 9)
 _STDOUT_CLOSED = False
 
@@ -555,7 +752,15 @@ def _closed_streams():
 def main(argv=None) -> int:
     _closed_streams()
     try:
-        args = parser().parse_args(argv)
+        ap = parser()
+        _ARGV[:] = _numbers_joined(sys.argv[1:] if argv is None else argv)
+        args, extra = ap.parse_known_args(_ARGV)
+        if extra:       # (named by the command's own parser: its --help lists its options)
+            ap.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
+    except SystemExit as e:
+        # --help, --version, or a usage error (one line, printed: _Parser.error): a status
+        # returned, as every other command's (main's callers get a status, not an exception)
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
     except KeyboardInterrupt:
         print("octopod: interrupted", file=sys.stderr)
         return 128 + signal.SIGINT
@@ -563,6 +768,13 @@ def main(argv=None) -> int:
     commands = {"run": cmd_run, "check": cmd_check, "init": cmd_init, "system": cmd_system,
                 "report": cmd_report, "sweep": cmd_sweep}
     code = None
+    # a path in another encoding than UTF-8 (its bytes held as surrogates) printed as its bytes,
+    # as ls prints it (trust 10: under a strict UTF-8 locale, init's "wrote <file>" was an
+    # internal error, UnicodeEncodeError, after the file was written)
+    errors = getattr(sys.stdout, "errors", None)
+    with contextlib.suppress(AttributeError, ValueError, OSError):
+        sys.stdout.reconfigure(errors="surrogateescape")
+    real_stdout, sys.stdout = sys.stdout, _Stdout(sys.stdout)
     try:
         _refuse_repeats(args)
         with _signals_and_warnings():
@@ -586,6 +798,8 @@ def main(argv=None) -> int:
         except (OSError, ValueError):
             pass
         return 0 if code is None else code
+    except _StdoutError as e:
+        return _stdout_unwritable(e)
     except InputError as e:
         if args.debug:
             traceback.print_exc()
@@ -596,6 +810,11 @@ def main(argv=None) -> int:
         return 128 + (e.args[0] if isinstance(e, _Signal) else signal.SIGINT)
     except Exception as e:  # noqa: BLE001 - anything else is a bug: exit 1
         return _internal_error(e, args)
+    finally:
+        sys.stdout = real_stdout
+        if errors is not None:
+            with contextlib.suppress(AttributeError, ValueError, OSError):
+                sys.stdout.reconfigure(errors=errors)
 
 
 def _internal_error(e, args) -> int:

@@ -573,7 +573,8 @@ def run_design(sc, folder: str | None, keep: bool) -> dict:
         # of this very design (OutputFolder still refuses anything that is not a run folder)
         result = run(sc, out=target, fmt="parquet", plots=False, jobs=1, report=False,
                      force=True)
-        table = pq.read_table(target / "results.parquet").to_pydict()
+        with _arrow_file(target / "results.parquet", "rb") as source:
+            table = pq.read_table(source).to_pydict()
         metrics, error = design_metrics(result.summary, table), ""
         warnings = list(result.warnings)
     except InputError as e:
@@ -630,6 +631,7 @@ class SweepResult:
     figures: list = field(default_factory=list)
     parameters: list = field(default_factory=list)   # the parameter columns
     no_figures: str | None = None   # why no figure was drawn where figures were asked for
+    notes: list = field(default_factory=list)       # lines for the user (a lock file replaced)
 
 
 class _Journal:
@@ -646,6 +648,9 @@ class _Journal:
                     rec = json.loads(line)
                 except json.JSONDecodeError:
                     continue                    # a line cut by a crash: that design reruns
+                if not _is_record(rec):
+                    continue                    # (edited by hand: likewise; trust 10, it was
+                    #                              an internal error, TypeError or ValueError)
                 done[rec["design_hash"]] = rec
         return done
 
@@ -672,6 +677,20 @@ class _Journal:
                 raise
         finally:
             os.close(fd)
+
+
+def _is_record(rec) -> bool:
+    """Whether a journal line holds a record of the shape a sweep writes (:func:`_submit`): a
+    design hash, its metrics (numbers, booleans, strings), an error message and times."""
+    if not isinstance(rec, dict) or not isinstance(rec.get("design_hash"), str):
+        return False
+    metrics = rec.get("metrics", {})
+    if not isinstance(metrics, dict) or not all(
+            v is None or isinstance(v, (bool, int, float, str)) for v in metrics.values()):
+        return False
+    return isinstance(rec.get("error", ""), str) and all(
+        rec.get(k) is None or (isinstance(rec[k], (int, float)) and not isinstance(rec[k], bool))
+        for k in ("wall_s", "cpu_s"))
 
 
 def _json_default(o):
@@ -724,6 +743,17 @@ def _cannot_write(path: Path, e: OSError, what="it") -> InputError:
                       "--resume", file=str(path), key="--out")
 
 
+def _arrow_file(path: Path, mode: str):
+    """``path`` as pyarrow takes it, in a ``with``: the path itself or, where its bytes are not
+    UTF-8 (a folder named in another encoding, which pyarrow cannot encode: trust 10, an
+    internal error after every design had run), the file opened by Python in ``mode``."""
+    try:
+        os.fsencode(path).decode("utf-8")
+    except UnicodeDecodeError:
+        return open(path, mode)
+    return contextlib.nullcontext(path)
+
+
 def write_table(rows: list, folder: Path, sweep: Sweep):
     """``sweep.parquet`` and ``sweep.csv`` from the rows, each written to a temporary file and
     renamed into place (a reader never sees a half-written table).  A file that cannot be
@@ -741,7 +771,8 @@ def write_table(rows: list, folder: Path, sweep: Sweep):
                            ("sweep.csv", pacsv.write_csv, flat)):
         tmp = folder / f".{name}.partial"
         try:
-            write(t, tmp)
+            with _arrow_file(tmp, "wb") as where:
+                write(t, where)
             os.replace(tmp, folder / name)
         except OSError as e:
             try:
@@ -818,7 +849,9 @@ class _FolderClaim:
     no ``O_TMPFILE``): a second sweep (or ``--resume``) finds it locked and is refused at once.
     The lock is the kernel's, so a killed sweep leaves no claim, only its lock file, unlocked:
     the next sweep tells it from a user's file of that name by its text (:func:`_is_sweep_lock`)
-    and removes it (locked, so that no other sweep takes it meanwhile) to make its own; a
+    and removes it (locked, so that no other sweep takes it meanwhile) to make its own, whatever
+    process it names (the lock, not the pid, tells a live sweep), and says so
+    (:meth:`replaced_note`); a
     ``.sweep.lock`` of the user's is refused, exit 2, never truncated nor removed (trust 9).  The
     sweep's own lock file is removed at the end, while still locked, and only if it is still the
     file the sweep made (a sweep that locked the removed file sees it is no longer the one at
@@ -828,6 +861,8 @@ class _FolderClaim:
         self.folder = folder
         self.fd = None
         self.created = []           # folders this claim made, innermost first
+        #: the text ("<pid> <host>") of a killed sweep's lock file this claim replaced, or None
+        self.replaced = None
 
     @property
     def lock_path(self) -> Path:
@@ -941,7 +976,11 @@ class _FolderClaim:
                     os.close(fd)
                     raise self._not_ours()
                 # a killed sweep's, unlocked: removed while locked (no other sweep takes it
-                # meanwhile), and this sweep's made anew
+                # meanwhile), and this sweep's made anew.  The flock is the truth, not the text:
+                # a process that holds no lock on it is no sweep of this folder, whatever pid it
+                # names (pid 1 is always alive, and a killed sweep's pid is reused); said in
+                # :meth:`replaced_note` (trust 10: it was taken over without a word)
+                self.replaced = os.pread(fd, _LOCK_MAX + 1, 0).decode("utf-8", "replace").strip()
                 os.unlink(self.lock_path)
                 os.close(fd)
             else:
@@ -958,6 +997,16 @@ class _FolderClaim:
             raise InputError(f"cannot write the sweep folder ({_strerror(e)})",
                              file=str(folder), key="--out") from None
         return self
+
+    def replaced_note(self):
+        """One line saying that a lock file left by a sweep that no longer runs was replaced
+        (None when there was none)."""
+        if self.replaced is None:
+            return None
+        pid, _, host = self.replaced.partition(" ")
+        return (f"{self.lock_path}: replaced a lock file left by a sweep that no longer runs "
+                f"(it names process {pid} on {host}, but no process holds its lock, which a "
+                "running sweep always does)")
 
     def _not_ours(self) -> InputError:
         return InputError(f"is not a sweep's lock file (a sweep's holds its process and host, "
@@ -992,11 +1041,14 @@ class _FolderClaim:
         self.created = []
 
 
-def _check_folder(folder: Path, journal, resume: bool, draws: bool = False):
+def _check_folder(folder: Path, journal, resume: bool, draws: bool = False,
+                  journal_check: bool = True):
     """Never write into a folder that is not this sweep's own: an existing --out must be empty
     (or hold only a sweep's :data:`LOCK_NAME`, :func:`_is_sweep_lock`) or hold a sweep's
     journal, and that journal is continued only with ``resume`` (nothing of the user's is ever
-    overwritten).  A folder name longer than
+    overwritten; ``journal_check`` False leaves that test to the check made once the folder is
+    claimed: trust 10, a sweep still running there holds the journal, and the second one was
+    told to use --resume instead of to wait for it).  A folder name longer than
     the system's (255 bytes, as ``octopod run``'s :data:`~octopod.results.NAME_MAX`) is refused
     before anything is made; so is a ``figures/`` that is a symbolic link or not a folder (never
     followed, audit 8b), and, where the sweep ``draws`` figures, a ``figures/<metric>.png`` that
@@ -1005,11 +1057,16 @@ def _check_folder(folder: Path, journal, resume: bool, draws: bool = False):
     if any(len(os.fsencode(part)) > NAME_MAX for part in folder.parts):
         raise InputError(f"folder name is longer than {NAME_MAX} bytes", file=str(folder),
                          key="--out")
-    if journal.path.exists() and not resume:
+    if journal_check and journal.path.exists() and not resume:
         raise InputError("this folder holds an earlier sweep's journal: continue it with "
                          "--resume, or choose another --out", file=str(folder), key="--out")
     if folder.exists() or folder.is_symlink():
-        if not folder.is_dir() or folder.is_symlink():
+        if folder.is_symlink():
+            # (was "exists and is not a folder" for a link to one: trust 10)
+            raise InputError("is a symbolic link: a sweep writes only into a folder of its "
+                             "own, never through a link; give the folder's own path, or "
+                             "another --out", file=str(folder), key="--out")
+        if not folder.is_dir():
             raise InputError("exists and is not a folder: choose another --out",
                              file=str(folder), key="--out")
         others = [e.name for e in os.scandir(folder)
@@ -1173,12 +1230,42 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                          file="run_sweep", key="out",
                          value=out if isinstance(out, str) else type(out).__name__)
     sweep = load_sweep(path)
+    # the sweep file as it was read, copied into the folder later: the copy is what ran even if
+    # the file is edited or removed while the cluster starts (trust 10: removed, the sweep
+    # stopped with "cannot write the sweep folder (No such file or directory)")
+    try:
+        source = Path(sweep.source).read_bytes()
+    except OSError as e:
+        raise InputError(f"cannot read the sweep file ({_strerror(e)})", file=sweep.source) \
+            from None
     folder = Path(out) if out is not None else Path("runs") / sweep.name
     journal = _Journal(folder / "journal.jsonl")
     draws = bool(figures) and no_figures_reason(sweep) is None
-    _check_folder(folder, journal, resume, draws)
-    if workers is not None and (isinstance(workers, bool) or workers < 1):
-        raise InputError("must be >= 1", file="command line", key="--workers", value=workers)
+    # the journal tested once the folder is claimed: a folder another sweep is still writing
+    # holds a journal too, and is refused by the claim as that sweep's (wait, or another --out),
+    # not as an earlier sweep's to --resume (trust 10)
+    try:
+        _check_folder(folder, journal, resume, draws, journal_check=False)
+    except OSError as e:
+        # (a path the system cannot look up: over 4096 bytes, trust 10: an internal error)
+        raise InputError(f"cannot use this folder ({_strerror(e)}): choose another --out",
+                         file=str(folder), key="--out") from None
+    if workers is not None:
+        # a local cluster's worker processes, at most one a core (trust 10: --workers 1000000
+        # started workers for minutes, 2 GB, deaf to SIGTERM); never silently unused
+        cores = os.cpu_count() or 1
+        if isinstance(workers, bool) or not isinstance(workers, int) or \
+                not 1 <= workers <= cores:
+            raise InputError(f"must be a whole number within 1 ... {cores} (the cores of this "
+                             "machine, one local worker process each; more workers: a Dask "
+                             "cluster's --scheduler)", file="command line", key="--workers",
+                             value=workers)
+        if scheduler or client is not None:
+            raise InputError("sets the workers of a local cluster, but the designs run on "
+                             + ("--scheduler's cluster, with its own workers" if scheduler else
+                                "the given client's cluster")
+                             + ": give one of them", file="command line", key="--workers",
+                             value=workers)
     # the folder claimed before the cluster starts (made if new, locked), checked again now that
     # it is ours, and released (removed if this call made it and never opened it) at the end
     claim = _FolderClaim(folder).take()
@@ -1186,6 +1273,8 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
     try:
         _check_folder(folder, journal, resume, draws)
         done = journal.read() if resume else {}
+        # (a mistyped --out with --resume starts the whole sweep anew: said, trust 10)
+        fresh = resume and not journal.path.exists()
 
         # resolve and validate every design before any work is submitted
         progress(f"validating {len(sweep.designs)} designs ...")
@@ -1222,10 +1311,12 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                 os.close(os.open(journal.path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o666))
                 opened = True
                 tmp = folder / ".sweep.toml.partial"
-                shutil.copyfile(sweep.source, tmp)
+                tmp.write_bytes(source)
                 os.replace(tmp, folder / "sweep.toml")
                 _clear_figures(folder)
             except OSError as e:
+                with contextlib.suppress(OSError):      # (no half copy left behind)
+                    (folder / ".sweep.toml.partial").unlink(missing_ok=True)
                 raise InputError(f"cannot write the sweep folder ({_strerror(e)})",
                                  file=str(folder), key="--out") from None
             for rec in rejected:
@@ -1270,7 +1361,10 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                        wall_s=time.perf_counter() - wall0, figures=drawn,
                        parameters=[par.column for par in sweep.parameters],
                        no_figures=no_figures_reason(sweep) if figures and rows and not drawn
-                       else None)
+                       else None, notes=[n for n in (
+                           claim.replaced_note(),
+                           f"{folder}: --resume found no journal there (no earlier sweep in "
+                           "it): every design ran" if fresh else None) if n])
 
 
 def _append(journal, rec):
@@ -1353,10 +1447,16 @@ def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT):
         return InputError(why, file="command line", key="--scheduler", value=scheduler)
     try:
         kind, where = parse_address(scheduler)
-        if kind in ("tcp", "tls"):
-            parse_host_port(where)
+        host, port = parse_host_port(where) if kind in ("tcp", "tls") else (None, None)
     except (ValueError, TypeError) as e:
         raise bad(f"not a scheduler address ({e}); give tcp://HOST:PORT") from None
+    if kind == "inproc":
+        raise bad("an in-process address names no scheduler another process can reach: give "
+                  "tcp://HOST:PORT")
+    if port is not None and not 1 <= port <= 65535:
+        raise bad(f"port {port} is not within 1 ... 65535: check the address")
+    if host is not None:
+        _probe(host, port, timeout, bad)
     box = {}
 
     def attempt():
@@ -1382,6 +1482,27 @@ def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT):
         raise bad(f"something answered there, but not as a Dask scheduler{detail}: check the "
                   "address and port")
     raise e
+
+
+def _probe(host, port, timeout, bad):
+    """A TCP connection to the scheduler's address, opened and closed before Dask's own attempt
+    (trust 10: a host that does not exist, or a port where nothing listens, was Dask's "Timed
+    out trying to connect ... after 20 s", 20 s later): an unknown host and a refused connection
+    are one line at once, no answer within ``timeout`` one line then; anything else is left to
+    Dask's attempt, which says what it finds."""
+    import socket
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except socket.gaierror as e:
+        raise bad(f"no such host {host} ({e.strerror}): check the address") from None
+    except ConnectionRefusedError:
+        raise bad(f"nothing listens at {host}:{port} (connection refused): start the scheduler "
+                  "there (dask scheduler --port PORT), or check the address and port") from None
+    except TimeoutError:
+        raise bad(f"no answer from {host}:{port} within {timeout:.0f} s: check the address and "
+                  "port (and that no firewall drops the connection)") from None
+    except OSError:
+        pass
 
 
 def _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of, progress,
