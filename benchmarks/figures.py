@@ -8,7 +8,8 @@ run's ``results.parquet``/``results.csv`` (``--run FOLDER``, its rate read from 
 ``--against FILE``: another version of ``src/octopod/figures.py`` (e.g. ``git show
 main:src/octopod/figures.py``) whose ``paint_figures`` is timed too, in the same rounds
 ("against"), and again figure by figure in turns with this one, their CPU seconds' ratio per
-round ("against_over_after_cpu_in_turns": steadier on a loaded machine).  The three torque–speed figures (``actuators.py``, their histograms from the same
+round ("against_over_after_cpu_in_turns": steadier on a loaded machine).  The three torque–speed
+figures (``actuators.py``, their histograms from the same
 results table) are timed apart ("torque_speed"): each a new Figure saved by ``savefig``
 (reference), drawn into one Figure and saved by ``savefig`` (the ninth session's
 ``ActuatorRequirements.finish``), and the fast way (``figures.paint_painters``, what the figure
@@ -36,7 +37,9 @@ def figure_data(folder: Path, rate: float):
     from octopod.results import PlotBuffer, WindowBuffer, cycle_window
     from octopod.scenario import load_scenario, robot_for
     path = folder / "results.parquet"
-    table = pq.read_table(path) if path.exists() else pacsv.read_csv(folder / "results.csv")
+    # (NaN cells of a CSV read as NaN, not null: trust10)
+    table = pq.read_table(path) if path.exists() else pacsv.read_csv(
+        folder / "results.csv", convert_options=pacsv.ConvertOptions(null_values=[]))
     res = {k: table.column(k).to_numpy() for k in table.column_names}
     sc = load_scenario(folder / "scenario.toml" if (folder / "scenario.toml").exists() else None,
                        None if (folder / "scenario.toml").exists() else {"sampling.rate": rate})

@@ -124,8 +124,9 @@ def test_the_written_pngs_carry_the_metadata_of_savefig(inputs, tmp_path):
 
 def test_the_pngs_deflate_inflates_to_the_rows_with_isal_or_zlib(monkeypatch):
     """``_deflate`` (ISA-L where installed, else zlib): zlib-format data that inflates to the
-    rows given, both ways; on this machine (x86-64) ISA-L is installed and used."""
+    rows given, both ways; where pyproject.toml installs isal (x86-64, ARM64), it is used."""
     import builtins
+    import platform
     import zlib
     rows = np.zeros((384, 1 + 800 * 3), np.uint8)
     rows[:, 1:] = 255
@@ -133,8 +134,9 @@ def test_the_pngs_deflate_inflates_to_the_rows_with_isal_or_zlib(monkeypatch):
     data = rows.tobytes()
     fast = figures._deflate(data)
     assert zlib.decompress(fast) == data and len(fast) < len(data) / 20
-    import isal.isal_zlib
-    assert fast == isal.isal_zlib.compress(data, 1)
+    if platform.machine() in ("x86_64", "AMD64", "aarch64", "arm64"):
+        import isal.isal_zlib
+        assert fast == isal.isal_zlib.compress(data, 1)
     real = builtins.__import__
 
     def no_isal(name, *a, **k):

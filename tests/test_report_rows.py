@@ -127,3 +127,49 @@ def test_plotlyjs_is_plotlys_own_and_the_indices_as_numpys():
               np.r_[3.0], np.r_[np.nan, 5.0, np.nan], np.r_[1e300, 1e300], rng.integers(0, 3, 50)):
         assert _nanmedian(a) == float(np.nanmedian(a))
     assert np.isnan(_nanmedian(np.r_[np.nan, np.nan]))
+
+
+def _with_friction(runs, tmp_path, value):
+    import re
+    import shutil
+    folder = tmp_path / "run"
+    shutil.copytree(runs["csv"], folder)
+    toml = folder / "scenario.toml"
+    text, k = re.subn(r"(?m)^friction = .*$", f"friction = {value}", toml.read_text())
+    assert k == 1
+    toml.write_text(text)
+    return folder
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-0.5", '"high"', "true"])
+def test_a_hand_edited_friction_is_one_line_naming_it(runs, tmp_path, capsys, value):
+    """(review 10: NaN made the friction plot's μ line vanish silently)"""
+    folder = _with_friction(runs, tmp_path, value)
+    capsys.readouterr()
+    assert main(["report", str(folder)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "scenario.toml" in err[0] and "dynamics.friction" in err[0], err
+    assert "finite" in err[0]
+
+
+def test_a_whole_number_friction_beyond_64_bits_is_its_float(runs, tmp_path):
+    """(review 10: orjson's integers end at 64 bits, an internal error; TOML allows any)"""
+    folder = _with_friction(runs, tmp_path, "99999999999999999999")
+    assert main(["report", str(folder)]) == 0
+    assert report_data(load_run(folder))["mu"] == 1e20
+    assert '"mu":1e+20' in (folder / "report.html").read_text(encoding="utf-8")
+
+
+def test_the_runs_report_reads_no_results_table(tmp_path, monkeypatch):
+    """The run's report is built from the columns it kept (``gathered``), not read back."""
+    import octopod.report as report
+    from octopod.runner import run
+    calls = []
+    real = report._read_columns
+    monkeypatch.setattr(report, "_read_columns", lambda *a, **k: calls.append(a) or real(*a, **k))
+    run(None, out=tmp_path / "r", overrides={"sampling.rate": 5.0}, plots=False, jobs=1)
+    assert (tmp_path / "r" / "report.html").stat().st_size > 3e6
+    assert calls == []
+    write_report(tmp_path / "r", out=tmp_path / "again.html")      # (the check can see a read)
+    assert len(calls) == 2
+    assert (tmp_path / "again.html").read_bytes() == (tmp_path / "r" / "report.html").read_bytes()

@@ -667,10 +667,9 @@ class ActuatorRequirements:
                 w.writerow({k: ("" if v is None else v) for k, v in r.items()})
 
     def figures(self) -> dict:
-        """The torque–speed figures by file name (matplotlib Figures, to inspect)."""
-        title = f"{self.scenario_name}, solver {self.solver}, {_MODE_NAME[self.design]}"
-        return {f"torque_speed_{a}.png": torque_speed_figure(a, self.hist[a], self.robot, title)
-                for a in ACTUATORS}
+        """The torque–speed figures by file name (matplotlib Figures, to inspect), each a new
+        Figure (:meth:`figure_painters`)."""
+        return {name: paint() for name, paint in self.figure_painters().items()}
 
     def figure_painters(self) -> dict:
         """The torque–speed figures to draw, by file name: ``painter(into=fig)`` draws one

@@ -782,7 +782,12 @@ def _ticks_once_per_draw(fig):
     Matplotlib does both several times per draw and axis (for the axis itself, again to place
     its label beside those of the axes sharing it, again for the title's place): the same
     result each time, nothing moves within a draw (issue 12: the torque–speed figures' four
-    shared axes and two log-scale colorbars; the pixels are compared in the tests)."""
+    shared axes and two log-scale colorbars; the pixels are compared in the tests).  Only for
+    figures whose axes keep their place within a draw: a figure with a layout engine (which
+    moves the axes between those updates) is drawn the plain way, nothing kept."""
+    if fig.get_layout_engine() is not None:
+        yield
+        return
     done, axes = {}, [a for ax in fig.axes for a in (ax.xaxis, ax.yaxis)]
 
     def once(key, make):

@@ -214,10 +214,21 @@ def _read_columns(path: Path, columns, rows=None) -> dict:
 
 def plot_indices(n: int, points: int = PLOT_POINTS) -> np.ndarray:
     """The samples drawn in the 2D plots: every ``ceil(n / points)``-th and the last."""
-    stride = max(1, math.ceil(n / points))
-    idx = np.arange(0, n, stride)
+    idx = np.arange(0, n, _stride(n, points))
     # (not np.unique: NumPy 2.4's imports numpy.ma, 0.03 s of the run's report)
     return idx if not len(idx) or idx[-1] == n - 1 else np.r_[idx, n - 1]
+
+
+def _stride(n: int, points: int) -> int:
+    """Every how many samples of ``n`` one is kept for at most ``points`` (and the last):
+    :func:`plot_indices`, :func:`frame_indices`, :class:`ReportRows`."""
+    return max(1, math.ceil(n / points))
+
+
+def _changes(flags) -> np.ndarray:
+    """The samples k whose contact flags differ from those of k − 1 (a gait event between
+    them), of flags (N, legs): :func:`frame_indices`, :class:`ReportRows`."""
+    return np.flatnonzero((flags[1:] != flags[:-1]).any(axis=1)) + 1
 
 
 def _union(n: int, *samples) -> np.ndarray:
@@ -238,15 +249,15 @@ class ReportRows:
     frames' and plots' regular samples, every contact change and the sample before it, and each
     chunk's first and last sample (a change at a chunk's border) —, cut to the report's rows by
     :meth:`columns` once the run's contact flags are all known.  Chunks may come in any order.
-    The page is byte for byte the one built from the files (``tests/test_report.py``)."""
+    The page is byte for byte the one built from the files (``tests/test_report_rows.py``)."""
 
     def __init__(self, n: int, names, robot):
         self.n, self.legs = int(n), robot.n_legs
         self.names = list(names)                    # the results table's columns
         self.wanted = _wanted(self.names, robot)
-        self.strides = (max(1, math.ceil(n / MAX_FRAMES)), max(1, math.ceil(n / PLOT_POINTS)))
+        self.strides = (_stride(self.n, MAX_FRAMES), _stride(self.n, PLOT_POINTS))
         self.t = np.full(self.n, np.nan)
-        self.flags = np.full((self.n, self.legs), np.nan)
+        self.flags = np.full((self.n, self.legs), -1, np.int8)     # -1: not given
         self.parts = []                             # (samples kept, {name: values there})
 
     def add(self, start: int, res):
@@ -263,14 +274,15 @@ class ReportRows:
         idx = np.arange(start, start + m)
         keep = (idx % self.strides[0] == 0) | (idx % self.strides[1] == 0)
         keep[[0, -1]] = True
-        change = np.flatnonzero((flags[1:] != flags[:-1]).any(axis=1)) + 1
+        change = _changes(flags)
         keep[change] = keep[change - 1] = True
         k = np.flatnonzero(keep)
         self.parts.append((idx[k], {name: np.asarray(res[name])[k] for name in self.wanted}))
 
     def first(self) -> dict:
-        """``t`` and the contact flags of every sample, as :func:`_read_columns` reads them."""
-        return {"t": self.t, **{f"leg{i}_contact": self.flags[:, i - 1]
+        """``t`` and the contact flags of every sample, as :func:`_read_columns` reads them
+        (float; a sample of no chunk given: ``t`` NaN, which :func:`_check_samples` names)."""
+        return {"t": self.t, **{f"leg{i}_contact": self.flags[:, i - 1].astype(float)
                                 for i in range(1, self.legs + 1)}}
 
     def columns(self, rows) -> dict:
@@ -573,11 +585,10 @@ def _check_summary(summary, path, robot=None):
 def frame_indices(n: int, contact: np.ndarray, max_frames: int = MAX_FRAMES) -> np.ndarray:
     """The samples shown as frames: every ``ceil(n / max_frames)``-th, the last, and at every gait
     event (a contact flag that changes between samples k − 1 and k) both k − 1 and k."""
-    stride = max(1, math.ceil(n / max_frames))
     keep = np.zeros(n, bool)
-    keep[::stride] = True
+    keep[::_stride(n, max_frames)] = True
     keep[-1] = True
-    change = np.flatnonzero((contact[1:] != contact[:-1]).any(axis=1)) + 1
+    change = _changes(contact)
     keep[change] = True
     keep[change - 1] = True
     return np.flatnonzero(keep)
@@ -726,10 +737,31 @@ def report_data(run: RunData) -> dict:
                   "feasibility": drawn,
                   "gait": _stance_bars(t, contact)},
         "not_drawn": not_drawn,
-        "mu": dyn.get("friction"),
+        "mu": _friction(run.scenario, run.folder / "scenario.toml"),
         "duration": float(t[-1]),
         "layout": _layout(run.robot),
     }
+
+
+def _friction(scenario: dict, path: Path):
+    """The scenario's ``dynamics.friction`` μ (the friction plot's dashed line) as a float, or
+    None if it has none; a value a run never writes (NaN, ±inf, not a number, beyond a float:
+    a scenario.toml edited by hand) is one line naming the file and key (review 10: NaN made
+    the line vanish without a word, a huge whole number was an internal error)."""
+    dyn = scenario.get("dynamics", {})
+    mu = dyn.get("friction") if isinstance(dyn, dict) else None
+    if mu is None:
+        return None
+    try:
+        value = float(mu) if isinstance(mu, (int, float)) and not isinstance(mu, bool) \
+            else math.nan
+    except OverflowError:
+        value = math.inf
+    if not math.isfinite(value) or value < 0:
+        raise InputError("not a run's scenario.toml (a friction coefficient μ ≥ 0, a finite "
+                         "number, is expected)", file=str(path), key="dynamics.friction",
+                         value=mu if isinstance(mu, (str, int, float)) else None)
+    return value
 
 
 def _nanmedian(a) -> float:
@@ -1144,7 +1176,7 @@ def render(run: RunData, data: dict) -> str:
 def _payload(data: dict) -> str:
     """``data`` as the page's JSON block: compact, ``<`` escaped (no ``</script>`` inside).
     Encoded by orjson, 12× ``json.dumps`` on the default run's 4.7 MB at 1 kHz (0.024 s against
-    0.29, issue 12); the same values (``tests/test_report.py`` parses both): numbers as
+    0.29, issue 12); the same values (``tests/test_report_rows.py`` parses both): numbers as
     shortest round-trip decimals either way (orjson writes ``1e-05`` as ``0.00001``), NaN as
     ``null`` (there is none: :func:`_rounded`), text as UTF-8 rather than ``\\u`` escapes."""
     import orjson

@@ -289,9 +289,9 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
                                     jobs=jobs, cycle=cycle_buf.data(), window=window,
                                     title=f"{sc.name}, solver {sc.solver}",
                                     # the collectors' figures (torque–speed), theirs complete
-                                    painters={n: p for c in gather
+                                    painters={name: paint for c in gather
                                               if hasattr(c, "figure_painters")
-                                              for n, p in c.figure_painters().items()})
+                                              for name, paint in c.figure_painters().items()})
         # what the writer threads spent beside the computation (issue 12)
         stage["results (writer threads)"] = results.seconds + reactions.seconds
         w0 = time.perf_counter()
@@ -306,9 +306,9 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         for c in gather:                    # collectors that write files of their own (their
             if hasattr(c, "finish"):        # figure_painters' figures: being drawn above)
                 f0 = time.perf_counter()
-                figures = sorted(figures + (c.finish(folder.path(""), plots=plots and not hasattr(
-                    c, "figure_painters")) or []))
-                if plots:
+                draws = plots and not hasattr(c, "figure_painters")
+                figures = sorted(figures + (c.finish(folder.path(""), plots=draws) or []))
+                if draws:                   # (else its files' time is the results')
                     stage["figures"] = stage.get("figures", 0.0) + time.perf_counter() - f0
         stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0 - \
             stage.get("figures", 0.0)
