@@ -157,7 +157,9 @@ def test_a_whole_number_friction_beyond_64_bits_is_its_float(runs, tmp_path):
     folder = _with_friction(runs, tmp_path, "99999999999999999999")
     assert main(["report", str(folder)]) == 0
     assert report_data(load_run(folder))["mu"] == 1e20
-    assert '"mu":1e+20' in (folder / "report.html").read_text(encoding="utf-8")
+    page = (folder / "report.html").read_text(encoding="utf-8")
+    block = page.split('<script type="application/json" id="octopod-data">')[1]
+    assert json.loads(block.split("</script>")[0])["mu"] == 1e20    # (orjson 3.9: 1e20)
 
 
 def test_the_runs_report_reads_no_results_table(tmp_path, monkeypatch):

@@ -318,8 +318,12 @@ def test_a_negative_number_is_the_value_of_its_option(tmp_path, monkeypatch, cap
     (["run", "--out", "-x"], "argument --out: expected one argument (a value that starts with "
                              "'-' is written with '=': --out=-x); see 'octopod run --help'"),
     (["run", "--rate"], "argument --rate: expected one argument; see 'octopod run --help'"),
-    (["run", "--out", "--no-plots"], "argument --out: expected one argument (a value that "
-                                     "starts with '-' is written with '=': --out=--no-plots)"),
+    # (the "value" is the next option: no hint to write --out=--no-plots, review 10b)
+    (["run", "--out", "--no-plots"], "argument --out: expected one argument; see 'octopod run "
+                                     "--help'"),
+    (["check", "a.toml", "--rate", "--jobs", "2"], "argument --rate: expected one argument; see "
+                                                   "'octopod check --help'"),
+    (["run", "--out", "--out=x"], "argument --out: expected one argument; see"),
     ([], "the following arguments are required: command")])
 def test_a_usage_error_is_one_line_and_status_2(capsys, argv, words):
     """Trust 10: argparse's errors were its usage block (up to 4 lines) and a second line, and
@@ -466,8 +470,6 @@ def test_a_scheduler_that_cannot_be_there_is_refused_at_once(tmp_path, capsys):
             ("tcp://127.0.0.1:99999", "port 99999 is not within 1 ... 65535: check the address"),
             ("tcp://127.0.0.1:0", "port 0 is not within 1 ... 65535"),
             ("tcp://nohost.invalid:8786", "no such host nohost.invalid ("),
-            (f"tcp://127.0.0.1:{free}", f"nothing listens at 127.0.0.1:{free} (connection "
-                                        "refused): start the scheduler there"),
             ("inproc://x", "an in-process address names no scheduler another process can "
                            "reach: give tcp://HOST:PORT")):
         out = tmp_path / "never"
@@ -477,6 +479,47 @@ def test_a_scheduler_that_cannot_be_there_is_refused_at_once(tmp_path, capsys):
         assert line.startswith(f"octopod: error: command line, key '--scheduler', value "
                                f"{address!r}: ") and words in line, line
         assert time.monotonic() - t0 < 10 and not out.exists()
+
+
+def test_a_refused_port_is_tried_again_until_the_timeout_then_one_line():
+    """Review 10b: the probe refused a scheduler still starting, which Dask's own connect waits
+    for; a port where nothing listens is now tried again until the timeout, as Dask does, then
+    one line naming it."""
+    from octopod.errors import InputError
+    from octopod.sweep import connect
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    free = s.getsockname()[1]
+    s.close()                                   # a port where nothing listens
+    t0 = time.monotonic()
+    with pytest.raises(InputError, match=rf"nothing listens at 127.0.0.1:{free} \(connection "
+                                         r"refused for 1.5 s\): start the scheduler there"):
+        connect(f"tcp://127.0.0.1:{free}", timeout=1.5)
+    assert 1.4 < time.monotonic() - t0 < 6
+
+
+def test_a_port_that_starts_listening_meanwhile_is_connected():
+    """Review 10b: ``dask scheduler --port P & octopod sweep --scheduler tcp://...:P`` worked
+    before the probe (Dask waits for the port): the probe waits too."""
+    import threading
+    from octopod.errors import InputError
+    from octopod.sweep import _probe
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+
+    def listen_later():
+        time.sleep(0.8)
+        s.listen(1)
+    th = threading.Thread(target=listen_later)
+    th.start()
+    t0 = time.monotonic()
+    try:
+        _probe("127.0.0.1", port, 5.0, lambda why: InputError(why))   # no error
+    finally:
+        th.join()
+        s.close()
+    assert 0.7 < time.monotonic() - t0 < 4
 
 
 @pytest.mark.parametrize("argv", [["check", "base.toml"],
@@ -677,3 +720,76 @@ def test_a_journal_line_of_another_shape_is_a_design_to_run_again(cluster, tmp_p
     capsys.readouterr()
     assert main([*argv, "--resume"]) == 0
     assert "2 designs (1 run, 1 from the journal, 0 failed)" in capsys.readouterr().out
+
+
+def test_init_force_keeps_a_hard_linked_file_one_file_and_its_owner(tmp_path, capsys):
+    """Review 10b: ``init --force`` wrote beside the file and renamed it, which split a hard link
+    (the other name kept the old text) and gave the file to whoever ran init.  A hard-linked
+    file is rewritten in place; a replaced file keeps its owner and mode."""
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.write_text("old\n")
+    os.link(a, b)
+    assert main(["init", str(a), "--force"]) == 0
+    assert a.read_text() == b.read_text() != "old\n" and os.stat(a).st_ino == os.stat(b).st_ino
+    c = tmp_path / "c.toml"
+    c.write_text("old\n")
+    os.chmod(c, 0o640)
+    if os.geteuid() == 0:
+        os.chown(c, 65534, 65534)
+    assert main(["init", str(c), "--force"]) == 0
+    st = os.stat(c)
+    assert c.read_text().startswith("#") or "name = " in c.read_text()
+    assert oct(st.st_mode & 0o777) == oct(0o640)
+    if os.geteuid() == 0:
+        assert (st.st_uid, st.st_gid) == (65534, 65534)
+    assert not list(tmp_path.glob(".octopod-*"))
+
+
+def test_an_edited_metric_is_one_line_and_a_parameters_name_not_taken(cluster, tmp_path, capsys):
+    """Review 10b: a journal record whose number was edited into text was an internal error
+    (ArrowTypeError) on --resume, and a metric named as a parameter replaced the design's value
+    in the table.  Text among numbers is one line naming the journal, exit 2; a parameter's
+    name among the metrics is not taken."""
+    import json
+    import pyarrow.parquet as pq
+    address, _ = cluster
+    path = write(tmp_path, HEIGHTS)
+    out = tmp_path / "out"
+    argv = ["sweep", str(path), "--out", str(out), "--scheduler", address, "--no-plots"]
+    assert main(argv) == 0
+    table = pq.read_table(out / "sweep.parquet").to_pydict()
+    lines = (out / "journal.jsonl").read_text().splitlines()
+    rec = json.loads(lines[0])
+    metric = next(k for k, v in rec["metrics"].items() if isinstance(v, float))
+    param = next(c for c in table if c not in rec["metrics"] and c not in (
+        "design", "wall_s", "error", "design_hash", "feasible"))
+    rec["metrics"][param] = 1234.5
+    (out / "journal.jsonl").write_text("\n".join([json.dumps(rec), *lines[1:]]) + "\n")
+    capsys.readouterr()
+    assert main([*argv, "--resume"]) == 0
+    again = pq.read_table(out / "sweep.parquet").to_pydict()
+    assert again[param] == table[param] and 1234.5 not in again[param]
+    rec["metrics"][metric] = "abc"
+    (out / "journal.jsonl").write_text("\n".join([json.dumps(rec), *lines[1:]]) + "\n")
+    capsys.readouterr()
+    assert main([*argv, "--resume"]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert "journal.jsonl" in line and "edited by hand" in line, line
+
+
+def test_a_non_utf8_folder_is_refused_by_the_library_too(tmp_path):
+    """Review 10b: the UTF-8 check was the command line's only: ``octopod.run(out=...)`` and
+    ``run_sweep(keep_runs=True, out=...)`` into a folder named in another encoding failed at
+    the first table (every kept design journaled as failed).  Both refuse it at once, one
+    InputError naming --out, nothing made."""
+    import octopod
+    from octopod.errors import InputError
+    from octopod.sweep import run_sweep
+    write(tmp_path, HEIGHTS)
+    odd = os.fsdecode(bytes(tmp_path) + b"/\xfb")
+    with pytest.raises(InputError, match="is not a UTF-8 path") as e:
+        octopod.run(tmp_path / "base.toml", out=odd, plots=False, report=False, jobs=1)
+    assert e.value.key == "--out"
+    with pytest.raises(InputError, match="is not a UTF-8 path"):
+        run_sweep(tmp_path / "sweep.toml", out=odd, keep_runs=True)
+    assert not os.path.lexists(odd)

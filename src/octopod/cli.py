@@ -132,18 +132,10 @@ def _no_empty_out(args):
 
 
 def _utf8_out(args):
-    """The folder a run (or a sweep's kept runs) is written in must have a UTF-8 path: its
-    tables' writer (pyarrow) takes only those (trust 10: ``--out`` in a folder named in another
-    encoding was an internal error, UnicodeEncodeError, at the run's first table; a sweep's
-    every kept design failed with it, for good)."""
-    where = os.path.abspath(args.out if args.out is not None else "runs")
-    try:
-        os.fsencode(where).decode("utf-8")
-    except UnicodeDecodeError:
-        raise InputError("is not a UTF-8 path (a folder named in another encoding): the results "
-                         "tables' writer takes only UTF-8 paths; give another --out",
-                         file=os.fsencode(where).decode("utf-8", "backslashreplace"),
-                         key="--out") from None
+    """The folder a run (or a sweep's kept runs) is written in must have a UTF-8 path
+    (:func:`octopod.results.utf8_path`), told before anything runs."""
+    from .results import utf8_path
+    utf8_path(args.out if args.out is not None else "runs", "--out")
 
 
 def _write_problem(target: Path, e: OSError) -> str:
@@ -396,14 +388,34 @@ def cmd_init(args, progress):
     text = re.sub(r'^name = "[^"\n]*"', lambda m: f"name = {json.dumps(target.stem)}",
                   default_scenario_path().read_text(), count=1, flags=re.M)
     # written beside it and renamed: a full disk leaves no half-written scenario (nor, with
-    # --force, half of the file it replaces)
+    # --force, half of the file it replaces); the file rewritten in place, as before, where a
+    # rename would not be the same file (review 10b): a hard link (its other names kept the old
+    # text), or a folder init may not write into beside a file it may (then a failure leaves
+    # the file cut, as any in-place write)
+    import errno
     tmp = target.with_name(f".octopod-{os.getpid()}.partial.toml")
+
+    def in_place():
+        with open(target, "w", encoding="utf-8") as fh:
+            fh.write(text)
     try:
-        tmp.write_text(text)
-        if target.exists():                 # (--force: the replaced file's permissions kept)
-            import shutil
-            shutil.copymode(target, tmp)
-        os.replace(tmp, target)
+        if target.exists() and os.stat(target).st_nlink > 1:
+            in_place()
+        else:
+            try:
+                tmp.write_text(text, encoding="utf-8")
+            except OSError as e:
+                if not (target.exists() and e.errno in (errno.EACCES, errno.EPERM)):
+                    raise
+                in_place()
+            else:
+                if target.exists():         # (--force: the replaced file's mode and owner)
+                    import shutil
+                    st = os.stat(target)
+                    shutil.copymode(target, tmp)
+                    with contextlib.suppress(OSError):
+                        os.chown(tmp, st.st_uid, st.st_gid)
+                os.replace(tmp, target)
     except OSError as e:
         with contextlib.suppress(OSError):
             tmp.unlink(missing_ok=True)
@@ -457,6 +469,7 @@ def cmd_system(args, progress):
 
 def cmd_report(args, progress):
     from .report import timed_report
+    _usable_path(Path(args.run_dir))      # (a name too long: one line, review 10b)
     path, secs = timed_report(args.run_dir)
     print(f"{path}: {path.stat().st_size / 1e6:.1f} MB in {secs:.2f} s")
     return 0
@@ -541,7 +554,14 @@ class _Parser(argparse.ArgumentParser):
         if m and m.group(1) in _ARGV:
             i = _ARGV.index(m.group(1))
             value = _ARGV[i + 1] if i + 1 < len(_ARGV) else None
-            if value is not None and value.startswith("-") and value != "--":
+            # (not when the "value" is one of this command's options: the value is missing,
+            # review 10b: "--rate --jobs 2" was told to write --rate=--jobs)
+            taken = {o for a in self._actions for o in a.option_strings}
+            for sub in (a for a in self._actions if isinstance(a, argparse._SubParsersAction)):
+                taken |= {o for p in sub.choices.values() for a in p._actions
+                          for o in a.option_strings}
+            if value is not None and value.startswith("-") and value != "--" and \
+                    value.split("=")[0] not in taken:
                 message += (f" (a value that starts with '-' is written with '=': "
                             f"{m.group(1)}={value})")
         self.exit(2, f"octopod: error: command line: {message}; see '{self.prog} --help'\n")

@@ -314,6 +314,20 @@ def _empty_folder(path: Path) -> bool:
         return False
 
 
+def utf8_path(path, key="--out"):
+    """``path`` must be UTF-8 text: the results tables' writer (pyarrow) takes only such paths
+    (trust 10: a folder named in another encoding was an internal error, UnicodeEncodeError, at
+    a run's first table; review 10b: also through the library, ``octopod.run`` and a sweep's
+    kept runs).  Else one :class:`InputError` naming it (its bytes escaped) and ``key``."""
+    where = os.fsencode(os.path.abspath(path))
+    try:
+        where.decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError("is not a UTF-8 path (a folder named in another encoding): the results "
+                         "tables' writer takes only UTF-8 paths; give another --out",
+                         file=where.decode("utf-8", "backslashreplace"), key=key) from None
+
+
 class OutputFolder:
     """A run's output folder, built in a temporary sibling and renamed into place on success.
 
@@ -335,6 +349,7 @@ class OutputFolder:
             raise self._err("is not a folder name a run can be written to")
         if len(os.fsencode(name)) > NAME_MAX:
             raise self._err(f"folder name is longer than {NAME_MAX} bytes")
+        utf8_path(self.target, "--out")
         self._check_target()
         parent = self.target.parent
         # the folders this run creates above the target, removed again if the run fails

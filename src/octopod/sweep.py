@@ -702,7 +702,10 @@ def _json_default(o):
 def _row(sweep: Sweep, index: int, design: dict, rec: dict) -> dict:
     row = {"design": index}
     row.update(design)
-    row.update(rec.get("metrics", {}))
+    # (a metric named as a parameter or a column of the table's own, from a journal line edited
+    # by hand, is not taken: it silently replaced the design's value, review 10b)
+    row.update({k: v for k, v in rec.get("metrics", {}).items()
+                if k not in row and k not in ("wall_s", "error", "design_hash")})
     row["wall_s"] = rec.get("wall_s", float("nan"))
     row["error"] = rec.get("error", "")
     row["design_hash"] = rec["design_hash"]
@@ -763,7 +766,15 @@ def write_table(rows: list, folder: Path, sweep: Sweep):
     import pyarrow.parquet as pq
     data = table_columns(rows, sweep)
     cols = list(data)
-    table = pa.table(data)
+    try:
+        table = pa.table(data)
+    except pa.ArrowException as e:
+        # a metric of mixed kinds (a number in one record, text in another): a journal line
+        # edited by hand (review 10b: an internal error at --resume)
+        raise InputError(f"the journal's records do not make one table ({str(e)[:120]}): a "
+                         "line was edited by hand; remove it (its design runs again with "
+                         "--resume) or choose another --out", file=str(folder / "journal.jsonl"),
+                         key="--out") from None
     flat = pa.table({c: (pa.array([json.dumps(v) if isinstance(v, list) else v
                                    for v in data[c]]) if pa.types.is_list(table[c].type)
                          else table[c]) for c in cols})
@@ -1239,6 +1250,9 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
         raise InputError(f"cannot read the sweep file ({_strerror(e)})", file=sweep.source) \
             from None
     folder = Path(out) if out is not None else Path("runs") / sweep.name
+    if keep_runs:                           # (the kept runs' tables: pyarrow's UTF-8 paths)
+        from .results import utf8_path
+        utf8_path(folder, "--out")
     journal = _Journal(folder / "journal.jsonl")
     draws = bool(figures) and no_figures_reason(sweep) is None
     # the journal tested once the folder is claimed: a folder another sweep is still writing
@@ -1486,23 +1500,36 @@ def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT):
 
 def _probe(host, port, timeout, bad):
     """A TCP connection to the scheduler's address, opened and closed before Dask's own attempt
-    (trust 10: a host that does not exist, or a port where nothing listens, was Dask's "Timed
-    out trying to connect ... after 20 s", 20 s later): an unknown host and a refused connection
-    are one line at once, no answer within ``timeout`` one line then; anything else is left to
+    (trust 10: a host that does not exist was Dask's "Timed out trying to connect ... after
+    20 s", 20 s later): an unknown host is one line at once; a refused connection (a scheduler
+    still starting) or a name look-up that failed for now is tried again, as Dask's own connect
+    does, until ``timeout`` (review 10b: a scheduler started a second after the sweep was
+    refused), then one line; no answer within ``timeout`` one line then; anything else is left to
     Dask's attempt, which says what it finds."""
     import socket
-    try:
-        socket.create_connection((host, port), timeout=timeout).close()
-    except socket.gaierror as e:
-        raise bad(f"no such host {host} ({e.strerror}): check the address") from None
-    except ConnectionRefusedError:
-        raise bad(f"nothing listens at {host}:{port} (connection refused): start the scheduler "
-                  "there (dask scheduler --port PORT), or check the address and port") from None
-    except TimeoutError:
-        raise bad(f"no answer from {host}:{port} within {timeout:.0f} s: check the address and "
-                  "port (and that no firewall drops the connection)") from None
-    except OSError:
-        pass
+    deadline = time.monotonic() + timeout
+    while True:
+        left = deadline - time.monotonic()
+        try:
+            socket.create_connection((host, port), timeout=max(left, 0.1)).close()
+            return
+        except socket.gaierror as e:
+            if e.errno == socket.EAI_AGAIN and left > 0:
+                time.sleep(min(0.25, max(left, 0.0)))
+                continue
+            raise bad(f"no such host {host} ({e.strerror}): check the address") from None
+        except ConnectionRefusedError:
+            if left > 0:
+                time.sleep(min(0.25, max(left, 0.0)))
+                continue
+            raise bad(f"nothing listens at {host}:{port} (connection refused for {timeout:g} s):"
+                      " start the scheduler there (dask scheduler --port PORT), or check the "
+                      "address and port") from None
+        except TimeoutError:
+            raise bad(f"no answer from {host}:{port} within {timeout:.0f} s: check the address "
+                      "and port (and that no firewall drops the connection)") from None
+        except OSError:
+            return
 
 
 def _submit(client, sweep, todo, folder, keep_runs, journal, records, rows_of, progress,
