@@ -21,6 +21,7 @@ from octopod.cli import main
 from octopod.sweep import LOCK_NAME
 
 from test_sweep import write  # the short base scenario (81 samples) and a sweep file beside it
+from test_trust9 import _one_line_error, _snapshot  # one line of error; a folder's files
 
 HEIGHTS = """name = "heights"
 scenario = "base.toml"
@@ -37,14 +38,6 @@ values = [0.10, 0.11, 0.12, 0.13, 0.14, 0.15, 0.16, 0.17]
 ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 
 
-def _one_line_error(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("octopod: error: "), err
-    return lines[0]
-
-
-def _snapshot(folder: Path) -> dict:
-    return {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in folder.iterdir()}
 
 
 @pytest.fixture(scope="module")
