@@ -40,7 +40,7 @@ import numpy as np  # noqa: E402
 
 from . import __version__  # noqa: E402
 from . import dynamics as D  # noqa: E402
-from .errors import InputError, one_line  # noqa: E402
+from .errors import InputError, has_control, one_line  # noqa: E402
 from .pipeline import (chunk_kinematics, chunk_system, default_jobs, make_plan,  # noqa: E402
                        run_chunks, solve)
 from .scenario import (default_scenario_path, load_scenario, naming_the_file,  # noqa: E402
@@ -126,7 +126,7 @@ def _no_empty_out(args):
     if out == "":
         raise InputError("is empty: give a folder, or leave --out out for runs/<name>/",
                          file="command line", key="--out", value="")
-    if isinstance(out, str) and any(ord(c) < 32 or ord(c) == 127 for c in out):
+    if isinstance(out, str) and has_control(out):
         raise InputError("contains a control character (a newline, a tab ...): give a path "
                          "without one", file="command line", key="--out", value=out)
 
@@ -364,7 +364,7 @@ def cmd_init(args, progress):
     if args.file == "":
         raise InputError("is empty: give a file name, e.g. my-scenario.toml (or leave FILE out "
                          "for scenario.toml)", file="command line", key="FILE", value="")
-    if any(ord(c) < 32 or ord(c) == 127 for c in args.file):
+    if has_control(args.file):
         # (as --out: a newline made a file "a\\nb.toml", its name printed over two lines)
         raise InputError("contains a control character (a newline, a tab ...): give a name "
                          "without one", file="command line", key="FILE", value=args.file)
@@ -739,13 +739,22 @@ class _Stdout:
         return getattr(self._stream, name)
 
 
+def _stdout_to_devnull():
+    """The null device over standard output's descriptor, so that nothing more is written to
+    it (a reader gone, a full disk behind it)."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, sys.stdout.fileno())
+        finally:
+            os.close(devnull)
+
+
 def _stdout_unwritable(e: OSError) -> int:
     """Standard output could not be written at the command's end (a full disk behind its
     redirection, ``> /dev/full``): the work is done (every command writes its standard output
     only after it), its lines lost; one line and status 2, not an internal error (trust 10)."""
-    with contextlib.suppress(OSError, ValueError):
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
+    _stdout_to_devnull()
     print(f"octopod: error: cannot write to standard output ({e.strerror or e}): its lines "
           "are lost, though the command completed (any files it writes are complete); make "
           "room, or redirect it elsewhere", file=sys.stderr)
@@ -812,11 +821,7 @@ def main(argv=None) -> int:
         # stdout only after its work is done (a run's folder, a sweep's table and figures are
         # complete and committed; check's verdict is made), so the work did not fail, only
         # the reader left early (audit 7b: a completed run exited 1)
-        try:
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, sys.stdout.fileno())
-        except (OSError, ValueError):
-            pass
+        _stdout_to_devnull()
         return 0 if code is None else code
     except _StdoutError as e:
         return _stdout_unwritable(e)

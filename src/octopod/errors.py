@@ -6,8 +6,8 @@ exits with status 2.  Anything else is a bug and exits 1.
 
 from __future__ import annotations
 
-__all__ = ["one_line", "InputError", "ModelError", "ScenarioError", "ExpressionError", "ReachError",
-           "SingularityError", "PathError", "reach_hint"]
+__all__ = ["one_line", "has_control", "InputError", "ModelError", "ScenarioError",
+           "ExpressionError", "ReachError", "SingularityError", "PathError", "reach_hint"]
 
 
 class InputError(Exception):
@@ -50,9 +50,15 @@ def _one_line_repr(value) -> str:
     return " ".join(v.split()) if "\n" in v or "\r" in v else v
 
 
+def has_control(text: str) -> bool:
+    """Whether ``text`` holds an ASCII control character (a newline, a tab, DEL ...): a name
+    or path with one is refused (it would print over lines) or shown quoted."""
+    return any(ord(c) < 32 or ord(c) == 127 for c in text)
+
+
 def _printable(text):
     """A file name as the one-line message shows it: quoted if it holds control characters."""
-    return repr(text) if any(ord(c) < 32 or ord(c) == 127 for c in text) else text
+    return repr(text) if has_control(text) else text
 
 
 def one_line(text: str) -> str:

@@ -455,19 +455,10 @@ class _FigurePool:
         recorder = _Recorder(renderer) if kept.get("played") or len(kept) < 8 else None
         # matplotlib updates the ticks and measures their labels twice per draw (again to place
         # the axis label): the second time is the first's result, nothing moved in between
-        cls, done = type(axis), {}
-
-        def once(key, make):
-            if key not in done:
-                done[key] = make()
-            return done[key]
-        axis._update_ticks = lambda: once("ticks", lambda: cls._update_ticks(axis))
-        axis._get_ticklabel_bboxes = lambda ticks, r: once(
-            (tuple(map(id, ticks)), id(r)), lambda: cls._get_ticklabel_bboxes(axis, ticks, r))
         try:
-            cls.draw(axis, renderer)
+            with _ticks_once([axis]):
+                type(axis).draw(axis, renderer)
         finally:
-            del axis._update_ticks, axis._get_ticklabel_bboxes
             calls, complete = recorder.stop() if recorder else (None, False)
         if complete:
             kept[key] = calls
@@ -739,6 +730,22 @@ def _write_png(canvas, path, dpi):
         _png_chunk(b"IEND", b"")]))
 
 
+def _paint(fig, path, dpi, draw):
+    """``fig`` drawn the fast way, by ``draw(fig)`` on a :class:`_Canvas` at ``dpi``, and
+    written by :func:`_write_png` (:func:`paint_figures`, :func:`paint_painters`)."""
+    if not isinstance(fig.canvas, _Canvas):
+        _Canvas(fig)
+    fig.set_dpi(dpi)
+    draw(fig)
+    _write_png(fig.canvas, path, dpi)
+
+
+def _draw_ticks_once(fig):
+    """``fig`` drawn on its canvas, each axis' ticks made once (:func:`_ticks_once_per_draw`)."""
+    with _ticks_once_per_draw(fig):
+        fig.canvas.draw()
+
+
 def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=None, window=None,
                   title=None, _pool=None):
     """Draw and save the figures ``names`` one after the other, reusing one Figure per layout
@@ -765,11 +772,7 @@ def paint_figures(data: dict, gait, modes, folder: Path, names, dpi=80, cycle=No
                 if pool is None:
                     written += save_figures({name: fig}, folder, dpi)
                     continue
-                if not isinstance(fig.canvas, _Canvas):
-                    _Canvas(fig)
-                fig.set_dpi(dpi)
-                pool.draw(fig)
-                _write_png(fig.canvas, folder / name, dpi)
+                _paint(fig, folder / name, dpi, pool.draw)
                 written.append(name)
     finally:
         _POOL = kept
@@ -788,7 +791,16 @@ def _ticks_once_per_draw(fig):
     if fig.get_layout_engine() is not None:
         yield
         return
-    done, axes = {}, [a for ax in fig.axes for a in (ax.xaxis, ax.yaxis)]
+    with _ticks_once([a for ax in fig.axes for a in (ax.xaxis, ax.yaxis)]):
+        yield
+
+
+@contextlib.contextmanager
+def _ticks_once(axes):
+    """While in it: each of ``axes`` (matplotlib Axis objects) updates its ticks once and
+    measures a set of tick labels once with a renderer, the later calls given the first's
+    result (:func:`_ticks_once_per_draw`, :meth:`_FigurePool.draw_axis`)."""
+    done = {}
 
     def once(key, make):
         if key not in done:
@@ -834,12 +846,7 @@ def paint_painters(painters: dict, folder: Path, names=None, dpi=80):
             if not FAST_FIGURES:
                 written += save_figures({name: fig}, folder, dpi)
                 continue
-            if not isinstance(fig.canvas, _Canvas):
-                _Canvas(fig)
-            fig.set_dpi(dpi)
-            with _ticks_once_per_draw(fig):
-                fig.canvas.draw()
-            _write_png(fig.canvas, folder / name, dpi)
+            _paint(fig, folder / name, dpi, _draw_ticks_once)
             written.append(name)
     return sorted(written)
 

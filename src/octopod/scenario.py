@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, PathError, ScenarioError
+from .errors import InputError, PathError, ScenarioError, has_control
 from .expressions import parse_expression
 from .kinematics import MotionState
 from .limits import MAX_GRAVITY, MAX_SAMPLES, MIN_DURATION, check_numbers, read_toml_file
@@ -405,7 +405,7 @@ def name_problem(name: str):
         return "must not be empty"
     if any(c in name for c in "/\\") or name in (".", ".."):
         return "must be a single folder name, without path separators"
-    if any(ord(c) < 32 or ord(c) == 127 for c in name):
+    if has_control(name):
         return "must not contain control characters"
     if len(name.encode("utf-8", "surrogatepass")) > 200:
         return "is longer than 200 bytes"
