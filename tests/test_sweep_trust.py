@@ -9,6 +9,7 @@ Designs are short (a 0.6 m path in 8 s at 10 Hz: 81 samples).
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import json
@@ -69,6 +70,28 @@ def _one_line_error(err: str) -> str:
     return lines[0]
 
 
+@contextlib.contextmanager
+def sweep_running(sweep_file: Path, out: Path, until: str, wait_s: float):
+    """``octopod sweep sweep_file --out out --workers 1 --no-plots`` in a process of its own
+    (its session), given once ``out / until`` exists (the folder claimed, its journal opened);
+    killed at the end if it still runs."""
+    first = subprocess.Popen([sys.executable, "-m", "octopod", "sweep", str(sweep_file),
+                              "--out", str(out), "--workers", "1", "--no-plots"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=ENV, start_new_session=True)
+    try:
+        deadline = time.monotonic() + wait_s
+        while not (out / until).exists():
+            assert first.poll() is None, first.communicate()
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        yield first
+    finally:
+        if first.poll() is None:
+            os.killpg(first.pid, 9)
+            first.wait()
+
+
 # ---------------------------------------------------------------- 1: one sweep per folder
 
 def test_a_second_sweep_into_a_folder_being_written_is_refused_at_once(tmp_path, capsys):
@@ -78,16 +101,8 @@ def test_a_second_sweep_into_a_folder_being_written_is_refused_at_once(tmp_path,
     a = write(tmp_path, STRIDES, "a.toml")
     b = write(tmp_path, HEIGHTS, "b.toml")
     out = tmp_path / "out"
-    first = subprocess.Popen([sys.executable, "-m", "octopod", "sweep", str(a), "--out",
-                              str(out), "--workers", "1", "--no-plots"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             env=ENV, start_new_session=True)
-    try:
-        deadline = time.monotonic() + 60
-        while not (out / LOCK_NAME).exists():        # claimed (its cluster not started yet)
-            assert first.poll() is None, first.communicate()
-            assert time.monotonic() < deadline
-            time.sleep(0.01)
+    # claimed (its cluster not started yet)
+    with sweep_running(a, out, LOCK_NAME, 60) as first:
         t0 = time.monotonic()
         assert main(["sweep", str(b), "--out", str(out), "--workers", "1", "--no-plots"]) == 2
         refused_in = time.monotonic() - t0
@@ -96,10 +111,6 @@ def test_a_second_sweep_into_a_folder_being_written_is_refused_at_once(tmp_path,
                f"{first.pid} on " in line, line
         assert refused_in < 10                       # no cluster started, no design run
         stdout, stderr = first.communicate(timeout=180)
-    finally:
-        if first.poll() is None:
-            os.killpg(first.pid, 9)
-            first.wait()
     assert first.returncode == 0, stderr
     assert "3 designs (3 run, 0 from the journal, 0 failed)" in stdout
     # the folder is the first sweep's alone

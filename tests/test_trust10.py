@@ -21,6 +21,7 @@ from octopod.cli import main
 from octopod.sweep import LOCK_NAME
 
 from test_sweep import write  # the short base scenario (81 samples) and a sweep file beside it
+from test_sweep_trust import sweep_running  # a sweep in a process of its own
 from test_trust9 import _one_line_error, _snapshot  # one line of error; a folder's files
 
 HEIGHTS = """name = "heights"
@@ -98,24 +99,12 @@ def test_a_second_sweep_while_the_first_runs_its_designs_is_told_to_wait(tmp_pat
     journal opened), on the command line."""
     a = write(tmp_path, STRIDES, "a.toml")
     out = tmp_path / "out"
-    first = subprocess.Popen([sys.executable, "-m", "octopod", "sweep", str(a), "--out",
-                              str(out), "--workers", "1", "--no-plots"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             env=ENV, start_new_session=True)
-    try:
-        deadline = time.monotonic() + 120
-        while not (out / "journal.jsonl").exists():     # its cluster started, folder opened
-            assert first.poll() is None, first.communicate()
-            assert time.monotonic() < deadline
-            time.sleep(0.01)
+    # its cluster started, the folder opened
+    with sweep_running(a, out, "journal.jsonl", 120) as first:
         assert main(["sweep", str(a), "--out", str(out), "--workers", "1", "--no-plots"]) == 2
         still_running = first.poll() is None
         line = _one_line_error(capsys.readouterr().err)
         stdout, stderr = first.communicate(timeout=300)
-    finally:
-        if first.poll() is None:
-            os.killpg(first.pid, 9)
-            first.wait()
     assert still_running, "the first sweep ended before the second was tried: no test"
     assert f"another sweep is writing this folder (process {first.pid} on " in line, line
     assert "--resume, or choose" not in line
@@ -455,11 +444,7 @@ def test_a_scheduler_that_cannot_be_there_is_refused_at_once(tmp_path, capsys):
     ... after 20 s", 20 s later; ``inproc://x`` was "something answered there".  Each is one line
     within seconds, saying what is wrong; no folder made."""
     path = write(tmp_path, HEIGHTS)
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    free = s.getsockname()[1]
-    s.close()                                   # a port where nothing listens
-    for address, words in (
+    for address, words in (              # (a port where nothing listens: the test below)
             ("tcp://127.0.0.1:99999", "port 99999 is not within 1 ... 65535: check the address"),
             ("tcp://127.0.0.1:0", "port 0 is not within 1 ... 65535"),
             ("tcp://nohost.invalid:8786", "no such host nohost.invalid ("),
