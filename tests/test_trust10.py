@@ -440,9 +440,10 @@ def test_unrecognized_arguments_name_the_commands_help(capsys):
 
 def test_a_scheduler_that_cannot_be_there_is_refused_at_once(tmp_path, capsys):
     """Trust 10: ``--scheduler tcp://127.0.0.1:99999`` (no such port), ``tcp://nohost.invalid:1``
-    (no such host) and a port where nothing listens were each Dask's "Timed out trying to connect
-    ... after 20 s", 20 s later; ``inproc://x`` was "something answered there".  Each is one line
-    within seconds, saying what is wrong; no folder made."""
+    (no such host) were each Dask's "Timed out trying to connect ... after 20 s", 20 s later;
+    ``inproc://x`` was "something answered there".  Each is one line within seconds, saying what
+    is wrong; no folder made.  (A port where nothing listens is tried again until the timeout,
+    as Dask does: the test below.)"""
     path = write(tmp_path, HEIGHTS)
     for address, words in (              # (a port where nothing listens: the test below)
             ("tcp://127.0.0.1:99999", "port 99999 is not within 1 ... 65535: check the address"),

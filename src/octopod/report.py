@@ -713,7 +713,6 @@ def report_data(run: RunData) -> dict:
                     for s in ("", "_static")]
     feas = [f"{c}{s}" for c in MARGIN_COLUMNS + friction_columns(L) for s in ("", "_static")]
     summary = run.summary
-    dyn = run.scenario.get("dynamics", {})
     drawn, not_drawn = _drawable(_series(cols, feas, run.at(pidx)), summary)
     return {
         "name": summary.get("scenario", run.scenario.get("name", "")),
