@@ -127,11 +127,20 @@ def test_actuator_requirements_is_its_reference_to_the_bit(runs, name):
         for chunks in chunkings.values():
             fast = ActuatorRequirements(sc, robot, plan, modes)
             ref = ActuatorRequirements(sc, robot, plan, modes)
+            # without the figures' histograms (a run without figures, check): the same rest
+            bare = ActuatorRequirements(sc, robot, plan, modes, histograms=False)
+            bare_ref = ActuatorRequirements(sc, robot, plan, modes, histograms=False)
             for start, res, st in chunks:
                 fast.add(start, res, st)
                 ref._add_reference(start, dict(res), st)
-            assert json.dumps(fast.summary()) == json.dumps(ref.summary())
-            assert fast.warnings() == ref.warnings()
+                bare.add(start, res, st)
+                bare_ref._add_reference(start, dict(res), st)
+            assert json.dumps(fast.summary()) == json.dumps(ref.summary()) == \
+                json.dumps(bare.summary()) == json.dumps(bare_ref.summary())
+            assert fast.warnings() == ref.warnings() == bare.warnings() == bare_ref.warnings()
+            assert fast.rows() == bare.rows()
+            with pytest.raises(ValueError, match="histograms=False"):
+                bare.figure_painters()
             for a in ACTUATORS:
                 for h, g in zip(fast.hist[a], ref.hist[a]):
                     assert np.array_equal(h.counts, g.counts)

@@ -82,6 +82,42 @@ def test_the_finiteness_error_is_the_same_from_blocks_and_from_columns():
     assert "column leg2_q2_dd is nan" in messages[0] and "sample 140" in messages[0]
 
 
+@pytest.mark.parametrize("inline", [False, True])
+def test_the_workers_check_their_chunks_finiteness_and_the_error_is_the_same(monkeypatch,
+                                                                              inline):
+    """With workers, each chunk's finiteness is checked in its worker (the parent's CPU serves
+    both: issue 12), on the blocks sent by a slot or pickled, and the error is the in-process
+    run's: the same column, value and sample."""
+    from octopod.errors import InputError
+    sc = load_scenario(None, {"sampling.rate": 100.0})
+    plan = P.make_plan(sc, robot_for(sc))
+    compute = P.compute_chunk
+
+    def spoiled(plan, start, stop, dynamics=True):
+        res, reac, stats, secs = compute(plan, start, stop, dynamics)
+        if start == 768:
+            res["leg5_tau19_static"][7] = -np.inf
+            reac[list(reac)[3]][2] = np.nan          # earlier, but reactions come second
+        return res, reac, stats, secs
+    monkeypatch.setattr(P, "compute_chunk", spoiled)
+    if inline:                                   # no slot fits: every chunk comes back pickled
+        monkeypatch.setattr(P, "_slot_bytes", lambda plan, chunk: 1)
+    checked = []
+    first = P._first_nonfinite
+    monkeypatch.setattr(P, "_first_nonfinite", lambda *a: checked.append(1) or first(*a))
+    messages = []
+    for jobs in (1, 2):
+        checked.clear()
+        with pytest.raises(InputError) as e:
+            for _ in P.run_chunks(plan, jobs=jobs, chunk=256, hold=2):
+                pass
+        messages.append(str(e.value))
+        # in-process every chunk up to the bad one is checked here; with workers none is
+        assert len(checked) == (4 if jobs == 1 else 0)
+    assert messages[0] == messages[1]
+    assert "column leg5_tau19_static is -inf" in messages[0] and "sample 775" in messages[0]
+
+
 def test_slots_give_back_the_columns_and_refuse_what_does_not_fit():
     rng = np.random.default_rng(1)
     a, b = _table(rng, n=50), _table(rng, 3, 1, n=50)

@@ -386,10 +386,13 @@ def limit_text(e: dict, unit: str) -> str:
 class ActuatorRequirements:
     """The run collector of issue 11 (see the module docstring)."""
 
-    def __init__(self, sc, robot: Robot, plan, modes):
+    def __init__(self, sc, robot: Robot, plan, modes, histograms=True):
         #: ``modes`` () (``octopod check`` with a constrained solver, whose torques it does not
         #: compute): the kinematic limits only, the angles and ``max_speed``; the torque limits
-        #: are listed in ``untested`` (then only :meth:`feasibility` and :meth:`warnings`)
+        #: are listed in ``untested`` (then only :meth:`feasibility` and :meth:`warnings`).
+        #: ``histograms``: count the torque–speed operating points, which only the figures
+        #: draw (False: a run without figures, ``octopod check``; issue 12: 0.05 s of the
+        #: parent's CPU per 1 kHz run); then :meth:`figure_painters` has none to give
         self.robot, self.modes = robot, tuple(modes)
         self.scenario_name, self.solver = sc.name, sc.solver
         self.gravity = sc.gravity
@@ -413,7 +416,8 @@ class ActuatorRequirements:
                                    for _ in self.modes for k in range(L)], np.intp)
         self.set_index = np.where(robot.long, 0, 1)         # 0 long, 1 short
         # per actuator: stance and swing histograms, each with the series long, short
-        self.hist = {a: (GrowingHistogram(2), GrowingHistogram(2)) for a in ACTUATORS}
+        self.hist = {a: (GrowingHistogram(2), GrowingHistogram(2)) for a in ACTUATORS} \
+            if histograms else None
         lim = robot.limits
         self.checks = {}
         for a, al in lim.actuators.items():
@@ -454,11 +458,12 @@ class ActuatorRequirements:
             d = self.modes.index(self.design)
             abs_rate = np.abs(rate)
             self._rates.add_last(t, abs_rate, tau[:, d])
-            swing = self._contact(res) == 0                     # (legs, samples)
-            for i, a in enumerate(ACTUATORS):
-                for phase in (0, 1):
-                    self.hist[a][phase].add_masked(self.set_index, swing, phase, rate[i],
-                                                   tau[i, d])
+            if self.hist is not None:
+                swing = self._contact(res) == 0                 # (legs, samples)
+                for i, a in enumerate(ACTUATORS):
+                    for phase in (0, 1):
+                        self.hist[a][phase].add_masked(self.set_index, swing, phase, rate[i],
+                                                       tau[i, d])
             for i, a in enumerate(ACTUATORS):
                 if a in self.robot.limits.actuators:
                     # (samples × legs views, as the reference's: the same first and worst)
@@ -478,7 +483,7 @@ class ActuatorRequirements:
                 tau = _stack(res, f"leg{{i}}_{a}{m}", L)
                 self.acc[a][m].add(t, tau, rate)
                 if m == self.design:
-                    for phase, sel in ((0, ~swing), (1, swing)):
+                    for phase, sel in ((0, ~swing), (1, swing)) if self.hist else ():
                         self.hist[a][phase]._add_reference(which[sel], np.abs(rate[sel]),
                                                            np.abs(tau[sel]))
                     self._check_actuator(a, t, tau, rate)
@@ -678,6 +683,9 @@ class ActuatorRequirements:
         time).  Drawn by ``figures.paint_painters``; the run hands them to the figure processes
         (``figures.start_figures``), the histograms being complete; the same pixels as the
         figures of :meth:`figures` saved by ``figures.save_figures`` (tests/test_actuators.py)."""
+        if self.hist is None:
+            raise ValueError("no torque–speed figures: this collector was made with "
+                             "histograms=False")
         title = f"{self.scenario_name}, solver {self.solver}, {_MODE_NAME[self.design]}"
         return {f"torque_speed_{a}.png": functools.partial(torque_speed_figure, a, self.hist[a],
                                                            self.robot, title)

@@ -246,8 +246,8 @@ def cmd_check(args, progress):
     # (the "min-norm" solver's; found by audit 8: "ok" where the run failed its joint limits)
     from .actuators import ActuatorRequirements
     from .pipeline import check_torque_modes
-    sizing = ActuatorRequirements(sc, robot, plan, check_torque_modes(plan)) \
-        if robot.limits else None
+    sizing = ActuatorRequirements(sc, robot, plan, check_torque_modes(plan),
+                                  histograms=False) if robot.limits else None
     for _start, stop, (_res, _reac, st, _secs) in run_chunks(plan, jobs=jobs,
                                                              dynamics="static-feasibility"):
         margin = np.minimum(margin, st["margin_min"])

@@ -413,11 +413,16 @@ def _end_pool(pool):
 
 
 def _worker(args, slot=None):
+    """A chunk computed in a worker: (how it comes back, its tables, stats, seconds, the first
+    value that is not finite or None).  The finiteness check of the chunk's ≈ 18 MB is made
+    here, on the blocks as they are sent, instead of in the parent, which serves both workers
+    (issue 12: 0.1 s of the parent's CPU per 1 kHz run, its share of the two cores)."""
     res, reac, stats, secs = compute_chunk(_PLAN, *args)
     tables = None if _SLOTS is None or slot is None else _SLOTS.put(slot, (res, reac))
     if tables is None:                  # no slot, or the chunk does not fit: pickled instead
-        return "inline", (_pack(res), _pack(reac)), stats, secs
-    return "slot", tables, stats, secs
+        packed = (_pack(res), _pack(reac))
+        return "inline", packed, stats, secs, _first_nonfinite(*map(_unpack, packed))
+    return "slot", tables, stats, secs, _first_nonfinite(*_SLOTS.views(slot, tables))
 
 
 class Columns(dict):
@@ -538,6 +543,13 @@ class _Slots:
                 np.stack([columns[k] for k in names], out=self._view(slot, dtype, shape, off))
         return layout
 
+    def views(self, slot: int, layout):
+        """In a worker, after :meth:`put`: the tables in ``slot`` as :class:`Columns` of views
+        (the worker's own check of them; the slot stays the parent's to free)."""
+        return [_unpack((order, [(names, self._view(slot, dtype, shape, off))
+                                 for names, dtype, shape, off in blocks]))
+                for order, blocks in layout]
+
     def take(self, slot: int, layout, copy=True):
         """In the parent: the tables of a worker's :meth:`put` (:class:`Columns`).  ``copy``:
         copied out, and the slot is free again at once.  Else *lent*: the columns are views of
@@ -613,9 +625,9 @@ def run_chunks(plan: Plan, jobs=None, dynamics=True, chunk=None, hold=0, started
     chunk = chunk_size(len(plan.t)) if chunk is None else chunk
     last = {}
     angles = angle_columns(plan.robot.n_legs, plan.robot.n_modules)
-    for start, stop, out in _chunks_in_order(plan, jobs, dynamics, chunk, hold, started):
+    for start, stop, out, bad in _chunks_in_order(plan, jobs, dynamics, chunk, hold, started):
         res = out[0]
-        _check_finite(plan, start, res, out[1])
+        _check_finite(plan, start, res, out[1], bad)
         for key in angles:
             a = res[key]
             if key in last:
@@ -646,19 +658,30 @@ def _finite_forces(plan, start, t, x):
                          file=plan.scenario.source, key="dynamics.gravity")
 
 
-def _check_finite(plan, start, res, reac):
-    """Results that come out non-finite are an error naming the first column and time, before
-    anything is written (issue 9): the scenario's numbers are too extreme for the model."""
+def _first_nonfinite(res, reac):
+    """The first (column, sample index) of a chunk's results, then of its reactions, that is
+    not finite, or None (:func:`_check_finite`)."""
     # the feasibility columns (issue 15) are NaN in swing and ±inf where no distribution or
     # support exists, by definition; the motion and the forces they derive from are checked
     if getattr(res, "blocks", None) is not None and \
             getattr(reac, "blocks", None) is not None:          # Columns: a block at a time
         skip = _feasibility_names(tuple(res))
-        bad = first_nonfinite_blocks(res, res.blocks, skip) or \
+        return first_nonfinite_blocks(res, res.blocks, skip) or \
             first_nonfinite_blocks(reac, reac.blocks)
-    else:
-        core = {k: v for k, v in res.items() if not _FEASIBILITY_COLUMN.search(k)}
-        bad = first_nonfinite(core, res["t"]) or first_nonfinite(reac, res["t"])
+    core = {k: v for k, v in res.items() if not _FEASIBILITY_COLUMN.search(k)}
+    return first_nonfinite(core, res["t"]) or first_nonfinite(reac, res["t"])
+
+
+#: :func:`_check_finite`'s ``bad`` when the chunk was not checked yet
+_UNCHECKED = object()
+
+
+def _check_finite(plan, start, res, reac, bad=_UNCHECKED):
+    """Results that come out non-finite are an error naming the first column and time, before
+    anything is written (issue 9): the scenario's numbers are too extreme for the model.
+    ``bad``: :func:`_first_nonfinite` of the chunk if its worker found it already."""
+    if bad is _UNCHECKED:
+        bad = _first_nonfinite(res, reac)
     if bad is None:
         return
     col, k = bad
@@ -684,7 +707,8 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk, hold=0, started=None):
             started()
         for s in spans:
             res, reac, stats, secs = compute_chunk(plan, *s)
-            yield s[0], s[1], (_unpack(_pack(res)), _unpack(_pack(reac)), stats, secs)
+            yield s[0], s[1], (_unpack(_pack(res)), _unpack(_pack(reac)), stats, secs), \
+                _UNCHECKED
         return
     ctx = mp.get_context("fork")
     # a bounded window of chunks in flight keeps memory flat; one shared slot each
@@ -711,7 +735,7 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk, hold=0, started=None):
             started()
         while window:
             s, slot, fut = window.pop(0)
-            how, tables, stats, secs = fut.result()
+            how, tables, stats, secs, bad = fut.result()
             if how == "slot":
                 res, reac = slots.take(slot, tables, copy=hold <= 0)
             else:
@@ -722,7 +746,7 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk, hold=0, started=None):
             nxt = next(todo, None)
             if nxt is not None:
                 submit(nxt)
-            yield s[0], s[1], out
+            yield s[0], s[1], out, bad
     except BaseException:
         # interrupted (SIGINT, SIGTERM, SIGHUP), an error, or the consumer stopped: end the
         # workers now instead of waiting for the chunks in flight (issue 9)

@@ -98,11 +98,13 @@ def merge_summary(summary: dict, part: dict) -> dict:
     return summary
 
 
-def collectors(sc: Scenario, robot: Robot, plan, modes) -> list:
-    """The collectors of a run, in the order their summaries are merged."""
+def collectors(sc: Scenario, robot: Robot, plan, modes, plots=True) -> list:
+    """The collectors of a run, in the order their summaries are merged; ``plots``: with what
+    only the figures need (the torque–speed histograms)."""
     from .feasibility import FeasibilityCollector
     return [_ActuatorCollector(modes, robot.n_legs), _ReachCollector(robot),
-            ActuatorRequirements(sc, robot, plan, modes), FeasibilityCollector(sc, modes)]
+            ActuatorRequirements(sc, robot, plan, modes, histograms=plots),
+            FeasibilityCollector(sc, modes)]
 
 
 def _flag(name, value):
@@ -243,11 +245,12 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
                                        reaction_columns(sc.mode, robot.n_legs), fmt))
             if plots:                       # (the workers are forked by now)
                 preload.start()
-        gather = collectors(sc, robot, plan, modes)
-        plots_buf = PlotBuffer(n)
+        gather = collectors(sc, robot, plan, modes, plots)
         # one gait cycle at full rate, for the zoomed figures (issue 11)
         window = cycle_window(sc, plan.gait)
-        cycle_buf = WindowBuffer(plan.t, *window)
+        # the figures' columns, kept only for figures (issue 12: 0.06 s of the parent's CPU
+        # per 1 kHz run without them)
+        figure_bufs = (PlotBuffer(n), WindowBuffer(plan.t, *window)) if plots else ()
         if report:                          # the report's columns kept as computed (issue 12)
             from .report import ReportRows
             report_rows = ReportRows(n, result_columns(sc.mode, *layout), robot)
@@ -265,8 +268,8 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             stage["results"] = stage.get("results", 0.0) + time.perf_counter() - w0
             for c in gather:
                 c.add(start, res, st)
-            plots_buf.add(start, res)
-            cycle_buf.add(start, res)
+            for buf in figure_bufs:
+                buf.add(start, res)
             if report:
                 report_rows.add(start, res)
             warnings += st["warnings"]
@@ -284,6 +287,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
             progress("figures ...")
             preload.join()                  # (before the figure processes are forked)
             from .figures import start_figures
+            plots_buf, cycle_buf = figure_bufs
             drawing = start_figures(dict(plots_buf.data(), mu=np.array([sc.friction])),
                                     plan.gait, modes, folder.path("figures"),
                                     jobs=jobs, cycle=cycle_buf.data(), window=window,
