@@ -8,6 +8,8 @@ the file, the key, the value and the reason.  Per-run data never lives here (mod
 from __future__ import annotations
 
 import math
+import os
+import stat
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -154,6 +156,16 @@ class Robot:
         return _offset(self, LEG_LOOP.point) - self.leg_offset(LEG_LOOP.closes)
 
     @property
+    def span(self) -> float:
+        """The farthest any foot can be from its module's centre of mass [m]: the hip's distance
+        plus every length of the leg (robot.md, "Frames and transformation chain"), the largest
+        over the legs.  An upper bound, not the reach: a scenario that puts a foot farther (a
+        body height, a reach, a swing height beyond it) cannot be walked (trust 11: a body
+        height of 1e308 m was "out of reach by inf mm")."""
+        lengths = sum(np.abs(self.g(k)) for k in GEOMETRY_KEYS if k not in ("dx", "dy", "dz"))
+        return float(np.max(np.linalg.norm(self.hip, axis=1) + lengths))
+
+    @property
     def total_mass(self) -> float:
         return float(self.modules.mass.sum() + sum(b.mass.sum() for b in self.links.values()))
 
@@ -171,6 +183,11 @@ class _Reader:
             if key == g or key.startswith((g + "[", g + ".")):
                 return ModelError(reason, file=self.source, key=name + key[len(g):],
                                   value=value)
+        for g, name in self.given.items():
+            if g.startswith(key + "."):
+                # a table an override made (its key unknown, or not a table): the override's
+                # name (trust 11: "\x1b[0mgeometry.d14" was blamed on the robot file)
+                return ModelError(reason, file=self.source, key=name, value=value)
         return ModelError(reason, file=self.file, key=key, value=value)
 
     def get(self, key: str):
@@ -242,6 +259,52 @@ def _check_inertia(r: _Reader, key: str, mass, tensor):
                         f"(I{'xyz'[a]} + I{'xyz'[b]} < I{'xyz'[c]})")
 
 
+def read_toml_once(path, what, error):
+    """``(data, raw)``: the parsed TOML of ``path`` and the bytes it was parsed from, the file
+    read once (trust 11: the robot file was parsed, then read again for ``robot.toml``, and a
+    sweep file parsed, then read again for the sweep folder's copy, so an edit in between was
+    copied but not run).  Every check and message is :func:`~octopod.limits.read_toml_file`'s:
+    the bytes read are parsed by it from a private copy in memory (``memfd``), its errors
+    naming ``path``; a file that is not a regular file, or that cannot be opened, is left to
+    it (its own message).  Without ``memfd`` (not Linux), the file is read twice as before."""
+    from .limits import MAX_FILE_BYTES, read_toml_file
+    file = str(path)
+    if not hasattr(os, "memfd_create"):
+        data = read_toml_file(path, what, error)
+        with open(path, "rb") as fh:
+            return data, fh.read(MAX_FILE_BYTES + 1)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except (OSError, ValueError):
+        fd = None
+    raw = None
+    if fd is not None:
+        try:
+            st = os.fstat(fd)
+            if stat.S_ISREG(st.st_mode) and st.st_size <= MAX_FILE_BYTES:
+                with os.fdopen(fd, "rb") as fh:
+                    fd, raw = None, fh.read(MAX_FILE_BYTES + 1)
+        except OSError:
+            raw = None
+        finally:
+            if fd is not None:
+                os.close(fd)
+    if raw is None:
+        read_toml_file(path, what, error)   # (its message: not found, not a file, too large)
+        raise error(f"{what} file changed while it was read: read it again", file=file)
+    if len(raw) > MAX_FILE_BYTES:
+        raise error(f"{what} file is more than {MAX_FILE_BYTES} bytes", file=file)
+    mem = os.memfd_create("octopod-toml", getattr(os, "MFD_CLOEXEC", 0))
+    try:
+        os.write(mem, raw)
+
+        def named(reason, file=None, key=None, value=None):
+            return error(reason, file=str(path), key=key, value=value)
+        return read_toml_file(f"/proc/self/fd/{mem}", what, named), raw
+    finally:
+        os.close(mem)
+
+
 def neutral_stance(geometry, long, height, long_reach, short_reach) -> np.ndarray:
     """Neutral feet in the module frame (robot.md [decision]): straight out from the hip along ±y
     by the reach of the leg's set, at the hip's x, on the ground ``height`` below the CG."""
@@ -261,29 +324,52 @@ def load_robot(path=None, overrides=None, override_names=None,
     ``load_scenario`` for its ``robot_overrides``, or a sweep's "design"; the command line sets
     no robot key) and ``override_names[key]`` (or the key).  With
     overrides, ``Robot.text`` is the TOML of the robot as overridden (written as robot.toml)."""
+    # the library's arguments checked (trust 11: a number as the path was a TypeError, a list
+    # of overrides an AttributeError, an ndarray or None a TypeError of the TOML writer)
+    if path is not None and not isinstance(path, (str, os.PathLike)):
+        raise ModelError("expected a robot file's path or None (the built-in robot)",
+                         file="load_robot", key="path", value=type(path).__name__)
+    if override_names is not None and not (isinstance(override_names, dict) and all(
+            isinstance(k, str) and isinstance(v, str) for k, v in override_names.items())):
+        raise ModelError("expected None or a dict of strings (the names the errors give the "
+                         "overrides)", file="load_robot", key="override_names",
+                         value=type(override_names).__name__)
+    if not isinstance(override_source, str):
+        raise ModelError("expected a string (what gave the overrides)", file="load_robot",
+                         key="override_source", value=type(override_source).__name__)
+    from .scenario import ROBOT_EXAMPLE, plain_overrides
+    overrides = plain_overrides(overrides, "overrides", "load_robot", override_names,
+                                ModelError, given=override_source, example=ROBOT_EXAMPLE)
     if overrides:
         load_robot(path)                    # the file must be valid on its own, too
     p = builtin_robot_path() if path is None else Path(path)
     file = str(p)
-    # a regular UTF-8 TOML file of bounded size, every number finite (limits.py, issue 9)
-    from .limits import read_toml_file
-    data = read_toml_file(p, "robot", ModelError)
-    text = p.read_text(encoding="utf-8")
+    # a regular UTF-8 TOML file of bounded size, every number finite (limits.py, issue 9),
+    # read once: robot.toml is the text the model was parsed from (trust 11)
+    data, raw = read_toml_once(p, "robot", ModelError)
+    text = raw.decode("utf-8")
     if overrides:
-        import tomli_w
-
+        from .limits import check_numbers
         from .scenario import apply_overrides
         data = apply_overrides(data, overrides)
-        listed = ", ".join(f"{k} = {v!r}" for k, v in overrides.items())
-        text = (f"# robot {file} with overrides: {listed}\n" + tomli_w.dumps(data))
     r = _Reader(data, file, {k: (override_names or {}).get(k, k) for k in (overrides or {})},
                 override_source)
+    if overrides:
+        # (every number finite, as the file's own: trust 11, an integer 10**400 was an
+        # OverflowError)
+        check_numbers(data, r.err)
 
     r.check_keys("", ("name", "legs", "geometry", "spherical_joint", "stance", "branches",
                       "inertia", "limits"))
     name = r.get("name")
     if not isinstance(name, str):
         raise r.err("name", name, "expected a string")
+    from .errors import has_control
+    if has_control(name):
+        # (shown by the report and written to summary.json: one line, as a scenario's name;
+        # trust 11)
+        raise r.err("name", name, "must not contain control characters (a newline, a tab): "
+                    "give the robot a name of one line")
 
     r.check_keys("legs", ("long", "mirror"))
     long_legs = r.legs("legs.long")
@@ -365,6 +451,13 @@ def load_robot(path=None, overrides=None, override_names=None,
 
     hip = np.stack([geometry["dx"], geometry["dy"], geometry["dz"]], -1)
     neutral = neutral_stance(geometry, long, height, long_reach, short_reach)
+    limits = _read_limits(r, long)
+    if overrides:
+        # written once every value is checked (trust 11: a value the TOML writer cannot take,
+        # None, was its TypeError before the check that refuses it)
+        import tomli_w
+        listed = ", ".join(f"{k} = {v!r}" for k, v in overrides.items())
+        text = (f"# robot {file} with overrides: {listed}\n" + tomli_w.dumps(data))
 
     return Robot(
         name=name, source=file, text=text,
@@ -374,7 +467,7 @@ def load_robot(path=None, overrides=None, override_names=None,
         s1=_readonly(s1), s2=_readonly(s2), height=height, long_reach=long_reach,
         short_reach=short_reach, neutral=_readonly(neutral),
         knee21=knees["knee21"], knee9=knees["knee9"], modules=modules, links=links,
-        limits=_read_limits(r, long),
+        limits=limits,
     )
 
 

@@ -9,6 +9,7 @@ reason.
 from __future__ import annotations
 
 import math
+import os
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, PathError, ScenarioError, has_control
+from .errors import InputError, ModelError, PathError, ScenarioError, has_control
 from .expressions import parse_expression
 from .kinematics import MotionState
 from .limits import MAX_GRAVITY, MAX_SAMPLES, MIN_DURATION, check_numbers, read_toml_file
@@ -107,12 +108,14 @@ class _Keys:
         """How the command line named the ``--set`` key that set ``key`` (or an element of it,
         ``key[2]``), or that made it: a table or key under it (``--set foo.bar=1``: the unknown
         table 'foo'; ``--set path.x.y=3``: 'path.x' made a table); None for the file's own."""
-        base = key.split("[")[0]
-        if base in self.given:
-            return self.given[base]
-        for g, name in self.given.items():
-            if g.startswith(base + ".") or base.startswith(g + "."):
-                return name
+        # (the key as given first: a key of the caller's may hold a '[' itself, trust 11: an
+        # override "\x1b[31msampling.rate" was blamed on the scenario file)
+        for base in dict.fromkeys((key, key.split("[")[0])):
+            if base in self.given:
+                return self.given[base]
+            for g, name in self.given.items():
+                if g.startswith(base + ".") or base.startswith(g + "."):
+                    return name
         return None
 
     def expression(self, text, key, variables):
@@ -122,11 +125,11 @@ class _Keys:
             return parse_expression(text, name, variables, file=self.source)
         return parse_expression(text, key, variables, file=self.file)
 
-    def err(self, key, value, reason):
+    def err(self, key, value, reason, cls=ScenarioError):
         name = self._given(key)
         if name is not None:
-            return ScenarioError(reason, file=self.source, key=name, value=value)
-        return ScenarioError(reason, file=self.file, key=key, value=value)
+            return cls(reason, file=self.source, key=name, value=value)
+        return cls(reason, file=self.file, key=key, value=value)
 
     def check_structure(self):
         for k, v in self.data.items():
@@ -206,20 +209,66 @@ class _Keys:
         return v
 
 
-def _plain(value):
+#: a robot override, as the errors show one
+ROBOT_EXAMPLE = '{"inertia.module1.mass": 14.0}'
+#: deepest nesting of lists and tables in an override's value (a TOML file's own is bounded
+#: by the parser; the deepest key of a scenario or robot file is a 3 x 3 list in a table)
+MAX_NESTING = 32
+
+
+class _TooDeep(Exception):
+    """An override's value nested deeper than :data:`MAX_NESTING` (or holding itself)."""
+
+
+def _plain(value, depth=0):
     """An override's value with NumPy arrays and scalars as the Python lists and numbers they
     hold (``.tolist()``), inside lists, tuples and tables too, so that they are checked as the
     file's own values: a library user's ``np.array([[3, 7], ...])`` for gait.order works as the
-    list (audit 7b: refused, its repr spread over four lines)."""
+    list (audit 7b: refused, its repr spread over four lines).  Deeper than
+    :data:`MAX_NESTING` (a list that holds itself) raises :class:`_TooDeep` (trust 11: a
+    RecursionError)."""
+    if depth > MAX_NESTING:
+        raise _TooDeep
     if isinstance(value, (np.ndarray, np.generic)):
-        return value.tolist()
+        if isinstance(value, np.ndarray) and value.ndim > MAX_NESTING:
+            raise _TooDeep
+        return _plain(value.tolist(), depth) if isinstance(value, np.ndarray) \
+            and value.dtype == object else value.tolist()
     if isinstance(value, list):
-        return [_plain(v) for v in value]
+        return [_plain(v, depth + 1) for v in value]
     if isinstance(value, tuple):
-        return tuple(_plain(v) for v in value)
+        return tuple(_plain(v, depth + 1) for v in value)
     if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
+        return {k: _plain(v, depth + 1) for k, v in value.items()}
     return value
+
+
+def plain_overrides(overrides, arg, source, names=None, error=ScenarioError, given=None,
+                    example='{"gait.stride": 0.2}'):
+    """``overrides`` (a library caller's dict of dotted keys) checked and with its values
+    :func:`_plain`: a dict whose keys are strings, else ``error`` naming ``source`` (the
+    function called) and ``arg`` (its argument); a value nested too deep names ``given`` (what
+    gave the overrides, default ``source``) and its key as ``names`` does (trust 11: a list of
+    overrides was an AttributeError, a key 1 a TypeError, a list holding itself a
+    RecursionError)."""
+    if overrides is None:
+        return None
+    if not isinstance(overrides, dict) or not all(isinstance(k, str) for k in overrides):
+        bad = next((k for k in overrides if not isinstance(k, str)), None) \
+            if isinstance(overrides, dict) else None
+        raise error(f"expected None or a dict of dotted keys (strings), e.g. {example}"
+                    + ("" if bad is None else
+                                              f"; this one has the key {bad!r}"),
+                    file=source, key=arg, value=type(overrides).__name__)
+    out = {}
+    for key, v in overrides.items():
+        try:
+            out[key] = _plain(v)
+        except _TooDeep:
+            raise error(f"lists and tables nested more than {MAX_NESTING} deep (or holding "
+                        "themselves): no key takes that", file=given or source,
+                        key=(names or {}).get(key, f'{arg}["{key}"]')) from None
+    return out
 
 
 def apply_overrides(data: dict, overrides) -> dict:
@@ -248,12 +297,27 @@ def load_scenario(path=None, overrides=None, override_names=None,
     ``octopod.run``) and ``override_names[key]`` (e.g. ``--rate``), or the dotted key.
     ``robot_overrides`` {"geometry.d14": [...], ...}: keys of the robot file set on it (:func:`~octopod.model.load_robot`; errors name them ``robot.<key>``),
     carried by the scenario to :func:`robot_for`."""
+    # the library's arguments checked as octopod.run checks its own (trust 11: a number as
+    # the path was a TypeError, a list of overrides an AttributeError)
+    if path is not None and not isinstance(path, (str, os.PathLike)):
+        raise ScenarioError("expected a scenario file's path or None (the built-in default)",
+                            file="load_scenario", key="path", value=type(path).__name__)
+    if not isinstance(override_source, str):
+        raise ScenarioError("expected a string (what gave the overrides)", file="load_scenario",
+                            key="override_source", value=type(override_source).__name__)
+    if override_names is not None and not (isinstance(override_names, dict) and all(
+            isinstance(k, str) and isinstance(v, str) for k, v in override_names.items())):
+        raise ScenarioError("expected None or a dict of strings (the names the errors give "
+                            'the overrides, e.g. {"sampling.rate": "--rate"})',
+                            file="load_scenario", key="override_names",
+                            value=type(override_names).__name__)
+    # (NumPy values as the lists and numbers they hold; the robot file's keys too: review 8)
+    overrides = plain_overrides(overrides, "overrides", "load_scenario", override_names,
+                                given=override_source)
+    robot_overrides = plain_overrides(robot_overrides, "robot_overrides", "load_scenario",
+                                      example=ROBOT_EXAMPLE)
     if overrides:
         load_scenario(path)                 # the file must be valid on its own, too
-        if isinstance(overrides, dict):     # (NumPy values as the lists and numbers they hold)
-            overrides = {key: _plain(v) for key, v in overrides.items()}
-    if isinstance(robot_overrides, dict):   # (the same for the robot file's keys: review 8)
-        robot_overrides = {key: _plain(v) for key, v in robot_overrides.items()}
     default = _read_toml(default_scenario_path())
     if path is None:
         data, file, base = {}, "<default scenario>", "."
@@ -293,7 +357,18 @@ def load_scenario(path=None, overrides=None, override_names=None,
     duration = k.number("path.duration", d("path.duration"), positive=True)
     robot_file = k.string("robot.file", d("robot.file"))
     # the stance defaults to the robot's own (robot.md: a scenario may override it)
-    robot = _robot(robot_file, base, robot_overrides, override_source)
+    try:
+        robot = _robot(robot_file, base, robot_overrides, override_source)
+    except ModelError as e:
+        if e.key is not None or not robot_file or e.file in ("load_scenario", "design") \
+                or not any(m in e.reason for m in _NOT_THE_FILE):
+            raise
+        # no robot file there (not found, not a file, cannot be read, too large): named as
+        # the scenario's robot.file too, the key to change (trust 11: the robot file's path
+        # alone; a file that is there but not UTF-8 TOML is the file's to mend, named so)
+        raise k.err("robot.file", robot_file, f"the robot file {e.file}: {e.reason}; give "
+                    "robot.file the path of a robot file (relative to the scenario file's "
+                    'folder), or "" for the built-in robot', cls=ModelError) from None
     height = k.number("body.height", robot.height, positive=True)
     long_reach = k.number("stance.long_reach", robot.long_reach, positive=True)
     short_reach = k.number("stance.short_reach", robot.short_reach, positive=True)
@@ -313,6 +388,7 @@ def load_scenario(path=None, overrides=None, override_names=None,
     if abs(gait.swing_inclination) >= math.pi / 2:
         raise k.err("gait.swing_inclination", gait.swing_inclination,
                     "must be within (-pi/2, pi/2)")
+    _check_lengths(k, robot, height, long_reach, short_reach, gait, duration)
     rate = k.number("sampling.rate", d("sampling.rate"), positive=True)
     sc = Scenario(
         name=name, surface_f=exprs["surface.f"], path_x=exprs["path.x"], path_y=exprs["path.y"],
@@ -349,8 +425,15 @@ def load_scenario(path=None, overrides=None, override_names=None,
             key, value = "path.duration", duration
         else:
             key, value = "sampling.rate", sc.rate
+        # (the count said as a number even where it overflows: 1e308 Hz, trust 11; and the
+        # most the blamed key may be, the other one kept)
+        count = f"{n:.3g}" if math.isfinite(n) else "more than 1.8e308"
+        most = (f"at most {_down((MAX_SAMPLES - 1) / duration):g} Hz for this duration"
+                if key == "sampling.rate" else
+                f"at most {_down((MAX_SAMPLES - 1) / sc.rate):g} s at this rate")
         raise k.err(key, value, f"path.duration {duration:g} s x sampling.rate {sc.rate:g} Hz "
-                    f"= {n:.3g} samples, more than the limit of {MAX_SAMPLES}: lower it")
+                    f"= {count} samples, more than the limit of {MAX_SAMPLES}: lower {key} "
+                    f"({most})")
     why = too_few_samples(duration, sc.rate, blame_duration=False)
     if why is not None:
         # blamed as above: a command-line rate first, else a given duration that the default
@@ -361,6 +444,56 @@ def load_scenario(path=None, overrides=None, override_names=None,
                         too_few_samples(duration, sc.rate, blame_duration=True))
         raise k.err("sampling.rate", sc.rate, why)
     return sc
+
+
+#: the reasons of limits.read_toml_file that say no robot file is at the path robot.file gives
+_NOT_THE_FILE = ("file not found", "not a regular file", "cannot read", "more than the limit",
+                 "bytes, more than")
+
+
+def _check_lengths(k: _Keys, robot: Robot, height, long_reach, short_reach, gait, duration):
+    """Lengths no foot of ``robot`` can ever span, and steps too small to count, refused with
+    the key, the value and the range allowed (trust 11: ``--set body.height=1e308`` was "out
+    of reach by inf mm", ``gait.stride=5e-324`` "inf gait phases").  The bound is
+    :attr:`~octopod.model.Robot.span`, the farthest a foot can be from its module's centre
+    of mass (robot.md): the feet stand ``body.height`` below it and ``stance.*_reach`` out from
+    the hips, and a swing lifts them at most ``gait.swing_height`` (trajectory.md); a foot
+    within it may still be out of reach, which the kinematics then says, in millimetres."""
+    from .limits import MAX_PHASES, MIN_PATH_LENGTH
+    span = robot.span
+    where = (f"no foot of this robot ({robot.source}) is ever farther than {span:.4g} m from "
+             "its module's centre of mass (its hip's distance plus every length of the leg)")
+    for key, v, own in (("body.height", height, robot.height),
+                        ("stance.long_reach", long_reach, robot.long_reach),
+                        ("stance.short_reach", short_reach, robot.short_reach)):
+        if v > span:
+            raise k.err(key, v, f"must be at most {_down(span):g} m: {where}; the robot's "
+                        f"own is {own:g} m")
+    if gait.swing_height > height + span:
+        raise k.err("gait.swing_height", gait.swing_height,
+                    f"must be at most {_down(height + span):g} m (body.height {height:g} m + "
+                    f"{span:.4g} m): {where}")
+    groups = len(gait.order)
+    if gait.timing == "time" and duration * groups > MAX_PHASES * gait.period:
+        least = _up(duration * groups / MAX_PHASES)
+        raise k.err("gait.period", gait.period,
+                    f"must be at least {least:g} s: path.duration {duration:g} s in phases of "
+                    f"1/{groups} of gait.period is more than the limit of {MAX_PHASES} gait "
+                    "phases")
+    if gait.timing == "distance" and MIN_PATH_LENGTH * groups > MAX_PHASES * gait.stride:
+        # (the path's length is known later, the gait's own check; this one keeps its count
+        # finite: even the shortest path, 1 um, would be more phases than the limit)
+        least = _up(MIN_PATH_LENGTH * groups / MAX_PHASES)
+        raise k.err("gait.stride", gait.stride,
+                    f"must be at least {least:g} m: even the shortest path, {MIN_PATH_LENGTH:g} "
+                    f"m, in phases of 1/{groups} of gait.stride is more than the limit of "
+                    f"{MAX_PHASES} gait phases")
+
+
+def _down(x: float) -> float:
+    """``x`` rounded down to four significant digits (a bound the user may type back)."""
+    v = float(f"{x:.4g}")
+    return v if v <= x else v - 10.0 ** (math.floor(math.log10(v)) - 3)
 
 
 def _up(x: float) -> float:
@@ -437,8 +570,20 @@ def _robot(robot_file: str, base_dir: str, overrides=None, source="command line"
     return load_robot(p if p.is_absolute() else Path(base_dir) / p, overrides, names, source)
 
 
+def _check_scenario_arg(sc, function, robot=False):
+    """A library call's ``sc`` (and ``robot``) of the right type, else one line naming the
+    function and the argument (trust 11: ``robot_for(5)`` was an AttributeError)."""
+    if not isinstance(sc, Scenario):
+        raise ScenarioError("expected a Scenario (load_scenario(path))", file=function,
+                            key="sc", value=type(sc).__name__)
+    if robot is not False and not isinstance(robot, Robot):
+        raise ScenarioError("expected a Robot (robot_for(sc))", file=function, key="robot",
+                            value=type(robot).__name__)
+
+
 def robot_for(sc: Scenario) -> Robot:
     """The robot a scenario uses, with the scenario's neutral stance and body height."""
+    _check_scenario_arg(sc, "robot_for")
     robot = sc.robot_model if sc.robot_model is not None else _robot(
         sc.robot_file, sc.base_dir, sc.robot_overrides, sc.given_source)
     neutral = neutral_stance(robot.geometry, robot.long, sc.height, sc.long_reach,
@@ -653,6 +798,7 @@ def motion_at(sc: Scenario, robot: Robot, planned, t, seconds=None):
 def build_motion(sc: Scenario, robot: Robot, t=None) -> Motion:
     """Module poses, gait, feet and contacts of a scenario at its sample times (or at ``t``):
     the same two steps as a run's (:func:`plan_motion` once, :func:`motion_at` per chunk)."""
+    _check_scenario_arg(sc, "build_motion", robot)
     planned = plan_motion(sc, robot)
     surface, curve, timing, gait = planned
     t = sample_times(sc) if t is None else np.asarray(t, float)
