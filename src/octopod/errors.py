@@ -6,6 +6,8 @@ exits with status 2.  Anything else is a bug and exits 1.
 
 from __future__ import annotations
 
+import math
+
 __all__ = ["one_line", "has_control", "InputError", "ModelError", "ScenarioError",
            "ExpressionError", "ReachError", "SingularityError", "PathError", "reach_hint"]
 
@@ -104,6 +106,10 @@ class ReachError(InputError):
         when = f"sample {sample}" + (f" (t = {time:.4f} s)" if time is not None else "")
         mm = distance * 1e3
         by = f"{mm:.3f}" if abs(mm) < 1e6 else f"{mm:.4g}"      # (a link of 1e300 m: 4 digits)
+        if not math.isfinite(mm):
+            # (a distance that overflowed: never "inf mm" for finite input, trust 11; the
+            # scenario's lengths are bounded by the robot's span, so this is a last resort)
+            by = "more than the largest number (1.8e308)"
         super().__init__(f"leg {leg}, {when}: {subchain}: {reason} by {by} mm"
                          f"{REACH_HINT if hint is None else hint}", file=file, key=key)
 
