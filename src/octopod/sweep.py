@@ -37,6 +37,7 @@ that cannot be written (a full disk) is one :class:`~octopod.errors.InputError` 
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import math
@@ -109,6 +110,8 @@ class Sweep:
     parameters: list
     designs: list = field(default_factory=list)   # [{column: value}], in order
     base_robot_data: dict = field(default_factory=dict)
+    #: the sweep file's bytes, as read once and parsed: what the sweep folder's copy holds
+    raw: bytes = field(default=b"", repr=False)
 
 
 def _is_robot_key(key: str) -> bool:
@@ -171,12 +174,14 @@ def load_sweep(path=None) -> Sweep:
     """Parse and validate a sweep file (the packaged example when ``path`` is None) and expand
     its designs.  Raises :class:`~octopod.errors.InputError` naming the file and the key."""
     from .limits import read_toml_file
-    from .model import load_robot
+    from .model import load_robot, read_toml_once
     from .scenario import _SCHEMA, load_scenario, name_problem
     p = default_sweep_path() if path is None else Path(path)
     file = str(p)
-    # a regular UTF-8 TOML file of bounded size, its numbers finite (as scenario files)
-    data = read_toml_file(p, "sweep", InputError)
+    # a regular UTF-8 TOML file of bounded size, its numbers finite (as scenario files), read
+    # once: the folder's copy is these bytes (trust 11: read again for the copy, an edit in
+    # between was copied but not run)
+    data, text = read_toml_once(p, "sweep", InputError)
     for k in data:
         if k not in TOP_KEYS:
             raise _err(file, k, None, f"unknown key (expected one of: {', '.join(TOP_KEYS)})")
@@ -346,7 +351,7 @@ def load_sweep(path=None) -> Sweep:
     designs = [{par.column: v for par, v in zip(params, c)} for c in combos]
     return Sweep(name=name, source=file, scenario=scenario, robot=robot, combine=combine,
                  fixed=dict(fixed), parameters=params, designs=designs,
-                 base_robot_data=robot_data)
+                 base_robot_data=robot_data, raw=text)
 
 
 def _overrides(sweep: Sweep, design: dict):
@@ -634,6 +639,22 @@ class SweepResult:
     notes: list = field(default_factory=list)       # lines for the user (a lock file replaced)
 
 
+#: the errors of a folder that cannot be written for want of permission (or a read-only mount)
+_READ_ONLY = (errno.EACCES, errno.EPERM, errno.EROFS)
+
+
+def _cannot_claim(folder: Path, e: OSError) -> InputError:
+    """The folder's lock file could not be made: one line saying what to change (trust 11: a
+    bare "cannot write the sweep folder (Permission denied)"); ``read_only`` set where it is for
+    want of permission, which :func:`run_sweep` says of a finished sweep's folder."""
+    read_only = e.errno in _READ_ONLY
+    err = InputError(f"cannot write the sweep folder ({_strerror(e)}): "
+                     + ("make it writable (chmod u+w), or choose another --out" if read_only
+                        else "choose another --out"), file=str(folder), key="--out")
+    err.read_only, err.why = read_only, _strerror(e)
+    return err
+
+
 class _Journal:
     """``journal.jsonl``: one JSON line per finished design, flushed and synced."""
 
@@ -882,7 +903,6 @@ class _FolderClaim:
     def _new_lock(self, text: bytes):
         """A new lock file of this sweep's at :attr:`lock_path`, locked and holding ``text``: its
         descriptor; :class:`FileExistsError` when a file is there."""
-        import errno
         import fcntl
         if _O_TMPFILE is not None:
             try:
@@ -1005,8 +1025,7 @@ class _FolderClaim:
             self.release(remove=True)
             if isinstance(e, InputError):
                 raise
-            raise InputError(f"cannot write the sweep folder ({_strerror(e)})",
-                             file=str(folder), key="--out") from None
+            raise _cannot_claim(folder, e) from None
         return self
 
     def replaced_note(self):
@@ -1241,14 +1260,11 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                          file="run_sweep", key="out",
                          value=out if isinstance(out, str) else type(out).__name__)
     sweep = load_sweep(path)
-    # the sweep file as it was read, copied into the folder later: the copy is what ran even if
-    # the file is edited or removed while the cluster starts (trust 10: removed, the sweep
-    # stopped with "cannot write the sweep folder (No such file or directory)")
-    try:
-        source = Path(sweep.source).read_bytes()
-    except OSError as e:
-        raise InputError(f"cannot read the sweep file ({_strerror(e)})", file=sweep.source) \
-            from None
+    # the sweep file as it was read and parsed, copied into the folder later: the copy is what
+    # runs even if the file is edited or removed meanwhile (trust 10: removed while the cluster
+    # started, the sweep stopped; trust 11: it was read a second time, so an edit between the
+    # two reads was copied but not run)
+    source = sweep.raw
     folder = Path(out) if out is not None else Path("runs") / sweep.name
     if keep_runs:                           # (the kept runs' tables: pyarrow's UTF-8 paths)
         from .results import utf8_path
@@ -1282,7 +1298,18 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                              value=workers)
     # the folder claimed before the cluster starts (made if new, locked), checked again now that
     # it is ours, and released (removed if this call made it and never opened it) at the end
-    claim = _FolderClaim(folder).take()
+    try:
+        claim = _FolderClaim(folder).take()
+    except InputError as e:
+        if getattr(e, "read_only", False) and not resume and journal.path.is_file():
+            # an earlier sweep's folder, read-only: said as such, what to change first (trust
+            # 11: "cannot write", not that it is a finished sweep's to --resume or leave)
+            raise InputError("this folder holds an earlier sweep's journal and cannot be "
+                             f"written ({e.why}): to continue "
+                             "that sweep, make the folder writable (chmod u+w) and give "
+                             "--resume; for a new sweep, choose another --out; nothing in it was "
+                             "changed", file=str(folder), key="--out") from None
+        raise
     opened = False
     try:
         _check_folder(folder, journal, resume, draws)
