@@ -28,6 +28,7 @@ import octopod
 from octopod import sweep as sweep_module
 from octopod.cli import main
 from octopod.errors import InputError, ModelError, ReachError
+from octopod.gait import GaitSettings
 from octopod.model import builtin_robot_path, load_robot
 from octopod.scenario import build_motion, load_scenario, robot_for
 from octopod.sweep import run_sweep
@@ -398,3 +399,60 @@ def test_numpy_values_in_the_robot_overrides_are_taken_as_numbers():
     with pytest.raises(ModelError) as e:
         load_robot(None, {"geometry.d14": np.full(8, np.nan)})
     _one_line_input_error(e, "load_robot, key 'geometry.d14[", "not a finite number")
+
+
+def _replaced(**kw):
+    from dataclasses import replace
+    return replace(load_scenario(None, {"sampling.rate": 5.0}), **kw)
+
+
+REPLACED = [
+    ("rate 1e9", dict(rate=1e9), "robot_for, key 'Scenario.rate', value 1000000000.0: "
+     "path.duration 40 s x sampling.rate 1e+09 Hz = 4e+10 samples, more than the limit"),
+    ("mode", dict(mode="quasi"), "key 'Scenario.mode', value 'quasi': expected one of"),
+    ("name with a newline", dict(name="a\nb"), "key 'Scenario.name', value 'a\\nb': must not "
+     "contain control characters"),
+    ("order", dict(gait=GaitSettings("distance", 0.16, 5.0, ((1,),), 0.04, 0.0)),
+     "key 'Scenario.gait.order', value [[1]]: groups of legs"),
+    ("gait", dict(gait=None), "key 'Scenario.gait', value 'NoneType': expected a GaitSettings"),
+    ("robot file", dict(robot_file="nowhere.toml"), "key 'Scenario.robot_file', value "
+     "'nowhere.toml': the robot file"),
+]
+
+
+@pytest.mark.parametrize("what,kw,needle", REPLACED, ids=[r[0] for r in REPLACED])
+def test_a_scenario_not_made_by_load_scenario_is_checked_before_use(tmp_path, what, kw,
+                                                                   needle):
+    """``octopod.run(dataclasses.replace(sc, rate=1e9))`` bypassed every check: a MemoryError
+    of 298 GiB, a KeyError for a mode not known, the TOML parser's error for a name with a
+    newline, a "singular configuration" for a gait order of one leg.  A Scenario not made by
+    ``load_scenario`` is checked as its values would be in a file, before anything is made."""
+    out = tmp_path / "out"
+    with pytest.raises(InputError) as e:
+        octopod.run(_replaced(**kw), out=out, plots=False, report=False)
+    _one_line_input_error(e, needle)
+    assert not out.exists()
+    with pytest.raises(InputError) as e:
+        build_motion(_replaced(**kw), load_robot())
+    _one_line_input_error(e, needle.replace("robot_for", "build_motion"))
+
+
+def test_a_valid_replaced_scenario_still_runs(tmp_path):
+    """The check takes what a file could say: a replaced rate and solver run as before."""
+    res = octopod.run(_replaced(rate=4.0, solver="friction", friction=0.6), out=tmp_path / "o",
+                      plots=False, report=False)
+    assert res.samples == 161 and (tmp_path / "o" / "results.csv").is_file()   # 40 s x 4 Hz
+    assert 'solver = "friction"' in (tmp_path / "o" / "scenario.toml").read_text()
+
+
+def test_a_robot_files_own_stance_beyond_its_span_is_the_robot_files_error(tmp_path, capsys):
+    """A robot file whose own stance.height is beyond its span (the scenario gives no
+    body.height) is the robot file's error, named by its key, not the scenario's body.height."""
+    text = builtin_robot_path().read_text(encoding="utf-8")
+    (tmp_path / "r.toml").write_text(text.replace("height = 0.17", "height = 1000.0"),
+                                     encoding="utf-8")
+    p = _robot_scenario(tmp_path, "r.toml")
+    assert main(["check", str(p)]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert f"{tmp_path / 'r.toml'}, key 'stance.height', value 1000.0: must be at most 1.095 m" \
+        in line, line

@@ -76,6 +76,10 @@ class Scenario:
     #: found later (the path, the forces) names them so (:func:`naming_the_file`)
     given: dict = field(default_factory=dict, repr=False, compare=False)
     given_source: str = field(default="command line", repr=False, compare=False)
+    #: made by :func:`load_scenario`, so valid; a Scenario made otherwise (``Scenario(...)``,
+    #: ``dataclasses.replace``, which leaves this False) is checked by :func:`robot_for` and
+    #: :func:`build_motion` before use (:func:`check_scenario`)
+    checked: bool = field(default=False, init=False, repr=False, compare=False)
 
 
 _SCHEMA = {
@@ -443,7 +447,53 @@ def load_scenario(path=None, overrides=None, override_names=None,
             raise k.err("path.duration", duration,
                         too_few_samples(duration, sc.rate, blame_duration=True))
         raise k.err("sampling.rate", sc.rate, why)
+    object.__setattr__(sc, "checked", True)
     return sc
+
+
+#: a Scenario's fields and the scenario keys they hold (:func:`check_scenario`)
+FIELD_KEYS = (("name", "name"), ("surface_f", "surface.f"), ("path_x", "path.x"),
+              ("path_y", "path.y"), ("path_z", "path.z"), ("gamma", "path.gamma"),
+              ("duration", "path.duration"), ("height", "body.height"),
+              ("long_reach", "stance.long_reach"), ("short_reach", "stance.short_reach"),
+              ("mode", "dynamics.mode"), ("solver", "dynamics.solver"),
+              ("gravity", "dynamics.gravity"), ("friction", "dynamics.friction"),
+              ("min_normal_force", "dynamics.min_normal_force"), ("cone", "dynamics.cone"),
+              ("on_infeasible", "dynamics.on_infeasible"), ("rate", "sampling.rate"),
+              ("figure_window", "figures.window"))
+GAIT_KEYS = ("timing", "stride", "period", "order", "swing_height", "swing_inclination")
+
+
+def _as_lists(v):
+    return [_as_lists(x) for x in v] if isinstance(v, (list, tuple)) else v
+
+
+def check_scenario(sc: Scenario, function: str) -> None:
+    """A Scenario not made by :func:`load_scenario` (``dataclasses.replace(sc, rate=1e9)``)
+    checked as its values would be in a file: each field given as an override of the built-in
+    default, an error naming ``function`` and the field, ``Scenario.rate`` (trust 11: such a
+    rate was a MemoryError of 298 GiB, a mode not known a KeyError, a name with a newline the
+    TOML parser's error when the run was written)."""
+    if sc.checked:
+        return
+    def bad(field_name, value, why):
+        return ScenarioError(why, file=function, key=f"Scenario.{field_name}", value=value)
+    if not isinstance(sc.gait, GaitSettings):
+        raise bad("gait", type(sc.gait).__name__, "expected a GaitSettings")
+    for f in ("base_dir", "robot_file"):
+        if not isinstance(getattr(sc, f), str):
+            raise bad(f, type(getattr(sc, f)).__name__, "expected a string")
+    if sc.robot_model is not None and not isinstance(sc.robot_model, Robot):
+        raise bad("robot_model", type(sc.robot_model).__name__, "expected None or a Robot")
+    values = {key: getattr(sc, f) for f, key in FIELD_KEYS}
+    values.update({f"gait.{g}": getattr(sc.gait, g) for g in GAIT_KEYS})
+    names = {key: f"Scenario.{f}" for f, key in FIELD_KEYS}
+    names.update({f"gait.{g}": f"Scenario.gait.{g}" for g in GAIT_KEYS})
+    overrides = {key: _as_lists(v) for key, v in values.items() if v is not None}
+    overrides["robot.file"] = str(Path(sc.base_dir, sc.robot_file)) if sc.robot_file else ""
+    names["robot.file"] = "Scenario.robot_file"
+    load_scenario(None, overrides, names, robot_overrides=sc.robot_overrides,
+                  override_source=function)
 
 
 #: the reasons of limits.read_toml_file that say no robot file is at the path robot.file gives
@@ -463,9 +513,14 @@ def _check_lengths(k: _Keys, robot: Robot, height, long_reach, short_reach, gait
     span = robot.span
     where = (f"no foot of this robot ({robot.source}) is ever farther than {span:.4g} m from "
              "its module's centre of mass (its hip's distance plus every length of the leg)")
-    for key, v, own in (("body.height", height, robot.height),
-                        ("stance.long_reach", long_reach, robot.long_reach),
-                        ("stance.short_reach", short_reach, robot.short_reach)):
+    for key, v, own, robot_key in (
+            ("body.height", height, robot.height, "stance.height"),
+            ("stance.long_reach", long_reach, robot.long_reach, "stance.long_reach"),
+            ("stance.short_reach", short_reach, robot.short_reach, "stance.short_reach")):
+        if v > span and not k.get(key, None)[1]:
+            # (not the scenario's: the robot file's own stance, its default, is to blame)
+            raise ModelError(f"must be at most {_down(span):g} m: {where}", file=robot.source,
+                             key=robot_key, value=v)
         if v > span:
             raise k.err(key, v, f"must be at most {_down(span):g} m: {where}; the robot's "
                         f"own is {own:g} m")
@@ -572,13 +627,15 @@ def _robot(robot_file: str, base_dir: str, overrides=None, source="command line"
 
 def _check_scenario_arg(sc, function, robot=False):
     """A library call's ``sc`` (and ``robot``) of the right type, else one line naming the
-    function and the argument (trust 11: ``robot_for(5)`` was an AttributeError)."""
+    function and the argument (trust 11: ``robot_for(5)`` was an AttributeError); a Scenario
+    not made by :func:`load_scenario` is checked (:func:`check_scenario`)."""
     if not isinstance(sc, Scenario):
         raise ScenarioError("expected a Scenario (load_scenario(path))", file=function,
                             key="sc", value=type(sc).__name__)
     if robot is not False and not isinstance(robot, Robot):
         raise ScenarioError("expected a Robot (robot_for(sc))", file=function, key="robot",
                             value=type(robot).__name__)
+    check_scenario(sc, function)
 
 
 def robot_for(sc: Scenario) -> Robot:
