@@ -282,8 +282,9 @@ def read_toml_once(path, what, error):
         try:
             st = os.fstat(fd)
             if stat.S_ISREG(st.st_mode) and st.st_size <= MAX_FILE_BYTES:
-                with os.fdopen(fd, "rb") as fh:
-                    fd, raw = None, fh.read(MAX_FILE_BYTES + 1)
+                fh, fd = os.fdopen(fd, "rb"), None          # (fh closes it now)
+                with fh:
+                    raw = fh.read(MAX_FILE_BYTES + 1)
         except OSError:
             raw = None
         finally:
@@ -291,12 +292,13 @@ def read_toml_once(path, what, error):
                 os.close(fd)
     if raw is None:
         read_toml_file(path, what, error)   # (its message: not found, not a file, too large)
-        raise error(f"{what} file changed while it was read: read it again", file=file)
+        raise error(f"{what} file changed while it was read: try again", file=file)
     if len(raw) > MAX_FILE_BYTES:
         raise error(f"{what} file is more than {MAX_FILE_BYTES} bytes", file=file)
     mem = os.memfd_create("octopod-toml", getattr(os, "MFD_CLOEXEC", 0))
     try:
-        os.write(mem, raw)
+        with open(mem, "wb", closefd=False) as fh:
+            fh.write(raw)
 
         def named(reason, file=None, key=None, value=None):
             return error(reason, file=str(path), key=key, value=value)

@@ -260,9 +260,8 @@ def plain_overrides(overrides, arg, source, names=None, error=ScenarioError, giv
     if not isinstance(overrides, dict) or not all(isinstance(k, str) for k in overrides):
         bad = next((k for k in overrides if not isinstance(k, str)), None) \
             if isinstance(overrides, dict) else None
-        raise error(f"expected None or a dict of dotted keys (strings), e.g. {example}"
-                    + ("" if bad is None else
-                                              f"; this one has the key {bad!r}"),
+        which = "" if bad is None else f"; this one has the key {bad!r}"
+        raise error(f"expected None or a dict of dotted keys (strings), e.g. {example}{which}",
                     file=source, key=arg, value=type(overrides).__name__)
     out = {}
     for key, v in overrides.items():
@@ -476,6 +475,7 @@ def check_scenario(sc: Scenario, function: str) -> None:
     TOML parser's error when the run was written)."""
     if sc.checked:
         return
+
     def bad(field_name, value, why):
         return ScenarioError(why, file=function, key=f"Scenario.{field_name}", value=value)
     if not isinstance(sc.gait, GaitSettings):
