@@ -456,3 +456,17 @@ def test_a_robot_files_own_stance_beyond_its_span_is_the_robot_files_error(tmp_p
     line = _one_line_error(capsys.readouterr().err)
     assert f"{tmp_path / 'r.toml'}, key 'stance.height', value 1000.0: must be at most 1.095 m" \
         in line, line
+
+
+def test_a_robot_override_of_the_stance_beyond_the_span_is_named_as_the_override():
+    """The same stance set by ``load_scenario``'s robot_overrides (or a sweep design's robot
+    key) is named as that override, not as the robot file's key."""
+    with pytest.raises(ModelError) as e:
+        load_scenario(None, robot_overrides={"stance.height": 1e6})
+    _one_line_input_error(e, "load_scenario, key 'robot_overrides[\"stance.height\"]', value "
+                          "1000000.0: must be at most 1.095 m")
+    from octopod.scenario import _robot
+    assert _robot("", ".", {"stance.height": 0.2}, "design").height == 0.2
+    with pytest.raises(ModelError) as e:
+        load_scenario(None, robot_overrides={"stance.height": 1e6}, override_source="design")
+    _one_line_input_error(e, "design, key 'robot.stance.height', value 1000000.0: must be")

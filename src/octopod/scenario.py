@@ -391,7 +391,8 @@ def load_scenario(path=None, overrides=None, override_names=None,
     if abs(gait.swing_inclination) >= math.pi / 2:
         raise k.err("gait.swing_inclination", gait.swing_inclination,
                     "must be within (-pi/2, pi/2)")
-    _check_lengths(k, robot, height, long_reach, short_reach, gait, duration)
+    _check_lengths(k, robot, height, long_reach, short_reach, gait, duration,
+                   _robot_names(robot_overrides, override_source))
     rate = k.number("sampling.rate", d("sampling.rate"), positive=True)
     sc = Scenario(
         name=name, surface_f=exprs["surface.f"], path_x=exprs["path.x"], path_y=exprs["path.y"],
@@ -501,7 +502,17 @@ _NOT_THE_FILE = ("file not found", "not a regular file", "cannot read", "more th
                  "bytes, more than")
 
 
-def _check_lengths(k: _Keys, robot: Robot, height, long_reach, short_reach, gait, duration):
+def _robot_names(overrides, source):
+    """(what gave them, {robot key: its name}) of ``load_scenario``'s robot overrides, as
+    :func:`_robot` names them in errors: a sweep's design by its ``robot.`` key, else the
+    library argument ``robot_overrides["stance.height"]``."""
+    if source == "design":
+        return "design", {k: f"robot.{k}" for k in overrides or {}}
+    return "load_scenario", {k: f'robot_overrides["{k}"]' for k in overrides or {}}
+
+
+def _check_lengths(k: _Keys, robot: Robot, height, long_reach, short_reach, gait, duration,
+                   robot_names=(None, {})):
     """Lengths no foot of ``robot`` can ever span, and steps too small to count, refused with
     the key, the value and the range allowed (trust 11: ``--set body.height=1e308`` was "out
     of reach by inf mm", ``gait.stride=5e-324`` "inf gait phases").  The bound is
@@ -518,9 +529,12 @@ def _check_lengths(k: _Keys, robot: Robot, height, long_reach, short_reach, gait
             ("stance.long_reach", long_reach, robot.long_reach, "stance.long_reach"),
             ("stance.short_reach", short_reach, robot.short_reach, "stance.short_reach")):
         if v > span and not k.get(key, None)[1]:
-            # (not the scenario's: the robot file's own stance, its default, is to blame)
-            raise ModelError(f"must be at most {_down(span):g} m: {where}", file=robot.source,
-                             key=robot_key, value=v)
+            # (not the scenario's: the robot file's own stance, its default, is to blame, or
+            # the override that set it there)
+            source, names = robot_names
+            raise ModelError(f"must be at most {_down(span):g} m: {where}",
+                             file=source if robot_key in names else robot.source,
+                             key=names.get(robot_key, robot_key), value=v)
         if v > span:
             raise k.err(key, v, f"must be at most {_down(span):g} m: {where}; the robot's "
                         f"own is {own:g} m")
@@ -614,11 +628,7 @@ def _robot(robot_file: str, base_dir: str, overrides=None, source="command line"
     one named as the library argument it came from, ``load_scenario, key
     'robot_overrides["geometry.d14"][0]'`` (trust 9: it named the command line, which has no
     robot overrides), or, for a sweep's design (``source`` "design"), by its ``robot.`` key."""
-    if source == "design":
-        names = {k: f"robot.{k}" for k in overrides or {}}
-    else:
-        source = "load_scenario"
-        names = {k: f'robot_overrides["{k}"]' for k in overrides or {}}
+    source, names = _robot_names(overrides, source)
     if not robot_file:
         return load_robot(None, overrides, names, source)
     p = Path(robot_file)
