@@ -470,3 +470,19 @@ def test_a_robot_override_of_the_stance_beyond_the_span_is_named_as_the_override
     with pytest.raises(ModelError) as e:
         load_scenario(None, robot_overrides={"stance.height": 1e6}, override_source="design")
     _one_line_input_error(e, "design, key 'robot.stance.height', value 1000000.0: must be")
+
+
+def test_a_spherical_joint_a_hair_behind_module_two_is_the_robot_files_error(tmp_path, capsys):
+    """``spherical_joint.module2 = [1e-20, 0, 0]`` (> 0, so taken) made module 2 impossible to
+    place on the path, and the scenario's path was blamed.  Now the robot file's key is named,
+    with the least distance allowed."""
+    text = builtin_robot_path().read_text(encoding="utf-8")
+    (tmp_path / "r.toml").write_text(text.replace("module2 = [0.25, 0.0, 0.0]",
+                                                  "module2 = [1e-20, 0.0, 0.0]"),
+                                     encoding="utf-8")
+    p = _robot_scenario(tmp_path, "r.toml")
+    assert main(["check", str(p)]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert f"{tmp_path / 'r.toml'}, key 'spherical_joint.module2', value [1e-20, 0.0, 0.0]: " \
+        "must be (a, 0, 0) with a >= 1e-06 m" in line, line
+    assert load_robot(None, {"spherical_joint.module2": [1e-6, 0.0, 0.0]}).s2[0] == 1e-6

@@ -31,6 +31,10 @@ MODULE_COUNT = 2
 MODEL_RTOL = 1e-12
 #: |d8 − d11 + d22| above this [m]: the five-bar's two branches are not in one plane
 PLANAR_TOL = 1e-12
+#: the least distance [m] of module 2's centre of mass behind the spherical joint (a micrometre:
+#: module 2 is placed on the path that far behind the joint, found by a search that cannot
+#: tell 1e-20 m from 0)
+MIN_JOINT_OFFSET = 1e-6
 GEOMETRY_KEYS = ("dx", "dy", "dz", "d3", "d4", "d5", "d7", "d8", "d10", "d11", "d13", "d14",
                  "d18", "d20", "d22")
 #: lengths that must be strictly positive (links of the five-bar and the terminal link)
@@ -397,9 +401,12 @@ def load_robot(path=None, overrides=None, override_names=None,
     r.check_keys("spherical_joint", ("module1", "module2"))
     s1 = r.vector("spherical_joint.module1", 3)
     s2 = r.vector("spherical_joint.module2", 3)
-    if s2[0] <= 0 or s2[1] != 0 or s2[2] != 0:
+    if s2[0] < MIN_JOINT_OFFSET or s2[1] != 0 or s2[2] != 0:
+        # (a > 0 but 1e-20 m was taken, and module 2 then "could not be placed" on the
+        # scenario's path, which was blamed: trust 11)
         raise r.err("spherical_joint.module2", s2.tolist(),
-                    "must be (a, 0, 0) with a > 0: module 2 hangs behind the joint along its x axis")
+                    f"must be (a, 0, 0) with a >= {MIN_JOINT_OFFSET:g} m: module 2 hangs "
+                    "behind the joint along its x axis")
     if s1[0] >= 0:
         raise r.err("spherical_joint.module1", s1.tolist(),
                     "x must be < 0: the joint is behind module 1's centre of mass")
