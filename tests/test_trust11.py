@@ -486,3 +486,14 @@ def test_a_spherical_joint_a_hair_behind_module_two_is_the_robot_files_error(tmp
     assert f"{tmp_path / 'r.toml'}, key 'spherical_joint.module2', value [1e-20, 0.0, 0.0]: " \
         "must be (a, 0, 0) with a >= 1e-06 m" in line, line
     assert load_robot(None, {"spherical_joint.module2": [1e-6, 0.0, 0.0]}).s2[0] == 1e-6
+
+
+def test_a_set_value_of_5000_digits_is_said_to_be_too_large_a_number(tmp_path, capsys):
+    """``--set sampling.rate=999...9`` (5000 digits, beyond Python's integer conversion) was
+    taken as a string and refused as "expected a number, got str"; it is a number out of the
+    range of a float, as the same integer in a file is."""
+    p = _scenario(tmp_path)
+    assert main(["check", str(p), "--set", "sampling.rate=" + "9" * 5000]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert line == ("octopod: error: command line, key '--set sampling.rate': an integer of "
+                    "5000 digits is out of the range of a float (at most about 1.8e308)")

@@ -101,7 +101,16 @@ def _sets(args):
                              "gait.stride=0.2", file="command line", key="--set", value=item)
         try:
             value = tomllib.loads(f"v = {text}")["v"]
-        except (tomllib.TOMLDecodeError, RecursionError, ValueError):
+        except ValueError as e:
+            if "digits" in str(e) and not isinstance(e, tomllib.TOMLDecodeError):
+                # (an integer of over 4300 digits, which Python will not convert: a number,
+                # not the string "expected a number, got str" said it was; trust 11)
+                digits = len(text.strip().lstrip("+-"))
+                raise InputError(f"an integer of {digits} digits is out of the range of a "
+                                 "float (at most about 1.8e308)", file="command line",
+                                 key=f"--set {key}") from None
+            value = text
+        except RecursionError:
             value = text
         values[key], names[key] = value, f"--set {key}"
     return values, names
