@@ -365,6 +365,9 @@ LIBRARY = [
      "octopod.run, key 'overrides[\"\\x1b[31msampling.rate\"]': unknown key"),
     ("load_robot key with '['", lambda: load_robot(None, {"\x1b[0mgeometry.d14": 1.0}),
      "load_robot, key '\\x1b[0mgeometry.d14': unknown key"),
+    ("run an array of 10**7", lambda: octopod.run(overrides={"path.gamma": np.zeros(10 ** 7)}),
+     "key 'overrides[\"path.gamma\"]': an array of 10000000 elements (shape (10000000,)): no "
+     "key takes more than 100000"),
     ("run 200000 keys", lambda: octopod.run(overrides={f"k{i}": i for i in range(200_000)}),
      "octopod.run, key 'overrides[\"k0\"]': unknown key"),
 ]

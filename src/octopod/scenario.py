@@ -220,8 +220,14 @@ ROBOT_EXAMPLE = '{"inertia.module1.mass": 14.0}'
 MAX_NESTING = 32
 
 
+#: most elements of a NumPy array given as an override's value (no key takes more than a few
+#: hundred numbers; a larger array is refused before ``tolist`` makes a Python float of each)
+MAX_ARRAY_ITEMS = 100_000
+
+
 class _TooDeep(Exception):
-    """An override's value nested deeper than :data:`MAX_NESTING` (or holding itself)."""
+    """An override's value nested deeper than :data:`MAX_NESTING` (or holding itself), or an
+    array of more than :data:`MAX_ARRAY_ITEMS` elements (its message the reason)."""
 
 
 def _plain(value, depth=0):
@@ -236,6 +242,9 @@ def _plain(value, depth=0):
     if isinstance(value, (np.ndarray, np.generic)):
         if isinstance(value, np.ndarray) and value.ndim > MAX_NESTING:
             raise _TooDeep
+        if isinstance(value, np.ndarray) and value.size > MAX_ARRAY_ITEMS:
+            raise _TooDeep(f"an array of {value.size} elements (shape {value.shape}): no key "
+                           f"takes more than {MAX_ARRAY_ITEMS}")
         return _plain(value.tolist(), depth) if isinstance(value, np.ndarray) \
             and value.dtype == object else value.tolist()
     if isinstance(value, list):
@@ -267,9 +276,9 @@ def plain_overrides(overrides, arg, source, names=None, error=ScenarioError, giv
     for key, v in overrides.items():
         try:
             out[key] = _plain(v)
-        except _TooDeep:
-            raise error(f"lists and tables nested more than {MAX_NESTING} deep (or holding "
-                        "themselves): no key takes that", file=given or source,
+        except _TooDeep as e:
+            raise error(str(e) or f"lists and tables nested more than {MAX_NESTING} deep (or "
+                        "holding themselves): no key takes that", file=given or source,
                         key=(names or {}).get(key, f'{arg}["{key}"]')) from None
     return out
 
