@@ -500,3 +500,34 @@ def test_a_set_value_of_5000_digits_is_said_to_be_too_large_a_number(tmp_path, c
     line = _one_line_error(capsys.readouterr().err)
     assert line == ("octopod: error: command line, key '--set sampling.rate': an integer of "
                     "5000 digits is out of the range of a float (at most about 1.8e308)")
+
+
+SWEEP_ARGS = [
+    ("path 5", dict(path=5), "load_sweep, key 'path', value 'int'"),
+    ("resume 'no'", dict(resume="no"), "run_sweep, key 'resume', value 'no': expected True or "
+     "False, got str"),
+    ("keep_runs 1", dict(keep_runs=1), "run_sweep, key 'keep_runs', value 1"),
+    ("figures 'no'", dict(figures="no"), "run_sweep, key 'figures'"),
+    ("client 5", dict(client=5), "run_sweep, key 'client', value 'int': expected None or a "
+     "dask.distributed.Client"),
+    ("rebuild_every_s 'x'", dict(rebuild_every_s="x"), "run_sweep, key 'rebuild_every_s'"),
+    ("out with NUL", dict(out="a\x00b"), "run_sweep, key 'out', value 'a\\x00b': must not "
+     "contain control characters"),
+    ("out with a newline", dict(out="a\nb"), "run_sweep, key 'out', value 'a\\nb'"),
+]
+
+
+@pytest.mark.parametrize("what,kw,needle", SWEEP_ARGS, ids=[a[0] for a in SWEEP_ARGS])
+def test_run_sweeps_wrong_arguments_are_one_input_error_before_anything(tmp_path, monkeypatch,
+                                                                        what, kw, needle):
+    """``run_sweep``'s arguments of the wrong type were a TypeError (a number as the path), an
+    AttributeError once the folder was opened (client=5), a ValueError (a NUL in out), taken
+    as true (resume="no"), or made a folder named "a\\nb".  Each is one InputError before any
+    folder is made or cluster started."""
+    monkeypatch.chdir(tmp_path)
+    path = write(tmp_path, HEIGHTS)
+    args = {"path": path, "out": tmp_path / "out", **kw}
+    with pytest.raises(InputError) as e:
+        run_sweep(**args)
+    _one_line_input_error(e, needle)
+    assert sorted(os.listdir(tmp_path)) == ["base.toml", "sweep.toml"]

@@ -52,7 +52,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, has_control
 
 #: NumPy's trapezoid rule: np.trapezoid since NumPy 2.0, np.trapz (the same function) before;
 #: pyproject allows NumPy 1.26 (scipy.integrate.trapezoid would cost each worker 0.3-0.45 s of
@@ -176,6 +176,10 @@ def load_sweep(path=None) -> Sweep:
     from .limits import read_toml_file
     from .model import load_robot, read_toml_once
     from .scenario import _SCHEMA, load_scenario, name_problem
+    if path is not None and not isinstance(path, (str, os.PathLike)):
+        # (a number was a TypeError; trust 11)
+        raise InputError("expected a sweep file's path or None (the packaged example)",
+                         file="load_sweep", key="path", value=type(path).__name__)
     p = default_sweep_path() if path is None else Path(path)
     file = str(p)
     # a regular UTF-8 TOML file of bounded size, its numbers finite (as scenario files), read
@@ -1259,6 +1263,29 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
         raise InputError("expected a folder's path (or None for runs/<name>/)",
                          file="run_sweep", key="out",
                          value=out if isinstance(out, str) else type(out).__name__)
+    if out is not None and has_control(os.fsdecode(out)):
+        # (as the command's --out: a NUL was a ValueError, a newline made a folder "a\nb";
+        # trust 11)
+        raise InputError("must not contain control characters (a newline, a tab, NUL): give "
+                         "a folder's path of one line", file="run_sweep", key="out", value=out)
+    for name, flag in (("resume", resume), ("keep_runs", keep_runs), ("figures", figures)):
+        if not isinstance(flag, (bool, np.bool_)):
+            # (resume="no" resumed: any non-empty string is true; trust 11)
+            raise InputError(f"expected True or False, got {type(flag).__name__}",
+                             file="run_sweep", key=name,
+                             value=flag if isinstance(flag, (str, int, float)) else None)
+    if isinstance(rebuild_every_s, bool) or not isinstance(rebuild_every_s, (int, float)) \
+            or not 0 <= rebuild_every_s < math.inf:
+        raise InputError("expected a number of seconds >= 0 (how often the table is rewritten)",
+                         file="run_sweep", key="rebuild_every_s",
+                         value=rebuild_every_s if isinstance(rebuild_every_s, (str, int, float))
+                         else type(rebuild_every_s).__name__)
+    if client is not None:
+        from dask.distributed import Client
+        if not isinstance(client, Client):
+            # (client=5 was an AttributeError once the folder was opened; trust 11)
+            raise InputError("expected None or a dask.distributed.Client",
+                             file="run_sweep", key="client", value=type(client).__name__)
     sweep = load_sweep(path)
     # the sweep file as it was read and parsed, copied into the folder later: the copy is what
     # runs even if the file is edited or removed meanwhile (trust 10: removed while the cluster
