@@ -531,3 +531,19 @@ def test_run_sweeps_wrong_arguments_are_one_input_error_before_anything(tmp_path
         run_sweep(**args)
     _one_line_input_error(e, needle)
     assert sorted(os.listdir(tmp_path)) == ["base.toml", "sweep.toml"]
+
+
+def test_an_empty_path_is_said_to_be_empty(tmp_path, capsys, monkeypatch):
+    """``octopod check ""`` (an empty variable in a script) said "'.': not a regular file"; so
+    did ``load_robot("")`` and ``octopod sweep ""``.  An empty path is said to be one."""
+    monkeypatch.chdir(tmp_path)
+    for argv, what in ((["check", ""], "scenario"), (["run", "", "--out", "o"], "scenario"),
+                       (["sweep", ""], "sweep")):
+        assert main(argv) == 2
+        line = _one_line_error(capsys.readouterr().err)
+        assert line.startswith(f'octopod: error: "": an empty path is no {what} file (an '
+                               "empty variable?)"), line
+    with pytest.raises(ModelError) as e:
+        load_robot("")
+    _one_line_input_error(e, '"": an empty path is no robot file')
+    assert os.listdir(tmp_path) == []

@@ -311,6 +311,15 @@ def read_toml_once(path, what, error):
         os.close(mem)
 
 
+def empty_path_error(path, what, error, default):
+    """An empty path (``octopod check ""``, an empty variable in a script; trust 11: "'.': not a
+    regular file") said as such: ``error`` naming it, or None for a path that is not empty."""
+    if path is None or os.fspath(path) != "":
+        return None
+    return error(f"an empty path is no {what} file (an empty variable?): give the file's path, "
+                 f"or none for {default}", file='""')
+
+
 def neutral_stance(geometry, long, height, long_reach, short_reach) -> np.ndarray:
     """Neutral feet in the module frame (robot.md [decision]): straight out from the hip along ±y
     by the reach of the leg's set, at the hip's x, on the ground ``height`` below the CG."""
@@ -346,6 +355,9 @@ def load_robot(path=None, overrides=None, override_names=None,
     from .scenario import ROBOT_EXAMPLE, plain_overrides
     overrides = plain_overrides(overrides, "overrides", "load_robot", override_names,
                                 ModelError, given=override_source, example=ROBOT_EXAMPLE)
+    empty = empty_path_error(path, "robot", ModelError, "the built-in robot")
+    if empty is not None:
+        raise empty
     if overrides:
         load_robot(path)                    # the file must be valid on its own, too
     p = builtin_robot_path() if path is None else Path(path)

@@ -23,7 +23,7 @@ from .expressions import parse_expression
 from .kinematics import MotionState
 from .limits import MAX_GRAVITY, MAX_SAMPLES, MIN_DURATION, check_numbers, read_toml_file
 from .gait import Gait, GaitSettings, check_order, feet_motion, plan_gait
-from .model import Robot, load_robot, neutral_stance
+from .model import Robot, empty_path_error, load_robot, neutral_stance
 from .path import Curve, Surface, Timing, module_poses
 
 __all__ = ["Scenario", "load_scenario", "default_scenario_path", "scenario_toml", "Motion",
@@ -323,6 +323,9 @@ def load_scenario(path=None, overrides=None, override_names=None,
                             'the overrides, e.g. {"sampling.rate": "--rate"})',
                             file="load_scenario", key="override_names",
                             value=type(override_names).__name__)
+    empty = empty_path_error(path, "scenario", ScenarioError, "the built-in default scenario")
+    if empty is not None:
+        raise empty
     # (NumPy values as the lists and numbers they hold; the robot file's keys too: review 8)
     overrides = plain_overrides(overrides, "overrides", "load_scenario", override_names,
                                 given=override_source)

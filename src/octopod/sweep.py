@@ -174,12 +174,15 @@ def load_sweep(path=None) -> Sweep:
     """Parse and validate a sweep file (the packaged example when ``path`` is None) and expand
     its designs.  Raises :class:`~octopod.errors.InputError` naming the file and the key."""
     from .limits import read_toml_file
-    from .model import load_robot, read_toml_once
+    from .model import empty_path_error, load_robot, read_toml_once
     from .scenario import _SCHEMA, load_scenario, name_problem
     if path is not None and not isinstance(path, (str, os.PathLike)):
         # (a number was a TypeError; trust 11)
         raise InputError("expected a sweep file's path or None (the packaged example)",
                          file="load_sweep", key="path", value=type(path).__name__)
+    empty = empty_path_error(path, "sweep", InputError, "the packaged example")
+    if empty is not None:
+        raise empty
     p = default_sweep_path() if path is None else Path(path)
     file = str(p)
     # a regular UTF-8 TOML file of bounded size, its numbers finite (as scenario files), read
