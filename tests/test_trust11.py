@@ -547,3 +547,12 @@ def test_an_empty_path_is_said_to_be_empty(tmp_path, capsys, monkeypatch):
         load_robot("")
     _one_line_input_error(e, '"": an empty path is no robot file')
     assert os.listdir(tmp_path) == []
+
+
+def test_a_crlf_robot_files_text_is_read_with_universal_newlines_as_before(tmp_path):
+    """``Robot.text`` (robot.toml, and what a sweep's design hash takes) keeps the newlines
+    ``read_text`` gave before the file was read once: a CRLF file's text has "\\n" only."""
+    text = builtin_robot_path().read_text(encoding="utf-8")
+    p = tmp_path / "r.toml"
+    p.write_bytes(text.replace("\n", "\r\n").encode("utf-8"))
+    assert load_robot(p).text == text

@@ -365,7 +365,8 @@ def load_robot(path=None, overrides=None, override_names=None,
     # a regular UTF-8 TOML file of bounded size, every number finite (limits.py, issue 9),
     # read once: robot.toml is the text the model was parsed from (trust 11)
     data, raw = read_toml_once(p, "robot", ModelError)
-    text = raw.decode("utf-8")
+    # (newlines as read_text read them, universal: the text a sweep's design hash takes)
+    text = raw.decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")
     if overrides:
         from .limits import check_numbers
         from .scenario import apply_overrides
