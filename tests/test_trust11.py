@@ -556,3 +556,20 @@ def test_a_crlf_robot_files_text_is_read_with_universal_newlines_as_before(tmp_p
     p = tmp_path / "r.toml"
     p.write_bytes(text.replace("\n", "\r\n").encode("utf-8"))
     assert load_robot(p).text == text
+
+
+@pytest.mark.parametrize("out", ["a\x00b", "a\nb", "runs/x\ty"])
+def test_octopod_runs_out_with_a_control_character_is_refused_before_the_computation(
+        tmp_path, monkeypatch, out):
+    """``octopod.run(out="a\\x00b")`` computed the whole run, then was a ValueError traceback at
+    the commit, and ``out="a\\nb"`` made a folder named so (the command's --out refuses both):
+    one InputError naming ``out``, before anything is computed or made."""
+    import octopod
+    from octopod import runner
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(runner, "make_plan", lambda *a: pytest.fail("computed"))
+    with pytest.raises(InputError) as e:
+        octopod.run(None, out=out, plots=False, report=False)
+    assert str(e.value).startswith("octopod.run, key 'out', value ") and \
+        "must not contain control characters" in str(e.value), str(e.value)
+    assert list(tmp_path.iterdir()) == []

@@ -43,9 +43,11 @@ MAX_GRAVITY = 1e3
 MAX_ROBOT_NUMBER = 1e6
 
 
-def read_toml_file(path, what, error):
-    """The parsed TOML of ``path`` (a scenario or robot file); anything but a regular UTF-8 TOML
-    file of at most :data:`MAX_FILE_BYTES` raises ``error(reason, file=...)`` naming it."""
+def read_toml_file(path, what, error, raw=False):
+    """The parsed TOML of ``path`` (a scenario, robot or sweep file); anything but a regular
+    UTF-8 TOML file of at most :data:`MAX_FILE_BYTES` raises ``error(reason, file=...)`` naming
+    it.  ``raw``: ``(data, the bytes parsed)``, the file read once (a copy of it is then the
+    file that was run, even if it is edited meanwhile: trust 11)."""
     file = str(path)
     try:
         st = os.stat(path)
@@ -63,11 +65,18 @@ def read_toml_file(path, what, error):
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
         with os.fdopen(fd, "rb") as fh:
-            raw = fh.read(MAX_FILE_BYTES + 1)
+            data = fh.read(MAX_FILE_BYTES + 1)
     except OSError as e:
         raise error(f"cannot read {what} file ({e.strerror})", file=file) from None
-    if len(raw) > MAX_FILE_BYTES:
+    if len(data) > MAX_FILE_BYTES:
         raise error(f"{what} file is more than {MAX_FILE_BYTES} bytes", file=file)
+    return (parse_toml_bytes(data, file, what, error), data) if raw else \
+        parse_toml_bytes(data, file, what, error)
+
+
+def parse_toml_bytes(raw: bytes, file: str, what, error):
+    """The parsed TOML of the bytes of a file (:func:`read_toml_file`): not UTF-8, not TOML or
+    a number out of range raises ``error(reason, file=file, ...)``."""
     try:
         # a byte-order mark (what some editors put at the start of UTF-8) is not TOML: skipped
         text = raw.decode("utf-8").removeprefix("\ufeff")

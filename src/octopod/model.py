@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import os
-import stat
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -267,48 +266,9 @@ def read_toml_once(path, what, error):
     """``(data, raw)``: the parsed TOML of ``path`` and the bytes it was parsed from, the file
     read once (trust 11: the robot file was parsed, then read again for ``robot.toml``, and a
     sweep file parsed, then read again for the sweep folder's copy, so an edit in between was
-    copied but not run).  Every check and message is :func:`~octopod.limits.read_toml_file`'s:
-    the bytes read are parsed by it from a private copy in memory (``memfd``), its errors
-    naming ``path``; a file that is not a regular file, or that cannot be opened, is left to
-    it (its own message).  Without ``memfd`` (not Linux), the file is read twice as before."""
-    from .limits import MAX_FILE_BYTES, read_toml_file
-    file = str(path)
-    if not hasattr(os, "memfd_create"):
-        data = read_toml_file(path, what, error)
-        with open(path, "rb") as fh:
-            return data, fh.read(MAX_FILE_BYTES + 1)
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
-    except (OSError, ValueError):
-        fd = None
-    raw = None
-    if fd is not None:
-        try:
-            st = os.fstat(fd)
-            if stat.S_ISREG(st.st_mode) and st.st_size <= MAX_FILE_BYTES:
-                fh, fd = os.fdopen(fd, "rb"), None          # (fh closes it now)
-                with fh:
-                    raw = fh.read(MAX_FILE_BYTES + 1)
-        except OSError:
-            raw = None
-        finally:
-            if fd is not None:
-                os.close(fd)
-    if raw is None:
-        read_toml_file(path, what, error)   # (its message: not found, not a file, too large)
-        raise error(f"{what} file changed while it was read: try again", file=file)
-    if len(raw) > MAX_FILE_BYTES:
-        raise error(f"{what} file is more than {MAX_FILE_BYTES} bytes", file=file)
-    mem = os.memfd_create("octopod-toml", getattr(os, "MFD_CLOEXEC", 0))
-    try:
-        with open(mem, "wb", closefd=False) as fh:
-            fh.write(raw)
-
-        def named(reason, file=None, key=None, value=None):
-            return error(reason, file=str(path), key=key, value=value)
-        return read_toml_file(f"/proc/self/fd/{mem}", what, named), raw
-    finally:
-        os.close(mem)
+    copied but not run); every check and message :func:`~octopod.limits.read_toml_file`'s."""
+    from .limits import read_toml_file
+    return read_toml_file(path, what, error, raw=True)
 
 
 def empty_path_error(path, what, error, default):

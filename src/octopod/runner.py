@@ -32,7 +32,7 @@ import numpy as np
 from . import __version__
 from .actuators import ActuatorRequirements
 from .columns import write_columns_csv
-from .errors import InputError
+from .errors import InputError, has_control
 from .model import Robot
 from .pipeline import (MODE_SUFFIXES, chunk_size, default_jobs, make_plan, reaction_columns,
                        result_columns, run_chunks, sampling_warnings)
@@ -224,6 +224,11 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         raise InputError("expected a folder's path (or None for runs/<name>/)",
                          file="octopod.run", key="out",
                          value=out if isinstance(out, str) else type(out).__name__)
+    if out is not None and has_control(os.fsdecode(out)):
+        # as the command's --out and run_sweep's out (trust 11: a NUL ran the whole computation,
+        # then was a ValueError at the commit; a newline made a folder "a\nb")
+        raise InputError("must not contain control characters (a newline, a tab, NUL): give "
+                         "a folder's path of one line", file="octopod.run", key="out", value=out)
     target = Path(out) if out is not None else Path("runs") / sc.name
     folder = OutputFolder(target, force=force)
     drawing = None                          # the figures being drawn (figures.FigureJob)
