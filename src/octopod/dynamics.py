@@ -775,8 +775,13 @@ def _check_rank(ratio, tol, t, what, samples=None, offset=0):
         k = np.unravel_index(int(np.argmin(ratio)), ratio.shape)[0]
         name = (k if samples is None else int(samples[k])) + offset
         when = f"sample {name}" + ("" if t is None else f" (t = {np.asarray(t)[k]:.4f} s)")
+        # what to change (trust 11: a robot with its hips 1 km out was told this alone): a
+        # leg at full stretch or folded, or lengths so unlike that the balances lose precision
         raise RankError(f"{when}: the Newton–Euler system loses rank in {what} "
-                        f"(pivot ratio {ratio.min():.2e}): a singular configuration")
+                        f"(pivot ratio {ratio.min():.2e}): a singular configuration — a leg "
+                        "at full stretch or folded flat, or a robot whose lengths differ by "
+                        "orders of magnitude; check the path, body.height, the stance and the "
+                        "robot file's [geometry] and [spherical_joint]")
 
 
 def outputs(system: System, x):
