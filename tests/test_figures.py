@@ -74,6 +74,17 @@ def test_reused_figures_draw_the_same_pixels(inputs, tmp_path, monkeypatch):
     # recorded once), not the value axes
     assert 50 <= pool.played <= 77
     assert len(pool.axes_drawn) == 2 * (1 + 3)
+    # the lines of the legs drawn again (_FigurePool.plot_lines): all but those of each axes'
+    # first figure, of the first after the μ figure (its lines by ax.plot) and of the figures
+    # whose columns are integers (θ15's, zero in the CSV at 5 Hz: ax.plot)
+    def integers(n):
+        stem = n[:-len(CYCLE_SUFFIX)] if n.endswith(CYCLE_SUFFIX) else n[:-4]
+        column = (kw["cycle"] if n.endswith(CYCLE_SUFFIX) else data).get(f"leg1_{stem}")
+        return column is not None and column.dtype.kind != "f"
+    legs_axes = sum(3 if n.startswith("grf_") else 1 for n in names
+                    if not n.startswith(("gait", "path", "mu_", "stability")))
+    assert 0 < sum(map(integers, names)) < 10
+    assert pool.lines_reused == 8 * (legs_axes - 4 - sum(map(integers, names)))
     # zoomed before plain, each layout: the limits, the title size, the colours start anew
     some = [n for n in names[::-1] if n.startswith(("q6", "grf_static", "tau2_static",
                                                       "mu_required", "friction_use_dynamic"))]
@@ -193,3 +204,94 @@ def test_a_run_waits_for_its_figures_and_reports_their_time(tmp_path):
     pngs = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert pngs == on_disk["figures"] and len(pngs) == 80
     assert not list((out / "figures").glob("*.partial")) and not list(tmp_path.glob(".*"))
+
+
+def _line_look(line):
+    """What a Line2D's pixels follow from, besides its axes: its data, look and label."""
+    x, y = line.get_data()
+    return (np.asarray(x).tobytes(), np.asarray(y).tobytes(), line.get_label(),
+            line.get_color(), line.get_linestyle(), line.get_linewidth(), line._dash_pattern,
+            line.get_marker(), line.get_markersize(), line.get_zorder(), line.get_alpha(),
+            line.get_antialiased(), line.get_dash_capstyle(), line.get_solid_capstyle(),
+            line.get_dash_joinstyle(), line.get_solid_joinstyle(), line.get_drawstyle(),
+            line.get_visible(), line.get_clip_on(), line._sketch, line._path_effects)
+
+
+def _same_axes_state(ax, ref):
+    """``ax`` (a kept figure's, its lines by ``_plot_lines``) as ``ref`` (a new Figure's, by
+    ``ax.plot``): the lines in order, their clip path and transform, the data limits to the
+    bit (the sign of a zero too), the view limits, the property cycle's place."""
+    assert [_line_look(a) for a in ax.lines] == [_line_look(b) for b in ref.lines]
+    assert all((a.get_transform() == ax.transData) == (b.get_transform() == ref.transData)
+               and a.get_clip_box().bounds == ax.bbox.bounds == b.get_clip_box().bounds
+               and a.axes is ax and a._remove_method == ax._children.remove
+               and a.get_figure() is ax.figure for a, b in zip(ax.lines, ref.lines))
+    for name in ("_points", "_minpos"):
+        a, b = getattr(ax.dataLim, name), getattr(ref.dataLim, name)
+        assert a.tobytes() == b.tobytes(), (name, a, b)
+    assert ax.ignore_existing_data_limits == ref.ignore_existing_data_limits
+    assert ax.get_xlim() == ref.get_xlim() and ax.get_ylim() == ref.get_ylim()
+    assert ax.get_legend_handles_labels()[1] == ref.get_legend_handles_labels()[1]
+    assert ax._get_lines.get_next_color() == ref._get_lines.get_next_color()
+
+
+def test_kept_lines_are_the_lines_ax_plot_makes(monkeypatch):
+    """``_FigurePool.plot_lines`` (issue 12: the previous figure's lines given the next one's
+    data, style, label and colour) leaves the axes as ``ax.plot`` of new lines does — and
+    falls back to ``ax.plot`` where a kept line could differ (integer data, other rc
+    parameters); more lines than kept: the others new; the data limits computed from the data
+    (``_update_data_limits``) bit for bit those of ``add_line``, also with NaN, inf, all-NaN
+    lines, zeros of both signs, limits there before."""
+    import matplotlib
+    from matplotlib.figure import Figure
+    pool = figures._FigurePool()
+    monkeypatch.setattr(figures, "_POOL", pool)
+    adjust = dict(left=0.08, right=0.86, bottom=0.11, top=0.92)
+    rng = np.random.default_rng(12)
+    t = np.linspace(0.0, 4.0, 400)
+
+    def series(k, scale=1.0):
+        return [scale * rng.standard_normal(len(t)) for _ in range(k)]
+    nan = series(3)
+    nan[0][::7] = np.nan
+    nan[1][:] = np.nan
+    nan[2][5] = np.inf
+    zeros = series(4)
+    zeros[0][:] = 0.0
+    zeros[1][:] = -0.0
+    zeros[2] = np.abs(zeros[2])
+    positive = [np.abs(y) + 1.0 for y in series(8)]
+    # the least y a zero of both signs: in the order of the lines, 0.0 (then -0.0 is not less)
+    signed = [np.abs(series(1)[0]), np.zeros(len(t)), -np.zeros(len(t))]
+    cases = [  # (x, ys, rc, something plotted before, lines drawn again)
+        (t, series(8), {}, False, 0), (t, series(8), {}, False, 8),
+        (t, series(10, 1e3), {}, False, 8), (t, series(3), {}, False, 3),
+        (t, nan, {}, False, 3), (t - 2.0, zeros, {}, False, 3),
+        (-t, positive, {}, False, 4), (t, positive, {}, True, 8), (t, zeros, {}, True, 4),
+        (np.arange(400), [np.arange(400) * k for k in range(8)], {}, False, 0),
+        (t, series(8), {"lines.solid_capstyle": "round", "path.sketch": None}, False, 0),
+        (t, series(8), {"lines.solid_capstyle": "round", "path.sketch": None}, False, 8),
+        (t, signed, {}, False, 0), (t, signed[::-1], {}, False, 3),
+        (t, series(8), {}, False, 3)]
+    for x, ys, rc, before, again in cases:
+        with matplotlib.rc_context(rc):
+            fig, (ax,) = pool.get((10, 4.8), adjust, 1, False)
+            ref = Figure(figsize=(10, 4.8))
+            ref.subplots_adjust(**adjust)
+            ref = ref.subplots(1, 1, squeeze=False)[0, 0]
+            if before:
+                for a in (ax, ref):
+                    a.plot([0.5, 1.5], [0.0, 2.0])
+            styles = ["-" if i < 4 else "--" for i in range(len(ys))]
+            labels = [f"leg {i + 1}" for i in range(len(ys))]
+            reused = pool.lines_reused
+            lines = figures._plot_lines(ax, x, ys, styles, labels, 1.0)
+            for y, style, label in zip(ys, styles, labels):
+                ref.plot(x, y, linestyle=style, linewidth=1.0, label=label)
+            assert pool.lines_reused - reused == again and lines == ax.lines[before:]
+            for a in (ax, ref):
+                a.axhline(1.0, color="r", linewidth=1.2, label="slip (1)")
+            _same_axes_state(ax, ref)
+    # outside a kept figure: ax.plot
+    ref = Figure().subplots()
+    assert pool.plot_lines(ref, t, series(2), ["-", "--"], ["a", "b"], 1.0) is None

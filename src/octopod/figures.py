@@ -95,14 +95,26 @@ def _layout_of_names(names):
 
 
 def _legs_axes(ax, t, series, ylabel, title, module_of_leg):
-    for i in range(len(series)):
-        ax.plot(t, series[i], linestyle="-" if module_of_leg[i] == 0 else "--", linewidth=1.0,
-                label=f"leg {i + 1}")
+    n = range(len(series))
+    _plot_lines(ax, t, series, ["-" if module_of_leg[i] == 0 else "--" for i in n],
+                [f"leg {i + 1}" for i in n], 1.0)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     _grid(ax)
     _legend(ax, fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
+
+
+def _plot_lines(ax, x, ys, styles, labels, linewidth):
+    """``ax.plot(x, y, linestyle=style, linewidth=linewidth, label=label)`` for each ``y`` of
+    ``ys`` and its style and label; while :func:`paint_figures` draws into a kept figure, with
+    the lines of the previous figure drawn into these axes where they are the same
+    (:meth:`_FigurePool.plot_lines`)."""
+    lines = _POOL.plot_lines(ax, x, ys, styles, labels, linewidth) if _POOL is not None else None
+    if lines is None:
+        lines = [ax.plot(x, y, linestyle=style, linewidth=linewidth, label=label)[0]
+                 for y, style, label in zip(ys, styles, labels)]
+    return lines
 
 
 #: the grid of the time-series figures: ``ax.grid(True, **_GRID)``
@@ -253,7 +265,8 @@ def _plain(t, data, gait, modes, want):
             if f"tau{k}_{name}.png" not in want:
                 continue
             figs[f"tau{k}_{name}.png"] = _legs_figure(
-                t, data, f"tau{k}{suffix}", f"τ{k} [N·m]", f"τ{k}: actuator torque, {name} analysis")
+                t, data, f"tau{k}{suffix}", f"τ{k} [N·m]",
+                f"τ{k}: actuator torque, {name} analysis")
         if f"grf_{name}.png" not in want:
             continue
         fig, axes = _new_figure((10, 8), dict(left=0.08, right=0.86, bottom=0.07, top=0.95,
@@ -394,7 +407,8 @@ class _FigurePool:
     """One matplotlib Figure (with its Agg canvas) per layout, emptied and drawn again for the
     next figure of that layout: the axes, their ticks and tick labels are made once instead of
     once per figure (issue 12).  The content is drawn anew by the same code as for a new Figure
-    (:func:`make_figures`); a test compares the pixels."""
+    (:func:`make_figures`), the legs' lines into the Line2D objects of the previous figure of
+    the layout (:meth:`plot_lines`); a test compares the pixels."""
 
     def __init__(self):
         self.figures = {}
@@ -402,6 +416,9 @@ class _FigurePool:
         self.pending = {}               # axes -> (handles, labels, legend() keywords)
         self.axes_drawn = {}            # id(axis) -> {its state: the renderer's calls}
         self.played = 0                 # axes drawn by playing their calls back
+        self.made = {}                  # axes -> (its lines of plot_lines, their rc values)
+        self.spare = {}                 # axes -> the same, taken out for the figure being made
+        self.lines_reused = 0           # lines drawn again (plot_lines) instead of made
 
     def get(self, size, adjust, nrows, sharex):
         key = (tuple(size), tuple(sorted(adjust.items())), nrows, sharex)
@@ -414,10 +431,16 @@ class _FigurePool:
             for ax in self.figures[key][1]:
                 for axis in (ax.xaxis, ax.yaxis):
                     axis.draw = functools.partial(self.draw_axis, axis)
+                self.spare[ax] = ((), None)     # no lines to draw again yet
             return self.figures[key]
         fig, axes = self.figures[key]
         fig.subplots_adjust(**adjust)
         for ax in axes:
+            # the previous figure's lines of plot_lines out of the axes (not Artist.remove: each
+            # keeps its axes, figure, transform and clip path), to be drawn again by plot_lines
+            made = self.spare[ax] = self.made.pop(ax, ((), None))
+            ids = {id(line) for line in made[0]}
+            ax._children[:] = [a for a in ax._children if id(a) not in ids]
             for artist in [*ax.lines, *ax.collections, *ax.patches, *ax.texts, *ax.images]:
                 artist.remove()
             if ax.get_legend() is not None:
@@ -430,6 +453,54 @@ class _FigurePool:
             ax.set_autoscale_on(True)   # after a zoomed figure's set_xlim
             ax.set_prop_cycle(None)     # the lines' colours from C0 again
         return fig, axes
+
+    def plot_lines(self, ax, x, ys, styles, labels, linewidth):
+        """:func:`_plot_lines` in the axes ``ax`` of a kept figure (None elsewhere): the lines
+        the previous figure drew there by it, given the data, style, width, label and colour
+        ``ax.plot`` would give new ones (the next of the property cycle, advanced as it does),
+        the data limits updated as ``ax.add_line`` does (:func:`_update_data_limits`) — the
+        Line2D made, its clip path and transform set once instead of once per figure (issue 12:
+        ``ax.plot`` was 0.35 of the 77 figures' 1.86 s, profiled).  Where a reused line might
+        look other than a new one, new lines: data not plain float arrays, axes with units, a
+        property cycle of more than colours, other rc parameters than when the lines were made;
+        more lines than the previous figure's: the others new, by ``ax.plot``.  Every line then
+        drawn is kept for the next figure (:meth:`get`)."""
+        if ax not in self.spare:
+            return None
+        spare, rc = self.spare.pop(ax)
+        now = _line_rc()
+        cycle = ax._get_lines._prop_cycle
+        plain = [x, *ys]
+        if rc != now or not all(type(v) is np.ndarray and v.ndim == 1 and v.dtype.kind == "f"
+                                and len(v) == len(x) > 0 for v in plain) \
+                or ax.name != "rectilinear" or ax.xaxis.get_converter() is not None \
+                or ax.yaxis.get_converter() is not None \
+                or any(set(item) != {"color"} for item in cycle._cycler_items) \
+                or any(line.axes is not ax for line in spare):
+            spare = ()
+        lines = list(spare[:len(ys)])
+        for line, y, style, label in zip(lines, ys, styles, labels):
+            # as Line2D.__init__ (the width, then the style), then add_line
+            line.set_data(x, y)
+            line.set_linewidth(linewidth)
+            line.set_linestyle(style)
+            line.set_color(cycle.getdefaults({"linestyle": style, "linewidth": linewidth,
+                                              "label": label})["color"])
+            line.set_label(label)
+            ax._children.append(line)
+            line._remove_method = ax._children.remove
+            line._set_in_autoscale(True)
+        if lines:
+            _update_data_limits(ax, x, ys[:len(lines)], lines)
+            ax.stale = True
+            ax._request_autoscale_view("x")
+            ax._request_autoscale_view("y")
+            self.lines_reused += len(lines)
+        lines += [ax.plot(x, y, linestyle=style, linewidth=linewidth, label=label)[0]
+                  for y, style, label in zip(ys[len(lines):], styles[len(lines):],
+                                             labels[len(lines):])]
+        self.made[ax] = (lines, now)
+        return lines
 
     def draw_axis(self, axis, renderer):
         """Draw ``axis`` (its ticks, tick labels, grid lines, label): as matplotlib does the
@@ -514,6 +585,48 @@ class _FigurePool:
                 fig.bbox.y0 <= box.y0 and box.y1 <= fig.bbox.y1
             if inside and not any(box.overlaps(a.bbox) for a in fig.axes):
                 self.legends[key] = canvas.copy_from_bbox(box)
+
+
+def _update_data_limits(ax, x, ys, lines):
+    """``ax.dataLim`` as ``ax.add_line`` of ``lines`` (``Axes._update_line_limits``: their data
+    ``x``, ``ys``, plain float arrays, in data coordinates) leaves it: each line's finite points'
+    least and greatest x and y and least positive x and y (``Bbox.update_from_path``), folded
+    into the limits there (none after ``relim``) — computed from the data for all the lines at
+    once, not from each line's path.  Where a -0.0 is among the points (or a zero among the
+    limits folded into), matplotlib's own for each line: which of 0.0 and -0.0 is the least of a
+    line depends on the order of comparison."""
+    X, Y = np.asarray(x), np.asarray(ys)
+    valid = np.isfinite(Y) & np.isfinite(X)
+    xs, yv = np.broadcast_to(X, Y.shape)[valid], Y[valid]
+    box, ignore = ax.dataLim, ax.ignore_existing_data_limits
+    if np.signbit(xs[xs == 0]).any() or np.signbit(yv[yv == 0]).any() \
+            or not ignore and (box._points == 0).any():
+        for line in lines:
+            ax._update_line_limits(line)
+        return
+    if ignore:
+        points = np.array([[np.inf, np.inf], [-np.inf, -np.inf]])
+        minpos = np.array([np.inf, np.inf])
+    else:
+        points, minpos = box._points.copy(), box._minpos.copy()
+    for k, v in ((0, xs), (1, yv)):
+        points[0, k] = min(points[0, k], v.min(initial=np.inf))
+        points[1, k] = max(points[1, k], v.max(initial=-np.inf))
+        minpos[k] = min(minpos[k], v[v > 0].min(initial=np.inf))
+    if np.any(points != box._points) or np.any(minpos != box._minpos):
+        box.invalidate()
+        box._points[:] = points
+        box._minpos[:] = minpos
+    ax.ignore_existing_data_limits = False
+
+
+#: the rc parameters a Line2D takes its look from when made (:meth:`_FigurePool.plot_lines`)
+_LINE_RC_KEYS = tuple(k for k in matplotlib.rcParams if k.startswith(("lines.", "markers.",
+                                                                      "path.")))
+
+
+def _line_rc():
+    return tuple(matplotlib.rcParams[k] for k in _LINE_RC_KEYS)
 
 
 class _Recorder:
