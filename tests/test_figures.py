@@ -74,6 +74,9 @@ def test_reused_figures_draw_the_same_pixels(inputs, tmp_path, monkeypatch):
     # recorded once), not the value axes
     assert 50 <= pool.played <= 77
     assert len(pool.axes_drawn) == 2 * (1 + 3)
+    # a value axis recorded in at most RECORDED states (none played back), a time axis in two
+    kept = [{k for k in states if k != "played"} for states in pool.axes_drawn.values()]
+    assert sorted(map(len, kept)) == [2] * 4 + [figures.RECORDED] * 4
     # the lines of the legs drawn again (_FigurePool.plot_lines): all but those of each axes'
     # first figure, of the first after the μ figure (its lines by ax.plot) and of the figures
     # whose columns are integers (θ15's, zero in the CSV at 5 Hz: ax.plot)
@@ -295,3 +298,33 @@ def test_kept_lines_are_the_lines_ax_plot_makes(monkeypatch):
     # outside a kept figure: ax.plot
     ref = Figure().subplots()
     assert pool.plot_lines(ref, t, series(2), ["-", "--"], ["a", "b"], 1.0) is None
+
+
+def test_the_recorded_paths_are_deep_copies():
+    """``_copy_path`` (the axis recorder's copy of a path, issue 12): what ``copy.deepcopy``
+    gives — the same attributes, arrays not shared, writable — also for a read-only path; a
+    subclass or an attribute of another kind: ``copy.deepcopy`` itself."""
+    import copy
+    from matplotlib.markers import MarkerStyle
+    from matplotlib.path import Path as MplPath
+    paths = [MplPath([[0.0, 1.0], [2.0, 3.0]]), MplPath.unit_circle(),
+             MarkerStyle("|").get_path(), MplPath([[0, 0], [1, 1]], [1, 2], readonly=True)]
+    for path in paths:
+        a, b = figures._copy_path(path), copy.deepcopy(path)
+        assert type(a) is type(b) is MplPath and vars(a).keys() == vars(b).keys()
+        for k, v in vars(b).items():
+            w = getattr(a, k)
+            if isinstance(v, np.ndarray):
+                assert w.dtype == v.dtype and np.array_equal(w, v) and w is not getattr(path, k)
+                assert w.flags.writeable
+            else:
+                assert w == v, k
+        assert not a._readonly
+    class Odd(MplPath):
+        pass
+    odd = Odd([[0.0, 1.0], [2.0, 3.0]])
+    assert type(figures._copy_path(odd)) is Odd
+    odd = MplPath([[0.0, 1.0], [2.0, 3.0]])
+    odd.note = ["a list"]
+    copied = figures._copy_path(odd)
+    assert copied.note == ["a list"] and copied.note is not odd.note

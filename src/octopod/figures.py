@@ -28,6 +28,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hi
 from matplotlib.figure import Figure
 from matplotlib.font_manager import fontManager, get_font
 from matplotlib.lines import Line2D
+from matplotlib.path import Path as MplPath
 from matplotlib.transforms import TransformedPath
 try:                        # matplotlib 3.11's FreeType wrapper (the glyph renderer's)
     from matplotlib.ft2font import FT2Font, RenderMode
@@ -522,8 +523,10 @@ class _FigurePool:
             self.played += 1
             kept["played"] = True
             return
-        # an axis whose states do not come back (the value axes): no longer recorded
-        recorder = _Recorder(renderer) if kept.get("played") or len(kept) < 8 else None
+        # an axis whose states do not come back (the value axes): no longer recorded once it has
+        # RECORDED states none of which was played back (a time axis has two: the run's span
+        # and the zoomed cycle's)
+        recorder = _Recorder(renderer) if kept.get("played") or len(kept) < RECORDED else None
         # matplotlib updates the ticks and measures their labels twice per draw (again to place
         # the axis label): the second time is the first's result, nothing moved in between
         try:
@@ -629,6 +632,24 @@ def _line_rc():
     return tuple(matplotlib.rcParams[k] for k in _LINE_RC_KEYS)
 
 
+#: states of an axis recorded before one is played back (:meth:`_FigurePool.draw_axis`); the
+#: value axes', which do not come back, are recorded for nothing (issue 12: recording costs)
+RECORDED = 4
+
+
+def _copy_path(path):
+    """``copy.deepcopy(path)``, without the generic deep copy of each attribute where they are
+    those of a plain :class:`~matplotlib.path.Path` (arrays copied, numbers kept; issue 12: the
+    generic deep copies were most of the time of recording an axis)."""
+    if type(path) is not MplPath or not all(
+            type(v) in (np.ndarray, int, float, bool, type(None)) for v in vars(path).values()):
+        return copy.deepcopy(path)
+    p = MplPath.__new__(MplPath)
+    vars(p).update({k: v.copy() if type(v) is np.ndarray else v for k, v in vars(path).items()})
+    p._readonly = False
+    return p
+
+
 class _Recorder:
     """The drawing calls made on a :class:`_TextRenderer` until :meth:`stop`, with copies of
     their graphics context, paths and transforms, to be made again (:meth:`_FigurePool.draw_axis`):
@@ -652,18 +673,18 @@ class _Recorder:
             kept._cliprect = kept._cliprect.frozen()
         if kept._clippath is not None:
             path, affine = kept._clippath.get_transformed_path_and_affine()
-            kept._clippath = TransformedPath(copy.deepcopy(path), affine.frozen())
+            kept._clippath = TransformedPath(_copy_path(path), affine.frozen())
         return kept
 
     def _call(self, name, method, *args, **kw):
         if name == "draw_path" and not kw:
             gc, path, transform, *face = args
-            self.calls.append(("draw_path", (self._gc(gc), copy.deepcopy(path),
+            self.calls.append(("draw_path", (self._gc(gc), _copy_path(path),
                                              transform.frozen(), *copy.deepcopy(face))))
         elif name == "draw_markers" and not kw:
             gc, marker, marker_trans, path, trans, *face = args
-            self.calls.append(("draw_markers", (self._gc(gc), copy.deepcopy(marker),
-                                                marker_trans.frozen(), copy.deepcopy(path),
+            self.calls.append(("draw_markers", (self._gc(gc), _copy_path(marker),
+                                                marker_trans.frozen(), _copy_path(path),
                                                 trans.frozen(), *copy.deepcopy(face))))
         elif name == "draw_text" and not args[6:7] and not kw.get("ismath"):
             gc, x, y, s, prop, angle, *_ = args
