@@ -328,3 +328,20 @@ def test_the_recorded_paths_are_deep_copies():
     odd.note = ["a list"]
     copied = figures._copy_path(odd)
     assert copied.note == ["a list"] and copied.note is not odd.note
+
+
+def test_opaque_is_every_alpha_255():
+    """``_opaque`` (the PNG writer's choice of RGB, read as 32-bit words: issue 12): the least
+    alpha byte is 255, whatever the colour bytes; also for a buffer not contiguous."""
+    rng = np.random.default_rng(5)
+    rgba = rng.integers(0, 256, (384, 800, 4), dtype=np.uint8)
+    rgba[..., 3] = 255
+    assert figures._opaque(rgba) and figures._opaque(rgba[:, ::3])
+    for y, x, alpha in ((0, 0, 254), (383, 799, 0), (200, 17, 128)):
+        some = rgba.copy()
+        some[y, x, 3] = alpha
+        assert not figures._opaque(some) and not figures._opaque(some[y:, x:])
+        some[y, x, :3] = 0
+        assert not figures._opaque(some)
+    rgba[..., :3] = 0
+    assert figures._opaque(rgba)

@@ -17,6 +17,7 @@ import math
 import multiprocessing as mp
 import os
 import struct
+import sys
 import time
 import zlib
 from concurrent.futures import ProcessPoolExecutor
@@ -834,6 +835,16 @@ def _png_chunk(kind: bytes, body: bytes) -> bytes:
         struct.pack(">I", zlib.crc32(body, zlib.crc32(kind)))
 
 
+def _opaque(rgba):
+    """Whether every pixel of ``rgba`` (height × width × 4 bytes) has alpha 255: the least of
+    the pixels read as little-endian 32-bit words, alpha their high byte, at least 0xff000000
+    (issue 12: 0.04 against 0.2 ms per figure for the least of the alpha bytes, which it is
+    where the words cannot be read so: a big-endian machine, a buffer not contiguous)."""
+    if sys.byteorder != "little" or not rgba.flags.c_contiguous or rgba.dtype != np.uint8:
+        return rgba[..., 3].min() == 255
+    return rgba.view(np.uint32).min() >= 0xff000000
+
+
 def _write_png(canvas, path, dpi):
     """The canvas's pixels as PNG with the metadata and resolution ``savefig`` writes, in RGB
     when every pixel is opaque (a quarter less to compress), the rows unfiltered and deflated
@@ -842,7 +853,7 @@ def _write_png(canvas, path, dpi):
     option to choose one."""
     rgba = np.asarray(canvas.buffer_rgba())
     h, w = rgba.shape[:2]
-    opaque = rgba[..., 3].min() == 255
+    opaque = _opaque(rgba)
     rows = np.empty((h, 1 + w * (3 if opaque else 4)), np.uint8)
     rows[:, 0] = 0                                              # filter byte 0: none
     if opaque:
