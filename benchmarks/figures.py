@@ -8,9 +8,11 @@ run's ``results.parquet``/``results.csv`` (``--run FOLDER``, its rate read from 
 ``--against FILE``: another version of ``src/octopod/figures.py`` (e.g. ``git show
 main:src/octopod/figures.py``) whose ``paint_figures`` is timed too, in the same rounds
 ("against"), and again figure by figure in turns with this one, their CPU seconds' ratio per
-round ("against_over_after_cpu_in_turns": steadier on a loaded machine).  The three torque–speed
-figures (``actuators.py``, their histograms from the same
-results table) are timed apart ("torque_speed"): each a new Figure saved by ``savefig``
+round ("against_over_after_cpu_in_turns": steadier on a loaded machine).  And the figures as
+a run draws them ("run_like_cpu_s"): ``start_figures``' two forked processes, from cold, the CPU
+seconds of both (with ``--against`` the two versions in turns).  The three torque–speed figures
+(``actuators.py``, their histograms from the same results table) are timed apart
+("torque_speed"): each a new Figure saved by ``savefig``
 (reference), drawn into one Figure and saved by ``savefig`` (the ninth session's
 ``ActuatorRequirements.finish``), and the fast way (``figures.paint_painters``, what the figure
 processes of a run do now); the first round of each includes what a fresh process pays once
@@ -22,6 +24,8 @@ import argparse
 import json
 import os
 import platform
+import resource
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -113,6 +117,7 @@ def main():
         import importlib.util
         spec = importlib.util.spec_from_file_location("octopod._figures_against", a.against)
         against = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = against        # its start_figures' _draw pickled by name
         spec.loader.exec_module(against)
         times["against"] = []
     for r in range(a.repeat):
@@ -141,7 +146,22 @@ def main():
             times.setdefault("against_over_after_cpu_in_turns", []).append(
                 round(cpu["against"] / cpu["after"], 3))
     turns = times.pop("against_over_after_cpu_in_turns", None)
-    differ = [n for n in names for k in times if k != "before"
+    # as a run draws them: two forked processes from cold (figures.start_figures, batches), the
+    # CPU seconds of both; this one and --against in turns, which first alternating
+    run_like, folders = {}, [k for k in times if k != "before"]
+    for r in range(a.repeat):
+        for k in (("after", "against") if r % 2 == 0 else ("against", "after")):
+            if k == "against" and against is None:
+                continue
+            mod = against if k == "against" else figures_module
+            c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            mod.start_figures(data, gait, ("", "_static"), tmp / f"{k}_run", jobs=2,
+                              **kw).wait()
+            c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            run_like.setdefault(k, []).append(round(c1.ru_utime - c0.ru_utime
+                                                    + c1.ru_stime - c0.ru_stime, 3))
+    folders += [f"{k}_run" for k in run_like]
+    differ = [f"{k}/{n}" for n in names for k in folders
               if not np.array_equal(mpimg.imread(tmp / "before" / n)[..., :3],
                                     mpimg.imread(tmp / k / n)[..., :3])]
     size = {k: sum((tmp / k / n).stat().st_size for n in names) for k in times}
@@ -162,6 +182,12 @@ def main():
                                                                     times["after"])],
             "against_over_after_cpu_in_turns": turns}
            if against is not None else {}),
+        "run_like_cpu_s": run_like,
+        "run_like_ms_per_figure": {k: [round(1000 * x / len(names), 1) for x in v]
+                                   for k, v in run_like.items()},
+        **({"run_like_against_over_after": [round(x / y, 3) for x, y in
+                                            zip(run_like["against"], run_like["after"])]}
+           if "against" in run_like else {}),
         "speed_up": [round(min(ratio), 2), round(max(ratio), 2)],
         "png_bytes_before": size["before"], "png_bytes_after": size["after"],
         "figures_with_other_pixels": differ,

@@ -185,6 +185,10 @@ def test_background_drawing_writes_every_figure_and_can_be_ended(inputs, tmp_pat
     job = start_figures(data, gait, ("", "_static"), tmp_path / "g", jobs=2, **kw)
     procs = list(job.pool._processes.values())
     assert len(procs) == 2
+    # a drawing process's collector leaves the objects it was forked with alone (issue 12);
+    # this process's does not
+    import gc
+    assert job.pool.submit(gc.get_freeze_count).result() > 10000 > gc.get_freeze_count()
     job.cancel()
     # killed at once; the pool's own thread may reap a child first, and its state shows a moment
     # later (the process is gone either way): wait for that, at most a few seconds

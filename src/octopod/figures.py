@@ -13,6 +13,7 @@ from pathlib import Path
 import contextlib
 import copy
 import functools
+import gc
 import math
 import multiprocessing as mp
 import os
@@ -1020,6 +1021,18 @@ def _draw(names):
         time.time()
 
 
+def _drawing_process(parent):
+    """The start of a drawing process (:func:`start_figures`): it leaves signals to the main
+    process and ends with it (``pipeline._worker_signals``, issue 9), and its garbage collector
+    leaves alone the objects it was forked with (``gc.freeze``), which it does not free: a
+    collection of the oldest generation no longer goes through the main process's objects, nor
+    copies the memory pages of those it touches (issue 12: measured 2.06 against 1.89 CPU seconds
+    for the 77 figures in two processes, the collector's time 0.13 against 0.02 s)."""
+    from .pipeline import _worker_signals
+    gc.freeze()
+    _worker_signals(parent)
+
+
 #: figures drawn in a batch by one process (:func:`start_figures`): small batches even out the
 #: processes' work, each keeping its figures (:data:`_PROCESS_POOL`) from batch to batch
 BATCH = 2
@@ -1077,10 +1090,9 @@ def start_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, win
     Path(folder).mkdir(exist_ok=True)
     _JOB = (data, gait, modes, folder, {"cycle": cycle, "window": window, "title": title},
             painters)
-    # workers leave signals to the main process and end with it (pipeline, issue 9)
-    from .pipeline import _end_pool, _worker_signals
+    from .pipeline import _end_pool
     pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"),
-                               initializer=_worker_signals, initargs=(os.getpid(),))
+                               initializer=_drawing_process, initargs=(os.getpid(),))
     try:
         # the processes are all forked at the first submit, with _JOB set; each takes the
         # next batch when done with one
