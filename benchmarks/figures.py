@@ -8,7 +8,8 @@ run's ``results.parquet``/``results.csv`` (``--run FOLDER``, its rate read from 
 ``--against FILE``: another version of ``src/octopod/figures.py`` (e.g. ``git show
 main:src/octopod/figures.py``) whose ``paint_figures`` is timed too, in the same rounds
 ("against"), and again figure by figure in turns with this one, their CPU seconds' ratio per
-round ("against_over_after_cpu_in_turns": steadier on a loaded machine).  And the figures as
+round ("against_over_after_cpu_in_turns": steadier on a loaded machine); the garbage collector
+off while timing in this process (:func:`no_collector`).  And the figures as
 a run draws them ("run_like_cpu_s"): ``start_figures``' two forked processes, from cold, the CPU
 seconds of both (with ``--against`` the two versions in turns).  The three torque–speed figures
 (``actuators.py``, their histograms from the same results table) are timed apart
@@ -21,6 +22,8 @@ processes of a run do now); the first round of each includes what a fresh proces
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import json
 import os
 import platform
@@ -57,6 +60,22 @@ def figure_data(folder: Path, rate: float):
         cycle.add(s, part)
     data = dict(plots.data(), mu=np.array([sc.friction]))
     return data, plan.gait, cycle.data(), window, f"{sc.name}, solver {sc.solver}", sc, res, plan
+
+
+@contextlib.contextmanager
+def no_collector():
+    """The garbage collector off while in it (a full collection first, not timed): in this
+    process, holding the data and every round's garbage, a collection of the oldest generation
+    costs a tenth of a second or more and falls on whichever version allocates at the time —
+    measured 0.36–0.46 s of one version's 1.6 s in a round of turns, its ratio 0.79–1.17 from
+    round to round with it, 1.09 steady without.  (The drawing processes of a run freeze the
+    objects they were forked with: ``figures._drawing_process``.)"""
+    gc.collect()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
 
 
 def torque_speed(sc, plan, res, tmp: Path, repeat: int):
@@ -121,28 +140,33 @@ def main():
         spec.loader.exec_module(against)
         times["against"] = []
     for r in range(a.repeat):
-        t0 = time.perf_counter()
-        save_figures(make_figures(data, gait, **kw), tmp / "before")
-        t1 = time.perf_counter()
-        paint_figures(data, gait, ("", "_static"), tmp / "after", names, **kw)
-        t2 = time.perf_counter()
+        with no_collector():
+            t0 = time.perf_counter()
+            save_figures(make_figures(data, gait, **kw), tmp / "before")
+        with no_collector():
+            t1 = time.perf_counter()
+            paint_figures(data, gait, ("", "_static"), tmp / "after", names, **kw)
+            t2 = time.perf_counter()
         times["before"].append(1000 * (t1 - t0) / len(names))
         times["after"].append(1000 * (t2 - t1) / len(names))
         if against is not None:
-            t0 = time.perf_counter()
-            against.paint_figures(data, gait, ("", "_static"), tmp / "against", names, **kw)
-            times["against"].append(1000 * (time.perf_counter() - t0) / len(names))
+            with no_collector():
+                t0 = time.perf_counter()
+                against.paint_figures(data, gait, ("", "_static"), tmp / "against", names,
+                                      **kw)
+                times["against"].append(1000 * (time.perf_counter() - t0) / len(names))
             # and figure by figure, the two in turns (which first alternating), each keeping
             # its figures: a load that drifts within a round weighs on both alike
             pools, cpu = {"after": _FigurePool(), "against": against._FigurePool()}, \
                 {"after": 0.0, "against": 0.0}
-            for i, n in enumerate(names):
-                for k in (("after", "against") if i % 2 == 0 else ("against", "after")):
-                    mod = against if k == "against" else figures_module
-                    c0 = time.process_time()
-                    mod.paint_figures(data, gait, ("", "_static"), tmp / f"{k}_turns", [n],
-                                      **kw, _pool=pools[k])
-                    cpu[k] += time.process_time() - c0
+            with no_collector():
+                for i, n in enumerate(names):
+                    for k in (("after", "against") if i % 2 == 0 else ("against", "after")):
+                        mod = against if k == "against" else figures_module
+                        c0 = time.process_time()
+                        mod.paint_figures(data, gait, ("", "_static"), tmp / f"{k}_turns",
+                                          [n], **kw, _pool=pools[k])
+                        cpu[k] += time.process_time() - c0
             times.setdefault("against_over_after_cpu_in_turns", []).append(
                 round(cpu["against"] / cpu["after"], 3))
     turns = times.pop("against_over_after_cpu_in_turns", None)
@@ -154,6 +178,7 @@ def main():
             if k == "against" and against is None:
                 continue
             mod = against if k == "against" else figures_module
+            gc.collect()            # the rounds' garbage not in the forked processes' heap
             c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             mod.start_figures(data, gait, ("", "_static"), tmp / f"{k}_run", jobs=2,
                               **kw).wait()
