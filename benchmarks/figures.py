@@ -133,11 +133,14 @@ def main():
     times = {"before": [], "after": []}
     against = None
     if a.against:
-        import importlib.util
-        spec = importlib.util.spec_from_file_location("octopod._figures_against", a.against)
-        against = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = against        # its start_figures' _draw pickled by name
-        spec.loader.exec_module(against)
+        # read, not imported from its path: also a pipe (``--against <(git show ...)``), which
+        # has no name an import takes; a module of the package, for its relative imports
+        import types
+        against = types.ModuleType("octopod._figures_against")
+        against.__package__, against.__file__ = "octopod", str(a.against)
+        sys.modules[against.__name__] = against     # its start_figures' _draw pickled by name
+        exec(compile(a.against.read_text(encoding="utf-8"), str(a.against), "exec"),
+             vars(against))
         times["against"] = []
     for r in range(a.repeat):
         with no_collector():
