@@ -8,9 +8,12 @@ run's ``results.parquet``/``results.csv`` (``--run FOLDER``, its rate read from 
 ``--against FILE``: another version of ``src/octopod/figures.py`` (e.g. ``git show
 main:src/octopod/figures.py``) whose ``paint_figures`` is timed too, in the same rounds
 ("against"), and again figure by figure in turns with this one, their CPU seconds' ratio per
-round ("against_over_after_cpu_in_turns": steadier on a loaded machine).  The three torque–speed
-figures (``actuators.py``, their histograms from the same
-results table) are timed apart ("torque_speed"): each a new Figure saved by ``savefig``
+round ("against_over_after_cpu_in_turns": steadier on a loaded machine); the garbage collector
+off while timing in this process (:func:`no_collector`).  And the figures as
+a run draws them ("run_like_cpu_s"): ``start_figures``' two forked processes, from cold, the CPU
+seconds of both (with ``--against`` the two versions in turns).  The three torque–speed figures
+(``actuators.py``, their histograms from the same results table) are timed apart
+("torque_speed"): each a new Figure saved by ``savefig``
 (reference), drawn into one Figure and saved by ``savefig`` (the ninth session's
 ``ActuatorRequirements.finish``), and the fast way (``figures.paint_painters``, what the figure
 processes of a run do now); the first round of each includes what a fresh process pays once
@@ -19,9 +22,13 @@ processes of a run do now); the first round of each includes what a fresh proces
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import json
 import os
 import platform
+import resource
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -53,6 +60,22 @@ def figure_data(folder: Path, rate: float):
         cycle.add(s, part)
     data = dict(plots.data(), mu=np.array([sc.friction]))
     return data, plan.gait, cycle.data(), window, f"{sc.name}, solver {sc.solver}", sc, res, plan
+
+
+@contextlib.contextmanager
+def no_collector():
+    """The garbage collector off while in it (a full collection first, not timed): in this
+    process, holding the data and every round's garbage, a collection of the oldest generation
+    costs a tenth of a second or more and falls on whichever version allocates at the time —
+    measured 0.36–0.46 s of one version's 1.6 s in a round of turns, its ratio 0.79–1.17 from
+    round to round with it, 1.09 steady without.  (The drawing processes of a run freeze the
+    objects they were forked with: ``figures._drawing_process``.)"""
+    gc.collect()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
 
 
 def torque_speed(sc, plan, res, tmp: Path, repeat: int):
@@ -110,38 +133,63 @@ def main():
     times = {"before": [], "after": []}
     against = None
     if a.against:
-        import importlib.util
-        spec = importlib.util.spec_from_file_location("octopod._figures_against", a.against)
-        against = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(against)
+        # read, not imported from its path: also a pipe (``--against <(git show ...)``), which
+        # has no name an import takes; a module of the package, for its relative imports
+        import types
+        against = types.ModuleType("octopod._figures_against")
+        against.__package__, against.__file__ = "octopod", str(a.against)
+        sys.modules[against.__name__] = against     # its start_figures' _draw pickled by name
+        exec(compile(a.against.read_text(encoding="utf-8"), str(a.against), "exec"),
+             vars(against))
         times["against"] = []
     for r in range(a.repeat):
-        t0 = time.perf_counter()
-        save_figures(make_figures(data, gait, **kw), tmp / "before")
-        t1 = time.perf_counter()
-        paint_figures(data, gait, ("", "_static"), tmp / "after", names, **kw)
-        t2 = time.perf_counter()
+        with no_collector():
+            t0 = time.perf_counter()
+            save_figures(make_figures(data, gait, **kw), tmp / "before")
+        with no_collector():
+            t1 = time.perf_counter()
+            paint_figures(data, gait, ("", "_static"), tmp / "after", names, **kw)
+            t2 = time.perf_counter()
         times["before"].append(1000 * (t1 - t0) / len(names))
         times["after"].append(1000 * (t2 - t1) / len(names))
         if against is not None:
-            t0 = time.perf_counter()
-            against.paint_figures(data, gait, ("", "_static"), tmp / "against", names, **kw)
-            times["against"].append(1000 * (time.perf_counter() - t0) / len(names))
+            with no_collector():
+                t0 = time.perf_counter()
+                against.paint_figures(data, gait, ("", "_static"), tmp / "against", names,
+                                      **kw)
+                times["against"].append(1000 * (time.perf_counter() - t0) / len(names))
             # and figure by figure, the two in turns (which first alternating), each keeping
             # its figures: a load that drifts within a round weighs on both alike
             pools, cpu = {"after": _FigurePool(), "against": against._FigurePool()}, \
                 {"after": 0.0, "against": 0.0}
-            for i, n in enumerate(names):
-                for k in (("after", "against") if i % 2 == 0 else ("against", "after")):
-                    mod = against if k == "against" else figures_module
-                    c0 = time.process_time()
-                    mod.paint_figures(data, gait, ("", "_static"), tmp / f"{k}_turns", [n],
-                                      **kw, _pool=pools[k])
-                    cpu[k] += time.process_time() - c0
+            with no_collector():
+                for i, n in enumerate(names):
+                    for k in (("after", "against") if i % 2 == 0 else ("against", "after")):
+                        mod = against if k == "against" else figures_module
+                        c0 = time.process_time()
+                        mod.paint_figures(data, gait, ("", "_static"), tmp / f"{k}_turns",
+                                          [n], **kw, _pool=pools[k])
+                        cpu[k] += time.process_time() - c0
             times.setdefault("against_over_after_cpu_in_turns", []).append(
                 round(cpu["against"] / cpu["after"], 3))
     turns = times.pop("against_over_after_cpu_in_turns", None)
-    differ = [n for n in names for k in times if k != "before"
+    # as a run draws them: two forked processes from cold (figures.start_figures, batches), the
+    # CPU seconds of both; this one and --against in turns, which first alternating
+    run_like, folders = {}, [k for k in times if k != "before"]
+    for r in range(a.repeat):
+        for k in (("after", "against") if r % 2 == 0 else ("against", "after")):
+            if k == "against" and against is None:
+                continue
+            mod = against if k == "against" else figures_module
+            gc.collect()            # the rounds' garbage not in the forked processes' heap
+            c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            mod.start_figures(data, gait, ("", "_static"), tmp / f"{k}_run", jobs=2,
+                              **kw).wait()
+            c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            run_like.setdefault(k, []).append(round(c1.ru_utime - c0.ru_utime
+                                                    + c1.ru_stime - c0.ru_stime, 3))
+    folders += [f"{k}_run" for k in run_like]
+    differ = [f"{k}/{n}" for n in names for k in folders
               if not np.array_equal(mpimg.imread(tmp / "before" / n)[..., :3],
                                     mpimg.imread(tmp / k / n)[..., :3])]
     size = {k: sum((tmp / k / n).stat().st_size for n in names) for k in times}
@@ -162,6 +210,12 @@ def main():
                                                                     times["after"])],
             "against_over_after_cpu_in_turns": turns}
            if against is not None else {}),
+        "run_like_cpu_s": run_like,
+        "run_like_ms_per_figure": {k: [round(1000 * x / len(names), 1) for x in v]
+                                   for k, v in run_like.items()},
+        **({"run_like_against_over_after": [round(x / y, 3) for x, y in
+                                            zip(run_like["against"], run_like["after"])]}
+           if "against" in run_like else {}),
         "speed_up": [round(min(ratio), 2), round(max(ratio), 2)],
         "png_bytes_before": size["before"], "png_bytes_after": size["after"],
         "figures_with_other_pixels": differ,
