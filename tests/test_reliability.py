@@ -400,6 +400,42 @@ def test_ctrl_c_while_the_command_starts_is_one_line_and_status_130(tmp_path, wh
     assert sorted(x.name for x in tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("plots", [False, True])
+def test_a_ctrl_c_during_a_fork_is_not_lost(tmp_path, plots):
+    """A signal that arrives while the command forks (its workers, its figure processes) is
+    handled by the first Python code after the fork: the at-fork callbacks (logging's), where
+    CPython drops the KeyboardInterrupt as unraisable (found under load: Ctrl-C 0.3 s into a
+    run, status 0 after a complete run).  Made to happen here by an at-fork callback that sends
+    the signal: the command still ends interrupted, status 130, nothing left."""
+    code = """if 1:
+        import os, signal, sys
+        from octopod.cli import main
+        forks = []
+        def during_fork():
+            forks.append(1)
+            if len(forks) == int(sys.argv[2]):
+                os.kill(os.getpid(), signal.SIGINT)
+                for _ in range(10000):          # (the handler runs here, in the callback)
+                    pass
+        os.register_at_fork(after_in_parent=during_fork)
+        args = ["run", "--out", sys.argv[1], "--no-report", "--set", "sampling.rate=100"]
+        status = main(args + ([] if sys.argv[3] == "plots" else ["--no-plots"]))
+        print("status", status, "forks", len(forks))
+        sys.stdout.flush()
+        os._exit(0)
+    """
+    # the first fork: the first worker; with figures, the first fork after the two workers
+    nth = "3" if plots else "1"
+    r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "o"), nth,
+                        "plots" if plots else "no"], capture_output=True, text=True,
+                       cwd=tmp_path, timeout=120,
+                       env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
+    assert r.stdout.startswith("status 130 "), (r.stdout, r.stderr)
+    assert int(r.stdout.split()[-1]) >= int(nth)
+    assert "octopod: interrupted" in r.stderr.splitlines(), r.stderr
+    assert sorted(x.name for x in tmp_path.iterdir()) == []
+
+
 def test_workers_exit_when_the_main_process_is_killed_and_the_next_run_cleans_up(tmp_path):
     p, kids = _long_run(tmp_path)
     p.kill()

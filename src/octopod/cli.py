@@ -40,7 +40,8 @@ import numpy as np  # noqa: E402
 
 from . import __version__  # noqa: E402
 from . import dynamics as D  # noqa: E402
-from .errors import InputError, has_control, one_line  # noqa: E402
+from .errors import (SIGNALS, InputError, Interrupted, has_control,  # noqa: E402
+                     one_line)
 from .pipeline import (chunk_kinematics, chunk_system, default_jobs, make_plan,  # noqa: E402
                        run_chunks, solve)
 from .scenario import (default_scenario_path, load_scenario, naming_the_file,  # noqa: E402
@@ -674,30 +675,28 @@ def parser():
     return ap
 
 
-class _Signal(KeyboardInterrupt):
-    """SIGTERM or SIGHUP, turned into an interruption of the main process (issue 9)."""
-
-
-_INTERRUPTED = []
-
-
 def _on_signal(signum, frame):
-    if _INTERRUPTED:            # once: a second signal must not interrupt the cleanup
+    if SIGNALS:                 # once: a second signal must not interrupt the cleanup
         return
-    _INTERRUPTED.append(signum)
-    raise _Signal(signum)
+    SIGNALS.append(signum)      # (seen after a fork that lost it: errors.raise_lost_interrupt)
+    raise Interrupted(signum)
 
 
 @contextlib.contextmanager
 def _signals_and_warnings():
     """While a command runs: SIGTERM and SIGHUP interrupt it like Ctrl-C (workers ended, the
-    partial folder removed), and numerical warnings stay off the terminal (the results are
-    checked for non-finite values instead).  Restored afterwards."""
+    partial folder removed), Ctrl-C too through the same handler (which notes the signal, so
+    that an interruption lost in a fork is raised after it: :func:`errors.raise_lost_interrupt`),
+    and numerical warnings stay off the terminal (the results are checked for non-finite values
+    instead).  Restored afterwards."""
     old = {}
-    _INTERRUPTED.clear()
+    SIGNALS.clear()
     if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGTERM, signal.SIGHUP):
-            old[sig] = signal.signal(sig, _on_signal)
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            # a signal ignored by whoever started the command stays ignored (`nohup octopod
+            # run ...` ignores SIGHUP, a shell's background job SIGINT)
+            if signal.getsignal(sig) != signal.SIG_IGN:
+                old[sig] = signal.signal(sig, _on_signal)
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -841,7 +840,7 @@ def main(argv=None) -> int:
         return 2
     except KeyboardInterrupt as e:
         print("octopod: interrupted", file=sys.stderr)
-        return 128 + (e.args[0] if isinstance(e, _Signal) else signal.SIGINT)
+        return 128 + (e.args[0] if isinstance(e, Interrupted) else signal.SIGINT)
     except Exception as e:  # noqa: BLE001 - anything else is a bug: exit 1
         return _internal_error(e, args)
     finally:

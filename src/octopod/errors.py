@@ -9,7 +9,31 @@ from __future__ import annotations
 import math
 
 __all__ = ["one_line", "has_control", "InputError", "ModelError", "ScenarioError",
-           "ExpressionError", "ReachError", "SingularityError", "PathError", "reach_hint"]
+           "ExpressionError", "ReachError", "SingularityError", "PathError", "reach_hint",
+           "Interrupted", "SIGNALS", "raise_lost_interrupt"]
+
+
+class Interrupted(KeyboardInterrupt):
+    """A signal (SIGINT, SIGTERM, SIGHUP) turned into an interruption of the main process by the
+    command (``cli._on_signal``, issue 9); ``args[0]`` is the signal's number (the command's
+    status is 128 + it)."""
+
+
+#: the signals the command turned into an :class:`Interrupted` while it runs, in order (at most
+#: one: a second one must not interrupt the cleanup); read after a fork
+#: (:func:`raise_lost_interrupt`)
+SIGNALS = []
+
+
+def raise_lost_interrupt(seen: int):
+    """Raise the :class:`Interrupted` of a signal received since ``len(SIGNALS)`` was ``seen``
+    (call it right after a fork, with the count taken before it).  Code after a fork runs with
+    such a signal only if its interruption was lost: a signal that arrives during ``fork``
+    interrupts the first Python code to run after it, the fork's own at-fork callbacks
+    (logging's lock release), where CPython reports an exception as unraisable and drops it
+    (found under load: a Ctrl-C 0.3 s into a run was lost and the run went on to status 0)."""
+    if len(SIGNALS) > seen:
+        raise Interrupted(SIGNALS[seen])
 
 
 class InputError(Exception):

@@ -38,6 +38,7 @@ except ImportError:         # older: the figures are drawn the plain way (FAST_F
     FT2Font = RenderMode = None
 
 from .columns import layout_of
+from .errors import SIGNALS, raise_lost_interrupt
 from .kinematics import ANGLES
 from .results import cycle_window  # noqa: F401  (the zoomed figures' window; no matplotlib)
 
@@ -1099,7 +1100,9 @@ def start_figures(data: dict, gait, modes, folder: Path, jobs=2, cycle=None, win
         order = _costly_first(names)
         batches = ([list(painters)] if painters else []) + \
             [order[i:i + BATCH] for i in range(0, len(order), BATCH)]
-        futures = [pool.submit(_draw, batch) for batch in batches]
+        seen = len(SIGNALS)
+        futures = [pool.submit(_draw, batch) for batch in batches]  # (the first one forks)
+        raise_lost_interrupt(seen)              # a Ctrl-C during the fork, not lost
     except BaseException:
         _end_pool(pool)
         raise

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dynamics as D
-from .errors import InputError, ReachError, reach_hint
+from .errors import SIGNALS, InputError, ReachError, raise_lost_interrupt, reach_hint
 from .kinematics import ANGLES, FOOT_SINGULAR_COS, MotionState, leg_kinematics
 from .limits import first_nonfinite, first_nonfinite_blocks
 from .model import LEG_COUNT, MODULE_COUNT, Robot
@@ -727,10 +727,12 @@ def _chunks_in_order(plan: Plan, jobs, dynamics, chunk, hold=0, started=None):
             # (no free slot: every one lent out still in use: this chunk comes back pickled)
             slot = slots.free.pop() if slots.free else None
             window.append((s, slot, pool.submit(_worker, s, slot)))
+        seen = len(SIGNALS)
         for s in todo:
-            submit(s)
+            submit(s)                           # (the first one forks the workers)
             if len(window) >= depth:
                 break
+        raise_lost_interrupt(seen)              # a Ctrl-C during the fork, not lost
         if started is not None:
             started()
         while window:
