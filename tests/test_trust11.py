@@ -573,3 +573,50 @@ def test_octopod_runs_out_with_a_control_character_is_refused_before_the_computa
     assert str(e.value).startswith("octopod.run, key 'out', value ") and \
         "must not contain control characters" in str(e.value), str(e.value)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_replaced_scenarios_robot_is_its_robot_file_and_overrides(tmp_path):
+    """``replace(sc, robot_file=...)`` or ``robot_overrides=...`` was checked, but the robot
+    loaded for the Scenario replaced (its cache, ``robot_model``) was the one that ran (review
+    11): the robot is the one the replaced fields give."""
+    other = tmp_path / "other.toml"
+    other.write_text(builtin_robot_path().read_text().replace('name = "unam-2009"',
+                                                              'name = "other"'))
+    assert robot_for(_replaced(robot_file=str(other))).name == "other"
+    r = robot_for(_replaced(robot_overrides={"inertia.module1.mass": 20.0}))
+    assert r.modules.mass[0] == 20.0
+    assert robot_for(_replaced()).modules.mass[0] == load_robot().modules.mass[0]
+
+
+@pytest.mark.parametrize("what", ["list", "shared", "dict"])
+def test_overrides_of_too_many_elements_are_refused_before_the_work(what):
+    """Plain lists escaped the array limit (review 11: 10⁷ numbers took 16 s and 1.7 GB before
+    their error; a list holding itself twice per level 2ⁿ copies): every element counts, in
+    arrays, lists, tuples and tables together, against the same limit."""
+    if what == "list":
+        value = [0.0] * 2_000_000
+    elif what == "shared":
+        value = [0.1]
+        for _ in range(30):
+            value = [value, value]
+    else:
+        value = {f"k{i}": 0.0 for i in range(200_001)}
+    t0 = time.perf_counter()
+    with pytest.raises(InputError) as e:
+        octopod.run(None, overrides={"gait.order": value}, plots=False, report=False)
+    assert time.perf_counter() - t0 < 5
+    _one_line_input_error(e, "gait.order", "more than 100000 elements")
+
+
+def test_a_huge_integer_of_any_notation_is_one_line(tmp_path, capsys):
+    """An integer Python will not print (over 4300 digits: from a hexadecimal literal, which has
+    no such limit, or an override) was an internal error in the message's own digit count
+    (review 11): one line, its digits estimated."""
+    p = tmp_path / "s.toml"
+    p.write_text("[sampling]\nrate = 0x" + "f" * 4000 + "\n")
+    assert main(["check", str(p)]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert "key 'sampling.rate': integer of about 4817 digits is out of the range" in line, line
+    with pytest.raises(ModelError) as e:
+        load_robot(None, {"inertia.module1.mass": 10 ** 5000})
+    _one_line_input_error(e, "integer of about 5001 digits")

@@ -130,10 +130,12 @@ class ReachError(InputError):
         when = f"sample {sample}" + (f" (t = {time:.4f} s)" if time is not None else "")
         mm = distance * 1e3
         by = f"{mm:.3f}" if abs(mm) < 1e6 else f"{mm:.4g}"      # (a link of 1e300 m: 4 digits)
-        if not math.isfinite(mm):
+        if math.isinf(mm):
             # (a distance that overflowed: never "inf mm" for finite input, trust 11; the
             # scenario's lengths are bounded by the robot's span, so this is a last resort)
             by = "more than the largest number (1.8e308)"
+        elif math.isnan(mm):
+            by = "a distance that could not be computed (not a number)"
         super().__init__(f"leg {leg}, {when}: {subchain}: {reason} by {by} mm"
                          f"{REACH_HINT if hint is None else hint}", file=file, key=key)
 

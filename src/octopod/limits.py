@@ -96,6 +96,16 @@ def parse_toml_bytes(raw: bytes, file: str, what, error):
     return data
 
 
+def int_digits(v: int) -> str:
+    """The decimal digits of the integer ``v``, said: their count where Python prints it, else
+    "about" its estimate from the bits (``str`` of an integer of over 4300 digits is refused,
+    and a hexadecimal literal has no such limit; review 11: an internal error)."""
+    try:
+        return str(len(str(abs(v))))
+    except ValueError:
+        return f"about {int(abs(v).bit_length() * 0.30103) + 1}"
+
+
 def check_numbers(data, err, prefix=""):
     """Every number in parsed TOML ``data`` must be a finite float: ``err(key, value, reason)``
     is raised for the first that is not (an integer out of float range, nan, inf)."""
@@ -112,7 +122,7 @@ def check_numbers(data, err, prefix=""):
             try:
                 float(v)
             except OverflowError:
-                raise err(key, None, f"integer of {len(str(abs(v)))} digits is out of the range "
+                raise err(key, None, f"integer of {int_digits(v)} digits is out of the range "
                           "of a float (at most about 1.8e308)") from None
         elif isinstance(v, float) and not math.isfinite(v):
             raise err(key, v, "not a finite number")

@@ -230,29 +230,40 @@ class _TooDeep(Exception):
     array of more than :data:`MAX_ARRAY_ITEMS` elements (its message the reason)."""
 
 
-def _plain(value, depth=0):
+def _plain(value, depth=0, budget=None):
     """An override's value with NumPy arrays and scalars as the Python lists and numbers they
     hold (``.tolist()``), inside lists, tuples and tables too, so that they are checked as the
     file's own values: a library user's ``np.array([[3, 7], ...])`` for gait.order works as the
     list (audit 7b: refused, its repr spread over four lines).  Deeper than
     :data:`MAX_NESTING` (a list that holds itself) raises :class:`_TooDeep` (trust 11: a
-    RecursionError)."""
+    RecursionError), and so do more than :data:`MAX_ARRAY_ITEMS` elements in all, arrays,
+    lists, tuples and tables counted together (``budget``: the elements still allowed; review
+    11: a list of 10⁷ numbers took 16 s and 1.7 GB before its error, a list holding itself
+    twice per level 2ⁿ copies)."""
+    budget = [MAX_ARRAY_ITEMS] if budget is None else budget
     if depth > MAX_NESTING:
         raise _TooDeep
     if isinstance(value, (np.ndarray, np.generic)):
         if isinstance(value, np.ndarray) and value.ndim > MAX_NESTING:
             raise _TooDeep
-        if isinstance(value, np.ndarray) and value.size > MAX_ARRAY_ITEMS:
+        if isinstance(value, np.ndarray) and value.size > budget[0]:
             raise _TooDeep(f"an array of {value.size} elements (shape {value.shape}): no key "
                            f"takes more than {MAX_ARRAY_ITEMS}")
-        return _plain(value.tolist(), depth) if isinstance(value, np.ndarray) \
+        if isinstance(value, np.ndarray):
+            budget[0] -= value.size
+        return _plain(value.tolist(), depth, budget) if isinstance(value, np.ndarray) \
             and value.dtype == object else value.tolist()
+    if isinstance(value, (list, tuple, dict)):
+        budget[0] -= len(value)
+        if budget[0] < 0:
+            raise _TooDeep(f"more than {MAX_ARRAY_ITEMS} elements (lists and tables within it "
+                           "counted together): no key takes that many")
     if isinstance(value, list):
-        return [_plain(v, depth + 1) for v in value]
+        return [_plain(v, depth + 1, budget) for v in value]
     if isinstance(value, tuple):
-        return tuple(_plain(v, depth + 1) for v in value)
+        return tuple(_plain(v, depth + 1, budget) for v in value)
     if isinstance(value, dict):
-        return {k: _plain(v, depth + 1) for k, v in value.items()}
+        return {k: _plain(v, depth + 1, budget) for k, v in value.items()}
     return value
 
 
@@ -480,14 +491,17 @@ def _as_lists(v):
     return [_as_lists(x) for x in v] if isinstance(v, (list, tuple)) else v
 
 
-def check_scenario(sc: Scenario, function: str) -> None:
+def check_scenario(sc: Scenario, function: str) -> Scenario:
     """A Scenario not made by :func:`load_scenario` (``dataclasses.replace(sc, rate=1e9)``)
     checked as its values would be in a file: each field given as an override of the built-in
     default, an error naming ``function`` and the field, ``Scenario.rate`` (trust 11: such a
     rate was a MemoryError of 298 GiB, a mode not known a KeyError, a name with a newline the
-    TOML parser's error when the run was written)."""
+    TOML parser's error when the run was written).  Returns the checked Scenario: ``sc`` itself
+    if :func:`load_scenario` made it, else the one made from its values, whose robot is the one
+    its ``robot_file`` and ``robot_overrides`` give (``robot_model`` is the loaded robot's
+    cache, which ``replace`` would keep from the Scenario replaced: review 11)."""
     if sc.checked:
-        return
+        return sc
 
     def bad(field_name, value, why):
         return ScenarioError(why, file=function, key=f"Scenario.{field_name}", value=value)
@@ -505,8 +519,8 @@ def check_scenario(sc: Scenario, function: str) -> None:
     overrides = {key: _as_lists(v) for key, v in values.items() if v is not None}
     overrides["robot.file"] = str(Path(sc.base_dir, sc.robot_file)) if sc.robot_file else ""
     names["robot.file"] = "Scenario.robot_file"
-    load_scenario(None, overrides, names, robot_overrides=sc.robot_overrides,
-                  override_source=function)
+    return load_scenario(None, overrides, names, robot_overrides=sc.robot_overrides,
+                         override_source=function)
 
 
 #: the reasons of limits.read_toml_file that say no robot file is at the path robot.file gives
@@ -534,8 +548,9 @@ def _check_lengths(k: _Keys, robot: Robot, height, long_reach, short_reach, gait
     within it may still be out of reach, which the kinematics then says, in millimetres."""
     from .limits import MAX_PHASES, MIN_PATH_LENGTH
     span = robot.span
-    where = (f"no foot of this robot ({robot.source}) is ever farther than {span:.4g} m from "
-             "its module's centre of mass (its hip's distance plus every length of the leg)")
+    where = (f"no foot of this robot ({robot.source}) is ever farther than {_down(span):g} m "
+             "from its module's centre of mass (its hip's distance plus every length of the "
+             "leg)")
     for key, v, own, robot_key in (
             ("body.height", height, robot.height, "stance.height"),
             ("stance.long_reach", long_reach, robot.long_reach, "stance.long_reach"),
@@ -553,7 +568,7 @@ def _check_lengths(k: _Keys, robot: Robot, height, long_reach, short_reach, gait
     if gait.swing_height > height + span:
         raise k.err("gait.swing_height", gait.swing_height,
                     f"must be at most {_down(height + span):g} m (body.height {height:g} m + "
-                    f"{span:.4g} m): {where}")
+                    f"{_down(span):g} m): {where}")
     groups = len(gait.order)
     if gait.timing == "time" and duration * groups > MAX_PHASES * gait.period:
         least = _up(duration * groups / MAX_PHASES)
@@ -650,19 +665,20 @@ def _robot(robot_file: str, base_dir: str, overrides=None, source="command line"
 def _check_scenario_arg(sc, function, robot=False):
     """A library call's ``sc`` (and ``robot``) of the right type, else one line naming the
     function and the argument (trust 11: ``robot_for(5)`` was an AttributeError); a Scenario
-    not made by :func:`load_scenario` is checked (:func:`check_scenario`)."""
+    not made by :func:`load_scenario` is checked (:func:`check_scenario`, whose Scenario is
+    returned)."""
     if not isinstance(sc, Scenario):
         raise ScenarioError("expected a Scenario (load_scenario(path))", file=function,
                             key="sc", value=type(sc).__name__)
     if robot is not False and not isinstance(robot, Robot):
         raise ScenarioError("expected a Robot (robot_for(sc))", file=function, key="robot",
                             value=type(robot).__name__)
-    check_scenario(sc, function)
+    return check_scenario(sc, function)
 
 
 def robot_for(sc: Scenario) -> Robot:
     """The robot a scenario uses, with the scenario's neutral stance and body height."""
-    _check_scenario_arg(sc, "robot_for")
+    sc = _check_scenario_arg(sc, "robot_for")
     robot = sc.robot_model if sc.robot_model is not None else _robot(
         sc.robot_file, sc.base_dir, sc.robot_overrides, sc.given_source)
     neutral = neutral_stance(robot.geometry, robot.long, sc.height, sc.long_reach,
