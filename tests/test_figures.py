@@ -3,6 +3,8 @@ legends pasted, RGB PNG; ``figures.paint_figures``, in background processes
 ``figures.start_figures``) against the reference (a new Figure each, ``make_figures`` +
 ``save_figures``): the same pixels, figure by figure."""
 
+import multiprocessing as mp
+import os
 import time
 
 import matplotlib.image as mpimg
@@ -185,11 +187,18 @@ def test_background_drawing_writes_every_figure_and_can_be_ended(inputs, tmp_pat
     job = start_figures(data, gait, ("", "_static"), tmp_path / "g", jobs=2, **kw)
     procs = list(job.pool._processes.values())
     assert len(procs) == 2
-    # a drawing process's collector leaves the objects it was forked with alone (issue 12);
-    # this process's does not
+    # a drawing process's collector leaves the objects it was forked with alone (issue 12):
+    # the processes' initializer, asked in a pool of its own (behind the batches, the answer
+    # came once the drawing was nearly done, and the cancel ended idle processes; review 11)
     import gc
-    assert job.pool.submit(gc.get_freeze_count).result() > 10000 > gc.get_freeze_count()
-    job.cancel()
+    from concurrent.futures import ProcessPoolExecutor
+    assert job.pool._initializer is figures._drawing_process
+    job.cancel()                             # at once, with batches still to draw
+    assert not all(f.done() and not f.cancelled() for f in job.futures)
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("fork"),
+                             initializer=figures._drawing_process,
+                             initargs=(os.getpid(),)) as pool:
+        assert pool.submit(gc.get_freeze_count).result() > 10000 > gc.get_freeze_count()
     # killed at once; the pool's own thread may reap a child first, and its state shows a moment
     # later (the process is gone either way): wait for that, at most a few seconds
     deadline = time.monotonic() + 5.0

@@ -374,3 +374,22 @@ def test_a_lent_slot_stays_lent_while_a_writers_record_batch_refers_to_it(tmp_pa
     assert slots.free == [0, 1]
     w.abort()
     slots.close()
+
+
+def test_ending_a_pool_closes_its_results_pipe_so_the_exit_cannot_hang():
+    """A worker killed while it sent its result left the pool's own thread waiting for the rest
+    of the message, and the interpreter's exit joins that thread: a library caller's program
+    hung at exit after an error (review 11: 1 run in 5 under load).  ``_end_pool`` closes this
+    process's copy of the results pipe's write end once the workers are gone, which gives that
+    wait its end of file; the pool's thread then ends."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+    pool = ProcessPoolExecutor(2, mp_context=mp.get_context("fork"))
+    futures = [pool.submit(time.sleep, 30) for _ in range(2)]
+    writer = pool._result_queue._writer
+    thread = pool._executor_manager_thread
+    P._end_pool(pool)
+    assert writer.closed
+    thread.join(timeout=10)
+    assert not thread.is_alive()
+    assert all(f.done() for f in futures)

@@ -391,8 +391,9 @@ class ActuatorRequirements:
         #: compute): the kinematic limits only, the angles and ``max_speed``; the torque limits
         #: are listed in ``untested`` (then only :meth:`feasibility` and :meth:`warnings`).
         #: ``histograms``: count the torque–speed operating points, which only the figures
-        #: draw (False: a run without figures, ``octopod check``; issue 12: 0.05 s of the
-        #: parent's CPU per 1 kHz run); then :meth:`figure_painters` has none to give
+        #: draw (False: a run without figures, ``octopod check``; issue 12: 0.006 s of the
+        #: parent's CPU per 1 kHz run); then :meth:`figure_painters` has none to give, nor
+        #: :meth:`finish` with ``plots`` (a ValueError)
         self.robot, self.modes = robot, tuple(modes)
         self.scenario_name, self.solver = sc.name, sc.solver
         self.gravity = sc.gravity
@@ -483,7 +484,8 @@ class ActuatorRequirements:
                 tau = _stack(res, f"leg{{i}}_{a}{m}", L)
                 self.acc[a][m].add(t, tau, rate)
                 if m == self.design:
-                    for phase, sel in ((0, ~swing), (1, swing)) if self.hist else ():
+                    for phase, sel in ((0, ~swing), (1, swing)) if self.hist is not None \
+                            else ():
                         self.hist[a][phase]._add_reference(which[sel], np.abs(rate[sel]),
                                                            np.abs(tau[sel]))
                     self._check_actuator(a, t, tau, rate)

@@ -465,7 +465,7 @@ class _FigurePool:
         the data limits updated as ``ax.add_line`` does (:func:`_update_data_limits`) — the
         Line2D made, its clip path and transform set once instead of once per figure (issue 12:
         ``ax.plot`` was 0.35 of the 77 figures' 1.86 s, profiled).  Where a reused line might
-        look other than a new one, new lines: data not plain float arrays, axes with units, a
+        look other than a new one, new lines: data not plain float64 arrays, axes with units, a
         property cycle of more than colours, other rc parameters than when the lines were made;
         more lines than the previous figure's: the others new, by ``ax.plot``.  Every line then
         drawn is kept for the next figure (:meth:`get`)."""
@@ -475,7 +475,7 @@ class _FigurePool:
         now = _line_rc()
         cycle = ax._get_lines._prop_cycle
         plain = [x, *ys]
-        if rc != now or not all(type(v) is np.ndarray and v.ndim == 1 and v.dtype.kind == "f"
+        if rc != now or not all(type(v) is np.ndarray and v.ndim == 1 and v.dtype == np.float64
                                 and len(v) == len(x) > 0 for v in plain) \
                 or ax.name != "rectilinear" or ax.xaxis.get_converter() is not None \
                 or ax.yaxis.get_converter() is not None \

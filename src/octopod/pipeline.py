@@ -399,6 +399,8 @@ def _end_pool(pool):
     """End a pool's workers now (interrupted run, error, abandoned generator): never waits on
     work in flight."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
+    # (taken before the shutdown, which drops the pool's reference to it: see below)
+    writer = getattr(getattr(pool, "_result_queue", None), "_writer", None)
     for p in procs:
         try:
             p.kill()
@@ -410,13 +412,31 @@ def _end_pool(pool):
             p.join(timeout=2)
         except (OSError, AttributeError, AssertionError):
             pass
+    # a worker killed while it sent its result leaves the pool's own thread waiting for the
+    # rest of that message, and the interpreter's exit joins that thread: a library caller's
+    # program hung at its exit after an error (review 11: 1 run in 5 under load).  With the
+    # workers gone, closing this process's copy of the results pipe's write end (a private
+    # attribute of concurrent.futures, looked up with care) gives that wait its end of file
+    if writer is not None and not any(_alive(p) for p in procs):
+        try:
+            writer.close()
+        except (OSError, AttributeError):
+            pass
+
+
+def _alive(process) -> bool:
+    try:
+        return process.is_alive()
+    except (OSError, AttributeError, AssertionError, ValueError):
+        return False
 
 
 def _worker(args, slot=None):
-    """A chunk computed in a worker: (how it comes back, its tables, stats, seconds, the first
-    value that is not finite or None).  The finiteness check of the chunk's ≈ 18 MB is made
-    here, on the blocks as they are sent, instead of in the parent, which serves both workers
-    (issue 12: 0.1 s of the parent's CPU per 1 kHz run, its share of the two cores)."""
+    """A chunk computed in a worker: (how it comes back, its tables, stats, seconds, the
+    (column, sample index) of its first value that is not finite, or None).  The finiteness
+    check of the chunk's ≈ 18 MB is made here, on the blocks as they are sent, instead of in
+    the parent, which serves both workers (issue 12: ≈ 1 ms of the parent's CPU per chunk of
+    2048 samples, 0.02 s per 1 kHz run)."""
     res, reac, stats, secs = compute_chunk(_PLAN, *args)
     tables = None if _SLOTS is None or slot is None else _SLOTS.put(slot, (res, reac))
     if tables is None:                  # no slot, or the chunk does not fit: pickled instead

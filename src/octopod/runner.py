@@ -253,7 +253,7 @@ def run(scenario=None, *, out=None, fmt="csv", plots=True, jobs=None, overrides=
         gather = collectors(sc, robot, plan, modes, plots)
         # one gait cycle at full rate, for the zoomed figures (issue 11)
         window = cycle_window(sc, plan.gait)
-        # the figures' columns, kept only for figures (issue 12: 0.06 s of the parent's CPU
+        # the figures' columns, kept only for figures (issue 12: 0.013 s of the parent's CPU
         # per 1 kHz run without them)
         figure_bufs = (PlotBuffer(n), WindowBuffer(plan.t, *window)) if plots else ()
         if report:                          # the report's columns kept as computed (issue 12)
