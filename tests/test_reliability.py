@@ -920,3 +920,24 @@ def test_check_refuses_static_forces_that_are_not_finite():
         _finite_forces(plan, 10, plan.t[:4], x)
     assert e.value.key == "dynamics.gravity" and "sample 12" in str(e.value)
     assert "not finite" in str(e.value) and "masses and inertias" in str(e.value)
+
+
+def test_every_ctrl_c_interrupts_but_a_second_sigterm_does_not():
+    """The command's handler: Ctrl-C interrupts each time, as Python's own handler (one dropped
+    where CPython drops exceptions, a finalizer, must not make the next ones ignored); SIGTERM
+    and SIGHUP once, so that a second does not interrupt the cleanup."""
+    from octopod import cli
+    from octopod.errors import SIGNALS, Interrupted
+    with cli._signals_and_warnings():
+        for _ in range(2):
+            with pytest.raises(Interrupted) as e:
+                cli._on_signal(signal.SIGINT, None)
+            assert e.value.args == (signal.SIGINT,)
+        assert SIGNALS == [signal.SIGINT, signal.SIGINT]
+    with cli._signals_and_warnings():
+        with pytest.raises(Interrupted):
+            cli._on_signal(signal.SIGTERM, None)
+        assert cli._on_signal(signal.SIGTERM, None) is None
+        assert cli._on_signal(signal.SIGHUP, None) is None
+        with pytest.raises(Interrupted):
+            cli._on_signal(signal.SIGINT, None)

@@ -13,7 +13,6 @@ import contextlib
 import errno
 import fcntl
 import json
-import logging
 import os
 import subprocess
 import sys
@@ -45,19 +44,6 @@ values = [0.16, 0.17]
 
 ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 ENOSPC = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    """One worker thread in this process (its runs see this process's patches), over TCP so that
-    the command line reaches it with --scheduler."""
-    from dask.distributed import Client, LocalCluster
-    c = LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp",
-                     dashboard_address=None, silence_logs=logging.ERROR)
-    client = Client(c)
-    yield c.scheduler_address, client
-    client.close()
-    c.close()
 
 
 def journal(out: Path) -> list:

@@ -6,7 +6,6 @@ and NaN cells of ``results.csv`` read back as nulls."""
 from __future__ import annotations
 
 import fcntl
-import logging
 import os
 import socket
 import subprocess
@@ -39,18 +38,6 @@ values = [0.10, 0.11, 0.12, 0.13, 0.14, 0.15, 0.16, 0.17]
 ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 
 
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    """One worker thread in this process, over TCP so that the command line reaches it."""
-    from dask.distributed import Client, LocalCluster
-    c = LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp",
-                     dashboard_address=":0", silence_logs=logging.ERROR)
-    client = Client(c)
-    yield c.scheduler_address, client
-    client.close()
-    c.close()
 
 
 # ---------------------------------------------------------------- 1: a sweep still running

@@ -11,7 +11,6 @@ value and the reason, with what to change: exit status 2 from the command line, 
 from __future__ import annotations
 
 import functools
-import logging
 import os
 import re
 import shutil
@@ -46,18 +45,6 @@ SRC = str(Path(__file__).resolve().parents[1] / "src")
 ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "PYTHONPATH": SRC}
 #: "inf" or "nan" as a number said in a message
 NONFINITE = re.compile(r"\b(inf|nan)\b", re.I)
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    """One worker thread in this process, over TCP so that the command line reaches it."""
-    from dask.distributed import Client, LocalCluster
-    c = LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp",
-                     dashboard_address=":0", silence_logs=logging.ERROR)
-    client = Client(c)
-    yield c.scheduler_address, client
-    client.close()
-    c.close()
 
 
 def _scenario(tmp_path, text="") -> Path:

@@ -676,7 +676,10 @@ def parser():
 
 
 def _on_signal(signum, frame):
-    if SIGNALS:                 # once: a second signal must not interrupt the cleanup
+    # SIGTERM and SIGHUP once: a second must not interrupt the cleanup; Ctrl-C each time, as
+    # Python's own handler (a Ctrl-C lost where CPython drops exceptions, a finalizer, must not
+    # make the next ones ignored)
+    if SIGNALS and signum != signal.SIGINT:
         return
     SIGNALS.append(signum)      # (seen after a fork that lost it: errors.raise_lost_interrupt)
     raise Interrupted(signum)

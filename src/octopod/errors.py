@@ -19,8 +19,8 @@ class Interrupted(KeyboardInterrupt):
     status is 128 + it)."""
 
 
-#: the signals the command turned into an :class:`Interrupted` while it runs, in order (at most
-#: one: a second one must not interrupt the cleanup); read after a fork
+#: the signals the command turned into an :class:`Interrupted` while it runs, in order (one
+#: SIGTERM or SIGHUP at most: a second must not interrupt the cleanup); read after a fork
 #: (:func:`raise_lost_interrupt`)
 SIGNALS = []
 
