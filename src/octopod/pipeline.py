@@ -414,21 +414,15 @@ def _end_pool(pool):
             pass
     # a worker killed while it sent its result leaves the pool's own thread waiting for the
     # rest of that message, and the interpreter's exit joins that thread: a library caller's
-    # program hung at its exit after an error (review 11: 1 run in 5 under load).  With the
-    # workers gone, closing this process's copy of the results pipe's write end (a private
-    # attribute of concurrent.futures, looked up with care) gives that wait its end of file
-    if writer is not None and not any(_alive(p) for p in procs):
+    # program hung at its exit after an error (review 11: 1 run in 5 under load).  Closing this
+    # process's copy of the results pipe's write end (a private attribute of
+    # concurrent.futures, looked up with care; only the workers write there) gives that wait
+    # its end of file once the killed workers' copies are gone with them
+    if writer is not None:
         try:
             writer.close()
         except (OSError, AttributeError):
             pass
-
-
-def _alive(process) -> bool:
-    try:
-        return process.is_alive()
-    except (OSError, AttributeError, AssertionError, ValueError):
-        return False
 
 
 def _worker(args, slot=None):
