@@ -616,7 +616,7 @@ def test_a_scheduler_address_that_is_not_a_dask_scheduler_is_one_line(tmp_path, 
         t0 = time.perf_counter()
         with pytest.raises(InputError) as e:
             connect(silent, timeout=1.0)
-        assert e.value.key == "--scheduler" and "no answer" in str(e.value)
+        assert e.value.key == "scheduler" and "no answer" in str(e.value)   # run_sweep's
         assert time.perf_counter() - t0 < 15
     finally:
         for s in servers:

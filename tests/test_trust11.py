@@ -607,3 +607,27 @@ def test_a_huge_integer_of_any_notation_is_one_line(tmp_path, capsys):
     with pytest.raises(ModelError) as e:
         load_robot(None, {"inertia.module1.mass": 10 ** 5000})
     _one_line_input_error(e, "integer of about 5001 digits")
+
+
+def test_run_sweeps_workers_and_scheduler_are_named_as_its_arguments(tmp_path, monkeypatch,
+                                                                      capsys):
+    """From the library, ``run_sweep``'s own arguments are named (its errors said "command
+    line, key '--workers'"); the command still names its options."""
+    monkeypatch.chdir(tmp_path)
+    path = write(tmp_path, HEIGHTS)
+    cores = os.cpu_count() or 1
+    for kw, needle in (({"workers": cores + 1}, "run_sweep, key 'workers', value "),
+                       ({"workers": 1, "scheduler": "tcp://127.0.0.1:1"},
+                        "run_sweep, key 'workers', value 1: sets the workers"),
+                       ({"scheduler": "not an address"}, "run_sweep, key 'scheduler', value ")):
+        with pytest.raises(InputError) as e:
+            run_sweep(path, out=tmp_path / "o", figures=False, **kw)
+        assert str(e.value).startswith(needle), str(e.value)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o2"), "--workers",
+                 str(cores + 1)]) == 2
+    assert _one_line_error(capsys.readouterr().err).startswith(
+        "octopod: error: command line, key '--workers', value ")
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o3"), "--scheduler",
+                 "not an address"]) == 2
+    assert _one_line_error(capsys.readouterr().err).startswith(
+        "octopod: error: command line, key '--scheduler', value 'not an address'")

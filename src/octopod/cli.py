@@ -490,9 +490,17 @@ def cmd_sweep(args, progress):
     _no_empty_out(args)
     if args.keep_runs:
         _utf8_out(args)
-    result = run_sweep(args.sweep, out=args.out, scheduler=args.scheduler, workers=args.workers,
-                       resume=args.resume, keep_runs=args.keep_runs, progress=progress,
-                       figures=not args.no_plots)
+    try:
+        result = run_sweep(args.sweep, out=args.out, scheduler=args.scheduler,
+                           workers=args.workers, resume=args.resume, keep_runs=args.keep_runs,
+                           progress=progress, figures=not args.no_plots)
+    except InputError as e:
+        if e.file == "run_sweep" and e.key in ("workers", "scheduler"):
+            # run_sweep names its arguments; here they are the command's options (trust 11:
+            # the library's errors said "command line, key '--workers'")
+            raise InputError(e.reason, file="command line", key=f"--{e.key}",
+                             value=e.value) from None
+        raise
     n = len(result.rows)
     print(f"{result.folder}: {n} design{'' if n == 1 else 's'} ({result.ran} run, "
           f"{result.skipped} from the journal, "

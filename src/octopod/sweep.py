@@ -1318,13 +1318,13 @@ def run_sweep(path=None, *, out=None, scheduler=None, workers=None, resume=False
                 not 1 <= workers <= cores:
             raise InputError(f"must be a whole number within 1 ... {cores} (the cores of this "
                              "machine, one local worker process each; more workers: a Dask "
-                             "cluster's --scheduler)", file="command line", key="--workers",
+                             "cluster's --scheduler)", file="run_sweep", key="workers",
                              value=workers)
         if scheduler or client is not None:
             raise InputError("sets the workers of a local cluster, but the designs run on "
                              + ("--scheduler's cluster, with its own workers" if scheduler else
                                 "the given client's cluster")
-                             + ": give one of them", file="command line", key="--workers",
+                             + ": give one of them", file="run_sweep", key="workers",
                              value=workers)
     # the folder claimed before the cluster starts (made if new, locked), checked again now that
     # it is ours, and released (removed if this call made it and never opened it) at the end
@@ -1506,7 +1506,7 @@ CONNECT_TIMEOUT = 20.0
 
 def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT):
     """A ``dask.distributed.Client`` of the scheduler at ``scheduler`` (``tcp://HOST:PORT``), or
-    one :class:`InputError` naming ``--scheduler``: an address that is not one, nothing that
+    one :class:`InputError` naming ``scheduler``: an address that is not one, nothing that
     answers, something that answers but not as a Dask scheduler (its bytes read as a message
     length: a MemoryError), or no answer within ``timeout`` + 5 s (a server that accepts the
     connection and says nothing: Dask's own timeout does not bound its handshake)."""
@@ -1515,7 +1515,8 @@ def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT):
     from distributed.comm.addressing import parse_address, parse_host_port
 
     def bad(why):
-        return InputError(why, file="command line", key="--scheduler", value=scheduler)
+        # (named as run_sweep's argument; the command names it --scheduler: cli.cmd_sweep)
+        return InputError(why, file="run_sweep", key="scheduler", value=scheduler)
     try:
         kind, where = parse_address(scheduler)
         host, port = parse_host_port(where) if kind in ("tcp", "tls") else (None, None)
