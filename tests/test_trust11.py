@@ -249,6 +249,16 @@ def _robot_scenario(tmp_path, robot_entry: str) -> Path:
     return _scenario(tmp_path, f'[robot]\nfile = "{robot_entry}"\n')
 
 
+def _check_edited_robot(tmp_path, capsys, old: str, new: str) -> str:
+    """``octopod check`` of a scenario whose robot file is the built-in one with ``old`` made
+    ``new``: exit 2 asserted, its one line of error returned."""
+    text = builtin_robot_path().read_text(encoding="utf-8")
+    assert old in text
+    (tmp_path / "r.toml").write_text(text.replace(old, new), encoding="utf-8")
+    assert main(["check", str(_robot_scenario(tmp_path, "r.toml"))]) == 2
+    return _one_line_error(capsys.readouterr().err)
+
+
 def _symlink_loop(d: Path):
     (d / "r.toml").symlink_to(d / "r.toml")
 
@@ -298,12 +308,7 @@ def test_a_robot_file_that_is_there_but_not_utf8_toml_is_the_files_own_error(tmp
 def test_a_robot_name_with_a_control_character_is_refused(tmp_path, capsys):
     """A robot's name (shown by the report, written to summary.json) with a newline was taken;
     it is refused as a scenario's name is."""
-    text = builtin_robot_path().read_text(encoding="utf-8")
-    (tmp_path / "r.toml").write_text(text.replace('name = "unam-2009"', 'name = "a\\nb"'),
-                                     encoding="utf-8")
-    p = _robot_scenario(tmp_path, "r.toml")
-    assert main(["check", str(p)]) == 2
-    line = _one_line_error(capsys.readouterr().err)
+    line = _check_edited_robot(tmp_path, capsys, 'name = "unam-2009"', 'name = "a\\nb"')
     assert f"{tmp_path / 'r.toml'}, key 'name', value 'a\\nb': must not contain control" in line
 
 
@@ -438,12 +443,7 @@ def test_a_valid_replaced_scenario_still_runs(tmp_path):
 def test_a_robot_files_own_stance_beyond_its_span_is_the_robot_files_error(tmp_path, capsys):
     """A robot file whose own stance.height is beyond its span (the scenario gives no
     body.height) is the robot file's error, named by its key, not the scenario's body.height."""
-    text = builtin_robot_path().read_text(encoding="utf-8")
-    (tmp_path / "r.toml").write_text(text.replace("height = 0.17", "height = 1000.0"),
-                                     encoding="utf-8")
-    p = _robot_scenario(tmp_path, "r.toml")
-    assert main(["check", str(p)]) == 2
-    line = _one_line_error(capsys.readouterr().err)
+    line = _check_edited_robot(tmp_path, capsys, "height = 0.17", "height = 1000.0")
     assert f"{tmp_path / 'r.toml'}, key 'stance.height', value 1000.0: must be at most 1.095 m" \
         in line, line
 
@@ -466,13 +466,8 @@ def test_a_spherical_joint_a_hair_behind_module_two_is_the_robot_files_error(tmp
     """``spherical_joint.module2 = [1e-20, 0, 0]`` (> 0, so taken) made module 2 impossible to
     place on the path, and the scenario's path was blamed.  Now the robot file's key is named,
     with the least distance allowed."""
-    text = builtin_robot_path().read_text(encoding="utf-8")
-    (tmp_path / "r.toml").write_text(text.replace("module2 = [0.25, 0.0, 0.0]",
-                                                  "module2 = [1e-20, 0.0, 0.0]"),
-                                     encoding="utf-8")
-    p = _robot_scenario(tmp_path, "r.toml")
-    assert main(["check", str(p)]) == 2
-    line = _one_line_error(capsys.readouterr().err)
+    line = _check_edited_robot(tmp_path, capsys, "module2 = [0.25, 0.0, 0.0]",
+                               "module2 = [1e-20, 0.0, 0.0]")
     assert f"{tmp_path / 'r.toml'}, key 'spherical_joint.module2', value [1e-20, 0.0, 0.0]: " \
         "must be (a, 0, 0) with a >= 1e-06 m" in line, line
     assert load_robot(None, {"spherical_joint.module2": [1e-6, 0.0, 0.0]}).s2[0] == 1e-6
